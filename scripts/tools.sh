@@ -1,0 +1,70 @@
+# Sourced by scripts/run.sh and scripts/test.sh: installs what a fresh machine lacks.
+# Tools the project builds itself live in .tools/ (git-ignored); nothing is downloaded from
+# outside the package registries.
+set -euo pipefail
+ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+TOOLS=${FEATHERLIFT_TOOLS_DIR:-$ROOT/.tools}
+export PATH="$TOOLS/bin:$PATH"
+
+log() { printf '\033[1m==> %s\033[0m\n' "$*" >&2; }
+
+ensure_wasm_target() {
+  if ! rustup target list --installed 2>/dev/null | grep -qx wasm32-unknown-unknown; then
+    log "installing the wasm32-unknown-unknown target"
+    rustup target add wasm32-unknown-unknown
+  fi
+}
+
+# wasm-bindgen-cli must match the wasm-bindgen version in Cargo.lock exactly.
+wasm_bindgen_version() {
+  awk '/^name = "wasm-bindgen"$/{getline; gsub(/version = |"/,""); print; exit}' "$ROOT/Cargo.lock"
+}
+
+ensure_wasm_bindgen() {
+  local want; want=$(wasm_bindgen_version)
+  [ -n "$want" ] || { log "no wasm-bindgen in Cargo.lock"; return 1; }
+  if [ "$(wasm-bindgen --version 2>/dev/null | awk '{print $2}')" != "$want" ]; then
+    log "installing wasm-bindgen-cli $want into $TOOLS (about 2 minutes, once)"
+    # No --locked: the CLI's own lockfile pins a crate version this registry index lacks.
+    cargo install wasm-bindgen-cli --version "$want" --root "$TOOLS" --no-default-features
+  fi
+}
+
+ensure_wasm_opt() {
+  # Never Debian's binaryen (108): it breaks wasm-bindgen output. npm's 132 works.
+  if [ ! -x "$TOOLS/node_modules/.bin/wasm-opt" ]; then
+    if command -v npm >/dev/null 2>&1; then
+      log "installing binaryen@132 (wasm-opt) from npm into $TOOLS"
+      npm install --prefix "$TOOLS" --no-save --no-audit --no-fund binaryen@132 >/dev/null
+    fi
+  fi
+}
+
+ensure_chromium() {
+  if ! command -v chromium >/dev/null 2>&1 || ! command -v chromedriver >/dev/null 2>&1; then
+    log "installing Debian's chromium and chromium-driver (browser tests)"
+    local sudo=""; [ "$(id -u)" = 0 ] || sudo="sudo"
+    $sudo apt-get update -q >/dev/null
+    DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -q chromium chromium-driver >/dev/null
+  fi
+}
+
+# Builds the HMI bundle into static/pkg/ (release profile, optimised with wasm-opt when available).
+build_web() {
+  ensure_wasm_target
+  ensure_wasm_bindgen
+  log "building the HMI (web/ -> static/pkg/)"
+  cargo build -p featherlift-web --target wasm32-unknown-unknown --profile wasm-release
+  rm -rf "$ROOT/static/pkg"
+  wasm-bindgen --target web --no-typescript --out-dir "$ROOT/static/pkg" --out-name web \
+    "$ROOT/target/wasm32-unknown-unknown/wasm-release/featherlift_web.wasm"
+  if [ "${WASM_OPT:-1}" = 1 ]; then
+    ensure_wasm_opt
+    if [ -x "$TOOLS/node_modules/.bin/wasm-opt" ]; then
+      "$TOOLS/node_modules/.bin/wasm-opt" -Os --enable-reference-types --enable-bulk-memory \
+        "$ROOT/static/pkg/web_bg.wasm" -o "$ROOT/static/pkg/web_bg.wasm.opt"
+      mv "$ROOT/static/pkg/web_bg.wasm.opt" "$ROOT/static/pkg/web_bg.wasm"
+    fi
+  fi
+  log "HMI bundle: $(du -b "$ROOT/static/pkg/web_bg.wasm" | cut -f1) bytes of wasm"
+}

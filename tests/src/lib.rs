@@ -1,0 +1,3 @@
+//! # featherlift-tests
+//!
+//! System tests of the whole product; see `tests/tests/`.

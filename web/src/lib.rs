@@ -1,0 +1,3 @@
+//! # featherlift-web
+//!
+//! The operator HMI, compiled to WebAssembly.
