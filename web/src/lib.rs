@@ -1,3 +1,21 @@
 //! # featherlift-web
 //!
-//! The operator HMI, compiled to WebAssembly.
+//! The operator HMI, compiled to WebAssembly and served by the Featherlift server.
+//!
+//! Two layers:
+//! - a **pure** layer, built and unit-tested natively (`cargo test -p featherlift-web`): the
+//!   string table ([`i18n`]), number formatting ([`format`]), the decimating chart buffers
+//!   ([`plot`]), the scene model ([`scene`], [`shapes`]) and the orbit camera ([`camera`]);
+//! - a **browser** layer (`wasm` module, only on `wasm32`): DOM panels, the three-d renderer,
+//!   REST and WebSocket to the server. It turns telemetry into the pure layer's inputs and draws
+//!   what comes out.
+
+pub mod camera;
+pub mod format;
+pub mod i18n;
+pub mod plot;
+pub mod scene;
+pub mod shapes;
+
+#[cfg(target_arch = "wasm32")]
+mod wasm;

@@ -1,0 +1,243 @@
+//! Every string the HMI shows, in English and Simplified Chinese, from one table.
+//!
+//! The table is the `texts!` invocation below: one line per key, English first, then zh-CN. The
+//! panels never write literal text; they call [`tr`] with the current [`Lang`], so switching
+//! the language re-renders every label from here. Strings with values use `{}` placeholders,
+//! filled in order by [`tr_args`]. Units are always mm, deg, N and N·m.
+
+/// A display language.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Lang {
+    /// English.
+    #[default]
+    En,
+    /// Simplified Chinese.
+    ZhCn,
+}
+
+impl Lang {
+    /// The BCP 47 tag, used for `<html lang>` and stored in the browser.
+    pub fn tag(self) -> &'static str {
+        match self {
+            Lang::En => "en",
+            Lang::ZhCn => "zh-CN",
+        }
+    }
+
+    /// Parses a tag written by [`Lang::tag`]; unknown tags give `None`.
+    pub fn from_tag(tag: &str) -> Option<Lang> {
+        match tag {
+            "en" => Some(Lang::En),
+            "zh-CN" => Some(Lang::ZhCn),
+            _ => None,
+        }
+    }
+
+    /// The other language (the toggle button).
+    pub fn other(self) -> Lang {
+        match self {
+            Lang::En => Lang::ZhCn,
+            Lang::ZhCn => Lang::En,
+        }
+    }
+}
+
+macro_rules! texts {
+    ($($key:ident => $en:expr, $zh:expr;)*) => {
+        /// A key of the string table.
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+        pub enum T { $(#[allow(missing_docs)] $key,)* }
+
+        impl T {
+            /// Every key, for the completeness test.
+            pub const ALL: &'static [T] = &[$(T::$key,)*];
+
+            fn text(self, lang: Lang) -> &'static str {
+                match (self, lang) {
+                    $((T::$key, Lang::En) => $en, (T::$key, Lang::ZhCn) => $zh,)*
+                }
+            }
+        }
+    };
+}
+
+texts! {
+    AppTitle => "Featherlift", "Featherlift 力随装配";
+    LangToggle => "中文", "English";
+    Connection => "Link", "连接";
+    Connected => "connected", "已连接";
+    Connecting => "connecting…", "连接中…";
+    Disconnected => "NO LINK", "连接断开";
+    CellMode => "Mode", "模式";
+    Lease => "Control", "控制权";
+    LeaseFree => "free", "空闲";
+    LeaseYou => "you ({})", "您（{}）";
+    Faults => "Faults", "故障";
+    FaultsNone => "none", "无";
+    StopCause => "Stop", "停止原因";
+    StopButton => "STOP", "停止";
+    StopButtonSub => "protective stop", "保护性停止";
+    StopSent => "Protective stop sent", "已发送保护性停止";
+    StopFailed => "STOP NOT CONFIRMED: {}", "停止未确认：{}";
+    SignInTitle => "Sign in", "登录";
+    UserName => "User", "用户名";
+    Password => "Password", "密码";
+    SignIn => "Sign in", "登录";
+    SignOut => "Sign out", "退出";
+    SignInFailed => "Sign-in refused: {}", "登录被拒绝：{}";
+    RoleOperator => "operator", "操作员";
+    RoleSupervisor => "supervisor", "监督员";
+    RoleEngineer => "engineer", "工程师";
+    SupervisorBanner => "Supervisor view: read only. Only the protective stop acts on the cell.", "监督视图：只读。仅保护性停止可作用于设备。";
+    TakeLease => "Take control", "获取控制权";
+    ReleaseLease => "Release control", "释放控制权";
+    TcpPose => "Tool pose", "工具位姿";
+    Joints => "Joints", "关节";
+    NoReading => "—", "—";
+    WrenchTitle => "External wrench (tool frame), last {} s", "外力/力矩（工具坐标系），最近 {} 秒";
+    StepCalibration => "1  Calibrate", "1  标定";
+    StepGuiding => "2  Hand guiding", "2  手动引导";
+    StepUnload => "3  Gravity unload", "3  重力卸载";
+    StepSettings => "Settings", "设置";
+    StepEvents => "Events", "事件";
+    Preconditions => "Before you start", "开始前检查";
+    Met => "OK", "满足";
+    NotMet => "NOT MET", "不满足";
+    NextAction => "Next: {}", "下一步：{}";
+    Progress => "Progress", "进度";
+    CalStageOffset => "Sensor offset (nothing mounted)", "传感器零点（未安装负载）";
+    CalStageFixture => "Fixture", "工装";
+    CalStagePayload => "Fixture + part", "工装 + 零件";
+    CalPlannedPoses => "Planned poses: {}", "计划位姿：{} 个";
+    CalPoseDone => "pose {} of {}", "位姿 {} / {}";
+    HoldToRun => "HOLD TO RUN", "按住运行";
+    HoldToRunHint => "Hold the button (or the space bar). Releasing stops the arm.", "按住按钮（或空格键）。松开即停止。";
+    Running => "RUNNING", "运行中";
+    Released => "released: stopped", "已松开：已停止";
+    FitTitle => "Fit of the {} stage", "{}阶段拟合结果";
+    FitR => "Correlation R", "相关系数 R";
+    FitSigma => "Std. deviation σ", "标准差 σ";
+    FitMass => "Mass", "质量";
+    FitCom => "Centre of mass (sensor)", "质心（传感器坐标）";
+    FitCond => "Condition number", "条件数";
+    FitResiduals => "Residual per pose", "各位姿残差";
+    VerdictPass => "PASS: R ≥ {} and σ ≤ {}", "合格：R ≥ {} 且 σ ≤ {}";
+    VerdictFail => "FAIL: {}", "不合格：{}";
+    Accept => "Accept", "接受";
+    Redo => "Redo", "重做";
+    VerifyTitle => "Verification: live residual", "验证：实时残差";
+    VerifyHint => "Move the part by hand guiding; the residual must stay below Fmin.", "手动引导移动零件，残差须保持在 Fmin 以下。";
+    CalAccepted => "Calibration accepted", "标定已接受";
+    GuideMode => "Mode", "模式";
+    ModeFree => "Free", "自由";
+    ModeTranslation => "Translate only", "仅平移";
+    ModeRotation => "Rotate only", "仅旋转";
+    ModeAxisLocks => "Axis locks", "轴锁定";
+    ModeInsertion => "Insertion axis", "插入轴";
+    SpeedScale => "Speed", "速度";
+    HoldToEnable => "HOLD TO GUIDE", "按住引导";
+    Guiding => "GUIDING", "引导中";
+    SCurveTitle => "Follow law: speed vs force", "跟随律：速度-力曲线";
+    LimitTripped => "LIMIT TRIPPED: {}", "超限停止：{}";
+    ReArmHint => "Let go of the part, check the path is clear, then re-arm.", "松开零件，确认路径无障碍后重新使能。";
+    ReArm => "RE-ARM", "重新使能";
+    Fastened => "The part is fastened to the structure (I checked it)", "零件已紧固到结构上（本人已确认）";
+    UnloadStart => "Start unload", "开始卸载";
+    Pause => "Pause", "暂停";
+    Resume => "Resume", "继续";
+    Abort => "Abort", "中止";
+    SupportForce => "Support force", "支撑力";
+    SupportTarget => "target {}", "目标 {}";
+    UnloadDone => "Unload complete", "卸载完成";
+    CompletionRecord => "Completion record", "完成记录";
+    SettingsHint => "Engineer only. The server checks every value.", "仅限工程师。服务器会校验每个数值。";
+    Save => "Save", "保存";
+    Saved => "Saved", "已保存";
+    Fmin => "Fmin (dead band)", "Fmin（死区）";
+    Fmax => "Fmax (stop)", "Fmax（停止）";
+    Mmin => "Mmin (dead band)", "Mmin（死区）";
+    Mmax => "Mmax (stop)", "Mmax（停止）";
+    VirtualHand => "Virtual hand (simulation)", "虚拟手（仿真）";
+    VirtualHandHint => "Hold a pad, or drag on the part in the 3D view (Shift: twist).", "按住方向键，或在三维视图中拖动零件（Shift：扭转）。";
+    PushForce => "Push", "推力";
+    CurrentStep => "Current step", "当前步骤";
+    Operator => "Operator", "操作者";
+    RecentEvents => "Recent events", "最近事件";
+    Error => "Error: {}", "错误：{}";
+    Refused => "Refused: {}", "被拒绝：{}";
+}
+
+/// The text of `key` in `lang`.
+pub fn tr(lang: Lang, key: T) -> &'static str {
+    key.text(lang)
+}
+
+/// The text of `key` in `lang` with its `{}` placeholders filled by `args`, in order. Missing
+/// arguments leave the placeholder empty; extra ones are ignored.
+pub fn tr_args(lang: Lang, key: T, args: &[&str]) -> String {
+    let mut out = String::new();
+    let mut rest = tr(lang, key);
+    let mut args = args.iter();
+    while let Some(at) = rest.find("{}") {
+        out.push_str(&rest[..at]);
+        if let Some(arg) = args.next() {
+            out.push_str(arg);
+        }
+        rest = &rest[at + 2..];
+    }
+    out.push_str(rest);
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn placeholders(s: &str) -> usize {
+        s.matches("{}").count()
+    }
+
+    #[test]
+    fn every_key_has_both_languages_with_the_same_placeholders() {
+        for &key in T::ALL {
+            let en = tr(Lang::En, key);
+            let zh = tr(Lang::ZhCn, key);
+            assert!(
+                !en.is_empty() && !zh.is_empty(),
+                "{key:?} has an empty text"
+            );
+            assert_eq!(placeholders(en), placeholders(zh), "{key:?}: {en} / {zh}");
+        }
+    }
+
+    #[test]
+    fn chinese_differs_from_english_where_it_is_words() {
+        let same: Vec<_> = T::ALL
+            .iter()
+            .filter(|&&k| tr(Lang::En, k) == tr(Lang::ZhCn, k) && k != T::NoReading)
+            .collect();
+        assert!(same.is_empty(), "untranslated: {same:?}");
+    }
+
+    #[test]
+    fn placeholders_fill_in_order() {
+        assert_eq!(
+            tr_args(Lang::En, T::CalPoseDone, &["3", "8"]),
+            "pose 3 of 8"
+        );
+        assert_eq!(
+            tr_args(Lang::ZhCn, T::CalPoseDone, &["3", "8"]),
+            "位姿 3 / 8"
+        );
+        assert_eq!(tr_args(Lang::En, T::CalPoseDone, &["3"]), "pose 3 of ");
+    }
+
+    #[test]
+    fn tags_round_trip() {
+        for lang in [Lang::En, Lang::ZhCn] {
+            assert_eq!(Lang::from_tag(lang.tag()), Some(lang));
+            assert_eq!(lang.other().other(), lang);
+        }
+        assert_eq!(Lang::from_tag("fr"), None);
+    }
+}

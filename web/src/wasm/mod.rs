@@ -1,0 +1,1 @@
+//! The browser layer: DOM panels, the three-d renderer, REST and WebSocket to the server.
