@@ -7,3 +7,4 @@
 //! The cell thread cannot tell simulation from hardware: it only ever sees the two traits.
 
 pub mod driver;
+pub mod drivers;

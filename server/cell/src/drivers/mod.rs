@@ -1,0 +1,15 @@
+//! The real wire drivers: KUKA RSI ([`rsi`]) and ATI Net F/T RDT ([`netft`]).
+//!
+//! Each protocol has its own folder, layered the same way:
+//! `types` (plain data, config, counters) → `codec` (bytes ⇄ types, no I/O, no allocation) →
+//! `transport` (the socket) → `session` (the [`crate::driver`] trait implementation, which
+//! measures the link and keeps counters). The cell thread only sees the traits; the server builds
+//! the drivers from its TOML config, which embeds [`rsi::RsiConfig`] and [`netft::NetFtConfig`].
+
+pub mod clock;
+pub mod histogram;
+pub mod netft;
+pub mod rsi;
+
+pub use clock::MonotonicClock;
+pub use histogram::{LatencyHistogram, LatencySummary};
