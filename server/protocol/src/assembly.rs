@@ -1,0 +1,143 @@
+//! Assembly sessions and their traceability records (`/api/assembly/…`).
+//!
+//! An operator starts a session with the structure and part numbers, records steps while
+//! working, and finishes it with a result. The server keeps the record: operator, numbers,
+//! calibration used, thresholds, peak forces, the unload curve and every event. Records are
+//! append-only; each step is acknowledged only once it is durable.
+
+use serde::{Deserialize, Serialize};
+
+/// `POST /api/assembly/start` (operator).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AssemblyStart {
+    /// Serial number of the structure (satellite) the part goes into, 1..=80 characters.
+    pub structure_serial: String,
+    /// Part number of the component, 1..=80 characters.
+    pub part_number: String,
+    /// Serial number of the component, 1..=80 characters.
+    pub part_serial: String,
+}
+
+/// `POST /api/assembly/{id}/steps`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AssemblyStep {
+    /// What was done, 1..=500 characters.
+    pub text: String,
+}
+
+/// The outcome of a session.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AssemblyResult {
+    /// Installed as planned.
+    Completed,
+    /// Stopped before completion.
+    Aborted,
+}
+
+/// `POST /api/assembly/{id}/finish`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AssemblyFinish {
+    /// The outcome.
+    pub result: AssemblyResult,
+    /// Remarks, ≤ 500 characters.
+    #[serde(default)]
+    pub remarks: String,
+}
+
+/// One event of a record (a step, a stop, a mode change).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AssemblyEvent {
+    /// When, Unix ms.
+    pub at_unix_ms: u64,
+    /// `step`, `stop`, `mode`, `start`, `finish`.
+    pub kind: String,
+    /// What.
+    pub text: String,
+}
+
+/// One point of the unload curve.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct UnloadPoint {
+    /// Seconds since the unload started.
+    pub t_s: f64,
+    /// Target support, N.
+    pub target_n: f64,
+    /// Measured support, N.
+    pub measured_n: f64,
+}
+
+/// A traceability record (`GET /api/assembly/{id}`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AssemblyRecord {
+    /// Record id.
+    pub id: i64,
+    /// The operator, the acceptance authority.
+    pub operator: String,
+    /// Structure serial number.
+    pub structure_serial: String,
+    /// Part number.
+    pub part_number: String,
+    /// Part serial number.
+    pub part_serial: String,
+    /// Started, Unix ms.
+    pub started_at_unix_ms: u64,
+    /// Finished, Unix ms (None while open).
+    pub finished_at_unix_ms: Option<u64>,
+    /// The outcome (None while open).
+    pub result: Option<AssemblyResult>,
+    /// Remarks at finish.
+    pub remarks: String,
+    /// The calibration active at start (stored id), if any.
+    pub calibration_id: Option<i64>,
+    /// The thresholds at start.
+    pub settings: crate::settings::Settings,
+    /// Peak external force seen during the session, N.
+    pub peak_force_n: f64,
+    /// Peak external torque seen during the session, N·m.
+    pub peak_torque_nm: f64,
+    /// The unload curve (decimated to ≤ 2 points per second).
+    pub unload_curve: Vec<UnloadPoint>,
+    /// Steps and events, oldest first.
+    pub events: Vec<AssemblyEvent>,
+    /// Software version at start.
+    pub software_version: String,
+}
+
+/// A short entry of `GET /api/assembly`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AssemblySummary {
+    /// Record id.
+    pub id: i64,
+    /// The operator.
+    pub operator: String,
+    /// Structure serial.
+    pub structure_serial: String,
+    /// Part number.
+    pub part_number: String,
+    /// Part serial.
+    pub part_serial: String,
+    /// Started, Unix ms.
+    pub started_at_unix_ms: u64,
+    /// The outcome (None while open).
+    pub result: Option<AssemblyResult>,
+}
+
+/// `GET /api/assembly`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AssemblyList {
+    /// Newest first.
+    pub records: Vec<AssemblySummary>,
+}
+
+/// Answer to start/step/finish: the record id and the audit sequence of its durable write.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AssemblyAck {
+    /// Record id.
+    pub id: i64,
+    /// Audit sequence number.
+    pub audit_seq: i64,
+}

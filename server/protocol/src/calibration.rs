@@ -1,0 +1,126 @@
+//! Load gravity calibration (paper §2.1) on the wire: start a stage, watch its progress, read
+//! the result (R, sigma, residuals, fitted parameters, verdict), accept or reject it.
+//!
+//! Stages run in order: `offset` (nothing mounted), `fixture`, `payload`. The cell visits the
+//! planned poses automatically while the operator holds the enabling; the result waits for a
+//! decision. Accepting needs an engineer.
+
+use serde::{Deserialize, Serialize};
+
+/// A calibration stage.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Stage {
+    /// Nothing mounted: the sensor offset F0.
+    Offset,
+    /// Fixture mounted: fixture weight and centre of mass.
+    Fixture,
+    /// Fixture and payload mounted: payload weight and centre of mass.
+    Payload,
+}
+
+/// `POST /api/calibration/start` (operator with lease).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CalibrationStart {
+    /// Which stage.
+    pub stage: Stage,
+    /// How many poses to visit (offset: 1; otherwise 3..=24; default 8).
+    #[serde(default)]
+    pub pose_count: Option<u32>,
+}
+
+/// What the running stage is doing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Phase {
+    /// Moving to the pose.
+    Moving,
+    /// Waiting for the arm and reading to settle.
+    Settling,
+    /// Averaging samples.
+    Averaging,
+    /// All poses done; the fit waits for accept or reject.
+    AwaitingDecision,
+}
+
+/// `GET /api/calibration/progress`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CalibrationProgress {
+    /// Which stage.
+    pub stage: Stage,
+    /// Poses finished.
+    pub poses_done: u32,
+    /// Poses in the plan.
+    pub pose_count: u32,
+    /// The pose being visited (0-based).
+    pub current_pose: u32,
+    /// What is happening there.
+    pub phase: Phase,
+    /// Remaining distance to the pose, mm.
+    pub distance_to_pose_mm: f64,
+}
+
+/// Accept or reject.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Verdict {
+    /// R ≥ R_min and sigma ≤ k·Fmin: may be accepted.
+    Valid,
+    /// Fails the validity rule: can only be rejected.
+    Invalid,
+}
+
+/// What became of a result.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Decision {
+    /// Waiting.
+    Pending,
+    /// Accepted by an engineer (active for the mounted loads).
+    Accepted,
+    /// Rejected.
+    Rejected,
+}
+
+/// A calibration result (`GET /api/calibration/result`, history entries).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CalibrationResult {
+    /// Stored id (0 while not yet stored).
+    pub id: i64,
+    /// Which stage.
+    pub stage: Stage,
+    /// Correlation coefficient R of predicted and measured force components.
+    pub r: f64,
+    /// Residual standard deviation of the force components, N.
+    pub sigma_n: f64,
+    /// Residual standard deviation of the torque components, N·m.
+    pub sigma_nm: f64,
+    /// Fitted mass, kg.
+    pub mass_kg: f64,
+    /// Fitted centre of mass in the tool frame, mm.
+    pub com_in_tool_mm: [f64; 3],
+    /// Fitted sensor offset, sensor frame.
+    pub offset_in_sensor: crate::WireWrench,
+    /// Poses in the fit.
+    pub pose_count: u32,
+    /// Per-sample residual magnitudes (force, N), in recording order; may be empty.
+    pub residuals_n: Vec<f64>,
+    /// Valid or invalid against R_min and k·Fmin.
+    pub verdict: Verdict,
+    /// Pending, accepted or rejected.
+    pub decision: Decision,
+    /// Who decided, if decided.
+    pub decided_by: Option<String>,
+    /// When it was recorded, Unix ms.
+    pub at_unix_ms: u64,
+    /// Fixture and payload mounted during the run.
+    pub mounted: crate::loads::MountedLoads,
+}
+
+/// `GET /api/calibration/history`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CalibrationHistory {
+    /// Newest first.
+    pub results: Vec<CalibrationResult>,
+}

@@ -1,0 +1,91 @@
+//! Refusals: `{ "error": { "code", "message" } }` with a stable snake_case code.
+//!
+//! A refused request changes nothing. The code is for programs (it never changes meaning), the
+//! message is for people (what was wrong, the value, what is allowed).
+
+use serde::{Deserialize, Serialize};
+
+/// An API refusal: `{ "error": { "code", "message" } }`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ErrorBody {
+    /// The error itself.
+    pub error: ErrorDetail,
+}
+
+/// A stable machine-readable code and a precise human-readable message.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ErrorDetail {
+    /// Stable code, snake_case, e.g. `lease_held_by_other` (see [`ErrorCode`]; the cell's own
+    /// refusal codes such as `stop_latched` or `not_enabled` also appear here).
+    pub code: String,
+    /// What was wrong and what is allowed.
+    pub message: String,
+}
+
+impl ErrorBody {
+    /// Builds a body from a code and a message.
+    pub fn new(code: impl Into<String>, message: impl Into<String>) -> Self {
+        Self {
+            error: ErrorDetail {
+                code: code.into(),
+                message: message.into(),
+            },
+        }
+    }
+}
+
+macro_rules! codes {
+    ($($(#[$doc:meta])* $variant:ident => $text:literal,)*) => {
+        /// The server's own stable error codes (the cell adds its refusal codes, see
+        /// [`ErrorDetail::code`]).
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+        pub enum ErrorCode { $($(#[$doc])* $variant,)* }
+
+        impl ErrorCode {
+            /// Every code, for documentation and tests.
+            pub const ALL: &'static [ErrorCode] = &[$(ErrorCode::$variant,)*];
+
+            /// The stable snake_case text.
+            pub fn as_str(self) -> &'static str {
+                match self { $(ErrorCode::$variant => $text,)* }
+            }
+        }
+    };
+}
+
+codes! {
+    /// No valid session (missing, expired or revoked token).
+    Unauthenticated => "unauthenticated",
+    /// The session's role may not do this.
+    Forbidden => "forbidden",
+    /// Wrong user name or password.
+    BadCredentials => "bad_credentials",
+    /// Too many failed logins; wait.
+    TooManyAttempts => "too_many_attempts",
+    /// The body is not valid JSON for this endpoint (syntax, types, unknown fields).
+    MalformedBody => "malformed_body",
+    /// The body is larger than the limit.
+    BodyTooLarge => "body_too_large",
+    /// A number is NaN or infinite, or a value is out of its allowed range.
+    InvalidValue => "invalid_value",
+    /// No such object.
+    NotFound => "not_found",
+    /// Another session holds the control lease.
+    LeaseHeldByOther => "lease_held_by_other",
+    /// This command needs the control lease and the caller does not hold it.
+    LeaseRequired => "lease_required",
+    /// The lease id in the request header is missing or stale.
+    LeaseTokenInvalid => "lease_token_invalid",
+    /// The change is not safe while the arm is guided or moving.
+    UnsafeWhileMoving => "unsafe_while_moving",
+    /// The request conflicts with the current state (e.g. a session already open).
+    Conflict => "conflict",
+    /// Only on the simulated cell.
+    SimulationOnly => "simulation_only",
+    /// The store could not make the record durable; nothing was acknowledged.
+    StoreUnavailable => "store_unavailable",
+    /// The Origin of a WebSocket upgrade is not allowed.
+    OriginNotAllowed => "origin_not_allowed",
+    /// Something unexpected failed on the server (logged there).
+    Internal => "internal",
+}

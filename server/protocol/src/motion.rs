@@ -1,0 +1,77 @@
+//! Motion commands: guiding, unload, protective stop and reset, and the simulated cell's
+//! virtual hand. Every one but the protective stop needs the control lease
+//! ([`crate::lease::LEASE_HEADER`]).
+
+use serde::{Deserialize, Serialize};
+
+/// How guiding maps the hand wrench to motion.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum GuidingSubMode {
+    /// All six axes follow the hand.
+    Free,
+    /// Translation only.
+    TranslationOnly,
+    /// Rotation about the tool centre point only.
+    RotationOnly,
+    /// Any subset of the six axes locked.
+    Locks {
+        /// The locks.
+        locks: crate::settings::WireAxisLocks,
+    },
+    /// Pin locating: translation only along one tool axis.
+    Insertion {
+        /// The insertion direction in the tool frame (any non-zero length).
+        axis_in_tool: [f64; 3],
+    },
+}
+
+/// `POST /api/guiding/start`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GuidingStart {
+    /// The sub-mode.
+    pub sub_mode: GuidingSubMode,
+    /// Fraction of the speed limits, 0 < s ≤ 1 (default 1).
+    #[serde(default)]
+    pub speed_scale: Option<f64>,
+}
+
+/// `POST /api/unload/start`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct UnloadStart {
+    /// Ramp duration, s (5..=600).
+    pub duration_s: f64,
+}
+
+/// `POST /api/stop` (any signed-in user; always works).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StopRequest {
+    /// Why (for the audit trail), ≤ 200 characters.
+    #[serde(default)]
+    pub reason: String,
+}
+
+/// `POST /api/sim/hand` (simulation only, operator with lease): push the part with a wrench at
+/// a point for a while, as a technician's hands would.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VirtualHand {
+    /// Force in the robot base frame, N (each |f| ≤ 2000).
+    pub force_in_base_n: [f64; 3],
+    /// Where it acts, in the tool frame, mm (each |p| ≤ 3000).
+    pub point_in_tool_mm: [f64; 3],
+    /// How long, ms (1..=60000).
+    pub duration_ms: u64,
+}
+
+/// A successful command: the cell's mode right after it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CommandAccepted {
+    /// The cell's mode after the command, as in [`crate::telemetry::Mode`].
+    pub mode: crate::telemetry::Mode,
+    /// The audit-trail sequence number of the durable record of this command.
+    pub audit_seq: i64,
+}

@@ -1,0 +1,266 @@
+//! Telemetry: the live state of the cell, as `GET /api/state` answers it and as the WebSocket
+//! `/api/telemetry` streams it.
+//!
+//! ## The WebSocket
+//! - Upgrade at `GET /api/telemetry` with the session cookie (browser) or
+//!   `Authorization: Bearer <token>` (headless). The upgrade is refused with 401 without a valid
+//!   session and with 403 when an `Origin` header is present and not the server's own origin or
+//!   one of the configured allowed origins.
+//! - The server sends text messages, each one JSON [`TelemetryFrame`]. It starts at
+//!   [`DEFAULT_RATE_HZ`]; the client changes the rate by sending a [`ClientMessage`]
+//!   (`{"rate_hz": 30}`, 1..=[`MAX_RATE_HZ`]). Anything else, or a message larger than
+//!   [`MAX_CLIENT_MESSAGE_BYTES`], closes the connection (1008 / 1009).
+//! - Each client always gets the latest state: a slow client misses frames (see
+//!   [`TelemetryFrame::frame`], which counts frames sent on this connection, and
+//!   [`TelemetryFrame::robot_sequence`], which shows the gap), it never delays the control loop
+//!   or the other clients.
+//! - The connection closes when the session expires or is revoked.
+//!
+//! Units: mm, degrees, N, N·m, ms; frames are named in the field (`_in_tool`, `_in_base`,
+//! `_in_sensor`).
+
+use crate::calibration::{CalibrationProgress, Stage};
+use crate::loads::MountedLoads;
+use crate::motion::GuidingSubMode;
+use crate::{WirePose, WireWrench};
+use serde::{Deserialize, Serialize};
+
+/// The rate a new connection starts with, Hz.
+pub const DEFAULT_RATE_HZ: f64 = 10.0;
+/// The highest rate a client may ask for, Hz.
+pub const MAX_RATE_HZ: f64 = 60.0;
+/// The largest message a client may send, bytes.
+pub const MAX_CLIENT_MESSAGE_BYTES: usize = 1024;
+
+/// Client → server over the telemetry WebSocket.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ClientMessage {
+    /// Frames per second wanted, 1..=60.
+    pub rate_hz: f64,
+}
+
+/// A cause of a stop or fault: stable code plus a message with the numbers.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Cause {
+    /// Stable snake_case code, e.g. `force_limit`, `requested`, `sensor_stale`.
+    pub code: String,
+    /// What happened, with the values.
+    pub message: String,
+}
+
+/// Where gravity unload stands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum UnloadPhase {
+    /// The support target ramps down.
+    Ramping,
+    /// Frozen.
+    Paused,
+    /// Going back to full support.
+    Aborting,
+    /// The structure carries the part.
+    Complete,
+}
+
+/// The cell's mode.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Mode {
+    /// No robot state yet.
+    Disconnected,
+    /// Holding position.
+    Idle,
+    /// Visiting calibration poses.
+    Calibrating {
+        /// The stage.
+        stage: Stage,
+        /// Current pose, 0-based.
+        pose_index: u32,
+        /// Poses in the plan.
+        pose_count: u32,
+        /// What is happening.
+        phase: crate::calibration::Phase,
+    },
+    /// Checking the calibration at rest.
+    Verifying,
+    /// Following the hand.
+    HandGuiding {
+        /// The sub-mode.
+        sub_mode: GuidingSubMode,
+        /// Fraction of the speed limits.
+        speed_scale: f64,
+    },
+    /// Handing the weight over to the structure.
+    Unloading {
+        /// Where the ramp stands.
+        phase: UnloadPhase,
+    },
+    /// Latched protective stop; reset to re-arm.
+    ProtectiveStop {
+        /// The first cause.
+        cause: Cause,
+    },
+    /// Latched fault; reset once the link is back.
+    Fault {
+        /// The first cause.
+        cause: Cause,
+    },
+}
+
+impl Mode {
+    /// True when the arm may be moving (guiding, calibrating, unloading, verifying).
+    pub fn is_active(&self) -> bool {
+        matches!(
+            self,
+            Mode::Calibrating { .. }
+                | Mode::Verifying
+                | Mode::HandGuiding { .. }
+                | Mode::Unloading { .. }
+        )
+    }
+}
+
+/// A twist: linear mm/s and angular deg/s.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct WireTwist {
+    /// Linear velocity, mm/s.
+    pub linear_mm_per_s: [f64; 3],
+    /// Angular velocity, deg/s.
+    pub angular_deg_per_s: [f64; 3],
+}
+
+/// Each condition motion depends on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct SupervisorFlags {
+    /// The enabling hold-to-run is alive.
+    pub enabling: bool,
+    /// Robot data is fresh.
+    pub robot_fresh: bool,
+    /// Sensor data is fresh and healthy.
+    pub sensor_fresh: bool,
+    /// An accepted calibration matches the mounted loads and the residual at rest is below Fmin.
+    pub calibration_valid: bool,
+    /// No stop or fault is latched.
+    pub no_latch: bool,
+    /// Limits are not blocking motion.
+    pub within_limits: bool,
+    /// The residual at rest is creeping up: a re-tare is advised.
+    pub drift_warning: bool,
+    /// The arm is at standstill.
+    pub standstill: bool,
+}
+
+/// A fitted load (active or pending calibration).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct FitSummary {
+    /// The stage.
+    pub stage: Stage,
+    /// Correlation R.
+    pub r: f64,
+    /// Force residual sigma, N.
+    pub sigma_n: f64,
+    /// Torque residual sigma, N·m.
+    pub sigma_nm: f64,
+    /// Mass, kg.
+    pub mass_kg: f64,
+    /// Centre of mass in the tool frame, mm.
+    pub com_in_tool_mm: [f64; 3],
+    /// Sensor offset.
+    pub offset_in_sensor: WireWrench,
+    /// Passes the validity rule.
+    pub valid: bool,
+    /// Poses in the fit.
+    pub pose_count: u32,
+}
+
+/// Unload progress.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct UnloadProgress {
+    /// The payload's calibrated weight, N.
+    pub weight_n: f64,
+    /// Support the arm should give now, N.
+    pub target_support_n: f64,
+    /// Support the arm gives now (measured), N.
+    pub measured_support_n: f64,
+    /// Elapsed, s.
+    pub elapsed_s: f64,
+    /// Total, s.
+    pub duration_s: f64,
+}
+
+/// Counters since the cell started.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct CellCounters {
+    /// Robot cycles answered.
+    pub cycles: u64,
+    /// Cycles whose compute time exceeded a quarter of the robot cycle.
+    pub late_cycles: u64,
+    /// Cycles with a stale sensor sample.
+    pub sensor_stale: u64,
+    /// Sensor samples lost (sequence gaps).
+    pub sensor_lost: u64,
+    /// Robot state gaps.
+    pub robot_gaps: u64,
+    /// Protective stops latched.
+    pub protective_stops: u64,
+}
+
+/// The live state: one WebSocket message, and the body of `GET /api/state`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TelemetryFrame {
+    /// Frames sent on this connection so far (0 for `GET /api/state`).
+    pub frame: u64,
+    /// The robot cycle (IPOC) that produced this state.
+    pub robot_sequence: u64,
+    /// Server wall clock, Unix ms.
+    pub server_time_unix_ms: u64,
+    /// True on the simulated cell.
+    pub simulated: bool,
+    /// Mode and sub-state.
+    pub mode: Mode,
+    /// The last protective stop's cause, kept after the reset for display.
+    pub last_stop: Option<Cause>,
+    /// Measured joints, degrees.
+    pub joints_deg: Option<[f64; 6]>,
+    /// Tool pose in base.
+    pub tool_pose_in_base: Option<WirePose>,
+    /// Flange pose in base.
+    pub flange_pose_in_base: Option<WirePose>,
+    /// Newest raw sensor reading, sensor frame.
+    pub raw_wrench_in_sensor: Option<WireWrench>,
+    /// Compensated external wrench, tool frame (None without calibration).
+    pub external_wrench_in_tool: Option<WireWrench>,
+    /// Filtered external wrench that drives motion, tool frame.
+    pub filtered_wrench_in_tool: Option<WireWrench>,
+    /// Commanded TCP twist after all limits, base frame.
+    pub commanded_twist_in_base: WireTwist,
+    /// Motion conditions.
+    pub supervisor: SupervisorFlags,
+    /// Who holds the control lease.
+    pub lease_holder: Option<String>,
+    /// Running calibration stage.
+    pub calibration_progress: Option<CalibrationProgress>,
+    /// The active calibration.
+    pub active_calibration: Option<FitSummary>,
+    /// A fit waiting for accept or reject.
+    pub pending_calibration: Option<FitSummary>,
+    /// Why the last fit failed.
+    pub calibration_failure: Option<String>,
+    /// Mounted loads.
+    pub mounted: MountedLoads,
+    /// Residual at the last verified rest, tool frame.
+    pub residual_at_rest_in_tool: Option<WireWrench>,
+    /// Unload progress.
+    pub unload: Option<UnloadProgress>,
+    /// The part is confirmed fastened to the structure.
+    pub fastened: bool,
+    /// The open assembly session, if any.
+    pub open_assembly_id: Option<i64>,
+    /// Counters.
+    pub counters: CellCounters,
+    /// Last cycle's compute time, µs.
+    pub cycle_last_us: f64,
+    /// Largest cycle compute time since start, µs.
+    pub cycle_max_us: f64,
+}
