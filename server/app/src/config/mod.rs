@@ -1,0 +1,537 @@
+//! The server's configuration: TOML file → environment overrides → validated types.
+//!
+//! ```text
+//!   config/default.toml ──parse──▶ toml::Table ──env::apply (FEATHERLIFT_<SECTION>_<KEY>)──▶
+//!   Section readers (typed getters, ranges, unknown keys refused) ──▶ Config
+//! ```
+//! A bad value stops start-up with a [`ConfigError`] that names the key, the value and what is
+//! allowed. Relative paths are relative to the working directory (the repository root when
+//! started by `scripts/run.sh` or `cargo run`).
+
+pub mod env;
+mod reader;
+
+use featherlift_cell::drivers::netft::NetFtConfig;
+use featherlift_cell::drivers::rsi::RsiConfig;
+use featherlift_core::Thresholds;
+use reader::Section;
+use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
+use toml::{Table, Value};
+
+/// Every section of the file (environment overrides outside these are ignored).
+pub const SECTIONS: &[&str] = &[
+    "http",
+    "robot",
+    "sensor",
+    "sim",
+    "cell",
+    "thresholds",
+    "store",
+    "auth",
+    "lease",
+    "telemetry",
+];
+
+/// Why the configuration was refused.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// The file could not be read.
+    #[error("cannot read the configuration file {path}: {source}")]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// The file is not valid TOML.
+    #[error("the configuration file {path} is not valid TOML: {message}")]
+    Syntax {
+        /// The file.
+        path: PathBuf,
+        /// The parser's message (with line and column).
+        message: String,
+    },
+    /// A value is not allowed.
+    #[error("config key {key} = {value} is not allowed: expected {allowed}")]
+    Invalid {
+        /// `section.key`.
+        key: String,
+        /// The value found, as TOML.
+        value: String,
+        /// What is allowed.
+        allowed: String,
+    },
+    /// A key nobody reads (a typo?).
+    #[error("config key {key} is unknown")]
+    UnknownKey {
+        /// `section.key`.
+        key: String,
+    },
+    /// A section that does not exist.
+    #[error("config section [{section}] is unknown; known are {}", SECTIONS.join(", "))]
+    UnknownSection {
+        /// Its name.
+        section: String,
+    },
+    /// A driver's own configuration was refused.
+    #[error("config [{section}] for driver {driver}: {message}")]
+    Driver {
+        /// `robot` or `sensor`.
+        section: &'static str,
+        /// The driver.
+        driver: String,
+        /// The driver's message.
+        message: String,
+    },
+    /// Two settings that cannot go together.
+    #[error("config: {0}")]
+    Combination(String),
+}
+
+impl ConfigError {
+    pub(crate) fn invalid(key: &str, value: &Value, allowed: &str) -> Self {
+        ConfigError::Invalid {
+            key: key.to_owned(),
+            value: value.to_string(),
+            allowed: allowed.to_owned(),
+        }
+    }
+}
+
+/// `[http]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HttpConfig {
+    /// Where the server listens (`127.0.0.1:0` picks a free port).
+    pub listen: SocketAddr,
+    /// The HMI's static files (index.html and pkg/).
+    pub static_dir: PathBuf,
+    /// Origins besides the server's own that may open the telemetry WebSocket.
+    pub allowed_origins: Vec<String>,
+    /// Largest accepted request body, bytes.
+    pub max_body_bytes: usize,
+}
+
+/// Which robot link drives the cell.
+#[derive(Debug, Clone, PartialEq)]
+pub enum RobotDriver {
+    /// The simulated cell's arm.
+    Sim,
+    /// A KUKA controller over RSI.
+    KukaRsi(Box<RsiConfig>),
+}
+
+/// Which force/torque sensor drives the cell.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SensorDriver {
+    /// The simulated cell's sensor.
+    Sim,
+    /// An ATI Net F/T over RDT.
+    NetFt(Box<NetFtConfig>),
+}
+
+/// `[robot]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RobotConfig {
+    /// The robot description (geometry, limits), e.g. `config/robots/kr300_r2500_ultra.toml`.
+    pub model: PathBuf,
+    /// The link.
+    pub driver: RobotDriver,
+}
+
+/// `[sim]`: the simulated cell (used when a driver is `"sim"`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimSection {
+    /// Seed of the simulation's noise.
+    pub seed: u64,
+    /// Fixture mounted at start (a load file), if any.
+    pub fixture: Option<PathBuf>,
+    /// Payload mounted at start (a load file), if any.
+    pub payload: Option<PathBuf>,
+    /// The structure's face this far below the payload at the start pose, mm.
+    pub standoff_mm: f64,
+    /// Pace the simulation against the wall clock (false: as fast as possible, tests only).
+    pub realtime: bool,
+}
+
+/// `[cell]`: mounting, tool frame and supervision limits of the cell.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CellSection {
+    /// A name for logs and records.
+    pub name: String,
+    /// Sensor frame in the flange frame: translation mm, ABC deg (real cell; the simulation
+    /// has its own mounting).
+    pub flange_from_sensor_mm: [f64; 3],
+    /// See `flange_from_sensor_mm`.
+    pub flange_from_sensor_abc_deg: [f64; 3],
+    /// Tool frame in the sensor frame (paper eq. 7): translation mm.
+    pub sensor_from_tool_mm: [f64; 3],
+    /// Tool frame in the sensor frame: ABC deg.
+    pub sensor_from_tool_abc_deg: [f64; 3],
+    /// Gravity's direction in the robot base frame (normalised; floor mount `[0, 0, -1]`).
+    pub gravity_direction_in_base: [f64; 3],
+    /// Workspace box the TCP stays inside, lowest corner, mm (base frame).
+    pub workspace_min_mm: [f64; 3],
+    /// Workspace box, highest corner, mm.
+    pub workspace_max_mm: [f64; 3],
+    /// Joint limits narrowed by this on each side, deg.
+    pub joint_margin_deg: f64,
+    /// Above this Jacobian condition number the speed is scaled down.
+    pub singularity_slow_condition: f64,
+    /// At or above this only motion that lowers it is allowed.
+    pub singularity_hold_condition: f64,
+    /// SCHED_FIFO priority of the cell thread (0: normal scheduling).
+    pub realtime_priority: u8,
+    /// Lock the process memory.
+    pub lock_memory: bool,
+    /// Recording ring capacity, cycles.
+    pub recording_capacity: usize,
+}
+
+/// `[store]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StoreConfig {
+    /// The SQLite database file.
+    pub path: PathBuf,
+    /// Capacity of the writer's queue; a full queue is an integrity failure, never a drop.
+    pub queue_capacity: usize,
+}
+
+/// `[auth]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AuthConfig {
+    /// A session ends after this long without a request, s.
+    pub session_idle_timeout_s: u64,
+    /// A session ends this long after login at the latest, s.
+    pub session_lifetime_s: u64,
+    /// Failed logins per user name (and per client address) before the lockout.
+    pub login_max_failures: u32,
+    /// Lockout after too many failures, s.
+    pub login_lockout_s: u64,
+    /// Seed demonstration operator and supervisor accounts (simulated cell only).
+    pub demo_accounts: bool,
+}
+
+/// `[lease]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LeaseConfig {
+    /// Without any heartbeat for this long the lease is lost, ms.
+    pub timeout_ms: u64,
+}
+
+/// `[telemetry]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TelemetryConfig {
+    /// Most WebSocket clients at once.
+    pub max_clients: usize,
+    /// Rate at which the server samples the cell snapshot for all clients, Hz.
+    pub sample_rate_hz: f64,
+}
+
+/// The whole, validated configuration.
+#[derive(Debug, Clone)]
+pub struct Config {
+    /// `[http]`.
+    pub http: HttpConfig,
+    /// `[robot]`.
+    pub robot: RobotConfig,
+    /// `[sensor]`.
+    pub sensor: SensorDriver,
+    /// `[sim]`.
+    pub sim: SimSection,
+    /// `[cell]`.
+    pub cell: CellSection,
+    /// `[thresholds]`: the initial force-following settings (the store's latest win).
+    pub thresholds: Thresholds,
+    /// `[store]`.
+    pub store: StoreConfig,
+    /// `[auth]`.
+    pub auth: AuthConfig,
+    /// `[lease]`.
+    pub lease: LeaseConfig,
+    /// `[telemetry]`.
+    pub telemetry: TelemetryConfig,
+}
+
+impl Config {
+    /// Reads `path`, applies the process environment's overrides, validates.
+    pub fn load(path: &Path) -> Result<(Config, Vec<String>), ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+            path: path.to_owned(),
+            source,
+        })?;
+        Self::from_toml_with_env(&text, path, std::env::vars())
+    }
+
+    /// Parses `text` (named `path` in messages), applies `vars` as overrides, validates.
+    pub fn from_toml_with_env(
+        text: &str,
+        path: &Path,
+        vars: impl IntoIterator<Item = (String, String)>,
+    ) -> Result<(Config, Vec<String>), ConfigError> {
+        let mut doc: Table = toml::from_str(text).map_err(|e| ConfigError::Syntax {
+            path: path.to_owned(),
+            message: e.to_string(),
+        })?;
+        let overridden = env::apply(&mut doc, vars)?;
+        Ok((Self::from_table(doc)?, overridden))
+    }
+
+    /// True when either driver is real hardware.
+    pub fn has_real_drivers(&self) -> bool {
+        !matches!(self.robot.driver, RobotDriver::Sim) || !matches!(self.sensor, SensorDriver::Sim)
+    }
+
+    /// True when the whole cell is simulated.
+    pub fn is_simulated(&self) -> bool {
+        !self.has_real_drivers()
+    }
+
+    fn from_table(mut doc: Table) -> Result<Config, ConfigError> {
+        if let Some(section) = doc.keys().find(|k| !SECTIONS.contains(&k.as_str())) {
+            return Err(ConfigError::UnknownSection {
+                section: section.clone(),
+            });
+        }
+        let config = Config {
+            http: http(Section::take(&mut doc, "http")?)?,
+            robot: robot(Section::take(&mut doc, "robot")?)?,
+            sensor: sensor(Section::take(&mut doc, "sensor")?)?,
+            sim: sim(Section::take(&mut doc, "sim")?)?,
+            cell: cell(Section::take(&mut doc, "cell")?)?,
+            thresholds: thresholds(doc.remove("thresholds"))?,
+            store: store(Section::take(&mut doc, "store")?)?,
+            auth: auth(Section::take(&mut doc, "auth")?)?,
+            lease: lease(Section::take(&mut doc, "lease")?)?,
+            telemetry: telemetry(Section::take(&mut doc, "telemetry")?)?,
+        };
+        if config.auth.demo_accounts && config.has_real_drivers() {
+            return Err(ConfigError::Combination(
+                "auth.demo_accounts = true is refused with real drivers (robot.driver or sensor.driver \
+                 is not \"sim\"): real cells have personal accounts only"
+                    .into(),
+            ));
+        }
+        Ok(config)
+    }
+}
+
+fn http(mut s: Section) -> Result<HttpConfig, ConfigError> {
+    let listen = s.socket_addr("listen", Some("127.0.0.1:8080"))?;
+    let config = HttpConfig {
+        listen: listen.unwrap_or_else(|| SocketAddr::from(([127, 0, 0, 1], 8080))),
+        static_dir: s.path("static_dir", "static")?,
+        allowed_origins: s.strings("allowed_origins")?,
+        max_body_bytes: s.int("max_body_bytes", 64 * 1024, 1024, 16 * 1024 * 1024)? as usize,
+    };
+    s.finish()?;
+    Ok(config)
+}
+
+fn robot(mut s: Section) -> Result<RobotConfig, ConfigError> {
+    let driver = s.choice("driver", "sim", &["sim", "kuka-rsi"])?;
+    let model = s.path("model", "config/robots/kr300_r2500_ultra.toml")?;
+    let driver = if driver == "sim" {
+        s.finish()?;
+        RobotDriver::Sim
+    } else {
+        let listen = s
+            .socket_addr("listen", None)?
+            .ok_or_else(|| ConfigError::Invalid {
+                key: "robot.listen".into(),
+                value: "(missing)".into(),
+                allowed:
+                    "the IP:port the KUKA controller sends <Rob> to, e.g. \"192.168.10.1:59152\""
+                        .into(),
+            })?;
+        let cycle_ms = s.int("cycle_ms", 4, 4, 12)?;
+        if cycle_ms != 4 && cycle_ms != 12 {
+            return Err(ConfigError::invalid(
+                "robot.cycle_ms",
+                &Value::Integer(cycle_ms),
+                "4 (#IPO_FAST) or 12 (#IPO)",
+            ));
+        }
+        let mut rest = s.rest();
+        rest.insert("listen_address".into(), Value::String(listen.to_string()));
+        rest.insert("cycle_ms".into(), Value::Integer(cycle_ms));
+        let rsi: RsiConfig = rest
+            .try_into()
+            .map_err(|e: toml::de::Error| ConfigError::Driver {
+                section: "robot",
+                driver: "kuka-rsi".into(),
+                message: e.message().to_owned(),
+            })?;
+        RobotDriver::KukaRsi(Box::new(rsi))
+    };
+    Ok(RobotConfig { model, driver })
+}
+
+fn sensor(mut s: Section) -> Result<SensorDriver, ConfigError> {
+    let driver = s.choice("driver", "sim", &["sim", "netft"])?;
+    if driver == "sim" {
+        s.finish()?;
+        return Ok(SensorDriver::Sim);
+    }
+    let rest = s.rest();
+    if !rest.contains_key("address") {
+        return Err(ConfigError::Invalid {
+            key: "sensor.address".into(),
+            value: "(missing)".into(),
+            allowed: "the sensor's RDT IP:port, e.g. \"192.168.1.1:49152\"".into(),
+        });
+    }
+    let netft: NetFtConfig = rest
+        .try_into()
+        .map_err(|e: toml::de::Error| ConfigError::Driver {
+            section: "sensor",
+            driver: "netft".into(),
+            message: e.message().to_owned(),
+        })?;
+    Ok(SensorDriver::NetFt(Box::new(netft)))
+}
+
+fn optional_path(s: &mut Section, key: &str) -> Result<Option<PathBuf>, ConfigError> {
+    let text = s.string(key, "")?;
+    Ok((!text.is_empty()).then(|| PathBuf::from(text)))
+}
+
+fn sim(mut s: Section) -> Result<SimSection, ConfigError> {
+    let config = SimSection {
+        seed: s.int("seed", 1, 0, i64::MAX)? as u64,
+        fixture: optional_path(&mut s, "fixture")?,
+        payload: optional_path(&mut s, "payload")?,
+        standoff_mm: s.float("standoff_mm", 150.0, 0.0, 2000.0)?,
+        realtime: s.boolean("realtime", true)?,
+    };
+    s.finish()?;
+    Ok(config)
+}
+
+fn cell(mut s: Section) -> Result<CellSection, ConfigError> {
+    let config = CellSection {
+        name: s.string("name", "cell-1")?,
+        flange_from_sensor_mm: s.vec3(
+            "flange_from_sensor_mm",
+            [0.0, 0.0, 55.9],
+            -1000.0,
+            1000.0,
+        )?,
+        flange_from_sensor_abc_deg: s.vec3(
+            "flange_from_sensor_abc_deg",
+            [0.0; 3],
+            -360.0,
+            360.0,
+        )?,
+        sensor_from_tool_mm: s.vec3("sensor_from_tool_mm", [0.0; 3], -3000.0, 3000.0)?,
+        sensor_from_tool_abc_deg: s.vec3("sensor_from_tool_abc_deg", [0.0; 3], -360.0, 360.0)?,
+        gravity_direction_in_base: s.vec3(
+            "gravity_direction_in_base",
+            [0.0, 0.0, -1.0],
+            -1.0,
+            1.0,
+        )?,
+        workspace_min_mm: s.vec3(
+            "workspace_min_mm",
+            [-3000.0, -3000.0, -500.0],
+            -10_000.0,
+            10_000.0,
+        )?,
+        workspace_max_mm: s.vec3(
+            "workspace_max_mm",
+            [3000.0, 3000.0, 3500.0],
+            -10_000.0,
+            10_000.0,
+        )?,
+        joint_margin_deg: s.float("joint_margin_deg", 2.0, 0.0, 20.0)?,
+        singularity_slow_condition: s.float("singularity_slow_condition", 17.0, 1.0, 1e6)?,
+        singularity_hold_condition: s.float("singularity_hold_condition", 30.0, 1.0, 1e6)?,
+        realtime_priority: s.int("realtime_priority", 0, 0, 99)? as u8,
+        lock_memory: s.boolean("lock_memory", false)?,
+        recording_capacity: s.int("recording_capacity", 16_384, 256, 1 << 22)? as usize,
+    };
+    s.finish()?;
+    let g = config.gravity_direction_in_base;
+    if (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt() < 0.5 {
+        return Err(ConfigError::Invalid {
+            key: "cell.gravity_direction_in_base".into(),
+            value: format!("{g:?}"),
+            allowed: "a direction of length about 1 (it is normalised), e.g. [0, 0, -1]".into(),
+        });
+    }
+    for i in 0..3 {
+        if config.workspace_min_mm[i] >= config.workspace_max_mm[i] {
+            return Err(ConfigError::Combination(format!(
+                "cell.workspace_min_mm {:?} must be below cell.workspace_max_mm {:?} on every axis",
+                config.workspace_min_mm, config.workspace_max_mm
+            )));
+        }
+    }
+    if config.singularity_slow_condition >= config.singularity_hold_condition {
+        return Err(ConfigError::Combination(format!(
+            "cell.singularity_slow_condition ({}) must be below cell.singularity_hold_condition ({})",
+            config.singularity_slow_condition, config.singularity_hold_condition
+        )));
+    }
+    Ok(config)
+}
+
+fn thresholds(value: Option<Value>) -> Result<Thresholds, ConfigError> {
+    let thresholds: Thresholds = match value {
+        None => Thresholds::default(),
+        Some(value) => value
+            .try_into()
+            .map_err(|e: toml::de::Error| ConfigError::Invalid {
+                key: "thresholds".into(),
+                value: "(table)".into(),
+                allowed: e.message().to_owned(),
+            })?,
+    };
+    thresholds.validate().map_err(|e| ConfigError::Invalid {
+        key: "thresholds".into(),
+        value: "(table)".into(),
+        allowed: e.to_string(),
+    })?;
+    Ok(thresholds)
+}
+
+fn store(mut s: Section) -> Result<StoreConfig, ConfigError> {
+    let config = StoreConfig {
+        path: s.path("path", "featherlift.db")?,
+        queue_capacity: s.int("queue_capacity", 256, 8, 65_536)? as usize,
+    };
+    s.finish()?;
+    Ok(config)
+}
+
+fn auth(mut s: Section) -> Result<AuthConfig, ConfigError> {
+    let config = AuthConfig {
+        session_idle_timeout_s: s.int("session_idle_timeout_s", 900, 10, 86_400)? as u64,
+        session_lifetime_s: s.int("session_lifetime_s", 12 * 3600, 60, 7 * 86_400)? as u64,
+        login_max_failures: s.int("login_max_failures", 5, 1, 100)? as u32,
+        login_lockout_s: s.int("login_lockout_s", 60, 1, 86_400)? as u64,
+        demo_accounts: s.boolean("demo_accounts", false)?,
+    };
+    s.finish()?;
+    Ok(config)
+}
+
+fn lease(mut s: Section) -> Result<LeaseConfig, ConfigError> {
+    let config = LeaseConfig {
+        timeout_ms: s.int("timeout_ms", 2000, 250, 60_000)? as u64,
+    };
+    s.finish()?;
+    Ok(config)
+}
+
+fn telemetry(mut s: Section) -> Result<TelemetryConfig, ConfigError> {
+    let config = TelemetryConfig {
+        max_clients: s.int("max_clients", 256, 1, 10_000)? as usize,
+        sample_rate_hz: s.float("sample_rate_hz", 60.0, 1.0, 250.0)?,
+    };
+    s.finish()?;
+    Ok(config)
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,129 @@
+//! The shipped configurations load; bad values are refused with key, value and what is allowed.
+
+use super::*;
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn load_file(name: &str, vars: &[(&str, &str)]) -> Result<Config, ConfigError> {
+    let path = root().join("config").join(name);
+    let text = std::fs::read_to_string(&path).unwrap();
+    let vars: Vec<(String, String)> = vars
+        .iter()
+        .map(|(a, b)| (a.to_string(), b.to_string()))
+        .collect();
+    Config::from_toml_with_env(&text, &path, vars).map(|(c, _)| c)
+}
+
+fn parse(text: &str) -> Result<Config, ConfigError> {
+    Config::from_toml_with_env(text, Path::new("test.toml"), Vec::new()).map(|(c, _)| c)
+}
+
+#[test]
+fn the_default_config_is_the_simulated_cell_on_port_8080() {
+    let config = load_file("default.toml", &[]).unwrap();
+    assert!(config.is_simulated());
+    assert_eq!(config.http.listen, "127.0.0.1:8080".parse().unwrap());
+    assert_eq!(config.thresholds.force_min_n, 10.0);
+    assert_eq!(config.thresholds.force_max_n, 30.0);
+    assert!(config.auth.demo_accounts);
+}
+
+#[test]
+fn the_real_cell_example_builds_both_driver_configs() {
+    let config = load_file("kuka-rsi.toml", &[]).unwrap();
+    let RobotDriver::KukaRsi(rsi) = &config.robot.driver else {
+        panic!("not RSI")
+    };
+    assert_eq!(rsi.cycle_ms, 4);
+    assert_eq!(rsi.listen_address, "192.168.10.1:59152".parse().unwrap());
+    let SensorDriver::NetFt(netft) = &config.sensor else {
+        panic!("not Net F/T")
+    };
+    assert_eq!(netft.address, "192.168.1.1:49152".parse().unwrap());
+    assert!(!config.auth.demo_accounts);
+}
+
+#[test]
+fn environment_overrides_reach_every_section() {
+    let config = load_file(
+        "default.toml",
+        &[
+            ("FEATHERLIFT_HTTP_LISTEN", "127.0.0.1:0"),
+            ("FEATHERLIFT_STORE_PATH", "/tmp/elsewhere.db"),
+            ("FEATHERLIFT_LEASE_TIMEOUT_MS", "1500"),
+            ("FEATHERLIFT_AUTH_DEMO_ACCOUNTS", "false"),
+            ("FEATHERLIFT_ROBOT_DRIVER", "kuka-rsi"),
+            ("FEATHERLIFT_ROBOT_LISTEN", "127.0.0.1:59152"),
+            ("FEATHERLIFT_SENSOR_DRIVER", "netft"),
+            ("FEATHERLIFT_SENSOR_ADDRESS", "127.0.0.1:49152"),
+        ],
+    )
+    .unwrap();
+    assert_eq!(config.http.listen.port(), 0);
+    assert_eq!(config.store.path, PathBuf::from("/tmp/elsewhere.db"));
+    assert_eq!(config.lease.timeout_ms, 1500);
+    assert!(config.has_real_drivers());
+}
+
+#[test]
+fn real_drivers_refuse_demo_accounts() {
+    let err = load_file(
+        "default.toml",
+        &[
+            ("FEATHERLIFT_SENSOR_DRIVER", "netft"),
+            ("FEATHERLIFT_SENSOR_ADDRESS", "127.0.0.1:49152"),
+        ],
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(err.contains("demo_accounts"), "{err}");
+}
+
+#[test]
+fn bad_values_name_key_value_and_what_is_allowed() {
+    let cases = [
+        (
+            "[http]\nlisten = \"localhost\"",
+            ["http.listen", "localhost", "IP:port"],
+        ),
+        (
+            "[robot]\ndriver = \"fanuc\"",
+            ["robot.driver", "fanuc", "\"kuka-rsi\""],
+        ),
+        (
+            "[lease]\ntimeout_ms = 5",
+            ["lease.timeout_ms", "5", "250..=60000"],
+        ),
+        (
+            "[telemetry]\nsample_rate_hz = nan",
+            ["telemetry.sample_rate_hz", "NaN", "finite"],
+        ),
+        (
+            "[http]\nlisten_port = 1",
+            ["http.listen_port", "unknown", ""],
+        ),
+        (
+            "[thresholds]\nforce_min_n = 40.0",
+            ["thresholds", "force_min_n", "force_max_n"],
+        ),
+        (
+            "[robot]\ndriver = \"kuka-rsi\"\nlisten = \"1.2.3.4:5\"\ncycle_ms = 8",
+            ["robot.cycle_ms", "8", "12"],
+        ),
+    ];
+    for (text, needles) in cases {
+        let err = parse(text).unwrap_err().to_string().to_lowercase();
+        for needle in needles {
+            assert!(
+                err.contains(&needle.to_lowercase()),
+                "{text:?}: {err:?} lacks {needle:?}"
+            );
+        }
+    }
+    assert!(matches!(
+        parse("[htp]\nx = 1"),
+        Err(ConfigError::UnknownSection { .. })
+    ));
+}

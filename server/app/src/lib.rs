@@ -1,0 +1,2 @@
+//! # featherlift (the server)
+pub mod config;
