@@ -1,6 +1,150 @@
 //! `featherlift-emulator`: plays the KUKA controller (RSI) and the ATI Net F/T box on loopback.
+//!
+//! ```text
+//! featherlift-emulator [--config emulator.toml] [--rsi-target 127.0.0.1:59152] [--cycle-ms 4]
+//!                      [--netft-rdt 127.0.0.1:49152] [--netft-tcp 127.0.0.1:49151]
+//!                      [--netft-http 127.0.0.1:8080] [--no-kuka] [--no-netft]
+//! ```
+//! The TOML file has optional `[kuka]` (a `KukaEmulatorConfig`, `target` required) and `[netft]`
+//! (a `NetFtEmulatorConfig`) tables; flags override it. The arm starts at the KUKA home
+//! `{A1 0, A2 -90, A3 90, A4 0, A5 90, A6 0}`; the sensor feels no load (bias it in the product).
+//! Runs until the RSI session breaks off or Ctrl-C.
 
-fn main() {
-    eprintln!("featherlift-emulator: not built yet");
-    std::process::exit(2);
+use anyhow::{Context, Result, bail};
+use featherlift_core::Wrench;
+use featherlift_emulator::kuka::{KukaEmulator, KukaEmulatorConfig, ServoPlant};
+use featherlift_emulator::netft::{ConstantWrench, NetFtEmulator, NetFtEmulatorConfig};
+use serde::Deserialize;
+use std::net::SocketAddr;
+use std::time::Duration;
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FileConfig {
+    kuka: Option<KukaEmulatorConfig>,
+    netft: Option<NetFtEmulatorConfig>,
+}
+
+const HOME_DEG: [f64; 6] = [0.0, -90.0, 90.0, 0.0, 90.0, 0.0];
+
+fn addr(value: Option<String>, flag: &str) -> Result<SocketAddr> {
+    let value = value.with_context(|| format!("{flag} needs an address"))?;
+    value
+        .parse()
+        .with_context(|| format!("{flag} {value:?} is not host:port"))
+}
+
+fn parse_args() -> Result<(Option<KukaEmulatorConfig>, Option<NetFtEmulatorConfig>)> {
+    let mut file = FileConfig::default();
+    let mut kuka_target = None;
+    let mut cycle_ms = None;
+    let mut netft = NetFtEmulatorConfig::default();
+    let (mut no_kuka, mut no_netft, mut netft_flags) = (false, false, false);
+    let mut args = std::env::args().skip(1);
+    while let Some(arg) = args.next() {
+        match arg.as_str() {
+            "--config" => {
+                let path = args.next().context("--config needs a path")?;
+                let text =
+                    std::fs::read_to_string(&path).with_context(|| format!("reading {path}"))?;
+                file = toml::from_str(&text).with_context(|| format!("parsing {path}"))?;
+            }
+            "--rsi-target" => kuka_target = Some(addr(args.next(), "--rsi-target")?),
+            "--cycle-ms" => {
+                cycle_ms = Some(
+                    args.next()
+                        .context("--cycle-ms needs 4 or 12")?
+                        .parse::<u64>()?,
+                )
+            }
+            "--netft-rdt" => {
+                (netft.rdt_bind, netft_flags) = (addr(args.next(), "--netft-rdt")?, true)
+            }
+            "--netft-tcp" => {
+                (netft.tcp_bind, netft_flags) = (Some(addr(args.next(), "--netft-tcp")?), true)
+            }
+            "--netft-http" => {
+                (netft.http_bind, netft_flags) = (Some(addr(args.next(), "--netft-http")?), true)
+            }
+            "--no-kuka" => no_kuka = true,
+            "--no-netft" => no_netft = true,
+            "-h" | "--help" => {
+                println!("{}", include_str!("usage.txt"));
+                std::process::exit(0);
+            }
+            other => bail!("unknown argument {other:?} (try --help)"),
+        }
+    }
+    let mut kuka = file
+        .kuka
+        .or_else(|| kuka_target.map(KukaEmulatorConfig::new));
+    if let (Some(k), Some(t)) = (kuka.as_mut(), kuka_target) {
+        k.target = t;
+    }
+    if let (Some(k), Some(c)) = (kuka.as_mut(), cycle_ms) {
+        k.cycle_ms = c;
+    }
+    if let Some(k) = &kuka
+        && k.cycle_ms != 4
+        && k.cycle_ms != 12
+    {
+        bail!(
+            "cycle_ms is {}, the controller runs 4 (#IPO_FAST) or 12 (#IPO)",
+            k.cycle_ms
+        );
+    }
+    let netft = match file.netft {
+        Some(n) if !netft_flags => Some(n),
+        _ => Some(netft),
+    };
+    Ok((kuka.filter(|_| !no_kuka), netft.filter(|_| !no_netft)))
+}
+
+fn main() -> Result<()> {
+    let (kuka, netft) = parse_args()?;
+    let sensor = match netft {
+        Some(config) => {
+            let box_ = NetFtEmulator::spawn(config, Box::new(ConstantWrench(Wrench::ZERO)))
+                .context("starting the Net F/T emulator")?;
+            println!(
+                "netft: RDT on udp {}, READCALINFO on tcp {:?}, netftapi2.xml on http {:?}",
+                box_.rdt_addr(),
+                box_.tcp_addr(),
+                box_.http_addr()
+            );
+            Some(box_)
+        }
+        None => None,
+    };
+    let Some(config) = kuka else {
+        println!(
+            "kuka: off (give --rsi-target or a [kuka] table); serving the sensor until killed"
+        );
+        loop {
+            std::thread::sleep(Duration::from_secs(3600));
+        }
+    };
+    let target = config.target;
+    let robot = KukaEmulator::spawn(config, Box::new(ServoPlant::new(HOME_DEG, 0.008)))
+        .context("starting the KUKA emulator")?;
+    println!(
+        "kuka: sending <Rob> from udp {} to {target}",
+        robot.local_addr()
+    );
+    loop {
+        if let Some(outcome) = robot.wait(Duration::from_secs(5)) {
+            let stats = robot.stats();
+            println!(
+                "kuka: session ended: {outcome:?}; {} cycles, {} late",
+                stats.cycles, stats.late
+            );
+            drop(sensor);
+            return Ok(());
+        }
+        let s = robot.stats();
+        println!(
+            "kuka: {} cycles, {} on time, {} late",
+            s.cycles, s.replies_on_time, s.late
+        );
+    }
 }

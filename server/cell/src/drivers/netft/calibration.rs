@@ -126,7 +126,11 @@ pub fn parse_netftapi2(xml: &str) -> Result<CountsPerUnit, String> {
     for token in xmlparser::Tokenizer::from(xml) {
         match token.map_err(|e| format!("not well-formed XML: {e}"))? {
             xmlparser::Token::ElementStart { local, .. } => current = Some(local.as_str()),
-            xmlparser::Token::ElementEnd { .. } => {}
+            xmlparser::Token::ElementEnd {
+                end: xmlparser::ElementEnd::Open,
+                ..
+            } => {}
+            xmlparser::Token::ElementEnd { .. } => current = None,
             xmlparser::Token::Text { text } => {
                 let value = text.as_str().trim();
                 match current {

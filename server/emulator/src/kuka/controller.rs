@@ -1,0 +1,366 @@
+//! The emulated controller's cycle, on its own thread.
+//!
+//! Every cycle (4 or 12 ms, deadline-scheduled): apply the correction held from the last on-time
+//! reply (HOLDON=1: a late cycle repeats it, which in relative mode keeps adding the increment),
+//! check AXISCORRMON/POSCORRMON (break off), clamp like AXISCORR/POSCORR (silently), move the
+//! plant, send `<Rob>` from the ephemeral socket (through the fault knobs), then wait until the
+//! next cycle for a `<Sen>` whose IPOC matches. No match in time is a late reply; `Timeout` late
+//! replies (consecutive by default) break off with RSITimeout, like KSS29002. A `Stop` of 1
+//! ends the session.
+
+use super::config::{KukaEmulatorConfig, LateCounting};
+use super::plant::RobotPlant;
+use super::stats::{BreakOff, KukaStats};
+use crate::faults::{FaultRng, PacketFate};
+use featherlift_cell::drivers::rsi::codec::{RobStyle, SenLayout, decode_sen, encode_rob};
+use featherlift_cell::drivers::rsi::{CorrectionMode, CorrectionSpace, RobFrame};
+use featherlift_core::frames::KukaFrame;
+use std::io;
+use std::net::UdpSocket;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+/// State shared between the controller thread and its handle.
+#[derive(Debug, Default)]
+pub(crate) struct Shared {
+    pub(crate) stats: Mutex<KukaStats>,
+    pub(crate) shutdown: AtomicBool,
+}
+
+impl Shared {
+    pub(crate) fn update(&self, f: impl FnOnce(&mut KukaStats)) {
+        if let Ok(mut s) = self.stats.lock() {
+            f(&mut s);
+        }
+    }
+}
+
+/// The running controller.
+pub(crate) struct Controller {
+    config: KukaEmulatorConfig,
+    socket: UdpSocket,
+    plant: Box<dyn RobotPlant>,
+    shared: Arc<Shared>,
+    rng: FaultRng,
+    setpoint_deg: [f64; 6],
+    setpoint_pose: Option<KukaFrame>,
+    measured_deg: [f64; 6],
+    held: [f64; 6],
+    total: [f64; 6],
+    ipoc: u64,
+    late_consecutive: u64,
+    late_total: u64,
+    send_buf: Vec<u8>,
+    reorder_buf: Option<Vec<u8>>,
+    recv_buf: Vec<u8>,
+}
+
+fn clamp6(v: &[f64; 6], lo: &[f64; 6], hi: &[f64; 6]) -> ([f64; 6], bool) {
+    let out: [f64; 6] = std::array::from_fn(|i| v[i].clamp(lo[i], hi[i]));
+    (out, out != *v)
+}
+
+impl Controller {
+    pub(crate) fn new(
+        config: KukaEmulatorConfig,
+        socket: UdpSocket,
+        plant: Box<dyn RobotPlant>,
+        shared: Arc<Shared>,
+    ) -> Self {
+        let setpoint_deg = plant.setpoint_axes_deg();
+        let setpoint_pose = plant.pose(&setpoint_deg);
+        Self {
+            rng: FaultRng::new(config.faults.packets.seed),
+            ipoc: config.ipoc_start,
+            config,
+            socket,
+            plant,
+            shared,
+            setpoint_deg,
+            setpoint_pose,
+            measured_deg: setpoint_deg,
+            held: [0.0; 6],
+            total: [0.0; 6],
+            late_consecutive: 0,
+            late_total: 0,
+            send_buf: vec![0u8; 4096],
+            reorder_buf: None,
+            recv_buf: vec![0u8; 65_536],
+        }
+    }
+
+    /// Runs until break-off, stop, `max_cycles` or shutdown.
+    pub(crate) fn run(mut self) {
+        let outcome = self.cycles();
+        self.shared.update(|s| s.outcome = Some(outcome));
+    }
+
+    fn cycles(&mut self) -> BreakOff {
+        let cycle = Duration::from_millis(self.config.cycle_ms);
+        if self.config.empty_first_frame
+            && let Err(e) = self
+                .socket
+                .send_to(b"<Rob Type=\"KUKA\"></Rob>", self.config.target)
+        {
+            return BreakOff::Socket {
+                reason: e.to_string(),
+            };
+        }
+        let mut next = Instant::now();
+        let mut count = 0u64;
+        loop {
+            if self.shared.shutdown.load(Ordering::Relaxed) {
+                return BreakOff::Shutdown;
+            }
+            if self.config.max_cycles.is_some_and(|m| count >= m) {
+                return BreakOff::Finished;
+            }
+            count += 1;
+            let cycle_start = next;
+            next += cycle;
+            if let Err(outcome) = self.apply_correction(cycle.as_secs_f64()) {
+                return outcome;
+            }
+            let sent_at = match self.send_cycle(cycle_start) {
+                Ok(t) => t,
+                Err(e) => {
+                    return BreakOff::Socket {
+                        reason: e.to_string(),
+                    };
+                }
+            };
+            match self.await_reply(sent_at, next) {
+                Ok(Some(outcome)) => return outcome,
+                Ok(None) => {}
+                Err(e) => {
+                    return BreakOff::Socket {
+                        reason: e.to_string(),
+                    };
+                }
+            }
+            if let Some(outcome) = self.check_timeout() {
+                return outcome;
+            }
+            self.ipoc += self.config.step();
+            let now = Instant::now();
+            if now > next + cycle {
+                next = now;
+            }
+        }
+    }
+
+    /// Integrates the held correction, monitors, clamps and moves the plant.
+    fn apply_correction(&mut self, dt_s: f64) -> Result<(), BreakOff> {
+        let requested: [f64; 6] = match self.config.correction_mode {
+            CorrectionMode::Absolute => self.held,
+            CorrectionMode::Relative => std::array::from_fn(|i| self.total[i] + self.held[i]),
+        };
+        let (applied, clamped) = match self.config.correction_space {
+            CorrectionSpace::Joint => {
+                let c = &self.config;
+                if let Some(axis) = (0..6).find(|&i| requested[i].abs() > c.axis_monitor_deg[i]) {
+                    return Err(BreakOff::AxisCorrMon {
+                        axis: axis + 1,
+                        requested_deg: requested[axis],
+                    });
+                }
+                clamp6(&requested, &c.axis_lower_deg, &c.axis_upper_deg)
+            }
+            CorrectionSpace::Cartesian => {
+                let c = &self.config;
+                let trans =
+                    (requested[0].powi(2) + requested[1].powi(2) + requested[2].powi(2)).sqrt();
+                let rot = requested[3..].iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                if trans > c.pos_monitor[0] || rot > c.pos_monitor[1] {
+                    return Err(BreakOff::PosCorrMon {
+                        translation_mm: trans,
+                        rotation_deg: rot,
+                    });
+                }
+                let (p, r) = (c.pos_limit_mm, c.rot_limit_deg);
+                clamp6(&requested, &[-p, -p, -p, -r, -r, -r], &[p, p, p, r, r, r])
+            }
+        };
+        self.total = applied;
+        let commanded: [f64; 6] = match self.config.correction_space {
+            CorrectionSpace::Joint => std::array::from_fn(|i| self.setpoint_deg[i] + applied[i]),
+            CorrectionSpace::Cartesian => self.setpoint_deg,
+        };
+        let measured = self.plant.step(&commanded, dt_s);
+        self.measured_deg = measured;
+        self.shared.update(|s| {
+            s.cycles += 1;
+            s.clamped_cycles += u64::from(clamped);
+            s.applied_correction = applied;
+            s.measured_axes_deg = measured;
+        });
+        Ok(())
+    }
+
+    fn frame(&self) -> RobFrame {
+        let measured = self.measured_deg;
+        let (measured_pose, setpoint_pose) = match self.config.correction_space {
+            CorrectionSpace::Joint => (self.plant.pose(&measured), self.setpoint_pose),
+            CorrectionSpace::Cartesian => {
+                let sol = self.setpoint_pose.unwrap_or_default();
+                (Some(corrected_pose(&sol, &self.total)), Some(sol))
+            }
+        };
+        let delay = match self.config.late_counting {
+            LateCounting::Consecutive => self.late_consecutive,
+            LateCounting::Cumulative => self.late_total,
+        };
+        RobFrame {
+            ipoc: self.ipoc,
+            measured_pose,
+            setpoint_pose,
+            measured_axes_deg: Some(measured),
+            setpoint_axes_deg: Some(self.setpoint_deg),
+            delay: Some(delay),
+        }
+    }
+
+    /// Encodes and sends this cycle's `<Rob>` through the fault knobs; returns when it was sent.
+    fn send_cycle(&mut self, cycle_start: Instant) -> io::Result<Instant> {
+        let faults = self.config.faults;
+        let mut frame = self.frame();
+        let stale = self.rng.hit(faults.stale_ipoc_percent);
+        if stale {
+            frame.ipoc = self.ipoc.saturating_sub(2 * self.config.step());
+        }
+        let style = RobStyle {
+            decimals: self.config.precision,
+            upper_case_type: self.config.simulator_style,
+            pretty: self.config.simulator_style,
+        };
+        let len = encode_rob(&frame, &style, &mut self.send_buf)
+            .map_err(|e| io::Error::new(io::ErrorKind::InvalidData, e))?;
+        let jitter = faults.jitter_us as f64 * self.rng.symmetric();
+        let delay_us = (faults.delay_us as f64 + jitter).max(0.0);
+        let send_at = cycle_start + Duration::from_micros(delay_us as u64);
+        if let Some(wait) = send_at.checked_duration_since(Instant::now()) {
+            std::thread::sleep(wait);
+        }
+        let fate = faults.packets.draw(&mut self.rng);
+        let target = self.config.target;
+        let datagram = &self.send_buf[..len];
+        let mut held_back = false;
+        match fate {
+            PacketFate::Lose => {}
+            PacketFate::Reorder if self.reorder_buf.is_none() => {
+                self.reorder_buf = Some(datagram.to_vec());
+                held_back = true;
+            }
+            PacketFate::Duplicate => {
+                self.socket.send_to(datagram, target)?;
+                self.socket.send_to(datagram, target)?;
+            }
+            PacketFate::Send | PacketFate::Reorder => {
+                self.socket.send_to(datagram, target)?;
+            }
+        }
+        let sent_at = Instant::now();
+        if !held_back && let Some(old) = self.reorder_buf.take() {
+            self.socket.send_to(&old, target)?;
+        }
+        self.shared.update(|s| {
+            s.sent += u64::from(fate != PacketFate::Lose && !held_back);
+            s.lost += u64::from(fate == PacketFate::Lose);
+            s.duplicated += u64::from(fate == PacketFate::Duplicate);
+            s.reordered += u64::from(held_back);
+            s.stale_sent += u64::from(stale && fate != PacketFate::Lose);
+        });
+        Ok(sent_at)
+    }
+
+    /// Waits until `deadline` for the reply to this cycle. `Some` ends the session.
+    fn await_reply(&mut self, sent_at: Instant, deadline: Instant) -> io::Result<Option<BreakOff>> {
+        let layout = SenLayout {
+            tags: &self.config.tags,
+            space: self.config.correction_space,
+            decimals: 0,
+        };
+        let mut answered = false;
+        while let Some(remaining) = deadline
+            .checked_duration_since(Instant::now())
+            .filter(|d| !d.is_zero())
+        {
+            self.socket.set_read_timeout(Some(remaining))?;
+            let len = match self.socket.recv_from(&mut self.recv_buf) {
+                Ok((len, _)) => len,
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut
+                    ) =>
+                {
+                    break;
+                }
+                // ICMP port unreachable: nobody listens yet; that cycle is simply late.
+                Err(e) if e.kind() == io::ErrorKind::ConnectionRefused => continue,
+                Err(e) => return Err(e),
+            };
+            let received_at = Instant::now();
+            let reply = match decode_sen(&self.recv_buf[..len], &layout) {
+                Ok(r) => r,
+                Err(_) => {
+                    self.shared.update(|s| s.malformed_replies += 1);
+                    continue;
+                }
+            };
+            if answered || reply.ipoc != self.ipoc {
+                self.shared.update(|s| s.stale_replies += 1);
+                continue;
+            }
+            answered = true;
+            if let Some(c) = reply.correction {
+                self.held = c;
+            }
+            let latency = received_at.duration_since(sent_at).as_nanos() as u64;
+            let stop = reply.stop == Some(true);
+            self.shared.update(|s| {
+                s.replies_on_time += 1;
+                s.latency.record(latency);
+                s.last_correction = self.held;
+            });
+            if stop {
+                return Ok(Some(BreakOff::Stopped));
+            }
+        }
+        if answered {
+            self.late_consecutive = 0;
+        } else {
+            self.late_consecutive += 1;
+            self.late_total += 1;
+            let consecutive = self.late_consecutive;
+            self.shared.update(|s| {
+                s.late += 1;
+                s.max_late_consecutive = s.max_late_consecutive.max(consecutive);
+            });
+        }
+        Ok(None)
+    }
+
+    fn check_timeout(&self) -> Option<BreakOff> {
+        let count = match self.config.late_counting {
+            LateCounting::Consecutive => self.late_consecutive,
+            LateCounting::Cumulative => self.late_total,
+        };
+        (count >= u64::from(self.config.timeout_cycles)).then_some(BreakOff::RsiTimeout {
+            late_replies: count,
+        })
+    }
+}
+
+/// `RSol` moved by a Cartesian correction: translation added, rotation applied in the base frame.
+fn corrected_pose(sol: &KukaFrame, correction: &[f64; 6]) -> KukaFrame {
+    let base = sol.to_isometry();
+    let rotation =
+        featherlift_core::rotation_from_abc_deg(correction[3], correction[4], correction[5]);
+    let mut pose = base;
+    pose.rotation = rotation * base.rotation;
+    pose.translation.vector +=
+        nalgebra::Vector3::new(correction[0], correction[1], correction[2]) * 1e-3;
+    KukaFrame::from_isometry(&pose)
+}

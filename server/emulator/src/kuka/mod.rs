@@ -1,0 +1,101 @@
+//! The emulated KUKA controller (RSI side): [`KukaEmulator::spawn`] starts its cycle thread,
+//! which sends `<Rob>` from an ephemeral UDP port to the configured address every cycle and
+//! integrates the `<Sen>` replies (see [`controller`] for the semantics).
+
+mod config;
+mod controller;
+pub mod plant;
+mod stats;
+
+pub use config::{KukaEmulatorConfig, LateCounting, RsiFaults};
+pub use plant::{RobotPlant, ServoPlant};
+pub use stats::{BreakOff, KukaStats};
+
+use controller::{Controller, Shared};
+use std::net::{SocketAddr, UdpSocket};
+use std::sync::Arc;
+use std::sync::atomic::Ordering;
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+/// A running emulated controller.
+#[derive(Debug)]
+pub struct KukaEmulator {
+    local_addr: SocketAddr,
+    shared: Arc<Shared>,
+    thread: Option<JoinHandle<()>>,
+}
+
+impl KukaEmulator {
+    /// Binds the controller's socket and starts sending to `config.target`.
+    pub fn spawn(config: KukaEmulatorConfig, plant: Box<dyn RobotPlant>) -> std::io::Result<Self> {
+        let socket = UdpSocket::bind(config.bind)?;
+        let local_addr = socket.local_addr()?;
+        let shared = Arc::new(Shared::default());
+        let controller = Controller::new(config, socket, plant, Arc::clone(&shared));
+        let thread = std::thread::Builder::new()
+            .name("kuka-emulator".to_owned())
+            .spawn(move || controller.run())?;
+        Ok(Self {
+            local_addr,
+            shared,
+            thread: Some(thread),
+        })
+    }
+
+    /// The controller's (ephemeral) source address.
+    pub fn local_addr(&self) -> SocketAddr {
+        self.local_addr
+    }
+
+    /// A copy of the counters now.
+    pub fn stats(&self) -> KukaStats {
+        self.shared
+            .stats
+            .lock()
+            .map(|s| s.clone())
+            .unwrap_or_default()
+    }
+
+    /// Why the session ended, if it has.
+    pub fn outcome(&self) -> Option<BreakOff> {
+        self.shared
+            .stats
+            .lock()
+            .ok()
+            .and_then(|s| s.outcome.clone())
+    }
+
+    /// Waits up to `timeout` for the session to end.
+    pub fn wait(&self, timeout: Duration) -> Option<BreakOff> {
+        let end = Instant::now() + timeout;
+        loop {
+            if let Some(outcome) = self.outcome() {
+                return Some(outcome);
+            }
+            if Instant::now() >= end {
+                return None;
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+    }
+
+    /// Stops the controller and returns its final counters.
+    pub fn shutdown(mut self) -> KukaStats {
+        self.stop_thread();
+        self.stats()
+    }
+
+    fn stop_thread(&mut self) {
+        self.shared.shutdown.store(true, Ordering::Relaxed);
+        if let Some(thread) = self.thread.take() {
+            let _ = thread.join();
+        }
+    }
+}
+
+impl Drop for KukaEmulator {
+    fn drop(&mut self) {
+        self.stop_thread();
+    }
+}

@@ -1,0 +1,356 @@
+//! The RDT stream of the emulated box, on its own thread.
+//!
+//! Requests (8 bytes, header 0x1234) arrive on the UDP socket; a start command (re)starts a stream
+//! to the requester with `rdt_sequence` 1, 2, … (a second client takes the stream over, as on the
+//! real box), honouring `sample_count` (0 = until stopped); 0x0000 stops, 0x0042 biases (the load
+//! now becomes zero). Records are deadline-scheduled at the configured rate — one per datagram, or
+//! `buffered_records` per datagram for command 0x0003 — with a free-running `ft_sequence` at
+//! 7000 Hz, the status word (saturation when a reading leaves the calibrated range), and the
+//! fault knobs applied per datagram.
+
+use super::config::{NetFtEmulatorConfig, WrenchSource};
+use crate::faults::{FaultRng, PacketFate};
+use featherlift_cell::drivers::netft::RdtRecord;
+use featherlift_cell::drivers::netft::StatusWord;
+use featherlift_cell::drivers::netft::codec::{
+    RECORD_BYTES, RdtCommand, decode_request, encode_record, newton_metres_per_torque_unit,
+    newtons_per_force_unit,
+};
+use featherlift_core::Wrench;
+use std::io;
+use std::net::{SocketAddr, UdpSocket};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+/// Counters of the emulated box.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct NetFtEmulatorStats {
+    /// Valid requests received.
+    pub requests: u64,
+    /// Requests that did not decode.
+    pub bad_requests: u64,
+    /// Streams started.
+    pub streams_started: u64,
+    /// Records produced (each got an rdt_sequence).
+    pub records: u64,
+    /// Records put on the wire (a duplicated one counts once).
+    pub records_sent: u64,
+    /// Records dropped by the loss knob.
+    pub records_lost: u64,
+    /// Records sent twice.
+    pub records_duplicated: u64,
+    /// Records held back and sent after the next datagram.
+    pub records_reordered: u64,
+    /// Records with the saturation bit.
+    pub records_saturated: u64,
+    /// Stalls injected.
+    pub stalls: u64,
+    /// Bias commands applied.
+    pub biases: u64,
+    /// The stream is running.
+    pub streaming: bool,
+}
+
+/// State shared with the handle.
+#[derive(Debug, Default)]
+pub(crate) struct Shared {
+    pub(crate) stats: Mutex<NetFtEmulatorStats>,
+    pub(crate) shutdown: AtomicBool,
+}
+
+struct Stream {
+    client: SocketAddr,
+    per_datagram: usize,
+    remaining: Option<u64>,
+    rdt_sequence: u32,
+    produced: u64,
+    next_due: Instant,
+    stall_until: Option<Instant>,
+    stalled_once: bool,
+}
+
+pub(crate) struct RdtServer {
+    config: NetFtEmulatorConfig,
+    socket: UdpSocket,
+    source: Box<dyn WrenchSource>,
+    shared: Arc<Shared>,
+    rng: FaultRng,
+    origin: Instant,
+    bias: Wrench,
+    stream: Option<Stream>,
+    held: Option<Vec<u8>>,
+    datagram: Vec<u8>,
+    n_per_unit: f64,
+    nm_per_unit: f64,
+}
+
+impl RdtServer {
+    pub(crate) fn new(
+        config: NetFtEmulatorConfig,
+        socket: UdpSocket,
+        source: Box<dyn WrenchSource>,
+        shared: Arc<Shared>,
+    ) -> Self {
+        Self {
+            rng: FaultRng::new(config.faults.packets.seed),
+            n_per_unit: newtons_per_force_unit(config.force_unit).unwrap_or(1.0),
+            nm_per_unit: newton_metres_per_torque_unit(config.torque_unit).unwrap_or(1.0),
+            config,
+            socket,
+            source,
+            shared,
+            origin: Instant::now(),
+            bias: Wrench::ZERO,
+            stream: None,
+            held: None,
+            datagram: Vec::with_capacity(RECORD_BYTES * 256),
+        }
+    }
+
+    fn update(&self, f: impl FnOnce(&mut NetFtEmulatorStats)) {
+        if let Ok(mut s) = self.shared.stats.lock() {
+            f(&mut s);
+        }
+    }
+
+    pub(crate) fn run(mut self) -> io::Result<()> {
+        let period = Duration::from_secs_f64(1.0 / f64::from(self.config.rate_hz.clamp(1, 7912)));
+        while !self.shared.shutdown.load(Ordering::Relaxed) {
+            let wait = match &self.stream {
+                Some(s) => s.next_due.saturating_duration_since(Instant::now()),
+                None => Duration::from_millis(20),
+            };
+            self.receive_requests(wait.max(Duration::from_micros(20)))?;
+            self.stream_due(period)?;
+        }
+        Ok(())
+    }
+
+    /// Waits up to `wait` for requests and handles all that arrived.
+    fn receive_requests(&mut self, wait: Duration) -> io::Result<()> {
+        self.socket.set_read_timeout(Some(wait))?;
+        let mut buf = [0u8; 64];
+        loop {
+            let (len, from) = match self.socket.recv_from(&mut buf) {
+                Ok(r) => r,
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut
+                    ) =>
+                {
+                    return Ok(());
+                }
+                Err(e) if e.kind() == io::ErrorKind::ConnectionRefused => return Ok(()),
+                Err(e) => return Err(e),
+            };
+            match decode_request(&buf[..len]) {
+                Ok((command, count)) => self.handle(command, count, from),
+                Err(_) => self.update(|s| s.bad_requests += 1),
+            }
+            self.socket
+                .set_read_timeout(Some(Duration::from_micros(1)))?;
+        }
+    }
+
+    fn handle(&mut self, command: RdtCommand, count: u32, from: SocketAddr) {
+        self.update(|s| s.requests += 1);
+        let per_datagram = match command {
+            RdtCommand::Stop => {
+                self.stream = None;
+                self.update(|s| s.streaming = false);
+                return;
+            }
+            RdtCommand::SetBias => {
+                self.bias = self.raw_load();
+                self.update(|s| s.biases += 1);
+                return;
+            }
+            RdtCommand::ResetThresholdLatch => return,
+            RdtCommand::StartBuffered => self.config.buffered_records.max(1) as usize,
+            RdtCommand::StartRealTime | RdtCommand::StartMultiUnit => 1,
+        };
+        self.stream = Some(Stream {
+            client: from,
+            per_datagram,
+            remaining: (count > 0).then_some(u64::from(count)),
+            rdt_sequence: 0,
+            produced: 0,
+            next_due: Instant::now(),
+            stall_until: None,
+            stalled_once: false,
+        });
+        self.update(|s| {
+            s.streams_started += 1;
+            s.streaming = true;
+        });
+    }
+
+    fn raw_load(&mut self) -> Wrench {
+        let t = self.origin.elapsed().as_secs_f64();
+        self.source.wrench_in_sensor(t)
+    }
+
+    /// One record of the current load.
+    fn record(&mut self, rdt_sequence: u32) -> (RdtRecord, bool) {
+        let mut load = self.raw_load() - self.bias;
+        let [fn_, tn] = self.config.noise;
+        if fn_ > 0.0 || tn > 0.0 {
+            let noise: [f64; 6] =
+                std::array::from_fn(|i| self.rng.symmetric() * if i < 3 { fn_ } else { tn });
+            load = load + Wrench::from_array(noise);
+        }
+        let values = load.to_array();
+        let range = |i: usize| {
+            if i < 3 {
+                self.config.force_range_n
+            } else {
+                self.config.torque_range_nm
+            }
+        };
+        let saturated = self.config.faults.saturate || (0..6).any(|i| values[i].abs() > range(i));
+        let counts = std::array::from_fn(|i| {
+            let (per_unit, cpu) = if i < 3 {
+                (self.n_per_unit, f64::from(self.config.counts_per_force))
+            } else {
+                (self.nm_per_unit, f64::from(self.config.counts_per_torque))
+            };
+            let clipped = values[i].clamp(-range(i), range(i));
+            (clipped / per_unit * cpu)
+                .round()
+                .clamp(f64::from(i32::MIN), f64::from(i32::MAX)) as i32
+        });
+        let ft_sequence = (self.origin.elapsed().as_secs_f64() * 7000.0) as u64 as u32;
+        let status = if saturated {
+            StatusWord::ERROR_SUMMARY | StatusWord::SATURATION
+        } else {
+            0
+        };
+        (
+            RdtRecord {
+                rdt_sequence,
+                ft_sequence,
+                status,
+                counts,
+            },
+            saturated,
+        )
+    }
+
+    /// Sends every datagram that is due.
+    fn stream_due(&mut self, period: Duration) -> io::Result<()> {
+        let now = Instant::now();
+        let Some(stream) = self.stream.as_mut() else {
+            return Ok(());
+        };
+        if now.saturating_duration_since(stream.next_due) > Duration::from_millis(100) {
+            stream.next_due = now;
+        }
+        if let Some(until) = stream.stall_until {
+            if now < until {
+                stream.next_due = until;
+                return Ok(());
+            }
+            stream.stall_until = None;
+            stream.next_due = now;
+        }
+        while let Some(s) = self
+            .stream
+            .as_ref()
+            .filter(|s| s.next_due <= Instant::now())
+        {
+            let n = s.per_datagram;
+            let client = s.client;
+            self.build_datagram(n);
+            self.transmit(client)?;
+            let Some(s) = self.stream.as_mut() else { break };
+            s.next_due += period * n as u32;
+            if s.remaining == Some(0) {
+                self.stream = None;
+                self.update(|st| st.streaming = false);
+                break;
+            }
+            let stall = self.config.faults.stall_after_records;
+            if !s.stalled_once && stall.is_some_and(|k| s.produced >= k) {
+                s.stalled_once = true;
+                s.stall_until =
+                    Some(Instant::now() + Duration::from_millis(self.config.faults.stall_ms));
+                self.update(|st| st.stalls += 1);
+                break;
+            }
+        }
+        Ok(())
+    }
+
+    fn build_datagram(&mut self, n: usize) {
+        self.datagram.clear();
+        let mut saturated_count = 0;
+        for _ in 0..n {
+            let Some(s) = self.stream.as_mut() else {
+                return;
+            };
+            if s.remaining == Some(0) {
+                break;
+            }
+            s.rdt_sequence = s.rdt_sequence.wrapping_add(1);
+            s.produced += 1;
+            if let Some(r) = s.remaining.as_mut() {
+                *r -= 1;
+            }
+            let seq = s.rdt_sequence;
+            let (record, saturated) = self.record(seq);
+            let mut bytes = [0u8; RECORD_BYTES];
+            encode_record(&record, &mut bytes);
+            self.datagram.extend_from_slice(&bytes);
+            saturated_count += u64::from(saturated);
+        }
+        let records = (self.datagram.len() / RECORD_BYTES) as u64;
+        self.update(|s| {
+            s.records += records;
+            s.records_saturated += saturated_count;
+        });
+    }
+
+    /// Sends the built datagram through the fault knobs.
+    fn transmit(&mut self, client: SocketAddr) -> io::Result<()> {
+        let records = (self.datagram.len() / RECORD_BYTES) as u64;
+        if records == 0 {
+            return Ok(());
+        }
+        let fate = self.config.faults.packets.draw(&mut self.rng);
+        let mut held_back = false;
+        match fate {
+            PacketFate::Lose => {}
+            PacketFate::Reorder if self.held.is_none() => {
+                self.held = Some(self.datagram.clone());
+                held_back = true;
+            }
+            PacketFate::Duplicate => {
+                self.socket.send_to(&self.datagram, client)?;
+                self.socket.send_to(&self.datagram, client)?;
+            }
+            PacketFate::Send | PacketFate::Reorder => {
+                self.socket.send_to(&self.datagram, client)?;
+            }
+        }
+        if !held_back && let Some(old) = self.held.take() {
+            self.socket.send_to(&old, client)?;
+        }
+        self.update(|s| {
+            s.records_sent += if fate == PacketFate::Lose || held_back {
+                0
+            } else {
+                records
+            };
+            s.records_lost += if fate == PacketFate::Lose { records } else { 0 };
+            s.records_duplicated += if fate == PacketFate::Duplicate {
+                records
+            } else {
+                0
+            };
+            s.records_reordered += if held_back { records } else { 0 };
+        });
+        Ok(())
+    }
+}
