@@ -55,9 +55,12 @@ build_web() {
   ensure_wasm_bindgen
   log "building the HMI (web/ -> static/pkg/)"
   cargo build -p featherlift-web --target wasm32-unknown-unknown --profile wasm-release
+  local target_dir; target_dir=$(cargo metadata --format-version 1 --no-deps 2>/dev/null \
+    | sed -n 's/.*"target_directory":"\([^"]*\)".*/\1/p')
+  target_dir=${target_dir:-${CARGO_TARGET_DIR:-$ROOT/target}}
   rm -rf "$ROOT/static/pkg"
   wasm-bindgen --target web --no-typescript --out-dir "$ROOT/static/pkg" --out-name web \
-    "$ROOT/target/wasm32-unknown-unknown/wasm-release/featherlift_web.wasm"
+    "$target_dir/wasm32-unknown-unknown/wasm-release/featherlift_web.wasm"
   if [ "${WASM_OPT:-1}" = 1 ]; then
     ensure_wasm_opt
     if [ -x "$TOOLS/node_modules/.bin/wasm-opt" ]; then

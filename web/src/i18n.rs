@@ -52,6 +52,16 @@ macro_rules! texts {
             /// Every key, for the completeness test.
             pub const ALL: &'static [T] = &[$(T::$key,)*];
 
+            /// The key's name, as written in `data-t` attributes of `static/index.html`.
+            pub fn name(self) -> &'static str {
+                match self { $(T::$key => stringify!($key),)* }
+            }
+
+            /// The key named `name`, if there is one.
+            pub fn from_name(name: &str) -> Option<T> {
+                match name { $(stringify!($key) => Some(T::$key),)* _ => None }
+            }
+
             fn text(self, lang: Lang) -> &'static str {
                 match (self, lang) {
                     $((T::$key, Lang::En) => $en, (T::$key, Lang::ZhCn) => $zh,)*
@@ -163,6 +173,63 @@ texts! {
     CurrentStep => "Current step", "当前步骤";
     Operator => "Operator", "操作者";
     RecentEvents => "Recent events", "最近事件";
+    SetForceMin => "Fmin: force dead band", "Fmin：力死区";
+    SetForceMax => "Fmax: force stop limit", "Fmax：力停止限值";
+    SetTorqueMin => "Mmin: torque dead band", "Mmin：力矩死区";
+    SetTorqueMax => "Mmax: torque stop limit", "Mmax：力矩停止限值";
+    SetSigmaK => "k: fit σ ≤ k·Fmin", "k：拟合 σ ≤ k·Fmin";
+    SetMinR => "Smallest accepted R", "最小接受 R";
+    SetLinearSpeed => "Speed at Fmax", "Fmax 时速度";
+    SetAngularSpeed => "Turn rate at Mmax", "Mmax 时角速度";
+    SetFilter => "Hand-force filter cutoff", "手力滤波截止频率";
+    SignInHint => "Operators and engineers at the station; supervisors anywhere (read only).", "操作员和工程师在工位登录；监督员可远程登录（只读）。";
+    ModeDisconnected => "no robot", "无机器人数据";
+    ModeIdle => "idle", "待机";
+    ModeCalibrating => "calibrating", "标定中";
+    ModeVerifying => "verifying", "验证中";
+    ModeHandGuiding => "hand guiding", "手动引导";
+    ModeUnloading => "unloading", "卸载中";
+    ModeProtectiveStop => "PROTECTIVE STOP", "保护性停止";
+    ModeFault => "FAULT", "故障";
+    Simulation => "simulation", "仿真";
+    PreLease => "You hold control", "您持有控制权";
+    PreLeaseOther => "held by {}: ask them to release it", "由 {} 持有：请其释放";
+    PreLeaseNobody => "nobody holds it: press Take control", "无人持有：请点击获取控制权";
+    PreNoLatch => "No protective stop or fault latched", "无保护性停止或故障锁定";
+    PreLinks => "Robot and sensor data are fresh", "机器人与传感器数据正常";
+    PreLinksWhy => "robot {}, sensor {}", "机器人 {}，传感器 {}";
+    Fresh => "fresh", "正常";
+    Stale => "STALE", "中断";
+    PreCalValid => "Calibration valid for the mounted loads", "标定对当前负载有效";
+    PreCalValidWhy => "no accepted calibration matches the mounted fixture and part: run step 1", "无与当前工装和零件匹配的已接受标定：请执行第 1 步";
+    PreResidual => "Residual at rest below Fmin", "静止残差低于 Fmin";
+    PreResidualWhy => "residual {} (Fmin {})", "残差 {}（Fmin {}）";
+    PreResidualUnknown => "not measured yet: run the verification", "尚未测量：请执行验证";
+    PreStandstill => "Arm at standstill", "机械臂静止";
+    PreMounted => "Mounted: {}", "已安装：{}";
+    PreMountedNothing => "nothing", "无";
+    PreFastened => "Part fastened to the structure, confirmed by the operator", "零件已紧固到结构，操作员已确认";
+    PreFastenedWhy => "tick the box below after checking every fastener", "检查所有紧固件后勾选下方确认框";
+    PrePayloadCal => "Payload calibrated (its weight is what is handed over)", "零件已标定（卸载量为其重量）";
+    PreNotGuiding => "Not guiding or calibrating", "未处于引导或标定中";
+    NextTakeLease => "take control (top bar)", "获取控制权（顶部栏）";
+    NextResolveStop => "clear the cause, then RE-ARM", "排除原因后重新使能";
+    NextRunStage => "hold HOLD TO RUN until all poses are done", "按住“按住运行”直到全部位姿完成";
+    NextDecide => "check the fit, then Accept or Redo", "检查拟合结果，然后接受或重做";
+    NextVerify => "guide the part a little; watch the residual", "稍微引导零件，观察残差";
+    NextGuide => "hold HOLD TO GUIDE (or the space bar) and move the part", "按住“按住引导”（或空格键）移动零件";
+    NextFasten => "fasten the part, then confirm it below", "紧固零件后在下方确认";
+    NextStartUnload => "press Start unload and watch the support force", "点击开始卸载并观察支撑力";
+    NextUnloadRunning => "watch the support force follow its target", "观察支撑力跟随目标";
+    NextUnloadDone => "unload complete: release the fixture", "卸载完成：松开工装";
+    NextCalDone => "calibration done: go to step 2", "标定完成：进入第 2 步";
+    NextCalFix => "fix what is NOT MET above", "处理上方“不满足”的项目";
+    StopByHmi => "Protective stop from the HMI", "来自 HMI 的保护性停止";
+    WeightHandedOver => "Weight handed over", "已移交重量";
+    Duration => "Duration", "时长";
+    FinalSupport => "Final support force", "最终支撑力";
+    AssemblyId => "Assembly record", "装配记录";
+    LinkLost => "Connection to the cell lost: the arm stops by itself. Reconnecting…", "与设备的连接已断开：机械臂会自动停止。正在重连…";
     Error => "Error: {}", "错误：{}";
     Refused => "Refused: {}", "被拒绝：{}";
 }
@@ -230,6 +297,24 @@ mod tests {
             "位姿 3 / 8"
         );
         assert_eq!(tr_args(Lang::En, T::CalPoseDone, &["3"]), "pose 3 of ");
+    }
+
+    #[test]
+    fn every_data_t_in_the_page_is_a_key() {
+        let page = include_str!("../../static/index.html");
+        let mut count = 0;
+        for chunk in page.split("data-t=\"").skip(1) {
+            let name = chunk.split('"').next().unwrap_or_default();
+            assert!(
+                T::from_name(name).is_some(),
+                "index.html uses unknown key {name:?}"
+            );
+            count += 1;
+        }
+        assert!(count > 40, "only {count} labels found");
+        for &key in T::ALL {
+            assert_eq!(T::from_name(key.name()), Some(key));
+        }
     }
 
     #[test]

@@ -12,10 +12,12 @@
 
 pub mod camera;
 pub mod format;
+pub mod hold;
 pub mod i18n;
 pub mod plot;
 pub mod scene;
 pub mod shapes;
+pub mod view;
 
 #[cfg(target_arch = "wasm32")]
 mod wasm;

@@ -1,1 +1,27 @@
 //! The browser layer: DOM panels, the three-d renderer, REST and WebSocket to the server.
+//!
+//! Start-up ([`start`]): install the panic hook, label the page in the stored language, open the
+//! WebGL2 renderer on `#scene`, wire the controls, then run one closure per animation frame
+//! ([`app::App::frame`]) that updates the DOM from the latest telemetry, draws the scene and the
+//! charts, and sends hold-to-run heartbeats. The session (sign-in, telemetry socket, commands)
+//! lives in [`session`].
+
+mod app;
+mod charts;
+mod controls;
+mod dom;
+mod render;
+
+use std::cell::RefCell;
+use std::rc::Rc;
+use wasm_bindgen::prelude::*;
+
+/// Entry point, run by `init()` in index.html.
+#[wasm_bindgen(start)]
+pub fn start() -> Result<(), JsValue> {
+    console_error_panic_hook::set_once();
+    let app = Rc::new(RefCell::new(app::App::new()?));
+    controls::wire(&app);
+    app::run_frames(app);
+    Ok(())
+}

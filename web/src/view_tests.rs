@@ -1,0 +1,178 @@
+//! Tests of the panel rules against hand-built telemetry frames.
+
+use super::*;
+use featherlift_protocol::loads::MountedLoads;
+use featherlift_protocol::telemetry::{Cause, CellCounters, SupervisorFlags, WireTwist};
+
+fn frame() -> TelemetryFrame {
+    TelemetryFrame {
+        frame: 1,
+        robot_sequence: 10,
+        server_time_unix_ms: 0,
+        simulated: true,
+        mode: Mode::Idle,
+        last_stop: None,
+        joints_deg: Some([0.0; 6]),
+        tool_pose_in_base: None,
+        flange_pose_in_base: None,
+        raw_wrench_in_sensor: None,
+        external_wrench_in_tool: None,
+        filtered_wrench_in_tool: None,
+        commanded_twist_in_base: WireTwist {
+            linear_mm_per_s: [0.0; 3],
+            angular_deg_per_s: [0.0; 3],
+        },
+        supervisor: SupervisorFlags {
+            robot_fresh: true,
+            sensor_fresh: true,
+            no_latch: true,
+            within_limits: true,
+            standstill: true,
+            ..SupervisorFlags::default()
+        },
+        lease_holder: None,
+        calibration_progress: None,
+        active_calibration: None,
+        pending_calibration: None,
+        calibration_failure: None,
+        mounted: MountedLoads::default(),
+        residual_at_rest_in_tool: None,
+        unload: None,
+        fastened: false,
+        open_assembly_id: None,
+        counters: CellCounters::default(),
+        cycle_last_us: 0.0,
+        cycle_max_us: 0.0,
+    }
+}
+
+const ME: Me<'static> = Me {
+    username: "op",
+    holds_lease: true,
+};
+const NOT_ME: Me<'static> = Me {
+    username: "op",
+    holds_lease: false,
+};
+
+fn stopped(code: &str, message: &str) -> Mode {
+    Mode::ProtectiveStop {
+        cause: Cause {
+            code: code.into(),
+            message: message.into(),
+        },
+    }
+}
+
+#[test]
+fn a_latched_stop_shows_its_cause_and_blocks_every_step() {
+    let mut f = frame();
+    f.mode = stopped("force_limit", "external force 41.2 N above Fmax 30.0 N");
+    assert_eq!(
+        stop_cause(&f).as_deref(),
+        Some("external force 41.2 N above Fmax 30.0 N")
+    );
+    for pre in [
+        calibration_preconditions(Lang::En, &f, &ME),
+        guiding_preconditions(Lang::En, &f, &ME, 10.0),
+        unload_preconditions(Lang::En, &f, &ME),
+    ] {
+        let latch = pre
+            .iter()
+            .find(|p| p.label == tr(Lang::En, T::PreNoLatch))
+            .unwrap();
+        assert!(!latch.met);
+        assert!(latch.why.contains("41.2 N"));
+    }
+    let next = next_action(Lang::En, Card::Guiding, &f, &[], &ME);
+    assert!(next.contains("RE-ARM"), "{next}");
+}
+
+#[test]
+fn the_last_stop_stays_visible_after_reset() {
+    let mut f = frame();
+    f.last_stop = Some(Cause {
+        code: "requested".into(),
+        message: "stop requested by sup".into(),
+    });
+    assert_eq!(stop_cause(&f).as_deref(), Some("stop requested by sup"));
+    assert!(!latched(&f));
+}
+
+#[test]
+fn guiding_needs_calibration_and_a_small_residual() {
+    let mut f = frame();
+    let pre = guiding_preconditions(Lang::En, &f, &ME, 10.0);
+    assert!(!pre[0].met && !pre[1].met);
+    assert!(pre[1].why.contains("not measured"));
+    f.supervisor.calibration_valid = true;
+    f.residual_at_rest_in_tool = Some(WireWrench {
+        force_n: [3.0, 4.0, 0.0],
+        torque_nm: [0.0; 3],
+    });
+    let pre = guiding_preconditions(Lang::En, &f, &ME, 10.0);
+    assert!(pre.iter().all(|p| p.met), "{pre:?}");
+    assert!(pre[1].why.contains("5.0"));
+    f.residual_at_rest_in_tool = Some(WireWrench {
+        force_n: [12.0, 0.0, 0.0],
+        torque_nm: [0.0; 3],
+    });
+    assert!(!guiding_preconditions(Lang::En, &f, &ME, 10.0)[1].met);
+    assert!(next_action(Lang::En, Card::Guiding, &frame(), &[], &ME).contains("HOLD TO GUIDE"));
+}
+
+#[test]
+fn the_lease_line_says_who_holds_it() {
+    let mut f = frame();
+    let pre = calibration_preconditions(Lang::En, &f, &NOT_ME);
+    assert!(!pre[0].met && pre[0].why.contains("Take control"));
+    f.lease_holder = Some("alice".into());
+    let pre = calibration_preconditions(Lang::ZhCn, &f, &NOT_ME);
+    assert!(pre[0].why.contains("alice"));
+    assert!(next_action(Lang::En, Card::Calibration, &f, &pre, &NOT_ME).contains("take control"));
+}
+
+#[test]
+fn unload_waits_for_the_fastening_confirmation() {
+    let mut f = frame();
+    f.supervisor.calibration_valid = true;
+    let pre = unload_preconditions(Lang::En, &f, &ME);
+    assert!(!pre[0].met);
+    assert!(next_action(Lang::En, Card::Unload, &f, &pre, &ME).contains("fasten"));
+    f.fastened = true;
+    let pre = unload_preconditions(Lang::En, &f, &ME);
+    assert!(pre.iter().all(|p| p.met));
+    f.mode = Mode::Unloading {
+        phase: UnloadPhase::Complete,
+    };
+    assert!(next_action(Lang::En, Card::Unload, &f, &pre, &ME).contains("complete"));
+}
+
+#[test]
+fn stale_links_are_faults() {
+    let mut f = frame();
+    assert!(faults(Lang::En, &f).is_empty());
+    f.supervisor.sensor_fresh = false;
+    let fl = faults(Lang::En, &f);
+    assert_eq!(fl.len(), 1);
+    assert!(fl[0].contains("sensor STALE"), "{fl:?}");
+    f.mode = Mode::Fault {
+        cause: Cause {
+            code: "sensor_stale".into(),
+            message: "no sensor data for 12 ms".into(),
+        },
+    };
+    assert_eq!(faults(Lang::En, &f)[0], "no sensor data for 12 ms");
+    assert_eq!(mode_key(&f.mode), T::ModeFault);
+}
+
+#[test]
+fn magnitudes_reject_non_finite() {
+    let w = WireWrench {
+        force_n: [f64::NAN, 0.0, 0.0],
+        torque_nm: [0.0, 3.0, 4.0],
+    };
+    assert_eq!(force_magnitude(Some(&w)), None);
+    assert_eq!(torque_magnitude(Some(&w)), Some(5.0));
+    assert_eq!(force_magnitude(None), None);
+}
