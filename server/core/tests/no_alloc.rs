@@ -1,0 +1,86 @@
+//! The per-cycle chain does not allocate: filter, inertial term, external wrench, dead band,
+//! follow law and twist limits, run for many cycles under a counting allocator.
+
+use featherlift_core::external::external_wrench_in_tool;
+use featherlift_core::filter::{DeadBand, DeadBandSettings, LowPass};
+use featherlift_core::follow::{FollowLaw, MotionLimits, TwistLimiter};
+use featherlift_core::inertial::{Motion, RigidBodyInertia};
+use featherlift_core::unload::{UnloadMonitor, UnloadProfile, UnloadRamp, measured_support_n};
+use featherlift_core::{CompensationModel, LoadParameters, Thresholds, Wrench};
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+
+#[test]
+fn the_cycle_chain_makes_no_allocation() {
+    let t = Thresholds::default();
+    let com = Vector3::new(0.05, -0.1, 0.35);
+    let model = CompensationModel {
+        offset_in_sensor: Wrench::from_array([12.0, -8.0, 30.0, 1.2, -0.8, 0.4]),
+        load: LoadParameters {
+            mass_kg: 130.0,
+            com_in_sensor: com,
+        },
+        down_in_base: -Vector3::z_axis(),
+        sensor_from_tool: Isometry3::from_parts(
+            Translation3::new(0.0, 0.0, 0.25),
+            UnitQuaternion::identity(),
+        ),
+    };
+    let body = RigidBodyInertia::solid_box(
+        130.0,
+        Vector3::new(1.5, 1.5, 0.03),
+        com,
+        &UnitQuaternion::identity(),
+    );
+    let mut low_pass = LowPass::new(t.filter_cutoff_hz).unwrap_or_else(|e| panic!("{e}"));
+    let mut dead_band = DeadBand::new(DeadBandSettings::from(&t));
+    let law = FollowLaw::new(&t);
+    let mut limiter = TwistLimiter::new(MotionLimits::from(&t));
+    let mut ramp =
+        UnloadRamp::new(UnloadProfile::new(981.0, 5.0).unwrap_or_else(|e| panic!("{e}")));
+    let mut monitor = UnloadMonitor::new(30.0, 10).unwrap_or_else(|e| panic!("{e}"));
+    let mut moved = 0.0;
+    let info = allocation_counter::measure(|| {
+        for k in 0..2000 {
+            let base_from_tool = Isometry3::from_parts(
+                Translation3::new(1.6, 0.2, 1.1),
+                featherlift_core::rotation_from_abc_deg(10.0, 5.0 + f64::from(k) * 0.01, 175.0),
+            );
+            let base_from_sensor = model.base_from_sensor_rotation(&base_from_tool);
+            let hand = Wrench::new(
+                Vector3::new(18.0, -6.0, f64::from(k % 5)),
+                Vector3::new(0.5, 0.2, -1.0),
+            );
+            let raw = model.predicted_reading_in_sensor(&base_from_sensor)
+                + hand.transformed(&model.sensor_from_tool);
+            let Ok(filtered) = low_pass.update(&raw, 0.004) else {
+                continue;
+            };
+            let (a, w) = (limiter.acceleration(), limiter.twist());
+            let motion = Motion::from_base(
+                &base_from_sensor,
+                &Vector3::zeros(),
+                &a.linear,
+                &w.angular,
+                &a.angular,
+            );
+            let inertial = body.inertial_wrench_in_sensor(&motion);
+            let external = external_wrench_in_tool(&model, &base_from_tool, &filtered, &inertial);
+            let gated = dead_band.update(&external, 0.004);
+            let command = law.command(&gated, &base_from_tool.rotation);
+            moved += limiter.update(&command.twist_in_tool, 0.004).linear.norm();
+            let setpoint = ramp.advance(0.004);
+            monitor.check(
+                setpoint,
+                measured_support_n(&model, &base_from_sensor, &raw),
+            );
+        }
+    });
+    assert_eq!(info.count_total, 0, "{info:?}");
+    // The counter is live: one small vector is counted.
+    let probe = allocation_counter::measure(|| {
+        std::hint::black_box(vec![1u8; 16]);
+    });
+    assert_eq!(probe.count_total, 1);
+    // The chain did run and moved the part (the hand pushes with ~19 N).
+    assert!(moved > 1.0, "{moved}");
+}
