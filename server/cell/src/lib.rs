@@ -6,5 +6,6 @@
 //!
 //! The cell thread cannot tell simulation from hardware: it only ever sees the two traits.
 
+pub mod control;
 pub mod driver;
 pub mod drivers;

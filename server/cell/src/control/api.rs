@@ -1,0 +1,383 @@
+//! The contract between the cell thread and the server: spawn a cell, send it commands, read
+//! its latest snapshot, drain its recording, shut it down.
+//!
+//! ```text
+//!  server (any thread, any number of clones of CellHandle)
+//!    command(cmd) ── validate ──▶ bounded channel ──▶ cell thread (checked once per cycle)
+//!         ◀── Ok(CommandAck) / Err(Refusal) ── one-slot reply channel ◀──┘
+//!    snapshot()  ◀── triple buffer (the thread writes every cycle, never waits)
+//!    drain_recording() ◀── bounded ring (the thread drops and counts when it is full)
+//! ```
+//! Nothing a handle does can block or delay a cycle: the thread only ever `try_recv`s, writes
+//! the triple buffer and `try_send`s. A refusal's message is formatted on the caller's thread
+//! (the cell thread only sends a `Copy` reason), so the cycle never allocates for it.
+
+use super::config::CellConfig;
+use super::fitting::CalibrationRecord;
+use super::snapshot::RecordSample;
+use super::snapshot::{CalibrationStage, CellMode, CellSnapshot, GuidingSubMode, LoadId};
+use crate::driver::{RobotLink, WrenchSensor};
+use featherlift_core::JointPositions;
+use featherlift_core::Thresholds;
+use featherlift_core::settings::SettingsError;
+use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TrySendError};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+pub use super::refusal::{Refusal, RefusalCode, Refused};
+
+/// The most poses one calibration stage accepts.
+pub const MAX_CALIBRATION_POSES: usize = 24;
+/// How many commands may wait for the cell thread at once.
+pub const COMMAND_QUEUE_CAPACITY: usize = 32;
+
+/// A command to the cell. Each is answered with a [`CommandAck`] or a [`Refusal`] that says
+/// precisely why not now; a refused command changes nothing.
+#[derive(Debug, Clone, PartialEq)]
+pub enum CellCommand {
+    /// Latch a protective stop (always accepted, from anyone).
+    ProtectiveStop,
+    /// Clear a latched protective stop or fault. Re-arm only: the cell goes to Idle and nothing
+    /// moves until a new sequence is started under a new enabling.
+    ResetStop,
+    /// Start the hold-to-run enabling for `holder_id` (the lease holder's session). Refused while
+    /// another holder's enabling is alive.
+    AcquireEnable {
+        /// Who holds it.
+        holder_id: u64,
+    },
+    /// Keep the enabling alive; it lapses when none arrives for 200 ms (then a new
+    /// `AcquireEnable` is needed: a lapsed enabling never comes back by itself).
+    EnablingHeartbeat {
+        /// Must match the holder.
+        holder_id: u64,
+    },
+    /// End the enabling now (the arm stands still).
+    ReleaseEnable {
+        /// Must match the holder.
+        holder_id: u64,
+    },
+    /// Visit `poses` automatically (needs the enabling), settle, average, then fit.
+    StartCalibration {
+        /// Offset, fixture or payload.
+        stage: CalibrationStage,
+        /// Joint positions from the calibration pose planner, 1 (offset) or 3..=24.
+        poses: Vec<JointPositions>,
+    },
+    /// Make the pending fit the active calibration for the mounted loads.
+    AcceptCalibration,
+    /// Discard the pending fit.
+    RejectCalibration,
+    /// Check the active calibration at rest (residual against Fmin/Mmin).
+    StartVerification,
+    /// Start following the hand.
+    StartGuiding {
+        /// How the hand wrench maps to motion.
+        sub_mode: GuidingSubMode,
+        /// Fraction of the speed limits, 0 < s ≤ 1.
+        speed_scale: f64,
+    },
+    /// Stop following (decelerate to standstill, then Idle).
+    StopGuiding,
+    /// Hand the part's weight over to the structure over `duration_s`.
+    StartUnload {
+        /// Ramp duration, s (5..=600).
+        duration_s: f64,
+    },
+    /// Freeze the unload ramp.
+    PauseUnload,
+    /// Continue the unload ramp.
+    ResumeUnload,
+    /// Go back to full support, then Idle.
+    AbortUnload,
+    /// Bumpless re-tare at verified standstill: fold the residual at rest into the offset.
+    Retare,
+    /// Replace the thresholds (refused while moving).
+    SetThresholds(Thresholds),
+    /// Declare which fixture and payload are mounted (refused while moving).
+    SetLoads {
+        /// The fixture, if any.
+        fixture: Option<LoadId>,
+        /// The payload, if any.
+        payload: Option<LoadId>,
+    },
+    /// The operator confirms the part is fastened to the structure (needed before unload).
+    ConfirmFastened,
+}
+
+/// A successful answer: the mode right after the command took effect.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CommandAck {
+    /// The cell's mode after the command.
+    pub mode: CellMode,
+}
+
+/// Why a cell could not be started.
+#[derive(Debug, thiserror::Error)]
+pub enum SpawnError {
+    /// The configuration was not usable.
+    #[error("invalid cell configuration: {0}")]
+    InvalidThresholds(#[from] SettingsError),
+    /// Another configuration value was not usable.
+    #[error("invalid cell configuration: {field}: {reason}")]
+    InvalidConfig {
+        /// The field.
+        field: &'static str,
+        /// What was wrong.
+        reason: String,
+    },
+    /// The OS refused to start the thread.
+    #[error("could not start the cell thread: {0}")]
+    Thread(#[from] std::io::Error),
+}
+
+/// The fixed-size form of a calibration plan, as the cell thread stores it (no allocation).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct PosePlan {
+    pub(crate) joints: [JointPositions; MAX_CALIBRATION_POSES],
+    pub(crate) count: usize,
+}
+
+/// What travels to the cell thread: the validated, fixed-size form of a [`CellCommand`].
+/// Deliberately unboxed: the cell thread must never free heap memory it did not allocate.
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum Request {
+    Command(FixedCommand),
+    Shutdown,
+}
+
+/// [`CellCommand`] with its pose list in a fixed array (unboxed on purpose, see [`Request`]).
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum FixedCommand {
+    ProtectiveStop,
+    ResetStop,
+    AcquireEnable {
+        holder_id: u64,
+    },
+    EnablingHeartbeat {
+        holder_id: u64,
+    },
+    ReleaseEnable {
+        holder_id: u64,
+    },
+    StartCalibration {
+        stage: CalibrationStage,
+        plan: PosePlan,
+    },
+    AcceptCalibration,
+    RejectCalibration,
+    StartVerification,
+    StartGuiding {
+        sub_mode: GuidingSubMode,
+        speed_scale: f64,
+    },
+    StopGuiding,
+    StartUnload {
+        duration_s: f64,
+    },
+    PauseUnload,
+    ResumeUnload,
+    AbortUnload,
+    Retare,
+    SetThresholds(Thresholds),
+    SetLoads {
+        fixture: Option<LoadId>,
+        payload: Option<LoadId>,
+    },
+    ConfirmFastened,
+}
+
+/// A request and the slot its answer goes to.
+#[derive(Debug)]
+pub(crate) struct Envelope {
+    pub(crate) request: Request,
+    pub(crate) reply: SyncSender<Result<CommandAck, Refused>>,
+}
+
+/// The server's handle on one running cell. Cheap to clone; every method is safe to call from
+/// any thread and never blocks the cell thread.
+#[derive(Debug, Clone)]
+pub struct CellHandle {
+    pub(crate) commands: SyncSender<Envelope>,
+    pub(crate) snapshots: Arc<Mutex<triple_buffer::Output<CellSnapshot>>>,
+    pub(crate) recording: Arc<Mutex<Receiver<RecordSample>>>,
+    pub(crate) thread: Arc<Mutex<Option<JoinHandle<()>>>>,
+    pub(crate) calibration: Arc<Mutex<Option<CalibrationRecord>>>,
+    pub(crate) reply_timeout: Duration,
+}
+
+/// Starts the cell thread for one robot and one sensor. The thread waits for the robot's first
+/// state and holds position until commanded otherwise.
+pub fn spawn_cell(
+    link: Box<dyn RobotLink>,
+    sensor: Box<dyn WrenchSensor>,
+    config: CellConfig,
+) -> Result<CellHandle, SpawnError> {
+    super::thread::spawn(link, sensor, config)
+}
+
+impl CellHandle {
+    /// Validates `cmd`, queues it for the cell thread and waits (a few robot cycles at most) for
+    /// its answer. Never blocks the cycle: a full queue is refused with `busy`.
+    pub fn command(&self, cmd: CellCommand) -> Result<CommandAck, Refusal> {
+        let fixed = validate(cmd).map_err(Refusal::from)?;
+        let (reply, answer) = std::sync::mpsc::sync_channel(1);
+        let envelope = Envelope {
+            request: Request::Command(fixed),
+            reply,
+        };
+        match self.commands.try_send(envelope) {
+            Ok(()) => {}
+            Err(TrySendError::Full(_)) => return Err(Refused::Busy.into()),
+            Err(TrySendError::Disconnected(_)) => return Err(Refused::CellStopped.into()),
+        }
+        match answer.recv_timeout(self.reply_timeout) {
+            Ok(result) => result.map_err(Refusal::from),
+            Err(RecvTimeoutError::Timeout) => Err(Refused::NoAnswer {
+                waited_ms: self.reply_timeout.as_millis() as u64,
+            }
+            .into()),
+            Err(RecvTimeoutError::Disconnected) => Err(Refused::CellStopped.into()),
+        }
+    }
+
+    /// The latest snapshot the cell thread published.
+    pub fn snapshot(&self) -> CellSnapshot {
+        match self.snapshots.lock() {
+            Ok(mut output) => *output.read(),
+            Err(poisoned) => *poisoned.into_inner().read(),
+        }
+    }
+
+    /// The full result of the last calibration fit (raw samples, the core's fit with residuals
+    /// per pose, standard errors and verdict), for the server to store. Written by the fit
+    /// worker, never by the cell thread.
+    pub fn last_calibration(&self) -> Option<CalibrationRecord> {
+        match self.calibration.lock() {
+            Ok(slot) => slot.clone(),
+            Err(poisoned) => poisoned.into_inner().clone(),
+        }
+    }
+
+    /// Moves up to `max` recorded samples (oldest first) into `out`; returns how many.
+    pub fn drain_recording(&self, out: &mut Vec<RecordSample>, max: usize) -> usize {
+        let Ok(ring) = self.recording.lock() else {
+            return 0;
+        };
+        let mut moved = 0;
+        while moved < max {
+            match ring.try_recv() {
+                Ok(sample) => {
+                    out.push(sample);
+                    moved += 1;
+                }
+                Err(_) => break,
+            }
+        }
+        moved
+    }
+
+    /// Commands standstill (the thread answers its current state with Hold, then stops the RSI
+    /// motion), stops the thread and waits for it.
+    pub fn shutdown(self) {
+        let (reply, _answer) = std::sync::mpsc::sync_channel(1);
+        // A blocking send: shutdown must get through even when the queue is momentarily full.
+        let _ = self.commands.send(Envelope {
+            request: Request::Shutdown,
+            reply,
+        });
+        let handle = match self.thread.lock() {
+            Ok(mut slot) => slot.take(),
+            Err(poisoned) => poisoned.into_inner().take(),
+        };
+        if let Some(handle) = handle {
+            let _ = handle.join();
+        }
+    }
+}
+
+/// Checks everything that does not depend on the cell's state and copies into fixed form.
+fn validate(cmd: CellCommand) -> Result<FixedCommand, Refused> {
+    use CellCommand as C;
+    use FixedCommand as F;
+    Ok(match cmd {
+        C::ProtectiveStop => F::ProtectiveStop,
+        C::ResetStop => F::ResetStop,
+        C::AcquireEnable { holder_id } => F::AcquireEnable { holder_id },
+        C::EnablingHeartbeat { holder_id } => F::EnablingHeartbeat { holder_id },
+        C::ReleaseEnable { holder_id } => F::ReleaseEnable { holder_id },
+        C::StartCalibration { stage, poses } => F::StartCalibration {
+            stage,
+            plan: pose_plan(stage, &poses)?,
+        },
+        C::AcceptCalibration => F::AcceptCalibration,
+        C::RejectCalibration => F::RejectCalibration,
+        C::StartVerification => F::StartVerification,
+        C::StartGuiding {
+            sub_mode,
+            speed_scale,
+        } => {
+            if !(speed_scale.is_finite() && speed_scale > 0.0 && speed_scale <= 1.0) {
+                return Err(Refused::InvalidSpeedScale { value: speed_scale });
+            }
+            if let GuidingSubMode::Insertion { axis_in_tool } = sub_mode {
+                let norm = axis_in_tool.norm();
+                if !(norm.is_finite() && norm > 1e-6) {
+                    return Err(Refused::InvalidInsertionAxis);
+                }
+            }
+            F::StartGuiding {
+                sub_mode,
+                speed_scale,
+            }
+        }
+        C::StopGuiding => F::StopGuiding,
+        C::StartUnload { duration_s } => {
+            if !(duration_s.is_finite() && (5.0..=600.0).contains(&duration_s)) {
+                return Err(Refused::InvalidUnloadDuration {
+                    value_s: duration_s,
+                });
+            }
+            F::StartUnload { duration_s }
+        }
+        C::PauseUnload => F::PauseUnload,
+        C::ResumeUnload => F::ResumeUnload,
+        C::AbortUnload => F::AbortUnload,
+        C::Retare => F::Retare,
+        C::SetThresholds(t) => {
+            t.validate().map_err(Refused::InvalidThresholds)?;
+            F::SetThresholds(t)
+        }
+        C::SetLoads { fixture, payload } => F::SetLoads { fixture, payload },
+        C::ConfirmFastened => F::ConfirmFastened,
+    })
+}
+
+fn pose_plan(stage: CalibrationStage, poses: &[JointPositions]) -> Result<PosePlan, Refused> {
+    let min = if stage == CalibrationStage::Offset {
+        1
+    } else {
+        3
+    };
+    if poses.len() < min || poses.len() > MAX_CALIBRATION_POSES {
+        return Err(Refused::InvalidPoseCount {
+            count: poses.len(),
+            min,
+            max: MAX_CALIBRATION_POSES,
+        });
+    }
+    let mut plan = PosePlan {
+        joints: [[0.0; 6]; MAX_CALIBRATION_POSES],
+        count: poses.len(),
+    };
+    for (index, pose) in poses.iter().enumerate() {
+        if !pose.iter().all(|q| q.is_finite()) {
+            return Err(Refused::NonFinitePose { index });
+        }
+        plan.joints[index] = *pose;
+    }
+    Ok(plan)
+}

@@ -1,0 +1,191 @@
+//! One cycle of the cell, as the robot clocks it:
+//!
+//! ```text
+//!  wait_state ─▶ poll sensor (every new sample) ─▶ answer queued commands ─▶ controller.step
+//!     ─▶ send_command (exactly once per state) ─▶ publish snapshot + recording sample
+//! ```
+//! Nothing here allocates after warm-up, takes a lock, logs or waits on anything but the robot:
+//! commands are `try_recv`ed, answers `try_send`ed into their one-slot reply channels, the
+//! snapshot goes through a triple buffer and the recording ring drops (and counts) when full.
+//!
+//! [`CellLoop`] is public so that tests and benches can run cycles on their own thread (for the
+//! allocation counter, or as fast as the simulated robot allows); [`super::spawn_cell`] runs the
+//! same loop on the dedicated cell thread.
+
+use super::api::{COMMAND_QUEUE_CAPACITY, CellHandle, Envelope, Request, SpawnError};
+use super::config::CellConfig;
+use super::controller::Controller;
+use super::snapshot::{CellSnapshot, FaultCause, RecordSample};
+use crate::driver::{LinkError, RobotCommand, RobotLink, WrenchSensor};
+use std::sync::mpsc::{Receiver, SyncSender, TrySendError};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+/// How a call to [`CellLoop::cycle`] ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CycleOutcome {
+    /// A robot state came and was answered.
+    Answered,
+    /// No robot state within the wait (a gap; commands were still answered).
+    NoState,
+    /// The robot link is closed or broken; the cell is in Fault.
+    LinkDown,
+    /// The handle asked the thread to stop; standstill was commanded.
+    ShutDown,
+}
+
+/// At most this many commands are taken per cycle (the rest wait for the next one).
+const COMMANDS_PER_CYCLE: usize = 8;
+
+/// The cell's loop state: the drivers, the controller and the publishing ends.
+pub struct CellLoop {
+    link: Box<dyn RobotLink>,
+    sensor: Box<dyn WrenchSensor>,
+    controller: Controller,
+    commands: Receiver<Envelope>,
+    snapshots: triple_buffer::Input<CellSnapshot>,
+    recording: SyncSender<RecordSample>,
+    robot_wait: Duration,
+    shutting_down: bool,
+}
+
+impl std::fmt::Debug for CellLoop {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("CellLoop")
+            .field("mode", &self.controller.mode())
+            .finish_non_exhaustive()
+    }
+}
+
+impl CellLoop {
+    /// Builds the loop and its handle without starting a thread (the caller runs
+    /// [`CellLoop::cycle`]). The handle's `shutdown` then only asks for standstill.
+    pub fn new(
+        link: Box<dyn RobotLink>,
+        sensor: Box<dyn WrenchSensor>,
+        config: CellConfig,
+    ) -> Result<(CellLoop, CellHandle), SpawnError> {
+        let cycle = link.cycle();
+        let controller = Controller::new(&config, cycle)?;
+        let (command_tx, commands) = std::sync::mpsc::sync_channel(COMMAND_QUEUE_CAPACITY);
+        let (snapshots, snapshot_out) = triple_buffer::triple_buffer(&controller.snapshot());
+        let (recording, recording_rx) =
+            std::sync::mpsc::sync_channel(config.recording_capacity.max(1));
+        let reply_timeout = (cycle * 8).max(Duration::from_millis(50))
+            + Duration::from_millis(config.timing.robot_wait_ms);
+        let handle = CellHandle {
+            commands: command_tx,
+            snapshots: Arc::new(Mutex::new(snapshot_out)),
+            recording: Arc::new(Mutex::new(recording_rx)),
+            thread: Arc::new(Mutex::new(None)),
+            calibration: controller.calibration_record(),
+            reply_timeout,
+        };
+        let robot_wait = Duration::from_millis(config.timing.robot_wait_ms);
+        let cell = CellLoop {
+            link,
+            sensor,
+            controller,
+            commands,
+            snapshots,
+            recording,
+            robot_wait,
+            shutting_down: false,
+        };
+        Ok((cell, handle))
+    }
+
+    /// Runs one cycle: waits for the robot, reads the sensor, answers commands, computes and sends
+    /// the command, publishes. See the module doc.
+    pub fn cycle(&mut self) -> CycleOutcome {
+        let state = match self.link.wait_state(self.robot_wait) {
+            Ok(state) => state,
+            Err(LinkError::Timeout { waited_ms }) => {
+                self.controller.on_robot_gap(waited_ms);
+                self.answer_commands();
+                self.publish();
+                return if self.shutting_down {
+                    CycleOutcome::ShutDown
+                } else {
+                    CycleOutcome::NoState
+                };
+            }
+            Err(LinkError::Malformed { .. }) | Err(LinkError::NothingToAnswer) => {
+                self.controller.on_malformed_state();
+                self.answer_commands();
+                return CycleOutcome::NoState;
+            }
+            Err(LinkError::Closed { .. }) => {
+                self.controller.fault(FaultCause::RobotLinkLost);
+                self.answer_commands();
+                self.publish();
+                return if self.shutting_down {
+                    CycleOutcome::ShutDown
+                } else {
+                    CycleOutcome::LinkDown
+                };
+            }
+        };
+        let started = Instant::now();
+        self.controller.begin_cycle(&state);
+        let controller = &mut self.controller;
+        if self
+            .sensor
+            .poll(&mut |sample| controller.on_sample(sample))
+            .is_err()
+        {
+            self.controller.fault(FaultCause::SensorLinkLost);
+        }
+        self.answer_commands();
+        let command = if self.shutting_down {
+            RobotCommand::Hold
+        } else {
+            self.controller.step()
+        };
+        if self.link.send_command(&command).is_err() {
+            self.controller.fault(FaultCause::RobotLinkLost);
+        }
+        self.controller.end_cycle(started.elapsed());
+        self.publish();
+        self.record();
+        if self.shutting_down {
+            CycleOutcome::ShutDown
+        } else {
+            CycleOutcome::Answered
+        }
+    }
+
+    /// The mode right now (for tests and benches running the loop themselves).
+    pub fn controller_snapshot(&self) -> CellSnapshot {
+        self.controller.snapshot()
+    }
+
+    fn answer_commands(&mut self) {
+        for _ in 0..COMMANDS_PER_CYCLE {
+            let Ok(envelope) = self.commands.try_recv() else {
+                break;
+            };
+            match envelope.request {
+                Request::Shutdown => self.shutting_down = true,
+                Request::Command(command) => {
+                    let answer = self.controller.handle(command);
+                    // The caller may have given up waiting; its slot is then simply gone.
+                    let _ = envelope.reply.try_send(answer);
+                }
+            }
+        }
+    }
+
+    fn publish(&mut self) {
+        self.snapshots.write(self.controller.snapshot());
+    }
+
+    fn record(&mut self) {
+        let Some(sample) = self.controller.record_sample() else {
+            return;
+        };
+        if let Err(TrySendError::Full(_)) = self.recording.try_send(sample) {
+            self.controller.count_recording_drop();
+        }
+    }
+}

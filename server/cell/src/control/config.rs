@@ -1,0 +1,177 @@
+//! The cell's configuration: everything the cell thread needs to know before its first cycle.
+//!
+//! The server builds a [`CellConfig`] from its validated TOML and hands it to
+//! [`spawn_cell`](super::spawn_cell); the thread reads it once and never reloads it. Thresholds
+//! that an engineer may change at run time travel later as `CellCommand::SetThresholds`.
+
+use featherlift_core::Thresholds;
+use featherlift_core::{JointPositions, Kinematics};
+use nalgebra::{Isometry3, Vector3};
+use std::fmt;
+use std::sync::Arc;
+
+/// An axis-aligned box in the robot base frame, m.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BoxInBase {
+    /// Lowest corner, m.
+    pub min_m: Vector3<f64>,
+    /// Highest corner, m.
+    pub max_m: Vector3<f64>,
+}
+
+impl BoxInBase {
+    /// True when `point` lies inside (boundary included).
+    pub fn contains(&self, point: &Vector3<f64>) -> bool {
+        (0..3).all(|i| point[i] >= self.min_m[i] && point[i] <= self.max_m[i])
+    }
+}
+
+/// The most keep-out volumes a cell accepts (fixed so the cycle never allocates).
+pub const MAX_KEEP_OUT_VOLUMES: usize = 8;
+
+/// Where the tool centre point may go: a workspace box it must stay inside and keep-out volumes
+/// (the satellite's envelope) it must stay out of. Moving back towards the allowed space is
+/// always allowed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SpaceLimits {
+    /// The TCP stays inside this box.
+    pub workspace: BoxInBase,
+    /// The TCP stays outside each of these (only the first `keep_out_count` are used).
+    pub keep_out: [BoxInBase; MAX_KEEP_OUT_VOLUMES],
+    /// How many entries of `keep_out` are in use.
+    pub keep_out_count: usize,
+    /// Joint limits are narrowed by this margin on each side, rad.
+    pub joint_margin_rad: f64,
+    /// Lowest and highest joint positions of the arm model, rad.
+    pub joint_min_rad: JointPositions,
+    /// Highest joint positions of the arm model, rad.
+    pub joint_max_rad: JointPositions,
+    /// Largest joint speed a command may ask for, rad/s per joint (IK branch flips are refused).
+    pub joint_speed_max_rad_per_s: JointPositions,
+    /// Above this Jacobian condition number the speed is scaled down.
+    pub singularity_slow_condition: f64,
+    /// At or above this condition number only motion that lowers it is allowed.
+    pub singularity_hold_condition: f64,
+}
+
+/// Timing rules of the loop and of the data watchdogs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TimingLimits {
+    /// A force/torque sample older than this many robot cycles gives standstill.
+    pub sensor_hold_age_cycles: u32,
+    /// A force/torque sample older than this is a protective stop, ms.
+    pub sensor_stop_age_ms: f64,
+    /// A gap between robot states longer than this many cycles gives standstill.
+    pub robot_hold_gap_cycles: u32,
+    /// A gap between robot states longer than this is a protective stop, ms.
+    pub robot_stop_gap_ms: f64,
+    /// The enabling heartbeat expires after this, ms (hold-to-run).
+    pub enabling_timeout_ms: f64,
+    /// How long `wait_state` waits for the robot before the loop counts a gap, ms.
+    pub robot_wait_ms: u64,
+}
+
+impl Default for TimingLimits {
+    fn default() -> Self {
+        Self {
+            sensor_hold_age_cycles: 2,
+            sensor_stop_age_ms: 20.0,
+            robot_hold_gap_cycles: 2,
+            robot_stop_gap_ms: 20.0,
+            enabling_timeout_ms: 200.0,
+            robot_wait_ms: 100,
+        }
+    }
+}
+
+/// Supervision limits of the cell that are not part of the follow law's thresholds.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SupervisionLimits {
+    /// Automatic motion (calibration poses) runs at this fraction of the speed limits.
+    pub automatic_speed_scale: f64,
+    /// During gravity unload, a force across the gravity direction (or a torque change) above
+    /// this is a protective stop that protects the flight hardware, N.
+    pub unload_contact_limit_n: f64,
+    /// During gravity unload, the measured support may leave the ramp's target by this much
+    /// before a protective stop, N.
+    pub unload_tracking_tolerance_n: f64,
+    /// Unload is complete when the measured support is below this fraction of the weight.
+    pub unload_complete_fraction: f64,
+    /// Support-force loop gain of gravity unload: TCP speed along gravity per newton of excess
+    /// support, (m/s)/N.
+    pub unload_gain_m_per_s_per_n: f64,
+    /// Speed cap of the unload motion, m/s.
+    pub unload_speed_max_m_per_s: f64,
+    /// Warn (offer a re-tare) when the residual at rest exceeds this fraction of Fmin or Mmin.
+    pub drift_warning_fraction: f64,
+    /// The arm is at standstill when every joint moved less than this per second, rad/s.
+    pub standstill_joint_speed_rad_per_s: f64,
+    /// Calibration: time to settle at each pose before averaging, s.
+    pub calibration_settle_s: f64,
+    /// Calibration and verification: averaging time at rest, s.
+    pub averaging_s: f64,
+}
+
+impl Default for SupervisionLimits {
+    fn default() -> Self {
+        Self {
+            automatic_speed_scale: 0.25,
+            unload_contact_limit_n: 80.0,
+            unload_tracking_tolerance_n: 150.0,
+            unload_complete_fraction: 0.01,
+            unload_gain_m_per_s_per_n: 2e-5,
+            unload_speed_max_m_per_s: 0.005,
+            drift_warning_fraction: 0.6,
+            standstill_joint_speed_rad_per_s: 0.002,
+            calibration_settle_s: 0.6,
+            averaging_s: 0.5,
+        }
+    }
+}
+
+/// Everything the cell thread is configured with at spawn.
+#[derive(Clone)]
+pub struct CellConfig {
+    /// A name for the thread and the logs, e.g. "cell-1".
+    pub name: String,
+    /// The arm model (FK, IK, Jacobian, limits).
+    pub kinematics: Arc<dyn Kinematics + Send + Sync>,
+    /// Where the sensor sits on the flange.
+    pub flange_from_sensor: Isometry3<f64>,
+    /// The tool frame (control point, guiding axes) relative to the sensor (paper eq. 7).
+    pub sensor_from_tool: Isometry3<f64>,
+    /// Unit vector of gravity in the robot base frame (floor mount: -Z).
+    pub gravity_direction_in_base: Vector3<f64>,
+    /// Force, torque, speed and filter thresholds (changeable later by command).
+    pub thresholds: Thresholds,
+    /// Workspace, keep-out volumes, joint limits and singularity handling.
+    pub space: SpaceLimits,
+    /// Unload, calibration, drift and standstill rules.
+    pub supervision: SupervisionLimits,
+    /// Watchdog timings.
+    pub timing: TimingLimits,
+    /// Try to run the thread with SCHED_FIFO at this priority (1..=99); None: normal scheduling.
+    pub realtime_priority: Option<u8>,
+    /// Try to lock the process memory (mlockall) so the cycle never page-faults.
+    pub lock_memory: bool,
+    /// Capacity of the recording ring, samples (one per cycle).
+    pub recording_capacity: usize,
+}
+
+impl fmt::Debug for CellConfig {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("CellConfig")
+            .field("name", &self.name)
+            .field("flange_from_sensor", &self.flange_from_sensor)
+            .field("sensor_from_tool", &self.sensor_from_tool)
+            .field("gravity_direction_in_base", &self.gravity_direction_in_base)
+            .field("thresholds", &self.thresholds)
+            .field("space", &self.space)
+            .field("supervision", &self.supervision)
+            .field("timing", &self.timing)
+            .field("realtime_priority", &self.realtime_priority)
+            .field("lock_memory", &self.lock_memory)
+            .field("recording_capacity", &self.recording_capacity)
+            .finish_non_exhaustive()
+    }
+}

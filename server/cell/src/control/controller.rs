@@ -1,0 +1,510 @@
+//! The controller of one cell: everything the cell thread computes between reading the robot
+//! and answering it. No I/O, no clock of its own (time is the robot state's timestamp), no
+//! allocation after construction.
+//!
+//! Per cycle (`begin_cycle`, then every `on_sample`, then `handle` for queued commands, then
+//! `step`):
+//! ```text
+//!  robot state ─▶ measured pose (FK)        sensor samples ─▶ sequence + health checks ─▶ newest
+//!        └──────────────┬─────────────────────────┘
+//!   supervisor: enabling, freshness, latches ─▶ external wrench (calibrated model) ─▶ force limits
+//!   mode (guide / calibrate / verify / unload) ─▶ desired twist ─▶ gate (all conditions?)
+//!   ─▶ accel/jerk limiter ─▶ space limits ─▶ integrate pose ─▶ IK ─▶ joint limits ─▶ JointTarget
+//! ```
+//! Mode changes and the latch live here and in [`super::commands`]; the sequences (calibration,
+//! verification, unload) in [`super::sequences`]; the motion stage in [`super::motion`].
+
+use super::api::SpawnError;
+use super::book::CalibrationBook;
+use super::config::{CellConfig, SpaceLimits, SupervisionLimits};
+use super::fitting::{self, CalibrationRecord, FitWorker};
+use super::sequences::{CalibrationRun, UnloadRun, VerificationRun};
+use super::snapshot::{
+    CYCLE_HISTOGRAM_BUCKETS, CellMode, CellSnapshot, Counters, CycleTiming, FaultCause, FixedText,
+    GuidingSubMode, RecordSample, StopCause, SupervisorStatus,
+};
+use super::supervisor::{Conditions, EnablingGuard, Freshness, SampleVerdict, sample_health};
+use crate::driver::{RobotCommand, RobotState, WrenchSample};
+use featherlift_core::filter::{DeadBand, DeadBandSettings, LowPass};
+use featherlift_core::follow::{FollowLaw, MotionLimits, TwistLimiter};
+use featherlift_core::{JointPositions, Kinematics, Thresholds, Twist, Wrench};
+use nalgebra::{Isometry3, Unit, Vector3};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+/// The cell's mode with the data each mode needs (inline, so a mode change never allocates).
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum Mode {
+    Disconnected,
+    Idle,
+    Calibrating(CalibrationRun),
+    Verifying(VerificationRun),
+    Guiding {
+        sub_mode: GuidingSubMode,
+        speed_scale: f64,
+    },
+    Unloading(UnloadRun),
+    Stopped(StopCause),
+    Faulted(FaultCause),
+}
+
+impl Mode {
+    /// Modes in which the arm may be commanded to move (watchdogs stop rather than hold).
+    pub(crate) fn is_active(&self) -> bool {
+        matches!(
+            self,
+            Mode::Calibrating(_) | Mode::Verifying(_) | Mode::Guiding { .. } | Mode::Unloading(_)
+        )
+    }
+}
+
+/// The commanded pose: where the controller has told the robot to be.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Target {
+    pub(crate) joints: JointPositions,
+    pub(crate) base_from_tool: Isometry3<f64>,
+}
+
+/// Wrench estimates of this cycle.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub(crate) struct Estimates {
+    pub(crate) raw_in_sensor: Option<Wrench>,
+    pub(crate) external_in_sensor: Option<Wrench>,
+    pub(crate) external_in_tool: Option<Wrench>,
+    pub(crate) filtered_in_tool: Option<Wrench>,
+    /// A slow average of the external wrench at rest (sensor frame), for drift and re-tare.
+    pub(crate) rest_in_sensor: Option<Wrench>,
+}
+
+/// The sensor side of a cycle.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub(crate) struct SensorIntake {
+    pub(crate) newest: Option<WrenchSample>,
+    pub(crate) last_sequence: Option<u32>,
+    /// First health fault seen since the last step (never used as data).
+    pub(crate) fault: Option<StopCause>,
+    /// Averaging accumulator (calibration poses): sum and count of healthy samples.
+    pub(crate) averaging: Option<(Wrench, u32)>,
+}
+
+/// The controller (see the module doc).
+pub(crate) struct Controller {
+    pub(crate) kinematics: Arc<dyn Kinematics + Send + Sync>,
+    pub(crate) flange_from_tool: Isometry3<f64>,
+    pub(crate) sensor_from_tool: Isometry3<f64>,
+    pub(crate) down_in_base: Unit<Vector3<f64>>,
+    pub(crate) thresholds: Thresholds,
+    pub(crate) space: SpaceLimits,
+    pub(crate) supervision: SupervisionLimits,
+    pub(crate) freshness: Freshness,
+    pub(crate) cycle_s: f64,
+    pub(crate) follow: FollowLaw,
+    pub(crate) limiter: TwistLimiter,
+    pub(crate) lowpass: LowPass,
+    pub(crate) deadband: DeadBand,
+    pub(crate) mode: Mode,
+    pub(crate) enabling: EnablingGuard,
+    pub(crate) now_ns: u64,
+    pub(crate) robot: Option<RobotState>,
+    pub(crate) robot_fresh: bool,
+    pub(crate) robot_gap_stop: Option<StopCause>,
+    pub(crate) measured_tool: Option<Isometry3<f64>>,
+    pub(crate) joint_speed_rad_per_s: f64,
+    pub(crate) standstill_since_ns: Option<u64>,
+    pub(crate) target: Option<Target>,
+    pub(crate) sensor: SensorIntake,
+    pub(crate) sensor_fresh: bool,
+    pub(crate) estimates: Estimates,
+    pub(crate) book: CalibrationBook,
+    pub(crate) twist: Twist,
+    pub(crate) within_limits: bool,
+    pub(crate) fastened: bool,
+    pub(crate) last_stop: Option<StopCause>,
+    pub(crate) counters: Counters,
+    pub(crate) timing: CycleTiming,
+    pub(crate) fit: FitWorker,
+    pub(crate) calibration_failure: Option<FixedText>,
+    pub(crate) record: Arc<Mutex<Option<CalibrationRecord>>>,
+}
+
+impl Controller {
+    pub(crate) fn new(config: &CellConfig, cycle: Duration) -> Result<Self, SpawnError> {
+        config.thresholds.validate()?;
+        let cycle_s = cycle.as_secs_f64();
+        if !(cycle_s > 0.0 && cycle_s <= 0.1) {
+            return Err(SpawnError::InvalidConfig {
+                field: "robot cycle",
+                reason: format!("{cycle_s} s is not in (0, 0.1]"),
+            });
+        }
+        let down_in_base = Unit::try_new(config.gravity_direction_in_base, 1e-6).ok_or(
+            SpawnError::InvalidConfig {
+                field: "gravity_direction_in_base",
+                reason: "must be a finite non-zero vector".into(),
+            },
+        )?;
+        let lowpass = LowPass::new(config.thresholds.filter_cutoff_hz).map_err(|e| {
+            SpawnError::InvalidConfig {
+                field: "filter_cutoff_hz",
+                reason: e.to_string(),
+            }
+        })?;
+        let record = Arc::new(Mutex::new(None));
+        let fit = fitting::start(record.clone())?;
+        let cycle_ns = cycle.as_nanos() as u64;
+        Ok(Self {
+            kinematics: config.kinematics.clone(),
+            flange_from_tool: config.flange_from_sensor * config.sensor_from_tool,
+            sensor_from_tool: config.sensor_from_tool,
+            down_in_base,
+            thresholds: config.thresholds,
+            space: config.space,
+            supervision: config.supervision,
+            freshness: Freshness::new(&config.timing, cycle_ns),
+            cycle_s,
+            follow: FollowLaw::new(&config.thresholds),
+            limiter: TwistLimiter::new(MotionLimits::from(&config.thresholds)),
+            lowpass,
+            deadband: DeadBand::new(DeadBandSettings::from(&config.thresholds)),
+            mode: Mode::Disconnected,
+            enabling: EnablingGuard::new(&config.timing),
+            now_ns: 0,
+            robot: None,
+            robot_fresh: false,
+            robot_gap_stop: None,
+            measured_tool: None,
+            joint_speed_rad_per_s: 0.0,
+            standstill_since_ns: None,
+            target: None,
+            sensor: SensorIntake::default(),
+            sensor_fresh: false,
+            estimates: Estimates::default(),
+            book: CalibrationBook::default(),
+            twist: Twist::ZERO,
+            within_limits: true,
+            fastened: false,
+            last_stop: None,
+            counters: Counters::default(),
+            timing: CycleTiming::default(),
+            fit,
+            calibration_failure: None,
+            record,
+        })
+    }
+
+    pub(crate) fn calibration_record(&self) -> Arc<Mutex<Option<CalibrationRecord>>> {
+        self.record.clone()
+    }
+
+    pub(crate) fn mode(&self) -> CellMode {
+        super::view::cell_mode(&self.mode)
+    }
+
+    /// A robot state arrived: time, freshness of the robot link, measured pose.
+    pub(crate) fn begin_cycle(&mut self, state: &RobotState) {
+        let gap_ns = self
+            .robot
+            .map(|prev| state.timestamp_ns.saturating_sub(prev.timestamp_ns));
+        self.now_ns = state.timestamp_ns.max(self.now_ns);
+        let (fresh, stop) = match gap_ns {
+            Some(gap) => self.freshness.robot_gap(gap),
+            None => (true, None),
+        };
+        self.robot_fresh = fresh;
+        self.robot_gap_stop = stop;
+        if !state.joints_rad.iter().all(|q| q.is_finite()) {
+            self.fault(FaultCause::InvalidRobotState);
+            return;
+        }
+        if let (Some(prev), Some(gap)) = (self.robot, gap_ns) {
+            let dt = (gap as f64 * 1e-9).max(1e-6);
+            let moved = (0..6)
+                .map(|i| (state.joints_rad[i] - prev.joints_rad[i]).abs())
+                .fold(0.0, f64::max);
+            self.joint_speed_rad_per_s = moved / dt;
+        }
+        self.robot = Some(*state);
+        let base_from_flange = self.kinematics.base_from_flange(&state.joints_rad);
+        self.measured_tool = Some(base_from_flange * self.flange_from_tool);
+        if self.mode == Mode::Disconnected {
+            self.activate();
+        }
+    }
+
+    /// (Re)activation: the first command equals the measured position, then Idle.
+    pub(crate) fn activate(&mut self) {
+        if let (Some(state), Some(tool)) = (self.robot, self.measured_tool) {
+            self.target = Some(Target {
+                joints: state.joints_rad,
+                base_from_tool: tool,
+            });
+            self.limiter.reset();
+            self.twist = Twist::ZERO;
+            self.mode = Mode::Idle;
+        }
+    }
+
+    /// One sensor sample: sequence bookkeeping, health, averaging.
+    pub(crate) fn on_sample(&mut self, sample: &WrenchSample) {
+        self.counters.sensor_samples += 1;
+        if let Some(last) = self.sensor.last_sequence {
+            let step = sample.sequence.wrapping_sub(last) as i32;
+            if step < 1 {
+                self.counters.sensor_out_of_order += 1;
+                return;
+            }
+            self.counters.sensor_lost += (step - 1) as u64;
+        }
+        self.sensor.last_sequence = Some(sample.sequence);
+        if let Some(cause) = sample_health(sample) {
+            self.sensor.fault.get_or_insert(cause);
+            return;
+        }
+        self.sensor.newest = Some(*sample);
+        if let Some((sum, n)) = self.sensor.averaging.as_mut() {
+            *sum = *sum + sample.wrench_in_sensor;
+            *n += 1;
+        }
+    }
+
+    /// Robot wait timed out: count it, and stop if the gap is long while active.
+    pub(crate) fn on_robot_gap(&mut self, waited_ms: u64) {
+        self.counters.robot_gaps += 1;
+        self.robot_fresh = false;
+        self.now_ns = self
+            .now_ns
+            .saturating_add(waited_ms.saturating_mul(1_000_000));
+        if let Some(prev) = self.robot {
+            let gap = self.now_ns.saturating_sub(prev.timestamp_ns);
+            if let (_, Some(cause)) = self.freshness.robot_gap(gap)
+                && self.mode.is_active()
+            {
+                self.latch(cause);
+            }
+        }
+    }
+
+    /// A state arrived but could not be used.
+    pub(crate) fn on_malformed_state(&mut self) {
+        self.robot_fresh = false;
+    }
+
+    /// Latches a protective stop (the first cause is kept; a later one never overwrites it).
+    pub(crate) fn latch(&mut self, cause: StopCause) {
+        if matches!(
+            self.mode,
+            Mode::Stopped(_) | Mode::Faulted(_) | Mode::Disconnected
+        ) {
+            return;
+        }
+        self.mode = Mode::Stopped(cause);
+        self.last_stop = Some(cause);
+        self.counters.protective_stops += 1;
+        self.hold();
+        self.enabling.revoke();
+    }
+
+    /// Latches a fault (kept over a later protective stop or fault).
+    pub(crate) fn fault(&mut self, cause: FaultCause) {
+        if matches!(self.mode, Mode::Faulted(_)) {
+            return;
+        }
+        self.mode = Mode::Faulted(cause);
+        self.hold();
+        self.enabling.revoke();
+    }
+
+    /// Standstill now: zero twist, the target stays where it is.
+    pub(crate) fn hold(&mut self) {
+        self.limiter.reset();
+        self.twist = Twist::ZERO;
+        self.sensor.averaging = None;
+    }
+
+    /// The motion conditions at this cycle.
+    pub(crate) fn conditions(&self) -> Conditions {
+        Conditions {
+            enabling: self.enabling.active(self.now_ns),
+            robot_fresh: self.robot_fresh,
+            sensor_fresh: self.sensor_fresh,
+            no_latch: !matches!(
+                self.mode,
+                Mode::Stopped(_) | Mode::Faulted(_) | Mode::Disconnected
+            ),
+        }
+    }
+
+    /// Computes this cycle's command (call once per robot state, after the samples).
+    pub(crate) fn step(&mut self) -> RobotCommand {
+        self.enabling.expire(self.now_ns);
+        self.check_data();
+        self.estimate_wrench();
+        self.check_force_limits();
+        self.poll_fit();
+        let desired = super::sequences::desired_twist(self);
+        let moved = super::motion::apply(self, desired);
+        self.track_standstill(moved);
+        match self.target {
+            Some(target) => RobotCommand::JointTarget(target.joints),
+            None => RobotCommand::Hold,
+        }
+    }
+
+    fn check_data(&mut self) {
+        if let Some(cause) = self.sensor.fault.take() {
+            self.latch(cause);
+        }
+        if let Some(cause) = self.robot_gap_stop.take()
+            && self.mode.is_active()
+        {
+            self.latch(cause);
+        }
+        match self
+            .freshness
+            .sample(self.sensor.newest.as_ref(), self.now_ns)
+        {
+            SampleVerdict::Fresh => self.sensor_fresh = true,
+            SampleVerdict::Stale { .. } => {
+                self.sensor_fresh = false;
+                self.counters.sensor_stale += 1;
+            }
+            SampleVerdict::Expired { age_ns } => {
+                self.sensor_fresh = false;
+                self.counters.sensor_stale += 1;
+                if self.mode.is_active() {
+                    self.latch(StopCause::SensorStale {
+                        age_ms: age_ns.map(|a| a as f64 * 1e-6),
+                    });
+                }
+            }
+        }
+    }
+
+    fn estimate_wrench(&mut self) {
+        let fresh = self.sensor.newest.filter(|_| self.sensor_fresh);
+        self.estimates.raw_in_sensor = self.sensor.newest.map(|s| s.wrench_in_sensor);
+        let (Some(sample), Some(tool), Some(model)) = (
+            fresh,
+            self.measured_tool,
+            self.book.model(&self.down_in_base, &self.sensor_from_tool),
+        ) else {
+            self.estimates.external_in_sensor = None;
+            self.estimates.external_in_tool = None;
+            self.estimates.filtered_in_tool = None;
+            self.lowpass.reset();
+            return;
+        };
+        let external_in_sensor = featherlift_core::external::external_wrench_in_sensor(
+            &model,
+            &tool,
+            &sample.wrench_in_sensor,
+            &Wrench::ZERO,
+        );
+        let external_in_tool = external_in_sensor.transformed(&self.sensor_from_tool.inverse());
+        self.estimates.external_in_sensor = Some(external_in_sensor);
+        self.estimates.external_in_tool = Some(external_in_tool);
+        self.estimates.filtered_in_tool = self.lowpass.update(&external_in_tool, self.cycle_s).ok();
+    }
+
+    fn check_force_limits(&mut self) {
+        let guarded = matches!(
+            self.mode,
+            Mode::Idle | Mode::Guiding { .. } | Mode::Verifying(_)
+        );
+        let Some(external) = self
+            .estimates
+            .external_in_tool
+            .filter(|_| guarded && self.book.valid_for_mounted())
+        else {
+            return;
+        };
+        let force_n = external.force.norm();
+        let torque_nm = external.torque.norm();
+        if force_n > self.thresholds.force_max_n {
+            self.latch(StopCause::ForceLimit {
+                force_n,
+                limit_n: self.thresholds.force_max_n,
+            });
+        } else if torque_nm > self.thresholds.torque_max_nm {
+            self.latch(StopCause::TorqueLimit {
+                torque_nm,
+                limit_nm: self.thresholds.torque_max_nm,
+            });
+        }
+    }
+
+    fn poll_fit(&mut self) {
+        if let Ok(outcome) = self.fit.outcomes.try_recv() {
+            super::sequences::fit_finished(self, outcome);
+        }
+    }
+
+    fn track_standstill(&mut self, moved: bool) {
+        let still = !moved
+            && self.joint_speed_rad_per_s < self.supervision.standstill_joint_speed_rad_per_s;
+        if !still {
+            self.standstill_since_ns = None;
+            self.estimates.rest_in_sensor = None;
+            return;
+        }
+        self.standstill_since_ns.get_or_insert(self.now_ns);
+        if let Some(external) = self.estimates.external_in_sensor {
+            // About a 1 s time constant: a slow average of the residual at rest.
+            let alpha = (self.cycle_s / 1.0).min(1.0);
+            self.estimates.rest_in_sensor = Some(match self.estimates.rest_in_sensor {
+                None => external,
+                Some(avg) => avg + (external - avg) * alpha,
+            });
+        }
+    }
+
+    /// True after the arm has been still for at least `seconds`.
+    pub(crate) fn still_for(&self, seconds: f64) -> bool {
+        self.standstill_since_ns
+            .is_some_and(|t| self.now_ns.saturating_sub(t) as f64 * 1e-9 >= seconds)
+    }
+
+    /// Records the compute time of the cycle just answered.
+    pub(crate) fn end_cycle(&mut self, compute: Duration) {
+        let us = compute.as_secs_f64() * 1e6;
+        self.counters.cycles += 1;
+        if us > self.cycle_s * 1e6 * 0.25 {
+            self.counters.late_cycles += 1;
+        }
+        self.timing.last_us = us;
+        self.timing.max_us = self.timing.max_us.max(us);
+        let bounds = CycleTiming::bucket_upper_us();
+        let bucket = bounds
+            .iter()
+            .position(|b| us <= *b)
+            .unwrap_or(CYCLE_HISTOGRAM_BUCKETS - 1);
+        self.timing.histogram[bucket] += 1;
+    }
+
+    pub(crate) fn count_recording_drop(&mut self) {
+        self.counters.recording_drops += 1;
+    }
+
+    pub(crate) fn supervisor_status(&self) -> SupervisorStatus {
+        let c = self.conditions();
+        SupervisorStatus {
+            enabling: c.enabling,
+            robot_fresh: c.robot_fresh,
+            sensor_fresh: c.sensor_fresh,
+            calibration_valid: self.book.gate(&self.thresholds).is_ok(),
+            no_latch: c.no_latch,
+            within_limits: self.within_limits,
+            drift_warning: super::sequences::drift_warning(self),
+            standstill: self.still_for(0.2),
+        }
+    }
+
+    pub(crate) fn snapshot(&self) -> CellSnapshot {
+        super::view::snapshot(self)
+    }
+
+    pub(crate) fn record_sample(&self) -> Option<RecordSample> {
+        super::view::record_sample(self)
+    }
+}

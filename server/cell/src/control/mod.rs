@@ -1,0 +1,37 @@
+//! The cell thread: one dedicated OS thread per cell, clocked by the robot, running the typed
+//! mode state machine (guiding, calibration, verification, unload) under the safety supervisor.
+//!
+//! ```text
+//!  server ──CellHandle::command──▶ bounded queue ─┐        ┌─▶ snapshot (triple buffer)
+//!                                                 ▼        │─▶ recording ring (bounded)
+//!  RobotLink::wait_state ─▶ WrenchSensor::poll ─▶ CellLoop::cycle ─▶ RobotLink::send_command
+//!                                      controller: supervisor → mode → motion stage
+//! ```
+//! Start a cell with [`spawn_cell`]; the [`api`] module is the whole contract the server codes
+//! against. [`CellLoop`] runs the same cycles on the caller's thread (tests, benches).
+
+pub mod api;
+mod book;
+pub mod cell_loop;
+mod commands;
+pub mod config;
+mod controller;
+mod fitting;
+mod motion;
+pub mod refusal;
+mod sequences;
+pub mod snapshot;
+mod supervisor;
+pub mod thread;
+mod view;
+
+pub use api::{CellCommand, CellHandle, CommandAck, MAX_CALIBRATION_POSES, SpawnError, spawn_cell};
+pub use cell_loop::{CellLoop, CycleOutcome};
+pub use config::{
+    BoxInBase, CellConfig, MAX_KEEP_OUT_VOLUMES, SpaceLimits, SupervisionLimits, TimingLimits,
+};
+pub use featherlift_core::Thresholds;
+pub use featherlift_core::follow::{AxisLocks, LockFrame};
+pub use fitting::CalibrationRecord;
+pub use refusal::{Refusal, RefusalCode, Refused};
+pub use snapshot::*;

@@ -1,0 +1,425 @@
+//! The guided sequences, one cycle at a time: hand guiding (the follow law), calibration (visit
+//! each planned pose, settle, average, then fit off-thread), verification at rest, and gravity
+//! unload (ramp the support down, pause, abort back to full support).
+//!
+//! [`desired_twist`] advances the current mode by one cycle and returns the twist it wants (base
+//! frame, about the TCP). It never moves anything itself: the motion stage
+//! ([`super::motion::apply`]) gates, limits and integrates it.
+
+use super::api::{MAX_CALIBRATION_POSES, PosePlan};
+use super::controller::{Controller, Mode};
+use super::fitting::{FitJob, FitOutcome};
+use super::snapshot::{CalibrationPhase, CalibrationStage, GuidingSubMode, StopCause, UnloadPhase};
+use featherlift_core::calibration::CalibrationSample;
+use featherlift_core::unload::{UnloadMonitor, UnloadProfile, measured_support_n};
+use featherlift_core::{Twist, Wrench};
+use nalgebra::{Isometry3, Vector3};
+
+/// What a mode wants this cycle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Desired {
+    /// Base frame, about the TCP.
+    pub(crate) twist: Twist,
+    /// Fraction of the speed limits this motion may use (guiding scale, automatic scale).
+    pub(crate) speed_scale: f64,
+    /// Hand guiding: the calibration gate must pass for any motion.
+    pub(crate) needs_gate: bool,
+}
+
+impl Desired {
+    const STILL: Desired = Desired {
+        twist: Twist::ZERO,
+        speed_scale: 1.0,
+        needs_gate: false,
+    };
+}
+
+/// A calibration stage in progress.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct CalibrationRun {
+    pub(crate) stage: CalibrationStage,
+    pub(crate) plan: PosePlan,
+    pub(crate) index: usize,
+    pub(crate) phase: CalibrationPhase,
+    pub(crate) phase_since_ns: u64,
+    pub(crate) samples: [CalibrationSample; MAX_CALIBRATION_POSES],
+    pub(crate) done: usize,
+    pub(crate) distance_m: f64,
+    /// The fit job could not be queued yet (worker busy); retried each cycle.
+    pub(crate) job_queued: bool,
+}
+
+impl CalibrationRun {
+    pub(crate) fn new(stage: CalibrationStage, plan: PosePlan, now_ns: u64) -> Self {
+        let blank = CalibrationSample {
+            base_from_sensor: Default::default(),
+            wrench_in_sensor: Wrench::ZERO,
+        };
+        Self {
+            stage,
+            plan,
+            index: 0,
+            phase: CalibrationPhase::Moving,
+            phase_since_ns: now_ns,
+            samples: [blank; MAX_CALIBRATION_POSES],
+            done: 0,
+            distance_m: f64::NAN,
+            job_queued: false,
+        }
+    }
+}
+
+/// Verification at rest: averages the external wrench.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct VerificationRun {
+    pub(crate) sum_in_tool: Wrench,
+    pub(crate) count: u32,
+}
+
+/// Gravity unload in progress.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct UnloadRun {
+    pub(crate) profile: UnloadProfile,
+    pub(crate) monitor: UnloadMonitor,
+    pub(crate) elapsed_s: f64,
+    pub(crate) phase: UnloadPhase,
+    pub(crate) target_n: f64,
+    pub(crate) measured_n: Option<f64>,
+}
+
+/// Advances the mode by one cycle and returns what it wants.
+pub(crate) fn desired_twist(c: &mut Controller) -> Desired {
+    match c.mode {
+        Mode::Guiding {
+            sub_mode,
+            speed_scale,
+        } => guiding(c, sub_mode, speed_scale),
+        Mode::Calibrating(mut run) => {
+            let desired = calibrating(c, &mut run);
+            if let Mode::Calibrating(_) = c.mode {
+                c.mode = Mode::Calibrating(run);
+            }
+            desired
+        }
+        Mode::Verifying(mut run) => {
+            verifying(c, &mut run);
+            if let Mode::Verifying(_) = c.mode {
+                c.mode = Mode::Verifying(run);
+            }
+            Desired::STILL
+        }
+        Mode::Unloading(mut run) => {
+            let desired = unloading(c, &mut run);
+            if let Mode::Unloading(_) = c.mode {
+                c.mode = Mode::Unloading(run);
+            }
+            desired
+        }
+        _ => Desired::STILL,
+    }
+}
+
+fn guiding(c: &mut Controller, sub_mode: GuidingSubMode, speed_scale: f64) -> Desired {
+    let (Some(filtered), Some(tool)) = (c.estimates.filtered_in_tool, c.measured_tool) else {
+        c.deadband.reset();
+        return Desired {
+            needs_gate: true,
+            ..Desired::STILL
+        };
+    };
+    let shaped = shape_for_sub_mode(&filtered, sub_mode);
+    let gated = c.deadband.update(&shaped, c.cycle_s);
+    let command = c.follow.command(&gated, &tool.rotation);
+    if let Some(reason) = command.stop {
+        c.latch(super::view::stop_cause(reason));
+        return Desired::STILL;
+    }
+    let twist = command.twist_in_tool.rotated(&tool.rotation) * speed_scale;
+    Desired {
+        twist,
+        speed_scale,
+        needs_gate: true,
+    }
+}
+
+/// Removes what the sub-mode does not let move.
+fn shape_for_sub_mode(wrench_in_tool: &Wrench, sub_mode: GuidingSubMode) -> Wrench {
+    match sub_mode {
+        GuidingSubMode::Free => *wrench_in_tool,
+        GuidingSubMode::TranslationOnly => Wrench::new(wrench_in_tool.force, Vector3::zeros()),
+        GuidingSubMode::RotationOnly => Wrench::new(Vector3::zeros(), wrench_in_tool.torque),
+        // Axis locks are applied by the follow law (set when guiding starts).
+        GuidingSubMode::Locks(_) => *wrench_in_tool,
+        GuidingSubMode::Insertion { axis_in_tool } => {
+            let axis = axis_in_tool.try_normalize(1e-9).unwrap_or_else(Vector3::z);
+            Wrench::new(axis * wrench_in_tool.force.dot(&axis), Vector3::zeros())
+        }
+    }
+}
+
+/// Proportional approach of a target pose, capped at the automatic speed.
+fn approach(c: &Controller, target: &Isometry3<f64>) -> (Twist, f64, f64) {
+    let Some(now) = c.target.map(|t| t.base_from_tool) else {
+        return (Twist::ZERO, f64::NAN, f64::NAN);
+    };
+    let error_m = target.translation.vector - now.translation.vector;
+    let error_rad = (target.rotation * now.rotation.inverse()).scaled_axis();
+    const GAIN_PER_S: f64 = 4.0;
+    let scale = c.supervision.automatic_speed_scale;
+    let cap = |v: Vector3<f64>, max: f64| {
+        let n = v.norm();
+        if n > max && n > 0.0 { v * (max / n) } else { v }
+    };
+    let twist = Twist::new(
+        cap(
+            error_m * GAIN_PER_S,
+            c.thresholds.linear_speed_max_m_per_s * scale,
+        ),
+        cap(
+            error_rad * GAIN_PER_S,
+            c.thresholds.angular_speed_max_rad_per_s * scale,
+        ),
+    );
+    (twist, error_m.norm(), error_rad.norm())
+}
+
+fn calibrating(c: &mut Controller, run: &mut CalibrationRun) -> Desired {
+    let automatic = c.supervision.automatic_speed_scale;
+    match run.phase {
+        CalibrationPhase::Moving => {
+            let pose =
+                c.kinematics.base_from_flange(&run.plan.joints[run.index]) * c.flange_from_tool;
+            let (twist, distance_m, angle_rad) = approach(c, &pose);
+            run.distance_m = distance_m;
+            if distance_m < 1e-4 && angle_rad < 1e-3 {
+                enter(run, CalibrationPhase::Settling, c.now_ns);
+                return Desired::STILL;
+            }
+            Desired {
+                twist,
+                speed_scale: automatic,
+                needs_gate: false,
+            }
+        }
+        CalibrationPhase::Settling => {
+            let settled = c.still_for(c.supervision.calibration_settle_s) && arrived(c);
+            if settled {
+                c.sensor.averaging = Some((Wrench::ZERO, 0));
+                enter(run, CalibrationPhase::Averaging, c.now_ns);
+            }
+            Desired::STILL
+        }
+        CalibrationPhase::Averaging => {
+            average_pose(c, run);
+            Desired::STILL
+        }
+        CalibrationPhase::AwaitingDecision => {
+            if !run.job_queued {
+                queue_fit(c, run);
+            }
+            Desired::STILL
+        }
+    }
+}
+
+fn enter(run: &mut CalibrationRun, phase: CalibrationPhase, now_ns: u64) {
+    run.phase = phase;
+    run.phase_since_ns = now_ns;
+}
+
+/// The measured joints are at the commanded ones.
+fn arrived(c: &Controller) -> bool {
+    match (c.robot, c.target) {
+        (Some(state), Some(target)) => {
+            (0..6).all(|i| (state.joints_rad[i] - target.joints[i]).abs() < 2e-4)
+        }
+        _ => false,
+    }
+}
+
+fn average_pose(c: &mut Controller, run: &mut CalibrationRun) {
+    let elapsed_s = c.now_ns.saturating_sub(run.phase_since_ns) as f64 * 1e-9;
+    if elapsed_s < c.supervision.averaging_s {
+        return;
+    }
+    let (Some((sum, n)), Some(tool)) = (c.sensor.averaging.take(), c.measured_tool) else {
+        // Averaging was interrupted (a hold): settle again.
+        enter(run, CalibrationPhase::Settling, c.now_ns);
+        return;
+    };
+    if n == 0 {
+        enter(run, CalibrationPhase::Settling, c.now_ns);
+        return;
+    }
+    let mean = sum * (1.0 / f64::from(n));
+    run.samples[run.done] = CalibrationSample::from_tool_pose(&tool, &c.sensor_from_tool, mean);
+    run.done += 1;
+    if run.done < run.plan.count {
+        run.index += 1;
+        enter(run, CalibrationPhase::Moving, c.now_ns);
+    } else {
+        enter(run, CalibrationPhase::AwaitingDecision, c.now_ns);
+        queue_fit(c, run);
+    }
+}
+
+fn queue_fit(c: &mut Controller, run: &mut CalibrationRun) {
+    let fixture = match run.stage {
+        CalibrationStage::Payload => c
+            .book
+            .fixture
+            .filter(|f| f.loads.fixture == c.book.mounted.fixture)
+            .map(|f| f.load),
+        _ => None,
+    };
+    let job = FitJob {
+        stage: run.stage,
+        loads: c.book.mounted,
+        samples: run.samples,
+        count: run.done,
+        fixture,
+        thresholds: c.thresholds,
+        down_in_base: c.down_in_base,
+        sensor_from_tool: c.sensor_from_tool,
+    };
+    run.job_queued = c.fit.jobs.try_send(job).is_ok();
+}
+
+/// The worker finished a fit.
+pub(crate) fn fit_finished(c: &mut Controller, outcome: FitOutcome) {
+    if !matches!(c.mode, Mode::Calibrating(run) if run.phase == CalibrationPhase::AwaitingDecision)
+    {
+        return; // the run was abandoned (stop, fault): the result is not offered
+    }
+    match outcome {
+        FitOutcome::Fitted(fitted) => c.book.pending = Some(fitted),
+        FitOutcome::Failed { reason, .. } => {
+            c.calibration_failure = Some(reason);
+            c.mode = Mode::Idle;
+        }
+    }
+}
+
+fn verifying(c: &mut Controller, run: &mut VerificationRun) {
+    let Some(external) = c.estimates.external_in_tool.filter(|_| c.still_for(0.3)) else {
+        return;
+    };
+    run.sum_in_tool = run.sum_in_tool + external;
+    run.count += 1;
+    if f64::from(run.count) * c.cycle_s >= c.supervision.averaging_s * 2.0 {
+        let mean = run.sum_in_tool * (1.0 / f64::from(run.count));
+        c.book.residual = Some(super::book::VerifiedResidual {
+            loads: c.book.mounted,
+            wrench_in_tool: mean,
+        });
+        c.mode = Mode::Idle;
+    }
+}
+
+fn unloading(c: &mut Controller, run: &mut UnloadRun) -> Desired {
+    let running = c.conditions().all_hold();
+    let dt = c.cycle_s;
+    match run.phase {
+        UnloadPhase::Ramping if running => {
+            run.elapsed_s = (run.elapsed_s + dt).min(run.profile.duration_s())
+        }
+        UnloadPhase::Aborting if running => run.elapsed_s = (run.elapsed_s - dt).max(0.0),
+        _ => {}
+    }
+    run.target_n = run.profile.supported_force_n(run.elapsed_s);
+    let Some(measured_n) = measure_support(c) else {
+        run.measured_n = None;
+        return Desired::STILL;
+    };
+    run.measured_n = Some(measured_n);
+    if check_unload_limits(c, run, measured_n) {
+        return Desired::STILL;
+    }
+    let weight = run.profile.weight_n();
+    let done_band = c.supervision.unload_complete_fraction * weight;
+    if run.phase == UnloadPhase::Ramping
+        && run.elapsed_s >= run.profile.duration_s()
+        && measured_n.abs() <= done_band
+    {
+        run.phase = UnloadPhase::Complete;
+    }
+    if run.phase == UnloadPhase::Aborting
+        && run.elapsed_s <= 0.0
+        && (measured_n - weight).abs() <= done_band
+    {
+        c.mode = Mode::Idle;
+        return Desired::STILL;
+    }
+    if run.phase == UnloadPhase::Complete {
+        return Desired::STILL;
+    }
+    let speed = (c.supervision.unload_gain_m_per_s_per_n * (measured_n - run.target_n)).clamp(
+        -c.supervision.unload_speed_max_m_per_s,
+        c.supervision.unload_speed_max_m_per_s,
+    );
+    let twist = Twist::new(c.down_in_base.into_inner() * speed, Vector3::zeros());
+    Desired {
+        twist,
+        speed_scale: c.supervision.automatic_speed_scale,
+        needs_gate: false,
+    }
+}
+
+/// The payload weight the arm carries now, N (fresh sample only).
+fn measure_support(c: &Controller) -> Option<f64> {
+    let sample = c.sensor.newest.filter(|_| c.sensor_fresh)?;
+    let tool = c.measured_tool?;
+    let model = c.book.fixture_model(&c.down_in_base, &c.sensor_from_tool)?;
+    let base_from_sensor = model.base_from_sensor_rotation(&tool);
+    Some(measured_support_n(
+        &model,
+        &base_from_sensor,
+        &sample.wrench_in_sensor,
+    ))
+}
+
+/// Contact and tracking limits of unload; true when a stop was latched.
+fn check_unload_limits(c: &mut Controller, run: &mut UnloadRun, measured_n: f64) -> bool {
+    if let (Some(sample), Some(tool), Some(model)) = (
+        c.sensor.newest,
+        c.measured_tool,
+        c.book.fixture_model(&c.down_in_base, &c.sensor_from_tool),
+    ) {
+        let base_from_sensor = model.base_from_sensor_rotation(&tool);
+        let down_in_sensor = base_from_sensor.inverse_transform_vector(&model.down_in_base);
+        let payload =
+            sample.wrench_in_sensor - model.predicted_reading_in_sensor(&base_from_sensor);
+        let across = payload.force - down_in_sensor * payload.force.dot(&down_in_sensor);
+        let limit_n = c.supervision.unload_contact_limit_n;
+        if across.norm() > limit_n {
+            c.latch(StopCause::ContactLimit {
+                force_n: across.norm(),
+                limit_n,
+            });
+            return true;
+        }
+    }
+    if let featherlift_core::unload::UnloadCheck::Fault {
+        measured_n,
+        setpoint_n,
+        ..
+    } = run.monitor.check(run.target_n, measured_n)
+    {
+        c.latch(StopCause::UnloadDeviation {
+            measured_n,
+            target_n: setpoint_n,
+        });
+        return true;
+    }
+    false
+}
+
+/// The residual at rest is creeping towards Fmin (or Mmin).
+pub(crate) fn drift_warning(c: &Controller) -> bool {
+    let Some(rest) = c.estimates.rest_in_sensor else {
+        return false;
+    };
+    let f = c.supervision.drift_warning_fraction;
+    rest.force.norm() > f * c.thresholds.force_min_n
+        || rest.torque.norm() > f * c.thresholds.torque_min_nm
+}
