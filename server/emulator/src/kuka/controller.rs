@@ -49,6 +49,7 @@ pub(crate) struct Controller {
     held: [f64; 6],
     total: [f64; 6],
     ipoc: u64,
+    last_fresh_ipoc: Option<u64>,
     late_consecutive: u64,
     late_total: u64,
     send_buf: Vec<u8>,
@@ -73,6 +74,7 @@ impl Controller {
         Self {
             rng: FaultRng::new(config.faults.packets.seed),
             ipoc: config.ipoc_start,
+            last_fresh_ipoc: None,
             config,
             socket,
             plant,
@@ -225,9 +227,11 @@ impl Controller {
     fn send_cycle(&mut self, cycle_start: Instant) -> io::Result<Instant> {
         let faults = self.config.faults;
         let mut frame = self.frame();
-        let stale = self.rng.hit(faults.stale_ipoc_percent);
-        if stale {
-            frame.ipoc = self.ipoc.saturating_sub(2 * self.config.step());
+        // A stale IPOC is older than every fresh one sent so far (none on the first cycle).
+        let stale = self.rng.hit(faults.stale_ipoc_percent) && self.last_fresh_ipoc.is_some();
+        match self.last_fresh_ipoc {
+            Some(last) if stale => frame.ipoc = last.saturating_sub(self.config.step()),
+            _ => self.last_fresh_ipoc = Some(frame.ipoc),
         }
         let style = RobStyle {
             decimals: self.config.precision,

@@ -365,7 +365,11 @@ impl NetFtSensor {
                 wrench = wrench - b;
             }
             let age_ns = (count - 1 - i) as u64 * self.period_ns;
-            let timestamp_ns = now_ns.saturating_sub(age_ns);
+            // Back-date the records of a buffered datagram by their period, but never before
+            // the previous sample: timestamps do not decrease.
+            let timestamp_ns = now_ns
+                .saturating_sub(age_ns)
+                .max(self.counters.last_sample_ns.unwrap_or(0));
             self.counters.last_sample_ns = Some(timestamp_ns);
             sink(&WrenchSample {
                 sequence: record.rdt_sequence,
