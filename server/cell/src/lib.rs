@@ -9,3 +9,4 @@
 pub mod control;
 pub mod driver;
 pub mod drivers;
+pub mod sim;

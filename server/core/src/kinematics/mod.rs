@@ -6,6 +6,16 @@
 
 use nalgebra::{Isometry3, Matrix6};
 
+pub mod jacobian;
+pub mod model;
+pub mod opw;
+#[cfg(test)]
+mod tests;
+
+pub use jacobian::LimitMargins;
+pub use model::{ArmGeometry, JointSpec, RobotModel, RobotModelError};
+pub use opw::ChainFrames;
+
 /// Six joint positions, radians.
 pub type JointPositions = [f64; 6];
 

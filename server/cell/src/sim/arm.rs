@@ -1,0 +1,117 @@
+//! The simulated arm's axes: each follows its joint target like a position-controlled servo with a
+//! first-order lag, limited by the axis's speed and acceleration (and braking early enough not to
+//! overshoot). Stepped at the sensor rate by the engine.
+
+use featherlift_core::JointPositions;
+use featherlift_core::kinematics::RobotModel;
+
+/// Joint positions and velocities of the arm, and what it is following.
+#[derive(Debug, Clone)]
+pub(crate) struct ArmAxes {
+    pub q: JointPositions,
+    pub qd: JointPositions,
+    pub target: JointPositions,
+    max_speed: [f64; 6],
+    max_accel: [f64; 6],
+    min: [f64; 6],
+    max: [f64; 6],
+    lag_s: f64,
+}
+
+impl ArmAxes {
+    pub fn new(model: &RobotModel, initial: JointPositions, lag_s: f64) -> Self {
+        Self {
+            q: initial,
+            qd: [0.0; 6],
+            target: initial,
+            max_speed: std::array::from_fn(|i| model.joints[i].max_speed_rad_per_s),
+            max_accel: std::array::from_fn(|i| model.joints[i].max_accel_rad_per_s2),
+            min: std::array::from_fn(|i| model.joints[i].min_rad),
+            max: std::array::from_fn(|i| model.joints[i].max_rad),
+            lag_s,
+        }
+    }
+
+    /// Sets the target, clamped into the limits; returns true when clamping was needed.
+    pub fn set_target(&mut self, target: &JointPositions) -> bool {
+        let mut clamped = false;
+        for (i, t) in target.iter().enumerate() {
+            let c = t.clamp(self.min[i], self.max[i]);
+            clamped |= c != *t;
+            self.target[i] = c;
+        }
+        clamped
+    }
+
+    /// Holds the current position (the target becomes where the axes are now).
+    pub fn hold(&mut self) {
+        self.target = self.q;
+    }
+
+    /// Advances the axes by `dt` seconds.
+    pub fn step(&mut self, dt: f64) {
+        for i in 0..6 {
+            let error = self.target[i] - self.q[i];
+            // First-order lag towards the target, within the speed limit and slow enough to
+            // brake to a stop at the target with the acceleration limit.
+            let braking = (2.0 * self.max_accel[i] * error.abs()).sqrt();
+            let speed_cap = self.max_speed[i].min(braking);
+            let wanted = (error / self.lag_s).clamp(-speed_cap, speed_cap);
+            let dv = (wanted - self.qd[i]).clamp(-self.max_accel[i] * dt, self.max_accel[i] * dt);
+            self.qd[i] += dv;
+            self.q[i] += self.qd[i] * dt;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn model() -> RobotModel {
+        crate::sim::files::robot_model_from_toml_str(include_str!(
+            "../../../../config/robots/kr300_r2500_ultra.toml"
+        ))
+        .unwrap()
+    }
+
+    #[test]
+    fn respects_speed_and_acceleration_limits_and_settles() {
+        let m = model();
+        let start = crate::sim::config::DEFAULT_INITIAL_JOINTS_RAD;
+        let mut arm = ArmAxes::new(&m, start, 0.012);
+        let mut target = start;
+        target[0] += 3.0;
+        target[5] -= 2.0;
+        arm.set_target(&target);
+        let dt = 1.0 / 7000.0;
+        let mut prev = arm.qd;
+        let mut peak_speed = [0.0f64; 6];
+        for _ in 0..7000 * 6 {
+            arm.step(dt);
+            for i in 0..6 {
+                assert!(arm.qd[i].abs() <= m.joints[i].max_speed_rad_per_s + 1e-12);
+                assert!(
+                    (arm.qd[i] - prev[i]).abs() <= m.joints[i].max_accel_rad_per_s2 * dt + 1e-12
+                );
+                peak_speed[i] = peak_speed[i].max(arm.qd[i].abs());
+            }
+            prev = arm.qd;
+        }
+        for (i, t) in target.iter().enumerate() {
+            assert!((arm.q[i] - t).abs() < 1e-6, "axis {i}: {} vs {t}", arm.q[i]);
+        }
+        // A1's 3 rad move reaches its top speed; the overshoot-free braking kept it in range.
+        assert!(peak_speed[0] > 0.9 * m.joints[0].max_speed_rad_per_s);
+    }
+
+    #[test]
+    fn targets_outside_limits_are_clamped() {
+        let m = model();
+        let mut arm = ArmAxes::new(&m, crate::sim::config::DEFAULT_INITIAL_JOINTS_RAD, 0.012);
+        let mut t = arm.q;
+        t[1] = 0.5; // A2 max is -5 deg
+        assert!(arm.set_target(&t));
+        assert!((arm.target[1] - m.joints[1].max_rad).abs() < 1e-15);
+    }
+}

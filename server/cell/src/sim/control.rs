@@ -1,0 +1,285 @@
+//! The handle through which tests and the server (any thread) act on the simulated cell and read
+//! its ground truth, without ever blocking the cycle for long.
+//!
+//! Data flow: [`SimControl`] methods write requests into a small shared block behind an
+//! uncontended mutex; once per robot cycle the simulation takes the requests and publishes a
+//! [`SimTruth`] snapshot into the same block (a copy of a few hundred bytes, no allocation).
+//! Requests therefore take effect at the start of the next cycle.
+
+use super::load::MountedLoad;
+use featherlift_core::{JointPositions, Wrench};
+use nalgebra::{Isometry3, Point3, Vector3};
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::time::Duration;
+
+/// What the virtual hand does. Points are in the frame of the load the hand holds (the payload
+/// if it is on the arm, else the fixture); directions are in the robot base frame.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum HandAction {
+    /// Hands off.
+    #[default]
+    LetGo,
+    /// A constant force at a point plus a free torque.
+    Wrench {
+        /// Where the force acts, load frame, m.
+        point_in_load_m: Vector3<f64>,
+        /// The force, base frame, N.
+        force_in_base_n: Vector3<f64>,
+        /// A pure torque, base frame, N·m.
+        torque_in_base_n_m: Vector3<f64>,
+    },
+    /// A force of constant size at a point, always directed at a target point, fading to zero
+    /// within `stop_within_m` of it (a technician pushing the part into place).
+    PushTowards {
+        /// Where the force acts, load frame, m.
+        point_in_load_m: Vector3<f64>,
+        /// Where that point should go, base frame, m.
+        target_in_base_m: Point3<f64>,
+        /// Force magnitude, N.
+        force_n: f64,
+        /// Distance below which the force fades linearly to zero, m.
+        stop_within_m: f64,
+    },
+}
+
+/// Which carrier slot a load sits in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LoadSlot {
+    /// Between sensor and payload.
+    Fixture,
+    /// The part.
+    Payload,
+}
+
+/// Ground truth of the simulated cell at the end of the last cycle. Frames and units in names;
+/// wrenches "on_part" act on the carried loads (fixture + payload), torque about the base origin.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SimTruth {
+    /// Simulated time, ns.
+    pub time_ns: u64,
+    /// Cycles simulated so far.
+    pub cycle: u64,
+    /// Joint positions, rad.
+    pub joints_rad: JointPositions,
+    /// Joint velocities, rad/s.
+    pub joint_velocities_rad_per_s: JointPositions,
+    /// The joint target being followed, rad.
+    pub target_joints_rad: JointPositions,
+    /// Flange pose.
+    pub base_from_flange: Isometry3<f64>,
+    /// Sensor pose.
+    pub base_from_sensor: Isometry3<f64>,
+    /// Payload pose, if there is a payload (on the arm or held by the structure).
+    pub base_from_payload: Option<Isometry3<f64>>,
+    /// The sensor's true offset now (drift included), sensor frame.
+    pub sensor_offset: Wrench,
+    /// What the sensor would read without offset, noise and quantisation, sensor frame.
+    pub true_wrench_in_sensor: Wrench,
+    /// Gravity of the loads on the arm, sensor frame (about the sensor origin).
+    pub gravity_in_sensor: Wrench,
+    /// Contact (face + pins) on the payload, base frame.
+    pub contact_on_part_in_base: Wrench,
+    /// Fastening joint on the payload, base frame.
+    pub fastening_on_part_in_base: Wrench,
+    /// The virtual hand on the part, base frame.
+    pub hand_on_part_in_base: Wrench,
+    /// Weight of every load in the cell (fixture + payload), N.
+    pub total_weight_n: f64,
+    /// Weight carried through the sensor by the arm (upward force it exerts), N.
+    pub weight_carried_by_arm_n: f64,
+    /// Weight carried by the structure (contact + fastening), N.
+    pub weight_carried_by_structure_n: f64,
+    /// Weight carried by the hand, N.
+    pub weight_carried_by_hand_n: f64,
+    /// The payload is on the arm (gripped by the fixture).
+    pub payload_on_arm: bool,
+    /// The payload is fastened to the structure.
+    pub fastened: bool,
+    /// Every locating pin is inside its hole.
+    pub pins_engaged: bool,
+    /// Some contact point or pin touches.
+    pub in_contact: bool,
+    /// The sensor saturated during the last cycle.
+    pub saturated: bool,
+    /// A Stop command was received; motion commands are ignored until [`SimControl::resume`].
+    pub stopped: bool,
+    /// Joint targets outside the limits received so far (clamped to the limits).
+    pub clamped_targets: u64,
+}
+
+/// Why a control request was refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SimControlError {
+    /// Fastening needs the part on the pins.
+    #[error("cannot fasten: the payload's locating pins are not engaged")]
+    NotSeated,
+    /// There is no payload.
+    #[error("there is no payload in the cell")]
+    NoPayload,
+    /// A hand action had a non-finite number.
+    #[error("hand action has a non-finite value: {what}")]
+    NonFinite {
+        /// Which value.
+        what: &'static str,
+    },
+}
+
+/// Requests waiting for the next cycle.
+#[derive(Debug, Default)]
+pub(crate) struct Requests {
+    pub hand: Option<(HandAction, Option<Duration>)>,
+    pub mount: [Option<MountedLoad>; 2],
+    pub unmount: [bool; 2],
+    pub fasten: Option<bool>,
+    pub release_payload: bool,
+    pub resume: bool,
+}
+
+#[derive(Debug, Default)]
+pub(crate) struct Shared {
+    pub requests: Requests,
+    pub truth: SimTruth,
+}
+
+/// Clone it freely; every clone talks to the same simulated cell.
+#[derive(Debug, Clone)]
+pub struct SimControl {
+    pub(crate) shared: Arc<Mutex<Shared>>,
+}
+
+impl SimControl {
+    pub(crate) fn lock(&self) -> MutexGuard<'_, Shared> {
+        // A poisoned lock only means another thread panicked while copying plain data.
+        self.shared
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+    }
+
+    /// The ground truth at the end of the last cycle.
+    pub fn truth(&self) -> SimTruth {
+        self.lock().truth
+    }
+
+    /// Sets the virtual hand, for `duration` (None: until changed).
+    pub fn set_hand(
+        &self,
+        action: HandAction,
+        duration: Option<Duration>,
+    ) -> Result<(), SimControlError> {
+        check_hand(&action)?;
+        self.lock().requests.hand = Some((action, duration));
+        Ok(())
+    }
+
+    /// Pushes `point_in_load_m` towards `target_in_base_m` with `force_n` for `duration`, fading
+    /// out within 1 mm of the target.
+    pub fn push_towards(
+        &self,
+        point_in_load_m: Vector3<f64>,
+        target_in_base_m: Point3<f64>,
+        force_n: f64,
+        duration: Duration,
+    ) -> Result<(), SimControlError> {
+        let action = HandAction::PushTowards {
+            point_in_load_m,
+            target_in_base_m,
+            force_n,
+            stop_within_m: 1e-3,
+        };
+        self.set_hand(action, Some(duration))
+    }
+
+    /// Twists the part with a pure torque (base frame) for `duration`.
+    pub fn twist(
+        &self,
+        torque_in_base_n_m: Vector3<f64>,
+        duration: Duration,
+    ) -> Result<(), SimControlError> {
+        let action = HandAction::Wrench {
+            point_in_load_m: Vector3::zeros(),
+            force_in_base_n: Vector3::zeros(),
+            torque_in_base_n_m,
+        };
+        self.set_hand(action, Some(duration))
+    }
+
+    /// Takes the hand off the part.
+    pub fn let_go(&self) {
+        self.lock().requests.hand = Some((HandAction::LetGo, None));
+    }
+
+    /// Puts `load` in `slot` on the arm (replacing what was there).
+    pub fn mount(&self, slot: LoadSlot, load: MountedLoad) {
+        let mut shared = self.lock();
+        shared.requests.mount[slot as usize] = Some(load);
+        shared.requests.unmount[slot as usize] = false;
+    }
+
+    /// Takes the load in `slot` off the arm and out of the cell.
+    pub fn unmount(&self, slot: LoadSlot) {
+        let mut shared = self.lock();
+        shared.requests.mount[slot as usize] = None;
+        shared.requests.unmount[slot as usize] = true;
+    }
+
+    /// Fastens the payload to the structure where it is now. Refused unless the pins are
+    /// engaged (as of the last cycle).
+    pub fn fasten(&self) -> Result<(), SimControlError> {
+        let mut shared = self.lock();
+        if shared.truth.base_from_payload.is_none() {
+            return Err(SimControlError::NoPayload);
+        }
+        if !shared.truth.pins_engaged {
+            return Err(SimControlError::NotSeated);
+        }
+        shared.requests.fasten = Some(true);
+        Ok(())
+    }
+
+    /// Undoes the fastening.
+    pub fn unfasten(&self) {
+        self.lock().requests.fasten = Some(false);
+    }
+
+    /// Opens the fixture's clamps: a fastened payload stays on the structure, an unfastened one
+    /// is taken out of the cell.
+    pub fn release_payload(&self) {
+        self.lock().requests.release_payload = true;
+    }
+
+    /// Accepts motion commands again after a Stop.
+    pub fn resume(&self) {
+        self.lock().requests.resume = true;
+    }
+}
+
+fn check_hand(action: &HandAction) -> Result<(), SimControlError> {
+    let finite = |v: &Vector3<f64>| v.iter().all(|c| c.is_finite());
+    let ok = match action {
+        HandAction::LetGo => true,
+        HandAction::Wrench {
+            point_in_load_m,
+            force_in_base_n,
+            torque_in_base_n_m,
+        } => finite(point_in_load_m) && finite(force_in_base_n) && finite(torque_in_base_n_m),
+        HandAction::PushTowards {
+            point_in_load_m,
+            target_in_base_m,
+            force_n,
+            stop_within_m,
+        } => {
+            finite(point_in_load_m)
+                && finite(&target_in_base_m.coords)
+                && force_n.is_finite()
+                && stop_within_m.is_finite()
+                && *stop_within_m >= 0.0
+        }
+    };
+    if ok {
+        Ok(())
+    } else {
+        Err(SimControlError::NonFinite {
+            what: "hand action",
+        })
+    }
+}

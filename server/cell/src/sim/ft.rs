@@ -1,0 +1,156 @@
+//! The simulated F/T sensor's electronics: true wrench → + drifting offset → + Gaussian noise →
+//! saturation at full scale (status bit 17 + summary bit 31, as a Net F/T reports it) →
+//! quantisation to the resolution (counts). One call per sample, no allocation.
+
+use super::config::SensorConfig;
+use featherlift_core::Wrench;
+use nalgebra::Vector3;
+use rand::RngExt;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
+
+/// Net F/T status: error summary (bit 31).
+pub const STATUS_ERROR_SUMMARY: u32 = 1 << 31;
+/// Net F/T status: transducer saturation / A/D error (bit 17).
+pub const STATUS_SATURATION: u32 = 1 << 17;
+
+#[derive(Debug, Clone)]
+pub(crate) struct FtElectronics {
+    config: SensorConfig,
+    /// Temperature deviation driving the offset drift, K.
+    temperature_k: f64,
+}
+
+impl FtElectronics {
+    pub fn new(config: SensorConfig) -> Self {
+        Self {
+            config,
+            temperature_k: 0.0,
+        }
+    }
+
+    /// The true offset now, sensor frame.
+    pub fn offset(&self) -> Wrench {
+        self.config.initial_offset + self.config.drift.offset_per_kelvin * self.temperature_k
+    }
+
+    /// Advances the temperature random walk (exact Ornstein-Uhlenbeck step) by `dt` seconds.
+    pub fn drift(&mut self, dt: f64, rng: &mut ChaCha8Rng) {
+        let d = &self.config.drift;
+        if d.temperature_std_k <= 0.0 {
+            return;
+        }
+        let decay = (-dt / d.time_constant_s).exp();
+        let n: f64 = rng.sample(StandardNormal);
+        self.temperature_k =
+            self.temperature_k * decay + d.temperature_std_k * (1.0 - decay * decay).sqrt() * n;
+    }
+
+    /// One reading of the true wrench `true_in_sensor`: (reading, status word).
+    pub fn read(&self, true_in_sensor: &Wrench, rng: &mut ChaCha8Rng) -> (Wrench, u32) {
+        let c = &self.config;
+        let offset = self.offset();
+        let mut status = 0;
+        let mut channel = |value: f64, noise_std: f64, range: f64, resolution: f64| {
+            let noisy = if noise_std > 0.0 {
+                let n: f64 = rng.sample(StandardNormal);
+                value + noise_std * n
+            } else {
+                value
+            };
+            if noisy.abs() > range || !noisy.is_finite() {
+                status = STATUS_ERROR_SUMMARY | STATUS_SATURATION;
+            }
+            let clamped = if noisy.is_finite() {
+                noisy.clamp(-range, range)
+            } else {
+                range
+            };
+            (clamped / resolution).round() * resolution
+        };
+        let f = true_in_sensor.force + offset.force;
+        let t = true_in_sensor.torque + offset.torque;
+        let force = Vector3::new(
+            channel(
+                f.x,
+                c.force_noise_std_n,
+                c.force_range_n.x,
+                c.force_resolution_n,
+            ),
+            channel(
+                f.y,
+                c.force_noise_std_n,
+                c.force_range_n.y,
+                c.force_resolution_n,
+            ),
+            channel(
+                f.z,
+                c.force_noise_std_n,
+                c.force_range_n.z,
+                c.force_resolution_n,
+            ),
+        );
+        let torque = Vector3::new(
+            channel(
+                t.x,
+                c.torque_noise_std_n_m,
+                c.torque_range_n_m.x,
+                c.torque_resolution_n_m,
+            ),
+            channel(
+                t.y,
+                c.torque_noise_std_n_m,
+                c.torque_range_n_m.y,
+                c.torque_resolution_n_m,
+            ),
+            channel(
+                t.z,
+                c.torque_noise_std_n_m,
+                c.torque_range_n_m.z,
+                c.torque_resolution_n_m,
+            ),
+        );
+        (Wrench::new(force, torque), status)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    #[test]
+    fn quantises_saturates_and_adds_the_offset() {
+        let ft = FtElectronics::new(super::super::config::SensorConfig::omega191().noiseless());
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let (r, s) = ft.read(
+            &Wrench::from_array([100.2, 0.0, -981.0, 10.0, 0.0, 0.0]),
+            &mut rng,
+        );
+        assert_eq!(s, 0);
+        // offset (12, -7.5, 25, 1.2, -0.8, 0.4) added, then rounded to 0.5 N / (5/24) N·m.
+        assert_eq!(r.force, Vector3::new(112.0, -7.5, -956.0));
+        assert!((r.torque.x - (11.2f64 / (5.0 / 24.0)).round() * 5.0 / 24.0).abs() < 1e-12);
+        let (r, s) = ft.read(
+            &Wrench::from_array([8000.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+            &mut rng,
+        );
+        assert_eq!(s, 0x8002_0000);
+        assert_eq!(r.force.x, 7200.0);
+    }
+
+    #[test]
+    fn drift_is_a_stationary_random_walk() {
+        let mut cfg = super::super::config::SensorConfig::omega191();
+        cfg.drift.time_constant_s = 10.0;
+        let mut ft = FtElectronics::new(cfg);
+        let mut rng = ChaCha8Rng::seed_from_u64(2);
+        let (mut sum2, n) = (0.0, 200_000);
+        for _ in 0..n {
+            ft.drift(0.01, &mut rng);
+            sum2 += ft.temperature_k * ft.temperature_k;
+        }
+        let std = (sum2 / n as f64).sqrt();
+        assert!((std - 0.5).abs() < 0.1, "stationary std {std}");
+    }
+}

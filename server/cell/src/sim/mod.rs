@@ -1,0 +1,332 @@
+//! The simulated assembly cell: a KR 300-class arm carrying fixture and part through an Omega191
+//! F/T sensor, a satellite structure with mounting face and locating pins, and a virtual hand.
+//!
+//! It is the product's embedded default and the ground truth of every test. It implements the
+//! same driver traits as the hardware, so the cell thread cannot tell it from the real cell:
+//! ```text
+//!   SimCell::new(SimConfig, seed) ─▶ SimParts { link, sensor, control, clock }
+//!   link.wait_state()   ── advances one robot cycle (4 ms): 28 physics/sensor samples at 7 kHz
+//!                          (engine: arm servo → FK → contact/fastening/hand → sensor electronics)
+//!   sensor.poll()       ── hands over the samples of the cycles since the last poll
+//!   link.send_command() ── the joint target the arm follows from the next cycle on
+//!   control (any thread, Clone) ── virtual hand, loads, fastening; reads the ground truth
+//! ```
+//! Deterministic for a seed ([`Pacing::AsFastAsPossible`]); [`Pacing::Realtime`] paces
+//! `wait_state` against the wall clock for the running product.
+
+mod arm;
+pub mod config;
+pub mod control;
+mod engine;
+pub mod files;
+pub mod ft;
+pub mod load;
+mod world;
+
+pub use config::{
+    ContactConfig, DriftConfig, FasteningConfig, LocatingPin, Pacing, SensorConfig, SimConfig,
+    StructureConfig,
+};
+pub use control::{HandAction, LoadSlot, SimControl, SimControlError, SimTruth};
+pub use files::{
+    DescriptionError, load_load_spec, load_robot_model, load_spec_from_toml_str,
+    robot_model_from_toml_str,
+};
+pub use load::{LoadError, LoadKind, LoadSpec, MountedLoad, PinHole};
+
+use crate::driver::{
+    CellClock, LinkError, RobotCommand, RobotLink, RobotState, SensorError, WrenchSample,
+    WrenchSensor,
+};
+use control::Shared;
+use engine::Engine;
+use featherlift_core::kinematics::{RobotModel, RobotModelError};
+use std::collections::VecDeque;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::time::{Duration, Instant};
+
+/// Samples kept for a sensor that is not polled (about 0.6 s at 7 kHz); older ones are dropped,
+/// as a UDP receive buffer would.
+pub const SAMPLE_BUFFER_CAPACITY: usize = 4096;
+
+/// Why a simulated cell could not be built.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SimError {
+    /// The robot model is invalid.
+    #[error(transparent)]
+    Robot(#[from] RobotModelError),
+    /// A load is invalid.
+    #[error(transparent)]
+    Load(#[from] LoadError),
+    /// Another configuration value is invalid.
+    #[error("simulation config: {field} = {value} is invalid ({allowed})")]
+    Invalid {
+        /// Which field.
+        field: &'static str,
+        /// Its value.
+        value: f64,
+        /// What is allowed.
+        allowed: &'static str,
+    },
+}
+
+/// The simulated cell's clock: simulated time, ns (shared by link and sensor timestamps).
+#[derive(Debug, Default)]
+pub struct SimClock {
+    now_ns: AtomicU64,
+}
+
+impl CellClock for SimClock {
+    fn now_ns(&self) -> u64 {
+        self.now_ns.load(Ordering::Acquire)
+    }
+}
+
+/// Builds simulated cells.
+#[derive(Debug)]
+pub struct SimCell;
+
+/// The pieces of one simulated cell: hand `link` and `sensor` to the cell thread, keep `control`.
+#[derive(Debug)]
+pub struct SimParts {
+    /// The robot side ([`RobotLink`]).
+    pub link: SimLink,
+    /// The F/T sensor side ([`WrenchSensor`]).
+    pub sensor: SimSensor,
+    /// Virtual hand, loads, fastening, ground truth.
+    pub control: SimControl,
+    /// Simulated time.
+    pub clock: Arc<SimClock>,
+}
+
+impl SimCell {
+    /// Validates `config` and builds a cell whose noise and drift follow `seed`.
+    #[expect(
+        clippy::new_ret_no_self,
+        reason = "a cell is its parts: link and sensor go to the cell thread, control stays"
+    )]
+    pub fn new(config: SimConfig, seed: u64) -> Result<SimParts, SimError> {
+        validate(&config)?;
+        let engine = Engine::new(&config, seed);
+        let shared = Arc::new(Mutex::new(Shared::default()));
+        let samples = Arc::new(Mutex::new(SampleRing {
+            samples: VecDeque::with_capacity(SAMPLE_BUFFER_CAPACITY),
+            dropped: 0,
+        }));
+        let clock = Arc::new(SimClock::default());
+        let control = SimControl {
+            shared: shared.clone(),
+        };
+        control.lock().truth = *engine.truth();
+        let per_cycle =
+            (config.sensor.sample_rate_hz * config.cycle.as_secs_f64()).ceil() as usize + 1;
+        Ok(SimParts {
+            link: SimLink {
+                engine,
+                cycle: config.cycle,
+                pacing: config.pacing,
+                shared,
+                samples: samples.clone(),
+                scratch: Vec::with_capacity(per_cycle),
+                clock: clock.clone(),
+                wall_start: None,
+                awaiting_answer: false,
+                late_replies: 0,
+            },
+            sensor: SimSensor { samples },
+            control,
+            clock,
+        })
+    }
+}
+
+fn validate(config: &SimConfig) -> Result<(), SimError> {
+    config.robot.validate()?;
+    for load in [&config.fixture, &config.payload].into_iter().flatten() {
+        load.load.validate()?;
+    }
+    let invalid = |field, value, allowed| {
+        Err(SimError::Invalid {
+            field,
+            value,
+            allowed,
+        })
+    };
+    let cycle_s = config.cycle.as_secs_f64();
+    if !(0.0005..=0.1).contains(&cycle_s) {
+        return invalid("cycle", cycle_s, "0.5 ms ..= 100 ms");
+    }
+    let rate = config.sensor.sample_rate_hz;
+    if !(rate.is_finite() && rate >= 1.0 / cycle_s && rate <= 100_000.0) {
+        return invalid(
+            "sensor.sample_rate_hz",
+            rate,
+            "one sample per cycle ..= 100 kHz",
+        );
+    }
+    if !(config.servo_lag_s.is_finite() && config.servo_lag_s > 0.0 && config.servo_lag_s < 1.0) {
+        return invalid("servo_lag_s", config.servo_lag_s, "0 < lag < 1 s");
+    }
+    if !config
+        .gravity_in_base_m_per_s2
+        .iter()
+        .all(|g| g.is_finite())
+    {
+        return invalid("gravity_in_base_m_per_s2", f64::NAN, "finite");
+    }
+    let s = &config.sensor;
+    for (field, v) in [
+        ("sensor.force_resolution_n", s.force_resolution_n),
+        ("sensor.torque_resolution_n_m", s.torque_resolution_n_m),
+        ("sensor.force_range_n", s.force_range_n.min()),
+        ("sensor.torque_range_n_m", s.torque_range_n_m.min()),
+        ("sensor.drift.time_constant_s", s.drift.time_constant_s),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return invalid(field, v, "finite and > 0");
+        }
+    }
+    if !(s.force_noise_std_n >= 0.0
+        && s.torque_noise_std_n_m >= 0.0
+        && s.drift.temperature_std_k >= 0.0)
+    {
+        return invalid("sensor noise/drift", f64::NAN, "finite and >= 0");
+    }
+    if !config.initial_joints_rad.iter().all(|q| q.is_finite()) {
+        return invalid("initial_joints_rad", f64::NAN, "finite");
+    }
+    Ok(())
+}
+
+#[derive(Debug)]
+struct SampleRing {
+    samples: VecDeque<WrenchSample>,
+    dropped: u64,
+}
+
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    // The protected data are plain values; a panic elsewhere cannot leave them half-written.
+    m.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+/// The robot side of a simulated cell. Owns the physics: each `wait_state` advances one cycle.
+#[derive(Debug)]
+pub struct SimLink {
+    engine: Engine,
+    cycle: Duration,
+    pacing: Pacing,
+    shared: Arc<Mutex<Shared>>,
+    samples: Arc<Mutex<SampleRing>>,
+    scratch: Vec<WrenchSample>,
+    clock: Arc<SimClock>,
+    wall_start: Option<Instant>,
+    awaiting_answer: bool,
+    late_replies: u64,
+}
+
+impl SimLink {
+    /// The robot model the simulation uses.
+    pub fn model(&self) -> &RobotModel {
+        self.engine.model()
+    }
+
+    /// The ground truth now (the same as `SimControl::truth`, without the lock).
+    pub fn truth(&self) -> &SimTruth {
+        self.engine.truth()
+    }
+
+    fn pace(&mut self, timeout: Duration) -> Result<(), LinkError> {
+        if self.pacing != Pacing::Realtime {
+            return Ok(());
+        }
+        let start = *self.wall_start.get_or_insert_with(Instant::now);
+        let due = start + self.cycle * (self.engine.cycle() as u32 + 1);
+        let now = Instant::now();
+        if due > now {
+            let wait = due - now;
+            if wait > timeout {
+                std::thread::sleep(timeout);
+                return Err(LinkError::Timeout {
+                    waited_ms: timeout.as_millis() as u64,
+                });
+            }
+            std::thread::sleep(wait);
+        }
+        Ok(())
+    }
+}
+
+impl RobotLink for SimLink {
+    fn wait_state(&mut self, timeout: Duration) -> Result<RobotState, LinkError> {
+        self.pace(timeout)?;
+        if self.awaiting_answer {
+            // Like the robot: an unanswered cycle counts as late and the last command stands.
+            self.late_replies += 1;
+        }
+        self.engine.take_requests(&mut lock(&self.shared).requests);
+        self.scratch.clear();
+        self.engine.step_cycle(&mut self.scratch);
+        {
+            let mut ring = lock(&self.samples);
+            for s in &self.scratch {
+                if ring.samples.len() == SAMPLE_BUFFER_CAPACITY {
+                    ring.samples.pop_front();
+                    ring.dropped += 1;
+                }
+                ring.samples.push_back(*s);
+            }
+        }
+        lock(&self.shared).truth = *self.engine.truth();
+        self.clock
+            .now_ns
+            .store(self.engine.time_ns(), Ordering::Release);
+        self.awaiting_answer = true;
+        let (joints, target) = self.engine.joints();
+        Ok(RobotState {
+            sequence: self.engine.cycle(),
+            timestamp_ns: self.engine.time_ns(),
+            joints_rad: joints,
+            setpoint_joints_rad: Some(target),
+            base_from_flange: Some(self.engine.truth().base_from_flange),
+            late_reply_count: Some(self.late_replies),
+        })
+    }
+
+    fn send_command(&mut self, command: &RobotCommand) -> Result<(), LinkError> {
+        if !self.awaiting_answer {
+            return Err(LinkError::NothingToAnswer);
+        }
+        self.awaiting_answer = false;
+        self.engine.command(command);
+        Ok(())
+    }
+
+    fn cycle(&self) -> Duration {
+        self.cycle
+    }
+}
+
+/// The F/T sensor side of a simulated cell.
+#[derive(Debug)]
+pub struct SimSensor {
+    samples: Arc<Mutex<SampleRing>>,
+}
+
+impl SimSensor {
+    /// Samples dropped because nobody polled for longer than the buffer holds.
+    pub fn dropped_samples(&self) -> u64 {
+        lock(&self.samples).dropped
+    }
+}
+
+impl WrenchSensor for SimSensor {
+    fn poll(&mut self, sink: &mut dyn FnMut(&WrenchSample)) -> Result<usize, SensorError> {
+        let mut ring = lock(&self.samples);
+        let n = ring.samples.len();
+        for s in ring.samples.drain(..) {
+            sink(&s);
+        }
+        Ok(n)
+    }
+}
