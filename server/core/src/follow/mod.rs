@@ -31,6 +31,7 @@ pub enum LockFrame {
 /// Which of the six axes may not move (`true` = locked).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(default, deny_unknown_fields))]
 pub struct AxisLocks {
     /// The frame of the axes below.
     pub frame: LockFrame,
@@ -124,7 +125,9 @@ impl std::fmt::Display for StopReason {
 pub struct FollowCommand {
     /// The target twist of the tool, in tool axes (zero when `stop` is set).
     pub twist_in_tool: Twist,
-    /// Set when the cell must stop at once.
+    /// Set when the cell must stop at once: it then commands standstill through its protective
+    /// stop (not through the [`TwistLimiter`], whose gentle limits are for following), and
+    /// resets the limiter once the arm is still.
     pub stop: Option<StopReason>,
 }
 
