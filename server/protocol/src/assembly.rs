@@ -66,8 +66,8 @@ pub struct UnloadPoint {
     pub t_s: f64,
     /// Target support, N.
     pub target_n: f64,
-    /// Measured support, N.
-    pub measured_n: f64,
+    /// Measured support, N (None: no fresh sample).
+    pub measured_n: Option<f64>,
 }
 
 /// A traceability record (`GET /api/assembly/{id}`).

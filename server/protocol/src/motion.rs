@@ -55,14 +55,18 @@ pub struct StopRequest {
 }
 
 /// `POST /api/sim/hand` (simulation only, operator with lease): push the part with a wrench at
-/// a point for a while, as a technician's hands would.
+/// a point for a while, as a technician's hands would. All zero lets go.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct VirtualHand {
-    /// Force in the robot base frame, N (each |f| ≤ 2000).
+    /// Force in the robot base frame, N (each |f| <= 2000).
     pub force_in_base_n: [f64; 3],
-    /// Where it acts, in the tool frame, mm (each |p| ≤ 3000).
-    pub point_in_tool_mm: [f64; 3],
+    /// A free torque in the robot base frame, N·m (each |t| <= 500; default zero).
+    #[serde(default)]
+    pub torque_in_base_nm: [f64; 3],
+    /// Where the force acts, in the outermost load's own frame (payload, else fixture), mm
+    /// (each |p| <= 3000).
+    pub point_in_load_mm: [f64; 3],
     /// How long, ms (1..=60000).
     pub duration_ms: u64,
 }

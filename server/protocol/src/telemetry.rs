@@ -10,10 +10,9 @@
 //!   [`DEFAULT_RATE_HZ`]; the client changes the rate by sending a [`ClientMessage`]
 //!   (`{"rate_hz": 30}`, 1..=[`MAX_RATE_HZ`]). Anything else, or a message larger than
 //!   [`MAX_CLIENT_MESSAGE_BYTES`], closes the connection (1008 / 1009).
-//! - Each client always gets the latest state: a slow client misses frames (see
-//!   [`TelemetryFrame::frame`], which counts frames sent on this connection, and
-//!   [`TelemetryFrame::robot_sequence`], which shows the gap), it never delays the control loop
-//!   or the other clients.
+//! - Each client always gets the latest state: a slow client misses frames (gaps in
+//!   [`TelemetryFrame::frame`], the server's sample counter, and in
+//!   [`TelemetryFrame::robot_sequence`]), it never delays the control loop or the other clients.
 //! - The connection closes when the session expires or is revoked.
 //!
 //! Units: mm, degrees, N, N·m, ms; frames are named in the field (`_in_tool`, `_in_base`,
@@ -181,8 +180,8 @@ pub struct UnloadProgress {
     pub weight_n: f64,
     /// Support the arm should give now, N.
     pub target_support_n: f64,
-    /// Support the arm gives now (measured), N.
-    pub measured_support_n: f64,
+    /// Support the arm gives now (measured), N (None: no fresh sample).
+    pub measured_support_n: Option<f64>,
     /// Elapsed, s.
     pub elapsed_s: f64,
     /// Total, s.
@@ -209,7 +208,8 @@ pub struct CellCounters {
 /// The live state: one WebSocket message, and the body of `GET /api/state`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TelemetryFrame {
-    /// Frames sent on this connection so far (0 for `GET /api/state`).
+    /// The server's telemetry sample counter (one per sample of the cell, shared by all
+    /// clients; a client that skipped frames sees a gap).
     pub frame: u64,
     /// The robot cycle (IPOC) that produced this state.
     pub robot_sequence: u64,
@@ -241,8 +241,12 @@ pub struct TelemetryFrame {
     pub lease_holder: Option<String>,
     /// Running calibration stage.
     pub calibration_progress: Option<CalibrationProgress>,
-    /// The active calibration.
-    pub active_calibration: Option<FitSummary>,
+    /// The accepted offset stage.
+    pub offset_calibration: Option<FitSummary>,
+    /// The accepted fixture stage.
+    pub fixture_calibration: Option<FitSummary>,
+    /// The accepted payload stage.
+    pub payload_calibration: Option<FitSummary>,
     /// A fit waiting for accept or reject.
     pub pending_calibration: Option<FitSummary>,
     /// Why the last fit failed.

@@ -1,0 +1,135 @@
+//! Request extractors: the signed-in session ([`Auth`]), the lease header, and JSON bodies that
+//! refuse with the API's error format ([`ApiJson`]).
+
+use super::error::ApiError;
+use crate::auth::{SESSION_COOKIE, Session};
+use crate::state::AppState;
+use axum::extract::rejection::JsonRejection;
+use axum::extract::{ConnectInfo, FromRequest, FromRequestParts, Request};
+use axum::http::StatusCode;
+use axum::http::request::Parts;
+use featherlift_protocol::ErrorCode;
+use featherlift_protocol::auth::Role;
+use std::net::SocketAddr;
+
+/// The token of a request: the session cookie, else `Authorization: Bearer`.
+pub fn token_of(parts: &Parts) -> Option<String> {
+    let headers = &parts.headers;
+    for cookie in headers.get_all(axum::http::header::COOKIE) {
+        let Ok(text) = cookie.to_str() else { continue };
+        for pair in text.split(';') {
+            if let Some((name, value)) = pair.trim().split_once('=')
+                && name == SESSION_COOKIE
+                && !value.is_empty()
+            {
+                return Some(value.to_owned());
+            }
+        }
+    }
+    let auth = headers
+        .get(axum::http::header::AUTHORIZATION)?
+        .to_str()
+        .ok()?;
+    auth.strip_prefix("Bearer ").map(|t| t.trim().to_owned())
+}
+
+/// The client's address (for the audit trail and the login limiter).
+pub fn source_of(parts: &Parts) -> String {
+    parts
+        .extensions
+        .get::<ConnectInfo<SocketAddr>>()
+        .map(|c| c.0.ip().to_string())
+        .unwrap_or_else(|| "local".to_owned())
+}
+
+/// A request from a signed-in session.
+#[derive(Debug, Clone)]
+pub struct Auth {
+    /// The session.
+    pub session: Session,
+    /// The token it came with.
+    pub token: String,
+    /// The lease header, if sent.
+    pub lease_token: Option<String>,
+    /// The client address.
+    pub source: String,
+}
+
+impl Auth {
+    /// Refuses unless the session's role is one of `roles`.
+    pub fn require(&self, roles: &[Role], action: &str) -> Result<(), ApiError> {
+        if roles.contains(&self.session.role) {
+            Ok(())
+        } else {
+            let allowed: Vec<&str> = roles.iter().map(|r| r.as_str()).collect();
+            Err(ApiError::forbidden(
+                self.session.role.as_str(),
+                action,
+                &allowed.join(", "),
+            ))
+        }
+    }
+}
+
+impl FromRequestParts<AppState> for Auth {
+    type Rejection = ApiError;
+
+    async fn from_request_parts(
+        parts: &mut Parts,
+        state: &AppState,
+    ) -> Result<Self, Self::Rejection> {
+        let token = token_of(parts).ok_or_else(ApiError::unauthenticated)?;
+        let session = state
+            .sessions
+            .touch(&token)
+            .ok_or_else(ApiError::unauthenticated)?;
+        let lease_token = parts
+            .headers
+            .get(featherlift_protocol::lease::LEASE_HEADER)
+            .and_then(|v| v.to_str().ok())
+            .map(str::to_owned);
+        Ok(Auth {
+            session,
+            token,
+            lease_token,
+            source: source_of(parts),
+        })
+    }
+}
+
+/// A JSON body; syntax, type and unknown-field errors become `malformed_body` (400), an
+/// oversized body `body_too_large` (413).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct ApiJson<T>(pub T);
+
+impl<T, S> FromRequest<S> for ApiJson<T>
+where
+    T: serde::de::DeserializeOwned,
+    S: Send + Sync,
+{
+    type Rejection = ApiError;
+
+    async fn from_request(req: Request, state: &S) -> Result<Self, Self::Rejection> {
+        match axum::Json::<T>::from_request(req, state).await {
+            Ok(axum::Json(value)) => Ok(ApiJson(value)),
+            Err(rejection) => Err(json_rejection(rejection)),
+        }
+    }
+}
+
+fn json_rejection(rejection: JsonRejection) -> ApiError {
+    let status = rejection.status();
+    if status == StatusCode::PAYLOAD_TOO_LARGE {
+        return ApiError::new(
+            status,
+            ErrorCode::BodyTooLarge,
+            "the request body is larger than the server accepts (http.max_body_bytes)",
+        );
+    }
+    let status = if status == StatusCode::UNSUPPORTED_MEDIA_TYPE {
+        status
+    } else {
+        StatusCode::BAD_REQUEST
+    };
+    ApiError::new(status, ErrorCode::MalformedBody, rejection.body_text())
+}

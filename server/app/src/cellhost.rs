@@ -1,0 +1,206 @@
+//! Builds and starts the cell from the configuration: the simulated cell or the real drivers,
+//! the robot model, the cell thread.
+//!
+//! ```text
+//!   Config ─▶ robot model (config/robots/*.toml) ─┬─ sim:  SimCell::new ─▶ SimLink, SimSensor, SimControl
+//!                                                 └─ real: RsiDriver::bind, NetFtSensor::connect
+//!          ─▶ CellConfig (mounting, tool frame, limits, thresholds) ─▶ spawn_cell ─▶ CellHandle
+//! ```
+//! The cell thread owns the drivers; the server keeps the handle (commands, snapshots,
+//! recording) and, in simulation, the virtual hand's control.
+
+use crate::config::{Config, RobotDriver, SensorDriver};
+use featherlift_cell::control::MAX_KEEP_OUT_VOLUMES;
+use featherlift_cell::control::{
+    BoxInBase, CellConfig, CellHandle, SpaceLimits, SupervisionLimits, TimingLimits, spawn_cell,
+};
+use featherlift_cell::driver::{CellClock, RobotLink, WrenchSensor};
+use featherlift_cell::drivers::MonotonicClock;
+use featherlift_cell::drivers::netft::NetFtSensor;
+use featherlift_cell::drivers::rsi::RsiDriver;
+use featherlift_cell::sim::{
+    LoadSpec, Pacing, SimCell, SimConfig, SimControl, load_load_spec, load_robot_model,
+};
+use featherlift_core::kinematics::RobotModel;
+use featherlift_core::rotation_from_abc_deg;
+use nalgebra::{Isometry3, Translation3, Unit, Vector3};
+use std::sync::Arc;
+
+/// Why the cell could not be started.
+#[derive(Debug, thiserror::Error)]
+pub enum CellSetupError {
+    /// The robot description or a load file was refused.
+    #[error("{what}: {message}")]
+    File {
+        /// Which file.
+        what: String,
+        /// Why.
+        message: String,
+    },
+    /// A driver could not start.
+    #[error("the {driver} driver could not start: {message}")]
+    Driver {
+        /// Which.
+        driver: &'static str,
+        /// Why.
+        message: String,
+    },
+    /// The simulation or the cell thread refused its configuration.
+    #[error("the cell could not start: {0}")]
+    Cell(String),
+}
+
+/// The running cell as the server sees it.
+#[derive(Debug, Clone)]
+pub struct CellHost {
+    /// Commands, snapshots, recording.
+    pub handle: CellHandle,
+    /// The virtual hand and loads of the simulated cell (None on hardware).
+    pub sim: Option<SimControl>,
+    /// The arm model.
+    pub model: Arc<RobotModel>,
+    /// The sensor frame in the flange frame.
+    pub flange_from_sensor: Isometry3<f64>,
+    /// Gravity's direction in the base frame.
+    pub down_in_base: Unit<Vector3<f64>>,
+    /// The loads mounted at start in simulation (name, spec), for seeding the library.
+    pub initial_loads: Vec<LoadSpec>,
+}
+
+fn isometry(mm: [f64; 3], abc_deg: [f64; 3]) -> Isometry3<f64> {
+    let t = Translation3::new(mm[0] / 1000.0, mm[1] / 1000.0, mm[2] / 1000.0);
+    Isometry3::from_parts(t, rotation_from_abc_deg(abc_deg[0], abc_deg[1], abc_deg[2]))
+}
+
+fn load_file(path: &std::path::Path) -> Result<LoadSpec, CellSetupError> {
+    load_load_spec(path).map_err(|e| CellSetupError::File {
+        what: format!("load file {}", path.display()),
+        message: e.to_string(),
+    })
+}
+
+/// Starts the cell described by `config`.
+pub fn start(config: &Config) -> Result<CellHost, CellSetupError> {
+    let model = load_robot_model(&config.robot.model).map_err(|e| CellSetupError::File {
+        what: format!("robot model {}", config.robot.model.display()),
+        message: e.to_string(),
+    })?;
+    let model = Arc::new(model);
+    let g = config.cell.gravity_direction_in_base;
+    let down_in_base = Unit::new_normalize(Vector3::new(g[0], g[1], g[2]));
+    let mut initial_loads = Vec::new();
+    let (link, sensor, sim, flange_from_sensor): (
+        Box<dyn RobotLink>,
+        Box<dyn WrenchSensor>,
+        Option<SimControl>,
+        Isometry3<f64>,
+    ) = match (&config.robot.driver, &config.sensor) {
+        (RobotDriver::Sim, SensorDriver::Sim) => {
+            let fixture = config.sim.fixture.as_deref().map(load_file).transpose()?;
+            let payload = config.sim.payload.as_deref().map(load_file).transpose()?;
+            initial_loads.extend(fixture.iter().cloned());
+            initial_loads.extend(payload.iter().cloned());
+            let mut sim_config = SimConfig::new(
+                (*model).clone(),
+                fixture,
+                payload,
+                config.sim.standoff_mm / 1000.0,
+            );
+            sim_config.pacing = if config.sim.realtime {
+                Pacing::Realtime
+            } else {
+                Pacing::AsFastAsPossible
+            };
+            sim_config.gravity_in_base_m_per_s2 =
+                down_in_base.into_inner() * featherlift_core::STANDARD_GRAVITY_M_PER_S2;
+            let flange_from_sensor = sim_config.flange_from_sensor;
+            let parts = SimCell::new(sim_config, config.sim.seed)
+                .map_err(|e| CellSetupError::Cell(e.to_string()))?;
+            (
+                Box::new(parts.link),
+                Box::new(parts.sensor),
+                Some(parts.control),
+                flange_from_sensor,
+            )
+        }
+        (RobotDriver::KukaRsi(rsi), SensorDriver::NetFt(netft)) => {
+            let clock: Arc<dyn CellClock> = Arc::new(MonotonicClock::new());
+            let kinematics: Arc<dyn featherlift_core::Kinematics + Send + Sync> = model.clone();
+            let link =
+                RsiDriver::bind((**rsi).clone(), clock.clone(), Some(kinematics)).map_err(|e| {
+                    CellSetupError::Driver {
+                        driver: "kuka-rsi",
+                        message: e.to_string(),
+                    }
+                })?;
+            let sensor = NetFtSensor::connect((**netft).clone(), clock).map_err(|e| {
+                CellSetupError::Driver {
+                    driver: "netft",
+                    message: e.to_string(),
+                }
+            })?;
+            let c = &config.cell;
+            (
+                Box::new(link),
+                Box::new(sensor),
+                None,
+                isometry(c.flange_from_sensor_mm, c.flange_from_sensor_abc_deg),
+            )
+        }
+        _ => {
+            return Err(CellSetupError::Cell(
+                    "robot.driver and sensor.driver must both be \"sim\" or be \"kuka-rsi\" and \"netft\"".into(),
+                ));
+        }
+    };
+    let cell_config = cell_config(config, model.clone(), flange_from_sensor, down_in_base);
+    let handle =
+        spawn_cell(link, sensor, cell_config).map_err(|e| CellSetupError::Cell(e.to_string()))?;
+    Ok(CellHost {
+        handle,
+        sim,
+        model,
+        flange_from_sensor,
+        down_in_base,
+        initial_loads,
+    })
+}
+
+fn cell_config(
+    config: &Config,
+    model: Arc<RobotModel>,
+    flange_from_sensor: Isometry3<f64>,
+    down: Unit<Vector3<f64>>,
+) -> CellConfig {
+    let c = &config.cell;
+    let mm = |v: [f64; 3]| Vector3::new(v[0], v[1], v[2]) / 1000.0;
+    let workspace = BoxInBase {
+        min_m: mm(c.workspace_min_mm),
+        max_m: mm(c.workspace_max_mm),
+    };
+    let space = SpaceLimits {
+        workspace,
+        keep_out: [workspace; MAX_KEEP_OUT_VOLUMES],
+        keep_out_count: 0,
+        joint_margin_rad: c.joint_margin_deg.to_radians(),
+        joint_min_rad: std::array::from_fn(|i| model.joints[i].min_rad),
+        joint_max_rad: std::array::from_fn(|i| model.joints[i].max_rad),
+        joint_speed_max_rad_per_s: std::array::from_fn(|i| model.joints[i].max_speed_rad_per_s),
+        singularity_slow_condition: c.singularity_slow_condition,
+        singularity_hold_condition: c.singularity_hold_condition,
+    };
+    CellConfig {
+        name: c.name.clone(),
+        kinematics: model,
+        flange_from_sensor,
+        sensor_from_tool: isometry(c.sensor_from_tool_mm, c.sensor_from_tool_abc_deg),
+        gravity_direction_in_base: down.into_inner(),
+        thresholds: config.thresholds,
+        space,
+        supervision: SupervisionLimits::default(),
+        timing: TimingLimits::default(),
+        realtime_priority: (c.realtime_priority > 0).then_some(c.realtime_priority),
+        lock_memory: c.lock_memory,
+        recording_capacity: c.recording_capacity,
+    }
+}

@@ -1,0 +1,208 @@
+//! The server's shared state and the one path every cell command takes:
+//! check → cell thread → durable audit row → answer.
+//!
+//! ```text
+//!   handler ─▶ AppState::command(actor, event, CellCommand)
+//!               ├─ cell (blocking pool: the handle waits a few robot cycles for the answer)
+//!               ├─ audit row (writer thread, synchronous=FULL) — the command is acknowledged
+//!               │  only after this commit; if it fails after motion started, the arm is stopped
+//!               └─ CommandAccepted { mode, audit_seq } or the refusal
+//! ```
+
+use crate::api::error::{ApiError, ApiResult};
+use crate::auth::{LoginLimiter, Sessions};
+use crate::cellhost::CellHost;
+use crate::config::Config;
+use crate::lease::LeaseManager;
+use crate::metrics::Metrics;
+use crate::store::Store;
+use crate::store::audit::{self, AuditEvent};
+use axum::extract::ws::Utf8Bytes;
+use featherlift_cell::control::{CellCommand, CommandAck, Refusal};
+use featherlift_core::Thresholds;
+use featherlift_protocol::ErrorCode;
+use featherlift_protocol::auth::DemoAccount;
+use featherlift_protocol::motion::CommandAccepted;
+use std::sync::{Arc, Mutex};
+use tokio::sync::watch;
+
+/// An open assembly session.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OpenAssembly {
+    /// Record id.
+    pub id: i64,
+    /// The operator who opened it.
+    pub operator: String,
+    /// Peak external force, N.
+    pub peak_force_n: f64,
+    /// Peak external torque, N·m.
+    pub peak_torque_nm: f64,
+    /// The unload curve so far.
+    pub unload_curve: Vec<featherlift_protocol::assembly::UnloadPoint>,
+    /// Protective stops seen when it opened.
+    pub stops_at_start: u64,
+}
+
+/// Who asked, for the audit trail.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Actor {
+    /// User name.
+    pub username: String,
+    /// Role.
+    pub role: String,
+    /// Client address.
+    pub source: String,
+}
+
+/// Everything the handlers share.
+pub struct Shared {
+    /// The configuration.
+    pub config: Config,
+    /// The store.
+    pub store: Store,
+    /// Sessions.
+    pub sessions: Sessions,
+    /// Login limiter.
+    pub limiter: LoginLimiter,
+    /// The control lease.
+    pub lease: LeaseManager,
+    /// The cell.
+    pub cell: CellHost,
+    /// The latest telemetry frame, as JSON text.
+    pub telemetry: watch::Receiver<Utf8Bytes>,
+    /// Counters for /metrics.
+    pub metrics: Metrics,
+    /// The thresholds in force.
+    pub thresholds: Mutex<Thresholds>,
+    /// Demo accounts shown on the login page (simulation only).
+    pub demo_accounts: Vec<DemoAccount>,
+    /// The open assembly session.
+    pub assembly: Mutex<Option<OpenAssembly>>,
+    /// The stored id of the calibration waiting for a decision.
+    pub pending_calibration: Mutex<Option<i64>>,
+}
+
+impl std::fmt::Debug for Shared {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Shared")
+            .field("store", &self.store)
+            .finish_non_exhaustive()
+    }
+}
+
+/// The axum state: a cheap clone of the shared state.
+#[derive(Debug, Clone)]
+pub struct AppState(pub Arc<Shared>);
+
+impl std::ops::Deref for AppState {
+    type Target = Shared;
+    fn deref(&self) -> &Shared {
+        &self.0
+    }
+}
+
+/// Locks a mutex, ignoring poisoning (the data are plain values).
+pub fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+fn starts_motion(cmd: &CellCommand) -> bool {
+    matches!(
+        cmd,
+        CellCommand::AcquireEnable { .. }
+            | CellCommand::StartCalibration { .. }
+            | CellCommand::StartVerification
+            | CellCommand::StartGuiding { .. }
+            | CellCommand::StartUnload { .. }
+            | CellCommand::ResumeUnload
+            | CellCommand::ResetStop
+    )
+}
+
+impl AppState {
+    /// Sends `cmd` to the cell thread (on the blocking pool: the handle waits for the answer).
+    pub async fn cell_command(&self, cmd: CellCommand) -> Result<CommandAck, Refusal> {
+        let handle = self.cell.handle.clone();
+        match tokio::task::spawn_blocking(move || handle.command(cmd)).await {
+            Ok(result) => result,
+            Err(_) => Err(featherlift_cell::control::Refused::CellStopped.into()),
+        }
+    }
+
+    /// Appends an audit row; returns its sequence once durable.
+    pub async fn audit(&self, event: AuditEvent) -> ApiResult<i64> {
+        Ok(self
+            .store
+            .write(move |tx| audit::append(tx, &event))
+            .await?)
+    }
+
+    /// The audit event of `actor` doing `event`.
+    pub fn event(
+        actor: &Actor,
+        category: &'static str,
+        event: &str,
+        result: String,
+        detail: String,
+    ) -> AuditEvent {
+        AuditEvent {
+            username: actor.username.clone(),
+            role: actor.role.clone(),
+            source: actor.source.clone(),
+            category,
+            event: event.to_owned(),
+            result,
+            detail,
+        }
+    }
+
+    /// The command path: refuses new motion while the store is unhealthy, sends `cmd`,
+    /// records the outcome durably, then answers. A refusal is audited and changes nothing.
+    pub async fn command(
+        &self,
+        actor: &Actor,
+        event: &str,
+        cmd: CellCommand,
+        detail: String,
+    ) -> ApiResult<CommandAccepted> {
+        let motion = starts_motion(&cmd);
+        if motion && !self.store.is_healthy() {
+            return Err(ApiError::new(
+                axum::http::StatusCode::SERVICE_UNAVAILABLE,
+                ErrorCode::StoreUnavailable,
+                "the store reported a failure: no new motion until it is healthy (fail closed)",
+            ));
+        }
+        let category = if matches!(cmd, CellCommand::ProtectiveStop) {
+            "stop"
+        } else {
+            "command"
+        };
+        let outcome = self.cell_command(cmd).await;
+        let result = match &outcome {
+            Ok(_) => "ok".to_owned(),
+            Err(r) => format!("refused:{}", r.code.as_str()),
+        };
+        self.metrics.command(outcome.is_ok());
+        let audited = self
+            .audit(Self::event(actor, category, event, result, detail))
+            .await;
+        match (outcome, audited) {
+            (Ok(ack), Ok(seq)) => Ok(CommandAccepted {
+                mode: crate::telemetry::frame::wire_mode(&ack.mode),
+                audit_seq: seq,
+            }),
+            (Err(refusal), _) => Err(refusal.into()),
+            (Ok(_), Err(e)) => {
+                if motion {
+                    tracing::error!(
+                        event,
+                        "audit failed after a motion command: protective stop"
+                    );
+                    let _ = self.cell_command(CellCommand::ProtectiveStop).await;
+                }
+                Err(e)
+            }
+        }
+    }
+}

@@ -1,0 +1,246 @@
+//! The embedded SQLite store: users, settings history, loads, calibrations with their raw
+//! samples, the hash-chained audit trail and the assembly records.
+//!
+//! ```text
+//!   handlers ──Store::write(job)──▶ bounded queue ──▶ writer thread (the only writer):
+//!                                                      BEGIN; job; COMMIT (synchronous=FULL)
+//!            ◀──── oneshot: the job's result, sent only after COMMIT returned ───┘
+//!   handlers ──Store::read(job)──▶ blocking pool, reader connection (WAL: never waits for writes)
+//! ```
+//! A full queue is an integrity failure: the write is refused (and so is what it was for), the
+//! store reports unhealthy, nothing is ever dropped silently. The cell thread never touches the
+//! store. At open: WAL, synchronous=FULL, foreign keys, busy timeout, `PRAGMA integrity_check`,
+//! migrations, and a verification of the whole audit chain.
+
+pub mod audit;
+pub mod records;
+mod schema;
+
+use rusqlite::{Connection, OpenFlags, Transaction};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use tokio::sync::{mpsc, oneshot};
+
+/// Why the store could not do something.
+#[derive(Debug, thiserror::Error)]
+pub enum StoreError {
+    /// SQLite refused.
+    #[error("database error: {0}")]
+    Sqlite(#[from] rusqlite::Error),
+    /// `PRAGMA integrity_check` did not say ok.
+    #[error("database {path} failed its integrity check: {report}")]
+    Integrity {
+        /// The file.
+        path: PathBuf,
+        /// SQLite's report.
+        report: String,
+    },
+    /// The audit chain does not verify.
+    #[error("the audit trail's hash chain is broken at sequence {seq}: {reason}")]
+    AuditChain {
+        /// The first bad row.
+        seq: i64,
+        /// What did not match.
+        reason: String,
+    },
+    /// The writer's queue is full (an integrity failure: nothing was written).
+    #[error("the store's write queue is full ({capacity} jobs); the write was refused")]
+    QueueFull {
+        /// The queue's capacity.
+        capacity: usize,
+    },
+    /// The writer thread has stopped.
+    #[error("the store's writer has stopped")]
+    WriterGone,
+    /// A stored JSON column did not decode.
+    #[error("stored record {what} does not decode: {message}")]
+    Corrupt {
+        /// Which record.
+        what: String,
+        /// The decoder's message.
+        message: String,
+    },
+}
+
+type Job = Box<dyn FnOnce(&mut Connection) + Send>;
+
+/// The handle on the store. Cheap to clone.
+#[derive(Clone)]
+pub struct Store {
+    jobs: mpsc::Sender<Job>,
+    reader: Arc<Mutex<Connection>>,
+    capacity: usize,
+    healthy: Arc<AtomicBool>,
+    writes: Arc<AtomicU64>,
+    refused: Arc<AtomicU64>,
+}
+
+impl std::fmt::Debug for Store {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Store")
+            .field("capacity", &self.capacity)
+            .field("healthy", &self.is_healthy())
+            .finish()
+    }
+}
+
+fn configure(conn: &Connection) -> Result<(), StoreError> {
+    conn.pragma_update(None, "journal_mode", "WAL")?;
+    conn.pragma_update(None, "synchronous", "FULL")?;
+    conn.pragma_update(None, "foreign_keys", "ON")?;
+    conn.busy_timeout(std::time::Duration::from_secs(5))?;
+    Ok(())
+}
+
+fn integrity_check(conn: &Connection, path: &Path) -> Result<(), StoreError> {
+    let mut stmt = conn.prepare("PRAGMA integrity_check")?;
+    let rows: Vec<String> = stmt
+        .query_map([], |r| r.get(0))?
+        .collect::<Result<_, _>>()?;
+    if rows.len() == 1 && rows[0] == "ok" {
+        Ok(())
+    } else {
+        Err(StoreError::Integrity {
+            path: path.to_owned(),
+            report: rows.join("; "),
+        })
+    }
+}
+
+impl Store {
+    /// Opens (or creates) the database at `path`, checks it, migrates it, verifies the audit
+    /// chain and starts the writer thread. Needs a tokio runtime for `write`/`read`.
+    pub fn open(path: &Path, queue_capacity: usize) -> Result<Store, StoreError> {
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            let _ = std::fs::create_dir_all(dir);
+        }
+        let mut writer = Connection::open(path)?;
+        configure(&writer)?;
+        integrity_check(&writer, path)?;
+        schema::migrate(&mut writer)?;
+        audit::verify_chain(&writer)?;
+        let reader = Connection::open_with_flags(
+            path,
+            OpenFlags::SQLITE_OPEN_READ_ONLY | OpenFlags::SQLITE_OPEN_NO_MUTEX,
+        )?;
+        reader.busy_timeout(std::time::Duration::from_secs(5))?;
+        let (jobs, mut queue) = mpsc::channel::<Job>(queue_capacity);
+        std::thread::Builder::new()
+            .name("store-writer".into())
+            .spawn(move || {
+                while let Some(job) = queue.blocking_recv() {
+                    job(&mut writer);
+                }
+            })
+            .map_err(|e| {
+                StoreError::Sqlite(rusqlite::Error::ToSqlConversionFailure(Box::new(e)))
+            })?;
+        Ok(Store {
+            jobs,
+            reader: Arc::new(Mutex::new(reader)),
+            capacity: queue_capacity,
+            healthy: Arc::new(AtomicBool::new(true)),
+            writes: Arc::new(AtomicU64::new(0)),
+            refused: Arc::new(AtomicU64::new(0)),
+        })
+    }
+
+    /// Runs `job` in one transaction on the writer thread; returns its result once COMMIT has
+    /// returned (durable with synchronous=FULL). A failing job rolls back.
+    pub async fn write<T, F>(&self, job: F) -> Result<T, StoreError>
+    where
+        T: Send + 'static,
+        F: FnOnce(&Transaction<'_>) -> Result<T, StoreError> + Send + 'static,
+    {
+        let (reply, answer) = oneshot::channel();
+        let writes = self.writes.clone();
+        let healthy = self.healthy.clone();
+        let boxed: Job = Box::new(move |conn: &mut Connection| {
+            let result = (|| {
+                let tx = conn.transaction()?;
+                let value = job(&tx)?;
+                tx.commit()?;
+                Ok(value)
+            })();
+            match &result {
+                Ok(_) => {
+                    writes.fetch_add(1, Ordering::Relaxed);
+                }
+                Err(StoreError::Sqlite(e)) if !is_constraint(e) => {
+                    tracing::error!(error = %e, "store write failed");
+                    healthy.store(false, Ordering::Relaxed);
+                }
+                Err(_) => {}
+            }
+            let _ = reply.send(result);
+        });
+        if let Err(e) = self.jobs.try_send(boxed) {
+            self.refused.fetch_add(1, Ordering::Relaxed);
+            return Err(match e {
+                mpsc::error::TrySendError::Full(_) => {
+                    self.healthy.store(false, Ordering::Relaxed);
+                    tracing::error!(
+                        capacity = self.capacity,
+                        "store queue full: write refused (integrity alarm)"
+                    );
+                    StoreError::QueueFull {
+                        capacity: self.capacity,
+                    }
+                }
+                mpsc::error::TrySendError::Closed(_) => StoreError::WriterGone,
+            });
+        }
+        answer.await.map_err(|_| StoreError::WriterGone)?
+    }
+
+    /// Runs `job` on the reader connection, on the blocking pool.
+    pub async fn read<T, F>(&self, job: F) -> Result<T, StoreError>
+    where
+        T: Send + 'static,
+        F: FnOnce(&Connection) -> Result<T, StoreError> + Send + 'static,
+    {
+        let reader = self.reader.clone();
+        tokio::task::spawn_blocking(move || {
+            let conn = reader
+                .lock()
+                .unwrap_or_else(std::sync::PoisonError::into_inner);
+            job(&conn)
+        })
+        .await
+        .map_err(|_| StoreError::WriterGone)?
+    }
+
+    /// False after a failed write or a full queue (new motion is then refused).
+    pub fn is_healthy(&self) -> bool {
+        self.healthy.load(Ordering::Relaxed)
+    }
+
+    /// Committed writes and refused writes since start.
+    pub fn counts(&self) -> (u64, u64) {
+        (
+            self.writes.load(Ordering::Relaxed),
+            self.refused.load(Ordering::Relaxed),
+        )
+    }
+}
+
+fn is_constraint(e: &rusqlite::Error) -> bool {
+    matches!(e, rusqlite::Error::SqliteFailure(f, _) if f.code == rusqlite::ErrorCode::ConstraintViolation)
+}
+
+/// Milliseconds since the Unix epoch, now.
+pub fn now_unix_ms() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_millis() as u64)
+        .unwrap_or(0)
+}
+
+/// Runs the integrity check and the audit-chain verification on a database file (used after a
+/// crash, and by tests).
+pub fn check_file(path: &Path) -> Result<(), StoreError> {
+    let conn = Connection::open_with_flags(path, OpenFlags::SQLITE_OPEN_READ_ONLY)?;
+    integrity_check(&conn, path)?;
+    audit::verify_chain(&conn)
+}

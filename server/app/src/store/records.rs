@@ -1,0 +1,432 @@
+//! Typed reads and writes of the store's tables (called inside `Store::write` / `Store::read`
+//! jobs). JSON columns hold the protocol's own types, so what is stored is what was shown.
+
+use super::{StoreError, now_unix_ms};
+use featherlift_protocol::assembly::{
+    AssemblyEvent, AssemblyRecord, AssemblyResult, AssemblySummary, UnloadPoint,
+};
+use featherlift_protocol::auth::{Role, UserInfo};
+use featherlift_protocol::calibration::{CalibrationResult, Decision};
+use featherlift_protocol::loads::{Load, LoadSpec};
+use featherlift_protocol::settings::{Settings, SettingsChange};
+use rusqlite::{Connection, OptionalExtension, params};
+
+fn decode<T: serde::de::DeserializeOwned>(what: &str, text: &str) -> Result<T, StoreError> {
+    serde_json::from_str(text).map_err(|e| StoreError::Corrupt {
+        what: what.to_owned(),
+        message: e.to_string(),
+    })
+}
+
+fn encode<T: serde::Serialize>(value: &T) -> String {
+    serde_json::to_string(value).unwrap_or_else(|_| "null".to_owned())
+}
+
+/// A stored user with its password hash.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct StoredUser {
+    /// User name.
+    pub username: String,
+    /// Role.
+    pub role: Role,
+    /// PHC string (Argon2id).
+    pub password_hash: String,
+    /// Not disabled.
+    pub enabled: bool,
+}
+
+/// Number of users.
+pub fn user_count(conn: &Connection) -> Result<i64, StoreError> {
+    Ok(conn.query_row("SELECT COUNT(*) FROM users", [], |r| r.get(0))?)
+}
+
+/// Inserts a user.
+pub fn insert_user(
+    conn: &Connection,
+    username: &str,
+    role: Role,
+    hash: &str,
+    demo: bool,
+) -> Result<(), StoreError> {
+    conn.execute(
+        "INSERT INTO users (username, role, password_hash, enabled, demo, created_unix_ms) VALUES (?1, ?2, ?3, 1, ?4, ?5)",
+        params![username, role.as_str(), hash, demo, now_unix_ms() as i64],
+    )?;
+    Ok(())
+}
+
+/// Finds a user by name.
+pub fn find_user(conn: &Connection, username: &str) -> Result<Option<StoredUser>, StoreError> {
+    let row = conn
+        .query_row(
+            "SELECT username, role, password_hash, enabled FROM users WHERE username = ?1",
+            [username],
+            |r| {
+                Ok((
+                    r.get::<_, String>(0)?,
+                    r.get::<_, String>(1)?,
+                    r.get::<_, String>(2)?,
+                    r.get::<_, bool>(3)?,
+                ))
+            },
+        )
+        .optional()?;
+    row.map(|(username, role, password_hash, enabled)| {
+        let role = Role::parse(&role).ok_or_else(|| StoreError::Corrupt {
+            what: format!("user {username}"),
+            message: format!("role {role}"),
+        })?;
+        Ok(StoredUser {
+            username,
+            role,
+            password_hash,
+            enabled,
+        })
+    })
+    .transpose()
+}
+
+/// Every user.
+pub fn list_users(conn: &Connection) -> Result<Vec<UserInfo>, StoreError> {
+    let mut stmt = conn.prepare("SELECT username, role, enabled FROM users ORDER BY username")?;
+    let rows = stmt.query_map([], |r| {
+        Ok((
+            r.get::<_, String>(0)?,
+            r.get::<_, String>(1)?,
+            r.get::<_, bool>(2)?,
+        ))
+    })?;
+    let mut out = Vec::new();
+    for row in rows {
+        let (username, role, enabled) = row?;
+        let role = Role::parse(&role).ok_or_else(|| StoreError::Corrupt {
+            what: format!("user {username}"),
+            message: role.clone(),
+        })?;
+        out.push(UserInfo {
+            username,
+            role,
+            enabled,
+        });
+    }
+    Ok(out)
+}
+
+/// Enables or disables a user; false when there is no such user.
+pub fn set_user_enabled(
+    conn: &Connection,
+    username: &str,
+    enabled: bool,
+) -> Result<bool, StoreError> {
+    Ok(conn.execute(
+        "UPDATE users SET enabled = ?2 WHERE username = ?1",
+        params![username, enabled],
+    )? == 1)
+}
+
+/// The newest stored settings, if any change was ever stored.
+pub fn latest_settings(conn: &Connection) -> Result<Option<Settings>, StoreError> {
+    let text: Option<String> = conn
+        .query_row(
+            "SELECT new_json FROM settings_history ORDER BY id DESC LIMIT 1",
+            [],
+            |r| r.get(0),
+        )
+        .optional()?;
+    text.map(|t| decode("settings", &t)).transpose()
+}
+
+/// Records a settings change.
+pub fn insert_settings_change(
+    conn: &Connection,
+    username: &str,
+    old: &Settings,
+    new: &Settings,
+) -> Result<i64, StoreError> {
+    conn.execute(
+        "INSERT INTO settings_history (at_unix_ms, username, old_json, new_json) VALUES (?1, ?2, ?3, ?4)",
+        params![now_unix_ms() as i64, username, encode(old), encode(new)],
+    )?;
+    Ok(conn.last_insert_rowid())
+}
+
+/// The newest `limit` settings changes.
+pub fn settings_history(conn: &Connection, limit: i64) -> Result<Vec<SettingsChange>, StoreError> {
+    let mut stmt =
+        conn.prepare("SELECT id, at_unix_ms, username, old_json, new_json FROM settings_history ORDER BY id DESC LIMIT ?1")?;
+    let rows = stmt.query_map([limit], |r| {
+        Ok((
+            r.get::<_, i64>(0)?,
+            r.get::<_, i64>(1)?,
+            r.get::<_, String>(2)?,
+            r.get::<_, String>(3)?,
+            r.get::<_, String>(4)?,
+        ))
+    })?;
+    let mut out = Vec::new();
+    for row in rows {
+        let (id, at, username, old, new) = row?;
+        out.push(SettingsChange {
+            id,
+            at_unix_ms: at as u64,
+            username,
+            old: decode("settings", &old)?,
+            new: decode("settings", &new)?,
+        });
+    }
+    Ok(out)
+}
+
+/// Inserts a load; returns its id.
+pub fn insert_load(conn: &Connection, spec: &LoadSpec) -> Result<u32, StoreError> {
+    conn.execute(
+        "INSERT INTO loads (name, spec_json, updated_unix_ms) VALUES (?1, ?2, ?3)",
+        params![spec.name, encode(spec), now_unix_ms() as i64],
+    )?;
+    Ok(conn.last_insert_rowid() as u32)
+}
+
+/// Replaces a load; false when there is no such load.
+pub fn update_load(conn: &Connection, id: u32, spec: &LoadSpec) -> Result<bool, StoreError> {
+    Ok(conn.execute(
+        "UPDATE loads SET name = ?2, spec_json = ?3, updated_unix_ms = ?4 WHERE id = ?1",
+        params![id, spec.name, encode(spec), now_unix_ms() as i64],
+    )? == 1)
+}
+
+/// Every load.
+pub fn list_loads(conn: &Connection) -> Result<Vec<Load>, StoreError> {
+    let mut stmt = conn.prepare("SELECT id, spec_json FROM loads ORDER BY id")?;
+    let rows = stmt.query_map([], |r| Ok((r.get::<_, u32>(0)?, r.get::<_, String>(1)?)))?;
+    let mut out = Vec::new();
+    for row in rows {
+        let (id, spec) = row?;
+        out.push(Load {
+            id,
+            spec: decode(&format!("load {id}"), &spec)?,
+        });
+    }
+    Ok(out)
+}
+
+/// Stores a calibration result with its raw samples; returns its id.
+pub fn insert_calibration(
+    conn: &Connection,
+    result: &CalibrationResult,
+    samples_json: &str,
+) -> Result<i64, StoreError> {
+    conn.execute(
+        "INSERT INTO calibrations (at_unix_ms, stage, result_json, decision) VALUES (?1, ?2, ?3, 'pending')",
+        params![result.at_unix_ms as i64, encode(&result.stage), encode(result)],
+    )?;
+    let id = conn.last_insert_rowid();
+    conn.execute(
+        "INSERT INTO calibration_samples (calibration_id, samples_json) VALUES (?1, ?2)",
+        params![id, samples_json],
+    )?;
+    Ok(id)
+}
+
+/// Records the decision on a pending calibration; false when it is not pending.
+pub fn decide_calibration(
+    conn: &Connection,
+    id: i64,
+    decision: Decision,
+    by: &str,
+) -> Result<bool, StoreError> {
+    let text = match decision {
+        Decision::Accepted => "accepted",
+        Decision::Rejected => "rejected",
+        Decision::Pending => "pending",
+    };
+    Ok(conn.execute(
+        "UPDATE calibrations SET decision = ?2, decided_by = ?3, decided_unix_ms = ?4 WHERE id = ?1 AND decision = 'pending'",
+        params![id, text, by, now_unix_ms() as i64],
+    )? == 1)
+}
+
+/// The newest `limit` calibrations, newest first, with their decisions.
+pub fn calibration_history(
+    conn: &Connection,
+    limit: i64,
+) -> Result<Vec<CalibrationResult>, StoreError> {
+    let mut stmt = conn.prepare(
+        "SELECT id, result_json, decision, decided_by FROM calibrations ORDER BY id DESC LIMIT ?1",
+    )?;
+    let rows = stmt.query_map([limit], |r| {
+        Ok((
+            r.get::<_, i64>(0)?,
+            r.get::<_, String>(1)?,
+            r.get::<_, String>(2)?,
+            r.get::<_, Option<String>>(3)?,
+        ))
+    })?;
+    let mut out = Vec::new();
+    for row in rows {
+        let (id, json, decision, decided_by) = row?;
+        let mut result: CalibrationResult = decode(&format!("calibration {id}"), &json)?;
+        result.id = id;
+        result.decision = match decision.as_str() {
+            "accepted" => Decision::Accepted,
+            "rejected" => Decision::Rejected,
+            _ => Decision::Pending,
+        };
+        result.decided_by = decided_by;
+        out.push(result);
+    }
+    Ok(out)
+}
+
+/// The id of the newest accepted calibration.
+pub fn latest_accepted_calibration(conn: &Connection) -> Result<Option<i64>, StoreError> {
+    Ok(conn
+        .query_row(
+            "SELECT id FROM calibrations WHERE decision = 'accepted' ORDER BY id DESC LIMIT 1",
+            [],
+            |r| r.get(0),
+        )
+        .optional()?)
+}
+
+/// Opens an assembly record; returns its id.
+pub fn insert_assembly(conn: &Connection, record: &AssemblyRecord) -> Result<i64, StoreError> {
+    conn.execute(
+        "INSERT INTO assembly (operator, structure_serial, part_number, part_serial, started_unix_ms, calibration_id, settings_json, software_version)
+         VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)",
+        params![
+            record.operator,
+            record.structure_serial,
+            record.part_number,
+            record.part_serial,
+            record.started_at_unix_ms as i64,
+            record.calibration_id,
+            encode(&record.settings),
+            record.software_version
+        ],
+    )?;
+    Ok(conn.last_insert_rowid())
+}
+
+/// Appends an event to an assembly record.
+pub fn insert_assembly_event(
+    conn: &Connection,
+    id: i64,
+    kind: &str,
+    text: &str,
+) -> Result<(), StoreError> {
+    conn.execute(
+        "INSERT INTO assembly_events (assembly_id, at_unix_ms, kind, text) VALUES (?1, ?2, ?3, ?4)",
+        params![id, now_unix_ms() as i64, kind, text],
+    )?;
+    Ok(())
+}
+
+/// Closes an open record with its result and measurements; false when not open.
+pub fn finish_assembly(
+    conn: &Connection,
+    id: i64,
+    result: AssemblyResult,
+    remarks: &str,
+    peaks: (f64, f64),
+    unload_curve: &[UnloadPoint],
+) -> Result<bool, StoreError> {
+    Ok(conn.execute(
+        "UPDATE assembly SET finished_unix_ms = ?2, result = ?3, remarks = ?4, peak_force_n = ?5, peak_torque_nm = ?6, unload_curve_json = ?7
+         WHERE id = ?1 AND finished_unix_ms IS NULL",
+        params![id, now_unix_ms() as i64, encode(&result), remarks, peaks.0, peaks.1, encode(&unload_curve)],
+    )? == 1)
+}
+
+/// One full record with its events.
+pub fn get_assembly(conn: &Connection, id: i64) -> Result<Option<AssemblyRecord>, StoreError> {
+    let row = conn
+        .query_row(
+            "SELECT operator, structure_serial, part_number, part_serial, started_unix_ms, finished_unix_ms, result, remarks,
+                    calibration_id, settings_json, peak_force_n, peak_torque_nm, unload_curve_json, software_version
+             FROM assembly WHERE id = ?1",
+            [id],
+            |r| {
+                Ok((
+                    (r.get::<_, String>(0)?, r.get::<_, String>(1)?, r.get::<_, String>(2)?, r.get::<_, String>(3)?),
+                    (r.get::<_, i64>(4)?, r.get::<_, Option<i64>>(5)?, r.get::<_, Option<String>>(6)?, r.get::<_, String>(7)?),
+                    (r.get::<_, Option<i64>>(8)?, r.get::<_, String>(9)?, r.get::<_, f64>(10)?, r.get::<_, f64>(11)?),
+                    (r.get::<_, String>(12)?, r.get::<_, String>(13)?),
+                ))
+            },
+        )
+        .optional()?;
+    let Some((
+        (operator, structure_serial, part_number, part_serial),
+        (started, finished, result, remarks),
+        (calibration_id, settings, peak_force_n, peak_torque_nm),
+        (curve, software_version),
+    )) = row
+    else {
+        return Ok(None);
+    };
+    let what = format!("assembly {id}");
+    let mut stmt = conn.prepare(
+        "SELECT at_unix_ms, kind, text FROM assembly_events WHERE assembly_id = ?1 ORDER BY id",
+    )?;
+    let events = stmt
+        .query_map([id], |r| {
+            Ok(AssemblyEvent {
+                at_unix_ms: r.get::<_, i64>(0)? as u64,
+                kind: r.get(1)?,
+                text: r.get(2)?,
+            })
+        })?
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(Some(AssemblyRecord {
+        id,
+        operator,
+        structure_serial,
+        part_number,
+        part_serial,
+        started_at_unix_ms: started as u64,
+        finished_at_unix_ms: finished.map(|f| f as u64),
+        result: result.map(|r| decode(&what, &r)).transpose()?,
+        remarks,
+        calibration_id,
+        settings: decode(&what, &settings)?,
+        peak_force_n,
+        peak_torque_nm,
+        unload_curve: decode(&what, &curve)?,
+        events,
+        software_version,
+    }))
+}
+
+/// The newest `limit` records, newest first.
+pub fn list_assemblies(conn: &Connection, limit: i64) -> Result<Vec<AssemblySummary>, StoreError> {
+    let mut stmt = conn.prepare(
+        "SELECT id, operator, structure_serial, part_number, part_serial, started_unix_ms, result FROM assembly ORDER BY id DESC LIMIT ?1",
+    )?;
+    let rows = stmt.query_map([limit], |r| {
+        Ok((
+            r.get::<_, i64>(0)?,
+            r.get::<_, String>(1)?,
+            r.get::<_, String>(2)?,
+            r.get::<_, String>(3)?,
+            r.get::<_, String>(4)?,
+            r.get::<_, i64>(5)?,
+            r.get::<_, Option<String>>(6)?,
+        ))
+    })?;
+    let mut out = Vec::new();
+    for row in rows {
+        let (id, operator, structure_serial, part_number, part_serial, started, result) = row?;
+        out.push(AssemblySummary {
+            id,
+            operator,
+            structure_serial,
+            part_number,
+            part_serial,
+            started_at_unix_ms: started as u64,
+            result: result
+                .map(|r| decode(&format!("assembly {id}"), &r))
+                .transpose()?,
+        });
+    }
+    Ok(out)
+}

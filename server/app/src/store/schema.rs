@@ -1,0 +1,103 @@
+//! The schema and its migrations, numbered by `PRAGMA user_version`.
+//!
+//! Append-only tables (audit, assembly events, calibration samples) refuse UPDATE and DELETE by
+//! trigger; an assembly record can only be changed while it is open (its finish is one update).
+
+use super::StoreError;
+use rusqlite::Connection;
+
+const MIGRATIONS: &[&str] = &[r#"
+CREATE TABLE users (
+    id INTEGER PRIMARY KEY,
+    username TEXT NOT NULL UNIQUE,
+    role TEXT NOT NULL CHECK (role IN ('operator', 'supervisor', 'engineer')),
+    password_hash TEXT NOT NULL,
+    enabled INTEGER NOT NULL DEFAULT 1,
+    demo INTEGER NOT NULL DEFAULT 0,
+    created_unix_ms INTEGER NOT NULL
+);
+CREATE TABLE settings_history (
+    id INTEGER PRIMARY KEY,
+    at_unix_ms INTEGER NOT NULL,
+    username TEXT NOT NULL,
+    old_json TEXT NOT NULL,
+    new_json TEXT NOT NULL
+);
+CREATE TABLE loads (
+    id INTEGER PRIMARY KEY,
+    name TEXT NOT NULL UNIQUE,
+    spec_json TEXT NOT NULL,
+    updated_unix_ms INTEGER NOT NULL
+);
+CREATE TABLE calibrations (
+    id INTEGER PRIMARY KEY,
+    at_unix_ms INTEGER NOT NULL,
+    stage TEXT NOT NULL,
+    result_json TEXT NOT NULL,
+    decision TEXT NOT NULL DEFAULT 'pending',
+    decided_by TEXT,
+    decided_unix_ms INTEGER
+);
+CREATE TABLE calibration_samples (
+    calibration_id INTEGER NOT NULL REFERENCES calibrations(id),
+    samples_json TEXT NOT NULL
+);
+CREATE TABLE audit (
+    seq INTEGER PRIMARY KEY,
+    at_unix_ms INTEGER NOT NULL,
+    username TEXT NOT NULL,
+    role TEXT NOT NULL,
+    source TEXT NOT NULL,
+    category TEXT NOT NULL,
+    event TEXT NOT NULL,
+    result TEXT NOT NULL,
+    detail TEXT NOT NULL,
+    prev_hash TEXT NOT NULL,
+    hash TEXT NOT NULL
+);
+CREATE TABLE assembly (
+    id INTEGER PRIMARY KEY,
+    operator TEXT NOT NULL,
+    structure_serial TEXT NOT NULL,
+    part_number TEXT NOT NULL,
+    part_serial TEXT NOT NULL,
+    started_unix_ms INTEGER NOT NULL,
+    finished_unix_ms INTEGER,
+    result TEXT,
+    remarks TEXT NOT NULL DEFAULT '',
+    calibration_id INTEGER,
+    settings_json TEXT NOT NULL,
+    peak_force_n REAL NOT NULL DEFAULT 0,
+    peak_torque_nm REAL NOT NULL DEFAULT 0,
+    unload_curve_json TEXT NOT NULL DEFAULT '[]',
+    software_version TEXT NOT NULL
+);
+CREATE TABLE assembly_events (
+    id INTEGER PRIMARY KEY,
+    assembly_id INTEGER NOT NULL REFERENCES assembly(id),
+    at_unix_ms INTEGER NOT NULL,
+    kind TEXT NOT NULL,
+    text TEXT NOT NULL
+);
+CREATE TRIGGER audit_no_update BEFORE UPDATE ON audit BEGIN SELECT RAISE(ABORT, 'the audit trail is append-only'); END;
+CREATE TRIGGER audit_no_delete BEFORE DELETE ON audit BEGIN SELECT RAISE(ABORT, 'the audit trail is append-only'); END;
+CREATE TRIGGER events_no_update BEFORE UPDATE ON assembly_events BEGIN SELECT RAISE(ABORT, 'assembly events are append-only'); END;
+CREATE TRIGGER events_no_delete BEFORE DELETE ON assembly_events BEGIN SELECT RAISE(ABORT, 'assembly events are append-only'); END;
+CREATE TRIGGER assembly_no_delete BEFORE DELETE ON assembly BEGIN SELECT RAISE(ABORT, 'assembly records are append-only'); END;
+CREATE TRIGGER assembly_closed BEFORE UPDATE ON assembly WHEN OLD.finished_unix_ms IS NOT NULL
+    BEGIN SELECT RAISE(ABORT, 'a finished assembly record cannot change'); END;
+CREATE TRIGGER samples_no_change BEFORE UPDATE ON calibration_samples BEGIN SELECT RAISE(ABORT, 'raw samples are append-only'); END;
+"#];
+
+/// Brings the schema to the newest version, one transaction per migration.
+pub fn migrate(conn: &mut Connection) -> Result<(), StoreError> {
+    let version: i64 = conn.pragma_query_value(None, "user_version", |r| r.get(0))?;
+    for (index, sql) in MIGRATIONS.iter().enumerate().skip(version.max(0) as usize) {
+        let tx = conn.transaction()?;
+        tx.execute_batch(sql)?;
+        tx.pragma_update(None, "user_version", (index + 1) as i64)?;
+        tx.commit()?;
+        tracing::info!(version = index + 1, "store schema migrated");
+    }
+    Ok(())
+}

@@ -1,0 +1,338 @@
+//! The cell's snapshot (SI, frames in names) → the wire's [`TelemetryFrame`] (mm, degrees).
+
+use featherlift_cell::control::{
+    CalibrationPhase, CalibrationProgress as CellProgress, CalibrationStage, CalibrationSummary,
+    CellMode, CellSnapshot, FaultCause, GuidingSubMode as CellSubMode, LockFrame, StopCause,
+    UnloadPhase as CellUnloadPhase,
+};
+use featherlift_core::follow::AxisLocks;
+use featherlift_core::{Twist, Wrench, abc_deg_from_rotation};
+use featherlift_protocol::calibration::{CalibrationProgress, Phase, Stage};
+use featherlift_protocol::loads::MountedLoads;
+use featherlift_protocol::motion::GuidingSubMode;
+use featherlift_protocol::settings::{LockFrameWire, WireAxisLocks};
+use featherlift_protocol::telemetry::{
+    Cause, CellCounters, FitSummary, Mode, SupervisorFlags, TelemetryFrame, UnloadPhase,
+    UnloadProgress, WireTwist,
+};
+use featherlift_protocol::{WirePose, WireWrench};
+use nalgebra::Isometry3;
+
+/// A wrench on the wire.
+pub fn wire_wrench(w: &Wrench) -> WireWrench {
+    WireWrench {
+        force_n: [w.force.x, w.force.y, w.force.z],
+        torque_nm: [w.torque.x, w.torque.y, w.torque.z],
+    }
+}
+
+/// A pose on the wire (mm, KUKA ABC degrees).
+pub fn wire_pose(p: &Isometry3<f64>) -> WirePose {
+    let t = p.translation.vector * 1000.0;
+    let (a, b, c) = abc_deg_from_rotation(&p.rotation);
+    WirePose {
+        position_mm: [t.x, t.y, t.z],
+        abc_deg: [a, b, c],
+    }
+}
+
+fn wire_twist(t: &Twist) -> WireTwist {
+    WireTwist {
+        linear_mm_per_s: [
+            t.linear.x * 1000.0,
+            t.linear.y * 1000.0,
+            t.linear.z * 1000.0,
+        ],
+        angular_deg_per_s: [
+            t.angular.x.to_degrees(),
+            t.angular.y.to_degrees(),
+            t.angular.z.to_degrees(),
+        ],
+    }
+}
+
+/// The wire's stage.
+pub fn wire_stage(s: CalibrationStage) -> Stage {
+    match s {
+        CalibrationStage::Offset => Stage::Offset,
+        CalibrationStage::Fixture => Stage::Fixture,
+        CalibrationStage::Payload => Stage::Payload,
+    }
+}
+
+/// The cell's stage.
+pub fn cell_stage(s: Stage) -> CalibrationStage {
+    match s {
+        Stage::Offset => CalibrationStage::Offset,
+        Stage::Fixture => CalibrationStage::Fixture,
+        Stage::Payload => CalibrationStage::Payload,
+    }
+}
+
+fn wire_phase(p: CalibrationPhase) -> Phase {
+    match p {
+        CalibrationPhase::Moving => Phase::Moving,
+        CalibrationPhase::Settling => Phase::Settling,
+        CalibrationPhase::Averaging => Phase::Averaging,
+        CalibrationPhase::AwaitingDecision => Phase::AwaitingDecision,
+    }
+}
+
+/// Axis locks on the wire.
+pub fn wire_locks(l: &AxisLocks) -> WireAxisLocks {
+    let frame = match l.frame {
+        LockFrame::Tool => LockFrameWire::Tool,
+        LockFrame::Base => LockFrameWire::Base,
+    };
+    WireAxisLocks {
+        frame,
+        linear: l.linear,
+        angular: l.angular,
+    }
+}
+
+/// Axis locks from the wire.
+pub fn cell_locks(l: &WireAxisLocks) -> AxisLocks {
+    let frame = match l.frame {
+        LockFrameWire::Tool => LockFrame::Tool,
+        LockFrameWire::Base => LockFrame::Base,
+    };
+    AxisLocks {
+        frame,
+        linear: l.linear,
+        angular: l.angular,
+    }
+}
+
+fn wire_sub_mode(m: &CellSubMode) -> GuidingSubMode {
+    match m {
+        CellSubMode::Free => GuidingSubMode::Free,
+        CellSubMode::TranslationOnly => GuidingSubMode::TranslationOnly,
+        CellSubMode::RotationOnly => GuidingSubMode::RotationOnly,
+        CellSubMode::Locks(l) => GuidingSubMode::Locks {
+            locks: wire_locks(l),
+        },
+        CellSubMode::Insertion { axis_in_tool } => GuidingSubMode::Insertion {
+            axis_in_tool: [axis_in_tool.x, axis_in_tool.y, axis_in_tool.z],
+        },
+    }
+}
+
+/// A stop cause: stable code and message with the numbers.
+pub fn stop_cause(c: &StopCause) -> Cause {
+    let (code, message) = match c {
+        StopCause::Requested => ("requested", "a protective stop was requested".to_owned()),
+        StopCause::ForceLimit { force_n, limit_n } => (
+            "force_limit",
+            format!("external force {force_n:.1} N above Fmax {limit_n} N"),
+        ),
+        StopCause::TorqueLimit {
+            torque_nm,
+            limit_nm,
+        } => (
+            "torque_limit",
+            format!("external torque {torque_nm:.2} N·m above Mmax {limit_nm} N·m"),
+        ),
+        StopCause::ContactLimit { force_n, limit_n } => (
+            "contact_limit",
+            format!("contact force {force_n:.1} N during unload above {limit_n} N"),
+        ),
+        StopCause::SensorStale { age_ms } => match age_ms {
+            Some(a) => (
+                "sensor_stale",
+                format!("newest force/torque sample is {a:.1} ms old"),
+            ),
+            None => (
+                "sensor_stale",
+                "no force/torque sample ever arrived".to_owned(),
+            ),
+        },
+        StopCause::SensorStatus { status } => (
+            "sensor_status",
+            format!("the sensor reported status 0x{status:08x}"),
+        ),
+        StopCause::SensorNonFinite => (
+            "sensor_non_finite",
+            "the sensor delivered a non-finite value".to_owned(),
+        ),
+        StopCause::RobotGap { gap_ms } => {
+            ("robot_gap", format!("no robot state for {gap_ms:.1} ms"))
+        }
+        StopCause::UnloadDeviation {
+            measured_n,
+            target_n,
+        } => (
+            "unload_deviation",
+            format!("measured support {measured_n:.1} N left the ramp target {target_n:.1} N"),
+        ),
+        StopCause::Kinematics => (
+            "kinematics",
+            "the commanded pose could not be reached".to_owned(),
+        ),
+        #[allow(unreachable_patterns)]
+        other => ("other", format!("{other:?}")),
+    };
+    Cause {
+        code: code.to_owned(),
+        message,
+    }
+}
+
+fn fault_cause(c: &FaultCause) -> Cause {
+    let (code, message) = match c {
+        FaultCause::RobotLinkLost => ("robot_link_lost", "the robot link closed or failed"),
+        FaultCause::SensorLinkLost => ("sensor_link_lost", "the sensor link closed"),
+        FaultCause::InvalidRobotState => (
+            "invalid_robot_state",
+            "the robot reported a non-finite or out-of-model joint position",
+        ),
+        #[allow(unreachable_patterns)]
+        _ => ("other", "fault"),
+    };
+    Cause {
+        code: code.to_owned(),
+        message: message.to_owned(),
+    }
+}
+
+/// The cell's mode on the wire.
+pub fn wire_mode(m: &CellMode) -> Mode {
+    match m {
+        CellMode::Disconnected => Mode::Disconnected,
+        CellMode::Idle => Mode::Idle,
+        CellMode::Calibrating {
+            stage,
+            pose_index,
+            pose_count,
+            phase,
+        } => Mode::Calibrating {
+            stage: wire_stage(*stage),
+            pose_index: *pose_index as u32,
+            pose_count: *pose_count as u32,
+            phase: wire_phase(*phase),
+        },
+        CellMode::Verifying => Mode::Verifying,
+        CellMode::HandGuiding {
+            sub_mode,
+            speed_scale,
+        } => Mode::HandGuiding {
+            sub_mode: wire_sub_mode(sub_mode),
+            speed_scale: *speed_scale,
+        },
+        CellMode::Unloading { phase } => Mode::Unloading {
+            phase: match phase {
+                CellUnloadPhase::Ramping => UnloadPhase::Ramping,
+                CellUnloadPhase::Paused => UnloadPhase::Paused,
+                CellUnloadPhase::Aborting => UnloadPhase::Aborting,
+                CellUnloadPhase::Complete => UnloadPhase::Complete,
+            },
+        },
+        CellMode::ProtectiveStop { cause } => Mode::ProtectiveStop {
+            cause: stop_cause(cause),
+        },
+        CellMode::Fault { cause } => Mode::Fault {
+            cause: fault_cause(cause),
+        },
+    }
+}
+
+/// A fit on the wire.
+pub fn fit_summary(s: &CalibrationSummary) -> FitSummary {
+    let c = s.com_in_tool_m * 1000.0;
+    FitSummary {
+        stage: wire_stage(s.stage),
+        r: s.r,
+        sigma_n: s.sigma_n,
+        sigma_nm: s.sigma_nm,
+        mass_kg: s.mass_kg,
+        com_in_tool_mm: [c.x, c.y, c.z],
+        offset_in_sensor: wire_wrench(&s.offset_in_sensor),
+        valid: s.valid,
+        pose_count: s.pose_count as u32,
+    }
+}
+
+fn progress(p: &CellProgress) -> CalibrationProgress {
+    CalibrationProgress {
+        stage: wire_stage(p.stage),
+        poses_done: p.poses_done as u32,
+        pose_count: p.pose_count as u32,
+        current_pose: p.current_pose as u32,
+        phase: wire_phase(p.phase),
+        distance_to_pose_mm: p.distance_to_pose_m * 1000.0,
+    }
+}
+
+/// What the server adds to the cell's snapshot.
+#[derive(Debug, Clone, Default)]
+pub struct ServerView {
+    /// The sample counter.
+    pub frame: u64,
+    /// On the simulated cell.
+    pub simulated: bool,
+    /// Lease holder's user name.
+    pub lease_holder: Option<String>,
+    /// The open assembly session.
+    pub open_assembly_id: Option<i64>,
+}
+
+/// The whole frame.
+pub fn telemetry_frame(s: &CellSnapshot, view: &ServerView) -> TelemetryFrame {
+    let sv = &s.supervisor;
+    TelemetryFrame {
+        frame: view.frame,
+        robot_sequence: s.robot_sequence,
+        server_time_unix_ms: crate::store::now_unix_ms(),
+        simulated: view.simulated,
+        mode: wire_mode(&s.mode),
+        last_stop: s.last_stop.as_ref().map(stop_cause),
+        joints_deg: s.joints_rad.map(|q| q.map(f64::to_degrees)),
+        tool_pose_in_base: s.base_from_tool.as_ref().map(wire_pose),
+        flange_pose_in_base: s.base_from_flange.as_ref().map(wire_pose),
+        raw_wrench_in_sensor: s.raw_wrench_in_sensor.as_ref().map(wire_wrench),
+        external_wrench_in_tool: s.external_wrench_in_tool.as_ref().map(wire_wrench),
+        filtered_wrench_in_tool: s.filtered_wrench_in_tool.as_ref().map(wire_wrench),
+        commanded_twist_in_base: wire_twist(&s.commanded_twist_in_base),
+        supervisor: SupervisorFlags {
+            enabling: sv.enabling,
+            robot_fresh: sv.robot_fresh,
+            sensor_fresh: sv.sensor_fresh,
+            calibration_valid: sv.calibration_valid,
+            no_latch: sv.no_latch,
+            within_limits: sv.within_limits,
+            drift_warning: sv.drift_warning,
+            standstill: sv.standstill,
+        },
+        lease_holder: view.lease_holder.clone(),
+        calibration_progress: s.calibration_progress.as_ref().map(progress),
+        offset_calibration: s.offset_calibration.as_ref().map(fit_summary),
+        fixture_calibration: s.fixture_calibration.as_ref().map(fit_summary),
+        payload_calibration: s.payload_calibration.as_ref().map(fit_summary),
+        pending_calibration: s.pending_calibration.as_ref().map(fit_summary),
+        calibration_failure: s.calibration_failure.map(|t| t.as_str().to_owned()),
+        mounted: MountedLoads {
+            fixture: s.mounted_loads.fixture,
+            payload: s.mounted_loads.payload,
+        },
+        residual_at_rest_in_tool: s.residual_at_rest_in_tool.as_ref().map(wire_wrench),
+        unload: s.unload.map(|u| UnloadProgress {
+            weight_n: u.weight_n,
+            target_support_n: u.target_support_n,
+            measured_support_n: u.measured_support_n,
+            elapsed_s: u.elapsed_s,
+            duration_s: u.duration_s,
+        }),
+        fastened: s.fastened,
+        open_assembly_id: view.open_assembly_id,
+        counters: CellCounters {
+            cycles: s.counters.cycles,
+            late_cycles: s.counters.late_cycles,
+            sensor_stale: s.counters.sensor_stale,
+            sensor_lost: s.counters.sensor_lost,
+            robot_gaps: s.counters.robot_gaps,
+            protective_stops: s.counters.protective_stops,
+        },
+        cycle_last_us: s.timing.last_us,
+        cycle_max_us: s.timing.max_us,
+    }
+}

@@ -1,0 +1,4 @@
+//! Telemetry: the sampler that turns the cell's snapshot into one JSON frame for everybody,
+//! and the WebSocket fan-out.
+
+pub mod frame;
