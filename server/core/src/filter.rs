@@ -1,8 +1,9 @@
 //! Pre-processing of the hand wrench (the paper's "future work"): a low-pass and a dead band.
 //!
-//! Per sample: raw wrench → [`LowPass`] (first-order, exact discretisation for the sample's
-//! period, so it works at 7 kHz sensor rate or 250 Hz robot rate) → external wrench →
-//! [`DeadBand`] → follow law. The dead band gates force and torque separately with hysteresis:
+//! Per cycle: external wrench (gravity and inertia already removed) → [`LowPass`] (first-order,
+//! exact discretisation for the sample's period, so it works at 7 kHz sensor rate or 250 Hz robot
+//! rate) → [`DeadBand`] → follow law. (Filter after compensation, not the raw reading: see
+//! [`crate::chain`].) The dead band gates force and torque separately with hysteresis:
 //! a gate engages above `engage`, releases below `release`, and its gain fades between 0 and 1
 //! over `fade_s`, so the output never steps at either edge. Nothing here allocates.
 

@@ -14,14 +14,16 @@
 //! - A [`Wrench`] is force first, then torque; it is never a bare `[f64; 6]` between modules.
 //! - Angles in KUKA's A/B/C convention (degrees) exist only at the edge, in [`frames`].
 //!
-//! The per-cycle chain of the cell, all allocation-free:
-//! [`filter::LowPass`] → [`external::external_wrench_in_tool`] (with
-//! [`inertial::RigidBodyInertia::inertial_wrench_in_sensor`]) → [`filter::DeadBand`] →
+//! The per-cycle chain of the cell, all allocation-free, bundled as [`chain::GuidingChain`]:
+//! [`external::external_wrench_in_tool`] (with
+//! [`inertial::RigidBodyInertia::inertial_wrench_in_sensor`]) → [`filter::LowPass`] →
+//! [`filter::DeadBand`] →
 //! [`follow::FollowLaw::command`] → [`follow::TwistLimiter::update`]. Calibration
 //! ([`calibration`], planned by [`planning`]) produces the [`CompensationModel`]; [`unload`] hands
 //! the weight over to the structure. [`Thresholds`] holds the settings.
 
 pub mod calibration;
+pub mod chain;
 pub mod external;
 pub mod filter;
 pub mod follow;

@@ -183,3 +183,38 @@ fn the_fitted_model_removes_gravity_at_fresh_poses_and_keeps_the_hand() {
         assert!(err.force.norm() < 1.0 && err.torque.norm() < 0.3, "{err:?}");
     }
 }
+
+#[test]
+fn every_mounting_calibrates_with_its_own_gravity_direction() {
+    let mountings = [
+        Mounting::Floor,
+        Mounting::Ceiling,
+        Mounting::PaperYDown,
+        Mounting::Wall {
+            down_axis: featherlift_core::gravity::BaseAxis::PlusX,
+        },
+        Mounting::Tilted {
+            about_x_deg: 20.0,
+            about_y_deg: -35.0,
+        },
+    ];
+    for (k, mounting) in mountings.into_iter().enumerate() {
+        let down = mounting.down_in_base().unwrap_or_else(|e| panic!("{e}"));
+        let mut sensor = Omega191::new(60 + k as u64, 30.0).with_payload(100.0, 0.5);
+        sensor.down_in_base = down;
+        let mut rng = ChaCha8Rng::seed_from_u64(70 + k as u64);
+        let mut o = options();
+        o.down_in_base = down;
+        let r = fit_joint(&sensor.samples(&random_rotations(&mut rng, 12)), &o)
+            .unwrap_or_else(|e| panic!("{e}"));
+        assert!(
+            (r.mass_kg - 130.0).abs() < 0.05,
+            "{mounting:?}: {}",
+            r.mass_kg
+        );
+        assert!(
+            (r.com_in_sensor - sensor.total().com_in_sensor).norm() < 1e-3,
+            "{mounting:?}"
+        );
+    }
+}

@@ -1,17 +1,19 @@
-//! The per-cycle chain does not allocate: filter, inertial term, external wrench, dead band,
-//! follow law and twist limits, run for many cycles under a counting allocator.
+//! The per-cycle functions do not allocate: the guiding chain (inertial term, external wrench,
+//! low-pass, dead band, follow law, twist limits) and the unload ramp and monitor, run for many
+//! cycles under a counting allocator.
 
-use featherlift_core::external::external_wrench_in_tool;
-use featherlift_core::filter::{DeadBand, DeadBandSettings, LowPass};
-use featherlift_core::follow::{FollowLaw, MotionLimits, TwistLimiter};
+use featherlift_core::chain::GuidingChain;
 use featherlift_core::inertial::{Motion, RigidBodyInertia};
 use featherlift_core::unload::{UnloadMonitor, UnloadProfile, UnloadRamp, measured_support_n};
 use featherlift_core::{CompensationModel, LoadParameters, Thresholds, Wrench};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 
+fn chain_velocity(chain: &GuidingChain) -> Vector3<f64> {
+    chain.twist().linear
+}
+
 #[test]
 fn the_cycle_chain_makes_no_allocation() {
-    let t = Thresholds::default();
     let com = Vector3::new(0.05, -0.1, 0.35);
     let model = CompensationModel {
         offset_in_sensor: Wrench::from_array([12.0, -8.0, 30.0, 1.2, -0.8, 0.4]),
@@ -31,14 +33,13 @@ fn the_cycle_chain_makes_no_allocation() {
         com,
         &UnitQuaternion::identity(),
     );
-    let mut low_pass = LowPass::new(t.filter_cutoff_hz).unwrap_or_else(|e| panic!("{e}"));
-    let mut dead_band = DeadBand::new(DeadBandSettings::from(&t));
-    let law = FollowLaw::new(&t);
-    let mut limiter = TwistLimiter::new(MotionLimits::from(&t));
+    let mut chain =
+        GuidingChain::new(&Thresholds::default(), model, body).unwrap_or_else(|e| panic!("{e}"));
     let mut ramp =
         UnloadRamp::new(UnloadProfile::new(981.0, 5.0).unwrap_or_else(|e| panic!("{e}")));
     let mut monitor = UnloadMonitor::new(30.0, 10).unwrap_or_else(|e| panic!("{e}"));
     let mut moved = 0.0;
+    let mut v_prev = Vector3::<f64>::zeros();
     let info = allocation_counter::measure(|| {
         for k in 0..2000 {
             let base_from_tool = Isometry3::from_parts(
@@ -50,24 +51,19 @@ fn the_cycle_chain_makes_no_allocation() {
                 Vector3::new(18.0, -6.0, f64::from(k % 5)),
                 Vector3::new(0.5, 0.2, -1.0),
             );
-            let raw = model.predicted_reading_in_sensor(&base_from_sensor)
-                + hand.transformed(&model.sensor_from_tool);
-            let Ok(filtered) = low_pass.update(&raw, 0.004) else {
-                continue;
+            // The panel really accelerates as commanded: the sensor feels its inertia.
+            let v = chain_velocity(&chain);
+            let motion = Motion {
+                linear_accel_in_sensor: model.sensor_from_tool.rotation * (v - v_prev) / 0.004,
+                ..Motion::REST
             };
-            let (a, w) = (limiter.acceleration(), limiter.twist());
-            let motion = Motion::from_base(
-                &base_from_sensor,
-                &Vector3::zeros(),
-                &a.linear,
-                &w.angular,
-                &a.angular,
-            );
-            let inertial = body.inertial_wrench_in_sensor(&motion);
-            let external = external_wrench_in_tool(&model, &base_from_tool, &filtered, &inertial);
-            let gated = dead_band.update(&external, 0.004);
-            let command = law.command(&gated, &base_from_tool.rotation);
-            moved += limiter.update(&command.twist_in_tool, 0.004).linear.norm();
+            v_prev = v;
+            let raw = model.predicted_reading_in_sensor(&base_from_sensor)
+                + hand.transformed(&model.sensor_from_tool)
+                - body.inertial_wrench_in_sensor(&motion);
+            let out = chain.step(&base_from_tool, &raw, None, 0.004);
+            assert!(out.stop.is_none(), "{out:?}");
+            moved += out.twist_in_tool.linear.norm();
             let setpoint = ramp.advance(0.004);
             monitor.check(
                 setpoint,
@@ -76,11 +72,11 @@ fn the_cycle_chain_makes_no_allocation() {
         }
     });
     assert_eq!(info.count_total, 0, "{info:?}");
+    // The chain did run and moved the part (the hand pushes with about 19 N).
+    assert!(moved > 1.0, "{moved}");
     // The counter is live: one small vector is counted.
     let probe = allocation_counter::measure(|| {
         std::hint::black_box(vec![1u8; 16]);
     });
     assert_eq!(probe.count_total, 1);
-    // The chain did run and moved the part (the hand pushes with ~19 N).
-    assert!(moved > 1.0, "{moved}");
 }

@@ -36,3 +36,6 @@ pub use types::{
     CalibrationResult, CalibrationSample, DirectionSpread, FitQuality, PoseResidual, RejectReason,
     StandardErrors, Verdict,
 };
+
+#[cfg(test)]
+mod tests;
