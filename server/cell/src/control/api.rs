@@ -209,6 +209,35 @@ pub struct CellHandle {
     pub(crate) reply_timeout: Duration,
 }
 
+/// The answer slot of a submitted command.
+#[derive(Debug)]
+pub struct PendingAnswer {
+    answer: Receiver<Result<CommandAck, Refused>>,
+    timeout: Duration,
+}
+
+impl PendingAnswer {
+    /// Waits for the answer (at most the handle's reply timeout, a few robot cycles).
+    pub fn wait(self) -> Result<CommandAck, Refusal> {
+        match self.answer.recv_timeout(self.timeout) {
+            Ok(result) => result.map_err(Refusal::from),
+            Err(RecvTimeoutError::Timeout) => Err(Refused::NoAnswer {
+                waited_ms: self.timeout.as_millis() as u64,
+            }
+            .into()),
+            Err(RecvTimeoutError::Disconnected) => Err(Refused::CellStopped.into()),
+        }
+    }
+
+    /// The answer if it has arrived, without waiting.
+    pub fn try_answer(&self) -> Option<Result<CommandAck, Refusal>> {
+        self.answer
+            .try_recv()
+            .ok()
+            .map(|r| r.map_err(Refusal::from))
+    }
+}
+
 /// Starts the cell thread for one robot and one sensor. The thread waits for the robot's first
 /// state and holds position until commanded otherwise.
 pub fn spawn_cell(
@@ -223,6 +252,13 @@ impl CellHandle {
     /// Validates `cmd`, queues it for the cell thread and waits (a few robot cycles at most) for
     /// its answer. Never blocks the cycle: a full queue is refused with `busy`.
     pub fn command(&self, cmd: CellCommand) -> Result<CommandAck, Refusal> {
+        self.submit(cmd)?.wait()
+    }
+
+    /// Validates and queues `cmd` without waiting; the answer arrives in the returned slot once
+    /// the cell thread has taken the command (at its next cycle). For callers that cannot block
+    /// (an async task polling it, or a test running the cycles itself).
+    pub fn submit(&self, cmd: CellCommand) -> Result<PendingAnswer, Refusal> {
         let fixed = validate(cmd).map_err(Refusal::from)?;
         let (reply, answer) = std::sync::mpsc::sync_channel(1);
         let envelope = Envelope {
@@ -230,17 +266,12 @@ impl CellHandle {
             reply,
         };
         match self.commands.try_send(envelope) {
-            Ok(()) => {}
-            Err(TrySendError::Full(_)) => return Err(Refused::Busy.into()),
-            Err(TrySendError::Disconnected(_)) => return Err(Refused::CellStopped.into()),
-        }
-        match answer.recv_timeout(self.reply_timeout) {
-            Ok(result) => result.map_err(Refusal::from),
-            Err(RecvTimeoutError::Timeout) => Err(Refused::NoAnswer {
-                waited_ms: self.reply_timeout.as_millis() as u64,
-            }
-            .into()),
-            Err(RecvTimeoutError::Disconnected) => Err(Refused::CellStopped.into()),
+            Ok(()) => Ok(PendingAnswer {
+                answer,
+                timeout: self.reply_timeout,
+            }),
+            Err(TrySendError::Full(_)) => Err(Refused::Busy.into()),
+            Err(TrySendError::Disconnected(_)) => Err(Refused::CellStopped.into()),
         }
     }
 

@@ -5,6 +5,7 @@
 //! that an engineer may change at run time travel later as `CellCommand::SetThresholds`.
 
 use featherlift_core::Thresholds;
+use featherlift_core::kinematics::RobotModel;
 use featherlift_core::{JointPositions, Kinematics};
 use nalgebra::{Isometry3, Vector3};
 use std::fmt;
@@ -52,6 +53,40 @@ pub struct SpaceLimits {
     pub singularity_slow_condition: f64,
     /// At or above this condition number only motion that lowers it is allowed.
     pub singularity_hold_condition: f64,
+}
+
+impl SpaceLimits {
+    /// The arm model's joint limits and speeds, a margin of 2 degrees, no keep-out volume, the
+    /// given workspace box, and singularity thresholds on the Jacobian's condition number
+    /// (slow down above 60, hold above 120: the KR 300's Jacobian, mixing metres and radians,
+    /// sits between about 3 and 15 in its ordinary workspace).
+    pub fn for_model(model: &RobotModel, workspace: BoxInBase) -> Self {
+        let empty = BoxInBase {
+            min_m: Vector3::zeros(),
+            max_m: Vector3::zeros(),
+        };
+        Self {
+            workspace,
+            keep_out: [empty; MAX_KEEP_OUT_VOLUMES],
+            keep_out_count: 0,
+            joint_margin_rad: 2f64.to_radians(),
+            joint_min_rad: std::array::from_fn(|i| model.joints[i].min_rad),
+            joint_max_rad: std::array::from_fn(|i| model.joints[i].max_rad),
+            joint_speed_max_rad_per_s: std::array::from_fn(|i| model.joints[i].max_speed_rad_per_s),
+            singularity_slow_condition: 60.0,
+            singularity_hold_condition: 120.0,
+        }
+    }
+
+    /// Adds a keep-out volume; false when all slots are taken.
+    pub fn add_keep_out(&mut self, zone: BoxInBase) -> bool {
+        if self.keep_out_count >= MAX_KEEP_OUT_VOLUMES {
+            return false;
+        }
+        self.keep_out[self.keep_out_count] = zone;
+        self.keep_out_count += 1;
+        true
+    }
 }
 
 /// Timing rules of the loop and of the data watchdogs.
@@ -156,6 +191,37 @@ pub struct CellConfig {
     pub lock_memory: bool,
     /// Capacity of the recording ring, samples (one per cycle).
     pub recording_capacity: usize,
+}
+
+impl CellConfig {
+    /// A configuration with the defaults of a floor-mounted arm: sensor on the flange, tool
+    /// frame at the sensor, gravity along −Z, the paper's thresholds, a workspace box of the
+    /// arm's reach around the base, SCHED_FIFO 80 and locked memory attempted, 10 s of recording.
+    pub fn for_model(name: &str, model: Arc<RobotModel>) -> Self {
+        let reach = model.geometry.shoulder_offset_m
+            + model.geometry.upper_arm_m
+            + model.geometry.forearm_m
+            + model.geometry.flange_m;
+        let workspace = BoxInBase {
+            min_m: Vector3::new(-reach, -reach, -0.5),
+            max_m: Vector3::new(reach, reach, model.geometry.shoulder_height_m + reach),
+        };
+        let space = SpaceLimits::for_model(&model, workspace);
+        Self {
+            name: name.to_string(),
+            kinematics: model,
+            flange_from_sensor: Isometry3::identity(),
+            sensor_from_tool: Isometry3::identity(),
+            gravity_direction_in_base: -Vector3::z(),
+            thresholds: Thresholds::default(),
+            space,
+            supervision: SupervisionLimits::default(),
+            timing: TimingLimits::default(),
+            realtime_priority: Some(80),
+            lock_memory: true,
+            recording_capacity: 2500,
+        }
+    }
 }
 
 impl fmt::Debug for CellConfig {

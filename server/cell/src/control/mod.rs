@@ -25,7 +25,10 @@ mod supervisor;
 pub mod thread;
 mod view;
 
-pub use api::{CellCommand, CellHandle, CommandAck, MAX_CALIBRATION_POSES, SpawnError, spawn_cell};
+pub use api::{
+    CellCommand, CellHandle, CommandAck, MAX_CALIBRATION_POSES, PendingAnswer, SpawnError,
+    spawn_cell,
+};
 pub use cell_loop::{CellLoop, CycleOutcome};
 pub use config::{
     BoxInBase, CellConfig, MAX_KEEP_OUT_VOLUMES, SpaceLimits, SupervisionLimits, TimingLimits,

@@ -1,0 +1,290 @@
+//! Shared rigs of the cell-thread tests.
+//!
+//! - [`SimRig`]: the simulated cell (the product's ground truth) driven by a [`CellLoop`] on the
+//!   test's own thread, as fast as the simulation runs.
+//! - [`ScriptedRig`]: a robot link and a sensor whose every datagram the test decides (gaps,
+//!   timeouts, late, unhealthy or non-finite samples), for the model-based supervisor test. The
+//!   scripted robot follows each joint target exactly.
+
+#![allow(dead_code, clippy::expect_used, clippy::unwrap_used)]
+
+use featherlift_cell::control::{
+    CellCommand, CellConfig, CellHandle, CellLoop, CellSnapshot, CommandAck, CycleOutcome, Refusal,
+};
+use featherlift_cell::driver::{
+    LinkError, RobotCommand, RobotLink, RobotState, SensorError, WrenchSample, WrenchSensor,
+};
+use featherlift_cell::sim::{
+    SimCell, SimConfig, SimControl, SimParts, load_load_spec, load_robot_model,
+};
+use featherlift_core::kinematics::RobotModel;
+use featherlift_core::{JointPositions, Wrench};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+/// The repository's config folder.
+pub fn config_path(relative: &str) -> String {
+    format!("{}/../../config/{relative}", env!("CARGO_MANIFEST_DIR"))
+}
+
+/// The KR 300 R2500 ultra from its description file.
+pub fn kr300() -> RobotModel {
+    load_robot_model(config_path("robots/kr300_r2500_ultra.toml")).expect("robot description loads")
+}
+
+/// The cell configuration matching a simulated cell (same sensor mounting, tool at the sensor).
+pub fn cell_config_for(sim: &SimConfig) -> CellConfig {
+    let mut config = CellConfig::for_model("test-cell", Arc::new(sim.robot.clone()));
+    config.flange_from_sensor = sim.flange_from_sensor;
+    config.realtime_priority = None;
+    config.lock_memory = false;
+    config.timing.robot_wait_ms = 50;
+    config
+}
+
+/// Answers a command by running cycles until the cell has taken it.
+pub fn send(
+    cell: &mut CellLoop,
+    handle: &CellHandle,
+    command: CellCommand,
+) -> Result<CommandAck, Refusal> {
+    let pending = handle.submit(command)?;
+    for _ in 0..10 {
+        cell.cycle();
+        if let Some(answer) = pending.try_answer() {
+            return answer;
+        }
+    }
+    panic!("the cell did not answer within 10 cycles");
+}
+
+/// A simulated cell run by a `CellLoop` on the test thread.
+pub struct SimRig {
+    pub cell: CellLoop,
+    pub handle: CellHandle,
+    pub sim: SimControl,
+    pub config: SimConfig,
+}
+
+impl SimRig {
+    /// The paper's cell with the fixture frame and `payload` (a file under config/loads/), the
+    /// structure `standoff_m` below the part, noise as configured in `sim`.
+    pub fn new(payload: Option<&str>, standoff_m: f64, noiseless: bool, seed: u64) -> SimRig {
+        let fixture =
+            load_load_spec(config_path("loads/fixture_frame.toml")).expect("fixture loads");
+        let payload = payload
+            .map(|p| load_load_spec(config_path(&format!("loads/{p}"))).expect("payload loads"));
+        let mut sim = SimConfig::new(kr300(), Some(fixture), payload, standoff_m);
+        if noiseless {
+            sim.sensor = sim.sensor.noiseless();
+        }
+        Self::from_sim(sim, seed, |_| {})
+    }
+
+    /// A rig from any simulated cell, with a chance to adjust the cell configuration.
+    pub fn from_sim(sim: SimConfig, seed: u64, adjust: impl FnOnce(&mut CellConfig)) -> SimRig {
+        let mut config = cell_config_for(&sim);
+        adjust(&mut config);
+        let SimParts {
+            link,
+            sensor,
+            control,
+            ..
+        } = SimCell::new(sim.clone(), seed).expect("sim builds");
+        let (cell, handle) =
+            CellLoop::new(Box::new(link), Box::new(sensor), config).expect("cell builds");
+        SimRig {
+            cell,
+            handle,
+            sim: control,
+            config: sim,
+        }
+    }
+
+    /// Runs `n` cycles.
+    pub fn run(&mut self, n: usize) {
+        for _ in 0..n {
+            assert_eq!(self.cell.cycle(), CycleOutcome::Answered);
+        }
+    }
+
+    /// Sends a command (and keeps the enabling alive meanwhile if `holder` is given).
+    pub fn send(&mut self, command: CellCommand) -> Result<CommandAck, Refusal> {
+        send(&mut self.cell, &self.handle.clone(), command)
+    }
+
+    /// Runs cycles while sending the enabling heartbeat every 25 cycles (100 ms), until `done`
+    /// says so or `max_cycles` passed; returns the cycles run.
+    pub fn run_enabled(
+        &mut self,
+        holder: u64,
+        max_cycles: usize,
+        mut done: impl FnMut(&CellSnapshot) -> bool,
+    ) -> usize {
+        for i in 0..max_cycles {
+            if i % 25 == 0 {
+                let _ = self
+                    .handle
+                    .submit(CellCommand::EnablingHeartbeat { holder_id: holder });
+            }
+            self.cell.cycle();
+            if done(&self.handle.snapshot()) {
+                return i + 1;
+            }
+        }
+        max_cycles
+    }
+
+    pub fn snapshot(&self) -> CellSnapshot {
+        self.handle.snapshot()
+    }
+}
+
+/// What the scripted robot does next.
+#[derive(Debug, Default)]
+pub struct RobotScript {
+    pub now_ns: u64,
+    pub cycle_ns: u64,
+    pub sequence: u64,
+    pub joints: JointPositions,
+    /// Skip this many cycles before the next state (an RSI gap).
+    pub skip_cycles: u32,
+    /// The next wait times out instead of delivering a state.
+    pub time_out: bool,
+    /// How long a timed-out wait lasted, ms.
+    pub wait_ms: u64,
+    pub last_command: Option<RobotCommand>,
+}
+
+/// A robot link following a [`RobotScript`].
+pub struct ScriptedLink {
+    pub script: Arc<Mutex<RobotScript>>,
+}
+
+impl RobotLink for ScriptedLink {
+    fn wait_state(&mut self, _timeout: Duration) -> Result<RobotState, LinkError> {
+        let mut s = self.script.lock().expect("script lock");
+        if s.time_out {
+            s.time_out = false;
+            s.now_ns += s.wait_ms * 1_000_000;
+            return Err(LinkError::Timeout {
+                waited_ms: s.wait_ms,
+            });
+        }
+        s.now_ns += s.cycle_ns * (1 + u64::from(s.skip_cycles));
+        s.skip_cycles = 0;
+        s.sequence += 1;
+        Ok(RobotState {
+            sequence: s.sequence,
+            timestamp_ns: s.now_ns,
+            joints_rad: s.joints,
+            setpoint_joints_rad: None,
+            base_from_flange: None,
+            late_reply_count: None,
+        })
+    }
+
+    fn send_command(&mut self, command: &RobotCommand) -> Result<(), LinkError> {
+        let mut s = self.script.lock().expect("script lock");
+        if let RobotCommand::JointTarget(q) = command {
+            s.joints = *q;
+        }
+        s.last_command = Some(*command);
+        Ok(())
+    }
+
+    fn cycle(&self) -> Duration {
+        Duration::from_millis(4)
+    }
+}
+
+/// Samples the scripted sensor hands over at the next poll (fixed capacity: no allocation).
+#[derive(Debug, Default)]
+pub struct SensorScript {
+    pub queue: [Option<WrenchSample>; 4],
+    pub sequence: u32,
+}
+
+impl SensorScript {
+    /// Queues a sample taken `age_ns` before `now_ns`.
+    pub fn push(&mut self, now_ns: u64, age_ns: u64, wrench: Wrench, status: u32) {
+        self.sequence = self.sequence.wrapping_add(1);
+        let sample = WrenchSample {
+            sequence: self.sequence,
+            timestamp_ns: now_ns.saturating_sub(age_ns),
+            wrench_in_sensor: wrench,
+            status,
+        };
+        if let Some(slot) = self.queue.iter_mut().find(|s| s.is_none()) {
+            *slot = Some(sample);
+        }
+    }
+}
+
+/// A sensor handing over what its [`SensorScript`] holds.
+pub struct ScriptedSensor {
+    pub script: Arc<Mutex<SensorScript>>,
+}
+
+impl WrenchSensor for ScriptedSensor {
+    fn poll(&mut self, sink: &mut dyn FnMut(&WrenchSample)) -> Result<usize, SensorError> {
+        let mut s = self.script.lock().expect("script lock");
+        let mut n = 0;
+        for slot in s.queue.iter_mut() {
+            if let Some(sample) = slot.take() {
+                sink(&sample);
+                n += 1;
+            }
+        }
+        Ok(n)
+    }
+}
+
+/// A cell on the scripted robot and sensor.
+pub struct ScriptedRig {
+    pub cell: CellLoop,
+    pub handle: CellHandle,
+    pub robot: Arc<Mutex<RobotScript>>,
+    pub sensor: Arc<Mutex<SensorScript>>,
+    pub model: Arc<RobotModel>,
+}
+
+impl ScriptedRig {
+    pub fn new(start: JointPositions, adjust: impl FnOnce(&mut CellConfig)) -> ScriptedRig {
+        let model = Arc::new(kr300());
+        let mut config = CellConfig::for_model("scripted", model.clone());
+        config.realtime_priority = None;
+        config.lock_memory = false;
+        config.timing.robot_wait_ms = 8;
+        adjust(&mut config);
+        let robot = Arc::new(Mutex::new(RobotScript {
+            cycle_ns: 4_000_000,
+            joints: start,
+            wait_ms: 8,
+            now_ns: 1_000_000_000,
+            ..RobotScript::default()
+        }));
+        let sensor = Arc::new(Mutex::new(SensorScript::default()));
+        let link = ScriptedLink {
+            script: robot.clone(),
+        };
+        let ft = ScriptedSensor {
+            script: sensor.clone(),
+        };
+        let (cell, handle) =
+            CellLoop::new(Box::new(link), Box::new(ft), config).expect("cell builds");
+        ScriptedRig {
+            cell,
+            handle,
+            robot,
+            sensor,
+            model,
+        }
+    }
+
+    /// The time the next state will carry, ns (if no gap is scripted).
+    pub fn next_state_ns(&self) -> u64 {
+        let r = self.robot.lock().expect("script lock");
+        r.now_ns + r.cycle_ns * (1 + u64::from(r.skip_cycles))
+    }
+}
