@@ -14,34 +14,32 @@ fn config_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../config")
 }
 
-fn build() -> SimParts {
+fn build() -> Result<SimParts, Box<dyn std::error::Error>> {
     let dir = config_dir();
-    let robot = load_robot_model(dir.join("robots/kr300_r2500_ultra.toml")).expect("robot file");
-    let fixture = load_load_spec(dir.join("loads/fixture_frame.toml")).expect("fixture file");
-    let panel = load_load_spec(dir.join("loads/cabin_panel_100kg.toml")).expect("panel file");
+    let robot = load_robot_model(dir.join("robots/kr300_r2500_ultra.toml"))?;
+    let fixture = load_load_spec(dir.join("loads/fixture_frame.toml"))?;
+    let panel = load_load_spec(dir.join("loads/cabin_panel_100kg.toml"))?;
     // Standoff 0: the panel starts touching the mounting face, so contact is computed every step.
     let config = SimConfig::new(robot, Some(fixture), Some(panel), -0.0005);
-    SimCell::new(config, 42).expect("valid config")
+    Ok(SimCell::new(config, 42)?)
 }
 
-fn main() {
+fn main() -> Result<(), Box<dyn std::error::Error>> {
     let SimParts {
         mut link,
         mut sensor,
         control,
         ..
-    } = build();
+    } = build()?;
     let start = control.truth();
     let target =
         Point3::from(start.base_from_sensor.translation.vector) + Vector3::new(0.05, 0.0, 0.0);
-    control
-        .push_towards(
-            Vector3::new(0.3, 0.0, 0.0),
-            target,
-            40.0,
-            Duration::from_secs(3600),
-        )
-        .expect("finite");
+    control.push_towards(
+        Vector3::new(0.3, 0.0, 0.0),
+        target,
+        40.0,
+        Duration::from_secs(3600),
+    )?;
     let cycles = 25_000; // 100 s of simulated time
     let mut per_cycle_ns = Vec::with_capacity(cycles);
     let mut samples = 0usize;
@@ -49,16 +47,11 @@ fn main() {
     let wall = Instant::now();
     for i in 0..cycles {
         let t0 = Instant::now();
-        let state = link
-            .wait_state(Duration::from_millis(100))
-            .expect("sim state");
-        samples += sensor
-            .poll(&mut |s| sink_sum += s.wrench_in_sensor.force.z)
-            .expect("sim sensor");
+        let state = link.wait_state(Duration::from_millis(100))?;
+        samples += sensor.poll(&mut |s| sink_sum += s.wrench_in_sensor.force.z)?;
         let mut q = state.joints_rad;
         q[0] += 1e-4 * ((i as f64) * 0.01).sin();
-        link.send_command(&RobotCommand::JointTarget(q))
-            .expect("answer");
+        link.send_command(&RobotCommand::JointTarget(q))?;
         per_cycle_ns.push(t0.elapsed().as_nanos() as u64);
     }
     let elapsed = wall.elapsed().as_secs_f64();
@@ -76,4 +69,5 @@ fn main() {
         pct(1.0)
     );
     println!("(checksum {sink_sum:.1})");
+    Ok(())
 }

@@ -1,6 +1,8 @@
-//! The simulated arm's axes: each follows its joint target like a position-controlled servo with a
-//! first-order lag, limited by the axis's speed and acceleration (and braking early enough not to
-//! overshoot). Stepped at the sensor rate by the engine.
+//! The simulated arm's axes. Like the robot's interpolator, each new joint target is reached by a
+//! linear ramp over one robot cycle (a staircase of targets becomes a smooth reference); each axis
+//! follows that reference like a position-controlled servo with a first-order lag, limited by the
+//! axis's speed and acceleration (and braking early enough not to overshoot). Stepped at the
+//! sensor rate by the engine.
 
 use featherlift_core::JointPositions;
 use featherlift_core::kinematics::RobotModel;
@@ -11,6 +13,10 @@ pub(crate) struct ArmAxes {
     pub q: JointPositions,
     pub qd: JointPositions,
     pub target: JointPositions,
+    /// The interpolator's ramp: from `ramp_from` to `target` over `cycle_s`.
+    ramp_from: JointPositions,
+    ramp_elapsed_s: f64,
+    cycle_s: f64,
     max_speed: [f64; 6],
     max_accel: [f64; 6],
     min: [f64; 6],
@@ -19,11 +25,14 @@ pub(crate) struct ArmAxes {
 }
 
 impl ArmAxes {
-    pub fn new(model: &RobotModel, initial: JointPositions, lag_s: f64) -> Self {
+    pub fn new(model: &RobotModel, initial: JointPositions, lag_s: f64, cycle_s: f64) -> Self {
         Self {
             q: initial,
             qd: [0.0; 6],
             target: initial,
+            ramp_from: initial,
+            ramp_elapsed_s: 0.0,
+            cycle_s,
             max_speed: std::array::from_fn(|i| model.joints[i].max_speed_rad_per_s),
             max_accel: std::array::from_fn(|i| model.joints[i].max_accel_rad_per_s2),
             min: std::array::from_fn(|i| model.joints[i].min_rad),
@@ -34,6 +43,8 @@ impl ArmAxes {
 
     /// Sets the target, clamped into the limits; returns true when clamping was needed.
     pub fn set_target(&mut self, target: &JointPositions) -> bool {
+        self.ramp_from = self.reference();
+        self.ramp_elapsed_s = 0.0;
         let mut clamped = false;
         for (i, t) in target.iter().enumerate() {
             let c = t.clamp(self.min[i], self.max[i]);
@@ -46,16 +57,36 @@ impl ArmAxes {
     /// Holds the current position (the target becomes where the axes are now).
     pub fn hold(&mut self) {
         self.target = self.q;
+        self.ramp_from = self.q;
+    }
+
+    /// The interpolated reference now.
+    fn reference(&self) -> JointPositions {
+        let s = (self.ramp_elapsed_s / self.cycle_s).min(1.0);
+        std::array::from_fn(|i| self.ramp_from[i] + (self.target[i] - self.ramp_from[i]) * s)
     }
 
     /// Advances the axes by `dt` seconds.
     pub fn step(&mut self, dt: f64) {
-        for i in 0..6 {
-            let error = self.target[i] - self.q[i];
-            // First-order lag towards the target, within the speed limit and slow enough to
-            // brake to a stop at the target with the acceleration limit.
-            let braking = (2.0 * self.max_accel[i] * error.abs()).sqrt();
-            let speed_cap = self.max_speed[i].min(braking);
+        self.ramp_elapsed_s += dt;
+        let reference = self.reference();
+        let ramping = self.ramp_elapsed_s <= self.cycle_s * (1.0 + 1e-9);
+        for (i, r) in reference.iter().enumerate() {
+            let error = r - self.q[i];
+            // While the reference moves (a streamed target), follow it; once it stands still,
+            // stay slow enough to brake to a stop at it with the acceleration limit.
+            let ramp_speed = if ramping {
+                ((self.target[i] - self.ramp_from[i]) / self.cycle_s).abs()
+            } else {
+                0.0
+            };
+            let braking = (2.0 * self.max_accel[i] * (self.target[i] - self.q[i]).abs()).sqrt();
+            let speed_cap = if ramp_speed > 0.0 {
+                self.max_speed[i]
+            } else {
+                self.max_speed[i].min(braking)
+            };
+            // First-order lag towards the reference, within the caps.
             let wanted = (error / self.lag_s).clamp(-speed_cap, speed_cap);
             let dv = (wanted - self.qd[i]).clamp(-self.max_accel[i] * dt, self.max_accel[i] * dt);
             self.qd[i] += dv;
@@ -79,7 +110,7 @@ mod tests {
     fn respects_speed_and_acceleration_limits_and_settles() {
         let m = model();
         let start = crate::sim::config::DEFAULT_INITIAL_JOINTS_RAD;
-        let mut arm = ArmAxes::new(&m, start, 0.012);
+        let mut arm = ArmAxes::new(&m, start, 0.012, 0.004);
         let mut target = start;
         target[0] += 3.0;
         target[5] -= 2.0;
@@ -106,9 +137,38 @@ mod tests {
     }
 
     #[test]
+    fn a_streamed_ramp_is_followed_with_a_first_order_lag() {
+        let m = model();
+        let start = crate::sim::config::DEFAULT_INITIAL_JOINTS_RAD;
+        let mut arm = ArmAxes::new(&m, start, 0.012, 0.004);
+        let speed = 0.8; // rad/s, below every axis limit, reached at 0.8 rad/s² (limit 1.6)
+        let mut target = start;
+        for k in 0..750 {
+            target[0] += speed * (k as f64 / 250.0).min(1.0) * 0.004;
+            arm.set_target(&target);
+            for _ in 0..28 {
+                arm.step(0.004 / 28.0);
+            }
+        }
+        // Constant speed, lagging the reference by speed * lag.
+        assert!((arm.qd[0] - speed).abs() < 1e-6, "speed {}", arm.qd[0]);
+        let lag = target[0] - arm.q[0];
+        // (to within one sensor sample of travel: the update uses the error before the step)
+        assert!(
+            (lag - speed * 0.012).abs() < speed * 0.004 / 28.0 * 1.01,
+            "lag {lag}"
+        );
+    }
+
+    #[test]
     fn targets_outside_limits_are_clamped() {
         let m = model();
-        let mut arm = ArmAxes::new(&m, crate::sim::config::DEFAULT_INITIAL_JOINTS_RAD, 0.012);
+        let mut arm = ArmAxes::new(
+            &m,
+            crate::sim::config::DEFAULT_INITIAL_JOINTS_RAD,
+            0.012,
+            0.004,
+        );
         let mut t = arm.q;
         t[1] = 0.5; // A2 max is -5 deg
         assert!(arm.set_target(&t));

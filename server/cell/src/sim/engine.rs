@@ -51,7 +51,12 @@ pub(crate) struct Engine {
 
 impl Engine {
     pub fn new(config: &SimConfig, seed: u64) -> Self {
-        let arm = ArmAxes::new(&config.robot, config.initial_joints_rad, config.servo_lag_s);
+        let arm = ArmAxes::new(
+            &config.robot,
+            config.initial_joints_rad,
+            config.servo_lag_s,
+            config.cycle.as_secs_f64(),
+        );
         let max_points = [&config.fixture, &config.payload]
             .iter()
             .filter_map(|l| l.as_ref().map(|m| m.load.contact_points_in_load_m.len()))
