@@ -67,6 +67,14 @@ pub struct CellHost {
     pub initial_loads: Vec<LoadSpec>,
 }
 
+/// The two drivers, the simulation control (if simulated) and the sensor mounting.
+type Drivers = (
+    Box<dyn RobotLink>,
+    Box<dyn WrenchSensor>,
+    Option<SimControl>,
+    Isometry3<f64>,
+);
+
 fn isometry(mm: [f64; 3], abc_deg: [f64; 3]) -> Isometry3<f64> {
     let t = Translation3::new(mm[0] / 1000.0, mm[1] / 1000.0, mm[2] / 1000.0);
     Isometry3::from_parts(t, rotation_from_abc_deg(abc_deg[0], abc_deg[1], abc_deg[2]))
@@ -89,12 +97,10 @@ pub fn start(config: &Config) -> Result<CellHost, CellSetupError> {
     let g = config.cell.gravity_direction_in_base;
     let down_in_base = Unit::new_normalize(Vector3::new(g[0], g[1], g[2]));
     let mut initial_loads = Vec::new();
-    let (link, sensor, sim, flange_from_sensor): (
-        Box<dyn RobotLink>,
-        Box<dyn WrenchSensor>,
-        Option<SimControl>,
-        Isometry3<f64>,
-    ) = match (&config.robot.driver, &config.sensor) {
+    let (link, sensor, sim, flange_from_sensor): Drivers = match (
+        &config.robot.driver,
+        &config.sensor,
+    ) {
         (RobotDriver::Sim, SensorDriver::Sim) => {
             let fixture = config.sim.fixture.as_deref().map(load_file).transpose()?;
             let payload = config.sim.payload.as_deref().map(load_file).transpose()?;

@@ -12,8 +12,6 @@ pub struct Metrics {
     pub clients: AtomicU64,
     /// Telemetry frames sent.
     pub frames_sent: AtomicU64,
-    /// Telemetry frames a client skipped (it was slower than its rate).
-    pub frames_skipped: AtomicU64,
     /// Telemetry clients dropped (send timeout, protocol violation, session end).
     pub clients_dropped: AtomicU64,
     /// Commands accepted by the cell.
@@ -60,10 +58,16 @@ pub fn render(m: &Metrics, s: &CellSnapshot, store: (u64, u64), store_healthy: b
         "# HELP {name} Cell cycle compute time, from robot state to command.\n# TYPE {name} histogram"
     );
     let mut cumulative = 0u64;
-    for i in 0..CYCLE_HISTOGRAM_BUCKETS {
-        cumulative += s.timing.histogram[i];
-        let le = if bounds[i].is_finite() {
-            format!("{}", bounds[i] / 1e6)
+    for (count, bound) in s
+        .timing
+        .histogram
+        .iter()
+        .zip(bounds.iter())
+        .take(CYCLE_HISTOGRAM_BUCKETS)
+    {
+        cumulative += count;
+        let le = if bound.is_finite() {
+            format!("{}", bound / 1e6)
         } else {
             "+Inf".to_owned()
         };
@@ -155,12 +159,6 @@ pub fn render(m: &Metrics, s: &CellSnapshot, store: (u64, u64), store_healthy: b
         "featherlift_telemetry_frames_sent_total",
         "Telemetry frames sent.",
         load(&m.frames_sent),
-    );
-    counter(
-        &mut out,
-        "featherlift_telemetry_frames_skipped_total",
-        "Telemetry frames a slow client skipped.",
-        load(&m.frames_skipped),
     );
     counter(
         &mut out,

@@ -1,4 +1,11 @@
-//! The REST API: extractors, refusals and the handlers, grouped by area.
+//! The REST API: extractors, refusals and the handlers, grouped by area; the OpenAPI document.
 
+pub mod assembly;
+pub mod calibration;
+pub mod control;
 pub mod error;
 pub mod extract;
+pub mod library;
+pub mod openapi;
+pub mod session;
+pub mod status;

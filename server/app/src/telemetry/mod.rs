@@ -2,3 +2,5 @@
 //! and the WebSocket fan-out.
 
 pub mod frame;
+pub mod sampler;
+pub mod ws;

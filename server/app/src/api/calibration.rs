@@ -1,0 +1,189 @@
+//! Calibration: start a stage (poses planned here, visited by the cell), progress, result,
+//! accept or reject (engineer), history. Results are stored with their raw samples by the
+//! telemetry sampler the moment the cell finishes a fit (see `telemetry::sampler`).
+
+use super::error::{ApiError, ApiResult};
+use super::extract::{ApiJson, Auth};
+use super::session::actor;
+use crate::state::{AppState, lock};
+use crate::store::records;
+use crate::telemetry::frame::{ServerView, cell_stage, telemetry_frame};
+use axum::Json;
+use axum::extract::State;
+use featherlift_cell::control::{CalibrationStage, CellCommand, MAX_CALIBRATION_POSES};
+use featherlift_core::planning::{CalibrationPlanner, PlannerSettings};
+use featherlift_protocol::ErrorCode;
+use featherlift_protocol::auth::Role;
+use featherlift_protocol::calibration::{
+    CalibrationHistory, CalibrationProgress, CalibrationResult, CalibrationStart, Decision, Stage,
+};
+use featherlift_protocol::motion::CommandAccepted;
+
+/// Default number of poses of a fixture or payload stage.
+pub const DEFAULT_POSES: usize = 8;
+
+/// `POST /api/calibration/start` (holder).
+pub async fn start(
+    State(state): State<AppState>,
+    auth: Auth,
+    ApiJson(body): ApiJson<CalibrationStart>,
+) -> ApiResult<Json<CommandAccepted>> {
+    super::control::leased(&state, &auth, "run a calibration")?;
+    let snapshot = state.cell.handle.snapshot();
+    let Some(start) = snapshot.joints_rad else {
+        return Err(ApiError::conflict(
+            ErrorCode::Conflict,
+            "no robot state yet: the cell is not connected",
+        ));
+    };
+    let count = match (body.stage, body.pose_count) {
+        (Stage::Offset, None | Some(1)) => 1,
+        (Stage::Offset, Some(n)) => {
+            return Err(ApiError::invalid(format!(
+                "the offset stage uses 1 pose, not {n}"
+            )));
+        }
+        (_, None) => DEFAULT_POSES,
+        (_, Some(n)) if (3..=MAX_CALIBRATION_POSES as u32).contains(&n) => n as usize,
+        (_, Some(n)) => {
+            return Err(ApiError::invalid(format!(
+                "pose_count {n} is outside 3..={MAX_CALIBRATION_POSES}"
+            )));
+        }
+    };
+    let stage = cell_stage(body.stage);
+    let poses = if stage == CalibrationStage::Offset {
+        vec![start]
+    } else {
+        let (model, flange_from_sensor, down) = (
+            state.cell.model.clone(),
+            state.cell.flange_from_sensor,
+            state.cell.down_in_base,
+        );
+        tokio::task::spawn_blocking(move || {
+            let planner = CalibrationPlanner::new(
+                &*model,
+                flange_from_sensor,
+                down,
+                PlannerSettings::default(),
+            )
+            .map_err(|e| e.to_string())?;
+            planner
+                .propose(&start, count)
+                .map(|p| p.into_iter().map(|p| p.joints).collect::<Vec<_>>())
+                .map_err(|e| e.to_string())
+        })
+        .await
+        .map_err(|_| ApiError::conflict(ErrorCode::Internal, "the pose planner stopped"))?
+        .map_err(|e| {
+            ApiError::conflict(
+                ErrorCode::Conflict,
+                format!("no calibration poses from here: {e}"),
+            )
+        })?
+    };
+    *lock(&state.pending_calibration) = None;
+    let detail = serde_json::json!({ "stage": body.stage, "poses": poses.len() }).to_string();
+    Ok(Json(
+        state
+            .command(
+                &actor(&auth),
+                "calibration_start",
+                CellCommand::StartCalibration { stage, poses },
+                detail,
+            )
+            .await?,
+    ))
+}
+
+/// `GET /api/calibration/progress`: 404 when no stage runs.
+pub async fn progress(
+    State(state): State<AppState>,
+    _auth: Auth,
+) -> ApiResult<Json<CalibrationProgress>> {
+    let frame = telemetry_frame(&state.cell.handle.snapshot(), &ServerView::default());
+    frame
+        .calibration_progress
+        .map(Json)
+        .ok_or_else(|| ApiError::not_found("a running calibration stage"))
+}
+
+/// `GET /api/calibration/result`: the newest stored result (pending or decided).
+pub async fn result(
+    State(state): State<AppState>,
+    _auth: Auth,
+) -> ApiResult<Json<CalibrationResult>> {
+    let newest = state
+        .store
+        .read(|c| records::calibration_history(c, 1))
+        .await?;
+    newest
+        .into_iter()
+        .next()
+        .map(Json)
+        .ok_or_else(|| ApiError::not_found("a calibration result"))
+}
+
+/// `GET /api/calibration/history`.
+pub async fn history(
+    State(state): State<AppState>,
+    _auth: Auth,
+) -> ApiResult<Json<CalibrationHistory>> {
+    Ok(Json(CalibrationHistory {
+        results: state
+            .store
+            .read(|c| records::calibration_history(c, 100))
+            .await?,
+    }))
+}
+
+async fn decide(
+    state: AppState,
+    auth: Auth,
+    decision: Decision,
+) -> ApiResult<Json<CommandAccepted>> {
+    let (verb, event, cmd) = match decision {
+        Decision::Accepted => (
+            "accept calibrations",
+            "calibration_accept",
+            CellCommand::AcceptCalibration,
+        ),
+        _ => (
+            "reject calibrations",
+            "calibration_reject",
+            CellCommand::RejectCalibration,
+        ),
+    };
+    auth.require(&[Role::Engineer], verb)?;
+    let Some(id) = *lock(&state.pending_calibration) else {
+        return Err(ApiError::conflict(
+            ErrorCode::Conflict,
+            "no stored calibration result is waiting for a decision",
+        ));
+    };
+    let accepted = state
+        .command(
+            &actor(&auth),
+            event,
+            cmd,
+            format!("{{\"calibration_id\":{id}}}"),
+        )
+        .await?;
+    let by = auth.session.username.clone();
+    state
+        .store
+        .write(move |tx| records::decide_calibration(tx, id, decision, &by))
+        .await?;
+    *lock(&state.pending_calibration) = None;
+    Ok(Json(accepted))
+}
+
+/// `POST /api/calibration/accept` (engineer).
+pub async fn accept(State(state): State<AppState>, auth: Auth) -> ApiResult<Json<CommandAccepted>> {
+    decide(state, auth, Decision::Accepted).await
+}
+
+/// `POST /api/calibration/reject` (engineer).
+pub async fn reject(State(state): State<AppState>, auth: Auth) -> ApiResult<Json<CommandAccepted>> {
+    decide(state, auth, Decision::Rejected).await
+}

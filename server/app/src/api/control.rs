@@ -1,0 +1,321 @@
+//! The control lease (with the enabling heartbeat), guiding, unload, protective stop and reset,
+//! re-tare, and the simulated cell's virtual hand.
+
+use super::error::{ApiError, ApiResult};
+use super::extract::{ApiJson, Auth};
+use super::session::actor;
+use crate::state::{Actor, AppState};
+use axum::Json;
+use axum::extract::State;
+use axum::http::StatusCode;
+use featherlift_cell::control::{CellCommand, GuidingSubMode as CellSubMode};
+use featherlift_cell::sim::HandAction;
+use featherlift_protocol::ErrorCode;
+use featherlift_protocol::auth::Role;
+use featherlift_protocol::lease::{HeartbeatRequest, LeaseGrant, LeaseStatus};
+use featherlift_protocol::motion::{
+    CommandAccepted, GuidingStart, GuidingSubMode, StopRequest, UnloadStart, VirtualHand,
+};
+use nalgebra::Vector3;
+use std::time::Duration;
+
+const OPERATOR: &[Role] = &[Role::Operator];
+
+fn status(state: &AppState, session_id: u64) -> LeaseStatus {
+    let lease = state.lease.current();
+    let snapshot = state.cell.handle.snapshot();
+    LeaseStatus {
+        holder: lease.as_ref().map(|l| l.username.clone()),
+        held_by_you: lease.as_ref().is_some_and(|l| l.session_id == session_id),
+        enabling: snapshot.supervisor.enabling && snapshot.enabling_holder.is_some(),
+        lease_timeout_ms: state.lease.timeout().as_millis() as u64,
+    }
+}
+
+/// Checks role and lease of a motion-affecting request.
+pub fn leased(state: &AppState, auth: &Auth, action: &str) -> ApiResult<()> {
+    auth.require(OPERATOR, action)?;
+    state
+        .lease
+        .check(auth.session.id, auth.lease_token.as_deref())?;
+    Ok(())
+}
+
+/// Ends the lease of `session_id` if it holds it: the enabling is released (the arm stands
+/// still) and the loss is audited.
+pub async fn end_lease(state: &AppState, session_id: u64, actor: &Actor, event: &str) {
+    if state.lease.release(session_id).is_some() {
+        let _ = state
+            .cell_command(CellCommand::ReleaseEnable {
+                holder_id: session_id,
+            })
+            .await;
+        let _ = state
+            .audit(AppState::event(
+                actor,
+                "lease",
+                event,
+                "ok".into(),
+                String::new(),
+            ))
+            .await;
+    }
+}
+
+/// `GET /api/lease`.
+pub async fn get_lease(State(state): State<AppState>, auth: Auth) -> Json<LeaseStatus> {
+    Json(status(&state, auth.session.id))
+}
+
+/// `POST /api/lease` (operator): acquire.
+pub async fn acquire(State(state): State<AppState>, auth: Auth) -> ApiResult<Json<LeaseGrant>> {
+    auth.require(OPERATOR, "hold the control lease")?;
+    let a = actor(&auth);
+    match state.lease.acquire(auth.session.id, &auth.session.username) {
+        Ok((lease, fresh)) => {
+            if fresh
+                && let Err(e) = state
+                    .audit(AppState::event(
+                        &a,
+                        "lease",
+                        "lease_acquire",
+                        "ok".into(),
+                        String::new(),
+                    ))
+                    .await
+            {
+                state.lease.release(auth.session.id);
+                return Err(e);
+            }
+            Ok(Json(LeaseGrant {
+                lease_id: lease.lease_id,
+                status: status(&state, auth.session.id),
+            }))
+        }
+        Err(e) => Err(e.into()),
+    }
+}
+
+/// `DELETE /api/lease` (holder): release.
+pub async fn release(State(state): State<AppState>, auth: Auth) -> ApiResult<StatusCode> {
+    auth.require(OPERATOR, "release the control lease")?;
+    state
+        .lease
+        .check(auth.session.id, auth.lease_token.as_deref())?;
+    end_lease(&state, auth.session.id, &actor(&auth), "lease_release").await;
+    Ok(StatusCode::NO_CONTENT)
+}
+
+/// `POST /api/lease/heartbeat` (holder): keeps the lease; `enabling: true` keeps the cell's
+/// hold-to-run enabling alive (taking it when it is not), `false` releases it.
+pub async fn heartbeat(
+    State(state): State<AppState>,
+    auth: Auth,
+    ApiJson(body): ApiJson<HeartbeatRequest>,
+) -> ApiResult<Json<LeaseStatus>> {
+    auth.require(OPERATOR, "send the enabling heartbeat")?;
+    let id = auth.session.id;
+    state.lease.heartbeat(id, auth.lease_token.as_deref())?;
+    let snapshot = state.cell.handle.snapshot();
+    let mine = snapshot.enabling_holder == Some(id) && snapshot.supervisor.enabling;
+    let a = actor(&auth);
+    if body.enabling {
+        let kept = mine
+            && state
+                .cell_command(CellCommand::EnablingHeartbeat { holder_id: id })
+                .await
+                .is_ok();
+        if !kept {
+            state
+                .command(
+                    &a,
+                    "enabling_on",
+                    CellCommand::AcquireEnable { holder_id: id },
+                    String::new(),
+                )
+                .await?;
+        }
+    } else if snapshot.enabling_holder == Some(id) {
+        state
+            .command(
+                &a,
+                "enabling_off",
+                CellCommand::ReleaseEnable { holder_id: id },
+                String::new(),
+            )
+            .await?;
+    }
+    Ok(Json(status(&state, id)))
+}
+
+fn sub_mode(m: &GuidingSubMode) -> ApiResult<CellSubMode> {
+    Ok(match m {
+        GuidingSubMode::Free => CellSubMode::Free,
+        GuidingSubMode::TranslationOnly => CellSubMode::TranslationOnly,
+        GuidingSubMode::RotationOnly => CellSubMode::RotationOnly,
+        GuidingSubMode::Locks { locks } => {
+            CellSubMode::Locks(crate::telemetry::frame::cell_locks(locks))
+        }
+        GuidingSubMode::Insertion { axis_in_tool: a } => {
+            if !featherlift_protocol::all_finite(a) {
+                return Err(ApiError::invalid("insertion axis_in_tool must be finite"));
+            }
+            CellSubMode::Insertion {
+                axis_in_tool: Vector3::new(a[0], a[1], a[2]),
+            }
+        }
+    })
+}
+
+/// `POST /api/guiding/start` (holder).
+pub async fn guiding_start(
+    State(state): State<AppState>,
+    auth: Auth,
+    ApiJson(body): ApiJson<GuidingStart>,
+) -> ApiResult<Json<CommandAccepted>> {
+    leased(&state, &auth, "start guiding")?;
+    let speed_scale = body.speed_scale.unwrap_or(1.0);
+    let cmd = CellCommand::StartGuiding {
+        sub_mode: sub_mode(&body.sub_mode)?,
+        speed_scale,
+    };
+    let detail = serde_json::to_string(&body).unwrap_or_default();
+    Ok(Json(
+        state
+            .command(&actor(&auth), "guiding_start", cmd, detail)
+            .await?,
+    ))
+}
+
+macro_rules! leased_command {
+    ($(#[$doc:meta])* $name:ident, $event:literal, $action:literal, $cmd:expr) => {
+        $(#[$doc])*
+        pub async fn $name(State(state): State<AppState>, auth: Auth) -> ApiResult<Json<CommandAccepted>> {
+            leased(&state, &auth, $action)?;
+            Ok(Json(state.command(&actor(&auth), $event, $cmd, String::new()).await?))
+        }
+    };
+}
+
+leased_command!(
+    /// `POST /api/guiding/stop` (holder).
+    guiding_stop, "guiding_stop", "stop guiding", CellCommand::StopGuiding);
+leased_command!(
+    /// `POST /api/unload/pause` (holder).
+    unload_pause, "unload_pause", "pause the unload", CellCommand::PauseUnload);
+leased_command!(
+    /// `POST /api/unload/resume` (holder).
+    unload_resume, "unload_resume", "resume the unload", CellCommand::ResumeUnload);
+leased_command!(
+    /// `POST /api/unload/abort` (holder).
+    unload_abort, "unload_abort", "abort the unload", CellCommand::AbortUnload);
+leased_command!(
+    /// `POST /api/unload/fastened` (holder): the part is fastened to the structure.
+    confirm_fastened, "confirm_fastened", "confirm fastening", CellCommand::ConfirmFastened);
+leased_command!(
+    /// `POST /api/reset` (holder): clears a latched stop (re-arm only; nothing moves).
+    reset, "reset_stop", "reset a protective stop", CellCommand::ResetStop);
+leased_command!(
+    /// `POST /api/retare` (holder): bumpless re-tare at verified standstill.
+    retare, "retare", "re-tare", CellCommand::Retare);
+leased_command!(
+    /// `POST /api/calibration/verify` (holder): check the calibration at rest.
+    verify, "verification_start", "verify the calibration", CellCommand::StartVerification);
+
+/// `POST /api/unload/start` (holder).
+pub async fn unload_start(
+    State(state): State<AppState>,
+    auth: Auth,
+    ApiJson(body): ApiJson<UnloadStart>,
+) -> ApiResult<Json<CommandAccepted>> {
+    leased(&state, &auth, "start the unload")?;
+    let detail = format!("{{\"duration_s\":{}}}", body.duration_s);
+    Ok(Json(
+        state
+            .command(
+                &actor(&auth),
+                "unload_start",
+                CellCommand::StartUnload {
+                    duration_s: body.duration_s,
+                },
+                detail,
+            )
+            .await?,
+    ))
+}
+
+/// `POST /api/stop`: any signed-in user, always; no lease, no role check.
+/// The body is optional; even an unreadable body stops the arm (the reason is then recorded as
+/// unreadable).
+pub async fn protective_stop(
+    State(state): State<AppState>,
+    auth: Auth,
+    body: axum::body::Bytes,
+) -> ApiResult<Json<CommandAccepted>> {
+    let reason = if body.is_empty() {
+        String::new()
+    } else {
+        serde_json::from_slice::<StopRequest>(&body)
+            .map(|b| b.reason)
+            .unwrap_or_else(|_| "(unreadable reason)".to_owned())
+    };
+    let reason: String = reason.chars().take(200).collect();
+    let detail = serde_json::json!({ "reason": reason }).to_string();
+    Ok(Json(
+        state
+            .command(
+                &actor(&auth),
+                "protective_stop",
+                CellCommand::ProtectiveStop,
+                detail,
+            )
+            .await?,
+    ))
+}
+
+/// `POST /api/sim/hand` (holder, simulation only).
+pub async fn virtual_hand(
+    State(state): State<AppState>,
+    auth: Auth,
+    ApiJson(body): ApiJson<VirtualHand>,
+) -> ApiResult<Json<serde_json::Value>> {
+    let Some(sim) = state.cell.sim.clone() else {
+        return Err(ApiError::new(
+            StatusCode::NOT_FOUND,
+            ErrorCode::SimulationOnly,
+            "the virtual hand exists only on the simulated cell",
+        ));
+    };
+    leased(&state, &auth, "use the virtual hand")?;
+    let f = body.force_in_base_n;
+    let t = body.torque_in_base_nm;
+    let p = body.point_in_load_mm;
+    let in_range = |v: &[f64; 3], max: f64| v.iter().all(|x| x.is_finite() && x.abs() <= max);
+    if !in_range(&f, 2000.0)
+        || !in_range(&t, 500.0)
+        || !in_range(&p, 3000.0)
+        || !(1..=60_000).contains(&body.duration_ms)
+    {
+        return Err(ApiError::invalid(
+            "virtual hand: each |force| <= 2000 N, |torque| <= 500 N·m, |point| <= 3000 mm, duration 1..=60000 ms",
+        ));
+    }
+    let action = HandAction::Wrench {
+        point_in_load_m: Vector3::new(p[0], p[1], p[2]) / 1000.0,
+        force_in_base_n: Vector3::new(f[0], f[1], f[2]),
+        torque_in_base_n_m: Vector3::new(t[0], t[1], t[2]),
+    };
+    sim.set_hand(action, Some(Duration::from_millis(body.duration_ms)))
+        .map_err(|e| ApiError::invalid(e.to_string()))?;
+    let detail = serde_json::to_string(&body).unwrap_or_default();
+    let seq = state
+        .audit(AppState::event(
+            &actor(&auth),
+            "command",
+            "virtual_hand",
+            "ok".into(),
+            detail,
+        ))
+        .await?;
+    Ok(Json(serde_json::json!({ "audit_seq": seq })))
+}

@@ -1,0 +1,276 @@
+//! Settings (read, update with validation, history) and the loads library (list, create,
+//! update, mount).
+
+use super::error::{ApiError, ApiResult};
+use super::extract::{ApiJson, Auth};
+use super::session::actor;
+use crate::state::{AppState, lock};
+use crate::store::{audit, records};
+use crate::telemetry::frame::{cell_locks, wire_locks};
+use axum::Json;
+use axum::extract::{Path, State};
+use axum::http::StatusCode;
+use featherlift_cell::control::CellCommand;
+use featherlift_core::Thresholds;
+use featherlift_protocol::ErrorCode;
+use featherlift_protocol::auth::Role;
+use featherlift_protocol::loads::{Load, LoadList, LoadSpec, MountedLoads};
+use featherlift_protocol::motion::CommandAccepted;
+use featherlift_protocol::settings::{Settings, SettingsHistory};
+
+/// Thresholds (SI) → wire settings (mm, deg).
+pub fn wire_settings(t: &Thresholds) -> Settings {
+    Settings {
+        force_min_n: t.force_min_n,
+        force_max_n: t.force_max_n,
+        torque_min_nm: t.torque_min_nm,
+        torque_max_nm: t.torque_max_nm,
+        fit_sigma_factor_k: t.fit_sigma_factor_k,
+        fit_min_correlation: t.fit_min_correlation,
+        linear_speed_max_mm_per_s: t.linear_speed_max_m_per_s * 1000.0,
+        angular_speed_max_deg_per_s: t.angular_speed_max_rad_per_s.to_degrees(),
+        filter_cutoff_hz: t.filter_cutoff_hz,
+        deadband_hysteresis_n: t.deadband_hysteresis_n,
+        deadband_hysteresis_nm: t.deadband_hysteresis_nm,
+        deadband_fade_s: t.deadband_fade_s,
+        linear_accel_max_mm_per_s2: t.linear_accel_max_m_per_s2 * 1000.0,
+        linear_jerk_max_mm_per_s3: t.linear_jerk_max_m_per_s3 * 1000.0,
+        angular_accel_max_deg_per_s2: t.angular_accel_max_rad_per_s2.to_degrees(),
+        angular_jerk_max_deg_per_s3: t.angular_jerk_max_rad_per_s3.to_degrees(),
+        locks: wire_locks(&t.locks),
+    }
+}
+
+/// Wire settings → thresholds, validated (finite, in range, Fmin < Fmax, Mmin < Mmax, and
+/// translation speed ≤ 250 mm/s).
+pub fn thresholds_of(s: &Settings) -> ApiResult<Thresholds> {
+    if !featherlift_protocol::all_finite(&s.numbers()) {
+        return Err(ApiError::invalid("every setting must be a finite number"));
+    }
+    if s.linear_speed_max_mm_per_s > 250.0 {
+        return Err(ApiError::invalid(format!(
+            "linear_speed_max_mm_per_s is {}, allowed is at most 250 (ISO 10218-1 reduced speed)",
+            s.linear_speed_max_mm_per_s
+        )));
+    }
+    let t = Thresholds {
+        force_min_n: s.force_min_n,
+        force_max_n: s.force_max_n,
+        torque_min_nm: s.torque_min_nm,
+        torque_max_nm: s.torque_max_nm,
+        fit_sigma_factor_k: s.fit_sigma_factor_k,
+        fit_min_correlation: s.fit_min_correlation,
+        linear_speed_max_m_per_s: s.linear_speed_max_mm_per_s / 1000.0,
+        angular_speed_max_rad_per_s: s.angular_speed_max_deg_per_s.to_radians(),
+        filter_cutoff_hz: s.filter_cutoff_hz,
+        deadband_hysteresis_n: s.deadband_hysteresis_n,
+        deadband_hysteresis_nm: s.deadband_hysteresis_nm,
+        deadband_fade_s: s.deadband_fade_s,
+        linear_accel_max_m_per_s2: s.linear_accel_max_mm_per_s2 / 1000.0,
+        linear_jerk_max_m_per_s3: s.linear_jerk_max_mm_per_s3 / 1000.0,
+        angular_accel_max_rad_per_s2: s.angular_accel_max_deg_per_s2.to_radians(),
+        angular_jerk_max_rad_per_s3: s.angular_jerk_max_deg_per_s3.to_radians(),
+        locks: cell_locks(&s.locks),
+    };
+    t.validate().map_err(|e| ApiError::invalid(e.to_string()))?;
+    Ok(t)
+}
+
+/// `GET /api/settings`.
+pub async fn get_settings(State(state): State<AppState>, _auth: Auth) -> Json<Settings> {
+    Json(wire_settings(&lock(&state.thresholds)))
+}
+
+/// `PUT /api/settings` (engineer): refused while the arm is guided or moving.
+pub async fn put_settings(
+    State(state): State<AppState>,
+    auth: Auth,
+    ApiJson(body): ApiJson<Settings>,
+) -> ApiResult<Json<Settings>> {
+    auth.require(&[Role::Engineer], "change settings")?;
+    let new = thresholds_of(&body)?;
+    let mode = crate::telemetry::frame::wire_mode(&state.cell.handle.snapshot().mode);
+    if mode.is_active() {
+        return Err(ApiError::conflict(
+            ErrorCode::UnsafeWhileMoving,
+            format!("settings cannot change while the cell is {mode:?}; stop first"),
+        ));
+    }
+    let old = *lock(&state.thresholds);
+    state
+        .cell_command(CellCommand::SetThresholds(new))
+        .await
+        .map_err(ApiError::from)?;
+    let (old_w, new_w) = (wire_settings(&old), wire_settings(&new));
+    let detail = serde_json::json!({ "old": old_w, "new": new_w }).to_string();
+    let event = AppState::event(
+        &actor(&auth),
+        "settings",
+        "settings_change",
+        "ok".into(),
+        detail,
+    );
+    let user = auth.session.username.clone();
+    let stored = state
+        .store
+        .write(move |tx| {
+            records::insert_settings_change(tx, &user, &old_w, &new_w)?;
+            audit::append(tx, &event)
+        })
+        .await;
+    if let Err(e) = stored {
+        // Not durable: put the old thresholds back so what runs is what is recorded.
+        let _ = state.cell_command(CellCommand::SetThresholds(old)).await;
+        return Err(e.into());
+    }
+    *lock(&state.thresholds) = new;
+    Ok(Json(new_w))
+}
+
+/// `GET /api/settings/history`.
+pub async fn settings_history(
+    State(state): State<AppState>,
+    _auth: Auth,
+) -> ApiResult<Json<SettingsHistory>> {
+    Ok(Json(SettingsHistory {
+        changes: state
+            .store
+            .read(|c| records::settings_history(c, 200))
+            .await?,
+    }))
+}
+
+fn check_load(spec: &LoadSpec) -> ApiResult<()> {
+    if !(1..=80).contains(&spec.name.chars().count()) || spec.description.chars().count() > 500 {
+        return Err(ApiError::invalid(
+            "a load needs a name of 1..=80 characters and a description of at most 500",
+        ));
+    }
+    if !(spec.mass_kg.is_finite() && spec.mass_kg > 0.0 && spec.mass_kg <= 300.0) {
+        return Err(ApiError::invalid(format!(
+            "mass_kg is {}, allowed is 0 < m <= 300",
+            spec.mass_kg
+        )));
+    }
+    if !spec
+        .com_in_tool_mm
+        .iter()
+        .all(|c| c.is_finite() && c.abs() <= 2000.0)
+    {
+        return Err(ApiError::invalid(
+            "com_in_tool_mm: each coordinate must be finite with |c| <= 2000 mm",
+        ));
+    }
+    Ok(())
+}
+
+/// `GET /api/loads`.
+pub async fn list_loads(State(state): State<AppState>, _auth: Auth) -> ApiResult<Json<LoadList>> {
+    let loads = state.store.read(records::list_loads).await?;
+    let m = state.cell.handle.snapshot().mounted_loads;
+    Ok(Json(LoadList {
+        loads,
+        mounted: MountedLoads {
+            fixture: m.fixture,
+            payload: m.payload,
+        },
+    }))
+}
+
+/// `POST /api/loads` (engineer).
+pub async fn create_load(
+    State(state): State<AppState>,
+    auth: Auth,
+    ApiJson(spec): ApiJson<LoadSpec>,
+) -> ApiResult<(StatusCode, Json<Load>)> {
+    auth.require(&[Role::Engineer], "edit the loads library")?;
+    check_load(&spec)?;
+    let event = AppState::event(
+        &actor(&auth),
+        "loads",
+        "load_create",
+        "ok".into(),
+        serde_json::to_string(&spec).unwrap_or_default(),
+    );
+    let s = spec.clone();
+    let id = state
+        .store
+        .write(move |tx| {
+            let id = records::insert_load(tx, &s)?;
+            audit::append(tx, &event)?;
+            Ok(id)
+        })
+        .await
+        .map_err(|e| match e {
+            crate::store::StoreError::Sqlite(_) => ApiError::conflict(
+                ErrorCode::Conflict,
+                format!("a load named {:?} exists", spec.name),
+            ),
+            other => other.into(),
+        })?;
+    Ok((StatusCode::CREATED, Json(Load { id, spec })))
+}
+
+/// `PUT /api/loads/{id}` (engineer).
+pub async fn update_load(
+    State(state): State<AppState>,
+    auth: Auth,
+    Path(id): Path<u32>,
+    ApiJson(spec): ApiJson<LoadSpec>,
+) -> ApiResult<Json<Load>> {
+    auth.require(&[Role::Engineer], "edit the loads library")?;
+    check_load(&spec)?;
+    let event = AppState::event(
+        &actor(&auth),
+        "loads",
+        "load_update",
+        "ok".into(),
+        format!("{{\"id\":{id}}}"),
+    );
+    let s = spec.clone();
+    let found = state
+        .store
+        .write(move |tx| {
+            let found = records::update_load(tx, id, &s)?;
+            if found {
+                audit::append(tx, &event)?;
+            }
+            Ok(found)
+        })
+        .await?;
+    if found {
+        Ok(Json(Load { id, spec }))
+    } else {
+        Err(ApiError::not_found(format!("load {id}")))
+    }
+}
+
+/// `PUT /api/loads/mounted` (holder): which fixture and payload are on the sensor.
+pub async fn mount(
+    State(state): State<AppState>,
+    auth: Auth,
+    ApiJson(body): ApiJson<MountedLoads>,
+) -> ApiResult<Json<CommandAccepted>> {
+    super::control::leased(&state, &auth, "declare the mounted loads")?;
+    let loads = state.store.read(records::list_loads).await?;
+    for (id, kind) in [
+        (body.fixture, featherlift_protocol::loads::LoadKind::Fixture),
+        (body.payload, featherlift_protocol::loads::LoadKind::Payload),
+    ] {
+        if let Some(id) = id
+            && !loads.iter().any(|l| l.id == id && l.spec.kind == kind)
+        {
+            return Err(ApiError::not_found(format!("{kind:?} load {id}")));
+        }
+    }
+    let cmd = CellCommand::SetLoads {
+        fixture: body.fixture,
+        payload: body.payload,
+    };
+    let detail = serde_json::to_string(&body).unwrap_or_default();
+    Ok(Json(
+        state
+            .command(&actor(&auth), "loads_mount", cmd, detail)
+            .await?,
+    ))
+}

@@ -1,0 +1,311 @@
+//! Start-up and shutdown: config → store → users → cell → sampler → router → listener.
+//!
+//! [`start`] is what `main` and the tests call; it returns a [`Running`] with the bound address
+//! and a `shutdown` that commands standstill first (protective stop of the cell), then stops the
+//! listener, the sampler and the cell thread.
+
+use crate::auth::{LoginLimiter, Sessions, hash_password, random_password};
+use crate::cellhost::{self, CellHost};
+use crate::config::Config;
+use crate::lease::LeaseManager;
+use crate::metrics::Metrics;
+use crate::state::{AppState, Shared};
+use crate::store::audit::AuditEvent;
+use crate::store::{Store, audit, records};
+use axum::Router;
+use axum::extract::DefaultBodyLimit;
+use axum::extract::ws::Utf8Bytes;
+use featherlift_cell::control::CellCommand;
+use featherlift_protocol::auth::{DemoAccount, Role};
+use featherlift_protocol::loads::{LoadKind, LoadSpec};
+use std::net::SocketAddr;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+use tokio::sync::watch;
+use tower_http::services::ServeDir;
+
+/// Why the server could not start.
+#[derive(Debug, thiserror::Error)]
+pub enum StartError {
+    /// The store.
+    #[error("store: {0}")]
+    Store(#[from] crate::store::StoreError),
+    /// The cell.
+    #[error("cell: {0}")]
+    Cell(#[from] cellhost::CellSetupError),
+    /// The listener.
+    #[error("cannot listen on {addr}: {source}")]
+    Listen {
+        /// The address.
+        addr: SocketAddr,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// Other.
+    #[error("{0}")]
+    Other(String),
+}
+
+/// The demo accounts of the simulated cell.
+pub fn demo_accounts() -> Vec<DemoAccount> {
+    vec![
+        DemoAccount {
+            username: "operator".into(),
+            password: "operator-demo".into(),
+            role: Role::Operator,
+        },
+        DemoAccount {
+            username: "supervisor".into(),
+            password: "supervisor-demo".into(),
+            role: Role::Supervisor,
+        },
+        DemoAccount {
+            username: "engineer".into(),
+            password: "engineer-demo".into(),
+            role: Role::Engineer,
+        },
+    ]
+}
+
+/// A running server.
+#[derive(Debug)]
+pub struct Running {
+    /// Where it listens.
+    pub addr: SocketAddr,
+    /// The shared state (tests read it).
+    pub state: AppState,
+    /// The first engineer's password, when this start generated it (printed once by main).
+    pub generated_admin_password: Option<String>,
+    stop: watch::Sender<bool>,
+    server: tokio::task::JoinHandle<()>,
+    sampler: tokio::task::JoinHandle<()>,
+}
+
+impl Running {
+    /// `http://addr`.
+    pub fn url(&self) -> String {
+        format!("http://{}", self.addr)
+    }
+
+    /// Commands standstill (protective stop), stops serving, stops the cell thread.
+    pub async fn shutdown(self) {
+        let _ = self.state.cell_command(CellCommand::ProtectiveStop).await;
+        let event = AuditEvent::system(
+            "system",
+            "shutdown",
+            "{\"cause\":\"shutdown: standstill commanded\"}".into(),
+        );
+        let _ = self
+            .state
+            .store
+            .write(move |tx| audit::append(tx, &event))
+            .await;
+        let _ = self.stop.send(true);
+        let _ = self.server.await;
+        let _ = self.sampler.await;
+        let handle = self.state.cell.handle.clone();
+        let _ = tokio::task::spawn_blocking(move || handle.shutdown()).await;
+    }
+}
+
+/// The full router: the API from the route table, `/metrics`, and the static HMI.
+pub fn router(state: AppState) -> Router {
+    let mut api = Router::new();
+    for (doc, method_router) in crate::routes::table() {
+        api = api.route(doc.path, method_router);
+    }
+    let static_dir =
+        ServeDir::new(&state.config.http.static_dir).append_index_html_on_directories(true);
+    api.fallback_service(static_dir)
+        .layer(DefaultBodyLimit::max(state.config.http.max_body_bytes))
+        .layer(tower_http::trace::TraceLayer::new_for_http())
+        .with_state(state)
+}
+
+async fn seed_users(
+    store: &Store,
+    config: &Config,
+) -> Result<(Vec<DemoAccount>, Option<String>), StartError> {
+    let count = store.read(records::user_count).await?;
+    let mut generated = None;
+    if count == 0 {
+        let password = match std::env::var("FEATHERLIFT_ADMIN_PASSWORD") {
+            Ok(p) if p.chars().count() >= 10 => p,
+            Ok(_) => {
+                return Err(StartError::Other(
+                    "FEATHERLIFT_ADMIN_PASSWORD must have at least 10 characters".into(),
+                ));
+            }
+            Err(_) => {
+                let p = random_password();
+                generated = Some(p.clone());
+                p
+            }
+        };
+        let hash = hash_password(&password).map_err(StartError::Other)?;
+        let event = AuditEvent::system(
+            "users",
+            "first_engineer_created",
+            "{\"username\":\"admin\"}".into(),
+        );
+        store
+            .write(move |tx| {
+                records::insert_user(tx, "admin", Role::Engineer, &hash, false)?;
+                audit::append(tx, &event)
+            })
+            .await?;
+    }
+    if !config.auth.demo_accounts {
+        return Ok((Vec::new(), generated));
+    }
+    let demo = demo_accounts();
+    for account in &demo {
+        let name = account.username.clone();
+        if store
+            .read(move |c| records::find_user(c, &name))
+            .await?
+            .is_some()
+        {
+            continue;
+        }
+        let hash = hash_password(&account.password).map_err(StartError::Other)?;
+        let (name, role) = (account.username.clone(), account.role);
+        store
+            .write(move |tx| records::insert_user(tx, &name, role, &hash, true))
+            .await?;
+    }
+    Ok((demo, generated))
+}
+
+async fn seed_loads(store: &Store, cell: &CellHost) -> Result<(), StartError> {
+    let existing = store.read(records::list_loads).await?;
+    let mut mounted = (None, None);
+    for load in &cell.initial_loads {
+        let kind = match load.kind {
+            featherlift_cell::sim::LoadKind::Fixture => LoadKind::Fixture,
+            featherlift_cell::sim::LoadKind::Payload => LoadKind::Payload,
+        };
+        let id = match existing.iter().find(|l| l.spec.name == load.name) {
+            Some(l) => l.id,
+            None => {
+                let c = load.com_in_load_m * 1000.0;
+                let spec = LoadSpec {
+                    name: load.name.clone(),
+                    kind,
+                    mass_kg: load.mass_kg,
+                    com_in_tool_mm: [c.x, c.y, c.z],
+                    description: "seeded from the simulated cell's load file".into(),
+                };
+                store
+                    .write(move |tx| records::insert_load(tx, &spec))
+                    .await?
+            }
+        };
+        match kind {
+            LoadKind::Fixture => mounted.0 = Some(id),
+            LoadKind::Payload => mounted.1 = Some(id),
+        }
+    }
+    if mounted != (None, None) {
+        let handle = cell.handle.clone();
+        let cmd = CellCommand::SetLoads {
+            fixture: mounted.0,
+            payload: mounted.1,
+        };
+        let result = tokio::task::spawn_blocking(move || handle.command(cmd)).await;
+        if !matches!(result, Ok(Ok(_))) {
+            tracing::warn!(
+                ?result,
+                "could not declare the simulated cell's mounted loads"
+            );
+        }
+    }
+    Ok(())
+}
+
+/// Opens the store, seeds users, starts the cell, the sampler and the HTTP listener.
+pub async fn start(config: Config) -> Result<Running, StartError> {
+    let path = config.store.path.clone();
+    let capacity = config.store.queue_capacity;
+    let store = tokio::task::spawn_blocking(move || Store::open(&path, capacity))
+        .await
+        .map_err(|e| StartError::Other(e.to_string()))??;
+    let (demo, generated) = seed_users(&store, &config).await?;
+    let stored_settings = store.read(records::latest_settings).await?;
+    let mut thresholds = config.thresholds;
+    if let Some(s) = stored_settings.and_then(|s| crate::api::library::thresholds_of(&s).ok()) {
+        thresholds = s;
+    }
+    let mut cell_config = config.clone();
+    cell_config.thresholds = thresholds;
+    let cell = tokio::task::spawn_blocking(move || cellhost::start(&cell_config))
+        .await
+        .map_err(|e| StartError::Other(e.to_string()))??;
+    seed_loads(&store, &cell).await?;
+    let event = AuditEvent::system(
+        "system",
+        "start",
+        serde_json::json!({ "version": env!("CARGO_PKG_VERSION"), "simulated": config.is_simulated() }).to_string(),
+    );
+    store.write(move |tx| audit::append(tx, &event)).await?;
+    let (frames_tx, frames_rx) = watch::channel(Utf8Bytes::from_static("{}"));
+    let auth = &config.auth;
+    let shared = Shared {
+        sessions: Sessions::new(
+            Duration::from_secs(auth.session_idle_timeout_s),
+            Duration::from_secs(auth.session_lifetime_s),
+        ),
+        limiter: LoginLimiter::new(
+            auth.login_max_failures,
+            Duration::from_secs(auth.login_lockout_s),
+        ),
+        lease: LeaseManager::new(Duration::from_millis(config.lease.timeout_ms)),
+        store,
+        cell,
+        telemetry: frames_rx,
+        metrics: Metrics::default(),
+        thresholds: Mutex::new(thresholds),
+        demo_accounts: demo,
+        assembly: Mutex::new(None),
+        pending_calibration: Mutex::new(None),
+        config,
+    };
+    let state = AppState(Arc::new(shared));
+    let listener = tokio::net::TcpListener::bind(state.config.http.listen)
+        .await
+        .map_err(|source| StartError::Listen {
+            addr: state.config.http.listen,
+            source,
+        })?;
+    let addr = listener.local_addr().map_err(|source| StartError::Listen {
+        addr: state.config.http.listen,
+        source,
+    })?;
+    let (stop, stop_rx) = watch::channel(false);
+    let sampler = tokio::spawn(crate::telemetry::sampler::run(
+        state.clone(),
+        frames_tx,
+        stop_rx.clone(),
+    ));
+    let app = router(state.clone()).into_make_service_with_connect_info::<SocketAddr>();
+    let mut server_stop = stop_rx;
+    let server = tokio::spawn(async move {
+        let shutdown = async move {
+            let _ = server_stop.wait_for(|s| *s).await;
+        };
+        if let Err(e) = axum::serve(listener, app)
+            .with_graceful_shutdown(shutdown)
+            .await
+        {
+            tracing::error!(error = %e, "http server failed");
+        }
+    });
+    Ok(Running {
+        addr,
+        state,
+        generated_admin_password: generated,
+        stop,
+        server,
+        sampler,
+    })
+}

@@ -1,0 +1,192 @@
+//! The sampler: one task that reads the cell's snapshot at `telemetry.sample_rate_hz`, builds
+//! the frame once (JSON text shared by every client), and watches for events the server must
+//! record: a finished calibration fit (stored with its raw samples), protective stops (audited
+//! with their cause, added to the open assembly record), peaks and the unload curve of the open
+//! assembly session, and the lease's heartbeat timeout (the lease ends, the enabling is
+//! released, the arm stands still).
+
+use super::frame::{ServerView, fit_summary, stop_cause, telemetry_frame, wire_stage, wire_wrench};
+use crate::state::{AppState, lock};
+use crate::store::audit::{self, AuditEvent};
+use crate::store::records;
+use axum::extract::ws::Utf8Bytes;
+use featherlift_cell::control::{CellCommand, CellSnapshot, RecordSample};
+use featherlift_protocol::assembly::UnloadPoint;
+use featherlift_protocol::calibration::{CalibrationResult, Decision, Verdict};
+use featherlift_protocol::loads::MountedLoads;
+use featherlift_protocol::telemetry::TelemetryFrame;
+use std::time::Duration;
+use tokio::sync::watch;
+
+/// The frame of the current snapshot.
+pub fn current_frame(state: &AppState, frame: u64) -> TelemetryFrame {
+    let view = ServerView {
+        frame,
+        simulated: state.cell.sim.is_some(),
+        lease_holder: state.lease.current().map(|l| l.username),
+        open_assembly_id: lock(&state.assembly).as_ref().map(|a| a.id),
+    };
+    telemetry_frame(&state.cell.handle.snapshot(), &view)
+}
+
+/// Runs until `frames` has no receivers left or `stop` fires.
+pub async fn run(
+    state: AppState,
+    frames: watch::Sender<Utf8Bytes>,
+    mut stop: watch::Receiver<bool>,
+) {
+    let period = Duration::from_secs_f64(1.0 / state.config.telemetry.sample_rate_hz);
+    let mut ticker = tokio::time::interval(period);
+    ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    let mut counter = 0u64;
+    let mut last_stops = state.cell.handle.snapshot().counters.protective_stops;
+    let mut last_unload_s = f64::NEG_INFINITY;
+    let mut drained: Vec<RecordSample> = Vec::with_capacity(4096);
+    loop {
+        tokio::select! {
+            _ = ticker.tick() => {}
+            _ = stop.changed() => return,
+        }
+        counter += 1;
+        let frame = current_frame(&state, counter);
+        let snapshot = state.cell.handle.snapshot();
+        if let Ok(text) = serde_json::to_string(&frame) {
+            frames.send_replace(Utf8Bytes::from(text));
+        }
+        drained.clear();
+        state.cell.handle.drain_recording(&mut drained, 4096);
+        track_assembly(&state, &snapshot, &mut last_unload_s);
+        if snapshot.counters.protective_stops > last_stops {
+            last_stops = snapshot.counters.protective_stops;
+            record_stop(&state, &snapshot).await;
+        }
+        if snapshot.pending_calibration.is_some() && lock(&state.pending_calibration).is_none() {
+            store_calibration(&state, &snapshot).await;
+        }
+        if let Some(lease) = state.lease.expire(|id| state.sessions.is_alive(id)) {
+            let _ = state
+                .cell_command(CellCommand::ReleaseEnable {
+                    holder_id: lease.session_id,
+                })
+                .await;
+            let event = AuditEvent {
+                username: lease.username.clone(),
+                role: "operator".into(),
+                ..AuditEvent::system("lease", "lease_expired", String::new())
+            };
+            if state
+                .store
+                .write(move |tx| audit::append(tx, &event))
+                .await
+                .is_err()
+            {
+                tracing::error!("could not audit the lease expiry");
+            }
+            tracing::warn!(holder = %lease.username, "lease lost: no heartbeat; enabling released");
+        }
+    }
+}
+
+fn track_assembly(state: &AppState, s: &CellSnapshot, last_unload_s: &mut f64) {
+    let mut open = lock(&state.assembly);
+    let Some(open) = open.as_mut() else { return };
+    if let Some(w) = &s.external_wrench_in_tool {
+        open.peak_force_n = open.peak_force_n.max(w.force.norm());
+        open.peak_torque_nm = open.peak_torque_nm.max(w.torque.norm());
+    }
+    match s.unload {
+        Some(u) if u.elapsed_s >= *last_unload_s + 0.5 || u.elapsed_s < *last_unload_s => {
+            *last_unload_s = u.elapsed_s;
+            if open.unload_curve.len() < 4000 {
+                open.unload_curve.push(UnloadPoint {
+                    t_s: u.elapsed_s,
+                    target_n: u.target_support_n,
+                    measured_n: u.measured_support_n,
+                });
+            }
+        }
+        None => *last_unload_s = f64::NEG_INFINITY,
+        _ => {}
+    }
+}
+
+async fn record_stop(state: &AppState, s: &CellSnapshot) {
+    let cause = match &s.mode {
+        featherlift_cell::control::CellMode::ProtectiveStop { cause } => Some(stop_cause(cause)),
+        _ => s.last_stop.as_ref().map(stop_cause),
+    };
+    let Some(cause) = cause else { return };
+    let detail = serde_json::to_string(&cause).unwrap_or_default();
+    let event = AuditEvent::system("stop", "protective_stop_latched", detail);
+    let open = lock(&state.assembly).as_ref().map(|a| a.id);
+    let text = format!("{}: {}", cause.code, cause.message);
+    let written = state
+        .store
+        .write(move |tx| {
+            if let Some(id) = open {
+                records::insert_assembly_event(tx, id, "stop", &text)?;
+            }
+            audit::append(tx, &event)
+        })
+        .await;
+    if written.is_err() {
+        tracing::error!("could not record a protective stop");
+    }
+}
+
+async fn store_calibration(state: &AppState, s: &CellSnapshot) {
+    let Some(summary) = s.pending_calibration else {
+        return;
+    };
+    let record = state.cell.handle.last_calibration();
+    let residuals_n: Vec<f64> = record
+        .as_ref()
+        .and_then(|r| r.result.as_ref())
+        .and_then(|r| r.as_ref().ok())
+        .map(|r| r.quality.residuals.iter().map(|p| p.force_n).collect())
+        .unwrap_or_default();
+    let fit = fit_summary(&summary);
+    let result = CalibrationResult {
+        id: 0,
+        stage: wire_stage(summary.stage),
+        r: fit.r,
+        sigma_n: fit.sigma_n,
+        sigma_nm: fit.sigma_nm,
+        mass_kg: fit.mass_kg,
+        com_in_tool_mm: fit.com_in_tool_mm,
+        offset_in_sensor: wire_wrench(&summary.offset_in_sensor),
+        pose_count: fit.pose_count,
+        residuals_n,
+        verdict: if summary.valid {
+            Verdict::Valid
+        } else {
+            Verdict::Invalid
+        },
+        decision: Decision::Pending,
+        decided_by: None,
+        at_unix_ms: crate::store::now_unix_ms(),
+        mounted: MountedLoads {
+            fixture: s.mounted_loads.fixture,
+            payload: s.mounted_loads.payload,
+        },
+    };
+    let samples = serde_json::json!({
+        "samples": record.as_ref().map(|r| serde_json::to_value(&r.samples).unwrap_or_default()),
+        "fit": record.as_ref().and_then(|r| r.result.as_ref()).and_then(|r| r.as_ref().ok()).map(|r| serde_json::to_value(r).unwrap_or_default()),
+    })
+    .to_string();
+    let detail = serde_json::to_string(&result).unwrap_or_default();
+    let event = AuditEvent::system("calibration", "calibration_result", detail);
+    let stored = state
+        .store
+        .write(move |tx| {
+            let id = records::insert_calibration(tx, &result, &samples)?;
+            audit::append(tx, &event)?;
+            Ok(id)
+        })
+        .await;
+    match stored {
+        Ok(id) => *lock(&state.pending_calibration) = Some(id),
+        Err(e) => tracing::error!(error = %e, "could not store the calibration result"),
+    }
+}
