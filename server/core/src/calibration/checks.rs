@@ -7,7 +7,8 @@ use nalgebra::{Matrix3, Unit, Vector3};
 /// At least this many poses, as the paper requires.
 pub(crate) const MIN_POSES: usize = 3;
 
-/// The spread of gravity directions `u_i = R_iᵀ down` (see [`DirectionSpread`]).
+/// The spread of a pose set's gravity directions `u_i = R_iᵀ down` in the sensor frame (see
+/// [`DirectionSpread`]); the HMI can show it live while poses are collected.
 pub fn direction_spread(
     samples: &[CalibrationSample],
     down_in_base: &Unit<Vector3<f64>>,

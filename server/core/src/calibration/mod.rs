@@ -28,6 +28,7 @@ pub(crate) mod checks_public {
     pub(crate) use super::joint::design_condition_number;
 }
 
+pub use checks::direction_spread;
 pub use joint::fit_joint;
 pub use quality::assess;
 pub use sequential::{LoadEstimate, SequentialResult, fit_sequential};
