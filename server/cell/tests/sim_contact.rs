@@ -177,6 +177,11 @@ fn friction_resists_sliding_on_the_face() {
     // The sensor sees it (sliding at constant speed: no inertial force).
     let measured = truth.base_from_sensor.rotation * truth.true_wrench_in_sensor.force;
     assert!((measured.x - lateral).abs() < 1.0);
+    // Without pins, touching the face is seated: fastening is allowed.
+    assert!(rig.parts.control.truth().seated);
+    rig.parts.control.fasten().unwrap();
+    rig.settle(0.01);
+    assert!(rig.parts.control.truth().fastened);
 }
 
 #[test]

@@ -97,6 +97,9 @@ pub struct SimTruth {
     pub fastened: bool,
     /// Every locating pin is inside its hole.
     pub pins_engaged: bool,
+    /// The part is in place for fastening: all pins engaged, or (a structure without pins) the
+    /// mating face touches.
+    pub seated: bool,
     /// Some contact point or pin touches.
     pub in_contact: bool,
     /// The sensor saturated during the last cycle.
@@ -110,8 +113,8 @@ pub struct SimTruth {
 /// Why a control request was refused.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SimControlError {
-    /// Fastening needs the part on the pins.
-    #[error("cannot fasten: the payload's locating pins are not engaged")]
+    /// Fastening needs the part seated on the pins (or on the face).
+    #[error("cannot fasten: the payload is not seated (locating pins not engaged)")]
     NotSeated,
     /// There is no payload.
     #[error("there is no payload in the cell")]
@@ -222,14 +225,14 @@ impl SimControl {
         shared.requests.unmount[slot as usize] = true;
     }
 
-    /// Fastens the payload to the structure where it is now. Refused unless the pins are
-    /// engaged (as of the last cycle).
+    /// Fastens the payload to the structure where it is now. Refused unless it is seated (as of
+    /// the last cycle).
     pub fn fasten(&self) -> Result<(), SimControlError> {
         let mut shared = self.lock();
         if shared.truth.base_from_payload.is_none() {
             return Err(SimControlError::NoPayload);
         }
-        if !shared.truth.pins_engaged {
+        if !shared.truth.seated {
             return Err(SimControlError::NotSeated);
         }
         shared.requests.fasten = Some(true);

@@ -10,10 +10,11 @@ use super::control::{HandAction, Requests, SimTruth};
 use super::ft::FtElectronics;
 use super::load::MountedLoad;
 use super::world::{StructureForces, World};
+use super::{dynamics, hand};
 use crate::driver::{RobotCommand, WrenchSample};
 use featherlift_core::kinematics::RobotModel;
 use featherlift_core::{Kinematics, Wrench};
-use nalgebra::{Isometry3, Point3, Vector3};
+use nalgebra::{Isometry3, Vector3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -173,7 +174,7 @@ impl Engine {
             }
         }
         if let Some(fasten) = r.fasten.take() {
-            let pose = if fasten && self.truth.pins_engaged {
+            let pose = if fasten && self.truth.seated {
                 self.payload_pose()
             } else {
                 None
@@ -280,6 +281,7 @@ impl Engine {
             return StructureForces {
                 pins_engaged: true,
                 in_contact: true,
+                seated: true,
                 ..StructureForces::default()
             };
         }
@@ -301,53 +303,18 @@ impl Engine {
     }
 
     fn hand_wrench(&self) -> Wrench {
-        let Some(load) = self.hand_load() else {
-            return Wrench::ZERO;
-        };
-        let base_from_load = self.sensor_history[2] * load.sensor_from_load;
-        match self.hand {
-            HandAction::LetGo => Wrench::ZERO,
-            HandAction::Wrench {
-                point_in_load_m,
-                force_in_base_n,
-                torque_in_base_n_m,
-            } => {
-                let at = base_from_load * Point3::from(point_in_load_m);
-                Wrench::from_force_at_point(force_in_base_n, at.coords)
-                    + Wrench::new(Vector3::zeros(), torque_in_base_n_m)
-            }
-            HandAction::PushTowards {
-                point_in_load_m,
-                target_in_base_m,
-                force_n,
-                stop_within_m,
-            } => {
-                let at = base_from_load * Point3::from(point_in_load_m);
-                let to_target = target_in_base_m - at;
-                let distance = to_target.norm();
-                if distance < 1e-9 {
-                    return Wrench::ZERO;
-                }
-                let fade = if stop_within_m > 0.0 {
-                    (distance / stop_within_m).min(1.0)
-                } else {
-                    1.0
-                };
-                Wrench::from_force_at_point(to_target / distance * force_n * fade, at.coords)
-            }
+        match self.hand_load() {
+            Some(load) => hand::hand_wrench(
+                &self.hand,
+                &(self.sensor_history[2] * load.sensor_from_load),
+            ),
+            None => Wrench::ZERO,
         }
     }
 
-    /// Gravity and inertial wrench (m·a, I·α + ω×Iω) of the loads on the arm, base frame, torque
-    /// about the base origin.
+    /// Gravity and inertial wrench of the loads on the arm (base frame, about the base origin).
     fn gravity_and_inertia(&self, dt: f64) -> (Wrench, Wrench) {
-        let [p0, p1, p2] = &self.sensor_history;
-        let v_now = (p2.translation.vector - p1.translation.vector) / dt;
-        let v_before = (p1.translation.vector - p0.translation.vector) / dt;
-        let accel = (v_now - v_before) / dt;
-        let w_now = (p2.rotation * p1.rotation.inverse()).scaled_axis() / dt;
-        let w_before = (p1.rotation * p0.rotation.inverse()).scaled_axis() / dt;
-        let alpha = (w_now - w_before) / dt;
+        let motion = dynamics::SensorMotion::from_poses(&self.sensor_history, dt);
         let mut gravity = Wrench::ZERO;
         let mut inertia = Wrench::ZERO;
         for (slot, mounted) in self.loads.iter().enumerate() {
@@ -355,19 +322,9 @@ impl Engine {
             if slot == PAYLOAD && !self.payload_on_arm {
                 continue;
             }
-            let base_from_load = p2 * m.sensor_from_load;
-            let com = base_from_load * Point3::from(m.load.com_in_load_m);
-            let r = com - Point3::from(p2.translation.vector);
-            let a_com = accel + alpha.cross(&r) + w_now.cross(&w_now.cross(&r));
-            let rot = base_from_load.rotation.to_rotation_matrix();
-            let inertia_base =
-                rot.matrix() * m.load.inertia_about_com_kg_m2 * rot.matrix().transpose();
-            let spin = inertia_base * alpha + w_now.cross(&(inertia_base * w_now));
-            gravity =
-                gravity + Wrench::from_force_at_point(self.gravity * m.load.mass_kg, com.coords);
-            inertia = inertia
-                + Wrench::from_force_at_point(a_com * m.load.mass_kg, com.coords)
-                + Wrench::new(Vector3::zeros(), spin);
+            let (g, i) = dynamics::load_gravity_and_inertia(&motion, m, &self.gravity);
+            gravity = gravity + g;
+            inertia = inertia + i;
         }
         (gravity, inertia)
     }
@@ -413,6 +370,7 @@ impl Engine {
         t.payload_on_arm = self.payload_on_arm && self.loads[PAYLOAD].is_some();
         t.fastened = self.world.as_ref().is_some_and(World::fastened);
         t.pins_engaged = forces.pins_engaged;
+        t.seated = forces.seated;
         t.in_contact = forces.in_contact;
         t.stopped = self.stopped;
         t.clamped_targets = self.clamped_targets;

@@ -17,9 +17,11 @@
 mod arm;
 pub mod config;
 pub mod control;
+mod dynamics;
 mod engine;
 pub mod files;
 pub mod ft;
+mod hand;
 pub mod load;
 mod world;
 
@@ -49,6 +51,10 @@ use std::time::{Duration, Instant};
 /// Samples kept for a sensor that is not polled (about 0.6 s at 7 kHz); older ones are dropped,
 /// as a UDP receive buffer would.
 pub const SAMPLE_BUFFER_CAPACITY: usize = 4096;
+
+/// In realtime pacing, a caller more than this many cycles behind the wall clock is not caught up
+/// with a burst of cycles: the pacing restarts from now.
+pub const REALTIME_CATCH_UP_CYCLES: u32 = 10;
 
 /// Why a simulated cell could not be built.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -131,6 +137,7 @@ impl SimCell {
                 scratch: Vec::with_capacity(per_cycle),
                 clock: clock.clone(),
                 wall_start: None,
+                anchor_cycle: 0,
                 awaiting_answer: false,
                 late_replies: 0,
             },
@@ -221,6 +228,8 @@ pub struct SimLink {
     scratch: Vec<WrenchSample>,
     clock: Arc<SimClock>,
     wall_start: Option<Instant>,
+    /// The simulated cycle at `wall_start`.
+    anchor_cycle: u64,
     awaiting_answer: bool,
     late_replies: u64,
 }
@@ -236,13 +245,24 @@ impl SimLink {
         self.engine.truth()
     }
 
+    fn cycle_index_since_anchor(&self) -> u32 {
+        u32::try_from(self.engine.cycle() - self.anchor_cycle).unwrap_or(u32::MAX)
+    }
+
     fn pace(&mut self, timeout: Duration) -> Result<(), LinkError> {
         if self.pacing != Pacing::Realtime {
             return Ok(());
         }
-        let start = *self.wall_start.get_or_insert_with(Instant::now);
-        let due = start + self.cycle * (self.engine.cycle() as u32 + 1);
         let now = Instant::now();
+        let mut start = *self.wall_start.get_or_insert(now);
+        let mut due = start + self.cycle * (self.cycle_index_since_anchor() + 1);
+        if now > due + self.cycle * REALTIME_CATCH_UP_CYCLES {
+            // Far behind (the caller paused): re-anchor instead of bursting to catch up.
+            start = now;
+            self.wall_start = Some(start);
+            self.anchor_cycle = self.engine.cycle();
+            due = start + self.cycle;
+        }
         if due > now {
             let wait = due - now;
             if wait > timeout {

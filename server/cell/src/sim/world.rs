@@ -19,6 +19,7 @@ pub(crate) struct StructureForces {
     pub fastening_in_base: Wrench,
     pub pins_engaged: bool,
     pub in_contact: bool,
+    pub seated: bool,
 }
 
 #[derive(Debug, Clone)]
@@ -103,6 +104,11 @@ impl World {
             let engaged = self.pin_forces(pin, load, now, before, dt, &mut out);
             out.pins_engaged &= engaged;
         }
+        out.seated = if self.config.pins.is_empty() {
+            out.in_contact
+        } else {
+            out.pins_engaged
+        };
         if let Some(at) = self.fastened_at {
             out.fastening_in_base = self.fastening(&at, now, before, dt, load);
         }
