@@ -198,8 +198,9 @@ impl Sessions {
     }
 }
 
-/// Counts failed logins per key (user name, client address) and locks a key out for a while
-/// after too many.
+/// Counts failed logins per key (`user:<name>`, `ip:<address>`) and locks a key out for a while
+/// after too many: `max_failures` for a user name, four times that for a client address (a
+/// shared HMI station must not be locked by one user's typos, a password sprayer must).
 #[derive(Debug)]
 pub struct LoginLimiter {
     failures: Mutex<HashMap<String, (u32, Option<Instant>)>>,
@@ -246,7 +247,12 @@ impl LoginLimiter {
         for key in keys {
             let entry = map.entry((*key).to_owned()).or_insert((0, None));
             entry.0 += 1;
-            if entry.0 >= self.max_failures {
+            let max = if key.starts_with("ip:") {
+                self.max_failures.saturating_mul(4)
+            } else {
+                self.max_failures
+            };
+            if entry.0 >= max {
                 entry.1 = Some(Instant::now() + self.lockout);
                 entry.0 = 0;
             }

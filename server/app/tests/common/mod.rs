@@ -1,0 +1,93 @@
+//! Shared test harness: a server on 127.0.0.1:0 over the simulated cell (wall-clock paced),
+//! with its store in a fresh temporary directory.
+
+#![allow(dead_code)]
+
+use featherlift::Running;
+use featherlift::config::Config;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU32, Ordering};
+
+/// The repository root.
+pub fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../..")
+        .canonicalize()
+        .unwrap()
+}
+
+/// A fresh temporary directory.
+pub fn temp_dir(name: &str) -> PathBuf {
+    static N: AtomicU32 = AtomicU32::new(0);
+    let dir = std::env::temp_dir().join(format!(
+        "featherlift-{name}-{}-{}",
+        std::process::id(),
+        N.fetch_add(1, Ordering::Relaxed)
+    ));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// The default configuration with test overrides (absolute paths, port 0, a fresh store)
+/// plus `extra` (`FEATHERLIFT_*` pairs).
+pub fn config(dir: &Path, extra: &[(&str, &str)]) -> Config {
+    let root = root();
+    let path = root.join("config/default.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let mut vars: Vec<(String, String)> = vec![
+        ("FEATHERLIFT_HTTP_LISTEN".into(), "127.0.0.1:0".into()),
+        (
+            "FEATHERLIFT_HTTP_STATIC_DIR".into(),
+            root.join("static").display().to_string(),
+        ),
+        (
+            "FEATHERLIFT_STORE_PATH".into(),
+            dir.join("featherlift.db").display().to_string(),
+        ),
+        (
+            "FEATHERLIFT_ROBOT_MODEL".into(),
+            root.join("config/robots/kr300_r2500_ultra.toml")
+                .display()
+                .to_string(),
+        ),
+        (
+            "FEATHERLIFT_SIM_FIXTURE".into(),
+            root.join("config/loads/fixture_frame.toml")
+                .display()
+                .to_string(),
+        ),
+        (
+            "FEATHERLIFT_SIM_PAYLOAD".into(),
+            root.join("config/loads/cabin_panel_100kg.toml")
+                .display()
+                .to_string(),
+        ),
+        ("FEATHERLIFT_TELEMETRY_MAX_CLIENTS".into(), "400".into()),
+    ];
+    for (k, v) in extra {
+        vars.retain(|(name, _)| name != k);
+        vars.push((k.to_string(), v.to_string()));
+    }
+    Config::from_toml_with_env(&text, &path, vars).unwrap().0
+}
+
+/// Starts a server.
+pub async fn start(name: &str, extra: &[(&str, &str)]) -> (Running, PathBuf) {
+    let dir = temp_dir(name);
+    let running = featherlift::start(config(&dir, extra)).await.unwrap();
+    (running, dir)
+}
+
+/// Signs in over HTTP; returns the bearer token.
+pub async fn login(client: &reqwest::Client, url: &str, user: &str, password: &str) -> String {
+    let response = client
+        .post(format!("{url}/api/session"))
+        .json(&serde_json::json!({ "username": user, "password": password }))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(response.status(), 200, "login {user}");
+    let body: serde_json::Value = response.json().await.unwrap();
+    body["token"].as_str().unwrap().to_owned()
+}
