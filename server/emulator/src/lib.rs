@@ -10,8 +10,11 @@
 //!   too), READCALINFO over TCP, `/netftapi2.xml` over HTTP, status bits, bias.
 //!
 //! Both take the physics from a small interface ([`kuka::RobotPlant`], [`netft::WrenchSource`])
-//! so that the simulated cell can stand behind them, and both have fault knobs ([`faults`]).
+//! and [`sim::sim_backends`] puts the simulated cell of `featherlift_cell::sim` behind both; both
+//! have fault knobs ([`faults`]).
 
 pub mod faults;
 pub mod kuka;
 pub mod netft;
+pub mod sim;
+mod wait;

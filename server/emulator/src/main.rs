@@ -4,19 +4,34 @@
 //! featherlift-emulator [--config emulator.toml] [--rsi-target 127.0.0.1:59152] [--cycle-ms 4]
 //!                      [--netft-rdt 127.0.0.1:49152] [--netft-tcp 127.0.0.1:49151]
 //!                      [--netft-http 127.0.0.1:8080] [--no-kuka] [--no-netft]
+//!                      [--robot-model config/robots/kr300_r2500_ultra.toml]
+//!                      [--fixture config/loads/fixture_frame.toml] [--payload PATH] [--plain]
 //! ```
 //! The TOML file has optional `[kuka]` (a `KukaEmulatorConfig`, `target` required) and `[netft]`
-//! (a `NetFtEmulatorConfig`) tables; flags override it. The arm starts at the KUKA home
-//! `{A1 0, A2 -90, A3 90, A4 0, A5 90, A6 0}`; the sensor feels no load (bias it in the product).
+//! (a `NetFtEmulatorConfig`) tables; flags override it. Behind both devices runs the simulated
+//! cell (`featherlift_cell::sim`) of the robot description, with the fixture and payload given;
+//! `--plain` (or a missing description) uses an ideal servo at the KUKA home
+//! `{A1 0, A2 -90, A3 90, A4 0, A5 90, A6 0}` and a sensor with no load instead.
 //! Runs until the RSI session breaks off or Ctrl-C.
 
 use anyhow::{Context, Result, bail};
 use featherlift_core::Wrench;
+use featherlift_emulator::kuka::RobotPlant;
 use featherlift_emulator::kuka::{KukaEmulator, KukaEmulatorConfig, ServoPlant};
-use featherlift_emulator::netft::{ConstantWrench, NetFtEmulator, NetFtEmulatorConfig};
+use featherlift_emulator::netft::{
+    ConstantWrench, NetFtEmulator, NetFtEmulatorConfig, WrenchSource,
+};
 use serde::Deserialize;
 use std::net::SocketAddr;
 use std::time::Duration;
+
+/// Where the physics come from.
+#[derive(Debug)]
+struct Plant {
+    robot_model: Option<String>,
+    fixture: Option<String>,
+    payload: Option<String>,
+}
 
 #[derive(Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -34,12 +49,23 @@ fn addr(value: Option<String>, flag: &str) -> Result<SocketAddr> {
         .with_context(|| format!("{flag} {value:?} is not host:port"))
 }
 
-fn parse_args() -> Result<(Option<KukaEmulatorConfig>, Option<NetFtEmulatorConfig>)> {
+type Args = (
+    Option<KukaEmulatorConfig>,
+    Option<NetFtEmulatorConfig>,
+    Plant,
+);
+
+fn parse_args() -> Result<Args> {
     let mut file = FileConfig::default();
     let mut kuka_target = None;
     let mut cycle_ms = None;
     let mut netft = NetFtEmulatorConfig::default();
     let (mut no_kuka, mut no_netft, mut netft_flags) = (false, false, false);
+    let mut plant = Plant {
+        robot_model: Some("config/robots/kr300_r2500_ultra.toml".to_owned()),
+        fixture: Some("config/loads/fixture_frame.toml".to_owned()),
+        payload: None,
+    };
     let mut args = std::env::args().skip(1);
     while let Some(arg) = args.next() {
         match arg.as_str() {
@@ -66,6 +92,12 @@ fn parse_args() -> Result<(Option<KukaEmulatorConfig>, Option<NetFtEmulatorConfi
             "--netft-http" => {
                 (netft.http_bind, netft_flags) = (Some(addr(args.next(), "--netft-http")?), true)
             }
+            "--robot-model" => {
+                plant.robot_model = Some(args.next().context("--robot-model needs a path")?)
+            }
+            "--fixture" => plant.fixture = Some(args.next().context("--fixture needs a path")?),
+            "--payload" => plant.payload = Some(args.next().context("--payload needs a path")?),
+            "--plain" => plant.robot_model = None,
             "--no-kuka" => no_kuka = true,
             "--no-netft" => no_netft = true,
             "-h" | "--help" => {
@@ -97,14 +129,57 @@ fn parse_args() -> Result<(Option<KukaEmulatorConfig>, Option<NetFtEmulatorConfi
         Some(n) if !netft_flags => Some(n),
         _ => Some(netft),
     };
-    Ok((kuka.filter(|_| !no_kuka), netft.filter(|_| !no_netft)))
+    Ok((
+        kuka.filter(|_| !no_kuka),
+        netft.filter(|_| !no_netft),
+        plant,
+    ))
+}
+
+type Backends = (
+    Box<dyn RobotPlant>,
+    Box<dyn WrenchSource>,
+    Option<featherlift_cell::sim::SimControl>,
+);
+
+/// The simulated cell if a robot description is given and present, else the plain backends.
+fn backends(plant: &Plant) -> Result<Backends> {
+    let plain = || -> Backends {
+        (
+            Box::new(ServoPlant::new(HOME_DEG, 0.008)),
+            Box::new(ConstantWrench(Wrench::ZERO)),
+            None,
+        )
+    };
+    let Some(path) = plant.robot_model.as_deref() else {
+        return Ok(plain());
+    };
+    if !std::path::Path::new(path).exists() {
+        println!("no robot description at {path}: ideal servo and unloaded sensor instead");
+        return Ok(plain());
+    }
+    use featherlift_cell::sim::{SimConfig, load_load_spec, load_robot_model};
+    let robot = load_robot_model(path).with_context(|| format!("robot description {path}"))?;
+    let load = |p: &Option<String>| -> Result<_> {
+        p.as_deref()
+            .map(|p| load_load_spec(p).with_context(|| format!("load {p}")))
+            .transpose()
+    };
+    let config = SimConfig::new(robot, load(&plant.fixture)?, load(&plant.payload)?, 0.05);
+    let (robot, wrench, control) = featherlift_emulator::sim::sim_backends(config, 1)?;
+    println!(
+        "simulated cell: {path}, fixture {:?}, payload {:?}",
+        plant.fixture, plant.payload
+    );
+    Ok((Box::new(robot), Box::new(wrench), Some(control)))
 }
 
 fn main() -> Result<()> {
-    let (kuka, netft) = parse_args()?;
+    let (kuka, netft, plant) = parse_args()?;
+    let (robot_plant, wrench_source, _control) = backends(&plant)?;
     let sensor = match netft {
         Some(config) => {
-            let box_ = NetFtEmulator::spawn(config, Box::new(ConstantWrench(Wrench::ZERO)))
+            let box_ = NetFtEmulator::spawn(config, wrench_source)
                 .context("starting the Net F/T emulator")?;
             println!(
                 "netft: RDT on udp {}, READCALINFO on tcp {:?}, netftapi2.xml on http {:?}",
@@ -125,8 +200,7 @@ fn main() -> Result<()> {
         }
     };
     let target = config.target;
-    let robot = KukaEmulator::spawn(config, Box::new(ServoPlant::new(HOME_DEG, 0.008)))
-        .context("starting the KUKA emulator")?;
+    let robot = KukaEmulator::spawn(config, robot_plant).context("starting the KUKA emulator")?;
     println!(
         "kuka: sending <Rob> from udp {} to {target}",
         robot.local_addr()

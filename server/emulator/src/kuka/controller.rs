@@ -100,6 +100,11 @@ impl Controller {
 
     fn cycles(&mut self) -> BreakOff {
         let cycle = Duration::from_millis(self.config.cycle_ms);
+        if let Err(e) = self.socket.set_nonblocking(true) {
+            return BreakOff::Socket {
+                reason: e.to_string(),
+            };
+        }
         if self.config.empty_first_frame
             && let Err(e) = self
                 .socket
@@ -290,17 +295,12 @@ impl Controller {
             .checked_duration_since(Instant::now())
             .filter(|d| !d.is_zero())
         {
-            self.socket.set_read_timeout(Some(remaining))?;
+            if !crate::wait::readable(&self.socket, remaining)? {
+                break;
+            }
             let len = match self.socket.recv_from(&mut self.recv_buf) {
                 Ok((len, _)) => len,
-                Err(e)
-                    if matches!(
-                        e.kind(),
-                        io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut
-                    ) =>
-                {
-                    break;
-                }
+                Err(e) if e.kind() == io::ErrorKind::WouldBlock => continue,
                 // ICMP port unreachable: nobody listens yet; that cycle is simply late.
                 Err(e) if e.kind() == io::ErrorKind::ConnectionRefused => continue,
                 Err(e) => return Err(e),

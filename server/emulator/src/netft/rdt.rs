@@ -115,6 +115,7 @@ impl RdtServer {
     }
 
     pub(crate) fn run(mut self) -> io::Result<()> {
+        self.socket.set_nonblocking(true)?;
         let period = Duration::from_secs_f64(1.0 / f64::from(self.config.rate_hz.clamp(1, 7912)));
         while !self.shared.shutdown.load(Ordering::Relaxed) {
             let wait = match &self.stream {
@@ -129,19 +130,14 @@ impl RdtServer {
 
     /// Waits up to `wait` for requests and handles all that arrived.
     fn receive_requests(&mut self, wait: Duration) -> io::Result<()> {
-        self.socket.set_read_timeout(Some(wait))?;
+        if !crate::wait::readable(&self.socket, wait)? {
+            return Ok(());
+        }
         let mut buf = [0u8; 64];
         loop {
             let (len, from) = match self.socket.recv_from(&mut buf) {
                 Ok(r) => r,
-                Err(e)
-                    if matches!(
-                        e.kind(),
-                        io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut
-                    ) =>
-                {
-                    return Ok(());
-                }
+                Err(e) if e.kind() == io::ErrorKind::WouldBlock => return Ok(()),
                 Err(e) if e.kind() == io::ErrorKind::ConnectionRefused => return Ok(()),
                 Err(e) => return Err(e),
             };
@@ -149,8 +145,6 @@ impl RdtServer {
                 Ok((command, count)) => self.handle(command, count, from),
                 Err(_) => self.update(|s| s.bad_requests += 1),
             }
-            self.socket
-                .set_read_timeout(Some(Duration::from_micros(1)))?;
         }
     }
 

@@ -100,6 +100,14 @@ impl AxisMapping {
         std::array::from_fn(|i| self.sign[i] * model_rad[i].to_degrees() + self.zero_offset_deg[i])
     }
 
+    /// The mapping a robot description gives (`kuka_sign`, `kuka_offset_rad` per joint).
+    pub fn from_model(model: &featherlift_core::kinematics::RobotModel) -> Self {
+        Self {
+            sign: std::array::from_fn(|i| model.joints[i].kuka_sign),
+            zero_offset_deg: std::array::from_fn(|i| model.joints[i].kuka_offset_rad.to_degrees()),
+        }
+    }
+
     /// True when every sign is ±1 and every offset finite.
     pub fn is_valid(&self) -> bool {
         self.sign.iter().all(|s| *s == 1.0 || *s == -1.0)

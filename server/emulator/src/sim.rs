@@ -1,0 +1,121 @@
+//! The simulated cell behind the emulators: the arm of `featherlift_cell::sim` plays the robot
+//! the KUKA controller moves, and its F/T sensor feeds the Net F/T box, so the product talks the
+//! real protocols to a physically simulated cell (loads, gravity, contact, virtual hand).
+//!
+//! ```text
+//!  KukaEmulator ── RobotPlant::step(commanded A1..A6) ──▶ SimRobot: send_command → wait_state
+//!                                                          (advances the simulation one cycle)
+//!  NetFtEmulator ── WrenchSource::wrench_in_sensor ──▶ SimWrench: the sim's 7 kHz samples, in order
+//! ```
+//! The simulation runs as fast as possible ([`Pacing::AsFastAsPossible`]); the emulated
+//! controller's cycle is the clock. Keep the [`SimControl`] to move the virtual hand.
+
+use crate::kuka::RobotPlant;
+use crate::netft::WrenchSource;
+use featherlift_cell::driver::{LinkError, RobotCommand, RobotLink, WrenchSensor};
+use featherlift_cell::drivers::rsi::AxisMapping;
+use featherlift_cell::sim::{Pacing, SimCell, SimConfig, SimControl, SimError, SimLink, SimSensor};
+use featherlift_core::Kinematics;
+use featherlift_core::Wrench;
+use featherlift_core::frames::KukaFrame;
+use std::collections::VecDeque;
+use std::time::Duration;
+
+/// The arm of a simulated cell, in KUKA units at its edge.
+#[derive(Debug)]
+pub struct SimRobot {
+    link: SimLink,
+    mapping: AxisMapping,
+    setpoint_deg: [f64; 6],
+    measured_deg: [f64; 6],
+}
+
+/// The F/T sensor of a simulated cell, sample by sample.
+#[derive(Debug)]
+pub struct SimWrench {
+    sensor: SimSensor,
+    queue: VecDeque<Wrench>,
+    last: Wrench,
+}
+
+/// Why the simulated cell could not be started.
+#[derive(Debug, thiserror::Error)]
+pub enum SimPlantError {
+    /// The simulation refused its config.
+    #[error("simulated cell: {0}")]
+    Sim(#[from] SimError),
+    /// The simulated link did not deliver its first state.
+    #[error("simulated cell: {0}")]
+    Link(#[from] LinkError),
+}
+
+/// Builds a simulated cell (paced by the emulators) and splits it into the two emulator
+/// backends and its control handle.
+pub fn sim_backends(
+    mut config: SimConfig,
+    seed: u64,
+) -> Result<(SimRobot, SimWrench, SimControl), SimPlantError> {
+    config.pacing = Pacing::AsFastAsPossible;
+    let parts = SimCell::new(config, seed)?;
+    let mapping = AxisMapping::from_model(parts.link.model());
+    let mut link = parts.link;
+    let first = link.wait_state(Duration::from_secs(1))?;
+    let setpoint_deg = mapping.kuka_deg_from_model_rad(&first.joints_rad);
+    let robot = SimRobot {
+        link,
+        mapping,
+        setpoint_deg,
+        measured_deg: setpoint_deg,
+    };
+    let wrench = SimWrench {
+        sensor: parts.sensor,
+        queue: VecDeque::with_capacity(64),
+        last: Wrench::ZERO,
+    };
+    Ok((robot, wrench, parts.control))
+}
+
+impl RobotPlant for SimRobot {
+    fn setpoint_axes_deg(&self) -> [f64; 6] {
+        self.setpoint_deg
+    }
+
+    fn step(&mut self, commanded_axes_deg: &[f64; 6], _dt_s: f64) -> [f64; 6] {
+        let target = self.mapping.model_rad_from_kuka_deg(commanded_axes_deg);
+        // One answer per state, then the next cycle; on a simulation error the arm stays put.
+        if self
+            .link
+            .send_command(&RobotCommand::JointTarget(target))
+            .is_ok()
+            && let Ok(state) = self.link.wait_state(Duration::from_secs(1))
+        {
+            self.measured_deg = self.mapping.kuka_deg_from_model_rad(&state.joints_rad);
+        }
+        self.measured_deg
+    }
+
+    fn pose(&self, axes_deg: &[f64; 6]) -> Option<KukaFrame> {
+        let joints = self.mapping.model_rad_from_kuka_deg(axes_deg);
+        Some(KukaFrame::from_isometry(
+            &self.link.model().base_from_flange(&joints),
+        ))
+    }
+}
+
+impl WrenchSource for SimWrench {
+    fn wrench_in_sensor(&mut self, _t_s: f64) -> Wrench {
+        if self.queue.is_empty() {
+            let queue = &mut self.queue;
+            let _ = self.sensor.poll(&mut |s| {
+                if queue.len() == queue.capacity() {
+                    queue.pop_front();
+                }
+                queue.push_back(s.wrench_in_sensor);
+            });
+        }
+        if let Some(w) = self.queue.pop_front() {
+            self.last = w;
+        }
+        self.last
+    }
+}
