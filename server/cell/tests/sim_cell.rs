@@ -374,3 +374,32 @@ fn realtime_pacing_follows_simulated_time() {
     assert!(wall.elapsed() >= Duration::from_millis(20));
     assert_eq!(parts.clock.now_ns(), 20_000_000);
 }
+
+#[test]
+fn invalid_configs_are_refused_with_the_field() {
+    let good = SimConfig::new(
+        robot(),
+        Some(load("fixture_frame.toml")),
+        Some(load("cabin_panel_100kg.toml")),
+        0.03,
+    );
+    let mut bad = good.clone();
+    bad.cycle = Duration::ZERO;
+    let err = SimCell::new(bad, 1).unwrap_err().to_string();
+    assert!(err.contains("cycle"), "{err}");
+    let mut bad = good.clone();
+    bad.structure
+        .as_mut()
+        .unwrap()
+        .contact
+        .normal_stiffness_n_per_m = -1.0;
+    let err = SimCell::new(bad, 1).unwrap_err().to_string();
+    assert!(err.contains("normal_stiffness"), "{err}");
+    let mut bad = good.clone();
+    bad.payload.as_mut().unwrap().load.mass_kg = f64::NAN;
+    let err = SimCell::new(bad, 1).unwrap_err().to_string();
+    assert!(err.contains("mass_kg"), "{err}");
+    let mut bad = good;
+    bad.sensor.sample_rate_hz = 10.0;
+    assert!(SimCell::new(bad, 1).is_err());
+}

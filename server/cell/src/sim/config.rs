@@ -99,6 +99,9 @@ pub struct StructureConfig {
     pub base_from_face: Isometry3<f64>,
     /// Half size of the face along its x and y, m.
     pub half_extent_m: Vector2<f64>,
+    /// Depth below the face down to which a point counts as touching; a point deeper than this
+    /// is beside or behind the structure (it cannot have come through the face), m.
+    pub thickness_m: f64,
     /// Locating pins.
     pub pins: Vec<LocatingPin>,
     /// Contact parameters.
@@ -263,6 +266,7 @@ impl SimConfig {
         Some(StructureConfig {
             base_from_face: base_from_payload * payload_from_face,
             half_extent_m,
+            thickness_m: 0.05,
             pins,
             contact: ContactConfig::default(),
             fastening: FasteningConfig::default(),

@@ -200,8 +200,92 @@ fn validate(config: &SimConfig) -> Result<(), SimError> {
     {
         return invalid("sensor noise/drift", f64::NAN, "finite and >= 0");
     }
+    if let Some(structure) = &config.structure {
+        validate_structure(structure)?;
+    }
     if !config.initial_joints_rad.iter().all(|q| q.is_finite()) {
         return invalid("initial_joints_rad", f64::NAN, "finite");
+    }
+    Ok(())
+}
+
+fn validate_structure(s: &StructureConfig) -> Result<(), SimError> {
+    let invalid = |field, value, allowed| {
+        Err(SimError::Invalid {
+            field,
+            value,
+            allowed,
+        })
+    };
+    let pose = &s.base_from_face;
+    if !(pose.translation.vector.iter().all(|v| v.is_finite())
+        && pose.rotation.coords.iter().all(|v| v.is_finite()))
+    {
+        return invalid("structure.base_from_face", f64::NAN, "finite");
+    }
+    let c = &s.contact;
+    let f = &s.fastening;
+    for (field, v) in [
+        ("structure.half_extent_m", s.half_extent_m.min()),
+        ("structure.thickness_m", s.thickness_m),
+        (
+            "structure.contact.normal_stiffness_n_per_m",
+            c.normal_stiffness_n_per_m,
+        ),
+        (
+            "structure.contact.tangential_stiffness_n_per_m",
+            c.tangential_stiffness_n_per_m,
+        ),
+        (
+            "structure.contact.pin_stiffness_n_per_m",
+            c.pin_stiffness_n_per_m,
+        ),
+        (
+            "structure.fastening.linear_stiffness_n_per_m",
+            f.linear_stiffness_n_per_m,
+        ),
+        (
+            "structure.fastening.angular_stiffness_n_m_per_rad",
+            f.angular_stiffness_n_m_per_rad,
+        ),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return invalid(field, v, "finite and > 0");
+        }
+    }
+    for (field, v) in [
+        (
+            "structure.contact.normal_damping_n_s_per_m",
+            c.normal_damping_n_s_per_m,
+        ),
+        (
+            "structure.contact.friction_coefficient",
+            c.friction_coefficient,
+        ),
+        (
+            "structure.fastening.linear_damping_n_s_per_m",
+            f.linear_damping_n_s_per_m,
+        ),
+        (
+            "structure.fastening.angular_damping_n_m_s_per_rad",
+            f.angular_damping_n_m_s_per_rad,
+        ),
+    ] {
+        if !(v.is_finite() && v >= 0.0) {
+            return invalid(field, v, "finite and >= 0");
+        }
+    }
+    for pin in &s.pins {
+        let ok = pin.radius_m > 0.0
+            && pin.length_m > 0.0
+            && pin.position_on_face_m.iter().all(|v| v.is_finite());
+        if !ok {
+            return invalid(
+                "structure.pins",
+                pin.radius_m.min(pin.length_m),
+                "finite, radius and length > 0",
+            );
+        }
     }
     Ok(())
 }

@@ -76,7 +76,7 @@ impl World {
             let p_face_before = self.face_from_base * (before * Point3::from(*p));
             let inside = p_face.x.abs() <= self.config.half_extent_m.x
                 && p_face.y.abs() <= self.config.half_extent_m.y;
-            if !inside || p_face.z >= 0.0 {
+            if !inside || p_face.z >= 0.0 || p_face.z < -self.config.thickness_m {
                 self.anchors[i] = None;
                 continue;
             }
@@ -146,8 +146,8 @@ impl World {
         let Some((d, mouth, before_mouth, hole_radius)) = nearest else {
             return false;
         };
-        if mouth.z >= pin.length_m {
-            return false; // the part is above the pin tip
+        if mouth.z >= pin.length_m || mouth.z < -self.config.thickness_m {
+            return false; // the part is above the pin tip (or not near the structure at all)
         }
         let v = (mouth - before_mouth) / dt;
         if d > hole_radius {
