@@ -269,3 +269,36 @@ fn no_sensor_means_no_data_after_the_retries() {
         assert_eq!(silent.recv(&mut buf).unwrap(), 8);
     }
 }
+
+#[test]
+fn a_restarted_stream_is_followed_not_dropped_as_reordered() {
+    let emulator = start(|_| {});
+    let mut sensor = connect(sensor_config(&emulator));
+    let mut samples = Vec::new();
+    let poll_for = |sensor: &mut NetFtSensor, samples: &mut Vec<WrenchSample>, ms: u64| {
+        let end = Instant::now() + Duration::from_millis(ms);
+        while Instant::now() < end {
+            sensor.poll(&mut |s| samples.push(*s)).unwrap();
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    };
+    poll_for(&mut sensor, &mut samples, 200);
+    let before = samples.len();
+    assert!(before > 1100, "{before}");
+    sensor.restart().unwrap();
+    poll_for(&mut sensor, &mut samples, 100);
+    let c = sensor.counters();
+    assert_eq!(
+        (c.stream_restarts, c.reordered, c.duplicates),
+        (1, 0, 0),
+        "{c:?}"
+    );
+    let restart = samples.iter().rposition(|s| s.sequence == 1).unwrap();
+    assert!(
+        restart >= before - 5,
+        "the new stream began at sample {restart} of {}",
+        samples.len()
+    );
+    assert_fresh_only(&samples[restart..]);
+    assert!(samples.len() - restart > 400);
+}

@@ -25,6 +25,8 @@ use std::time::{Duration, Instant};
 const MAX_RECORDS_PER_DATAGRAM: usize = 256;
 /// Datagrams drained per poll at most (bounds the time one poll can take).
 const MAX_DATAGRAMS_PER_POLL: usize = 4096;
+/// A record further behind the last one than this starts a new stream rather than being late.
+const REORDER_WINDOW: i32 = 1024;
 
 /// Why the sensor could not be started.
 #[derive(Debug, thiserror::Error)]
@@ -302,6 +304,19 @@ impl NetFtSensor {
         self.socket.local_addr()
     }
 
+    /// Sends the start request again (after a stall, or to take the stream back from another
+    /// client); the box restarts `rdt_sequence` at 1, counted in `stream_restarts`.
+    pub fn restart(&mut self) -> io::Result<()> {
+        let command = if self.config.buffered {
+            RdtCommand::StartBuffered
+        } else {
+            RdtCommand::StartRealTime
+        };
+        self.stopped = false;
+        self.counters.start_requests += 1;
+        self.socket.send(&encode_request(command, 0)).map(|_| ())
+    }
+
     /// Sends the stop request; later polls still drain what is in flight.
     pub fn stop(&mut self) -> io::Result<()> {
         self.stopped = true;
@@ -315,6 +330,13 @@ impl NetFtSensor {
         self.counters.records += 1;
         if let Some(last) = self.counters.last_rdt_sequence {
             let diff = record.rdt_sequence.wrapping_sub(last) as i32;
+            // A new stream (our restart, another client's request, a rebooted box) counts from
+            // 1 again; a network reorders by a few records at most.
+            if diff < -REORDER_WINDOW || (record.rdt_sequence == 1 && diff < 0) {
+                self.counters.stream_restarts += 1;
+                self.counters.last_rdt_sequence = None;
+                return self.accept_fresh(record);
+            }
             if diff == 0 {
                 self.counters.duplicates += 1;
                 return false;
@@ -325,6 +347,11 @@ impl NetFtSensor {
             }
             self.counters.lost += (diff - 1) as u64;
         }
+        self.accept_fresh(record)
+    }
+
+    /// Status bookkeeping of a record that will be delivered.
+    fn accept_fresh(&mut self, record: &RdtRecord) -> bool {
         self.counters.last_rdt_sequence = Some(record.rdt_sequence);
         let status = StatusWord(record.status);
         if !status.is_healthy() {

@@ -280,6 +280,8 @@ pub struct NetFtCounters {
     pub last_sample_ns: Option<u64>,
     /// Start requests sent.
     pub start_requests: u64,
+    /// Times the sequence started again from 1 (a new stream, not a reordering).
+    pub stream_restarts: u64,
     /// Receive errors other than "nothing yet".
     pub socket_errors: u64,
 }
