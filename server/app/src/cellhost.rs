@@ -203,7 +203,10 @@ fn cell_config(
         gravity_direction_in_base: down.into_inner(),
         thresholds: config.thresholds,
         space,
-        supervision: SupervisionLimits::default(),
+        supervision: SupervisionLimits {
+            automatic_speed_scale: c.automatic_speed_scale,
+            ..SupervisionLimits::default()
+        },
         timing: TimingLimits::default(),
         realtime_priority: (c.realtime_priority > 0).then_some(c.realtime_priority),
         lock_memory: c.lock_memory,

@@ -22,6 +22,17 @@ use featherlift_protocol::motion::CommandAccepted;
 /// Default number of poses of a fixture or payload stage.
 pub const DEFAULT_POSES: usize = 8;
 
+/// Tilts of 20..40 degrees from the start pose: enough spread for the fit, and (from the
+/// flange-down start pose, A5 = 70 deg) well away from the wrist singularity, where the cell's
+/// singularity hold would stop the automatic motion (the planner's default reaches 60 deg).
+fn planner_settings() -> PlannerSettings {
+    PlannerSettings {
+        min_tilt_deg: 20.0,
+        max_tilt_deg: 40.0,
+        ..PlannerSettings::default()
+    }
+}
+
 /// `POST /api/calibration/start` (holder).
 pub async fn start(
     State(state): State<AppState>,
@@ -61,13 +72,9 @@ pub async fn start(
             state.cell.down_in_base,
         );
         tokio::task::spawn_blocking(move || {
-            let planner = CalibrationPlanner::new(
-                &*model,
-                flange_from_sensor,
-                down,
-                PlannerSettings::default(),
-            )
-            .map_err(|e| e.to_string())?;
+            let planner =
+                CalibrationPlanner::new(&*model, flange_from_sensor, down, planner_settings())
+                    .map_err(|e| e.to_string())?;
             planner
                 .propose(&start, count)
                 .map(|p| p.into_iter().map(|p| p.joints).collect::<Vec<_>>())

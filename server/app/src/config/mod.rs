@@ -186,6 +186,8 @@ pub struct CellSection {
     pub lock_memory: bool,
     /// Recording ring capacity, cycles.
     pub recording_capacity: usize,
+    /// Automatic motion (calibration poses) runs at this fraction of the speed limits.
+    pub automatic_speed_scale: f64,
 }
 
 /// `[store]`.
@@ -449,6 +451,7 @@ fn cell(mut s: Section) -> Result<CellSection, ConfigError> {
         realtime_priority: s.int("realtime_priority", 0, 0, 99)? as u8,
         lock_memory: s.boolean("lock_memory", false)?,
         recording_capacity: s.int("recording_capacity", 16_384, 256, 1 << 22)? as usize,
+        automatic_speed_scale: s.float("automatic_speed_scale", 0.25, 0.01, 1.0)?,
     };
     s.finish()?;
     let g = config.gravity_direction_in_base;
