@@ -403,3 +403,56 @@ fn invalid_configs_are_refused_with_the_field() {
     bad.sensor.sample_rate_hz = 10.0;
     assert!(SimCell::new(bad, 1).is_err());
 }
+
+#[test]
+fn accelerating_arm_adds_the_inertial_force_of_the_loads() {
+    let mut config = SimConfig::new(
+        robot(),
+        Some(load("fixture_frame.toml")),
+        Some(load("cabin_panel_100kg.toml")),
+        0.03,
+    );
+    config.structure = None;
+    config.sensor = config.sensor.noiseless();
+    let loads = [
+        config.fixture.clone().unwrap(),
+        config.payload.clone().unwrap(),
+    ];
+    let mut parts = SimCell::new(config.clone(), 9).unwrap();
+    let mut target = config.initial_joints_rad;
+    target[0] += 1.0;
+    // A1 accelerates at its 1.6 rad/s² limit for the first ~0.7 s.
+    let mut coms = Vec::new();
+    let mut truths = Vec::new();
+    for _ in 0..52 {
+        cycle(&mut parts, RobotCommand::JointTarget(target));
+        let truth = parts.control.truth();
+        coms.push(loads.clone().map(|m| {
+            truth.base_from_sensor * m.sensor_from_load * Point3::from(m.load.com_in_load_m)
+        }));
+        truths.push(truth);
+    }
+    // Acceleration of each centre of mass from its positions one robot cycle apart (independent
+    // of the simulation's own 7 kHz differences).
+    let dt = 0.004;
+    let k = 50;
+    let mut expected =
+        config.gravity_in_base_m_per_s2 * (loads[0].load.mass_kg + loads[1].load.mass_kg);
+    for (i, m) in loads.iter().enumerate() {
+        let a =
+            (coms[k + 1][i] - 2.0 * coms[k][i].coords + coms[k - 1][i].coords).coords / (dt * dt);
+        expected -= a * m.load.mass_kg;
+    }
+    let truth = truths[k];
+    let measured = truth.base_from_sensor.rotation * truth.true_wrench_in_sensor.force;
+    let static_only = config.gravity_in_base_m_per_s2 * 118.0;
+    println!("force in base: measured {measured:?}, expected {expected:?}, static {static_only:?}");
+    assert!(
+        (expected - static_only).norm() > 50.0,
+        "the test must see a sizeable inertial force"
+    );
+    assert!(
+        (measured - expected).norm() < 2.0,
+        "measured {measured:?} vs expected {expected:?}"
+    );
+}
