@@ -9,9 +9,11 @@
 pub mod calibration;
 pub mod codec;
 pub mod session;
+mod setup;
 pub mod types;
 
 pub use session::{NetFtError, NetFtSensor};
+pub use setup::counts_per_unit;
 pub use types::{
     BiasMode, CountsPerUnit, CountsSource, NetFtConfig, NetFtCounters, RdtRecord, StatusWord,
 };

@@ -8,6 +8,7 @@
 //! address, IPOC echoed verbatim.
 
 pub mod codec;
+mod controller_side;
 mod correction;
 pub mod session;
 pub mod transport;
