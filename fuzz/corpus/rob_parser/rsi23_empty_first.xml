@@ -1,0 +1,1 @@
+<Rob Type="KUKA"></Rob>
