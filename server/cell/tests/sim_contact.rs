@@ -5,6 +5,7 @@
 
 #![allow(
     clippy::unwrap_used,
+    clippy::expect_used,
     reason = "test helpers: a failed unwrap is a failed test"
 )]
 
@@ -164,12 +165,24 @@ fn lowering_onto_the_structure_moves_the_weight_and_the_sum_stays_the_weight() {
     rig.settle(0.05);
     let truth = rig.parts.control.truth();
     assert!(!truth.payload_on_arm && truth.fastened);
+    let parked = truth
+        .base_from_payload
+        .expect("the structure holds the panel");
+    assert!((parked.translation.vector - truth.base_from_sensor.translation.vector).norm() < 0.2);
     let arm = rig.arm_weight_from_samples();
     assert!(
         (arm - 18.0 * 9.80665).abs() < 0.8,
         "arm carries {arm} N after release"
     );
     rig.check_balance();
+    // Grip it again where it is, unfasten, lift: the arm carries everything again.
+    rig.parts.control.grip_payload();
+    rig.parts.control.unfasten();
+    rig.settle(0.01);
+    assert!(rig.parts.control.truth().payload_on_arm && !rig.parts.control.truth().fastened);
+    rig.move_by(Vector3::new(0.0, 0.0, 0.005), 0.01);
+    let (arm, structure) = rig.check_balance();
+    assert!((arm - weight).abs() < 0.8 && structure.abs() < 1e-6);
 }
 
 #[test]

@@ -135,6 +135,7 @@ pub(crate) struct Requests {
     pub unmount: [bool; 2],
     pub fasten: Option<bool>,
     pub release_payload: bool,
+    pub grip_payload: bool,
     pub resume: bool,
 }
 
@@ -248,6 +249,12 @@ impl SimControl {
     /// is taken out of the cell.
     pub fn release_payload(&self) {
         self.lock().requests.release_payload = true;
+    }
+
+    /// Closes the fixture's clamps on a payload held by the structure, where it is now (it is
+    /// carried through the sensor again; fastening is unchanged). No effect otherwise.
+    pub fn grip_payload(&self) {
+        self.lock().requests.grip_payload = true;
     }
 
     /// Accepts motion commands again after a Stop.

@@ -165,13 +165,23 @@ impl Engine {
             }
         }
         if std::mem::take(&mut r.release_payload) && self.payload_on_arm {
+            let pose_on_arm = self.payload_pose();
             self.payload_on_arm = false;
             if self.world.as_ref().is_some_and(World::fastened) {
-                self.payload_parked = self.payload_pose();
+                self.payload_parked = pose_on_arm;
             } else {
                 self.loads[PAYLOAD] = None;
                 self.reset_world();
             }
+        }
+        if std::mem::take(&mut r.grip_payload)
+            && let (Some(parked), Some(payload)) =
+                (self.payload_parked, self.loads[PAYLOAD].as_mut())
+        {
+            payload.sensor_from_load = self.sensor_history[2].inverse() * parked;
+            self.payload_parked = None;
+            self.payload_on_arm = true;
+            self.payload_before = parked;
         }
         if let Some(fasten) = r.fasten.take() {
             let pose = if fasten && self.truth.seated {
