@@ -12,6 +12,8 @@
 //! - each command is accepted or refused exactly as the model says;
 //! - every emitted step respects the TCP speed and acceleration limits.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 mod control_support;
 
 use control_support::ScriptedRig;

@@ -104,6 +104,14 @@ pub enum CellCommand {
     },
     /// The operator confirms the part is fastened to the structure (needed before unload).
     ConfirmFastened,
+    /// The rotational inertia of the mounted fixture + payload about their combined centre of
+    /// mass, sensor axes, kg·m² (e.g. from the load library's box dimensions with
+    /// `featherlift_core::inertial::RigidBodyInertia::solid_box`). Used with the calibrated mass
+    /// and centre of mass to compensate the inertial wrench; cleared by `SetLoads`.
+    SetLoadInertia {
+        /// Inertia about the centre of mass, sensor axes, kg·m² (symmetric, finite).
+        inertia_at_com_in_sensor: nalgebra::Matrix3<f64>,
+    },
 }
 
 /// A successful answer: the mode right after the command took effect.
@@ -188,6 +196,9 @@ pub(crate) enum FixedCommand {
         payload: Option<LoadId>,
     },
     ConfirmFastened,
+    SetLoadInertia {
+        inertia_at_com_in_sensor: nalgebra::Matrix3<f64>,
+    },
 }
 
 /// A request and the slot its answer goes to.
@@ -384,6 +395,20 @@ fn validate(cmd: CellCommand) -> Result<FixedCommand, Refused> {
         }
         C::SetLoads { fixture, payload } => F::SetLoads { fixture, payload },
         C::ConfirmFastened => F::ConfirmFastened,
+        C::SetLoadInertia {
+            inertia_at_com_in_sensor: i,
+        } => {
+            let symmetric = (i - i.transpose()).norm() <= 1e-9 * (1.0 + i.norm());
+            if !(i.iter().all(|v| v.is_finite())
+                && symmetric
+                && i.diagonal().iter().all(|d| *d >= 0.0))
+            {
+                return Err(Refused::InvalidInertia);
+            }
+            F::SetLoadInertia {
+                inertia_at_com_in_sensor: i,
+            }
+        }
     })
 }
 

@@ -86,6 +86,18 @@ impl Controller {
             F::Retare => self.retare(),
             F::SetThresholds(thresholds) => self.set_thresholds(thresholds),
             F::SetLoads { fixture, payload } => self.set_loads(MountedLoads { fixture, payload }),
+            F::SetLoadInertia {
+                inertia_at_com_in_sensor,
+            } => {
+                if self.mode.is_active() {
+                    return Err(self.wrong_mode(
+                        "set_load_inertia",
+                        "Idle, ProtectiveStop, Fault or Disconnected",
+                    ));
+                }
+                self.load_inertia_at_com_in_sensor = inertia_at_com_in_sensor;
+                Ok(())
+            }
             F::ConfirmFastened => {
                 self.idle_and_fresh("confirm_fastened")?;
                 if self.book.mounted.payload.is_none() {
@@ -394,6 +406,7 @@ impl Controller {
         }
         self.book.set_mounted(loads);
         self.fastened = false;
+        self.load_inertia_at_com_in_sensor = nalgebra::Matrix3::zeros();
         Ok(())
     }
 }

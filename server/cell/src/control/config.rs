@@ -141,6 +141,13 @@ pub struct SupervisionLimits {
     pub drift_warning_fraction: f64,
     /// The arm is at standstill when every joint moved less than this per second, rad/s.
     pub standstill_joint_speed_rad_per_s: f64,
+    /// The arm executes a command about this many cycles after it was sent (servo lag); the
+    /// inertial compensation uses the motion commanded that long ago (at most 15).
+    pub inertial_delay_cycles: usize,
+    /// Fraction of the inertial wrench that is compensated, 0..=1. Full compensation with the
+    /// (lagging) commanded motion over-compensates and makes the admittance loop ring (a
+    /// ±5 N limit cycle with a 64 kg load in simulation); 0.8 keeps it stable.
+    pub inertial_compensation_fraction: f64,
     /// Calibration: time to settle at each pose before averaging, s.
     pub calibration_settle_s: f64,
     /// Calibration and verification: averaging time at rest, s.
@@ -158,6 +165,8 @@ impl Default for SupervisionLimits {
             unload_speed_max_m_per_s: 0.005,
             drift_warning_fraction: 0.6,
             standstill_joint_speed_rad_per_s: 0.002,
+            inertial_delay_cycles: 2,
+            inertial_compensation_fraction: 0.8,
             calibration_settle_s: 0.6,
             averaging_s: 0.5,
         }

@@ -79,6 +79,8 @@ pub struct Refusal {
 /// cycle never allocates).
 #[derive(Debug, Clone, PartialEq)]
 pub enum Refused {
+    /// Inertia tensor not finite, not symmetric or with a negative diagonal.
+    InvalidInertia,
     /// Speed scale outside (0, 1].
     InvalidSpeedScale { value: f64 },
     /// Insertion axis zero or not finite.
@@ -160,6 +162,7 @@ impl Refused {
         use RefusalCode as C;
         match self {
             Self::InvalidSpeedScale { .. }
+            | Self::InvalidInertia
             | Self::InvalidInsertionAxis
             | Self::InvalidUnloadDuration { .. }
             | Self::InvalidThresholds(_)
@@ -192,6 +195,9 @@ impl Refused {
     pub fn message(&self) -> String {
         match self {
             Self::InvalidSpeedScale { value } => format!("speed_scale {value} is outside 0 < s <= 1"),
+            Self::InvalidInertia => {
+                "the inertia tensor must be finite, symmetric, with a non-negative diagonal".into()
+            }
             Self::InvalidInsertionAxis => "the insertion axis must be a finite, non-zero vector".into(),
             Self::InvalidUnloadDuration { value_s } => {
                 format!("unload duration {value_s} s is outside 5..=600 s")

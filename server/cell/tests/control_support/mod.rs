@@ -78,7 +78,15 @@ impl SimRig {
         if noiseless {
             sim.sensor = sim.sensor.noiseless();
         }
-        Self::from_sim(sim, seed, |_| {})
+        // 2 kHz instead of 7 kHz keeps the debug-build suite fast; every cycle still gets
+        // eight fresh samples, as the freshness rules need.
+        sim.sensor.sample_rate_hz = 2000.0;
+        Self::from_sim(sim, seed, |c| {
+            // Quicker automatic motion and settling than the product's defaults (still reduced).
+            c.supervision.automatic_speed_scale = 0.5;
+            c.supervision.calibration_settle_s = 0.3;
+            c.supervision.averaging_s = 0.3;
+        })
     }
 
     /// A rig from any simulated cell, with a chance to adjust the cell configuration.
@@ -137,6 +145,13 @@ impl SimRig {
 
     pub fn snapshot(&self) -> CellSnapshot {
         self.handle.snapshot()
+    }
+
+    /// The joint target the simulated arm was last given.
+    pub fn cell_last_command(&self) -> Option<RobotCommand> {
+        Some(RobotCommand::JointTarget(
+            self.sim.truth().target_joints_rad,
+        ))
     }
 }
 
@@ -287,4 +302,138 @@ impl ScriptedRig {
         let r = self.robot.lock().expect("script lock");
         r.now_ns + r.cycle_ns * (1 + u64::from(r.skip_cycles))
     }
+}
+
+/// The enabling holder the scenario tests use.
+pub const HOLDER: u64 = 7;
+
+/// Planner poses for a calibration stage from the arm's current joints.
+pub fn planned_poses(rig: &SimRig, n: usize) -> Vec<JointPositions> {
+    use featherlift_core::planning::{CalibrationPlanner, PlannerSettings};
+    let start = rig.snapshot().joints_rad.expect("connected");
+    let down = nalgebra::Unit::new_normalize(rig.config.gravity_in_base_m_per_s2);
+    let settings = PlannerSettings {
+        min_tilt_deg: 30.0,
+        max_tilt_deg: 40.0,
+        tilt_steps: 2,
+        ..PlannerSettings::default()
+    };
+    let planner = CalibrationPlanner::new(
+        &rig.config.robot,
+        rig.config.flange_from_sensor,
+        down,
+        settings,
+    )
+    .expect("planner");
+    let mut poses: Vec<JointPositions> = planner
+        .propose(&start, n)
+        .expect("poses")
+        .into_iter()
+        .map(|p| p.joints)
+        .collect();
+    // Back to the start at the end, so that the next step begins where the operator left it.
+    poses.push(start);
+    poses
+}
+
+/// Runs one calibration stage on the planner's poses under the enabling and returns the pending
+/// fit (left waiting for the decision).
+pub fn run_calibration(
+    rig: &mut SimRig,
+    stage: featherlift_cell::control::CalibrationStage,
+    n: usize,
+) -> featherlift_cell::control::CalibrationSummary {
+    use featherlift_cell::control::{CalibrationPhase, CellMode};
+    let poses = planned_poses(rig, n);
+    rig.send(CellCommand::AcquireEnable { holder_id: HOLDER })
+        .expect("enable");
+    rig.send(CellCommand::StartCalibration { stage, poses })
+        .expect("calibration starts");
+    let cycles = rig.run_enabled(HOLDER, 60_000, |s| {
+        s.pending_calibration.is_some()
+            || matches!(s.mode, CellMode::Idle | CellMode::ProtectiveStop { .. })
+    });
+    let s = rig.snapshot();
+    assert!(
+        matches!(
+            s.mode,
+            CellMode::Calibrating {
+                phase: CalibrationPhase::AwaitingDecision,
+                ..
+            }
+        ),
+        "after {cycles} cycles: {:?}, failure {:?}",
+        s.mode,
+        s.calibration_failure
+    );
+    s.pending_calibration.expect("a pending fit")
+}
+
+/// A cell with the fixture calibrated and accepted, then the payload mounted, calibrated,
+/// accepted and verified at rest: ready for guiding.
+pub fn calibrated_rig(payload_file: &str, standoff_m: f64, seed: u64) -> SimRig {
+    use featherlift_cell::control::CalibrationStage;
+    use featherlift_cell::sim::LoadSlot;
+    let mut rig = SimRig::new(Some(payload_file), standoff_m, false, seed);
+    let payload = rig.config.payload.clone().expect("payload configured");
+    rig.sim.unmount(LoadSlot::Payload);
+    rig.run(5);
+    rig.send(CellCommand::SetLoads {
+        fixture: Some(1),
+        payload: None,
+    })
+    .expect("loads");
+    run_calibration(&mut rig, CalibrationStage::Fixture, 4);
+    rig.send(CellCommand::AcceptCalibration)
+        .expect("accept fixture");
+    // Declare the payload before hanging it on: with the fixture-only model active, its weight
+    // would read as a push far above Fmax (and trip the stop, as it should).
+    rig.send(CellCommand::SetLoads {
+        fixture: Some(1),
+        payload: Some(2),
+    })
+    .expect("loads");
+    rig.sim.mount(LoadSlot::Payload, payload);
+    rig.run(5);
+    run_calibration(&mut rig, CalibrationStage::Payload, 4);
+    rig.send(CellCommand::AcceptCalibration)
+        .expect("accept payload");
+    rig.send(CellCommand::StartVerification)
+        .expect("verification");
+    rig.run_enabled(HOLDER, 2_000, |s| s.residual_at_rest_in_tool.is_some());
+    rig
+}
+
+/// Declares the rotational inertia of the mounted fixture and payload (from their specs) so that
+/// the inertial wrench of accelerating them is compensated.
+pub fn declare_inertia(rig: &mut SimRig) {
+    use featherlift_core::inertial::RigidBodyInertia;
+    let body = |m: &featherlift_cell::sim::MountedLoad| {
+        let rotation = m.sensor_from_load.rotation.to_rotation_matrix();
+        RigidBodyInertia {
+            mass_kg: m.load.mass_kg,
+            com_in_sensor: (m.sensor_from_load * nalgebra::Point3::from(m.load.com_in_load_m))
+                .coords,
+            inertia_at_com_in_sensor: rotation.matrix()
+                * m.load.inertia_about_com_kg_m2
+                * rotation.matrix().transpose(),
+        }
+    };
+    let mut total = RigidBodyInertia::none();
+    for m in [&rig.config.fixture, &rig.config.payload]
+        .into_iter()
+        .flatten()
+    {
+        total = total.combined(&body(m));
+    }
+    rig.send(CellCommand::SetLoadInertia {
+        inertia_at_com_in_sensor: total.inertia_at_com_in_sensor,
+    })
+    .expect("inertia");
+}
+
+/// The point of the payload (load frame) that sits at the tool origin (the sensor origin here).
+pub fn tool_origin_in_payload(rig: &SimRig) -> nalgebra::Vector3<f64> {
+    let payload = rig.config.payload.as_ref().expect("payload");
+    payload.sensor_from_load.inverse().translation.vector
 }
