@@ -266,3 +266,26 @@ fn side_mounted_unit_hangs_on_pins_and_fastener_after_unload() {
         "structure carries {structure} N"
     );
 }
+
+#[test]
+fn the_structure_can_leave_the_cell_unless_the_part_is_fastened_to_it() {
+    let mut rig = Rig::new(-0.0005, true); // pressed 0.5 mm onto the face from the start
+    rig.settle(0.02);
+    let weight = rig.parts.control.truth().total_weight_n;
+    let (arm, structure) = rig.check_balance();
+    assert!(structure > 100.0 && arm < weight - 100.0);
+    rig.parts.control.set_structure_present(false).unwrap();
+    let (arm, structure) = rig.check_balance();
+    let truth = rig.parts.control.truth();
+    assert!(!truth.structure_present && !truth.in_contact && structure == 0.0);
+    assert!((arm - weight).abs() < 0.8);
+    rig.parts.control.set_structure_present(true).unwrap();
+    rig.check_balance();
+    assert!(rig.parts.control.truth().in_contact);
+    rig.parts.control.fasten().unwrap();
+    rig.settle(0.01);
+    assert_eq!(
+        rig.parts.control.set_structure_present(false),
+        Err(SimControlError::Fastened)
+    );
+}

@@ -102,6 +102,8 @@ pub struct SimTruth {
     pub seated: bool,
     /// Some contact point or pin touches.
     pub in_contact: bool,
+    /// The structure is in the cell (see [`SimControl::set_structure_present`]).
+    pub structure_present: bool,
     /// The sensor saturated during the last cycle.
     pub saturated: bool,
     /// A Stop command was received; motion commands are ignored until [`SimControl::resume`].
@@ -116,6 +118,9 @@ pub enum SimControlError {
     /// Fastening needs the part seated on the pins (or on the face).
     #[error("cannot fasten: the payload is not seated (locating pins not engaged)")]
     NotSeated,
+    /// The structure cannot leave while the part is fastened to it.
+    #[error("the payload is fastened to the structure: unfasten it first")]
+    Fastened,
     /// There is no payload.
     #[error("there is no payload in the cell")]
     NoPayload,
@@ -136,6 +141,7 @@ pub(crate) struct Requests {
     pub fasten: Option<bool>,
     pub release_payload: bool,
     pub grip_payload: bool,
+    pub structure_present: Option<bool>,
     pub resume: bool,
 }
 
@@ -255,6 +261,17 @@ impl SimControl {
     /// carried through the sensor again; fastening is unchanged). No effect otherwise.
     pub fn grip_payload(&self) {
         self.lock().requests.grip_payload = true;
+    }
+
+    /// Brings the satellite structure into the cell or takes it out (e.g. out during gravity
+    /// calibration, where tilted poses would otherwise touch it). Refused while fastened.
+    pub fn set_structure_present(&self, present: bool) -> Result<(), SimControlError> {
+        let mut shared = self.lock();
+        if !present && shared.truth.fastened {
+            return Err(SimControlError::Fastened);
+        }
+        shared.requests.structure_present = Some(present);
+        Ok(())
     }
 
     /// Accepts motion commands again after a Stop.

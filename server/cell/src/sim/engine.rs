@@ -45,6 +45,7 @@ pub(crate) struct Engine {
     /// Sensor poses at the last three samples (oldest first), for velocities and accelerations.
     sensor_history: [Isometry3<f64>; 3],
     payload_before: Isometry3<f64>,
+    structure_present: bool,
     stopped: bool,
     clamped_targets: u64,
     truth: SimTruth,
@@ -89,6 +90,7 @@ impl Engine {
             ft_sequence: 0,
             sensor_history: [base_from_sensor; 3],
             payload_before: Isometry3::identity(),
+            structure_present: true,
             stopped: false,
             clamped_targets: 0,
             truth: SimTruth::default(),
@@ -199,6 +201,13 @@ impl Engine {
                 self.reset_world();
             }
         }
+        if let Some(present) = r.structure_present.take()
+            && present != self.structure_present
+            && (present || !self.world.as_ref().is_some_and(World::fastened))
+        {
+            self.structure_present = present;
+            self.reset_world();
+        }
         if std::mem::take(&mut r.resume) {
             self.stopped = false;
         }
@@ -298,8 +307,8 @@ impl Engine {
         let now = base_from_sensor * payload.sensor_from_load;
         let before = std::mem::replace(&mut self.payload_before, now);
         match self.world.as_mut() {
-            Some(world) => world.forces(&payload.load, &now, &before, dt),
-            None => StructureForces::default(),
+            Some(world) if self.structure_present => world.forces(&payload.load, &now, &before, dt),
+            _ => StructureForces::default(),
         }
     }
 
@@ -379,6 +388,7 @@ impl Engine {
         t.weight_carried_by_hand_n = -hand.force.dot(&down);
         t.payload_on_arm = self.payload_on_arm && self.loads[PAYLOAD].is_some();
         t.fastened = self.world.as_ref().is_some_and(World::fastened);
+        t.structure_present = self.structure_present && self.world.is_some();
         t.pins_engaged = forces.pins_engaged;
         t.seated = forces.seated;
         t.in_contact = forces.in_contact;
