@@ -456,3 +456,32 @@ fn accelerating_arm_adds_the_inertial_force_of_the_loads() {
         "measured {measured:?} vs expected {expected:?}"
     );
 }
+
+#[test]
+fn a_structure_can_be_set_for_a_payload_mounted_later() {
+    use featherlift_cell::sim::{LoadSlot, MountedLoad, StructureConfig};
+    let mut config = SimConfig::new(robot(), Some(load("fixture_frame.toml")), None, 0.0);
+    config.sensor = config.sensor.noiseless();
+    assert!(config.structure.is_none());
+    let mut parts = SimCell::new(config.clone(), 10).unwrap();
+    let panel = MountedLoad {
+        load: load("cabin_panel_100kg.toml"),
+        sensor_from_load: nalgebra::Isometry3::translation(0.0, 0.0, 0.12),
+    };
+    parts.control.mount(LoadSlot::Payload, panel.clone());
+    cycle(&mut parts, RobotCommand::Hold);
+    let truth = parts.control.truth();
+    assert!(truth.payload_on_arm && !truth.structure_present);
+    // A structure the panel already presses 1 mm into.
+    let base_from_panel = truth.base_from_sensor * panel.sensor_from_load;
+    let mut structure = StructureConfig::facing(&panel.load, &base_from_panel, -0.001);
+    structure.contact.normal_stiffness_n_per_m = -1.0;
+    assert!(parts.control.set_structure(structure.clone()).is_err());
+    structure.contact.normal_stiffness_n_per_m = 2.0e5;
+    parts.control.set_structure(structure).unwrap();
+    cycle(&mut parts, RobotCommand::Hold);
+    let truth = parts.control.truth();
+    assert!(truth.structure_present && truth.in_contact && truth.pins_engaged);
+    // Eight points, 1 mm deep, 2e5 N/m each.
+    assert!((truth.weight_carried_by_structure_n - 8.0 * 200.0).abs() < 1.0);
+}

@@ -242,20 +242,33 @@ impl SimConfig {
         let base_from_payload = self.robot.base_from_flange(&self.initial_joints_rad)
             * self.flange_from_sensor
             * payload.sensor_from_load;
-        let load = &payload.load;
+        Some(StructureConfig::facing(
+            &payload.load,
+            &base_from_payload,
+            standoff_m,
+        ))
+    }
+}
+
+impl StructureConfig {
+    /// A structure for `load` when the load is at `base_from_load`: the mounting face
+    /// `standoff_m` beyond the load's mating face, facing it, a pin under every hole (radius
+    /// 0.1 mm smaller, as long as the hole is deep, at most 20 mm), default contact and
+    /// fastening.
+    pub fn facing(load: &LoadSpec, base_from_load: &Isometry3<f64>, standoff_m: f64) -> Self {
         // Face frame: on the mating face plane, normal pointing back at the part (−z of the load).
-        let payload_from_face = Isometry3::from_parts(
+        let load_from_face = Isometry3::from_parts(
             Translation3::new(0.0, 0.0, load.mating_face_m + standoff_m),
             UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI),
         );
         let half_extent_m =
             Vector2::new(load.envelope_m.x, load.envelope_m.y) * 0.6 + Vector2::new(0.05, 0.05);
-        let face_from_payload = payload_from_face.inverse();
+        let face_from_load = load_from_face.inverse();
         let pins = load
             .pin_holes
             .iter()
             .map(|h| {
-                let p = face_from_payload * nalgebra::Point3::from(h.mouth_in_load_m);
+                let p = face_from_load * nalgebra::Point3::from(h.mouth_in_load_m);
                 LocatingPin {
                     position_on_face_m: Vector2::new(p.x, p.y),
                     radius_m: h.radius_m - 1e-4,
@@ -263,13 +276,13 @@ impl SimConfig {
                 }
             })
             .collect();
-        Some(StructureConfig {
-            base_from_face: base_from_payload * payload_from_face,
+        Self {
+            base_from_face: base_from_load * load_from_face,
             half_extent_m,
             thickness_m: 0.05,
             pins,
             contact: ContactConfig::default(),
             fastening: FasteningConfig::default(),
-        })
+        }
     }
 }

@@ -121,6 +121,12 @@ pub enum SimControlError {
     /// The structure cannot leave while the part is fastened to it.
     #[error("the payload is fastened to the structure: unfasten it first")]
     Fastened,
+    /// A replacement structure has an invalid value.
+    #[error("invalid structure: {reason}")]
+    InvalidStructure {
+        /// What is wrong.
+        reason: String,
+    },
     /// There is no payload.
     #[error("there is no payload in the cell")]
     NoPayload,
@@ -142,6 +148,7 @@ pub(crate) struct Requests {
     pub release_payload: bool,
     pub grip_payload: bool,
     pub structure_present: Option<bool>,
+    pub structure: Option<super::config::StructureConfig>,
     pub resume: bool,
 }
 
@@ -271,6 +278,25 @@ impl SimControl {
             return Err(SimControlError::Fastened);
         }
         shared.requests.structure_present = Some(present);
+        Ok(())
+    }
+
+    /// Replaces the satellite structure (e.g. one built with
+    /// [`super::StructureConfig::facing`] for a payload mounted later). Refused while fastened.
+    /// The structure is present afterwards.
+    pub fn set_structure(
+        &self,
+        structure: super::config::StructureConfig,
+    ) -> Result<(), SimControlError> {
+        super::validate_structure(&structure).map_err(|e| SimControlError::InvalidStructure {
+            reason: e.to_string(),
+        })?;
+        let mut shared = self.lock();
+        if shared.truth.fastened {
+            return Err(SimControlError::Fastened);
+        }
+        shared.requests.structure = Some(structure);
+        shared.requests.structure_present = Some(true);
         Ok(())
     }
 

@@ -201,6 +201,14 @@ impl Engine {
                 self.reset_world();
             }
         }
+        if let Some(structure) = r.structure.take()
+            && !self.world.as_ref().is_some_and(World::fastened)
+        {
+            let points = self.loads.iter().flatten();
+            let max_points = points.map(|m| m.load.contact_points_in_load_m.len()).max();
+            self.world = Some(World::new(structure, max_points.unwrap_or(0)));
+            self.reset_world();
+        }
         if let Some(present) = r.structure_present.take()
             && present != self.structure_present
             && (present || !self.world.as_ref().is_some_and(World::fastened))

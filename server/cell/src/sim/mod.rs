@@ -209,7 +209,7 @@ fn validate(config: &SimConfig) -> Result<(), SimError> {
     Ok(())
 }
 
-fn validate_structure(s: &StructureConfig) -> Result<(), SimError> {
+pub(crate) fn validate_structure(s: &StructureConfig) -> Result<(), SimError> {
     let invalid = |field, value, allowed| {
         Err(SimError::Invalid {
             field,
