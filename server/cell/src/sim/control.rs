@@ -288,8 +288,10 @@ impl SimControl {
         &self,
         structure: super::config::StructureConfig,
     ) -> Result<(), SimControlError> {
-        super::validate_structure(&structure).map_err(|e| SimControlError::InvalidStructure {
-            reason: e.to_string(),
+        super::validate::validate_structure(&structure).map_err(|e| {
+            SimControlError::InvalidStructure {
+                reason: e.to_string(),
+            }
         })?;
         let mut shared = self.lock();
         if shared.truth.fastened {

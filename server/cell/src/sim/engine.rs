@@ -150,6 +150,15 @@ impl Engine {
             self.hand = action;
             self.hand_until_ns = duration.map(|d| self.time_ns.saturating_add(d.as_nanos() as u64));
         }
+        self.take_load_requests(r);
+        self.take_structure_requests(r);
+        if std::mem::take(&mut r.resume) {
+            self.stopped = false;
+        }
+    }
+
+    /// Mounting, unmounting, releasing, gripping and fastening the loads.
+    fn take_load_requests(&mut self, r: &mut Requests) {
         for slot in [FIXTURE, PAYLOAD] {
             if let Some(load) = r.mount[slot].take() {
                 self.loads[slot] = Some(load);
@@ -201,6 +210,10 @@ impl Engine {
                 self.reset_world();
             }
         }
+    }
+
+    /// Replacing, removing or bringing back the structure.
+    fn take_structure_requests(&mut self, r: &mut Requests) {
         if let Some(structure) = r.structure.take()
             && !self.world.as_ref().is_some_and(World::fastened)
         {
@@ -215,9 +228,6 @@ impl Engine {
         {
             self.structure_present = present;
             self.reset_world();
-        }
-        if std::mem::take(&mut r.resume) {
-            self.stopped = false;
         }
     }
 

@@ -23,6 +23,7 @@ pub mod files;
 pub mod ft;
 mod hand;
 pub mod load;
+mod validate;
 mod world;
 
 pub use config::{
@@ -113,7 +114,7 @@ impl SimCell {
         reason = "a cell is its parts: link and sensor go to the cell thread, control stays"
     )]
     pub fn new(config: SimConfig, seed: u64) -> Result<SimParts, SimError> {
-        validate(&config)?;
+        validate::validate(&config)?;
         let engine = Engine::new(&config, seed);
         let shared = Arc::new(Mutex::new(Shared::default()));
         let samples = Arc::new(Mutex::new(SampleRing {
@@ -146,148 +147,6 @@ impl SimCell {
             clock,
         })
     }
-}
-
-fn validate(config: &SimConfig) -> Result<(), SimError> {
-    config.robot.validate()?;
-    for load in [&config.fixture, &config.payload].into_iter().flatten() {
-        load.load.validate()?;
-    }
-    let invalid = |field, value, allowed| {
-        Err(SimError::Invalid {
-            field,
-            value,
-            allowed,
-        })
-    };
-    let cycle_s = config.cycle.as_secs_f64();
-    if !(0.0005..=0.1).contains(&cycle_s) {
-        return invalid("cycle", cycle_s, "0.5 ms ..= 100 ms");
-    }
-    let rate = config.sensor.sample_rate_hz;
-    if !(rate.is_finite() && rate >= 1.0 / cycle_s && rate <= 100_000.0) {
-        return invalid(
-            "sensor.sample_rate_hz",
-            rate,
-            "one sample per cycle ..= 100 kHz",
-        );
-    }
-    if !(config.servo_lag_s.is_finite() && config.servo_lag_s > 0.0 && config.servo_lag_s < 1.0) {
-        return invalid("servo_lag_s", config.servo_lag_s, "0 < lag < 1 s");
-    }
-    if !config
-        .gravity_in_base_m_per_s2
-        .iter()
-        .all(|g| g.is_finite())
-    {
-        return invalid("gravity_in_base_m_per_s2", f64::NAN, "finite");
-    }
-    let s = &config.sensor;
-    for (field, v) in [
-        ("sensor.force_resolution_n", s.force_resolution_n),
-        ("sensor.torque_resolution_n_m", s.torque_resolution_n_m),
-        ("sensor.force_range_n", s.force_range_n.min()),
-        ("sensor.torque_range_n_m", s.torque_range_n_m.min()),
-        ("sensor.drift.time_constant_s", s.drift.time_constant_s),
-    ] {
-        if !(v.is_finite() && v > 0.0) {
-            return invalid(field, v, "finite and > 0");
-        }
-    }
-    if !(s.force_noise_std_n >= 0.0
-        && s.torque_noise_std_n_m >= 0.0
-        && s.drift.temperature_std_k >= 0.0)
-    {
-        return invalid("sensor noise/drift", f64::NAN, "finite and >= 0");
-    }
-    if let Some(structure) = &config.structure {
-        validate_structure(structure)?;
-    }
-    if !config.initial_joints_rad.iter().all(|q| q.is_finite()) {
-        return invalid("initial_joints_rad", f64::NAN, "finite");
-    }
-    Ok(())
-}
-
-pub(crate) fn validate_structure(s: &StructureConfig) -> Result<(), SimError> {
-    let invalid = |field, value, allowed| {
-        Err(SimError::Invalid {
-            field,
-            value,
-            allowed,
-        })
-    };
-    let pose = &s.base_from_face;
-    if !(pose.translation.vector.iter().all(|v| v.is_finite())
-        && pose.rotation.coords.iter().all(|v| v.is_finite()))
-    {
-        return invalid("structure.base_from_face", f64::NAN, "finite");
-    }
-    let c = &s.contact;
-    let f = &s.fastening;
-    for (field, v) in [
-        ("structure.half_extent_m", s.half_extent_m.min()),
-        ("structure.thickness_m", s.thickness_m),
-        (
-            "structure.contact.normal_stiffness_n_per_m",
-            c.normal_stiffness_n_per_m,
-        ),
-        (
-            "structure.contact.tangential_stiffness_n_per_m",
-            c.tangential_stiffness_n_per_m,
-        ),
-        (
-            "structure.contact.pin_stiffness_n_per_m",
-            c.pin_stiffness_n_per_m,
-        ),
-        (
-            "structure.fastening.linear_stiffness_n_per_m",
-            f.linear_stiffness_n_per_m,
-        ),
-        (
-            "structure.fastening.angular_stiffness_n_m_per_rad",
-            f.angular_stiffness_n_m_per_rad,
-        ),
-    ] {
-        if !(v.is_finite() && v > 0.0) {
-            return invalid(field, v, "finite and > 0");
-        }
-    }
-    for (field, v) in [
-        (
-            "structure.contact.normal_damping_n_s_per_m",
-            c.normal_damping_n_s_per_m,
-        ),
-        (
-            "structure.contact.friction_coefficient",
-            c.friction_coefficient,
-        ),
-        (
-            "structure.fastening.linear_damping_n_s_per_m",
-            f.linear_damping_n_s_per_m,
-        ),
-        (
-            "structure.fastening.angular_damping_n_m_s_per_rad",
-            f.angular_damping_n_m_s_per_rad,
-        ),
-    ] {
-        if !(v.is_finite() && v >= 0.0) {
-            return invalid(field, v, "finite and >= 0");
-        }
-    }
-    for pin in &s.pins {
-        let ok = pin.radius_m > 0.0
-            && pin.length_m > 0.0
-            && pin.position_on_face_m.iter().all(|v| v.is_finite());
-        if !ok {
-            return invalid(
-                "structure.pins",
-                pin.radius_m.min(pin.length_m),
-                "finite, radius and length > 0",
-            );
-        }
-    }
-    Ok(())
 }
 
 #[derive(Debug)]
