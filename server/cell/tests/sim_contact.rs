@@ -176,6 +176,10 @@ fn lowering_onto_the_structure_moves_the_weight_and_the_sum_stays_the_weight() {
     );
     rig.check_balance();
     // Grip it again where it is, unfasten, lift: the arm carries everything again.
+    let sensor_from_panel_before = rig.parts.control.loads()[1]
+        .clone()
+        .unwrap()
+        .sensor_from_load;
     rig.parts.control.grip_payload();
     rig.parts.control.unfasten();
     rig.settle(0.01);
@@ -183,6 +187,16 @@ fn lowering_onto_the_structure_moves_the_weight_and_the_sum_stays_the_weight() {
     rig.move_by(Vector3::new(0.0, 0.0, 0.005), 0.01);
     let (arm, structure) = rig.check_balance();
     assert!((arm - weight).abs() < 0.8 && structure.abs() < 1e-6);
+    // The ground-truth loads follow: the panel is re-gripped slightly lower (it was unloaded).
+    let sensor_from_panel = rig.parts.control.loads()[1]
+        .clone()
+        .unwrap()
+        .sensor_from_load;
+    let shift = sensor_from_panel.translation.vector - sensor_from_panel_before.translation.vector;
+    assert!(
+        shift.norm() > 0.0 && shift.norm() < 1e-3,
+        "re-gripped {shift:?}"
+    );
 }
 
 #[test]

@@ -156,6 +156,8 @@ pub(crate) struct Requests {
 pub(crate) struct Shared {
     pub requests: Requests,
     pub truth: SimTruth,
+    /// The loads in the cell (fixture, payload), republished only when they change.
+    pub loads: [Option<MountedLoad>; 2],
 }
 
 /// Clone it freely; every clone talks to the same simulated cell.
@@ -175,6 +177,13 @@ impl SimControl {
     /// The ground truth at the end of the last cycle.
     pub fn truth(&self) -> SimTruth {
         self.lock().truth
+    }
+
+    /// The loads in the cell now, ground truth: `[fixture, payload]` with mass properties and
+    /// where they sit on the sensor (a payload held by the structure is still listed; see
+    /// [`SimTruth::payload_on_arm`]). Clones: call it when needed, not every cycle.
+    pub fn loads(&self) -> [Option<MountedLoad>; 2] {
+        self.lock().loads.clone()
     }
 
     /// Sets the virtual hand, for `duration` (None: until changed).

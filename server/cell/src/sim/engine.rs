@@ -46,6 +46,8 @@ pub(crate) struct Engine {
     sensor_history: [Isometry3<f64>; 3],
     payload_before: Isometry3<f64>,
     structure_present: bool,
+    /// Bumped whenever loads are mounted, moved or removed.
+    load_generation: u64,
     stopped: bool,
     clamped_targets: u64,
     truth: SimTruth,
@@ -91,6 +93,7 @@ impl Engine {
             sensor_history: [base_from_sensor; 3],
             payload_before: Isometry3::identity(),
             structure_present: true,
+            load_generation: 0,
             stopped: false,
             clamped_targets: 0,
             truth: SimTruth::default(),
@@ -144,8 +147,15 @@ impl Engine {
         }
     }
 
-    /// Takes the control requests (called once per cycle, under the control lock).
-    pub fn take_requests(&mut self, r: &mut Requests) {
+    /// The loads in the cell `[fixture, payload]`.
+    pub fn loads(&self) -> &[Option<MountedLoad>; 2] {
+        &self.loads
+    }
+
+    /// Takes the control requests (called once per cycle, under the control lock). Returns true
+    /// when the loads changed.
+    pub fn take_requests(&mut self, r: &mut Requests) -> bool {
+        let loads_before = self.load_generation;
         if let Some((action, duration)) = r.hand.take() {
             self.hand = action;
             self.hand_until_ns = duration.map(|d| self.time_ns.saturating_add(d.as_nanos() as u64));
@@ -155,6 +165,7 @@ impl Engine {
         if std::mem::take(&mut r.resume) {
             self.stopped = false;
         }
+        self.load_generation != loads_before
     }
 
     /// Mounting, unmounting, releasing, gripping and fastening the loads.
@@ -162,6 +173,7 @@ impl Engine {
         for slot in [FIXTURE, PAYLOAD] {
             if let Some(load) = r.mount[slot].take() {
                 self.loads[slot] = Some(load);
+                self.load_generation += 1;
                 if slot == PAYLOAD {
                     self.payload_on_arm = true;
                     self.payload_parked = None;
@@ -169,6 +181,7 @@ impl Engine {
                 }
             } else if std::mem::take(&mut r.unmount[slot]) {
                 self.loads[slot] = None;
+                self.load_generation += 1;
                 if slot == PAYLOAD {
                     self.payload_parked = None;
                     self.reset_world();
@@ -193,6 +206,7 @@ impl Engine {
             self.payload_parked = None;
             self.payload_on_arm = true;
             self.payload_before = parked;
+            self.load_generation += 1;
         }
         if let Some(fasten) = r.fasten.take() {
             let pose = if fasten && self.truth.seated {
@@ -232,6 +246,7 @@ impl Engine {
     }
 
     fn reset_world(&mut self) {
+        self.load_generation += 1;
         let payload = self.loads[PAYLOAD].as_ref().map(|m| &m.load);
         if let Some(w) = self.world.as_mut() {
             w.reset_for(payload);

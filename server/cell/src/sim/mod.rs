@@ -125,7 +125,11 @@ impl SimCell {
         let control = SimControl {
             shared: shared.clone(),
         };
-        control.lock().truth = *engine.truth();
+        {
+            let mut shared = control.lock();
+            shared.truth = *engine.truth();
+            shared.loads = engine.loads().clone();
+        }
         let per_cycle =
             (config.sensor.sample_rate_hz * config.cycle.as_secs_f64()).ceil() as usize + 1;
         Ok(SimParts {
@@ -227,7 +231,13 @@ impl RobotLink for SimLink {
             // Like the robot: an unanswered cycle counts as late and the last command stands.
             self.late_replies += 1;
         }
-        self.engine.take_requests(&mut lock(&self.shared).requests);
+        {
+            let mut shared = lock(&self.shared);
+            if self.engine.take_requests(&mut shared.requests) {
+                // Not steady state: a load was mounted, moved or removed.
+                shared.loads = self.engine.loads().clone();
+            }
+        }
         self.scratch.clear();
         self.engine.step_cycle(&mut self.scratch);
         {
