@@ -7,6 +7,12 @@
 //! cargo bench -p featherlift --bench viewers -- --duration 10 --viewers 200 --rate 30
 //! ```
 
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    reason = "a bench binary: a failure should stop it loudly"
+)]
+
 use futures_util::{SinkExt, StreamExt};
 use std::io::{BufRead, BufReader};
 use std::process::{Child, Command, Stdio};

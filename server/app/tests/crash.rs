@@ -5,6 +5,12 @@
 //! helper, which writes assembly records through the real `Store` and prints `ACK <n> <id> <seq>`
 //! after each acknowledged (committed) write.
 
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    reason = "test helpers: a failure should fail the test"
+)]
+
 mod common;
 
 use featherlift::store::audit::{AuditEvent, append};

@@ -2,6 +2,12 @@
 //! calibrate the fixture, verify, guide with the virtual hand and watch the pose move in
 //! telemetry, protective stop, reset, re-arm), and the WebSocket's refusals.
 
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    reason = "test helpers: a failure should fail the test"
+)]
+
 mod common;
 
 use futures_util::{SinkExt, StreamExt};

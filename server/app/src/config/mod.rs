@@ -10,6 +10,7 @@
 
 pub mod env;
 mod reader;
+mod sections;
 
 use featherlift_cell::drivers::netft::NetFtConfig;
 use featherlift_cell::drivers::rsi::RsiConfig;
@@ -296,16 +297,16 @@ impl Config {
             });
         }
         let config = Config {
-            http: http(Section::take(&mut doc, "http")?)?,
-            robot: robot(Section::take(&mut doc, "robot")?)?,
-            sensor: sensor(Section::take(&mut doc, "sensor")?)?,
-            sim: sim(Section::take(&mut doc, "sim")?)?,
-            cell: cell(Section::take(&mut doc, "cell")?)?,
-            thresholds: thresholds(doc.remove("thresholds"))?,
-            store: store(Section::take(&mut doc, "store")?)?,
-            auth: auth(Section::take(&mut doc, "auth")?)?,
-            lease: lease(Section::take(&mut doc, "lease")?)?,
-            telemetry: telemetry(Section::take(&mut doc, "telemetry")?)?,
+            http: sections::http(Section::take(&mut doc, "http")?)?,
+            robot: sections::robot(Section::take(&mut doc, "robot")?)?,
+            sensor: sections::sensor(Section::take(&mut doc, "sensor")?)?,
+            sim: sections::sim(Section::take(&mut doc, "sim")?)?,
+            cell: sections::cell(Section::take(&mut doc, "cell")?)?,
+            thresholds: sections::thresholds(doc.remove("thresholds"))?,
+            store: sections::store(Section::take(&mut doc, "store")?)?,
+            auth: sections::auth(Section::take(&mut doc, "auth")?)?,
+            lease: sections::lease(Section::take(&mut doc, "lease")?)?,
+            telemetry: sections::telemetry(Section::take(&mut doc, "telemetry")?)?,
         };
         if config.auth.demo_accounts && config.has_real_drivers() {
             return Err(ConfigError::Combination(
@@ -316,224 +317,6 @@ impl Config {
         }
         Ok(config)
     }
-}
-
-fn http(mut s: Section) -> Result<HttpConfig, ConfigError> {
-    let listen = s.socket_addr("listen", Some("127.0.0.1:8080"))?;
-    let config = HttpConfig {
-        listen: listen.unwrap_or_else(|| SocketAddr::from(([127, 0, 0, 1], 8080))),
-        static_dir: s.path("static_dir", "static")?,
-        allowed_origins: s.strings("allowed_origins")?,
-        max_body_bytes: s.int("max_body_bytes", 64 * 1024, 1024, 16 * 1024 * 1024)? as usize,
-    };
-    s.finish()?;
-    Ok(config)
-}
-
-fn robot(mut s: Section) -> Result<RobotConfig, ConfigError> {
-    let driver = s.choice("driver", "sim", &["sim", "kuka-rsi"])?;
-    let model = s.path("model", "config/robots/kr300_r2500_ultra.toml")?;
-    let driver = if driver == "sim" {
-        s.finish()?;
-        RobotDriver::Sim
-    } else {
-        let listen = s
-            .socket_addr("listen", None)?
-            .ok_or_else(|| ConfigError::Invalid {
-                key: "robot.listen".into(),
-                value: "(missing)".into(),
-                allowed:
-                    "the IP:port the KUKA controller sends <Rob> to, e.g. \"192.168.10.1:59152\""
-                        .into(),
-            })?;
-        let cycle_ms = s.int("cycle_ms", 4, 4, 12)?;
-        if cycle_ms != 4 && cycle_ms != 12 {
-            return Err(ConfigError::invalid(
-                "robot.cycle_ms",
-                &Value::Integer(cycle_ms),
-                "4 (#IPO_FAST) or 12 (#IPO)",
-            ));
-        }
-        let mut rest = s.rest();
-        rest.insert("listen_address".into(), Value::String(listen.to_string()));
-        rest.insert("cycle_ms".into(), Value::Integer(cycle_ms));
-        let rsi: RsiConfig = rest
-            .try_into()
-            .map_err(|e: toml::de::Error| ConfigError::Driver {
-                section: "robot",
-                driver: "kuka-rsi".into(),
-                message: e.message().to_owned(),
-            })?;
-        RobotDriver::KukaRsi(Box::new(rsi))
-    };
-    Ok(RobotConfig { model, driver })
-}
-
-fn sensor(mut s: Section) -> Result<SensorDriver, ConfigError> {
-    let driver = s.choice("driver", "sim", &["sim", "netft"])?;
-    if driver == "sim" {
-        s.finish()?;
-        return Ok(SensorDriver::Sim);
-    }
-    let rest = s.rest();
-    if !rest.contains_key("address") {
-        return Err(ConfigError::Invalid {
-            key: "sensor.address".into(),
-            value: "(missing)".into(),
-            allowed: "the sensor's RDT IP:port, e.g. \"192.168.1.1:49152\"".into(),
-        });
-    }
-    let netft: NetFtConfig = rest
-        .try_into()
-        .map_err(|e: toml::de::Error| ConfigError::Driver {
-            section: "sensor",
-            driver: "netft".into(),
-            message: e.message().to_owned(),
-        })?;
-    Ok(SensorDriver::NetFt(Box::new(netft)))
-}
-
-fn optional_path(s: &mut Section, key: &str) -> Result<Option<PathBuf>, ConfigError> {
-    let text = s.string(key, "")?;
-    Ok((!text.is_empty()).then(|| PathBuf::from(text)))
-}
-
-fn sim(mut s: Section) -> Result<SimSection, ConfigError> {
-    let config = SimSection {
-        seed: s.int("seed", 1, 0, i64::MAX)? as u64,
-        fixture: optional_path(&mut s, "fixture")?,
-        payload: optional_path(&mut s, "payload")?,
-        standoff_mm: s.float("standoff_mm", 150.0, 0.0, 2000.0)?,
-        realtime: s.boolean("realtime", true)?,
-    };
-    s.finish()?;
-    Ok(config)
-}
-
-fn cell(mut s: Section) -> Result<CellSection, ConfigError> {
-    let config = CellSection {
-        name: s.string("name", "cell-1")?,
-        flange_from_sensor_mm: s.vec3(
-            "flange_from_sensor_mm",
-            [0.0, 0.0, 55.9],
-            -1000.0,
-            1000.0,
-        )?,
-        flange_from_sensor_abc_deg: s.vec3(
-            "flange_from_sensor_abc_deg",
-            [0.0; 3],
-            -360.0,
-            360.0,
-        )?,
-        sensor_from_tool_mm: s.vec3("sensor_from_tool_mm", [0.0; 3], -3000.0, 3000.0)?,
-        sensor_from_tool_abc_deg: s.vec3("sensor_from_tool_abc_deg", [0.0; 3], -360.0, 360.0)?,
-        gravity_direction_in_base: s.vec3(
-            "gravity_direction_in_base",
-            [0.0, 0.0, -1.0],
-            -1.0,
-            1.0,
-        )?,
-        workspace_min_mm: s.vec3(
-            "workspace_min_mm",
-            [-3000.0, -3000.0, -500.0],
-            -10_000.0,
-            10_000.0,
-        )?,
-        workspace_max_mm: s.vec3(
-            "workspace_max_mm",
-            [3000.0, 3000.0, 3500.0],
-            -10_000.0,
-            10_000.0,
-        )?,
-        joint_margin_deg: s.float("joint_margin_deg", 2.0, 0.0, 20.0)?,
-        singularity_slow_condition: s.float("singularity_slow_condition", 17.0, 1.0, 1e6)?,
-        singularity_hold_condition: s.float("singularity_hold_condition", 30.0, 1.0, 1e6)?,
-        realtime_priority: s.int("realtime_priority", 0, 0, 99)? as u8,
-        lock_memory: s.boolean("lock_memory", false)?,
-        recording_capacity: s.int("recording_capacity", 16_384, 256, 1 << 22)? as usize,
-        automatic_speed_scale: s.float("automatic_speed_scale", 0.25, 0.01, 1.0)?,
-    };
-    s.finish()?;
-    let g = config.gravity_direction_in_base;
-    if (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt() < 0.5 {
-        return Err(ConfigError::Invalid {
-            key: "cell.gravity_direction_in_base".into(),
-            value: format!("{g:?}"),
-            allowed: "a direction of length about 1 (it is normalised), e.g. [0, 0, -1]".into(),
-        });
-    }
-    for i in 0..3 {
-        if config.workspace_min_mm[i] >= config.workspace_max_mm[i] {
-            return Err(ConfigError::Combination(format!(
-                "cell.workspace_min_mm {:?} must be below cell.workspace_max_mm {:?} on every axis",
-                config.workspace_min_mm, config.workspace_max_mm
-            )));
-        }
-    }
-    if config.singularity_slow_condition >= config.singularity_hold_condition {
-        return Err(ConfigError::Combination(format!(
-            "cell.singularity_slow_condition ({}) must be below cell.singularity_hold_condition ({})",
-            config.singularity_slow_condition, config.singularity_hold_condition
-        )));
-    }
-    Ok(config)
-}
-
-fn thresholds(value: Option<Value>) -> Result<Thresholds, ConfigError> {
-    let thresholds: Thresholds = match value {
-        None => Thresholds::default(),
-        Some(value) => value
-            .try_into()
-            .map_err(|e: toml::de::Error| ConfigError::Invalid {
-                key: "thresholds".into(),
-                value: "(table)".into(),
-                allowed: e.message().to_owned(),
-            })?,
-    };
-    thresholds.validate().map_err(|e| ConfigError::Invalid {
-        key: "thresholds".into(),
-        value: "(table)".into(),
-        allowed: e.to_string(),
-    })?;
-    Ok(thresholds)
-}
-
-fn store(mut s: Section) -> Result<StoreConfig, ConfigError> {
-    let config = StoreConfig {
-        path: s.path("path", "featherlift.db")?,
-        queue_capacity: s.int("queue_capacity", 256, 8, 65_536)? as usize,
-    };
-    s.finish()?;
-    Ok(config)
-}
-
-fn auth(mut s: Section) -> Result<AuthConfig, ConfigError> {
-    let config = AuthConfig {
-        session_idle_timeout_s: s.int("session_idle_timeout_s", 900, 10, 86_400)? as u64,
-        session_lifetime_s: s.int("session_lifetime_s", 12 * 3600, 60, 7 * 86_400)? as u64,
-        login_max_failures: s.int("login_max_failures", 5, 1, 100)? as u32,
-        login_lockout_s: s.int("login_lockout_s", 60, 1, 86_400)? as u64,
-        demo_accounts: s.boolean("demo_accounts", false)?,
-    };
-    s.finish()?;
-    Ok(config)
-}
-
-fn lease(mut s: Section) -> Result<LeaseConfig, ConfigError> {
-    let config = LeaseConfig {
-        timeout_ms: s.int("timeout_ms", 2000, 250, 60_000)? as u64,
-    };
-    s.finish()?;
-    Ok(config)
-}
-
-fn telemetry(mut s: Section) -> Result<TelemetryConfig, ConfigError> {
-    let config = TelemetryConfig {
-        max_clients: s.int("max_clients", 256, 1, 10_000)? as usize,
-        sample_rate_hz: s.float("sample_rate_hz", 60.0, 1.0, 250.0)?,
-    };
-    s.finish()?;
-    Ok(config)
 }
 
 #[cfg(test)]

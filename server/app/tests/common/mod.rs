@@ -1,7 +1,7 @@
 //! Shared test harness: a server on 127.0.0.1:0 over the simulated cell (wall-clock paced),
 //! with its store in a fresh temporary directory.
 
-#![allow(dead_code)]
+#![allow(dead_code, clippy::unwrap_used, clippy::expect_used)]
 
 use featherlift::Running;
 use featherlift::config::Config;
