@@ -155,9 +155,14 @@ impl CellLoop {
         }
     }
 
-    /// The mode right now (for tests and benches running the loop themselves).
+    /// The snapshot right now (for tests and benches running the loop themselves).
     pub fn controller_snapshot(&self) -> CellSnapshot {
         self.controller.snapshot()
+    }
+
+    /// The compute time of the last answered cycle (state received → command sent), µs.
+    pub fn last_compute_us(&self) -> f64 {
+        self.controller.timing.last_us
     }
 
     fn answer_commands(&mut self) {

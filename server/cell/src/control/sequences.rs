@@ -191,7 +191,7 @@ fn calibrating(c: &mut Controller, run: &mut CalibrationRun) -> Desired {
                 c.kinematics.base_from_flange(&run.plan.joints[run.index]) * c.flange_from_tool;
             let (twist, distance_m, angle_rad) = approach(c, &pose);
             run.distance_m = distance_m;
-            if distance_m < 1e-4 && angle_rad < 1e-3 {
+            if distance_m < 1e-4 && angle_rad < 2e-4 {
                 enter(run, CalibrationPhase::Settling, c.now_ns);
                 return Desired::STILL;
             }

@@ -70,6 +70,17 @@ impl SimRig {
     /// The paper's cell with the fixture frame and `payload` (a file under config/loads/), the
     /// structure `standoff_m` below the part, noise as configured in `sim`.
     pub fn new(payload: Option<&str>, standoff_m: f64, noiseless: bool, seed: u64) -> SimRig {
+        Self::with_rate(payload, standoff_m, noiseless, seed, 2000.0)
+    }
+
+    /// As [`SimRig::new`] with the sensor at `sample_rate_hz` (the Omega191 streams 7000 Hz).
+    pub fn with_rate(
+        payload: Option<&str>,
+        standoff_m: f64,
+        noiseless: bool,
+        seed: u64,
+        sample_rate_hz: f64,
+    ) -> SimRig {
         let fixture =
             load_load_spec(config_path("loads/fixture_frame.toml")).expect("fixture loads");
         let payload = payload
@@ -78,15 +89,10 @@ impl SimRig {
         if noiseless {
             sim.sensor = sim.sensor.noiseless();
         }
-        // 2 kHz instead of 7 kHz keeps the debug-build suite fast; every cycle still gets
-        // eight fresh samples, as the freshness rules need.
-        sim.sensor.sample_rate_hz = 2000.0;
-        Self::from_sim(sim, seed, |c| {
-            // Quicker automatic motion and settling than the product's defaults (still reduced).
-            c.supervision.automatic_speed_scale = 0.5;
-            c.supervision.calibration_settle_s = 0.3;
-            c.supervision.averaging_s = 0.3;
-        })
+        // The tests use 2 kHz instead of 7 kHz to keep the debug-build suite fast; every cycle
+        // still gets eight fresh samples, as the freshness rules need.
+        sim.sensor.sample_rate_hz = sample_rate_hz;
+        Self::from_sim(sim, seed, fast_settings)
     }
 
     /// A rig from any simulated cell, with a chance to adjust the cell configuration.
@@ -153,6 +159,13 @@ impl SimRig {
             self.sim.truth().target_joints_rad,
         ))
     }
+}
+
+/// Quicker automatic motion and settling than the product's defaults (still reduced speed).
+pub fn fast_settings(c: &mut CellConfig) {
+    c.supervision.automatic_speed_scale = 0.5;
+    c.supervision.calibration_settle_s = 0.3;
+    c.supervision.averaging_s = 0.3;
 }
 
 /// What the scripted robot does next.
@@ -372,9 +385,13 @@ pub fn run_calibration(
 /// A cell with the fixture calibrated and accepted, then the payload mounted, calibrated,
 /// accepted and verified at rest: ready for guiding.
 pub fn calibrated_rig(payload_file: &str, standoff_m: f64, seed: u64) -> SimRig {
+    calibrate(SimRig::new(Some(payload_file), standoff_m, false, seed))
+}
+
+/// Calibrates fixture and payload of `rig` and verifies at rest (see [`calibrated_rig`]).
+pub fn calibrate(mut rig: SimRig) -> SimRig {
     use featherlift_cell::control::CalibrationStage;
     use featherlift_cell::sim::LoadSlot;
-    let mut rig = SimRig::new(Some(payload_file), standoff_m, false, seed);
     let payload = rig.config.payload.clone().expect("payload configured");
     rig.sim.unmount(LoadSlot::Payload);
     rig.run(5);
