@@ -6,7 +6,7 @@
 
 mod control_support;
 
-use control_support::{HOLDER, calibrated_rig, declare_inertia, tool_origin_in_payload};
+use control_support::{HOLDER, SimRig, calibrated_rig, declare_inertia, tool_origin_in_payload};
 use featherlift_cell::control::{CellCommand, CellMode, GuidingSubMode, RefusalCode, StopCause};
 use featherlift_cell::driver::RobotCommand;
 use featherlift_cell::sim::HandAction;
@@ -26,10 +26,16 @@ fn push(rig: &control_support::SimRig, force_in_base_n: Vector3<f64>, seconds: f
         .unwrap();
 }
 
+/// One calibrated cell for both scenarios (a calibration is the slow part of the suite).
 #[test]
-fn the_part_follows_the_push_at_the_s_curve_speed_and_stops_when_let_go() {
+fn guiding_on_the_simulated_cell() {
     let mut rig = calibrated_rig("onboard_unit_46kg.toml", 0.6, 5);
     declare_inertia(&mut rig);
+    the_part_follows_the_push_at_the_s_curve_speed_and_stops_when_let_go(&mut rig);
+    a_push_above_fmax_stops_at_once_and_latches_until_re_armed(&mut rig);
+}
+
+fn the_part_follows_the_push_at_the_s_curve_speed_and_stops_when_let_go(rig: &mut SimRig) {
     rig.send(CellCommand::AcquireEnable { holder_id: HOLDER })
         .unwrap();
     rig.send(CellCommand::StartGuiding {
@@ -39,7 +45,7 @@ fn the_part_follows_the_push_at_the_s_curve_speed_and_stops_when_let_go() {
     .unwrap();
     let start = rig.snapshot().base_from_tool.unwrap().translation.vector;
     let hand_n = 20.0;
-    push(&rig, Vector3::new(0.0, hand_n, 0.0), 10.0);
+    push(rig, Vector3::new(0.0, hand_n, 0.0), 10.0);
     let mut k = 0;
     rig.run_enabled(HOLDER, 1500, |s| {
         k += 1;
@@ -114,10 +120,7 @@ fn the_part_follows_the_push_at_the_s_curve_speed_and_stops_when_let_go() {
     assert!(matches!(rig.snapshot().mode, CellMode::HandGuiding { .. }));
 }
 
-#[test]
-fn a_push_above_fmax_stops_at_once_and_latches_until_re_armed() {
-    let mut rig = calibrated_rig("onboard_unit_46kg.toml", 0.6, 9);
-    declare_inertia(&mut rig);
+fn a_push_above_fmax_stops_at_once_and_latches_until_re_armed(rig: &mut SimRig) {
     rig.send(CellCommand::AcquireEnable { holder_id: HOLDER })
         .unwrap();
     rig.send(CellCommand::StartGuiding {
@@ -125,13 +128,13 @@ fn a_push_above_fmax_stops_at_once_and_latches_until_re_armed() {
         speed_scale: 1.0,
     })
     .unwrap();
-    push(&rig, Vector3::new(15.0, 0.0, 0.0), 10.0);
+    push(rig, Vector3::new(15.0, 0.0, 0.0), 10.0);
     rig.run_enabled(HOLDER, 250, |_| false);
     assert!(
         !rig.snapshot().commanded_twist_in_base.is_zero(),
         "moving before the spike"
     );
-    push(&rig, Vector3::new(45.0, 0.0, 0.0), 0.5);
+    push(rig, Vector3::new(45.0, 0.0, 0.0), 0.5);
     let cycles = rig.run_enabled(HOLDER, 50, |s| {
         matches!(s.mode, CellMode::ProtectiveStop { .. })
     });
