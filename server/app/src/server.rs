@@ -89,12 +89,15 @@ impl Running {
 
     /// Commands standstill (protective stop), stops serving, stops the cell thread.
     pub async fn shutdown(self) {
-        let _ = self.state.cell_command(CellCommand::ProtectiveStop).await;
-        let event = AuditEvent::system(
-            "system",
+        let stop = self.state.cell_command(CellCommand::ProtectiveStop).await;
+        let mut event = AuditEvent::system(
+            "stop",
             "shutdown",
-            "{\"cause\":\"shutdown: standstill commanded\"}".into(),
+            "{\"cause\":\"shutdown: standstill commanded first\"}".into(),
         );
+        if let Err(refusal) = &stop {
+            event.result = format!("refused:{}", refusal.code.as_str());
+        }
         let _ = self
             .state
             .store
