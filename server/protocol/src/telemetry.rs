@@ -9,7 +9,8 @@
 //! - The server sends text messages, each one JSON [`TelemetryFrame`]. It starts at
 //!   [`DEFAULT_RATE_HZ`]; the client changes the rate by sending a [`ClientMessage`]
 //!   (`{"rate_hz": 30}`, 1..=[`MAX_RATE_HZ`]). Anything else, or a message larger than
-//!   [`MAX_CLIENT_MESSAGE_BYTES`], closes the connection (1008 / 1009).
+//!   [`MAX_CLIENT_MESSAGE_BYTES`], or more than 10 messages in a second, closes the connection
+//!   (1008 / 1009).
 //! - Each client always gets the latest state: a slow client misses frames (gaps in
 //!   [`TelemetryFrame::frame`], the server's sample counter, and in
 //!   [`TelemetryFrame::robot_sequence`]), it never delays the control loop or the other clients.

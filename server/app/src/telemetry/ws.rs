@@ -1,6 +1,6 @@
 //! The telemetry WebSocket: authenticated at the upgrade (session cookie or bearer token),
 //! Origin checked against the server's own origin and `http.allowed_origins`, small client
-//! messages only, and latest-value delivery at the client's rate.
+//! messages only (at most 10 per second), and latest-value delivery at the client's rate.
 //!
 //! ```text
 //!   sampler ──watch (latest JSON text)──▶ per client: tick at its rate ─▶ send (timeout)
@@ -26,6 +26,8 @@ use std::sync::atomic::Ordering;
 use std::time::Duration;
 
 const SEND_TIMEOUT: Duration = Duration::from_secs(2);
+/// Most client messages per second; more closes the connection (1008).
+const MAX_CLIENT_MESSAGES_PER_S: u32 = 10;
 
 fn origin_allowed(state: &AppState, origin: &str, host: Option<&str>) -> bool {
     if state
@@ -105,6 +107,7 @@ async fn serve(state: AppState, socket: WebSocket, token: String) {
     let mut ticker = tokio::time::interval(Duration::from_secs_f64(1.0 / rate_hz));
     ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     let mut first = true;
+    let mut window = (std::time::Instant::now(), 0u32);
     loop {
         tokio::select! {
             _ = ticker.tick() => {
@@ -120,7 +123,17 @@ async fn serve(state: AppState, socket: WebSocket, token: String) {
                     _ => { state.metrics.clients_dropped.fetch_add(1, Ordering::Relaxed); break; }
                 }
             }
-            incoming = rx.next() => match incoming {
+            incoming = rx.next() => {
+                if window.0.elapsed() >= Duration::from_secs(1) {
+                    window = (std::time::Instant::now(), 0);
+                }
+                window.1 += 1;
+                if window.1 > MAX_CLIENT_MESSAGES_PER_S {
+                    close(&mut tx, 1008, "too many messages").await;
+                    state.metrics.clients_dropped.fetch_add(1, Ordering::Relaxed);
+                    break;
+                }
+                match incoming {
                 Some(Ok(Message::Text(text))) => match serde_json::from_str::<ClientMessage>(&text) {
                     Ok(m) if m.rate_hz.is_finite() && (1.0..=MAX_RATE_HZ).contains(&m.rate_hz) => {
                         rate_hz = m.rate_hz;
@@ -143,7 +156,7 @@ async fn serve(state: AppState, socket: WebSocket, token: String) {
                     state.metrics.clients_dropped.fetch_add(1, Ordering::Relaxed);
                     break;
                 }
-            },
+            }},
         }
     }
     state.metrics.clients.fetch_sub(1, Ordering::Relaxed);
