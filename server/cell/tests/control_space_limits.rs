@@ -185,3 +185,67 @@ fn a_calibration_pose_beyond_the_joint_limits_with_margin_is_refused() {
     );
     assert!(refusal.message.contains("pose 1"), "{}", refusal.message);
 }
+
+fn condition(rig: &ScriptedRig, q: &JointPositions) -> f64 {
+    let sv = rig.model.jacobian(q).singular_values();
+    sv.max() / sv.min()
+}
+
+#[test]
+fn near_the_wrist_singularity_the_arm_slows_down_then_holds() {
+    let mut rig = ScriptedRig::new(START, |c| {
+        c.space.singularity_slow_condition = 40.0;
+        c.space.singularity_hold_condition = 80.0;
+    });
+    run(&mut rig, 3);
+    send(
+        &mut rig,
+        CellCommand::SetLoads {
+            fixture: Some(1),
+            payload: None,
+        },
+    );
+    send(&mut rig, CellCommand::AcquireEnable { holder_id: 1 });
+    // A pose with the wrist almost stretched (A5 = 0.6 deg): reachable, but singular.
+    let mut goal = START;
+    goal[4] = 0.6f64.to_radians();
+    send(
+        &mut rig,
+        CellCommand::StartCalibration {
+            stage: CalibrationStage::Fixture,
+            poses: vec![goal, START, goal],
+        },
+    );
+    let commands = run(&mut rig, 6000);
+    let kappas: Vec<f64> = commands.iter().map(|q| condition(&rig, q)).collect();
+    assert!(
+        kappas.iter().all(|k| *k < 80.0),
+        "reached condition {}",
+        kappas.iter().cloned().fold(0.0, f64::max)
+    );
+    let last = commands.last().unwrap();
+    assert!(
+        last[4] > goal[4] + 1e-3,
+        "went all the way into the singularity"
+    );
+    assert!(
+        kappas.last().unwrap() > &40.0,
+        "held before the slow-down zone: {}",
+        kappas.last().unwrap()
+    );
+    // The step size shrank in the slow-down zone.
+    let step = |i: usize| (commands[i + 1][4] - commands[i][4]).abs();
+    let fast = (0..commands.len() - 1)
+        .filter(|&i| kappas[i] < 20.0)
+        .map(step)
+        .fold(0.0, f64::max);
+    let near: Vec<usize> = (0..commands.len() - 1)
+        .filter(|&i| kappas[i] > 70.0 && step(i) > 0.0)
+        .collect();
+    assert!(!near.is_empty(), "never moved close to the hold threshold");
+    let slow = near.iter().map(|&i| step(i)).fold(0.0, f64::max);
+    assert!(
+        slow < 0.5 * fast,
+        "A5 steps: {fast} outside, {slow} near the singularity"
+    );
+}
