@@ -16,6 +16,7 @@ pub mod cell_loop;
 mod commands;
 pub mod config;
 mod controller;
+mod estimation;
 mod fitting;
 mod motion;
 pub mod refusal;

@@ -1,0 +1,129 @@
+//! The wrench side of a cycle: the external wrench in the tool frame from the newest fresh
+//! sample and the calibrated model (gravity and offset removed, the inertial wrench of the
+//! commanded motion added back), its low-pass filter, and the Fmax/Mmax stop limits.
+//!
+//! ```text
+//!  newest fresh sample ─▶ − (offset + load gravity at this pose) + inertial term ─▶ tool frame
+//!     ─▶ force limits (latch) ─▶ low-pass ─▶ (guiding) dead band ─▶ follow law
+//! ```
+
+use super::controller::{Controller, Mode};
+use super::snapshot::StopCause;
+use featherlift_core::{Twist, Wrench};
+use nalgebra::Isometry3;
+
+/// The commanded twist and acceleration of the last cycles (fixed ring, newest last).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub(crate) struct MotionHistory {
+    entries: [(Twist, Twist); MOTION_HISTORY],
+    next: usize,
+}
+
+/// Cycles of commanded motion kept for the inertial compensation's delay.
+pub(crate) const MOTION_HISTORY: usize = 16;
+
+impl MotionHistory {
+    pub(crate) fn push(&mut self, twist: Twist, accel: Twist) {
+        self.entries[self.next] = (twist, accel);
+        self.next = (self.next + 1) % MOTION_HISTORY;
+    }
+
+    /// The entry pushed `delay` cycles before the newest (0: the newest).
+    pub(crate) fn delayed(&self, delay: usize) -> (Twist, Twist) {
+        let back = delay.min(MOTION_HISTORY - 1) + 1;
+        self.entries[(self.next + MOTION_HISTORY - back) % MOTION_HISTORY]
+    }
+}
+
+impl Controller {
+    pub(crate) fn estimate_wrench(&mut self) {
+        let fresh = self.sensor.newest.filter(|_| self.sensor_fresh);
+        self.estimates.raw_in_sensor = self.sensor.newest.map(|s| s.wrench_in_sensor);
+        let (Some(sample), Some(tool), Some(model)) = (
+            fresh,
+            self.measured_tool,
+            self.book.model(&self.down_in_base, &self.sensor_from_tool),
+        ) else {
+            self.estimates.external_in_sensor = None;
+            self.estimates.external_in_tool = None;
+            self.estimates.filtered_in_tool = None;
+            self.lowpass.reset();
+            return;
+        };
+        let inertial = self.inertial_wrench_in_sensor(&model, &tool);
+        let external_in_sensor = featherlift_core::external::external_wrench_in_sensor(
+            &model,
+            &tool,
+            &sample.wrench_in_sensor,
+            &inertial,
+        );
+        let external_in_tool = external_in_sensor.transformed(&self.sensor_from_tool.inverse());
+        self.estimates.external_in_sensor = Some(external_in_sensor);
+        self.estimates.external_in_tool = Some(external_in_tool);
+        self.estimates.filtered_in_tool = self.lowpass.update(&external_in_tool, self.cycle_s).ok();
+    }
+
+    /// The wrench that accelerates the load with the commanded motion (so that a 100 kg part
+    /// does not push back on the hand): the calibrated mass at its centre of mass, plus the
+    /// rotational inertia the server declared for the mounted loads (none by default).
+    fn inertial_wrench_in_sensor(
+        &self,
+        model: &featherlift_core::CompensationModel,
+        tool: &Isometry3<f64>,
+    ) -> Wrench {
+        use featherlift_core::inertial::{Motion, RigidBodyInertia};
+        // The arm executes a command a few cycles after it leaves (servo lag, interpolation):
+        // compensate with the motion commanded that many cycles ago.
+        let (twist, accel) = self
+            .motion_history
+            .delayed(self.supervision.inertial_delay_cycles);
+        if twist.is_zero() && accel.is_zero() {
+            return Wrench::ZERO;
+        }
+        let base_from_sensor = model.base_from_sensor_rotation(tool);
+        let tool_to_sensor_in_base =
+            tool.rotation * self.sensor_from_tool.inverse().translation.vector;
+        let motion = Motion::from_base(
+            &base_from_sensor,
+            &tool_to_sensor_in_base,
+            &accel.linear,
+            &twist.angular,
+            &accel.angular,
+        );
+        let body = RigidBodyInertia {
+            mass_kg: model.load.mass_kg,
+            com_in_sensor: model.load.com_in_sensor,
+            inertia_at_com_in_sensor: self.load_inertia_at_com_in_sensor,
+        };
+        let d = body.inertial_wrench_in_sensor(&motion)
+            * self.supervision.inertial_compensation_fraction;
+        if d.is_finite() { d } else { Wrench::ZERO }
+    }
+
+    pub(crate) fn check_force_limits(&mut self) {
+        let guarded = matches!(
+            self.mode,
+            Mode::Idle | Mode::Guiding { .. } | Mode::Verifying(_)
+        );
+        let Some(external) = self
+            .estimates
+            .external_in_tool
+            .filter(|_| guarded && self.book.valid_for_mounted())
+        else {
+            return;
+        };
+        let force_n = external.force.norm();
+        let torque_nm = external.torque.norm();
+        if force_n > self.thresholds.force_max_n {
+            self.latch(StopCause::ForceLimit {
+                force_n,
+                limit_n: self.thresholds.force_max_n,
+            });
+        } else if torque_nm > self.thresholds.torque_max_nm {
+            self.latch(StopCause::TorqueLimit {
+                torque_nm,
+                limit_nm: self.thresholds.torque_max_nm,
+            });
+        }
+    }
+}
