@@ -41,11 +41,13 @@ ensure_wasm_opt() {
 }
 
 ensure_chromium() {
-  if ! command -v chromium >/dev/null 2>&1 || ! command -v chromedriver >/dev/null 2>&1; then
-    log "installing Debian's chromium and chromium-driver (browser tests)"
+  # A CJK font too: the HMI switches to zh-CN, and screenshots must show the characters.
+  if ! command -v chromium >/dev/null 2>&1 || ! command -v chromedriver >/dev/null 2>&1 \
+      || ! fc-list 2>/dev/null | grep -qi 'wenquanyi\|noto sans cjk'; then
+    log "installing Debian's chromium, chromium-driver and a CJK font (browser tests)"
     local sudo=""; [ "$(id -u)" = 0 ] || sudo="sudo"
     $sudo apt-get update -q >/dev/null
-    DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -q chromium chromium-driver >/dev/null
+    DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -q chromium chromium-driver fonts-wqy-microhei >/dev/null
   fi
 }
 

@@ -81,6 +81,24 @@ impl OrbitCamera {
         let dir = forward + right * (ndc_x * half_h * aspect) + up * (ndc_y * half_h);
         (eye, dir.normalize())
     }
+
+    /// Where `point` appears in the view, in normalised device coordinates (x right, y up),
+    /// or `None` when it is behind the camera.
+    pub fn project(&self, point: &Point3<f64>, aspect: f64) -> Option<(f64, f64)> {
+        let eye = self.eye();
+        let forward = (self.target - eye).normalize();
+        let (right, up) = self.screen_axes();
+        let v = point - eye;
+        let depth = v.dot(&forward);
+        if depth <= 1e-9 {
+            return None;
+        }
+        let half_h = (FOV_Y_RAD / 2.0).tan();
+        Some((
+            v.dot(&right) / (depth * half_h * aspect),
+            v.dot(&up) / (depth * half_h),
+        ))
+    }
 }
 
 /// The distance along the ray to a box (pose of its centre, half extents), if the ray hits it
@@ -159,6 +177,18 @@ mod tests {
         assert!(r.dot(&u).abs() < 1e-12);
         assert!(r.z.abs() < 1e-12);
         assert!(u.z > 0.0);
+    }
+
+    #[test]
+    fn projection_inverts_the_ray() {
+        let cam = OrbitCamera::default();
+        for (x, y) in [(0.3, -0.2), (-0.9, 0.7), (0.0, 0.0)] {
+            let (o, d) = cam.ray(x, y, 1.5);
+            let (px, py) = cam.project(&(o + d * 3.7), 1.5).unwrap();
+            assert!((px - x).abs() < 1e-9 && (py - y).abs() < 1e-9);
+        }
+        let behind = cam.eye() + (cam.eye() - cam.target);
+        assert!(cam.project(&behind, 1.5).is_none());
     }
 
     #[test]

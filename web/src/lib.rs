@@ -17,6 +17,7 @@ pub mod i18n;
 pub mod plot;
 pub mod scene;
 pub mod shapes;
+pub mod telemetry_scene;
 pub mod view;
 
 #[cfg(target_arch = "wasm32")]

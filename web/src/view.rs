@@ -9,6 +9,8 @@
 use crate::format::{Unit, quantity};
 use crate::i18n::{Lang, T, tr, tr_args};
 use featherlift_protocol::WireWrench;
+use featherlift_protocol::calibration::Stage;
+use featherlift_protocol::loads::MountedLoads;
 use featherlift_protocol::telemetry::{Mode, TelemetryFrame, UnloadPhase};
 
 /// One precondition line of a card.
@@ -138,17 +140,41 @@ fn links_pre(lang: Lang, frame: &TelemetryFrame) -> Precondition {
     }
 }
 
-/// Calibration: lease, no latch, fresh links.
+/// The stage the declared loads call for: nothing → offset, the fixture alone → fixture, a
+/// part (with or without the fixture) → payload.
+pub fn stage_for(mounted: &MountedLoads) -> Stage {
+    match (mounted.fixture, mounted.payload) {
+        (_, Some(_)) => Stage::Payload,
+        (Some(_), None) => Stage::Fixture,
+        (None, None) => Stage::Offset,
+    }
+}
+
+/// Calibration: lease, no latch, fresh links, and for a part on a fixture an accepted fixture fit.
 pub fn calibration_preconditions(
     lang: Lang,
     frame: &TelemetryFrame,
     me: &Me<'_>,
 ) -> Vec<Precondition> {
-    vec![
+    let mut pre = vec![
         lease_pre(lang, frame, me),
         latch_pre(lang, frame),
         links_pre(lang, frame),
-    ]
+    ];
+    let m = &frame.mounted;
+    if m.fixture.is_some() && m.payload.is_some() {
+        let met = frame.fixture_calibration.as_ref().is_some_and(|f| f.valid);
+        pre.push(Precondition {
+            label: tr(lang, T::PreFixtureFirst).to_string(),
+            met,
+            why: if met {
+                String::new()
+            } else {
+                tr(lang, T::PreFixtureFirstWhy).to_string()
+            },
+        });
+    }
+    pre
 }
 
 /// Hand guiding: calibration valid for the mounted loads, residual at rest below Fmin, lease,

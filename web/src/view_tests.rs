@@ -32,7 +32,9 @@ fn frame() -> TelemetryFrame {
         },
         lease_holder: None,
         calibration_progress: None,
-        active_calibration: None,
+        offset_calibration: None,
+        fixture_calibration: None,
+        payload_calibration: None,
         pending_calibration: None,
         calibration_failure: None,
         mounted: MountedLoads::default(),
@@ -175,4 +177,38 @@ fn magnitudes_reject_non_finite() {
     assert_eq!(force_magnitude(Some(&w)), None);
     assert_eq!(torque_magnitude(Some(&w)), Some(5.0));
     assert_eq!(force_magnitude(None), None);
+}
+
+#[test]
+fn the_declared_loads_pick_the_stage_and_a_fixture_must_come_first() {
+    assert_eq!(
+        stage_for(&MountedLoads {
+            fixture: None,
+            payload: None
+        }),
+        Stage::Offset
+    );
+    assert_eq!(
+        stage_for(&MountedLoads {
+            fixture: Some(1),
+            payload: None
+        }),
+        Stage::Fixture
+    );
+    assert_eq!(
+        stage_for(&MountedLoads {
+            fixture: None,
+            payload: Some(2)
+        }),
+        Stage::Payload
+    );
+    let mut f = frame();
+    f.mounted = MountedLoads {
+        fixture: Some(1),
+        payload: Some(2),
+    };
+    let pre = calibration_preconditions(Lang::En, &f, &ME);
+    assert!(!pre.last().unwrap().met);
+    f.mounted.fixture = None;
+    assert_eq!(calibration_preconditions(Lang::En, &f, &ME).len(), 3);
 }

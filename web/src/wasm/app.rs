@@ -1,23 +1,94 @@
 //! The HMI's state and its per-frame update.
 //!
-//! Data flow: the session (telemetry socket, REST answers) writes into [`App`]; once per
-//! animation frame [`App::frame`] reads it, updates the DOM text, rebuilds the scene model,
-//! draws the 3D view and (at most 30 times a second) the charts, and lets the hold-to-run
-//! controls send their heartbeats.
+//! Data flow: the session (telemetry socket, REST answers, see [`super::session`]) writes into
+//! [`App::cell`]; [`App::apply_frame`] folds each telemetry frame into the chart envelopes, the
+//! event log and the scene input. Once per animation frame [`App::frame`] draws the 3D view, and
+//! at most 30 times a second the charts and the panels ([`super::panels`]).
 
-use super::{charts, dom, render::Renderer};
+use super::{charts, dom, panels, render::Renderer};
 use crate::camera::OrbitCamera;
 use crate::hold::HoldToRun;
 use crate::i18n::{Lang, T, tr, tr_args};
 use crate::plot::Envelope;
-use crate::scene::{self, SceneInput};
-use std::cell::RefCell;
-use std::rc::Rc;
+use crate::scene::{self, SceneInput, Thresholds};
+use featherlift_core::kinematics::model::RobotModel;
+use featherlift_protocol::auth::SessionInfo;
+use featherlift_protocol::calibration::CalibrationResult;
+use featherlift_protocol::loads::LoadList;
+use featherlift_protocol::settings::Settings;
+use featherlift_protocol::telemetry::{Mode, TelemetryFrame};
+use nalgebra::{Isometry3, Vector3};
+use std::collections::VecDeque;
 use wasm_bindgen::JsCast;
 use wasm_bindgen::prelude::*;
 
 /// Seconds of wrench history on the chart.
 pub const WRENCH_WINDOW_S: f64 = 10.0;
+/// Events kept for the events card.
+const EVENTS_KEPT: usize = 40;
+
+/// The telemetry link.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Link {
+    /// Opening.
+    Connecting,
+    /// Frames arrive.
+    Up,
+    /// Closed; retrying.
+    Lost,
+}
+
+/// What the server has told this page.
+pub struct Cell {
+    /// The signed-in session.
+    pub session: Option<SessionInfo>,
+    /// The cell is simulated (the virtual hand exists).
+    pub simulated: bool,
+    /// The robot model, to draw the arm.
+    pub robot: Option<RobotModel>,
+    /// The force-following settings.
+    pub settings: Option<Settings>,
+    /// The loads library and what is mounted.
+    pub loads: Option<LoadList>,
+    /// The newest telemetry frame.
+    pub frame: Option<TelemetryFrame>,
+    /// The telemetry link.
+    pub link: Link,
+    /// The telemetry socket.
+    pub socket: Option<web_sys::WebSocket>,
+    /// This page holds the control lease.
+    pub holds_lease: bool,
+    /// A heartbeat request is on its way.
+    pub heartbeat_in_flight: bool,
+    /// Recent events, newest first.
+    pub events: VecDeque<String>,
+    /// Status line per card (refusals shown in place).
+    pub status: Vec<(&'static str, String)>,
+    /// The pending calibration's full result (residuals per pose).
+    pub cal_result: Option<CalibrationResult>,
+    /// Set when a pending fit appeared and its result must be fetched.
+    pub need_result: bool,
+    /// Live residual |F| during verification, N.
+    pub residual: Envelope<1>,
+    /// Support force: target and measured, N.
+    pub support: Envelope<2>,
+    /// Where the satellite structure is drawn (fixed once the first pose with a part arrives).
+    pub structure: Option<(Isometry3<f64>, Vector3<f64>)>,
+    /// The virtual hand's push now, base frame, N.
+    pub hand_force_in_base: Option<Vector3<f64>>,
+    /// The virtual hand's push being sent.
+    pub hand: Option<super::hand::Push>,
+    /// When the last push was sent, ms.
+    pub hand_sent_ms: f64,
+    /// Guiding sub-mode chosen: free, translation, rotation, axis_locks, insertion.
+    pub guide_mode: String,
+    /// Axis locks chosen (x, y, z, rx, ry, rz).
+    pub guide_locks: [bool; 6],
+    /// Insertion axis chosen (0, 1, 2 = tool X, Y, Z).
+    pub guide_axis: usize,
+    /// Speed scale chosen, 0.1..=1.
+    pub guide_speed: f64,
+}
 
 /// Everything the page shows.
 pub struct App {
@@ -31,6 +102,8 @@ pub struct App {
     pub scene: SceneInput,
     /// The six wrench channels over the sliding window.
     pub wrench: Envelope<6>,
+    /// The server's side of things.
+    pub cell: Cell,
     /// The card on screen.
     pub card: &'static str,
     /// Hold-to-run of the calibration poses.
@@ -41,17 +114,8 @@ pub struct App {
     pub frames: u64,
     /// performance.now() at the end of the first drawn 3D frame.
     pub first_frame_ms: Option<f64>,
-    last_chart_ms: f64,
+    last_panel_ms: f64,
     fps_window: (f64, u64),
-}
-
-impl std::fmt::Debug for App {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("App")
-            .field("lang", &self.lang)
-            .field("frames", &self.frames)
-            .finish_non_exhaustive()
-    }
 }
 
 impl App {
@@ -77,12 +141,38 @@ impl App {
             camera: OrbitCamera::default(),
             scene: SceneInput::default(),
             wrench: Envelope::new(WRENCH_WINDOW_S, 600),
+            cell: Cell {
+                session: None,
+                simulated: false,
+                robot: None,
+                settings: None,
+                loads: None,
+                frame: None,
+                link: Link::Connecting,
+                socket: None,
+                holds_lease: false,
+                heartbeat_in_flight: false,
+                events: VecDeque::new(),
+                status: Vec::new(),
+                cal_result: None,
+                need_result: false,
+                residual: Envelope::new(20.0, 200),
+                support: Envelope::new(60.0, 300),
+                structure: None,
+                hand_force_in_base: None,
+                hand: None,
+                hand_sent_ms: f64::NEG_INFINITY,
+                guide_mode: "free".into(),
+                guide_locks: [false; 6],
+                guide_axis: 2,
+                guide_speed: 0.5,
+            },
             card: "cal",
             cal_hold: HoldToRun::new(100.0),
             guide_hold: HoldToRun::new(100.0),
             frames: 0,
             first_frame_ms: None,
-            last_chart_ms: f64::NEG_INFINITY,
+            last_panel_ms: f64::NEG_INFINITY,
             fps_window: (0.0, 0),
         };
         app.relabel();
@@ -117,6 +207,7 @@ impl App {
             let _ = storage.set_item("featherlift.lang", lang.tag());
         }
         self.relabel();
+        self.last_panel_ms = f64::NEG_INFINITY;
     }
 
     /// Shows the card `name` (cal, guide, unload, settings, events).
@@ -133,17 +224,165 @@ impl App {
         }
     }
 
+    /// New settings from the server: thresholds for the scene, bands for the charts.
+    pub fn set_settings(&mut self, s: Settings) {
+        self.scene.thresholds = Thresholds {
+            fmin_n: s.force_min_n,
+            fmax_n: s.force_max_n,
+            mmin_nm: s.torque_min_nm,
+            mmax_nm: s.torque_max_nm,
+        };
+        self.cell.settings = Some(s);
+        panels::settings_form(self);
+    }
+
+    /// Adds a line to the events card.
+    pub fn log_event(&mut self, text: &str) {
+        let stamp = js_sys::Date::new_0()
+            .to_locale_time_string("en-GB")
+            .as_string()
+            .unwrap_or_default();
+        self.cell
+            .events
+            .push_front(format!("{stamp}\u{2002}{text}"));
+        self.cell.events.truncate(EVENTS_KEPT);
+    }
+
+    /// Shows a refusal on `card`'s status line and in the events.
+    pub fn refused(&mut self, card: &'static str, e: &super::api::ApiError) {
+        let text = tr_args(self.lang, T::Refused, &[&e.message]);
+        self.log_event(&text);
+        self.card_status(card, &text);
+    }
+
+    /// Sets `card`'s status line.
+    pub fn card_status(&mut self, card: &'static str, text: &str) {
+        self.cell.status.retain(|(c, _)| *c != card);
+        if !text.is_empty() {
+            self.cell.status.push((card, text.to_string()));
+        }
+    }
+
+    /// The status line of `card`.
+    pub fn status_of(&self, card: &str) -> &str {
+        self.cell
+            .status
+            .iter()
+            .find(|(c, _)| *c == card)
+            .map(|(_, t)| t.as_str())
+            .unwrap_or("")
+    }
+
+    /// True while a hold-to-run control is held.
+    pub fn enabling(&self) -> bool {
+        self.cal_hold.is_held() || self.guide_hold.is_held()
+    }
+
+    /// Releases every hold (link lost, focus lost, stop).
+    pub fn cancel_holds(&mut self) {
+        self.cal_hold.cancel();
+        self.guide_hold.cancel();
+        for id in ["cal-hold", "guide-hold"] {
+            if let Some(b) = dom::by_id(id) {
+                dom::set_class(&b, "held", false);
+            }
+        }
+    }
+
+    /// Folds one telemetry frame into the charts, the events and the scene.
+    pub fn apply_frame(&mut self, frame: TelemetryFrame) {
+        self.cell.link = Link::Up;
+        let t_s = frame.server_time_unix_ms as f64 / 1e3;
+        if let Some(w) = &frame.external_wrench_in_tool {
+            let [fx, fy, fz] = w.force_n;
+            let [mx, my, mz] = w.torque_nm;
+            self.wrench.push(t_s, [fx, fy, fz, mx, my, mz]);
+        }
+        if matches!(frame.mode, Mode::Verifying | Mode::HandGuiding { .. })
+            && let Some(r) = crate::view::force_magnitude(frame.external_wrench_in_tool.as_ref())
+        {
+            self.cell.residual.push(t_s, [r]);
+        }
+        if let Some(u) = &frame.unload {
+            // A missing measurement is a gap in the chart, never a made-up value.
+            if let Some(measured) = u.measured_support_n {
+                self.cell.support.push(t_s, [u.target_support_n, measured]);
+            }
+        }
+        self.note_changes(&frame);
+        if frame.pending_calibration.is_some()
+            && self
+                .cell
+                .cal_result
+                .as_ref()
+                .is_none_or(|r| r.decision != featherlift_protocol::calibration::Decision::Pending)
+        {
+            self.cell.need_result = true;
+        }
+        if frame.pending_calibration.is_none() {
+            self.cell.cal_result = None;
+        }
+        let me = self.cell.session.as_ref().map(|s| s.username.as_str());
+        if self.cell.holds_lease && frame.lease_holder.as_deref() != me {
+            self.cell.holds_lease = false;
+            super::api::set_lease_id(None);
+            self.cancel_holds();
+        }
+        let payload_mass = frame.mounted.payload.and_then(|id| {
+            self.cell
+                .loads
+                .as_ref()?
+                .loads
+                .iter()
+                .find(|l| l.id == id)
+                .map(|l| l.spec.mass_kg)
+        });
+        crate::telemetry_scene::update(
+            &mut self.scene,
+            &frame,
+            self.cell.robot.as_ref(),
+            payload_mass,
+            &mut self.cell.structure,
+        );
+        self.cell.frame = Some(frame);
+    }
+
+    fn note_changes(&mut self, frame: &TelemetryFrame) {
+        let (old_mode, old_holder) = match &self.cell.frame {
+            Some(f) => (Some(crate::view::mode_key(&f.mode)), f.lease_holder.clone()),
+            None => (None, None),
+        };
+        let mode = crate::view::mode_key(&frame.mode);
+        if old_mode != Some(mode) {
+            let mut text = tr(self.lang, mode).to_string();
+            if let Some(cause) =
+                crate::view::stop_cause(frame).filter(|_| crate::view::latched(frame))
+            {
+                text = format!("{text}: {cause}");
+            }
+            self.log_event(&text);
+        }
+        if old_holder != frame.lease_holder {
+            let who = frame
+                .lease_holder
+                .clone()
+                .unwrap_or_else(|| tr(self.lang, T::LeaseFree).to_string());
+            self.log_event(&format!("{}: {who}", tr(self.lang, T::Lease)));
+        }
+    }
+
     /// One animation frame.
     pub fn frame(&mut self, now_ms: f64) {
         self.draw_scene(now_ms);
-        if now_ms - self.last_chart_ms >= 33.0 {
-            self.last_chart_ms = now_ms;
+        if now_ms - self.last_panel_ms >= 33.0 {
+            self.last_panel_ms = now_ms;
             let th = self.scene.thresholds;
             charts::wrench(
                 &self.wrench,
                 (th.fmin_n, th.fmax_n),
                 (th.mmin_nm, th.mmax_nm),
             );
+            panels::update(self);
         }
     }
 
@@ -151,6 +390,7 @@ impl App {
         let Some(renderer) = self.renderer.as_mut() else {
             return;
         };
+        self.scene.hand_force_in_base = self.cell.hand_force_in_base;
         let shapes = scene::build(&self.scene);
         renderer.draw(&shapes, &self.camera);
         self.frames += 1;
@@ -165,6 +405,7 @@ impl App {
                 &format!("featherlift: first 3D frame at {t:.0} ms, {drawn} pixels drawn").into(),
             );
         }
+        self.publish_part_position();
         let (t0, n0) = self.fps_window;
         if now_ms - t0 >= 1000.0 {
             let fps = (self.frames - n0) as f64 * 1000.0 / (now_ms - t0);
@@ -177,9 +418,47 @@ impl App {
     }
 }
 
+impl App {
+    /// Writes where the part's centre is on the canvas (CSS px from its centre) into the
+    /// canvas's `data-part-x/y`, for tests and tooling that must point at the part.
+    fn publish_part_position(&self) {
+        let Some(canvas) = dom::by_id("scene") else {
+            return;
+        };
+        let (w, h) = (
+            f64::from(canvas.client_width()),
+            f64::from(canvas.client_height()),
+        );
+        let centre = match (self.scene.base_from_tool, self.scene.part) {
+            (Some(tool), Some(part)) => {
+                Some(tool * nalgebra::Point3::from(part.tool_from_box.translation.vector))
+            }
+            _ => None,
+        };
+        let Some((x, y)) = centre.and_then(|c| self.camera.project(&c, w / h.max(1.0))) else {
+            return;
+        };
+        let ds = canvas.dataset();
+        let _ = ds.set("partX", &format!("{:.0}", x * w / 2.0));
+        let _ = ds.set("partY", &format!("{:.0}", -y * h / 2.0));
+    }
+}
+
 fn stored_lang() -> Option<Lang> {
     let storage = web_sys::window()?.local_storage().ok()??;
     Lang::from_tag(&storage.get_item("featherlift.lang").ok()??)
+}
+
+/// Shows `text` across the top while `on`, hides it (only if it shows `text`) otherwise.
+pub fn notice_if(on: bool, text: &str) {
+    let shown = dom::by_id("notice")
+        .and_then(|n| n.text_content())
+        .unwrap_or_default();
+    if on {
+        notice(text);
+    } else if shown == text {
+        notice("");
+    }
 }
 
 /// Shows a message across the top of the page (errors in red).
@@ -188,13 +467,17 @@ pub fn notice(text: &str) {
     dom::show("notice", !text.is_empty());
 }
 
-/// Runs [`App::frame`] on every animation frame, for the life of the page.
-pub fn run_frames(app: Rc<RefCell<App>>) {
+/// Runs [`App::frame`] on every animation frame, for the life of the page, and the lease
+/// heartbeat every 100 ms.
+pub fn run_frames(app: super::session::AppRc) {
     type FrameFn = Closure<dyn FnMut(f64)>;
-    let slot: Rc<RefCell<Option<FrameFn>>> = Rc::new(RefCell::new(None));
+    let slot: std::rc::Rc<std::cell::RefCell<Option<FrameFn>>> =
+        std::rc::Rc::new(std::cell::RefCell::new(None));
     let next = slot.clone();
+    let a = app.clone();
     *slot.borrow_mut() = Some(Closure::new(move |now_ms: f64| {
-        app.borrow_mut().frame(now_ms);
+        a.borrow_mut().frame(now_ms);
+        super::commands::after_frame(&a, now_ms);
         if let (Some(window), Some(cb)) = (web_sys::window(), next.borrow().as_ref()) {
             let _ = window.request_animation_frame(cb.as_ref().unchecked_ref());
         }
@@ -202,4 +485,12 @@ pub fn run_frames(app: Rc<RefCell<App>>) {
     if let (Some(window), Some(cb)) = (web_sys::window(), slot.borrow().as_ref()) {
         let _ = window.request_animation_frame(cb.as_ref().unchecked_ref());
     }
+    let beat = Closure::<dyn FnMut()>::new(move || super::session::heartbeat(&app));
+    if let Some(window) = web_sys::window() {
+        let _ = window.set_interval_with_callback_and_timeout_and_arguments_0(
+            beat.as_ref().unchecked_ref(),
+            100,
+        );
+    }
+    beat.forget();
 }

@@ -1,10 +1,9 @@
-//! Wiring of the page's controls that need no server: language, card tabs, the orbit camera.
+//! Wiring of the page's controls that need no server: language and card tabs.
 
 use super::app::App;
 use super::dom;
 use std::cell::RefCell;
 use std::rc::Rc;
-use web_sys::{PointerEvent, WheelEvent};
 
 /// Attaches every listener once at start.
 pub fn wire(app: &Rc<RefCell<App>>) {
@@ -30,38 +29,4 @@ pub fn wire(app: &Rc<RefCell<App>>) {
             app.show_card(name);
         });
     }
-    wire_camera(app);
-}
-
-fn wire_camera(app: &Rc<RefCell<App>>) {
-    let Some(canvas) = dom::by_id("scene") else {
-        return;
-    };
-    let drag: Rc<RefCell<Option<(f64, f64)>>> = Rc::new(RefCell::new(None));
-    let d = drag.clone();
-    let c = canvas.clone();
-    dom::listen(&canvas, "pointerdown", move |e: PointerEvent| {
-        let _ = c.set_pointer_capture(e.pointer_id());
-        *d.borrow_mut() = Some((f64::from(e.client_x()), f64::from(e.client_y())));
-    });
-    let (d, a) = (drag.clone(), app.clone());
-    dom::listen(&canvas, "pointermove", move |e: PointerEvent| {
-        let mut last = d.borrow_mut();
-        if let Some((x0, y0)) = *last {
-            let (x, y) = (f64::from(e.client_x()), f64::from(e.client_y()));
-            a.borrow_mut().camera.orbit(x - x0, y - y0);
-            *last = Some((x, y));
-        }
-    });
-    for ev in ["pointerup", "pointercancel"] {
-        let d = drag.clone();
-        dom::listen(&canvas, ev, move |_: PointerEvent| {
-            *d.borrow_mut() = None;
-        });
-    }
-    let a = app.clone();
-    dom::listen(&canvas, "wheel", move |e: WheelEvent| {
-        e.prevent_default();
-        a.borrow_mut().camera.zoom(e.delta_y());
-    });
 }

@@ -45,19 +45,19 @@ pub fn set_el_text(el: &Element, text: &str) {
 
 /// Replaces the inner HTML of `#id` if it changed.
 pub fn set_html(id: &str, html: &str) {
-    if let Some(el) = by_id(id) {
-        if el.inner_html() != html {
-            el.set_inner_html(html);
-        }
+    if let Some(el) = by_id(id)
+        && el.inner_html() != html
+    {
+        el.set_inner_html(html);
     }
 }
 
 /// Shows or hides `#id`.
 pub fn show(id: &str, visible: bool) {
-    if let Some(el) = by_id(id) {
-        if el.hidden() == visible {
-            el.set_hidden(!visible);
-        }
+    if let Some(el) = by_id(id)
+        && el.hidden() == visible
+    {
+        el.set_hidden(!visible);
     }
 }
 
@@ -75,23 +75,23 @@ pub fn set_class(el: &Element, class: &str, on: bool) {
 
 /// Sets `data-<key>` on `<body>` (the CSS switches whole groups of controls on it).
 pub fn set_body_data(key: &str, value: &str) {
-    if let Some(body) = document().body() {
-        if body.dataset().get(key).as_deref() != Some(value) {
-            let _ = body.dataset().set(key, value);
-        }
+    if let Some(body) = document().body()
+        && body.dataset().get(key).as_deref() != Some(value)
+    {
+        let _ = body.dataset().set(key, value);
     }
 }
 
 /// Enables or disables the button `#id`.
 pub fn set_enabled(id: &str, enabled: bool) {
-    if let Some(el) = by_id(id) {
-        if el.has_attribute("disabled") == enabled {
-            let _ = if enabled {
-                el.remove_attribute("disabled")
-            } else {
-                el.set_attribute("disabled", "")
-            };
-        }
+    if let Some(el) = by_id(id)
+        && el.has_attribute("disabled") == enabled
+    {
+        let _ = if enabled {
+            el.remove_attribute("disabled")
+        } else {
+            el.set_attribute("disabled", "")
+        };
     }
 }
 

@@ -6,11 +6,16 @@
 //! charts, and sends hold-to-run heartbeats. The session (sign-in, telemetry socket, commands)
 //! lives in [`session`].
 
+mod api;
 mod app;
 mod charts;
+mod commands;
 mod controls;
 mod dom;
+mod hand;
+mod panels;
 mod render;
+mod session;
 
 use std::cell::RefCell;
 use std::rc::Rc;
@@ -22,6 +27,8 @@ pub fn start() -> Result<(), JsValue> {
     console_error_panic_hook::set_once();
     let app = Rc::new(RefCell::new(app::App::new()?));
     controls::wire(&app);
+    commands::wire(&app);
+    session::boot(&app);
     app::run_frames(app);
     Ok(())
 }

@@ -69,6 +69,8 @@ impl Renderer {
             .ok_or_else(|| JsValue::from_str("WebGL2 is not available in this browser"))?
             .dyn_into()?;
         let gl = three_d::context::Context::from_webgl2_context(gl);
+        // three-d takes its GL context in an Arc; in the browser there is only one thread.
+        #[allow(clippy::arc_with_non_send_sync)]
         let context = Context::from_gl_context(std::sync::Arc::new(gl))
             .map_err(|e| JsValue::from_str(&e.to_string()))?;
         let material = CpuMaterial {

@@ -1,0 +1,513 @@
+//! The command controls: protective stop, lease, sign-in, hold-to-run (buttons and space bar),
+//! calibration decisions, guiding options, re-arm, unload, settings, and the virtual hand.
+//!
+//! Nothing here commands the arm on a supervisor's page: the buttons are hidden by the page
+//! (`body[data-role=supervisor] .command`) and [`may_command`] refuses again before any request;
+//! the server refuses a third time. The protective stop is the one exception, for everyone.
+
+use super::api::{self, path};
+use super::app::App;
+use super::dom;
+use super::session::{self, AppRc};
+use crate::hold::{HoldAction, HoldSource};
+use featherlift_protocol::auth::Role;
+use featherlift_protocol::calibration::{CalibrationResult, CalibrationStart, Stage};
+use featherlift_protocol::loads::MountedLoads;
+use featherlift_protocol::motion::{GuidingStart, GuidingSubMode, UnloadStart, VirtualHand};
+use featherlift_protocol::settings::{LockFrameWire, Settings, WireAxisLocks};
+use featherlift_protocol::telemetry::Mode;
+use wasm_bindgen::JsCast;
+use wasm_bindgen_futures::spawn_local;
+use web_sys::{Event, HtmlInputElement, KeyboardEvent, PointerEvent};
+
+/// False on a supervisor's page, or with no session.
+pub fn may_command(app: &App) -> bool {
+    app.cell
+        .session
+        .as_ref()
+        .is_some_and(|s| s.role != Role::Supervisor)
+}
+
+/// Attaches every command listener once.
+pub fn wire(app: &AppRc) {
+    let a = app.clone();
+    // pointerdown, not click: the stop acts on touch, before the finger lifts.
+    dom::on("estop", "pointerdown", move |_: PointerEvent| {
+        session::protective_stop(&a)
+    });
+    let a = app.clone();
+    dom::on("estop", "keydown", move |e: KeyboardEvent| {
+        if e.key() == "Enter" || e.key() == " " {
+            session::protective_stop(&a);
+        }
+    });
+    let a = app.clone();
+    dom::on("lease-take", "click", move |_: Event| {
+        session::take_lease(&a)
+    });
+    let a = app.clone();
+    dom::on("lease-release", "click", move |_: Event| {
+        session::release_lease(&a)
+    });
+    let a = app.clone();
+    dom::on("signin-form", "submit", move |e: Event| {
+        e.prevent_default();
+        let user = input("signin-user").map(|i| i.value()).unwrap_or_default();
+        let pass = input("signin-pass").map(|i| i.value()).unwrap_or_default();
+        session::sign_in(&a, user, pass);
+    });
+    let a = app.clone();
+    dom::on("signout", "click", move |_: Event| session::sign_out(&a));
+    wire_holds(app);
+    wire_calibration(app);
+    wire_guiding(app);
+    wire_unload(app);
+    let a = app.clone();
+    dom::on("settings-save", "click", move |_: Event| save_settings(&a));
+    super::hand::wire(app);
+}
+
+/// The `<input>` with `id`.
+pub fn input(id: &str) -> Option<HtmlInputElement> {
+    dom::by_id(id)?.dyn_into().ok()
+}
+
+fn press(app: &AppRc, which: &'static str, source: HoldSource) {
+    let started = {
+        let mut a = app.borrow_mut();
+        if !may_command(&a) || !a.cell.holds_lease {
+            return;
+        }
+        let now = dom::now_ms();
+        let hold = if which == "cal" {
+            &mut a.cal_hold
+        } else {
+            &mut a.guide_hold
+        };
+        hold.press(source, now) == Some(HoldAction::Start)
+    };
+    if !started {
+        return;
+    }
+    if let Some(b) = dom::by_id(if which == "cal" {
+        "cal-hold"
+    } else {
+        "guide-hold"
+    }) {
+        dom::set_class(&b, "held", true);
+    }
+    let mode = app.borrow().cell.frame.as_ref().map(|f| f.mode.clone());
+    if which == "cal" {
+        let (stage, waiting) = {
+            let a = app.borrow();
+            let stage = a
+                .cell
+                .frame
+                .as_ref()
+                .map(|f| crate::view::stage_for(&f.mounted))
+                .unwrap_or(Stage::Offset);
+            (
+                stage,
+                a.cell
+                    .frame
+                    .as_ref()
+                    .is_some_and(|f| f.pending_calibration.is_some()),
+            )
+        };
+        if !matches!(mode, Some(Mode::Calibrating { .. })) && !waiting {
+            let pose_count = match stage {
+                Stage::Offset => None,
+                _ => input("cal-pose-count").and_then(|i| i.value().parse::<u32>().ok()),
+            };
+            let body = CalibrationStart { stage, pose_count };
+            session::run(app, "cal", async move {
+                api::command(path::CAL_START, &body).await
+            });
+        }
+    } else if !matches!(mode, Some(Mode::HandGuiding { .. })) {
+        start_guiding(app);
+    }
+    session::heartbeat(app);
+}
+
+fn release(app: &AppRc, which: &'static str, source: Option<HoldSource>) {
+    let stopped = {
+        let mut a = app.borrow_mut();
+        let hold = if which == "cal" {
+            &mut a.cal_hold
+        } else {
+            &mut a.guide_hold
+        };
+        match source {
+            Some(s) => hold.release(s),
+            None => hold.cancel(),
+        }
+        .is_some()
+    };
+    if stopped {
+        if let Some(b) = dom::by_id(if which == "cal" {
+            "cal-hold"
+        } else {
+            "guide-hold"
+        }) {
+            dom::set_class(&b, "held", false);
+        }
+        session::heartbeat(app);
+    }
+}
+
+fn wire_holds(app: &AppRc) {
+    for (id, which) in [("cal-hold", "cal"), ("guide-hold", "guide")] {
+        let Some(button) = dom::by_id(id) else {
+            continue;
+        };
+        let (a, b) = (app.clone(), button.clone());
+        dom::listen(&button, "pointerdown", move |e: PointerEvent| {
+            e.prevent_default();
+            let _ = b.set_pointer_capture(e.pointer_id());
+            press(&a, which, HoldSource::Pointer(e.pointer_id()));
+        });
+        for ev in ["pointerup", "pointercancel", "lostpointercapture"] {
+            let a = app.clone();
+            dom::listen(&button, ev, move |e: PointerEvent| {
+                release(&a, which, Some(HoldSource::Pointer(e.pointer_id())))
+            });
+        }
+        dom::listen(&button, "contextmenu", |e: Event| e.prevent_default());
+    }
+    let Some(window) = web_sys::window() else {
+        return;
+    };
+    let a = app.clone();
+    dom::listen(&window, "keydown", move |e: KeyboardEvent| {
+        if e.code() != "Space" || e.repeat() || typing(&e) {
+            return;
+        }
+        e.prevent_default();
+        let card = a.borrow().card;
+        let which = if card == "cal" {
+            "cal"
+        } else if card == "guide" {
+            "guide"
+        } else {
+            return;
+        };
+        press(&a, which, HoldSource::SpaceBar);
+    });
+    let a = app.clone();
+    dom::listen(&window, "keyup", move |e: KeyboardEvent| {
+        if e.code() == "Space" {
+            release(&a, "cal", Some(HoldSource::SpaceBar));
+            release(&a, "guide", Some(HoldSource::SpaceBar));
+        }
+    });
+    for ev in ["blur", "pagehide"] {
+        let a = app.clone();
+        dom::listen(&window, ev, move |_: Event| {
+            release(&a, "cal", None);
+            release(&a, "guide", None);
+        });
+    }
+    let a = app.clone();
+    dom::listen(&dom::document(), "visibilitychange", move |_: Event| {
+        if dom::document().hidden() {
+            release(&a, "cal", None);
+            release(&a, "guide", None);
+        }
+    });
+}
+
+fn typing(e: &KeyboardEvent) -> bool {
+    e.target()
+        .and_then(|t| t.dyn_into::<web_sys::Element>().ok())
+        .is_some_and(|el| matches!(el.tag_name().as_str(), "INPUT" | "TEXTAREA" | "SELECT"))
+}
+
+fn wire_calibration(app: &AppRc) {
+    let a = app.clone();
+    dom::on("mount-apply", "click", move |_: Event| {
+        let pick = |id: &str| {
+            dom::by_id(id)
+                .and_then(|e| e.dyn_into::<web_sys::HtmlSelectElement>().ok())
+                .and_then(|s| s.value().parse::<u32>().ok())
+        };
+        let body = MountedLoads {
+            fixture: pick("mount-fixture"),
+            payload: pick("mount-payload"),
+        };
+        if may_command(&a.borrow()) {
+            session::run(&a, "cal", async move {
+                api::put::<_, serde_json::Value>(path::LOADS_MOUNTED, &body)
+                    .await
+                    .map(|_| ())
+            });
+        }
+    });
+    let a = app.clone();
+    dom::on("cal-accept", "click", move |_: Event| {
+        if may_command(&a.borrow()) {
+            session::run(&a, "cal", async {
+                api::command(path::CAL_ACCEPT, &serde_json::json!({})).await
+            });
+        }
+    });
+    let a = app.clone();
+    dom::on("cal-verify-start", "click", move |_: Event| {
+        if may_command(&a.borrow()) {
+            session::run(&a, "cal", async {
+                api::command(path::CAL_VERIFY, &serde_json::json!({})).await
+            });
+        }
+    });
+    let a = app.clone();
+    dom::on("cal-redo", "click", move |_: Event| {
+        if may_command(&a.borrow()) {
+            session::run(&a, "cal", async {
+                api::command(path::CAL_REJECT, &serde_json::json!({})).await
+            });
+        }
+    });
+}
+
+/// The guiding sub-mode the operator chose.
+fn sub_mode(app: &App) -> GuidingSubMode {
+    let c = &app.cell;
+    match c.guide_mode.as_str() {
+        "translation" => GuidingSubMode::TranslationOnly,
+        "rotation" => GuidingSubMode::RotationOnly,
+        "axis_locks" => GuidingSubMode::Locks {
+            locks: WireAxisLocks {
+                frame: LockFrameWire::Tool,
+                linear: [c.guide_locks[0], c.guide_locks[1], c.guide_locks[2]],
+                angular: [c.guide_locks[3], c.guide_locks[4], c.guide_locks[5]],
+            },
+        },
+        "insertion" => {
+            let mut axis = [0.0; 3];
+            axis[c.guide_axis.min(2)] = 1.0;
+            GuidingSubMode::Insertion { axis_in_tool: axis }
+        }
+        _ => GuidingSubMode::Free,
+    }
+}
+
+fn start_guiding(app: &AppRc) {
+    let body = {
+        let a = app.borrow();
+        GuidingStart {
+            sub_mode: sub_mode(&a),
+            speed_scale: Some(a.cell.guide_speed),
+        }
+    };
+    session::run(app, "guide", async move {
+        api::command(path::GUIDE_START, &body).await
+    });
+}
+
+fn guiding_now(app: &AppRc) -> bool {
+    matches!(
+        app.borrow().cell.frame.as_ref().map(|f| &f.mode),
+        Some(Mode::HandGuiding { .. })
+    )
+}
+
+fn wire_guiding(app: &AppRc) {
+    for button in dom::all("#guide-modes .mode") {
+        let a = app.clone();
+        let mode = button.dataset().get("mode").unwrap_or_default();
+        dom::listen(&button, "click", move |_: Event| {
+            a.borrow_mut().cell.guide_mode = mode.clone();
+            for b in dom::all("#guide-modes .mode") {
+                dom::set_class(
+                    &b,
+                    "active",
+                    b.dataset().get("mode").as_deref() == Some(mode.as_str()),
+                );
+            }
+            dom::show("guide-locks", mode == "axis_locks");
+            dom::show("guide-insertion", mode == "insertion");
+            if guiding_now(&a) {
+                start_guiding(&a);
+            }
+        });
+    }
+    if let Some(first) = dom::all("#guide-modes .mode").first() {
+        dom::set_class(first, "active", true);
+    }
+    for (i, cb) in dom::all("#guide-locks input").into_iter().enumerate() {
+        let a = app.clone();
+        dom::listen(&cb, "change", move |e: Event| {
+            let checked = e
+                .target()
+                .and_then(|t| t.dyn_into::<HtmlInputElement>().ok())
+                .is_some_and(|i| i.checked());
+            a.borrow_mut().cell.guide_locks[i.min(5)] = checked;
+            if guiding_now(&a) {
+                start_guiding(&a);
+            }
+        });
+    }
+    for (i, radio) in dom::all("#guide-insertion input").into_iter().enumerate() {
+        let a = app.clone();
+        dom::listen(&radio, "change", move |_: Event| {
+            a.borrow_mut().cell.guide_axis = i;
+            if guiding_now(&a) {
+                start_guiding(&a);
+            }
+        });
+    }
+    let a = app.clone();
+    dom::on("guide-speed", "input", move |_: Event| {
+        let pct = input("guide-speed")
+            .and_then(|i| i.value().parse::<f64>().ok())
+            .unwrap_or(50.0);
+        a.borrow_mut().cell.guide_speed = (pct / 100.0).clamp(0.1, 1.0);
+        dom::set_text("guide-speed-v", &format!("{pct:.0} %"));
+    });
+    let a = app.clone();
+    dom::on("guide-speed", "change", move |_: Event| {
+        if guiding_now(&a) {
+            start_guiding(&a);
+        }
+    });
+    let a = app.clone();
+    dom::on("guide-rearm", "click", move |_: Event| {
+        if may_command(&a.borrow()) {
+            session::run(&a, "guide", async {
+                api::command(path::RESET, &serde_json::json!({})).await
+            });
+        }
+    });
+}
+
+fn wire_unload(app: &AppRc) {
+    let a = app.clone();
+    dom::on("unload-fastened", "change", move |_: Event| {
+        let fastened = input("unload-fastened").is_some_and(|i| i.checked());
+        if may_command(&a.borrow()) {
+            session::run(&a, "unload", async move {
+                api::command(
+                    path::UNLOAD_FASTENED,
+                    &serde_json::json!({ "fastened": fastened }),
+                )
+                .await
+            });
+        }
+    });
+    let a = app.clone();
+    dom::on("unload-start", "click", move |_: Event| {
+        let duration_s = input("unload-duration")
+            .and_then(|i| i.value().parse::<f64>().ok())
+            .unwrap_or(30.0);
+        if may_command(&a.borrow()) {
+            session::run(&a, "unload", async move {
+                api::command(path::UNLOAD_START, &UnloadStart { duration_s }).await
+            });
+        }
+    });
+    for (id, p) in [
+        ("unload-pause", path::UNLOAD_PAUSE),
+        ("unload-resume", path::UNLOAD_RESUME),
+        ("unload-abort", path::UNLOAD_ABORT),
+    ] {
+        let a = app.clone();
+        dom::on(id, "click", move |_: Event| {
+            if may_command(&a.borrow()) {
+                session::run(&a, "unload", async move {
+                    api::command(p, &serde_json::json!({})).await
+                });
+            }
+        });
+    }
+}
+
+fn save_settings(app: &AppRc) {
+    let Some(current) = app.borrow().cell.settings else {
+        return;
+    };
+    let Ok(serde_json::Value::Object(mut values)) = serde_json::to_value(current) else {
+        return;
+    };
+    for (name, _, _) in super::panels::SETTINGS_FIELDS {
+        if let Some(v) =
+            input(&format!("set-{name}")).and_then(|i| i.value().trim().parse::<f64>().ok())
+        {
+            values.insert(name.to_string(), serde_json::json!(v));
+        }
+    }
+    let app = app.clone();
+    spawn_local(async move {
+        for (name, _, _) in super::panels::SETTINGS_FIELDS {
+            dom::show(&format!("err-{name}"), false);
+            if let Some(i) = input(&format!("set-{name}")) {
+                dom::set_class(&i, "invalid", false);
+            }
+        }
+        let body = serde_json::Value::Object(values);
+        let lang = app.borrow().lang;
+        match api::put::<_, Settings>(path::SETTINGS, &body).await {
+            Ok(saved) => {
+                app.borrow_mut().set_settings(saved);
+                dom::set_text(
+                    "settings-status",
+                    crate::i18n::tr(lang, crate::i18n::T::Saved),
+                );
+            }
+            Err(e) => {
+                // Show the message under the field it names, else under the form.
+                let field = super::panels::SETTINGS_FIELDS
+                    .iter()
+                    .map(|f| f.0)
+                    .find(|n| e.message.contains(n));
+                match field {
+                    Some(name) => {
+                        dom::set_text(&format!("err-{name}"), &e.message);
+                        dom::show(&format!("err-{name}"), true);
+                        if let Some(i) = input(&format!("set-{name}")) {
+                            dom::set_class(&i, "invalid", true);
+                        }
+                        dom::set_text("settings-status", "");
+                    }
+                    None => dom::set_text(
+                        "settings-status",
+                        &crate::i18n::tr_args(lang, crate::i18n::T::Refused, &[&e.message]),
+                    ),
+                }
+            }
+        }
+    });
+}
+
+/// Work after each animation frame: fetch a pending fit's residuals, send virtual-hand pushes.
+pub fn after_frame(app: &AppRc, now_ms: f64) {
+    let need = std::mem::take(&mut app.borrow_mut().cell.need_result);
+    if need {
+        let a = app.clone();
+        spawn_local(async move {
+            if let Ok(result) = api::get::<CalibrationResult>(path::CAL_RESULT).await {
+                a.borrow_mut().cell.cal_result = Some(result);
+            }
+        });
+    }
+    let push = {
+        let mut a = app.borrow_mut();
+        match a.cell.hand {
+            Some(h) if now_ms - a.cell.hand_sent_ms >= 100.0 => {
+                a.cell.hand_sent_ms = now_ms;
+                Some(h)
+            }
+            _ => None,
+        }
+    };
+    if let Some(p) = push {
+        let body = VirtualHand {
+            force_in_base_n: p.force_in_base_n,
+            torque_in_base_nm: p.torque_in_base_nm,
+            point_in_load_mm: p.point_in_load_mm,
+            duration_ms: 250,
+        };
+        session::run(app, "hand", async move {
+            api::command(path::SIM_HAND, &body).await
+        });
+    }
+}
