@@ -112,6 +112,15 @@ pub fn table() -> Vec<(RouteDoc, MethodRouter<AppState>)> {
         ),
         r!(
             get,
+            "/api/robot",
+            "The robot model the cell runs (the HMI draws the arm from it)",
+            ANY,
+            None,
+            Some("RobotModel"),
+            robot_model
+        ),
+        r!(
+            get,
             "/api/state",
             "The state snapshot (same as a telemetry frame)",
             ANY,
@@ -458,6 +467,14 @@ pub fn table() -> Vec<(RouteDoc, MethodRouter<AppState>)> {
 /// The documentation of every route.
 pub fn docs() -> Vec<RouteDoc> {
     table().into_iter().map(|(doc, _)| doc).collect()
+}
+
+/// `GET /api/robot`: the robot description the cell's kinematics use (added for the HMI).
+async fn robot_model(
+    axum::extract::State(state): axum::extract::State<AppState>,
+    _auth: crate::api::extract::Auth,
+) -> axum::Json<featherlift_core::kinematics::model::RobotModel> {
+    axum::Json((*state.cell.model).clone())
 }
 
 async fn openapi() -> axum::Json<serde_json::Value> {

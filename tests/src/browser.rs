@@ -1,0 +1,256 @@
+//! Headless Chromium for the browser tests: chromedriver on a free loopback port, a fantoccini
+//! WebDriver client, helpers to wait on page state, press and hold, drag, and save screenshots.
+//!
+//! Data flow: a test starts the server ([`crate::sim_server`]), opens a [`Browser`] on its URL,
+//! drives the page as a technician would (real pointer input through WebDriver actions), reads
+//! what the page shows (DOM text and `data-*` status on `<body>`), and saves a PNG per step.
+
+use fantoccini::actions::{InputSource, MOUSE_BUTTON_LEFT, MouseActions, PointerAction};
+use fantoccini::{Client, ClientBuilder, Locator};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// The built HMI bundle the server serves; the tests need it.
+pub fn require_bundle() -> PathBuf {
+    let static_dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../static");
+    let wasm = static_dir.join("pkg/web_bg.wasm");
+    assert!(
+        wasm.is_file(),
+        "{} is missing: the browser tests need the HMI bundle. Run scripts/test.sh, or \
+         `source scripts/tools.sh && build_web`, first.",
+        wasm.display()
+    );
+    static_dir.canonicalize().unwrap_or(static_dir)
+}
+
+/// Chromium's flags for WebGL2 in a headless container (see wasm-toolchain.md §5): software
+/// rendering through SwiftShader. Never `--disable-software-rasterizer`: it turns WebGL2 off.
+const CHROME_ARGS: &[&str] = &[
+    "--headless=new",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",
+    "--disable-dev-shm-usage",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--hide-scrollbars",
+];
+
+/// A chromedriver process and one browser session; both end on drop.
+pub struct Browser {
+    /// The WebDriver client.
+    pub client: Client,
+    driver: Child,
+    profile: PathBuf,
+    shots: PathBuf,
+    shot_count: usize,
+}
+
+impl std::fmt::Debug for Browser {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Browser")
+            .field("shots", &self.shots)
+            .finish_non_exhaustive()
+    }
+}
+
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .map(|a| a.port())
+        .expect("a free loopback port")
+}
+
+impl Browser {
+    /// Starts chromedriver and a headless Chromium with a `width`×`height` window; screenshots
+    /// go to `shots` (created), named by step.
+    pub async fn open(width: u32, height: u32, shots: &Path) -> Browser {
+        let chromium = ["/usr/bin/chromium", "/usr/bin/chromium-browser"]
+            .into_iter()
+            .find(|p| Path::new(p).exists())
+            .expect("Chromium is missing: run scripts/test.sh (ensure_chromium) or apt-get install chromium chromium-driver");
+        let port = free_port();
+        let driver = Command::new("chromedriver")
+            .arg(format!("--port={port}"))
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("chromedriver is missing: run scripts/test.sh (ensure_chromium)");
+        let profile =
+            std::env::temp_dir().join(format!("featherlift-chrome-{}-{port}", std::process::id()));
+        std::fs::create_dir_all(shots).expect("screenshot directory");
+        let mut args: Vec<String> = CHROME_ARGS.iter().map(|s| s.to_string()).collect();
+        args.push(format!("--user-data-dir={}", profile.display()));
+        args.push(format!("--window-size={width},{height}"));
+        let caps =
+            serde_json::json!({ "goog:chromeOptions": { "binary": chromium, "args": args } });
+        let serde_json::Value::Object(caps) = caps else {
+            unreachable!()
+        };
+        let url = format!("http://127.0.0.1:{port}");
+        let deadline = Instant::now() + Duration::from_secs(20);
+        let client = loop {
+            match ClientBuilder::new(hyper_util::client::legacy::connect::HttpConnector::new())
+                .capabilities(caps.clone())
+                .connect(&url)
+                .await
+            {
+                Ok(c) => break c,
+                Err(e) if Instant::now() < deadline => {
+                    let _ = e;
+                    tokio::time::sleep(Duration::from_millis(200)).await;
+                }
+                Err(e) => panic!("chromedriver at {url} did not start a session: {e}"),
+            }
+        };
+        Browser {
+            client,
+            driver,
+            profile,
+            shots: shots.to_path_buf(),
+            shot_count: 0,
+        }
+    }
+
+    /// Saves a screenshot as `NN-name.png` and returns its path.
+    pub async fn shot(&mut self, name: &str) -> PathBuf {
+        self.shot_count += 1;
+        let path = self
+            .shots
+            .join(format!("{:02}-{name}.png", self.shot_count));
+        let png = self.client.screenshot().await.expect("screenshot");
+        std::fs::write(&path, png).expect("write screenshot");
+        eprintln!("screenshot: {}", path.display());
+        path
+    }
+
+    /// Runs `script` (a function body; `arguments` as usual) and returns its value.
+    pub async fn js(&self, script: &str) -> serde_json::Value {
+        self.client
+            .execute(script, vec![])
+            .await
+            .unwrap_or_else(|e| panic!("script failed: {e}\n{script}"))
+    }
+
+    /// Waits until the JavaScript expression `condition` is truthy; panics after `timeout` with
+    /// `what` and the page's notice and status bar, so a failure says what the page showed.
+    pub async fn wait_for(&self, what: &str, condition: &str, timeout: Duration) {
+        let script = format!("return !!({condition});");
+        let deadline = Instant::now() + timeout;
+        loop {
+            if self.js(&script).await == serde_json::Value::Bool(true) {
+                return;
+            }
+            if Instant::now() > deadline {
+                let page = self.js("return document.getElementById('statusbar').innerText + ' | notice: ' + document.getElementById('notice').innerText + ' | next: ' + [...document.querySelectorAll('.next')].map(e => e.innerText).join(' / ');").await;
+                panic!(
+                    "timed out after {timeout:?} waiting for {what} ({condition}); page: {page}"
+                );
+            }
+            tokio::time::sleep(Duration::from_millis(100)).await;
+        }
+    }
+
+    /// The visible text of the first element matching `css`.
+    pub async fn text(&self, css: &str) -> String {
+        let el = self
+            .client
+            .find(Locator::Css(css))
+            .await
+            .unwrap_or_else(|e| panic!("no {css}: {e}"));
+        el.text().await.unwrap_or_default()
+    }
+
+    /// Clicks the first element matching `css` (a real pointer click).
+    pub async fn click(&self, css: &str) {
+        let el = self
+            .client
+            .find(Locator::Css(css))
+            .await
+            .unwrap_or_else(|e| panic!("no {css}: {e}"));
+        el.click()
+            .await
+            .unwrap_or_else(|e| panic!("click {css}: {e}"));
+    }
+
+    /// Types `text` into the input matching `css` (after clearing it).
+    pub async fn type_into(&self, css: &str, text: &str) {
+        let el = self
+            .client
+            .find(Locator::Css(css))
+            .await
+            .unwrap_or_else(|e| panic!("no {css}: {e}"));
+        el.clear()
+            .await
+            .unwrap_or_else(|e| panic!("clear {css}: {e}"));
+        el.send_keys(text)
+            .await
+            .unwrap_or_else(|e| panic!("type into {css}: {e}"));
+    }
+
+    /// Presses the left button on the element `css` (at `dx`, `dy` from its centre) and keeps
+    /// it pressed until [`Browser::pointer_up`].
+    pub async fn pointer_down(&self, css: &str, dx: f64, dy: f64) {
+        let element = self
+            .client
+            .find(Locator::Css(css))
+            .await
+            .unwrap_or_else(|e| panic!("no {css}: {e}"));
+        let actions = MouseActions::new("mouse".into())
+            .then(PointerAction::MoveToElement {
+                element,
+                duration: None,
+                x: dx,
+                y: dy,
+            })
+            .then(PointerAction::Down {
+                button: MOUSE_BUTTON_LEFT,
+            });
+        self.client
+            .perform_actions(actions)
+            .await
+            .unwrap_or_else(|e| panic!("press {css}: {e}"));
+    }
+
+    /// Moves the pressed pointer by (`dx`, `dy`) pixels over `duration`.
+    pub async fn pointer_move_by(&self, dx: f64, dy: f64, duration: Duration) {
+        let actions = MouseActions::new("mouse".into()).then(PointerAction::MoveBy {
+            duration: Some(duration),
+            x: dx,
+            y: dy,
+        });
+        self.client
+            .perform_actions(actions)
+            .await
+            .unwrap_or_else(|e| panic!("move: {e}"));
+    }
+
+    /// Releases the left button.
+    pub async fn pointer_up(&self) {
+        let actions = MouseActions::new("mouse".into()).then(PointerAction::Up {
+            button: MOUSE_BUTTON_LEFT,
+        });
+        self.client
+            .perform_actions(actions)
+            .await
+            .unwrap_or_else(|e| panic!("release: {e}"));
+    }
+
+    /// Ends the session.
+    pub async fn close(self) {
+        let _ = self.client.clone().close().await;
+    }
+}
+
+impl Drop for Browser {
+    fn drop(&mut self) {
+        let _ = self.driver.kill();
+        let _ = self.driver.wait();
+        let _ = std::fs::remove_dir_all(&self.profile);
+    }
+}
