@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Runs every test of the project, from a fresh machine: installs what is missing first.
-#   scripts/test.sh            everything (format, lints, wasm builds, unit, system and browser tests)
+# Runs every test of the project, from a fresh machine: installs what is missing first
+# (wasm target, wasm-bindgen-cli, npm binaryen, Debian chromium + chromium-driver + a CJK font).
+#   format -> lints -> pure crates for wasm32 -> HMI bundle -> unit, system, wire and browser tests
 set -euo pipefail
 cd "$(dirname "$0")/.."
 source scripts/tools.sh
@@ -10,7 +11,10 @@ log "format"
 cargo fmt --all -- --check
 log "lints"
 cargo clippy --workspace --all-targets -- -D warnings
+cargo clippy -p featherlift-web --target wasm32-unknown-unknown -- -D warnings
 log "the pure crates build for wasm32"
 cargo build -p featherlift-core -p featherlift-protocol --target wasm32-unknown-unknown
+ensure_chromium
+build_web
 log "tests"
 cargo test --workspace

@@ -1,9 +1,10 @@
 # Sourced by scripts/run.sh and scripts/test.sh: installs what a fresh machine lacks.
-# Tools the project builds itself live in .tools/ (git-ignored); nothing is downloaded from
-# outside the package registries.
+# Tools the project builds itself (wasm-bindgen-cli, npm's binaryen) live in a cache folder outside
+# the work tree, so fresh clones on the same machine reuse them; nothing is downloaded from outside
+# the package registries.
 set -euo pipefail
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
-TOOLS=${FEATHERLIFT_TOOLS_DIR:-$ROOT/.tools}
+TOOLS=${FEATHERLIFT_TOOLS_DIR:-${XDG_CACHE_HOME:-$HOME/.cache}/featherlift-tools}
 export PATH="$TOOLS/bin:$PATH"
 
 log() { printf '\033[1m==> %s\033[0m\n' "$*" >&2; }
