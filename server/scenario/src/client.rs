@@ -1,0 +1,207 @@
+//! A small headless client of the Featherlift REST API (loopback only): sign in, carry the
+//! bearer token and the control lease, send JSON, turn refusals into [`ScenarioError::Api`].
+//!
+//! Data flow: scenario step ─▶ [`Api::post`] / [`Api::get`] ─▶ reqwest ─▶ server;
+//! answers are decoded into the protocol crate's types by the caller (`serde_json::from_value`).
+
+use crate::ScenarioError;
+use featherlift_protocol::lease::LEASE_HEADER;
+use featherlift_protocol::telemetry::TelemetryFrame;
+use serde_json::Value;
+use std::time::Duration;
+
+/// One signed-in user of the API.
+#[derive(Debug, Clone)]
+pub struct Api {
+    client: reqwest::Client,
+    url: String,
+    token: String,
+    lease: Option<String>,
+}
+
+impl Api {
+    /// Signs in as `username` on the server at `url` (which must be a loopback address).
+    pub async fn login(url: &str, username: &str, password: &str) -> Result<Api, ScenarioError> {
+        check_loopback(url)?;
+        let client = reqwest::Client::builder()
+            .timeout(Duration::from_secs(10))
+            .no_proxy()
+            .build()
+            .map_err(|e| ScenarioError::Transport(e.to_string()))?;
+        let mut api = Api {
+            client,
+            url: url.trim_end_matches('/').to_owned(),
+            token: String::new(),
+            lease: None,
+        };
+        let body = serde_json::json!({ "username": username, "password": password });
+        let answer = api.post("/api/session", Some(body)).await?;
+        let token = answer["token"].as_str().ok_or_else(|| {
+            ScenarioError::Unexpected(format!("login answer without token: {answer}"))
+        })?;
+        api.token = token.to_owned();
+        Ok(api)
+    }
+
+    /// The server's base URL.
+    pub fn url(&self) -> &str {
+        &self.url
+    }
+
+    /// The bearer token of this session.
+    pub fn token(&self) -> &str {
+        &self.token
+    }
+
+    /// Acquires the control lease; later requests carry it.
+    pub async fn acquire_lease(&mut self) -> Result<String, ScenarioError> {
+        let grant = self.post("/api/lease", None).await?;
+        let id = grant["lease_id"]
+            .as_str()
+            .ok_or_else(|| ScenarioError::Unexpected(format!("lease grant without id: {grant}")))?
+            .to_owned();
+        self.lease = Some(id.clone());
+        Ok(id)
+    }
+
+    /// Sends `method path` with an optional JSON body; a non-2xx answer is an error.
+    pub async fn send(
+        &self,
+        method: reqwest::Method,
+        path: &str,
+        body: Option<Value>,
+    ) -> Result<Value, ScenarioError> {
+        let mut request = self
+            .client
+            .request(method.clone(), format!("{}{path}", self.url));
+        if !self.token.is_empty() {
+            request = request.bearer_auth(&self.token);
+        }
+        if let Some(lease) = &self.lease {
+            request = request.header(LEASE_HEADER, lease);
+        }
+        if let Some(body) = body {
+            request = request.json(&body);
+        }
+        let response = request
+            .send()
+            .await
+            .map_err(|e| ScenarioError::Transport(format!("{method} {path}: {e}")))?;
+        let status = response.status().as_u16();
+        let text = response
+            .text()
+            .await
+            .map_err(|e| ScenarioError::Transport(format!("{method} {path}: {e}")))?;
+        let value = if text.is_empty() {
+            Value::Null
+        } else {
+            serde_json::from_str(&text).unwrap_or(Value::String(text))
+        };
+        if (200..300).contains(&status) {
+            Ok(value)
+        } else {
+            Err(ScenarioError::Api {
+                request: format!("{method} {path}"),
+                status,
+                code: value["error"]["code"].as_str().unwrap_or("").to_owned(),
+                message: value["error"]["message"]
+                    .as_str()
+                    .map_or_else(|| value.to_string(), str::to_owned),
+            })
+        }
+    }
+
+    /// `POST path`.
+    pub async fn post(&self, path: &str, body: Option<Value>) -> Result<Value, ScenarioError> {
+        self.send(reqwest::Method::POST, path, body).await
+    }
+
+    /// `PUT path`.
+    pub async fn put(&self, path: &str, body: Value) -> Result<Value, ScenarioError> {
+        self.send(reqwest::Method::PUT, path, Some(body)).await
+    }
+
+    /// `DELETE path`.
+    pub async fn delete(&self, path: &str) -> Result<Value, ScenarioError> {
+        self.send(reqwest::Method::DELETE, path, None).await
+    }
+
+    /// `GET path`.
+    pub async fn get(&self, path: &str) -> Result<Value, ScenarioError> {
+        self.send(reqwest::Method::GET, path, None).await
+    }
+
+    /// `GET /api/state`, decoded.
+    pub async fn state(&self) -> Result<TelemetryFrame, ScenarioError> {
+        let value = self.get("/api/state").await?;
+        serde_json::from_value(value).map_err(|e| {
+            ScenarioError::Unexpected(format!("/api/state is not a telemetry frame: {e}"))
+        })
+    }
+
+    /// Polls `/api/state` every 50 ms until `pred` holds or `timeout` passes.
+    pub async fn wait_for(
+        &self,
+        what: &str,
+        timeout: Duration,
+        pred: impl Fn(&TelemetryFrame) -> bool,
+    ) -> Result<TelemetryFrame, ScenarioError> {
+        let start = tokio::time::Instant::now();
+        loop {
+            let frame = self.state().await?;
+            if pred(&frame) {
+                return Ok(frame);
+            }
+            if start.elapsed() > timeout {
+                return Err(ScenarioError::Timeout {
+                    what: what.to_owned(),
+                    after_s: timeout.as_secs_f64(),
+                    mode: format!("{:?}", frame.mode),
+                    last_stop: frame
+                        .last_stop
+                        .map(|c| format!("{}: {}", c.code, c.message)),
+                });
+            }
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+    }
+}
+
+/// Refuses anything but `http://127.0.0.1…`, `http://localhost…` or `http://[::1]…`.
+pub fn check_loopback(url: &str) -> Result<(), ScenarioError> {
+    let rest = url
+        .strip_prefix("http://")
+        .ok_or_else(|| ScenarioError::NotLoopback(url.to_owned()))?;
+    let host_ok = ["127.0.0.1", "localhost", "[::1]"].iter().any(|h| {
+        rest.starts_with(h) && matches!(rest[h.len()..].chars().next(), None | Some(':' | '/'))
+    });
+    if host_ok {
+        Ok(())
+    } else {
+        Err(ScenarioError::NotLoopback(url.to_owned()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::check_loopback;
+
+    #[test]
+    fn only_loopback_urls_are_accepted() {
+        for ok in [
+            "http://127.0.0.1:8080",
+            "http://localhost",
+            "http://[::1]:1/",
+        ] {
+            assert!(check_loopback(ok).is_ok(), "{ok}");
+        }
+        for bad in [
+            "https://127.0.0.1",
+            "http://127.0.0.10",
+            "http://example.com",
+            "http://localhost.evil",
+        ] {
+            assert!(check_loopback(bad).is_err(), "{bad}");
+        }
+    }
+}

@@ -1,0 +1,400 @@
+//! The assembly sequence of one experiment, step by step over the API: what an operator, an
+//! engineer and a technician do at the cell, in the order the paper describes.
+//!
+//! Data flow: [`run`] signs both users in, takes the lease and holds the enabling (a heartbeat
+//! task), records telemetry, then runs the steps; every step is also written into the assembly
+//! record (`POST /api/assembly/{id}/steps`) and into the report's step log.
+
+use crate::client::Api;
+use crate::hand::{self, HandWindow, Target};
+use crate::recorder::Recorder;
+use crate::report::{self, Report, StepLog};
+use crate::{Options, ScenarioError, ScenarioName, Technician};
+use featherlift_protocol::assembly::AssemblyRecord;
+use featherlift_protocol::calibration::{CalibrationResult, Phase};
+use featherlift_protocol::settings::Settings;
+use featherlift_protocol::telemetry::{Mode, TelemetryFrame, UnloadPhase};
+use nalgebra::{UnitQuaternion, Vector3};
+use serde_json::json;
+use std::time::{Duration, Instant};
+
+/// The heartbeat period of the enabling (the cell drops it after 200 ms without one).
+const HEARTBEAT: Duration = Duration::from_millis(50);
+
+/// A waypoint of the approach, relative to the start pose: offset in the base frame (mm), tilt
+/// about base +X (deg).
+type Waypoint = ([f64; 3], f64);
+
+struct Run<'a> {
+    op: Api,
+    eng: Api,
+    tech: &'a dyn Technician,
+    options: &'a Options,
+    assembly_id: i64,
+    started: Instant,
+    log: Vec<StepLog>,
+    calibrations: Vec<CalibrationResult>,
+}
+
+/// Runs scenario `name` against the server of `options` with `technician`'s hands.
+pub async fn run(
+    name: ScenarioName,
+    options: &Options,
+    technician: &dyn Technician,
+) -> Result<Report, ScenarioError> {
+    let mut op = Api::login(&options.url, &options.operator.0, &options.operator.1).await?;
+    let eng = Api::login(&options.url, &options.engineer.0, &options.engineer.1).await?;
+    op.acquire_lease().await?;
+    let heartbeat = tokio::spawn(hold_enabling(op.clone()));
+    let recorder = Recorder::start(op.url(), op.token()).await?;
+    let result = sequence(name, options, technician, &op, &eng).await;
+    heartbeat.abort();
+    let samples = recorder.finish().await?;
+    let (run, record) = result?;
+    let _ = op.delete("/api/lease").await;
+    report::write(
+        name,
+        options,
+        &run.log,
+        &run.calibrations,
+        &record,
+        &samples,
+    )
+}
+
+/// The enabling hold-to-run: a heartbeat every [`HEARTBEAT`] until aborted.
+async fn hold_enabling(op: Api) {
+    loop {
+        if let Err(e) = op
+            .post("/api/lease/heartbeat", Some(json!({ "enabling": true })))
+            .await
+        {
+            tracing::warn!(error = %e, "enabling heartbeat refused");
+        }
+        tokio::time::sleep(HEARTBEAT).await;
+    }
+}
+
+async fn sequence<'a>(
+    name: ScenarioName,
+    options: &'a Options,
+    tech: &'a dyn Technician,
+    op: &Api,
+    eng: &Api,
+) -> Result<(Run<'a>, AssemblyRecord), ScenarioError> {
+    op.wait_for("the enabling", Duration::from_secs(5), |f| {
+        f.supervisor.enabling
+    })
+    .await?;
+    let ack = op
+        .post(
+            "/api/assembly/start",
+            Some(json!({
+                "structure_serial": "SIM-CABIN-001",
+                "part_number": name.slug(),
+                "part_serial": format!("SIM-{}", name.slug().to_uppercase()),
+            })),
+        )
+        .await?;
+    let assembly_id = ack["id"]
+        .as_i64()
+        .ok_or_else(|| ScenarioError::Unexpected(format!("assembly ack without id: {ack}")))?;
+    let mut run = Run {
+        op: op.clone(),
+        eng: eng.clone(),
+        tech,
+        options,
+        assembly_id,
+        started: Instant::now(),
+        log: Vec::new(),
+        calibrations: Vec::new(),
+    };
+    run.calibrate().await?;
+    run.approach(name).await?;
+    run.seat_and_fasten().await?;
+    run.unload_and_release().await?;
+    let record = run.finish().await?;
+    Ok((run, record))
+}
+
+impl Run<'_> {
+    async fn step(&mut self, text: String) -> Result<(), ScenarioError> {
+        tracing::info!(step = %text, "scenario");
+        self.op
+            .post(
+                &format!("/api/assembly/{}/steps", self.assembly_id),
+                Some(json!({ "text": text })),
+            )
+            .await?;
+        eprintln!("[{:7.2} s] {text}", self.started.elapsed().as_secs_f64());
+        self.log.push(StepLog {
+            t_s: self.started.elapsed().as_secs_f64(),
+            text,
+        });
+        Ok(())
+    }
+
+    async fn declare_loads(&self, with_payload: bool) -> Result<(), ScenarioError> {
+        let loads = self.op.get("/api/loads").await?;
+        let id_of = |kind: &str| {
+            loads["loads"].as_array().and_then(|all| {
+                all.iter()
+                    .find(|l| l["kind"] == kind)
+                    .and_then(|l| l["id"].as_u64())
+            })
+        };
+        let fixture = id_of("fixture");
+        let payload = if with_payload { id_of("payload") } else { None };
+        self.op
+            .put(
+                "/api/loads/mounted",
+                json!({ "fixture": fixture, "payload": payload }),
+            )
+            .await
+            .map(|_| ())
+    }
+
+    /// Paper §2.1: the fixture alone, then the payload on it, each over the planner's poses;
+    /// the engineer accepts each fit; then the calibration is verified at rest.
+    async fn calibrate(&mut self) -> Result<(), ScenarioError> {
+        self.tech.remove_payload()?;
+        self.declare_loads(false).await?;
+        self.step("payload off the fixture; calibrating the fixture".into())
+            .await?;
+        self.calibration_stage("fixture").await?;
+        // Declared before it is clamped on: the cell then knows the new weight is expected.
+        self.declare_loads(true).await?;
+        self.tech.mount_payload()?;
+        self.step("payload clamped on the fixture; calibrating the payload".into())
+            .await?;
+        self.calibration_stage("payload").await?;
+        self.op.post("/api/calibration/verify", None).await?;
+        self.op
+            .wait_for("verification at rest", Duration::from_secs(20), |f| {
+                f.supervisor.calibration_valid && f.mode == Mode::Idle
+            })
+            .await?;
+        self.step("calibration verified at rest".into()).await
+    }
+
+    async fn calibration_stage(&mut self, stage: &str) -> Result<(), ScenarioError> {
+        let body = json!({ "stage": stage, "pose_count": self.options.calibration_poses });
+        self.op.post("/api/calibration/start", Some(body)).await?;
+        self.op
+            .wait_for(
+                &format!("the {stage} stage to run"),
+                Duration::from_secs(5),
+                |f| matches!(f.mode, Mode::Calibrating { .. }),
+            )
+            .await?;
+        self.op
+            .wait_for(&format!("the {stage} fit"), Duration::from_secs(240), |f| {
+                matches!(
+                    f.mode,
+                    Mode::Calibrating {
+                        phase: Phase::AwaitingDecision,
+                        ..
+                    }
+                ) || (f.mode == Mode::Idle && f.pending_calibration.is_some())
+            })
+            .await?;
+        let result = self.stored_result(stage).await?;
+        if result.verdict != featherlift_protocol::calibration::Verdict::Valid {
+            return Err(ScenarioError::CalibrationInvalid {
+                stage: stage.into(),
+                r: result.r,
+                sigma_n: result.sigma_n,
+            });
+        }
+        self.accept().await?;
+        self.step(format!(
+            "{stage} calibration accepted: {:.2} kg, centre of mass {:?} mm, R {:.4}, sigma {:.3} N over {} poses",
+            result.mass_kg, result.com_in_tool_mm.map(|c| (c * 10.0).round() / 10.0), result.r, result.sigma_n, result.pose_count
+        ))
+        .await?;
+        self.calibrations.push(result);
+        Ok(())
+    }
+
+    /// The newest stored result once it is this stage's and waits for a decision (the server
+    /// stores it a moment after the cell finishes the fit).
+    async fn stored_result(&self, stage: &str) -> Result<CalibrationResult, ScenarioError> {
+        let deadline = Instant::now() + Duration::from_secs(5);
+        loop {
+            match self.op.get("/api/calibration/result").await {
+                Ok(value) if value["stage"] == stage && value["decision"] == "pending" => {
+                    return serde_json::from_value(value).map_err(|e| {
+                        ScenarioError::Unexpected(format!("calibration result: {e}"))
+                    });
+                }
+                Ok(_) | Err(ScenarioError::Api { status: 404, .. })
+                    if Instant::now() < deadline => {}
+                Ok(value) => {
+                    return Err(ScenarioError::Unexpected(format!(
+                        "no pending {stage} result stored: {value}"
+                    )));
+                }
+                Err(e) => return Err(e),
+            }
+            tokio::time::sleep(Duration::from_millis(100)).await;
+        }
+    }
+
+    /// The engineer accepts the pending fit (the server stores it first: retry briefly).
+    async fn accept(&self) -> Result<(), ScenarioError> {
+        let mut tries = 0;
+        loop {
+            match self.eng.post("/api/calibration/accept", None).await {
+                Ok(_) => return Ok(()),
+                Err(ScenarioError::Api { status: 409, .. }) if tries < 20 => tries += 1,
+                Err(e) => return Err(e),
+            }
+            tokio::time::sleep(Duration::from_millis(100)).await;
+        }
+    }
+
+    async fn settings(&self) -> Result<Settings, ScenarioError> {
+        let value = self.op.get("/api/settings").await?;
+        serde_json::from_value(value)
+            .map_err(|e| ScenarioError::Unexpected(format!("settings: {e}")))
+    }
+
+    /// Guides the part through the scenario's waypoints to just above the pins.
+    async fn approach(&mut self, name: ScenarioName) -> Result<(), ScenarioError> {
+        let window = HandWindow::from_settings(&self.settings().await?);
+        let start = self.op.state().await?;
+        let (p0, r0) = hand::pose_of(&tool_pose(&start)?);
+        // Pins stand 20 mm proud of the face: stop 40 mm above the face, aligned.
+        let above_pins = self.options.standoff_mm - 40.0;
+        let waypoints: Vec<Waypoint> = match name {
+            ScenarioName::CabinPanel => vec![([0.0, 0.0, -above_pins], 0.0)],
+            ScenarioName::OnboardUnit => vec![
+                ([0.0, 320.0, 60.0], 12.0),
+                ([0.0, 140.0, -60.0], 12.0),
+                ([0.0, 0.0, -above_pins], 0.0),
+            ],
+        };
+        let sub_mode = match name {
+            ScenarioName::CabinPanel => json!({ "kind": "translation_only" }),
+            ScenarioName::OnboardUnit => json!({ "kind": "free" }),
+        };
+        self.op
+            .post(
+                "/api/guiding/start",
+                Some(json!({ "sub_mode": sub_mode, "speed_scale": 0.5 })),
+            )
+            .await?;
+        self.step(format!(
+            "hand guiding ({}) to the mounting face",
+            sub_mode["kind"]
+        ))
+        .await?;
+        let last = waypoints.len() - 1;
+        for (i, (offset, tilt_deg)) in waypoints.into_iter().enumerate() {
+            let tilt = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), tilt_deg.to_radians());
+            let target = Target {
+                position_mm: p0 + Vector3::from(offset),
+                rotation: tilt * r0,
+                tolerance_mm: if i == last { 0.3 } else { 5.0 },
+                tolerance_deg: if i == last { 0.03 } else { 1.0 },
+            };
+            let point = self.options.tool_point_in_payload_mm;
+            let (mm, deg) =
+                hand::steer(&self.op, &target, &window, point, Duration::from_secs(60)).await?;
+            self.step(format!(
+                "waypoint {}: offset {offset:?} mm, tilt {tilt_deg} deg about base X reached within {mm:.2} mm, {deg:.3} deg",
+                i + 1
+            ))
+            .await?;
+        }
+        Ok(())
+    }
+
+    /// Lowers the part onto the pins and the face, then the technician fastens it.
+    async fn seat_and_fasten(&mut self) -> Result<(), ScenarioError> {
+        let window = HandWindow::from_settings(&self.settings().await?);
+        self.op
+            .post(
+                "/api/guiding/start",
+                Some(json!({ "sub_mode": { "kind": "translation_only" } })),
+            )
+            .await?;
+        let down = Vector3::new(0.0, 0.0, -window.force_min_n - 1.0);
+        let point = self.options.tool_point_in_payload_mm;
+        let deadline = Instant::now() + Duration::from_secs(60);
+        while !self.tech.part_seated() {
+            if Instant::now() > deadline {
+                return Err(ScenarioError::Technician(
+                    "the part did not seat on the pins within 60 s".into(),
+                ));
+            }
+            let frame = self.op.state().await?;
+            if !frame.mode.is_active() {
+                return Err(ScenarioError::Unexpected(format!(
+                    "guiding ended during the descent: {:?}, last stop {:?}",
+                    frame.mode, frame.last_stop
+                )));
+            }
+            hand::push(&self.op, down, Vector3::zeros(), point, 200).await?;
+            tokio::time::sleep(Duration::from_millis(100)).await;
+        }
+        hand::let_go(&self.op).await?;
+        self.op.post("/api/guiding/stop", None).await?;
+        self.step("seated on the locating pins; hands off, guiding stopped".into())
+            .await?;
+        self.op
+            .wait_for("standstill", Duration::from_secs(5), |f| {
+                f.supervisor.standstill
+            })
+            .await?;
+        self.tech.fasten()?;
+        self.op.post("/api/unload/fastened", None).await?;
+        self.step("fasteners installed and confirmed".into()).await
+    }
+
+    async fn unload_and_release(&mut self) -> Result<(), ScenarioError> {
+        let duration_s = self.options.unload_duration_s;
+        self.op
+            .post(
+                "/api/unload/start",
+                Some(json!({ "duration_s": duration_s })),
+            )
+            .await?;
+        self.step(format!("gravity unload over {duration_s} s"))
+            .await?;
+        let timeout = Duration::from_secs_f64(duration_s * 3.0 + 10.0);
+        self.op
+            .wait_for("the unload to complete", timeout, |f| {
+                matches!(
+                    f.mode,
+                    Mode::Unloading {
+                        phase: UnloadPhase::Complete
+                    }
+                )
+            })
+            .await?;
+        self.step("unload complete: the structure carries the part".into())
+            .await?;
+        self.tech.release_clamps()?;
+        self.declare_loads(false).await?;
+        self.step("clamps open; the part stays fastened to the structure".into())
+            .await
+    }
+
+    async fn finish(&mut self) -> Result<AssemblyRecord, ScenarioError> {
+        let id = self.assembly_id;
+        let body = json!({ "result": "completed", "remarks": "scenario runner" });
+        self.op
+            .post(&format!("/api/assembly/{id}/finish"), Some(body))
+            .await?;
+        let value = self.op.get(&format!("/api/assembly/{id}")).await?;
+        serde_json::from_value(value)
+            .map_err(|e| ScenarioError::Unexpected(format!("assembly record: {e}")))
+    }
+}
+
+fn tool_pose(frame: &TelemetryFrame) -> Result<featherlift_protocol::WirePose, ScenarioError> {
+    frame
+        .tool_pose_in_base
+        .ok_or_else(|| ScenarioError::Unexpected("no tool pose in telemetry".into()))
+}
