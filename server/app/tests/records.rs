@@ -9,12 +9,10 @@
 
 mod common;
 
-use axum::body::Body;
-use axum::http::{Request, StatusCode};
+use axum::http::StatusCode;
 use featherlift::state::AppState;
 use serde_json::{Value, json};
 use std::time::Duration;
-use tower::ServiceExt;
 
 async fn call(
     state: &AppState,
@@ -23,34 +21,8 @@ async fn call(
     token: Option<&str>,
     body: Option<Value>,
 ) -> (StatusCode, Value, Option<String>) {
-    let mut req = Request::builder().method(method).uri(path);
-    if let Some(t) = token {
-        req = req.header("authorization", format!("Bearer {t}"));
-    }
-    let req = match body {
-        Some(b) => req
-            .header("content-type", "application/json")
-            .body(Body::from(b.to_string()))
-            .unwrap(),
-        None => req.body(Body::empty()).unwrap(),
-    };
-    let response = featherlift::router(state.clone())
-        .oneshot(req)
-        .await
-        .unwrap();
-    let status = response.status();
-    let content_type = response
-        .headers()
-        .get("content-type")
-        .map(|v| v.to_str().unwrap().to_owned());
-    let bytes = axum::body::to_bytes(response.into_body(), 1 << 22)
-        .await
-        .unwrap();
-    (
-        status,
-        serde_json::from_slice(&bytes).unwrap_or(Value::Null),
-        content_type,
-    )
+    let reply = common::router_call(state, method, path, token, None, body).await;
+    (reply.status, reply.body, reply.content_type)
 }
 
 async fn token(state: &AppState, user: &str, password: &str) -> String {

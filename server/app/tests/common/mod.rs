@@ -91,3 +91,57 @@ pub async fn login(client: &reqwest::Client, url: &str, user: &str, password: &s
     let body: serde_json::Value = response.json().await.unwrap();
     body["token"].as_str().unwrap().to_owned()
 }
+
+/// What the router answered to one [`router_call`].
+pub struct RouterReply {
+    /// The HTTP status.
+    pub status: axum::http::StatusCode,
+    /// The JSON body, or `Null` when the body was not JSON.
+    pub body: serde_json::Value,
+    /// The content-type header, if any.
+    pub content_type: Option<String>,
+}
+
+/// Sends one request through the router (no socket), with an optional bearer token, lease id
+/// and JSON body.
+pub async fn router_call(
+    state: &featherlift::state::AppState,
+    method: &str,
+    path: &str,
+    token: Option<&str>,
+    lease: Option<&str>,
+    body: Option<serde_json::Value>,
+) -> RouterReply {
+    use tower::ServiceExt;
+    let mut req = axum::http::Request::builder().method(method).uri(path);
+    if let Some(t) = token {
+        req = req.header("authorization", format!("Bearer {t}"));
+    }
+    if let Some(l) = lease {
+        req = req.header("x-featherlift-lease", l);
+    }
+    let req = match body {
+        Some(b) => req
+            .header("content-type", "application/json")
+            .body(axum::body::Body::from(b.to_string()))
+            .unwrap(),
+        None => req.body(axum::body::Body::empty()).unwrap(),
+    };
+    let response = featherlift::router(state.clone())
+        .oneshot(req)
+        .await
+        .unwrap();
+    let status = response.status();
+    let content_type = response
+        .headers()
+        .get("content-type")
+        .map(|v| v.to_str().unwrap().to_owned());
+    let bytes = axum::body::to_bytes(response.into_body(), 1 << 22)
+        .await
+        .unwrap();
+    RouterReply {
+        status,
+        body: serde_json::from_slice(&bytes).unwrap_or(serde_json::Value::Null),
+        content_type,
+    }
+}
