@@ -4,39 +4,21 @@
 //!
 //! `cargo bench -p featherlift-core --bench cycle_chain`
 
+#[path = "../tests/common/cycle_load.rs"]
+mod cycle_load;
+
 use criterion::{Criterion, criterion_group, criterion_main};
 use featherlift_core::chain::GuidingChain;
-use featherlift_core::inertial::{Motion, RigidBodyInertia};
-use featherlift_core::{CompensationModel, LoadParameters, Thresholds, Wrench};
-use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use featherlift_core::inertial::Motion;
+use featherlift_core::{Thresholds, Wrench};
+use nalgebra::Vector3;
 use std::hint::black_box;
 
 fn bench(c: &mut Criterion) {
-    let com = Vector3::new(0.05, -0.1, 0.35);
-    let model = CompensationModel {
-        offset_in_sensor: Wrench::from_array([12.0, -8.0, 30.0, 1.2, -0.8, 0.4]),
-        load: LoadParameters {
-            mass_kg: 130.0,
-            com_in_sensor: com,
-        },
-        down_in_base: -Vector3::z_axis(),
-        sensor_from_tool: Isometry3::from_parts(
-            Translation3::new(0.0, 0.0, 0.25),
-            UnitQuaternion::identity(),
-        ),
-    };
-    let body = RigidBodyInertia::solid_box(
-        130.0,
-        Vector3::new(1.5, 1.5, 0.03),
-        com,
-        &UnitQuaternion::identity(),
-    );
+    let (model, body) = cycle_load::panel_load();
     let mut chain =
         GuidingChain::new(&Thresholds::default(), model, body).unwrap_or_else(|e| panic!("{e}"));
-    let base_from_tool = Isometry3::from_parts(
-        Translation3::new(1.6, 0.2, 1.1),
-        featherlift_core::rotation_from_abc_deg(10.0, 5.0, 175.0),
-    );
+    let base_from_tool = cycle_load::base_from_tool(5.0);
     let base_from_sensor = model.base_from_sensor_rotation(&base_from_tool);
     let hand = Wrench::new(Vector3::new(18.0, -6.0, 3.0), Vector3::new(0.5, 0.2, -1.0));
     let raw = model.predicted_reading_in_sensor(&base_from_sensor)

@@ -4,58 +4,12 @@
 
 mod common;
 
+use common::kr300::kr300;
 use common::{Omega191, options};
 use featherlift_core::calibration::fit_joint;
-use featherlift_core::kinematics::{ArmGeometry, JointSpec, RobotModel};
 use featherlift_core::planning::{CalibrationPlanner, PlannerSettings, score_pose_set};
 use featherlift_core::{JointPositions, Kinematics};
 use nalgebra::{Isometry3, Vector3};
-
-fn joint(
-    name: &str,
-    min_deg: f64,
-    max_deg: f64,
-    speed_deg: f64,
-    accel: f64,
-    sign: f64,
-    offset_deg: f64,
-) -> JointSpec {
-    JointSpec {
-        name: name.to_string(),
-        min_rad: min_deg.to_radians(),
-        max_rad: max_deg.to_radians(),
-        max_speed_rad_per_s: speed_deg.to_radians(),
-        max_accel_rad_per_s2: accel,
-        geometry_sign: sign,
-        geometry_offset_rad: offset_deg.to_radians(),
-        kuka_sign: 1.0,
-        kuka_offset_rad: 0.0,
-    }
-}
-
-fn kr300() -> RobotModel {
-    RobotModel {
-        name: "KUKA KR 300 R2500 ultra".into(),
-        geometry: ArmGeometry {
-            shoulder_height_m: 0.675,
-            shoulder_offset_m: 0.350,
-            upper_arm_m: 1.150,
-            elbow_offset_m: -0.041,
-            forearm_m: 1.000,
-            flange_m: 0.240,
-        },
-        joints: [
-            joint("A1", -185.0, 185.0, 105.0, 1.60, -1.0, 0.0),
-            joint("A2", -140.0, -5.0, 101.0, 1.18, 1.0, 90.0),
-            joint("A3", -120.0, 168.0, 107.0, 1.25, 1.0, 0.0),
-            joint("A4", -350.0, 350.0, 136.0, 5.27, -1.0, 0.0),
-            joint("A5", -122.5, 122.5, 129.0, 5.02, 1.0, 0.0),
-            joint("A6", -350.0, 350.0, 206.0, 5.14, -1.0, 0.0),
-        ],
-        wrist_singularity_rad: 1f64.to_radians(),
-        unverified: vec![],
-    }
-}
 
 #[test]
 fn twelve_planned_kr300_poses_calibrate_the_panel() {

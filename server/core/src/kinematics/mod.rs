@@ -9,8 +9,6 @@ use nalgebra::{Isometry3, Matrix6};
 pub mod jacobian;
 pub mod model;
 pub mod opw;
-#[cfg(test)]
-mod tests;
 
 pub use jacobian::LimitMargins;
 pub use model::{ArmGeometry, JointSpec, RobotModel, RobotModelError};

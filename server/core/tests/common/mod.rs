@@ -7,6 +7,9 @@
 
 #![allow(dead_code)]
 
+pub mod cycle_load;
+pub mod kr300;
+
 use featherlift_core::calibration::{CalibrationOptions, CalibrationSample};
 use featherlift_core::{LoadParameters, Thresholds, Wrench};
 use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion, Vector3};
