@@ -6,8 +6,10 @@
 //! plant, send `<Rob>` from the ephemeral socket (through the fault knobs), then wait until the
 //! next cycle for a `<Sen>` whose IPOC matches. No match in time is a late reply; `Timeout` late
 //! replies (consecutive by default) break off with RSITimeout, like KSS29002. A `Stop` of 1
-//! ends the session.
+//! ends the session. The handle may swap the fault knobs or order a loss burst while it runs;
+//! both take effect at the next cycle.
 
+use super::config::RsiFaults;
 use super::config::{KukaEmulatorConfig, LateCounting};
 use super::plant::RobotPlant;
 use super::stats::{BreakOff, KukaStats};
@@ -17,7 +19,7 @@ use featherlift_cell::drivers::rsi::{CorrectionMode, CorrectionSpace, RobFrame};
 use featherlift_core::frames::KukaFrame;
 use std::io;
 use std::net::UdpSocket;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -26,6 +28,10 @@ use std::time::{Duration, Instant};
 pub(crate) struct Shared {
     pub(crate) stats: Mutex<KukaStats>,
     pub(crate) shutdown: AtomicBool,
+    /// New fault knobs, taken at the start of the next cycle.
+    pub(crate) faults: Mutex<Option<RsiFaults>>,
+    /// `<Rob>` datagrams still to drop in a burst.
+    pub(crate) lose_next: AtomicU64,
 }
 
 impl Shared {
@@ -50,6 +56,7 @@ pub(crate) struct Controller {
     total: [f64; 6],
     ipoc: u64,
     last_fresh_ipoc: Option<u64>,
+    last_stale_ipoc: Option<u64>,
     late_consecutive: u64,
     late_total: u64,
     send_buf: Vec<u8>,
@@ -75,6 +82,7 @@ impl Controller {
             rng: FaultRng::new(config.faults.packets.seed),
             ipoc: config.ipoc_start,
             last_fresh_ipoc: None,
+            last_stale_ipoc: None,
             config,
             socket,
             plant,
@@ -124,6 +132,9 @@ impl Controller {
                 return BreakOff::Finished;
             }
             count += 1;
+            if let Some(faults) = self.shared.faults.lock().ok().and_then(|mut f| f.take()) {
+                self.config.faults = faults;
+            }
             let cycle_start = next;
             next += cycle;
             if let Err(outcome) = self.apply_correction(cycle.as_secs_f64()) {
@@ -235,7 +246,10 @@ impl Controller {
         // A stale IPOC is older than every fresh one sent so far (none on the first cycle).
         let stale = self.rng.hit(faults.stale_ipoc_percent) && self.last_fresh_ipoc.is_some();
         match self.last_fresh_ipoc {
-            Some(last) if stale => frame.ipoc = last.saturating_sub(self.config.step()),
+            Some(last) if stale => {
+                frame.ipoc = last.saturating_sub(self.config.step());
+                self.last_stale_ipoc = Some(frame.ipoc);
+            }
             _ => self.last_fresh_ipoc = Some(frame.ipoc),
         }
         let style = RobStyle {
@@ -251,7 +265,16 @@ impl Controller {
         if let Some(wait) = send_at.checked_duration_since(Instant::now()) {
             std::thread::sleep(wait);
         }
-        let fate = faults.packets.draw(&mut self.rng);
+        let burst = self
+            .shared
+            .lose_next
+            .fetch_update(Ordering::Relaxed, Ordering::Relaxed, |n| n.checked_sub(1))
+            .is_ok();
+        let fate = if burst {
+            PacketFate::Lose
+        } else {
+            faults.packets.draw(&mut self.rng)
+        };
         let target = self.config.target;
         let datagram = &self.send_buf[..len];
         let mut held_back = false;
@@ -314,7 +337,13 @@ impl Controller {
                 }
             };
             if answered || reply.ipoc != self.ipoc {
-                self.shared.update(|s| s.stale_replies += 1);
+                let repeated = answered && reply.ipoc == self.ipoc;
+                let to_stale = self.last_stale_ipoc == Some(reply.ipoc);
+                self.shared.update(|s| {
+                    s.stale_replies += 1;
+                    s.repeated_replies += u64::from(repeated);
+                    s.replies_to_stale_ipoc += u64::from(to_stale);
+                });
                 continue;
             }
             answered = true;

@@ -48,6 +48,21 @@ impl KukaEmulator {
         self.local_addr
     }
 
+    /// Replaces the fault knobs from the next cycle on (the seeded random source continues), e.g.
+    /// to start duplicates or stale IPOCs in the middle of a session.
+    pub fn set_faults(&self, faults: RsiFaults) {
+        if let Ok(mut slot) = self.shared.faults.lock() {
+            *slot = Some(faults);
+        }
+    }
+
+    /// Drops the next `cycles` `<Rob>` datagrams: a loss burst, or "the robot stops sending"
+    /// for that long. The controller still waits for and counts the replies it does not get,
+    /// so a burst of `Timeout` cycles or more ends the session with RSITimeout, as on a KR C4.
+    pub fn lose_next(&self, cycles: u64) {
+        self.shared.lose_next.store(cycles, Ordering::Relaxed);
+    }
+
     /// A copy of the counters now.
     pub fn stats(&self) -> KukaStats {
         self.shared

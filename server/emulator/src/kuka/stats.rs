@@ -61,6 +61,10 @@ pub struct KukaStats {
     pub max_late_consecutive: u64,
     /// Replies with another IPOC, or a second reply.
     pub stale_replies: u64,
+    /// Of those, second replies to the current cycle (a datagram answered twice).
+    pub repeated_replies: u64,
+    /// Of those, replies echoing an IPOC that was only ever sent as a stale one.
+    pub replies_to_stale_ipoc: u64,
     /// Replies that did not decode.
     pub malformed_replies: u64,
     /// Cycles in which AXISCORR/POSCORR clamped the correction.

@@ -9,11 +9,12 @@ pub use config::{ConstantWrench, NetFtEmulatorConfig, SensorFaults, WrenchSource
 pub use rdt::NetFtEmulatorStats;
 pub use side::netftapi2_xml;
 
-use rdt::{RdtServer, Shared};
+use rdt::{RdtServer, RuntimeFaults, Shared};
 use std::net::{SocketAddr, TcpListener, UdpSocket};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::thread::JoinHandle;
+use std::time::Duration;
 
 /// A running emulated Net F/T box.
 #[derive(Debug)]
@@ -86,6 +87,35 @@ impl NetFtEmulator {
     /// The HTTP address, if served.
     pub fn http_addr(&self) -> Option<SocketAddr> {
         self.http_addr
+    }
+
+    /// Replaces the fault knobs from the next datagram on (the seeded random source continues),
+    /// e.g. to start duplicates, reordering or saturation in the middle of a stream.
+    pub fn set_faults(&self, faults: SensorFaults) {
+        self.order(|r| r.faults = Some(faults));
+    }
+
+    /// Drops the next `datagrams` datagrams (one record each in real-time mode): a loss burst.
+    /// The records still get their `rdt_sequence`, so the client sees the gap.
+    pub fn lose_next(&self, datagrams: u64) {
+        self.shared.lose_next.store(datagrams, Ordering::Relaxed);
+    }
+
+    /// Stops sending for `duration` from now, then resumes with the next `rdt_sequence`.
+    pub fn stall_for(&self, duration: Duration) {
+        self.order(|r| r.stall = Some(duration));
+    }
+
+    /// Restarts the counters in place, as after a box reboot: `rdt_sequence` jumps back to 0
+    /// (the next record carries 1) and `ft_sequence` counts again from 0.
+    pub fn restart_sequence(&self) {
+        self.order(|r| r.restart_sequence = true);
+    }
+
+    fn order(&self, f: impl FnOnce(&mut RuntimeFaults)) {
+        if let Ok(mut r) = self.shared.requests.lock() {
+            f(&mut r);
+        }
     }
 
     /// A copy of the counters now.

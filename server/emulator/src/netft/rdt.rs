@@ -6,9 +6,10 @@
 //! now becomes zero). Records are deadline-scheduled at the configured rate — one per datagram, or
 //! `buffered_records` per datagram for command 0x0003 — with a free-running `ft_sequence` at
 //! 7000 Hz, the status word (saturation when a reading leaves the calibrated range), and the
-//! fault knobs applied per datagram.
+//! fault knobs applied per datagram. The handle may swap the knobs, order a loss burst, a stall
+//! or a counter restart while the stream runs; each takes effect at the next datagram.
 
-use super::config::{NetFtEmulatorConfig, WrenchSource};
+use super::config::{NetFtEmulatorConfig, SensorFaults, WrenchSource};
 use crate::faults::{FaultRng, PacketFate};
 use featherlift_cell::drivers::netft::RdtRecord;
 use featherlift_cell::drivers::netft::StatusWord;
@@ -19,7 +20,7 @@ use featherlift_cell::drivers::netft::codec::{
 use featherlift_core::Wrench;
 use std::io;
 use std::net::{SocketAddr, UdpSocket};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -57,6 +58,22 @@ pub struct NetFtEmulatorStats {
 pub(crate) struct Shared {
     pub(crate) stats: Mutex<NetFtEmulatorStats>,
     pub(crate) shutdown: AtomicBool,
+    /// Requests of the handle, applied at the next datagram.
+    pub(crate) requests: Mutex<RuntimeFaults>,
+    /// Datagrams still to drop in a burst.
+    pub(crate) lose_next: AtomicU64,
+}
+
+/// Faults the handle orders while the stream runs.
+#[derive(Debug, Default)]
+pub(crate) struct RuntimeFaults {
+    /// New fault knobs.
+    pub(crate) faults: Option<SensorFaults>,
+    /// Stop sending for this long, from now.
+    pub(crate) stall: Option<Duration>,
+    /// Restart the counters in place: `rdt_sequence` back to 0 (the next record is 1) and
+    /// `ft_sequence` from 0, as after a box reboot.
+    pub(crate) restart_sequence: bool,
 }
 
 struct Stream {
@@ -77,6 +94,7 @@ pub(crate) struct RdtServer {
     shared: Arc<Shared>,
     rng: FaultRng,
     origin: Instant,
+    ft_origin: Instant,
     bias: Wrench,
     stream: Option<Stream>,
     held: Option<Vec<u8>>,
@@ -101,6 +119,7 @@ impl RdtServer {
             source,
             shared,
             origin: Instant::now(),
+            ft_origin: Instant::now(),
             bias: Wrench::ZERO,
             stream: None,
             held: None,
@@ -123,6 +142,7 @@ impl RdtServer {
                 None => Duration::from_millis(20),
             };
             self.receive_requests(wait.max(Duration::from_micros(20)))?;
+            self.apply_requests();
             self.stream_due(period)?;
         }
         Ok(())
@@ -181,6 +201,35 @@ impl RdtServer {
         });
     }
 
+    /// Takes what the handle ordered since the last datagram.
+    fn apply_requests(&mut self) {
+        let Some(ordered) = self
+            .shared
+            .requests
+            .lock()
+            .ok()
+            .map(|mut r| std::mem::take(&mut *r))
+        else {
+            return;
+        };
+        if let Some(faults) = ordered.faults {
+            self.config.faults = faults;
+        }
+        let Some(stream) = self.stream.as_mut() else {
+            return;
+        };
+        if let Some(stall) = ordered.stall {
+            stream.stall_until = Some(Instant::now() + stall);
+        }
+        if ordered.restart_sequence {
+            stream.rdt_sequence = 0;
+            self.ft_origin = Instant::now();
+        }
+        if ordered.stall.is_some() {
+            self.update(|s| s.stalls += 1);
+        }
+    }
+
     fn raw_load(&mut self) -> Wrench {
         let t = self.origin.elapsed().as_secs_f64();
         self.source.wrench_in_sensor(t)
@@ -215,7 +264,7 @@ impl RdtServer {
                 .round()
                 .clamp(f64::from(i32::MIN), f64::from(i32::MAX)) as i32
         });
-        let ft_sequence = (self.origin.elapsed().as_secs_f64() * 7000.0) as u64 as u32;
+        let ft_sequence = (self.ft_origin.elapsed().as_secs_f64() * 7000.0) as u64 as u32;
         let status = if saturated {
             StatusWord::ERROR_SUMMARY | StatusWord::SATURATION
         } else {
@@ -312,7 +361,16 @@ impl RdtServer {
         if records == 0 {
             return Ok(());
         }
-        let fate = self.config.faults.packets.draw(&mut self.rng);
+        let burst = self
+            .shared
+            .lose_next
+            .fetch_update(Ordering::Relaxed, Ordering::Relaxed, |n| n.checked_sub(1))
+            .is_ok();
+        let fate = if burst {
+            PacketFate::Lose
+        } else {
+            self.config.faults.packets.draw(&mut self.rng)
+        };
         let mut held_back = false;
         match fate {
             PacketFate::Lose => {}

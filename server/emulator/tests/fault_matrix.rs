@@ -1,0 +1,276 @@
+//! The fault matrix over the wire (issue 8 §3, the RSI and F/T rows; TST-2): one test per
+//! fault, each injected by `KukaEmulator` or `NetFtEmulator` while the cell thread (real
+//! `RsiDriver` and `NetFtSensor` on 127.0.0.1) is hand guiding under a steady push, each with
+//! its expected final state:
+//!
+//! | row | injection | expected final state |
+//! |---|---|---|
+//! | rsi_loss_burst | 10 `<Rob>` lost (40 ms) | ProtectiveStop(RobotGap), session alive |
+//! | rsi_delay | every `<Rob>` 30 ms late | ProtectiveStop(RobotGap) |
+//! | rsi_duplicates | 50 % of `<Rob>` twice | discarded: guiding continues, never answered twice |
+//! | rsi_stale_ipoc | every `<Rob>` with an old IPOC | ProtectiveStop(RobotGap), then RSITimeout |
+//! | rsi_robot_stops_sending | 300 ms silence, then resumes | ProtectiveStop(RobotGap), stays latched after the stream is back |
+//! | ft_loss | 40 records lost (40 ms) | ProtectiveStop(SensorStale) |
+//! | ft_stall | no record for 100 ms | ProtectiveStop(SensorStale) |
+//! | ft_duplicates | 50 % of records twice | discarded: guiding continues |
+//! | ft_reordering | 20 % of records swapped | discarded: guiding continues |
+//! | ft_saturation | status bits 31 + 17 | ProtectiveStop(SensorStatus 0x8002_0000) |
+//! | ft_sequence_restart | rdt_sequence back to 0 | ProtectiveStop(SensorStale): no sample after the restart is used |
+//!
+//! "Latched" rows prove, on what the emulated controller applied to the arm, that nothing moved
+//! beyond the braking distance after the onset and nothing at all after the latch, and that the
+//! latch holds without reset while the hand keeps pushing. "Discarded" rows follow the reaction
+//! table (safety-and-security.md §2.4, FT-2: duplicates and out-of-order records are dropped,
+//! not latched): the part keeps following the push only, at the S-curve speed, and stops after
+//! let-go.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod support;
+
+use featherlift_cell::control::{CellMode, StopCause};
+use featherlift_cell::drivers::netft::StatusWord;
+use featherlift_emulator::faults::PacketFaults;
+use featherlift_emulator::kuka::{BreakOff, RsiFaults};
+use featherlift_emulator::netft::SensorFaults;
+use std::time::{Duration, Instant};
+use support::matrix::{assert_guiding_unaffected, assert_latched_without_motion, guiding_rig};
+
+fn robot_gap(mode: &CellMode) -> bool {
+    matches!(
+        mode,
+        CellMode::ProtectiveStop {
+            cause: StopCause::RobotGap { gap_ms }
+        } if *gap_ms > 20.0
+    )
+}
+
+fn sensor_stale(mode: &CellMode) -> bool {
+    matches!(
+        mode,
+        CellMode::ProtectiveStop {
+            cause: StopCause::SensorStale { age_ms: Some(age) }
+        } if *age > 20.0
+    )
+}
+
+fn packets(duplicate_percent: f64, reorder_percent: f64, seed: u64) -> PacketFaults {
+    PacketFaults {
+        loss_percent: 0.0,
+        duplicate_percent,
+        reorder_percent,
+        seed,
+    }
+}
+
+#[test]
+fn fault_rsi_loss_burst() {
+    let rig = guiding_rig(101);
+    let onset = Instant::now();
+    rig.kuka.lose_next(10);
+    let report = assert_latched_without_motion(&rig, onset, robot_gap);
+    let stats = rig.kuka.stats();
+    eprintln!("rsi_loss_burst: {report:?}, lost {}", stats.lost);
+    assert_eq!(stats.lost, 10);
+    assert!(stats.outcome.is_none(), "{:?}", stats.outcome);
+    assert!(
+        report.commands_after_latch > 100,
+        "the session goes on, holding"
+    );
+}
+
+#[test]
+fn fault_rsi_delay() {
+    let rig = guiding_rig(102);
+    let onset = Instant::now();
+    rig.kuka.set_faults(RsiFaults {
+        delay_us: 30_000,
+        ..RsiFaults::default()
+    });
+    let report = assert_latched_without_motion(&rig, onset, robot_gap);
+    let stats = rig.kuka.stats();
+    eprintln!("rsi_delay: {report:?}, late {}", stats.late);
+    assert!(stats.late > 10, "replies were late for the controller");
+}
+
+#[test]
+fn fault_rsi_duplicates() {
+    let rig = guiding_rig(103);
+    rig.kuka.set_faults(RsiFaults {
+        packets: packets(50.0, 0.0, 7),
+        ..RsiFaults::default()
+    });
+    let speed = assert_guiding_unaffected(&rig, Duration::from_millis(800));
+    let stats = rig.kuka.stats();
+    eprintln!(
+        "rsi_duplicates: {speed} m/s, {} duplicated, {} repeated replies",
+        stats.duplicated, stats.repeated_replies
+    );
+    assert!(stats.duplicated > 100, "{stats:?}");
+    assert_eq!(
+        stats.repeated_replies, 0,
+        "a duplicate was answered a second time"
+    );
+    assert!(rig.snapshot().last_stop.is_none());
+}
+
+#[test]
+fn fault_rsi_stale_ipoc() {
+    let rig = guiding_rig(104);
+    let answered = rig.kuka.stats().replies_on_time;
+    let onset = Instant::now();
+    rig.kuka.set_faults(RsiFaults {
+        stale_ipoc_percent: 100.0,
+        ..RsiFaults::default()
+    });
+    let report = assert_latched_without_motion(&rig, onset, robot_gap);
+    let stats = rig.kuka.stats();
+    eprintln!("rsi_stale_ipoc: {report:?}, outcome {:?}", stats.outcome);
+    assert!(stats.stale_sent > 50);
+    // A stale IPOC is never delivered as a state, so never answered: at most the cycle in
+    // flight at the onset got a reply.
+    assert!(stats.replies_on_time <= answered + 2, "{stats:?}");
+    assert_eq!(
+        stats.replies_to_stale_ipoc, 0,
+        "a reply echoed a stale IPOC"
+    );
+    assert!(matches!(
+        rig.kuka.wait(Duration::from_secs(1)),
+        Some(BreakOff::RsiTimeout { .. })
+    ));
+    assert!(robot_gap(&rig.snapshot().mode));
+}
+
+#[test]
+fn fault_rsi_robot_stops_sending() {
+    let rig = guiding_rig(105);
+    let onset = Instant::now();
+    rig.kuka.lose_next(75);
+    let report = assert_latched_without_motion(&rig, onset, robot_gap);
+    // The stream is back (300 ms < Timeout = 400 ms): the cell answers again, holding.
+    let resumed = rig.kuka.stats().replies_on_time;
+    let back = Instant::now();
+    rig.wait_enabled(Duration::from_millis(500), |_| false);
+    let stats = rig.kuka.stats();
+    eprintln!("rsi_robot_stops_sending: {report:?}, {stats:?}");
+    assert!(stats.outcome.is_none(), "{:?}", stats.outcome);
+    assert!(stats.replies_on_time > resumed + 100, "answering again");
+    let hold = rig.last_applied().axes_deg;
+    for a in rig.applied_since(back) {
+        assert!(
+            support::axes_diff_deg(&a.axes_deg, &hold) < 1e-9,
+            "moved after the robot came back"
+        );
+    }
+    assert!(robot_gap(&rig.snapshot().mode), "{:?}", rig.snapshot().mode);
+}
+
+#[test]
+fn fault_ft_loss() {
+    let rig = guiding_rig(106);
+    let lost_before = rig.snapshot().counters.sensor_lost;
+    let onset = Instant::now();
+    rig.netft.lose_next(40);
+    let report = assert_latched_without_motion(&rig, onset, sensor_stale);
+    let s = rig.snapshot();
+    eprintln!("ft_loss: {report:?}, {:?}", s.counters);
+    assert_eq!(rig.netft.stats().records_lost, 40);
+    assert!(
+        s.counters.sensor_lost >= lost_before + 40,
+        "{:?}",
+        s.counters
+    );
+}
+
+#[test]
+fn fault_ft_stall() {
+    let rig = guiding_rig(107);
+    let lost_before = rig.snapshot().counters.sensor_lost;
+    let onset = Instant::now();
+    rig.netft.stall_for(Duration::from_millis(100));
+    let report = assert_latched_without_motion(&rig, onset, sensor_stale);
+    let s = rig.snapshot();
+    eprintln!("ft_stall: {report:?}, {:?}", s.counters);
+    assert_eq!(rig.netft.stats().stalls, 1);
+    // The stream resumed where it stopped: fresh samples again, nothing lost, still latched.
+    assert_eq!(s.counters.sensor_lost, lost_before);
+    assert!(s.supervisor.sensor_fresh);
+}
+
+#[test]
+fn fault_ft_duplicates() {
+    let rig = guiding_rig(108);
+    rig.netft.set_faults(SensorFaults {
+        packets: packets(50.0, 0.0, 9),
+        ..SensorFaults::default()
+    });
+    let speed = assert_guiding_unaffected(&rig, Duration::from_millis(800));
+    let s = rig.snapshot();
+    let stats = rig.netft.stats();
+    eprintln!(
+        "ft_duplicates: {speed} m/s, {} duplicated, {:?}",
+        stats.records_duplicated, s.counters
+    );
+    assert!(stats.records_duplicated > 300, "{stats:?}");
+    // The driver drops every repeat: the cell never sees a sample twice.
+    assert_eq!(s.counters.sensor_out_of_order, 0);
+    assert!(s.last_stop.is_none());
+}
+
+#[test]
+fn fault_ft_reordering() {
+    let rig = guiding_rig(109);
+    let lost_before = rig.snapshot().counters.sensor_lost;
+    rig.netft.set_faults(SensorFaults {
+        packets: packets(0.0, 20.0, 11),
+        ..SensorFaults::default()
+    });
+    let speed = assert_guiding_unaffected(&rig, Duration::from_millis(800));
+    let s = rig.snapshot();
+    let stats = rig.netft.stats();
+    eprintln!(
+        "ft_reordering: {speed} m/s, {} reordered, {:?}",
+        stats.records_reordered, s.counters
+    );
+    assert!(stats.records_reordered > 50, "{stats:?}");
+    // The late record of each swapped pair is dropped by the driver (the cell sees a gap),
+    // never delivered after its successor.
+    assert_eq!(s.counters.sensor_out_of_order, 0);
+    assert!(s.counters.sensor_lost > lost_before);
+    assert!(s.last_stop.is_none());
+}
+
+#[test]
+fn fault_ft_saturation() {
+    let rig = guiding_rig(110);
+    let onset = Instant::now();
+    rig.netft.set_faults(SensorFaults {
+        saturate: true,
+        ..SensorFaults::default()
+    });
+    let saturated = StatusWord::ERROR_SUMMARY | StatusWord::SATURATION;
+    let report = assert_latched_without_motion(&rig, onset, |mode| {
+        matches!(
+            mode,
+            CellMode::ProtectiveStop {
+                cause: StopCause::SensorStatus { status }
+            } if *status == saturated
+        )
+    });
+    eprintln!("ft_saturation: {report:?}");
+    assert!(report.latched_after < Duration::from_millis(100));
+    assert!(rig.netft.stats().records_saturated > 0);
+}
+
+#[test]
+fn fault_ft_sequence_restart() {
+    let rig = guiding_rig(111);
+    let onset = Instant::now();
+    rig.netft.restart_sequence();
+    let report = assert_latched_without_motion(&rig, onset, sensor_stale);
+    let s = rig.snapshot();
+    eprintln!("ft_sequence_restart: {report:?}, {:?}", s.counters);
+    // Every record after the restart is older than the last one used: none drives the cell.
+    assert!(s.counters.sensor_out_of_order > 100, "{:?}", s.counters);
+    assert!(!s.supervisor.sensor_fresh);
+}

@@ -1,0 +1,318 @@
+//! The cell over the wire, for the wire scenarios and the fault matrix.
+//!
+//! ```text
+//!  SimCell (featherlift_cell::sim) ─┬─ SimRobot ─ RecordingPlant ─ KukaEmulator ──UDP <Rob>/<Sen>──┐
+//!                                   └─ SimWrench ─────────────── NetFtEmulator ──UDP RDT, TCP ──┐ │
+//!  test thread: SimControl (hand, loads), CellHandle (commands, snapshots)                     │ │
+//!  cell thread (spawn_cell) ◀── NetFtSensor::connect ◀─────────────────────────────────────────┘ │
+//!                           ◀── RsiDriver::bind ◀────────────────────────────────────────────────┘
+//! ```
+//! Everything runs in real time on 127.0.0.1: the KUKA emulator's 4 ms cycle clocks the cell
+//! thread and steps the simulation. [`RecordingPlant`] logs every axis command the emulated
+//! controller applies to the arm (after HOLDON and AXISCORR), so a test can prove what the robot
+//! was actually made to do. The cell rigs' helpers (robot model, cell configuration, holder) come
+//! from the cell crate's `control_support`, shared through `#[path]`.
+
+#![allow(dead_code, clippy::expect_used, clippy::unwrap_used)]
+
+#[path = "../../../cell/tests/control_support/mod.rs"]
+pub mod control_support;
+pub mod matrix;
+pub mod steps;
+
+use control_support::{HOLDER, cell_config_for, config_path, fast_settings, kr300};
+use featherlift_cell::control::{CellCommand, CellConfig, CellHandle, CellMode, CellSnapshot};
+use featherlift_cell::drivers::MonotonicClock;
+use featherlift_cell::drivers::netft::{CountsSource, NetFtConfig, NetFtSensor};
+use featherlift_cell::drivers::rsi::{AxisMapping, RsiConfig, RsiDriver};
+use featherlift_cell::sim::{SimConfig, SimControl, load_load_spec};
+use featherlift_core::Wrench;
+use featherlift_core::frames::KukaFrame;
+use featherlift_emulator::kuka::{KukaEmulator, KukaEmulatorConfig, RobotPlant};
+use featherlift_emulator::netft::{NetFtEmulator, NetFtEmulatorConfig, WrenchSource};
+use featherlift_emulator::sim::{SimRobot, SimWrench, sim_backends};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::mpsc::{Receiver, Sender};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+/// The F/T rate of the wire tests, Hz (the Omega191's box streams up to 7000; 1 kHz keeps the
+/// suite light on two cores and still gives four fresh samples per robot cycle).
+pub const SENSOR_RATE_HZ: u32 = 1000;
+
+/// One axis command the emulated controller applied to the arm.
+#[derive(Debug, Clone, Copy)]
+pub struct Applied {
+    /// When it was applied.
+    pub at: Instant,
+    /// A1..A6, degrees.
+    pub axes_deg: [f64; 6],
+    /// The flange pose of those axes.
+    pub flange: KukaFrame,
+}
+
+/// Every applied command, in order: the emulator thread sends, the test drains (no lock the
+/// test thread could hold while the real-time emulator thread waits).
+pub struct CommandLog {
+    incoming: Receiver<Applied>,
+    seen: Mutex<Vec<Applied>>,
+}
+
+impl CommandLog {
+    fn all(&self) -> std::sync::MutexGuard<'_, Vec<Applied>> {
+        let mut seen = self.seen.lock().unwrap();
+        seen.extend(self.incoming.try_iter());
+        seen
+    }
+}
+
+/// Real-time priority of the rig's threads (cell, emulated controller, emulated sensor) when
+/// the system allows SCHED_FIFO: the suite shares two cores with compilers in CI.
+pub const RT_PRIORITY: u8 = 20;
+
+/// Raises the calling thread to SCHED_FIFO once (silently stays normal where not allowed).
+fn realtime_once(done: &mut bool) {
+    if !*done {
+        *done = true;
+        let _ = featherlift_cell::control::thread::configure_realtime(Some(RT_PRIORITY), false);
+    }
+}
+
+/// The simulated arm, logging each command the controller applies before moving.
+pub struct RecordingPlant {
+    inner: SimRobot,
+    log: Sender<Applied>,
+    realtime: bool,
+    slowest_step_ns: Arc<AtomicU64>,
+}
+
+/// The simulated sensor, on a real-time emulator thread.
+pub struct RealtimeSource {
+    inner: SimWrench,
+    realtime: bool,
+}
+
+impl WrenchSource for RealtimeSource {
+    fn wrench_in_sensor(&mut self, t_s: f64) -> Wrench {
+        realtime_once(&mut self.realtime);
+        self.inner.wrench_in_sensor(t_s)
+    }
+}
+
+impl RobotPlant for RecordingPlant {
+    fn setpoint_axes_deg(&self) -> [f64; 6] {
+        self.inner.setpoint_axes_deg()
+    }
+
+    fn step(&mut self, commanded_axes_deg: &[f64; 6], dt_s: f64) -> [f64; 6] {
+        realtime_once(&mut self.realtime);
+        let flange = self.inner.pose(commanded_axes_deg).unwrap_or_default();
+        let at = Instant::now();
+        let _ = self.log.send(Applied {
+            at,
+            axes_deg: *commanded_axes_deg,
+            flange,
+        });
+        let measured = self.inner.step(commanded_axes_deg, dt_s);
+        let took_ns = u64::try_from(at.elapsed().as_nanos()).unwrap_or(u64::MAX);
+        self.slowest_step_ns.fetch_max(took_ns, Ordering::Relaxed);
+        measured
+    }
+
+    fn pose(&self, axes_deg: &[f64; 6]) -> Option<KukaFrame> {
+        self.inner.pose(axes_deg)
+    }
+}
+
+/// A cell thread on the real drivers against both emulators of one simulated cell.
+pub struct WireRig {
+    pub handle: CellHandle,
+    pub sim: SimControl,
+    pub config: SimConfig,
+    pub kuka: KukaEmulator,
+    pub netft: NetFtEmulator,
+    pub log: CommandLog,
+    pub started: Instant,
+    slowest_step_ns: Arc<AtomicU64>,
+}
+
+/// The paper's cell with the fixture frame and `payload` (a file under config/loads/), the
+/// structure `standoff_m` below the part.
+pub fn paper_cell(payload: Option<&str>, standoff_m: f64) -> SimConfig {
+    let fixture = load_load_spec(config_path("loads/fixture_frame.toml")).expect("fixture loads");
+    let payload =
+        payload.map(|p| load_load_spec(config_path(&format!("loads/{p}"))).expect("payload loads"));
+    let mut sim = SimConfig::new(kr300(), Some(fixture), payload, standoff_m);
+    sim.sensor.sample_rate_hz = f64::from(SENSOR_RATE_HZ);
+    sim
+}
+
+/// The emulated controller: 4 ms, and AXISCORR wide enough for the calibration poses' tilts
+/// (the product's corrections are absolute from the RSI start position).
+fn kuka_config(target: std::net::SocketAddr) -> KukaEmulatorConfig {
+    let mut kuka = KukaEmulatorConfig::new(target);
+    kuka.axis_lower_deg = [-120.0; 6];
+    kuka.axis_upper_deg = [120.0; 6];
+    kuka.axis_monitor_deg = [125.0; 6];
+    kuka
+}
+
+impl WireRig {
+    /// Starts the emulators on `sim` and the cell thread on the real drivers (quicker
+    /// calibration settling than the product's defaults, as the in-process rigs use).
+    pub fn start(sim: SimConfig, seed: u64) -> WireRig {
+        Self::start_with(sim, seed, fast_settings)
+    }
+
+    /// As [`WireRig::start`], with a chance to adjust the cell configuration.
+    pub fn start_with(sim: SimConfig, seed: u64, adjust: impl FnOnce(&mut CellConfig)) -> WireRig {
+        let (arm, ft, control) = sim_backends(sim.clone(), seed).expect("simulated cell");
+        let clock = Arc::new(MonotonicClock::new());
+        let mut rsi = RsiConfig::new("127.0.0.1:0".parse().unwrap(), 4);
+        rsi.axis_mapping = AxisMapping::from_model(&sim.robot);
+        let driver = RsiDriver::bind(rsi, clock.clone(), None).expect("RSI driver binds");
+        let box_config = NetFtEmulatorConfig {
+            rate_hz: SENSOR_RATE_HZ,
+            ..NetFtEmulatorConfig::default()
+        };
+        let source = RealtimeSource {
+            inner: ft,
+            realtime: false,
+        };
+        let netft = NetFtEmulator::spawn(box_config, Box::new(source)).expect("Net F/T emulator");
+        let mut ft_config = NetFtConfig::new(netft.rdt_addr());
+        ft_config.local_address = "127.0.0.1:0".parse().unwrap();
+        ft_config.rate_hz = SENSOR_RATE_HZ;
+        ft_config.counts = CountsSource::Readcalinfo {
+            port: netft.tcp_addr().unwrap().port(),
+        };
+        let sensor = NetFtSensor::connect(ft_config, clock).expect("Net F/T driver connects");
+        let mut config = cell_config_for(&sim);
+        config.realtime_priority = Some(RT_PRIORITY);
+        adjust(&mut config);
+        let (sender, incoming) = std::sync::mpsc::channel();
+        let slowest_step_ns = Arc::new(AtomicU64::new(0));
+        let log = CommandLog {
+            incoming,
+            seen: Mutex::new(Vec::new()),
+        };
+        let plant = RecordingPlant {
+            inner: arm,
+            log: sender,
+            realtime: false,
+            slowest_step_ns: slowest_step_ns.clone(),
+        };
+        let kuka = KukaEmulator::spawn(kuka_config(driver.local_addr().unwrap()), Box::new(plant))
+            .expect("KUKA emulator");
+        let handle =
+            featherlift_cell::control::spawn_cell(Box::new(driver), Box::new(sensor), config)
+                .expect("cell thread");
+        let rig = WireRig {
+            handle,
+            sim: control,
+            config: sim,
+            kuka,
+            netft,
+            log,
+            started: Instant::now(),
+            slowest_step_ns,
+        };
+        rig.wait_until(Duration::from_secs(3), |s| s.mode == CellMode::Idle);
+        assert_eq!(rig.snapshot().mode, CellMode::Idle, "the cell connects");
+        rig
+    }
+
+    pub fn snapshot(&self) -> CellSnapshot {
+        self.handle.snapshot()
+    }
+
+    /// Sends a command and waits for its answer.
+    pub fn send(
+        &self,
+        command: CellCommand,
+    ) -> Result<featherlift_cell::control::CommandAck, featherlift_cell::control::Refusal> {
+        self.handle.command(command)
+    }
+
+    /// Polls the snapshot every 2 ms until `done` or `timeout`; true when `done` said so.
+    pub fn wait_until(&self, timeout: Duration, done: impl FnMut(&CellSnapshot) -> bool) -> bool {
+        self.poll(timeout, None, done)
+    }
+
+    /// As [`WireRig::wait_until`], sending the enabling heartbeat every 50 ms meanwhile (the
+    /// operator keeps the hold-to-run pressed).
+    pub fn wait_enabled(&self, timeout: Duration, done: impl FnMut(&CellSnapshot) -> bool) -> bool {
+        self.poll(timeout, Some(HOLDER), done)
+    }
+
+    fn poll(
+        &self,
+        timeout: Duration,
+        holder: Option<u64>,
+        mut done: impl FnMut(&CellSnapshot) -> bool,
+    ) -> bool {
+        // The test thread is the operator's hold-to-run: starved for 200 ms, the enabling lapses.
+        let _ = featherlift_cell::control::thread::configure_realtime(Some(RT_PRIORITY), false);
+        let end = Instant::now() + timeout;
+        let mut last_beat: Option<Instant> = None;
+        loop {
+            if let Some(holder_id) = holder
+                && last_beat.is_none_or(|t| t.elapsed() >= Duration::from_millis(50))
+            {
+                let _ = self
+                    .handle
+                    .submit(CellCommand::EnablingHeartbeat { holder_id });
+                last_beat = Some(Instant::now());
+            }
+            if done(&self.snapshot()) {
+                return true;
+            }
+            if Instant::now() >= end {
+                return false;
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+    }
+
+    /// The applied commands from `since` on.
+    pub fn applied_since(&self, since: Instant) -> Vec<Applied> {
+        let log = self.log.all();
+        log.iter().filter(|a| a.at >= since).copied().collect()
+    }
+
+    /// The emulated controller's longest cycle so far (between two applied commands) and when
+    /// it ended, s after start: tells a slow emulator thread from a slow cell.
+    pub fn longest_cycle(&self) -> (Duration, f64) {
+        let log = self.log.all();
+        log.windows(2)
+            .map(|w| (w[1].at - w[0].at, (w[1].at - self.started).as_secs_f64()))
+            .max_by(|a, b| a.0.cmp(&b.0))
+            .unwrap_or_default()
+    }
+
+    /// The slowest step of the simulated arm (one simulated cycle, on the emulator's thread).
+    pub fn slowest_step(&self) -> Duration {
+        Duration::from_nanos(self.slowest_step_ns.load(Ordering::Relaxed))
+    }
+
+    /// The last applied command.
+    pub fn last_applied(&self) -> Applied {
+        *self
+            .log
+            .all()
+            .last()
+            .expect("the controller applied commands")
+    }
+}
+
+/// Distance between two flange positions, mm.
+pub fn distance_mm(a: &KukaFrame, b: &KukaFrame) -> f64 {
+    ((a.x_mm - b.x_mm).powi(2) + (a.y_mm - b.y_mm).powi(2) + (a.z_mm - b.z_mm).powi(2)).sqrt()
+}
+
+/// Largest axis difference, degrees.
+pub fn axes_diff_deg(a: &[f64; 6], b: &[f64; 6]) -> f64 {
+    a.iter()
+        .zip(b)
+        .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()))
+}
