@@ -1,0 +1,44 @@
+#!/usr/bin/env bash
+# Runs every cargo-fuzz target in fuzz/ for a given time each, from its seed corpus.
+#
+#   bash scripts/fuzz.sh [SECONDS_PER_TARGET] [TARGET ...]     (default 30 s, all targets)
+#
+# Installs what it needs (the nightly toolchain, cargo-fuzz) when missing. New inputs the fuzzer
+# finds go to a scratch corpus, never into the seed corpus in the repository; a crash stops the
+# run with the failing target's name and leaves its reproducer in fuzz/artifacts/<target>/.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+seconds="${1:-30}"
+shift || true
+targets=("$@")
+if [ ${#targets[@]} -eq 0 ]; then
+    targets=(rob_parser sen_parser rdt_record api_bodies ws_messages)
+fi
+
+if ! rustup toolchain list | grep -q '^nightly'; then
+    echo "== installing the nightly toolchain (cargo-fuzz needs it)"
+    rustup toolchain install nightly --profile minimal
+fi
+if ! command -v cargo-fuzz >/dev/null; then
+    echo "== installing cargo-fuzz"
+    cargo install cargo-fuzz --locked
+fi
+
+scratch="$(mktemp -d)"
+trap 'rm -rf "$scratch"' EXIT
+cd fuzz
+echo "== building the fuzz targets"
+cargo +nightly fuzz build
+for target in "${targets[@]}"; do
+    mkdir -p "$scratch/$target"
+    echo "== fuzzing $target for $seconds s"
+    if ! cargo +nightly fuzz run "$target" "$scratch/$target" "corpus/$target" -- \
+        -max_total_time="$seconds" -print_final_stats=1 >"$scratch/$target.log" 2>&1; then
+        tail -40 "$scratch/$target.log"
+        echo "fuzz target $target FAILED (reproducer in fuzz/artifacts/$target/)"
+        exit 1
+    fi
+    grep -E 'stat::number_of_executed_units|Done [0-9]+ runs' "$scratch/$target.log" | tail -1
+done
+echo "fuzzing: ${#targets[@]} targets, $seconds s each, no crash"
