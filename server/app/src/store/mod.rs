@@ -8,8 +8,11 @@
 //!   handlers ──Store::read(job)──▶ blocking pool, reader connection (WAL: never waits for writes)
 //! ```
 //! A full queue is an integrity failure: the write is refused (and so is what it was for), the
-//! store reports unhealthy, nothing is ever dropped silently. The cell thread never touches the
-//! store. At open: WAL, synchronous=FULL, foreign keys, busy timeout, `PRAGMA integrity_check`,
+//! store reports unhealthy, nothing is ever dropped silently. A failed write (the database turned
+//! read-only, the disk is full) also marks the store unhealthy, and stays so until restart: the
+//! server then refuses new motion and stops motion in progress (fail closed). When no job came
+//! for [`PROBE_INTERVAL`], the writer commits a probe row, so a database that stopped taking writes
+//! is noticed even while nothing needs recording. The cell thread never touches the store. At open: WAL, synchronous=FULL, foreign keys, busy timeout, `PRAGMA integrity_check`,
 //! migrations, and a verification of the whole audit chain.
 
 pub mod audit;
@@ -19,8 +22,13 @@ mod schema;
 use rusqlite::{Connection, OpenFlags, Transaction};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::mpsc::{self, RecvTimeoutError, SyncSender, TrySendError};
 use std::sync::{Arc, Mutex};
-use tokio::sync::{mpsc, oneshot};
+use std::time::Duration;
+use tokio::sync::oneshot;
+
+/// The writer commits a probe row when it had no job for this long.
+pub const PROBE_INTERVAL: Duration = Duration::from_millis(500);
 
 /// Why the store could not do something.
 #[derive(Debug, thiserror::Error)]
@@ -68,7 +76,7 @@ type Job = Box<dyn FnOnce(&mut Connection) + Send>;
 /// The handle on the store. Cheap to clone.
 #[derive(Clone)]
 pub struct Store {
-    jobs: mpsc::Sender<Job>,
+    jobs: SyncSender<Job>,
     reader: Arc<Mutex<Connection>>,
     capacity: usize,
     healthy: Arc<AtomicBool>,
@@ -125,12 +133,18 @@ impl Store {
             OpenFlags::SQLITE_OPEN_READ_ONLY | OpenFlags::SQLITE_OPEN_NO_MUTEX,
         )?;
         reader.busy_timeout(std::time::Duration::from_secs(5))?;
-        let (jobs, mut queue) = mpsc::channel::<Job>(queue_capacity);
+        let (jobs, queue) = mpsc::sync_channel::<Job>(queue_capacity.max(1));
+        let healthy = Arc::new(AtomicBool::new(true));
+        let probe_health = healthy.clone();
         std::thread::Builder::new()
             .name("store-writer".into())
             .spawn(move || {
-                while let Some(job) = queue.blocking_recv() {
-                    job(&mut writer);
+                loop {
+                    match queue.recv_timeout(PROBE_INTERVAL) {
+                        Ok(job) => job(&mut writer),
+                        Err(RecvTimeoutError::Timeout) => probe(&mut writer, &probe_health),
+                        Err(RecvTimeoutError::Disconnected) => break,
+                    }
                 }
             })
             .map_err(|e| {
@@ -140,10 +154,25 @@ impl Store {
             jobs,
             reader: Arc::new(Mutex::new(reader)),
             capacity: queue_capacity,
-            healthy: Arc::new(AtomicBool::new(true)),
+            healthy,
             writes: Arc::new(AtomicU64::new(0)),
             refused: Arc::new(AtomicU64::new(0)),
         })
+    }
+
+    /// Fault injection: from now on the writer's connection refuses every write with
+    /// `SQLITE_READONLY` (`PRAGMA query_only`), as SQLite does for a database on a medium that
+    /// turned read-only. For fault-matrix tests and drills; nothing in the server calls it.
+    /// Returns once the writer has switched (jobs queued before it still commit).
+    pub async fn inject_read_only(&self) -> Result<(), StoreError> {
+        let (reply, answer) = oneshot::channel();
+        let job: Job = Box::new(move |conn: &mut Connection| {
+            let _ = reply.send(conn.pragma_update(None, "query_only", true));
+        });
+        self.jobs.try_send(job).map_err(|_| StoreError::QueueFull {
+            capacity: self.capacity,
+        })?;
+        Ok(answer.await.map_err(|_| StoreError::WriterGone)??)
     }
 
     /// Runs `job` in one transaction on the writer thread; returns its result once COMMIT has
@@ -178,7 +207,7 @@ impl Store {
         if let Err(e) = self.jobs.try_send(boxed) {
             self.refused.fetch_add(1, Ordering::Relaxed);
             return Err(match e {
-                mpsc::error::TrySendError::Full(_) => {
+                TrySendError::Full(_) => {
                     self.healthy.store(false, Ordering::Relaxed);
                     tracing::error!(
                         capacity = self.capacity,
@@ -188,7 +217,7 @@ impl Store {
                         capacity: self.capacity,
                     }
                 }
-                mpsc::error::TrySendError::Closed(_) => StoreError::WriterGone,
+                TrySendError::Disconnected(_) => StoreError::WriterGone,
             });
         }
         answer.await.map_err(|_| StoreError::WriterGone)?
@@ -222,6 +251,23 @@ impl Store {
             self.writes.load(Ordering::Relaxed),
             self.refused.load(Ordering::Relaxed),
         )
+    }
+}
+
+/// Commits the probe row; a failure marks the store unhealthy (logged once).
+fn probe(conn: &mut Connection, healthy: &AtomicBool) {
+    let result = (|| -> Result<(), rusqlite::Error> {
+        let tx = conn.transaction()?;
+        tx.execute(
+            "INSERT OR REPLACE INTO store_probe (id, at_unix_ms) VALUES (1, ?1)",
+            [now_unix_ms() as i64],
+        )?;
+        tx.commit()
+    })();
+    if let Err(e) = result
+        && healthy.swap(false, Ordering::Relaxed)
+    {
+        tracing::error!(error = %e, "the store stopped taking writes (probe failed): fail closed");
     }
 }
 

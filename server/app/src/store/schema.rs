@@ -2,11 +2,14 @@
 //!
 //! Append-only tables (audit, assembly events, calibration samples) refuse UPDATE and DELETE by
 //! trigger; an assembly record can only be changed while it is open (its finish is one update).
+//! `store_probe` holds one row that the writer rewrites when idle, to find out that the database
+//! stopped taking writes before a command needs it.
 
 use super::StoreError;
 use rusqlite::Connection;
 
-const MIGRATIONS: &[&str] = &[r#"
+const MIGRATIONS: &[&str] = &[
+    r#"
 CREATE TABLE users (
     id INTEGER PRIMARY KEY,
     username TEXT NOT NULL UNIQUE,
@@ -87,7 +90,14 @@ CREATE TRIGGER assembly_no_delete BEFORE DELETE ON assembly BEGIN SELECT RAISE(A
 CREATE TRIGGER assembly_closed BEFORE UPDATE ON assembly WHEN OLD.finished_unix_ms IS NOT NULL
     BEGIN SELECT RAISE(ABORT, 'a finished assembly record cannot change'); END;
 CREATE TRIGGER samples_no_change BEFORE UPDATE ON calibration_samples BEGIN SELECT RAISE(ABORT, 'raw samples are append-only'); END;
-"#];
+"#,
+    r#"
+CREATE TABLE store_probe (
+    id INTEGER PRIMARY KEY CHECK (id = 1),
+    at_unix_ms INTEGER NOT NULL
+);
+"#,
+];
 
 /// Brings the schema to the newest version, one transaction per migration.
 pub fn migrate(conn: &mut Connection) -> Result<(), StoreError> {

@@ -3,14 +3,16 @@
 //! record: a finished calibration fit (stored with its raw samples), protective stops (audited
 //! with their cause, added to the open assembly record), peaks and the unload curve of the open
 //! assembly session, and the lease's heartbeat timeout (the lease ends, the enabling is
-//! released, the arm stands still).
+//! released, the arm stands still; a sequence in progress is latched in a protective stop, so
+//! nothing resumes until the operator re-acquires, resets and re-arms). A store that stopped
+//! taking writes latches a protective stop of any sequence in progress (fail closed).
 
 use super::frame::{ServerView, fit_summary, stop_cause, telemetry_frame, wire_stage, wire_wrench};
 use crate::state::{AppState, lock};
 use crate::store::audit::{self, AuditEvent};
 use crate::store::records;
 use axum::extract::ws::Utf8Bytes;
-use featherlift_cell::control::{CellCommand, CellSnapshot, RecordSample};
+use featherlift_cell::control::{CellCommand, CellMode, CellSnapshot, RecordSample};
 use featherlift_protocol::assembly::UnloadPoint;
 use featherlift_protocol::calibration::{CalibrationResult, Decision, Verdict};
 use featherlift_protocol::loads::MountedLoads;
@@ -63,16 +65,29 @@ pub async fn run(
         if snapshot.pending_calibration.is_some() && lock(&state.pending_calibration).is_none() {
             store_calibration(&state, &snapshot).await;
         }
+        if !state.store.is_healthy() && in_sequence(&snapshot.mode) {
+            tracing::error!("the store failed while the cell is in a sequence: protective stop");
+            let _ = state.cell_command(CellCommand::ProtectiveStop).await;
+        }
         if let Some(lease) = state.lease.expire(|id| state.sessions.is_alive(id)) {
             let _ = state
                 .cell_command(CellCommand::ReleaseEnable {
                     holder_id: lease.session_id,
                 })
                 .await;
+            let stopped = in_sequence(&snapshot.mode)
+                && state
+                    .cell_command(CellCommand::ProtectiveStop)
+                    .await
+                    .is_ok();
             let event = AuditEvent {
                 username: lease.username.clone(),
                 role: "operator".into(),
-                ..AuditEvent::system("lease", "lease_expired", String::new())
+                ..AuditEvent::system(
+                    "lease",
+                    "lease_expired",
+                    serde_json::json!({ "protective_stop": stopped }).to_string(),
+                )
             };
             if state
                 .store
@@ -85,6 +100,17 @@ pub async fn run(
             tracing::warn!(holder = %lease.username, "lease lost: no heartbeat; enabling released");
         }
     }
+}
+
+/// True while the cell runs a sequence that moves (or may move) the arm.
+fn in_sequence(mode: &CellMode) -> bool {
+    matches!(
+        mode,
+        CellMode::Calibrating { .. }
+            | CellMode::Verifying
+            | CellMode::HandGuiding { .. }
+            | CellMode::Unloading { .. }
+    )
 }
 
 fn track_assembly(state: &AppState, s: &CellSnapshot, last_unload_s: &mut f64) {

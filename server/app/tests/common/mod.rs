@@ -3,6 +3,8 @@
 
 #![allow(dead_code, clippy::unwrap_used, clippy::expect_used)]
 
+pub mod operator;
+
 use featherlift::Running;
 use featherlift::config::Config;
 use std::path::{Path, PathBuf};

@@ -1,0 +1,256 @@
+//! An operator (and an engineer) over real HTTP on 127.0.0.1, for the fault-matrix tests: sign in,
+//! take the lease, hold the enabling with a heartbeat loop, calibrate the fixture, verify, start
+//! guiding and push with the virtual hand until the arm is seen moving.
+//!
+//! ```text
+//!   Api::login ─▶ Api::acquire_lease ─▶ Heartbeat::start (50 ms, enabling: true)
+//!     ─▶ calibrate (fixture, 3 poses; the engineer accepts) ─▶ verify ─▶ guide + push
+//! ```
+
+use serde_json::{Value, json};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+/// The overrides every fault test starts with: the fixture only (one calibration stage), the
+/// calibration poses visited at full automatic speed, a 1 s lease timeout.
+pub const GUIDING_CELL: &[(&str, &str)] = &[
+    ("FEATHERLIFT_SIM_PAYLOAD", ""),
+    ("FEATHERLIFT_CELL_AUTOMATIC_SPEED_SCALE", "1.0"),
+    ("FEATHERLIFT_LEASE_TIMEOUT_MS", "1000"),
+];
+
+/// The virtual hand's push while guiding, N along base +X: just above Fmin (10 N), so the arm
+/// follows slowly (a few mm/s) and the standstill at a lapsed enabling does not itself trip the
+/// force limit (Fmax 30 N) with the load's inertia.
+pub const PUSH_N: f64 = 12.0;
+
+/// One signed-in user.
+#[derive(Clone)]
+pub struct Api {
+    /// Its own HTTP client (dropping every clone closes its connections).
+    pub client: reqwest::Client,
+    /// `http://127.0.0.1:port`.
+    pub url: String,
+    /// The bearer token.
+    pub token: String,
+    /// The lease id, once acquired.
+    pub lease: Option<String>,
+}
+
+impl Api {
+    /// Signs in `user` with a new HTTP client.
+    pub async fn login(url: &str, user: &str, password: &str) -> Api {
+        let client = reqwest::Client::new();
+        let token = super::login(&client, url, user, password).await;
+        Api {
+            client,
+            url: url.to_owned(),
+            token,
+            lease: None,
+        }
+    }
+
+    /// Sends a request with the token (and the lease id, if any); returns status and JSON.
+    pub async fn send(
+        &self,
+        method: reqwest::Method,
+        path: &str,
+        body: Option<Value>,
+    ) -> (u16, Value) {
+        let mut req = self
+            .client
+            .request(method, format!("{}{path}", self.url))
+            .bearer_auth(&self.token)
+            .timeout(Duration::from_secs(20));
+        if let Some(lease) = &self.lease {
+            req = req.header("x-featherlift-lease", lease);
+        }
+        if let Some(body) = body {
+            req = req.json(&body);
+        }
+        let response = req.send().await.unwrap();
+        let status = response.status().as_u16();
+        (status, response.json().await.unwrap_or(Value::Null))
+    }
+
+    /// POST.
+    pub async fn post(&self, path: &str, body: Option<Value>) -> (u16, Value) {
+        self.send(reqwest::Method::POST, path, body).await
+    }
+
+    /// GET (the body only).
+    pub async fn get(&self, path: &str) -> Value {
+        self.send(reqwest::Method::GET, path, None).await.1
+    }
+
+    /// `GET /api/state`.
+    pub async fn state(&self) -> Value {
+        self.get("/api/state").await
+    }
+
+    /// `POST /api/lease`; keeps the id.
+    pub async fn acquire_lease(&mut self) {
+        let (status, grant) = self.post("/api/lease", None).await;
+        assert_eq!(status, 200, "lease: {grant}");
+        self.lease = Some(grant["lease_id"].as_str().unwrap().to_owned());
+    }
+
+    /// Pushes the load with the virtual hand along base +X for `duration_ms`.
+    pub async fn push(&self, force_n: f64, duration_ms: u64) {
+        let (status, body) = self
+            .post(
+                "/api/sim/hand",
+                Some(json!({"force_in_base_n": [force_n, 0.0, 0.0], "point_in_load_mm": [0.0, 0.0, 0.0], "duration_ms": duration_ms})),
+            )
+            .await;
+        assert_eq!(status, 200, "virtual hand: {body}");
+    }
+}
+
+/// The browser's enabling heartbeat: `{"enabling": true}` every 50 ms until stopped.
+pub struct Heartbeat {
+    stop: Arc<AtomicBool>,
+    task: tokio::task::JoinHandle<()>,
+}
+
+impl Heartbeat {
+    /// Starts beating for `api` (which must hold the lease).
+    pub fn start(api: &Api) -> Heartbeat {
+        let stop = Arc::new(AtomicBool::new(false));
+        let (flag, api) = (stop.clone(), api.clone());
+        let task = tokio::spawn(async move {
+            while !flag.load(Ordering::Relaxed) {
+                // A server killed under it resets the connection: the beat is simply lost.
+                let _ = api
+                    .client
+                    .post(format!("{}/api/lease/heartbeat", api.url))
+                    .bearer_auth(&api.token)
+                    .header("x-featherlift-lease", api.lease.clone().unwrap_or_default())
+                    .json(&json!({"enabling": true}))
+                    .send()
+                    .await;
+                tokio::time::sleep(Duration::from_millis(50)).await;
+            }
+        });
+        Heartbeat { stop, task }
+    }
+
+    /// Stops beating; returns once no heartbeat is in flight any more.
+    pub async fn stop(self) {
+        self.stop.store(true, Ordering::Relaxed);
+        self.task.await.unwrap();
+    }
+}
+
+/// Polls `GET /api/state` until `pred` holds.
+pub async fn wait_for(
+    api: &Api,
+    what: &str,
+    timeout: Duration,
+    pred: impl Fn(&Value) -> bool,
+) -> Value {
+    let start = Instant::now();
+    loop {
+        let state = api.state().await;
+        if pred(&state) {
+            return state;
+        }
+        assert!(
+            start.elapsed() < timeout,
+            "timed out waiting for {what}: {state}"
+        );
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+}
+
+/// The tool's position in the base frame, mm.
+pub fn tool_mm(state: &Value) -> [f64; 3] {
+    let p = &state["tool_pose_in_base"]["position_mm"];
+    std::array::from_fn(|i| p[i].as_f64().unwrap())
+}
+
+/// The mode's kind (`idle`, `hand_guiding`, `protective_stop`, ...).
+pub fn mode(state: &Value) -> String {
+    state["mode"]["kind"]
+        .as_str()
+        .unwrap_or_default()
+        .to_owned()
+}
+
+/// From sign-in to guiding: takes the lease, starts the heartbeat, calibrates the fixture
+/// (the engineer accepts), verifies, starts guiding (translation only, full speed) and pushes
+/// along +X for `push_ms` until the tool has moved 2 mm. Returns the running heartbeat.
+pub async fn calibrate_and_guide(op: &mut Api, eng: &Api, push_ms: u64) -> Heartbeat {
+    op.acquire_lease().await;
+    let heartbeat = Heartbeat::start(op);
+    wait_for(op, "the enabling", Duration::from_secs(5), |s| {
+        s["supervisor"]["enabling"] == true
+    })
+    .await;
+    let (status, body) = op
+        .post(
+            "/api/calibration/start",
+            Some(json!({"stage": "fixture", "pose_count": 3})),
+        )
+        .await;
+    assert_eq!(status, 200, "calibration: {body}");
+    wait_for(op, "the fixture fit", Duration::from_secs(45), |s| {
+        s["pending_calibration"].is_object()
+    })
+    .await;
+    // The sampler stores the fit with its raw samples within a sample period.
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let (status, body) = eng.post("/api/calibration/accept", None).await;
+    assert_eq!(status, 200, "accept: {body}");
+    let (status, body) = op.post("/api/calibration/verify", None).await;
+    assert_eq!(status, 200, "verify: {body}");
+    wait_for(op, "verification", Duration::from_secs(10), |s| {
+        s["supervisor"]["calibration_valid"] == true && mode(s) == "idle"
+    })
+    .await;
+    let (status, body) = op
+        .post(
+            "/api/guiding/start",
+            Some(json!({"sub_mode": {"kind": "translation_only"}, "speed_scale": 1.0})),
+        )
+        .await;
+    assert_eq!(status, 200, "guiding: {body}");
+    let x0 = tool_mm(&op.state().await)[0];
+    op.push(PUSH_N, push_ms).await;
+    wait_for(
+        op,
+        "the tool to follow the hand",
+        Duration::from_secs(10),
+        |s| tool_mm(s)[0] - x0 >= 2.0,
+    )
+    .await;
+    heartbeat
+}
+
+/// Asserts the tool stays within 0.05 mm of where it is, with zero commanded twist, for `for_ms`
+/// (over HTTP: for a server in another process).
+pub async fn assert_tool_still(api: &Api, for_ms: u64, what: &str) -> Value {
+    let first = api.state().await;
+    let p0 = tool_mm(&first);
+    let start = Instant::now();
+    loop {
+        let s = api.state().await;
+        let p = tool_mm(&s);
+        let moved = (0..3).map(|i| (p[i] - p0[i]).abs()).fold(0.0, f64::max);
+        assert!(moved <= 0.05, "{what}: the tool moved {moved:.3} mm: {s}");
+        let twist = &s["commanded_twist_in_base"];
+        for part in ["linear_mm_per_s", "angular_deg_per_s"] {
+            if let Some(v) = twist[part].as_array() {
+                assert!(
+                    v.iter().all(|x| x.as_f64() == Some(0.0)),
+                    "{what}: commanded twist {twist}"
+                );
+            }
+        }
+        if start.elapsed() >= Duration::from_millis(for_ms) {
+            return s;
+        }
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+}
