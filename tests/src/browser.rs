@@ -7,6 +7,7 @@
 
 use fantoccini::actions::{InputSource, MOUSE_BUTTON_LEFT, MouseActions, PointerAction};
 use fantoccini::{Client, ClientBuilder, Locator};
+use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -39,6 +40,7 @@ const CHROME_ARGS: &[&str] = &[
     "--disable-component-update",
     "--disable-sync",
     "--hide-scrollbars",
+    "--disable-crash-reporter",
 ];
 
 /// A chromedriver process and one browser session; both end on drop.
@@ -49,6 +51,7 @@ pub struct Browser {
     profile: PathBuf,
     shots: PathBuf,
     shot_count: usize,
+    opened: Instant,
 }
 
 impl std::fmt::Debug for Browser {
@@ -75,8 +78,12 @@ impl Browser {
             .find(|p| Path::new(p).exists())
             .expect("Chromium is missing: run scripts/test.sh (ensure_chromium) or apt-get install chromium chromium-driver");
         let port = free_port();
+        // Its own process group, so that Drop ends Chromium too: killing chromedriver alone
+        // leaves the browser running (reparented to init) and rendering the HMI for ever, and a
+        // few such leftovers from failed runs load a 2-core machine enough to starve the next.
         let driver = Command::new("chromedriver")
             .arg(format!("--port={port}"))
+            .process_group(0)
             .stdout(Stdio::null())
             .stderr(Stdio::null())
             .spawn()
@@ -87,6 +94,10 @@ impl Browser {
         let mut args: Vec<String> = CHROME_ARGS.iter().map(|s| s.to_string()).collect();
         args.push(format!("--user-data-dir={}", profile.display()));
         args.push(format!("--window-size={width},{height}"));
+        // Extra Chromium flags for investigations, space-separated.
+        if let Ok(extra) = std::env::var("FEATHERLIFT_CHROME_ARGS") {
+            args.extend(extra.split_whitespace().map(str::to_string));
+        }
         let caps =
             serde_json::json!({ "goog:chromeOptions": { "binary": chromium, "args": args } });
         let serde_json::Value::Object(caps) = caps else {
@@ -114,6 +125,7 @@ impl Browser {
             profile,
             shots: shots.to_path_buf(),
             shot_count: 0,
+            opened: Instant::now(),
         }
     }
 
@@ -125,7 +137,16 @@ impl Browser {
             .join(format!("{:02}-{name}.png", self.shot_count));
         let png = self.client.screenshot().await.expect("screenshot");
         std::fs::write(&path, png).expect("write screenshot");
-        eprintln!("screenshot: {}", path.display());
+        // The page's own health with each step: frame cost, heartbeat gaps, errors.
+        let health = self
+            .js("const d = document.body.dataset; return `frame ${d.frameCostMs} ms, heartbeat gap max ${d.hbMaxGapMs} ms, timer lag max ${d.lagMaxMs} ms, stalls ${JSON.stringify((window.hmiStalls || []).slice(-6))}, warm-up ${d.warmUpMs} ms, rtt max ${d.hbMaxRttMs} ms, errors ${(window.hmiErrors || []).length}`;")
+            .await;
+        eprintln!(
+            "screenshot at {:.1} s: {} ({})",
+            self.opened.elapsed().as_secs_f64(),
+            path.display(),
+            health.as_str().unwrap_or_default()
+        );
         path
     }
 
@@ -147,7 +168,7 @@ impl Browser {
                 return;
             }
             if Instant::now() > deadline {
-                let page = self.js("return document.getElementById('statusbar').innerText + ' | notice: ' + document.getElementById('notice').innerText + ' | next: ' + [...document.querySelectorAll('.next')].map(e => e.innerText).join(' / ');").await;
+                let page = self.js("return document.getElementById('statusbar').innerText + ' | notice: ' + document.getElementById('notice').innerText + ' | next: ' + [...document.querySelectorAll('.next')].map(e => e.innerText).join(' / ') + ' | events: ' + [...document.querySelectorAll('#events-list li')].slice(0, 8).map(e => e.innerText).join(' / ') + ' | body: ' + JSON.stringify(document.body.dataset) + ' | errors: ' + JSON.stringify(window.hmiErrors || []);").await;
                 panic!(
                     "timed out after {timeout:?} waiting for {what} ({condition}); page: {page}"
                 );
@@ -249,6 +270,12 @@ impl Browser {
 
 impl Drop for Browser {
     fn drop(&mut self) {
+        // The whole group: chromedriver and every Chromium process it started.
+        let _ = Command::new("kill")
+            .args(["-KILL", "--", &format!("-{}", self.driver.id())])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .status();
         let _ = self.driver.kill();
         let _ = self.driver.wait();
         let _ = std::fs::remove_dir_all(&self.profile);

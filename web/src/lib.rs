@@ -5,7 +5,7 @@
 //! Two layers:
 //! - a **pure** layer, built and unit-tested natively (`cargo test -p featherlift-web`): the
 //!   string table ([`i18n`]), number formatting ([`format`]), the decimating chart buffers
-//!   ([`plot`]), the scene model ([`scene`], [`shapes`]) and the orbit camera ([`camera`]);
+//!   ([`plot`]), the 3D frame budget ([`pacing`]), the scene model ([`scene`], [`shapes`]) and the orbit camera ([`camera`]);
 //! - a **browser** layer (`wasm` module, only on `wasm32`): DOM panels, the three-d renderer,
 //!   REST and WebSocket to the server. It turns telemetry into the pure layer's inputs and draws
 //!   what comes out.
@@ -14,6 +14,7 @@ pub mod camera;
 pub mod format;
 pub mod hold;
 pub mod i18n;
+pub mod pacing;
 pub mod plot;
 pub mod scene;
 pub mod shapes;

@@ -9,8 +9,10 @@ use super::{charts, dom, panels, render::Renderer};
 use crate::camera::OrbitCamera;
 use crate::hold::HoldToRun;
 use crate::i18n::{Lang, T, tr, tr_args};
+use crate::pacing::FramePacer;
 use crate::plot::Envelope;
 use crate::scene::{self, SceneInput, Thresholds};
+use crate::shapes::Shape;
 use featherlift_core::kinematics::model::RobotModel;
 use featherlift_protocol::auth::SessionInfo;
 use featherlift_protocol::calibration::CalibrationResult;
@@ -24,6 +26,8 @@ use wasm_bindgen::prelude::*;
 
 /// Seconds of wrench history on the chart.
 pub const WRENCH_WINDOW_S: f64 = 10.0;
+/// How often the charts and panels are refreshed, ms (a person reads no faster).
+const PANEL_PERIOD_MS: f64 = 100.0;
 /// Events kept for the events card.
 const EVENTS_KEPT: usize = 40;
 
@@ -60,6 +64,12 @@ pub struct Cell {
     pub holds_lease: bool,
     /// A heartbeat request is on its way.
     pub heartbeat_in_flight: bool,
+    /// When the last heartbeat was sent, ms.
+    pub heartbeat_last_ms: Option<f64>,
+    /// Longest time between two heartbeats sent, ms.
+    pub heartbeat_max_gap_ms: f64,
+    /// Longest heartbeat round trip, ms.
+    pub heartbeat_max_rtt_ms: f64,
     /// Recent events, newest first.
     pub events: VecDeque<String>,
     /// Status line per card (refusals shown in place).
@@ -114,6 +124,11 @@ pub struct App {
     pub frames: u64,
     /// performance.now() at the end of the first drawn 3D frame.
     pub first_frame_ms: Option<f64>,
+    /// The 3D frame budget.
+    pub pacer: FramePacer,
+    /// What the last 3D frame showed: shapes, camera, canvas size (an unchanged view is not
+    /// drawn again).
+    last_view: (Vec<Shape>, OrbitCamera, (i32, i32)),
     last_panel_ms: f64,
     fps_window: (f64, u64),
 }
@@ -152,6 +167,9 @@ impl App {
                 socket: None,
                 holds_lease: false,
                 heartbeat_in_flight: false,
+                heartbeat_last_ms: None,
+                heartbeat_max_gap_ms: 0.0,
+                heartbeat_max_rtt_ms: 0.0,
                 events: VecDeque::new(),
                 status: Vec::new(),
                 cal_result: None,
@@ -172,6 +190,8 @@ impl App {
             guide_hold: HoldToRun::new(100.0),
             frames: 0,
             first_frame_ms: None,
+            pacer: FramePacer::hmi(),
+            last_view: (Vec::new(), OrbitCamera::default(), (0, 0)),
             last_panel_ms: f64::NEG_INFINITY,
             fps_window: (0.0, 0),
         };
@@ -371,10 +391,11 @@ impl App {
         }
     }
 
-    /// One animation frame.
+    /// One animation frame: the 3D view when the frame budget allows, the charts and panels
+    /// ten times a second.
     pub fn frame(&mut self, now_ms: f64) {
         self.draw_scene(now_ms);
-        if now_ms - self.last_panel_ms >= 33.0 {
+        if now_ms - self.last_panel_ms >= PANEL_PERIOD_MS {
             self.last_panel_ms = now_ms;
             let th = self.scene.thresholds;
             charts::wrench(
@@ -387,12 +408,29 @@ impl App {
     }
 
     fn draw_scene(&mut self, now_ms: f64) {
+        if self.renderer.is_none() {
+            return;
+        }
+        self.pacer.settled(now_ms);
+        self.scene.hand_force_in_base = self.cell.hand_force_in_base;
+        let shapes = scene::build(&self.scene);
+        let size = dom::by_id("scene")
+            .map(|c| (c.client_width(), c.client_height()))
+            .unwrap_or((0, 0));
+        let changed = self.last_view.0 != shapes
+            || self.last_view.1 != self.camera
+            || self.last_view.2 != size;
+        if !self.pacer.due(now_ms, changed) {
+            return;
+        }
         let Some(renderer) = self.renderer.as_mut() else {
             return;
         };
-        self.scene.hand_force_in_base = self.cell.hand_force_in_base;
-        let shapes = scene::build(&self.scene);
+        // The wall time the main thread spends here, GPU back-pressure included.
+        renderer.adapt(self.pacer.cost_ms());
+        let start = dom::now_ms();
         renderer.draw(&shapes, &self.camera);
+        self.pacer.drawn(start, dom::now_ms());
         self.frames += 1;
         if self.first_frame_ms.is_none() {
             // Reading the frame back waits for the GPU: the frame is really on screen now.
@@ -405,14 +443,31 @@ impl App {
                 &format!("featherlift: first 3D frame at {t:.0} ms, {drawn} pixels drawn").into(),
             );
         }
+        if self.frames == 2 {
+            let start = dom::now_ms();
+            renderer.warm_up();
+            let took = dom::now_ms() - start;
+            dom::set_body_data("warmUpMs", &format!("{took:.0}"));
+            // Draw the real scene again next time.
+            self.last_view.0.clear();
+        }
+        let count = shapes.len();
+        let how = renderer.describe();
+        self.last_view = (shapes, self.camera, size);
         self.publish_part_position();
         let (t0, n0) = self.fps_window;
         if now_ms - t0 >= 1000.0 {
             let fps = (self.frames - n0) as f64 * 1000.0 / (now_ms - t0);
             dom::set_text(
                 "frame-info",
-                &format!("{fps:.0} fps · {} shapes", shapes.len()),
+                &format!(
+                    "{fps:.0} fps · {:.0} ms/frame · {count} shapes · {}",
+                    self.pacer.cost_ms(),
+                    how
+                ),
             );
+            dom::set_body_data("frameCostMs", &format!("{:.0}", self.pacer.cost_ms()));
+            dom::set_body_data("shapes", &count.to_string());
             self.fps_window = (now_ms, self.frames);
         }
     }

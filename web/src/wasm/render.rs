@@ -26,6 +26,50 @@ pub struct Renderer {
     key_light: DirectionalLight,
     fill_light: DirectionalLight,
     ambient: AmbientLight,
+    software: bool,
+    /// Drawing-buffer pixels per CSS pixel, relative to the device pixel ratio.
+    scale: f64,
+}
+
+/// The largest resolution scale on a software rasteriser.
+const SOFTWARE_MAX_SCALE: f64 = 0.75;
+/// The smallest resolution scale (below it the arm is no longer readable).
+const MIN_SCALE: f64 = 0.35;
+/// A frame that costs the page more than this lowers the resolution, ms.
+const SLOW_FRAME_MS: f64 = 60.0;
+/// A frame cheaper than this raises it again, ms.
+const FAST_FRAME_MS: f64 = 15.0;
+
+/// True when WebGL2 runs on a CPU rasteriser (SwiftShader, llvmpipe): a throwaway context is
+/// asked for its unmasked renderer name.
+fn software_rasteriser() -> bool {
+    let probe = || -> Option<String> {
+        let canvas: HtmlCanvasElement = super::dom::document()
+            .create_element("canvas")
+            .ok()?
+            .dyn_into()
+            .ok()?;
+        let gl: WebGl2RenderingContext = canvas.get_context("webgl2").ok()??.dyn_into().ok()?;
+        const UNMASKED_RENDERER_WEBGL: u32 = 0x9246;
+        let name = gl
+            .get_extension("WEBGL_debug_renderer_info")
+            .ok()
+            .flatten()
+            .and_then(|_| gl.get_parameter(UNMASKED_RENDERER_WEBGL).ok())
+            .and_then(|v| v.as_string())
+            .unwrap_or_default();
+        if let Some(lose) = gl.get_extension("WEBGL_lose_context").ok().flatten()
+            && let Ok(f) = js_sys::Reflect::get(&lose, &"loseContext".into())
+            && let Ok(f) = f.dyn_into::<js_sys::Function>()
+        {
+            let _ = f.call0(&lose);
+        }
+        Some(name)
+    };
+    let name = probe().unwrap_or_default().to_lowercase();
+    ["swiftshader", "llvmpipe", "software", "softpipe"]
+        .iter()
+        .any(|s| name.contains(s))
 }
 
 impl std::fmt::Debug for Renderer {
@@ -59,11 +103,17 @@ fn empty_instances() -> Instances {
 }
 
 impl Renderer {
-    /// Opens a WebGL2 context on `canvas`.
+    /// Opens a WebGL2 context on `canvas`. On a software rasteriser (SwiftShader: no GPU) the
+    /// view is drawn without multisampling and at a reduced, adaptive resolution, so that one
+    /// frame costs the page tens of milliseconds instead of a second.
     pub fn new(canvas: HtmlCanvasElement) -> Result<Self, JsValue> {
+        let software = software_rasteriser();
         let opts = js_sys::Object::new();
-        js_sys::Reflect::set(&opts, &"antialias".into(), &true.into())?;
-        js_sys::Reflect::set(&opts, &"preserveDrawingBuffer".into(), &true.into())?;
+        js_sys::Reflect::set(&opts, &"antialias".into(), &(!software).into())?;
+        // No preserveDrawingBuffer: the view is redrawn only when it changes, the page keeps
+        // showing the last frame, and screenshots capture the composited page.
+        js_sys::Reflect::set(&opts, &"preserveDrawingBuffer".into(), &false.into())?;
+        js_sys::Reflect::set(&opts, &"powerPreference".into(), &"high-performance".into())?;
         let gl: WebGl2RenderingContext = canvas
             .get_context_with_context_options("webgl2", &opts)?
             .ok_or_else(|| JsValue::from_str("WebGL2 is not available in this browser"))?
@@ -101,6 +151,8 @@ impl Renderer {
             canvas,
             opaque,
             translucent_spheres,
+            software,
+            scale: if software { SOFTWARE_MAX_SCALE } else { 1.0 },
         })
     }
 
@@ -144,6 +196,48 @@ impl Renderer {
         (width, height)
     }
 
+    /// Compiles every shader program the scene can need, by drawing one invisible (zero-size)
+    /// instance of each batch. three-d compiles a program the first time it draws with it, and
+    /// the browser then blocks the page's main thread until the compile is done: seconds with
+    /// SwiftShader on a loaded machine, which starved the lease heartbeat when the arm, force
+    /// arrow and spheres first appeared after sign-in. Called once, right after the first frame,
+    /// while the sign-in form is up.
+    pub fn warm_up(&mut self) {
+        let invisible = Instances {
+            transformations: vec![Mat4::new(
+                0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0,
+            )],
+            texture_transformations: None,
+            colors: Some(vec![Srgba::new(0, 0, 0, 0)]),
+        };
+        for (_, batch) in &mut self.opaque {
+            batch.geometry.set_instances(&invisible);
+        }
+        self.translucent_spheres.geometry.set_instances(&invisible);
+        let (width, height) = (self.canvas.width().max(1), self.canvas.height().max(1));
+        let view = Camera::new_perspective(
+            Viewport::new_at_origo(width, height),
+            vec3(3.0, 3.0, 2.0),
+            vec3(0.0, 0.0, 0.0),
+            vec3(0.0, 0.0, 1.0),
+            degrees(FOV_Y_RAD.to_degrees() as f32),
+            0.05,
+            60.0,
+        );
+        let objects = self
+            .opaque
+            .iter()
+            .map(|(_, b)| b)
+            .chain(std::iter::once(&self.translucent_spheres));
+        RenderTarget::screen(&self.context, width, height).render(
+            &view,
+            objects,
+            &[&self.key_light, &self.fill_light, &self.ambient],
+        );
+        // Wait for the compiles here, not in a later frame.
+        let _: Vec<[u8; 4]> = RenderTarget::screen(&self.context, 1, 1).read_color();
+    }
+
     /// Counts pixels that differ from the background, by reading the frame back (tests and the
     /// first-frame check only: it stalls the GPU).
     pub fn drawn_pixels(&self) -> usize {
@@ -160,11 +254,37 @@ impl Renderer {
             .count()
     }
 
-    /// Makes the drawing buffer match the canvas's CSS size times the device pixel ratio.
+    /// Follows the frame budget: lowers the resolution when a frame costs the page more than
+    /// [`SLOW_FRAME_MS`], raises it again when frames are cheap.
+    pub fn adapt(&mut self, frame_cost_ms: f64) {
+        let max = if self.software {
+            SOFTWARE_MAX_SCALE
+        } else {
+            1.0
+        };
+        if frame_cost_ms > SLOW_FRAME_MS {
+            self.scale = (self.scale * 0.8).max(MIN_SCALE);
+        } else if frame_cost_ms < FAST_FRAME_MS {
+            self.scale = (self.scale * 1.05).min(max);
+        }
+    }
+
+    /// "software 60 %" or "GPU 100 %": how the view is drawn, for the frame line.
+    pub fn describe(&self) -> String {
+        format!(
+            "{} {:.0} %",
+            if self.software { "software" } else { "GPU" },
+            self.scale * 100.0
+        )
+    }
+
+    /// Makes the drawing buffer match the canvas's CSS size times the device pixel ratio and
+    /// the resolution scale.
     fn fit_canvas(&self) -> (u32, u32) {
         let ratio = web_sys::window()
             .map(|w| w.device_pixel_ratio())
-            .unwrap_or(1.0);
+            .unwrap_or(1.0)
+            * self.scale;
         let width = ((f64::from(self.canvas.client_width()) * ratio) as u32).max(1);
         let height = ((f64::from(self.canvas.client_height()) * ratio) as u32).max(1);
         if self.canvas.width() != width || self.canvas.height() != height {

@@ -220,6 +220,7 @@ pub fn take_lease(app: &AppRc) {
                 api::set_lease_id(Some(grant.lease_id));
                 let mut a = app.borrow_mut();
                 a.cell.holds_lease = true;
+                a.cell.heartbeat_last_ms = None;
                 a.log_event("control taken");
             }
             Err(e) => app.borrow_mut().refused("lease", &e),
@@ -250,11 +251,28 @@ pub fn heartbeat(app: &AppRc) {
         a.cell.heartbeat_in_flight = true;
         a.enabling()
     };
+    let sent = dom::now_ms();
+    {
+        let mut a = app.borrow_mut();
+        if let Some(last) = a.cell.heartbeat_last_ms {
+            let gap = sent - last;
+            if gap > a.cell.heartbeat_max_gap_ms {
+                a.cell.heartbeat_max_gap_ms = gap;
+                dom::set_body_data("hbMaxGapMs", &format!("{gap:.0}"));
+            }
+        }
+        a.cell.heartbeat_last_ms = Some(sent);
+    }
     let app = app.clone();
     spawn_local(async move {
         let result = api::command(path::HEARTBEAT, &HeartbeatRequest { enabling }).await;
         let mut a = app.borrow_mut();
         a.cell.heartbeat_in_flight = false;
+        let rtt = dom::now_ms() - sent;
+        if rtt > a.cell.heartbeat_max_rtt_ms {
+            a.cell.heartbeat_max_rtt_ms = rtt;
+            dom::set_body_data("hbMaxRttMs", &format!("{rtt:.0}"));
+        }
         if let Err(e) = result
             && matches!(
                 e.code.as_str(),
