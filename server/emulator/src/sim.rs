@@ -5,7 +5,8 @@
 //! ```text
 //!  KukaEmulator ── RobotPlant::step(commanded A1..A6) ──▶ SimRobot: send_command → wait_state
 //!                                                          (advances the simulation one cycle)
-//!  NetFtEmulator ── WrenchSource::wrench_in_sensor ──▶ SimWrench: the sim's 7 kHz samples, in order
+//!  NetFtEmulator ── WrenchSource::wrench_in_sensor ──▶ SimWrench: the sim's samples, in order,
+//!                                                          at most one robot cycle behind
 //! ```
 //! The simulation runs as fast as possible ([`Pacing::AsFastAsPossible`]); the emulated
 //! controller's cycle is the clock. Keep the [`SimControl`] to move the virtual hand.
@@ -34,9 +35,14 @@ pub struct SimRobot {
 #[derive(Debug)]
 pub struct SimWrench {
     sensor: SimSensor,
-    queue: VecDeque<Wrench>,
+    /// (simulated time ns, reading), oldest first.
+    queue: VecDeque<(u64, Wrench)>,
     last: Wrench,
 }
+
+/// How far the oldest reading the emulated box still holds may lag the newest one the
+/// simulation produced, ns: one robot cycle.
+const MAX_BACKLOG_NS: u64 = 4_000_000;
 
 /// Why the simulated cell could not be started.
 #[derive(Debug, thiserror::Error)]
@@ -104,16 +110,25 @@ impl RobotPlant for SimRobot {
 
 impl WrenchSource for SimWrench {
     fn wrench_in_sensor(&mut self, _t_s: f64) -> Wrench {
-        if self.queue.is_empty() {
-            let queue = &mut self.queue;
-            let _ = self.sensor.poll(&mut |s| {
-                if queue.len() == queue.capacity() {
-                    queue.pop_front();
-                }
-                queue.push_back(s.wrench_in_sensor);
-            });
+        // Take every sample the simulation produced since the last record, and stream them in
+        // order; a backlog beyond one robot cycle (the two sides' clocks drift and jitter) is
+        // dropped, oldest first, so the box never sends readings that lag the arm.
+        let queue = &mut self.queue;
+        let _ = self.sensor.poll(&mut |s| {
+            if queue.len() == queue.capacity() {
+                queue.pop_front();
+            }
+            queue.push_back((s.timestamp_ns, s.wrench_in_sensor));
+        });
+        if let Some(&(newest_ns, _)) = queue.back() {
+            while queue
+                .front()
+                .is_some_and(|&(t, _)| newest_ns.saturating_sub(t) > MAX_BACKLOG_NS)
+            {
+                queue.pop_front();
+            }
         }
-        if let Some(w) = self.queue.pop_front() {
+        if let Some((_, w)) = self.queue.pop_front() {
             self.last = w;
         }
         self.last

@@ -164,6 +164,19 @@ impl WireRig {
         Self::start_with(sim, seed, fast_settings)
     }
 
+    /// As [`WireRig::start`], with the data rules' stop thresholds (robot gap, sensor age) at
+    /// 250 ms instead of 20 ms: for the scenarios, whose subject is not those rules (the fault
+    /// matrix proves them at the product's values) and which run for tens of seconds on a
+    /// two-core CI runner where a scheduling stall must not stop them. The standstill rules
+    /// (two cycles) stay as they are.
+    pub fn start_tolerant(sim: SimConfig, seed: u64) -> WireRig {
+        Self::start_with(sim, seed, |c| {
+            fast_settings(c);
+            c.timing.robot_stop_gap_ms = 250.0;
+            c.timing.sensor_stop_age_ms = 250.0;
+        })
+    }
+
     /// As [`WireRig::start`], with a chance to adjust the cell configuration.
     pub fn start_with(sim: SimConfig, seed: u64, adjust: impl FnOnce(&mut CellConfig)) -> WireRig {
         let (arm, ft, control) = sim_backends(sim.clone(), seed).expect("simulated cell");
