@@ -106,7 +106,7 @@ fn fault_rsi_duplicates() {
         "rsi_duplicates: {speed} m/s, {} duplicated, {} repeated replies",
         stats.duplicated, stats.repeated_replies
     );
-    assert!(stats.duplicated > 100, "{stats:?}");
+    assert!(stats.duplicated > 100, "{} duplicated", stats.duplicated);
     assert_eq!(
         stats.repeated_replies, 0,
         "a duplicate was answered a second time"
@@ -129,7 +129,11 @@ fn fault_rsi_stale_ipoc() {
     assert!(stats.stale_sent > 50);
     // A stale IPOC is never delivered as a state, so never answered: at most the cycle in
     // flight at the onset got a reply.
-    assert!(stats.replies_on_time <= answered + 2, "{stats:?}");
+    assert!(
+        stats.replies_on_time <= answered + 2,
+        "{} replies on time after the onset",
+        stats.replies_on_time - answered
+    );
     assert_eq!(
         stats.replies_to_stale_ipoc, 0,
         "a reply echoed a stale IPOC"
@@ -152,9 +156,17 @@ fn fault_rsi_robot_stops_sending() {
     let back = Instant::now();
     rig.wait_enabled(Duration::from_millis(500), |_| false);
     let stats = rig.kuka.stats();
-    eprintln!("rsi_robot_stops_sending: {report:?}, {stats:?}");
+    eprintln!(
+        "rsi_robot_stops_sending: {report:?}, lost {}, max late run {}, answered {}",
+        stats.lost, stats.max_late_consecutive, stats.replies_on_time
+    );
     assert!(stats.outcome.is_none(), "{:?}", stats.outcome);
-    assert!(stats.replies_on_time > resumed + 100, "answering again");
+    assert!(
+        stats.replies_on_time > resumed + 100,
+        "answering again: {} then {}",
+        resumed,
+        stats.replies_on_time
+    );
     let hold = rig.last_applied().axes_deg;
     for a in rig.applied_since(back) {
         assert!(

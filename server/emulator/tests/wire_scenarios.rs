@@ -259,12 +259,26 @@ fn unload_hands_the_weight_to_the_structure_over_the_wire() {
     rig.sim.set_structure_present(true).unwrap();
     declare_inertia(&rig);
     eprintln!("calibrated after {:?}", started.elapsed());
-    let weight_n = rig.config.payload.as_ref().unwrap().load.mass_kg * STANDARD_GRAVITY_M_PER_S2;
+    seat_on_the_pins(&rig);
+    rig.send(CellCommand::StopGuiding).unwrap();
+    rig.sim.fasten().unwrap();
+    std::thread::sleep(Duration::from_millis(50));
+    rig.send(CellCommand::ConfirmFastened).unwrap();
+    unload_to_the_structure(&rig);
+    eprintln!(
+        "unload complete after {:?}; longest emulator cycle {:?}, slowest simulated step {:?}",
+        started.elapsed(),
+        rig.longest_cycle(),
+        rig.slowest_step()
+    );
+}
 
-    // Straight down onto the pins along the insertion axis, with a gentle push.
+/// Straight down onto the pins along the insertion axis, with a gentle push, let go as soon as
+/// they are in their holes.
+fn seat_on_the_pins(rig: &WireRig) {
     let tool = rig.snapshot().base_from_tool.unwrap();
     let axis_in_tool = tool.rotation.inverse() * -Vector3::z();
-    start_guiding(&rig, GuidingSubMode::Insertion { axis_in_tool });
+    start_guiding(rig, GuidingSubMode::Insertion { axis_in_tool });
     let point = rig
         .config
         .payload
@@ -309,11 +323,11 @@ fn unload_hands_the_weight_to_the_structure_over_the_wire() {
         "{:?}",
         s.mode
     );
-    rig.send(CellCommand::StopGuiding).unwrap();
-    rig.sim.fasten().unwrap();
-    std::thread::sleep(Duration::from_millis(50));
-    rig.send(CellCommand::ConfirmFastened).unwrap();
+}
 
+/// Ramps the support down under the enabling until the structure carries the panel.
+fn unload_to_the_structure(rig: &WireRig) {
+    let weight_n = rig.config.payload.as_ref().unwrap().load.mass_kg * STANDARD_GRAVITY_M_PER_S2;
     rig.send(CellCommand::AcquireEnable {
         holder_id: support::control_support::HOLDER,
     })
@@ -340,10 +354,8 @@ fn unload_hands_the_weight_to_the_structure_over_the_wire() {
     let measured = s.unload.unwrap().measured_support_n.unwrap();
     let t = rig.sim.truth();
     eprintln!(
-        "unload complete after {:?}: arm supports {measured} N (truth {} N), structure {} N of {weight_n} N",
-        started.elapsed(),
-        t.weight_carried_by_arm_n,
-        t.weight_carried_by_structure_n
+        "arm supports {measured} N (truth {} N), structure {} N of {weight_n} N",
+        t.weight_carried_by_arm_n, t.weight_carried_by_structure_n
     );
     assert!(
         measured.abs() <= 0.01 * weight_n,
@@ -356,9 +368,4 @@ fn unload_hands_the_weight_to_the_structure_over_the_wire() {
         t.weight_carried_by_arm_n
     );
     assert!(rig.kuka.stats().outcome.is_none());
-    eprintln!(
-        "longest emulator cycle {:?}, slowest simulated step {:?}",
-        rig.longest_cycle(),
-        rig.slowest_step()
-    );
 }

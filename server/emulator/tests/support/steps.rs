@@ -47,8 +47,18 @@ pub fn calibrate_stage(rig: &WireRig, stage: CalibrationStage, n: usize) -> Cali
     let poses = planned_poses(rig, n);
     rig.send(CellCommand::AcquireEnable { holder_id: HOLDER })
         .expect("enable");
-    rig.send(CellCommand::StartCalibration { stage, poses })
-        .expect("calibration starts");
+    // Right after a load was mounted the arm may not be at rest yet: the cell refuses the start
+    // with a reason; the operator tries again a moment later.
+    let mut attempts = 0;
+    while let Err(refusal) = rig.send(CellCommand::StartCalibration {
+        stage,
+        poses: poses.clone(),
+    }) {
+        attempts += 1;
+        eprintln!("{stage:?} stage refused ({attempts}): {refusal:?}");
+        assert!(attempts < 10, "calibration does not start: {refusal:?}");
+        rig.wait_enabled(Duration::from_millis(100), |_| false);
+    }
     let started = Instant::now();
     // The snapshot of the cycle that took the command is published after the answer.
     rig.wait_until(Duration::from_millis(100), |s| {
