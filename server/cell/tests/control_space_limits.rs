@@ -8,7 +8,10 @@
 mod control_support;
 
 use control_support::ScriptedRig;
-use featherlift_cell::control::{BoxInBase, CalibrationStage, CellCommand, CellConfig};
+use featherlift_cell::control::{
+    BoxInBase, CalibrationStage, CellCommand, CellConfig, CellMode, ExitCause, LimitHit,
+    RefusalCode, SequenceMode,
+};
 use featherlift_cell::driver::RobotCommand;
 use featherlift_core::{JointPositions, Kinematics, Wrench};
 use nalgebra::{Translation3, Vector3};
@@ -192,10 +195,43 @@ fn condition(rig: &ScriptedRig, q: &JointPositions) -> f64 {
 }
 
 #[test]
-fn near_the_wrist_singularity_the_arm_slows_down_then_holds() {
+fn a_calibration_pose_in_the_singularity_hold_band_is_refused_at_start() {
+    let mut rig = ScriptedRig::new(START, |_| {});
+    run(&mut rig, 3);
+    send(
+        &mut rig,
+        CellCommand::SetLoads {
+            fixture: Some(1),
+            payload: None,
+        },
+    );
+    // A5 = 0.6 deg: the wrist almost stretched, condition number far above the hold threshold.
+    let mut singular = START;
+    singular[4] = 0.6f64.to_radians();
+    let handle = rig.handle.clone();
+    let pending = handle
+        .submit(CellCommand::StartCalibration {
+            stage: CalibrationStage::Fixture,
+            poses: vec![START, singular, START],
+        })
+        .unwrap();
+    run(&mut rig, 1);
+    let refusal = pending.try_answer().expect("answered").unwrap_err();
+    assert_eq!(refusal.code, RefusalCode::InvalidArgument);
+    assert!(
+        refusal.message.contains("pose 1") && refusal.message.contains("singularity"),
+        "{}",
+        refusal.message
+    );
+    assert_eq!(rig.handle.snapshot().mode, CellMode::Idle);
+}
+
+#[test]
+fn near_the_wrist_singularity_the_arm_slows_down_then_holds_and_the_pose_times_out() {
     let mut rig = ScriptedRig::new(START, |c| {
         c.space.singularity_slow_condition = 40.0;
         c.space.singularity_hold_condition = 80.0;
+        c.supervision.calibration_pose_timeout_s = 20.0;
     });
     run(&mut rig, 3);
     send(
@@ -206,9 +242,11 @@ fn near_the_wrist_singularity_the_arm_slows_down_then_holds() {
         },
     );
     send(&mut rig, CellCommand::AcquireEnable { holder_id: 1 });
-    // A pose with the wrist almost stretched (A5 = 0.6 deg): reachable, but singular.
+    // A pose beyond the stretched wrist (A5 = -10 deg, itself well conditioned): the way there
+    // crosses A5 = 0, where the singularity hold stops the arm.
     let mut goal = START;
-    goal[4] = 0.6f64.to_radians();
+    goal[4] = (-10f64).to_radians();
+    assert!(condition(&rig, &goal) < 40.0);
     send(
         &mut rig,
         CellCommand::StartCalibration {
@@ -216,7 +254,7 @@ fn near_the_wrist_singularity_the_arm_slows_down_then_holds() {
             poses: vec![goal, START, goal],
         },
     );
-    let commands = run(&mut rig, 6000);
+    let commands = run(&mut rig, 4000);
     let kappas: Vec<f64> = commands.iter().map(|q| condition(&rig, q)).collect();
     assert!(
         kappas.iter().all(|k| *k < 80.0),
@@ -225,8 +263,9 @@ fn near_the_wrist_singularity_the_arm_slows_down_then_holds() {
     );
     let last = commands.last().unwrap();
     assert!(
-        last[4] > goal[4] + 1e-3,
-        "went all the way into the singularity"
+        last[4] > 1e-3,
+        "went through the singularity: A5 {}",
+        last[4]
     );
     assert!(
         kappas.last().unwrap() > &40.0,
@@ -248,4 +287,40 @@ fn near_the_wrist_singularity_the_arm_slows_down_then_holds() {
         slow < 0.5 * fast,
         "A5 steps: {fast} outside, {slow} near the singularity"
     );
+    // Still calibrating (the hold is not a freeze yet), then the per-pose time runs out: the run
+    // is abandoned with its cause and the arm keeps holding where it is.
+    assert!(matches!(
+        rig.handle.snapshot().mode,
+        CellMode::Calibrating { .. }
+    ));
+    let more = run(&mut rig, 1500);
+    let s = rig.handle.snapshot();
+    assert_eq!(s.mode, CellMode::Idle);
+    let exit = s.last_exit.expect("the end of the run is recorded");
+    assert_eq!(exit.from, SequenceMode::Calibrating);
+    match exit.cause {
+        ExitCause::PoseTimeout {
+            pose_index,
+            limit_s,
+            distance_m,
+            angle_rad,
+            held_by,
+        } => {
+            assert_eq!(pose_index, 0);
+            assert_eq!(limit_s, 20.0);
+            assert!(
+                distance_m > 0.01 || angle_rad > 0.01,
+                "{distance_m} m, {angle_rad} rad to go"
+            );
+            assert!(
+                matches!(held_by, Some(LimitHit::Singularity { .. })),
+                "{held_by:?}"
+            );
+        }
+        other => panic!("{other:?}"),
+    }
+    assert!(s.calibration_failure.is_some() && s.pending_calibration.is_none());
+    let held = *more.last().unwrap();
+    let after = run(&mut rig, 100);
+    assert!(after.iter().all(|q| *q == held), "moved after the abort");
 }

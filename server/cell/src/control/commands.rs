@@ -6,6 +6,7 @@
 
 use super::api::{CommandAck, FixedCommand, PosePlan};
 use super::controller::{Controller, Mode};
+use super::events::ExitCause;
 use super::refusal::Refused;
 use super::sequences::{CalibrationRun, UnloadRun, VerificationRun};
 use super::snapshot::{
@@ -70,7 +71,12 @@ impl Controller {
             } => self.start_guiding(sub_mode, speed_scale),
             F::StopGuiding => match self.mode {
                 Mode::Guiding { .. } => {
-                    self.mode = Mode::Idle;
+                    self.leave(
+                        Mode::Idle,
+                        ExitCause::Commanded {
+                            command: "stop_guiding",
+                        },
+                    );
                     Ok(())
                 }
                 _ => Err(self.wrong_mode("stop_guiding", "HandGuiding")),
@@ -208,6 +214,16 @@ impl Controller {
             if !self.within_joint_margin(&plan.joints[index]) {
                 return Err(Refused::PoseOutsideLimits { index });
             }
+            let jacobian = self.kinematics.jacobian(&plan.joints[index]);
+            let condition = super::motion::condition_number(&jacobian);
+            let hold_condition = self.space.singularity_hold_condition;
+            if condition.is_nan() || condition >= hold_condition {
+                return Err(Refused::PoseNearSingularity {
+                    index,
+                    condition,
+                    hold_condition,
+                });
+            }
         }
         self.calibration_failure = None;
         self.book.pending = None;
@@ -255,7 +271,7 @@ impl Controller {
         } else {
             self.book.pending = None;
         }
-        self.mode = Mode::Idle;
+        self.leave(Mode::Idle, ExitCause::Commanded { command });
         Ok(())
     }
 
@@ -401,7 +417,12 @@ impl Controller {
     fn set_loads(&mut self, loads: MountedLoads) -> Result<(), Refused> {
         match self.mode {
             Mode::Idle | Mode::Disconnected | Mode::Stopped(_) | Mode::Faulted(_) => {}
-            Mode::Unloading(run) if run.phase == UnloadPhase::Complete => self.mode = Mode::Idle,
+            Mode::Unloading(run) if run.phase == UnloadPhase::Complete => self.leave(
+                Mode::Idle,
+                ExitCause::Commanded {
+                    command: "set_loads",
+                },
+            ),
             _ => return Err(self.wrong_mode("set_loads", "Idle (or unload complete)")),
         }
         self.book.set_mounted(loads);

@@ -104,6 +104,12 @@ pub struct TimingLimits {
     pub enabling_timeout_ms: f64,
     /// How long `wait_state` waits for the robot before the loop counts a gap, ms.
     pub robot_wait_ms: u64,
+    /// Compute budget of one cycle (state received → command sent), as a fraction of the
+    /// robot cycle; a longer cycle counts as late.
+    pub compute_budget_fraction: f64,
+    /// This many late cycles in a row latch a protective stop in the motion modes
+    /// (`StopCause::Overrun`); 0 disables the rule (counting goes on).
+    pub overrun_stop_cycles: u32,
 }
 
 impl Default for TimingLimits {
@@ -115,6 +121,8 @@ impl Default for TimingLimits {
             robot_stop_gap_ms: 20.0,
             enabling_timeout_ms: 200.0,
             robot_wait_ms: 100,
+            compute_budget_fraction: 0.25,
+            overrun_stop_cycles: 0,
         }
     }
 }
@@ -152,6 +160,10 @@ pub struct SupervisionLimits {
     pub calibration_settle_s: f64,
     /// Calibration and verification: averaging time at rest, s.
     pub averaging_s: f64,
+    /// Calibration: enabled time allowed to reach and settle at each pose, s. Past it the run is
+    /// abandoned with `ExitCause::PoseTimeout` (a pose the limits hold the arm back from never
+    /// freezes the run).
+    pub calibration_pose_timeout_s: f64,
 }
 
 impl Default for SupervisionLimits {
@@ -169,6 +181,7 @@ impl Default for SupervisionLimits {
             inertial_compensation_fraction: 0.8,
             calibration_settle_s: 0.6,
             averaging_s: 0.5,
+            calibration_pose_timeout_s: 30.0,
         }
     }
 }

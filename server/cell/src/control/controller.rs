@@ -18,6 +18,7 @@ use super::api::SpawnError;
 use super::book::CalibrationBook;
 use super::config::{CellConfig, SpaceLimits, SupervisionLimits};
 use super::estimation::MotionHistory;
+use super::events::{ExitCause, LimitHit, ModeExit, SequenceMode};
 use super::fitting::{self, CalibrationRecord, FitWorker};
 use super::sequences::{CalibrationRun, UnloadRun, VerificationRun};
 use super::snapshot::{
@@ -51,6 +52,17 @@ pub(crate) enum Mode {
 }
 
 impl Mode {
+    /// The guided sequence this mode is, if it is one (its end is recorded).
+    pub(crate) fn sequence(&self) -> Option<SequenceMode> {
+        match self {
+            Mode::Calibrating(_) => Some(SequenceMode::Calibrating),
+            Mode::Verifying(_) => Some(SequenceMode::Verifying),
+            Mode::Guiding { .. } => Some(SequenceMode::HandGuiding),
+            Mode::Unloading(_) => Some(SequenceMode::Unloading),
+            _ => None,
+        }
+    }
+
     /// Modes in which the arm may be commanded to move (watchdogs stop rather than hold).
     pub(crate) fn is_active(&self) -> bool {
         matches!(
@@ -125,6 +137,16 @@ pub(crate) struct Controller {
     /// Rotational inertia of fixture + payload about their centre of mass, sensor axes.
     pub(crate) load_inertia_at_com_in_sensor: nalgebra::Matrix3<f64>,
     pub(crate) last_stop: Option<StopCause>,
+    /// How the last guided sequence ended (see [`Controller::leave`]).
+    pub(crate) last_exit: Option<ModeExit>,
+    /// The space limit that braked or blocked motion this cycle.
+    pub(crate) motion_limit: Option<LimitHit>,
+    /// Joint rates of the last committed step, rad/s (zero when holding).
+    pub(crate) joint_rate_rad_per_s: JointPositions,
+    /// Consecutive cycles over the compute budget.
+    pub(crate) late_streak: u32,
+    pub(crate) compute_budget_us: f64,
+    pub(crate) overrun_stop_cycles: u32,
     pub(crate) counters: Counters,
     pub(crate) timing: CycleTiming,
     pub(crate) fit: FitWorker,
@@ -140,6 +162,20 @@ impl Controller {
             return Err(SpawnError::InvalidConfig {
                 field: "robot cycle",
                 reason: format!("{cycle_s} s is not in (0, 0.1]"),
+            });
+        }
+        let budget = config.timing.compute_budget_fraction;
+        if !(budget > 0.0 && budget <= 1.0) {
+            return Err(SpawnError::InvalidConfig {
+                field: "timing.compute_budget_fraction",
+                reason: format!("{budget} is not in (0, 1]"),
+            });
+        }
+        let pose_timeout_s = config.supervision.calibration_pose_timeout_s;
+        if !(pose_timeout_s > 0.0 && pose_timeout_s.is_finite()) {
+            return Err(SpawnError::InvalidConfig {
+                field: "supervision.calibration_pose_timeout_s",
+                reason: format!("{pose_timeout_s} s is not a finite positive time"),
             });
         }
         let down_in_base = Unit::try_new(config.gravity_direction_in_base, 1e-6).ok_or(
@@ -191,6 +227,12 @@ impl Controller {
             motion_history: MotionHistory::default(),
             load_inertia_at_com_in_sensor: nalgebra::Matrix3::zeros(),
             last_stop: None,
+            last_exit: None,
+            motion_limit: None,
+            joint_rate_rad_per_s: [0.0; 6],
+            late_streak: 0,
+            compute_budget_us: cycle_s * 1e6 * config.timing.compute_budget_fraction,
+            overrun_stop_cycles: config.timing.overrun_stop_cycles,
             counters: Counters::default(),
             timing: CycleTiming::default(),
             fit,
@@ -240,6 +282,8 @@ impl Controller {
 
     /// (Re)activation: the first command equals the measured position, then Idle.
     pub(crate) fn activate(&mut self) {
+        // Only from Disconnected or a latched stop (re-arm): never ends a sequence.
+        debug_assert!(self.mode.sequence().is_none());
         if let (Some(state), Some(tool)) = (self.robot, self.measured_tool) {
             self.target = Some(Target {
                 joints: state.joints_rad,
@@ -304,7 +348,7 @@ impl Controller {
         ) {
             return;
         }
-        self.mode = Mode::Stopped(cause);
+        self.leave(Mode::Stopped(cause), ExitCause::ProtectiveStop { cause });
         self.last_stop = Some(cause);
         self.counters.protective_stops += 1;
         self.hold();
@@ -316,15 +360,30 @@ impl Controller {
         if matches!(self.mode, Mode::Faulted(_)) {
             return;
         }
-        self.mode = Mode::Faulted(cause);
+        self.leave(Mode::Faulted(cause), ExitCause::Fault { cause });
         self.hold();
         self.enabling.revoke();
+    }
+
+    /// Leaves the current mode for `next`. When the current mode is a guided sequence, its end
+    /// is recorded with `cause`: every change of mode out of a sequence goes through here, so no
+    /// sequence ends silently.
+    pub(crate) fn leave(&mut self, next: Mode, cause: ExitCause) {
+        if let Some(from) = self.mode.sequence() {
+            self.last_exit = Some(ModeExit {
+                from,
+                cause,
+                at_cycle: self.counters.cycles,
+            });
+        }
+        self.mode = next;
     }
 
     /// Standstill now: zero twist, the target stays where it is.
     pub(crate) fn hold(&mut self) {
         self.limiter.reset();
         self.twist = Twist::ZERO;
+        self.joint_rate_rad_per_s = [0.0; 6];
         self.sensor.averaging = None;
     }
 
@@ -424,8 +483,21 @@ impl Controller {
     pub(crate) fn end_cycle(&mut self, compute: Duration) {
         let us = compute.as_secs_f64() * 1e6;
         self.counters.cycles += 1;
-        if us > self.cycle_s * 1e6 * 0.25 {
+        if us > self.compute_budget_us {
             self.counters.late_cycles += 1;
+            self.late_streak = self.late_streak.saturating_add(1);
+        } else {
+            self.late_streak = 0;
+        }
+        if self.overrun_stop_cycles > 0
+            && self.late_streak >= self.overrun_stop_cycles
+            && self.mode.is_active()
+        {
+            self.latch(StopCause::Overrun {
+                consecutive: self.late_streak,
+                budget_us: self.compute_budget_us,
+                last_us: us,
+            });
         }
         self.timing.last_us = us;
         self.timing.max_us = self.timing.max_us.max(us);

@@ -17,6 +17,7 @@ mod commands;
 pub mod config;
 mod controller;
 mod estimation;
+mod events;
 mod fitting;
 mod motion;
 pub mod refusal;
@@ -34,6 +35,7 @@ pub use cell_loop::{CellLoop, CycleOutcome};
 pub use config::{
     BoxInBase, CellConfig, MAX_KEEP_OUT_VOLUMES, SpaceLimits, SupervisionLimits, TimingLimits,
 };
+pub use events::{ExitCause, LimitHit, ModeExit, SequenceMode};
 pub use featherlift_core::Thresholds;
 pub use featherlift_core::follow::{AxisLocks, LockFrame};
 pub use fitting::CalibrationRecord;

@@ -2,16 +2,20 @@
 //!
 //! ```text
 //!  desired twist ─▶ gate: every condition holds (+ calibration gate for guiding)? else Hold
-//!     ─▶ singularity slow-down ─▶ workspace / keep-out braking ─▶ accel + jerk limiter
+//!     ─▶ singularity slow-down ─▶ workspace / keep-out / joint-limit braking ─▶ accel + jerk limiter
 //!     ─▶ integrate the tool pose over one cycle ─▶ IK near the last command
 //!     ─▶ checks: box, keep-out, joint limits with margin, joint speed, singularity hold
 //!     ─▶ commit the new target, or Hold
 //! ```
-//! A limit blocks only motion that goes further into it: moving away is always allowed. Every
-//! check works on the candidate step, so a refused step leaves the target where it was.
+//! A limit blocks only motion that goes further into it: moving away is always allowed. Braking
+//! (jerk-limited stopping distance, in Cartesian space for the box and keep-out volumes, in joint
+//! space for the joint limits) zeroes the wish early enough that the S-curve stops the arm before
+//! the boundary; the step checks are the backstop (a refused step holds at once). The limit that
+//! braked or refused is reported in the snapshot ([`LimitHit`]).
 
 use super::config::{BoxInBase, SpaceLimits};
 use super::controller::{Controller, Target};
+use super::events::LimitHit;
 use super::sequences::Desired;
 use featherlift_core::{JointPositions, Twist};
 use nalgebra::{Isometry3, Matrix6, Translation3, UnitQuaternion, Vector3};
@@ -23,6 +27,7 @@ const STILL_ANGULAR: f64 = 1e-6;
 /// Runs the motion stage; returns true when the target moved this cycle.
 pub(crate) fn apply(c: &mut Controller, desired: Desired) -> bool {
     c.within_limits = true;
+    c.motion_limit = None;
     let Some(target) = c.target else {
         c.hold();
         return false;
@@ -34,25 +39,25 @@ pub(crate) fn apply(c: &mut Controller, desired: Desired) -> bool {
     }
     let kappa_now = condition_number(&c.kinematics.jacobian(&target.joints));
     let mut wish = desired.twist * singularity_scale(kappa_now, &c.space);
-    brake_for_space(
-        &c.space,
-        &target,
-        &c.limiter.twist(),
-        c.thresholds.linear_accel_max_m_per_s2,
-        c.cycle_s,
-        &mut wish,
-    );
+    let now = c.limiter.twist();
+    let accel_now = c.limiter.acceleration();
+    let stop_s = stop_time_s(&c.thresholds, &now, &accel_now, c.cycle_s);
+    let space_hit = brake_for_space(&c.space, &target, &now, stop_s, &mut wish);
+    c.motion_limit = space_hit.or_else(|| brake_for_joints(c, &target, stop_s, &mut wish));
     let twist = c.limiter.update(&wish, c.cycle_s);
     if twist.linear.norm() < STILL_LINEAR && twist.angular.norm() < STILL_ANGULAR {
         if wish.is_zero() {
             c.limiter.reset();
         }
         c.twist = Twist::ZERO;
+        c.joint_rate_rad_per_s = [0.0; 6];
         return false;
     }
     let next_tool = integrate(&target.base_from_tool, &twist, c.cycle_s);
     match check_step(c, &target, &next_tool, kappa_now) {
-        Some(joints) => {
+        Ok(joints) => {
+            c.joint_rate_rad_per_s =
+                std::array::from_fn(|i| (joints[i] - target.joints[i]) / c.cycle_s);
             c.target = Some(Target {
                 joints,
                 base_from_tool: next_tool,
@@ -60,8 +65,10 @@ pub(crate) fn apply(c: &mut Controller, desired: Desired) -> bool {
             c.twist = twist;
             true
         }
-        None => {
+        Err(hit) => {
+            // The backstop: braking above should have stopped the arm before this point.
             c.within_limits = false;
+            c.motion_limit = Some(hit);
             c.hold();
             false
         }
@@ -103,28 +110,61 @@ pub(crate) fn singularity_scale(kappa: f64, space: &SpaceLimits) -> f64 {
     0.1 + 0.9 * fraction
 }
 
-/// Zeroes the components of `wish` that would carry the TCP into a boundary before it can brake.
+/// Time a jerk-limited stop from the twist `now` (accelerating at `accel_now`) takes to cover
+/// its stopping distance at the current speed (distance / speed), plus three cycles, s. The
+/// deceleration first has to ramp through the present acceleration, hence the jerk terms.
+fn stop_time_s(t: &featherlift_core::Thresholds, now: &Twist, accel_now: &Twist, dt: f64) -> f64 {
+    let one = |v: f64, a0: f64, accel: f64, jerk: f64| {
+        let (accel, jerk) = (accel.max(1e-6), jerk.max(1e-6));
+        v / (2.0 * accel) + (accel + 2.0 * a0) / jerk
+    };
+    let linear = one(
+        now.linear.norm(),
+        accel_now.linear.norm(),
+        t.linear_accel_max_m_per_s2,
+        t.linear_jerk_max_m_per_s3,
+    );
+    let angular = one(
+        now.angular.norm(),
+        accel_now.angular.norm(),
+        t.angular_accel_max_rad_per_s2,
+        t.angular_jerk_max_rad_per_s3,
+    );
+    linear.max(angular) + 3.0 * dt
+}
+
+/// Zeroes the components of `wish` that would carry the TCP into a boundary before it can brake
+/// (jerk-limited: the deceleration itself needs a ramp); returns the boundary that braked.
 fn brake_for_space(
     space: &SpaceLimits,
     target: &Target,
     now: &Twist,
-    accel: f64,
-    dt: f64,
+    stop_s: f64,
     wish: &mut Twist,
-) {
+) -> Option<LimitHit> {
     let p = target.base_from_tool.translation.vector;
-    let brake = |v: f64| v * v / (2.0 * accel.max(1e-6)) + v.abs() * dt * 3.0 + 1e-3;
+    let brake = |v: f64| v * stop_s + 1e-3;
+    let mut hit = None;
     let w = &space.workspace;
     for i in 0..3 {
         let v = now.linear[i].abs();
         if wish.linear[i] > 0.0 && w.max_m[i] - p[i] <= brake(v) {
             wish.linear[i] = 0.0;
+            hit = Some(LimitHit::Workspace {
+                axis: i,
+                upper: true,
+            });
         }
         if wish.linear[i] < 0.0 && p[i] - w.min_m[i] <= brake(v) {
             wish.linear[i] = 0.0;
+            hit = Some(LimitHit::Workspace {
+                axis: i,
+                upper: false,
+            });
         }
     }
-    for zone in &space.keep_out[..space.keep_out_count.min(space.keep_out.len())] {
+    let zones = &space.keep_out[..space.keep_out_count.min(space.keep_out.len())];
+    for (index, zone) in zones.iter().enumerate() {
         for i in 0..3 {
             let (j, k) = ((i + 1) % 3, (i + 2) % 3);
             let overlaps = |a: usize| {
@@ -135,14 +175,65 @@ fn brake_for_space(
                 continue;
             }
             let v = now.linear[i].abs();
-            if wish.linear[i] > 0.0 && p[i] < zone.min_m[i] && zone.min_m[i] - p[i] <= brake(v) {
+            let towards_min =
+                wish.linear[i] > 0.0 && p[i] < zone.min_m[i] && zone.min_m[i] - p[i] <= brake(v);
+            let towards_max =
+                wish.linear[i] < 0.0 && p[i] > zone.max_m[i] && p[i] - zone.max_m[i] <= brake(v);
+            if towards_min || towards_max {
                 wish.linear[i] = 0.0;
-            }
-            if wish.linear[i] < 0.0 && p[i] > zone.max_m[i] && p[i] - zone.max_m[i] <= brake(v) {
-                wish.linear[i] = 0.0;
+                hit = Some(LimitHit::KeepOut { index });
             }
         }
     }
+    hit
+}
+
+/// Brakes (zeroes the wish, so the limiter decelerates along its S-curve) when a joint moving
+/// towards its limit minus margin would not stop in the room left, unless the wish moves that
+/// joint away from the limit. Returns the joint limit that braked.
+fn brake_for_joints(
+    c: &Controller,
+    target: &Target,
+    stop_s: f64,
+    wish: &mut Twist,
+) -> Option<LimitHit> {
+    let s = &c.space;
+    for i in 0..6 {
+        let rate = c.joint_rate_rad_per_s[i];
+        if rate == 0.0 {
+            continue;
+        }
+        let upper = rate > 0.0;
+        let q = target.joints[i];
+        let (lo, hi) = (
+            s.joint_min_rad[i] + s.joint_margin_rad,
+            s.joint_max_rad[i] - s.joint_margin_rad,
+        );
+        let room = if upper { hi - q } else { q - lo };
+        if room > rate.abs() * stop_s + 1e-4 {
+            continue;
+        }
+        let hit = LimitHit::JointLimit {
+            joint: i,
+            upper,
+            position_rad: q,
+            limit_rad: if upper { hi } else { lo },
+        };
+        let probe_tool = integrate(&target.base_from_tool, wish, c.cycle_s);
+        let probe = c
+            .kinematics
+            .inverse(&(probe_tool * c.flange_from_tool.inverse()), &target.joints);
+        let towards = match probe {
+            Ok(p) if upper => p[i] > q,
+            Ok(p) => p[i] < q,
+            Err(_) => true,
+        };
+        if towards {
+            *wish = Twist::ZERO;
+            return Some(hit);
+        }
+    }
+    None
 }
 
 /// How far `p` is outside `zone` (0 inside).
@@ -162,42 +253,65 @@ fn inside_by(zone: &BoxInBase, p: &Vector3<f64>) -> f64 {
         .fold(f64::INFINITY, f64::min)
 }
 
-/// The joints of the candidate step, or None when a limit refuses it.
+/// The joints of the candidate step, or the limit that refuses it.
 fn check_step(
     c: &Controller,
     target: &Target,
     next_tool: &Isometry3<f64>,
     kappa_now: f64,
-) -> Option<JointPositions> {
+) -> Result<JointPositions, LimitHit> {
     let space = &c.space;
     let (p_now, p_next) = (
         target.base_from_tool.translation.vector,
         next_tool.translation.vector,
     );
     if outside_by(&space.workspace, &p_next) > outside_by(&space.workspace, &p_now) {
-        return None;
+        let axis = (0..3)
+            .max_by(|&a, &b| {
+                let out = |i: usize| {
+                    (space.workspace.min_m[i] - p_next[i]).max(p_next[i] - space.workspace.max_m[i])
+                };
+                out(a).total_cmp(&out(b))
+            })
+            .unwrap_or(0);
+        let upper = p_next[axis] > space.workspace.max_m[axis];
+        return Err(LimitHit::Workspace { axis, upper });
     }
-    for zone in &space.keep_out[..space.keep_out_count.min(space.keep_out.len())] {
+    let zones = &space.keep_out[..space.keep_out_count.min(space.keep_out.len())];
+    for (index, zone) in zones.iter().enumerate() {
         if inside_by(zone, &p_next) > inside_by(zone, &p_now) {
-            return None;
+            return Err(LimitHit::KeepOut { index });
         }
     }
     let next_flange = next_tool * c.flange_from_tool.inverse();
-    let joints = c.kinematics.inverse(&next_flange, &target.joints).ok()?;
+    let joints = c
+        .kinematics
+        .inverse(&next_flange, &target.joints)
+        .map_err(|_| LimitHit::Unreachable)?;
     for (i, (&next, &now)) in joints.iter().zip(target.joints.iter()).enumerate() {
-        let step = (next - now).abs();
-        let step_ok = step <= space.joint_speed_max_rad_per_s[i] * c.cycle_s;
+        if (next - now).abs() > space.joint_speed_max_rad_per_s[i] * c.cycle_s {
+            return Err(LimitHit::JointSpeed { joint: i });
+        }
         let lo = space.joint_min_rad[i] + space.joint_margin_rad;
         let hi = space.joint_max_rad[i] - space.joint_margin_rad;
         let violation = |q: f64| (lo - q).max(q - hi).max(0.0);
-        if !step_ok || violation(next) > violation(now) {
-            return None;
+        if violation(next) > violation(now) {
+            let upper = next > hi;
+            return Err(LimitHit::JointLimit {
+                joint: i,
+                upper,
+                position_rad: now,
+                limit_rad: if upper { hi } else { lo },
+            });
         }
     }
     let kappa_next = condition_number(&c.kinematics.jacobian(&joints));
     let towards_singularity = kappa_next.is_nan() || kappa_next >= kappa_now;
     if kappa_next >= space.singularity_hold_condition && towards_singularity {
-        return None;
+        return Err(LimitHit::Singularity {
+            condition: kappa_next,
+            hold_condition: space.singularity_hold_condition,
+        });
     }
-    Some(joints)
+    Ok(joints)
 }

@@ -99,6 +99,12 @@ pub enum Refused {
     NonFinitePose { index: usize },
     /// A calibration pose is outside the joint limits (with margin).
     PoseOutsideLimits { index: usize },
+    /// A calibration pose lies in the singularity hold band: the arm could never reach it.
+    PoseNearSingularity {
+        index: usize,
+        condition: f64,
+        hold_condition: f64,
+    },
     /// `command` needs one of `allowed`, the cell is in `mode`.
     WrongMode {
         command: &'static str,
@@ -168,7 +174,8 @@ impl Refused {
             | Self::InvalidThresholds(_)
             | Self::InvalidPoseCount { .. }
             | Self::NonFinitePose { .. }
-            | Self::PoseOutsideLimits { .. } => C::InvalidArgument,
+            | Self::PoseOutsideLimits { .. }
+            | Self::PoseNearSingularity { .. } => C::InvalidArgument,
             Self::WrongMode { .. } | Self::NothingLatched | Self::StageOrder { .. } => C::WrongMode,
             Self::StopLatched { .. } | Self::FaultLatched { .. } => C::StopLatched,
             Self::NotEnabled => C::NotEnabled,
@@ -210,6 +217,10 @@ impl Refused {
             Self::PoseOutsideLimits { index } => {
                 format!("calibration pose {index} is outside the joint limits (with margin)")
             }
+            Self::PoseNearSingularity { index, condition, hold_condition } => format!(
+                "calibration pose {index} is at a singularity (Jacobian condition {condition:.0}, \
+                 hold at {hold_condition:.0}; e.g. A5 near 0): the arm cannot reach it, plan another pose"
+            ),
             Self::WrongMode { command, allowed, mode } => {
                 format!("{command} is allowed only in {allowed}; the cell is in {mode:?}")
             }

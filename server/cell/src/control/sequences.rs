@@ -8,6 +8,7 @@
 
 use super::api::{MAX_CALIBRATION_POSES, PosePlan};
 use super::controller::{Controller, Mode};
+use super::events::ExitCause;
 use super::fitting::{FitJob, FitOutcome};
 use super::snapshot::{CalibrationPhase, CalibrationStage, GuidingSubMode, StopCause, UnloadPhase};
 use featherlift_core::calibration::CalibrationSample;
@@ -45,6 +46,11 @@ pub(crate) struct CalibrationRun {
     pub(crate) samples: [CalibrationSample; MAX_CALIBRATION_POSES],
     pub(crate) done: usize,
     pub(crate) distance_m: f64,
+    /// Remaining rotation to the current pose, rad (moving phase).
+    pub(crate) angle_rad: f64,
+    /// Enabled time spent moving to and settling at the current pose, s (bounded by
+    /// `calibration_pose_timeout_s`).
+    pub(crate) pose_time_s: f64,
     /// The fit job could not be queued yet (worker busy); retried each cycle.
     pub(crate) job_queued: bool,
 }
@@ -64,6 +70,8 @@ impl CalibrationRun {
             samples: [blank; MAX_CALIBRATION_POSES],
             done: 0,
             distance_m: f64::NAN,
+            angle_rad: f64::NAN,
+            pose_time_s: 0.0,
             job_queued: false,
         }
     }
@@ -185,12 +193,16 @@ fn approach(c: &Controller, target: &Isometry3<f64>) -> (Twist, f64, f64) {
 
 fn calibrating(c: &mut Controller, run: &mut CalibrationRun) -> Desired {
     let automatic = c.supervision.automatic_speed_scale;
+    if pose_timed_out(c, run) {
+        return Desired::STILL;
+    }
     match run.phase {
         CalibrationPhase::Moving => {
             let pose =
                 c.kinematics.base_from_flange(&run.plan.joints[run.index]) * c.flange_from_tool;
             let (twist, distance_m, angle_rad) = approach(c, &pose);
             run.distance_m = distance_m;
+            run.angle_rad = angle_rad;
             if distance_m < 1e-4 && angle_rad < 2e-4 {
                 enter(run, CalibrationPhase::Settling, c.now_ns);
                 return Desired::STILL;
@@ -223,8 +235,43 @@ fn calibrating(c: &mut Controller, run: &mut CalibrationRun) -> Desired {
 }
 
 fn enter(run: &mut CalibrationRun, phase: CalibrationPhase, now_ns: u64) {
+    if phase == CalibrationPhase::Moving {
+        run.pose_time_s = 0.0;
+    }
     run.phase = phase;
     run.phase_since_ns = now_ns;
+}
+
+/// Bounds the time to reach and settle at a pose: enabled time only (a released hold-to-run
+/// pauses the clock). Past the limit the run is abandoned with its cause; the arm holds.
+fn pose_timed_out(c: &mut Controller, run: &mut CalibrationRun) -> bool {
+    if !matches!(
+        run.phase,
+        CalibrationPhase::Moving | CalibrationPhase::Settling
+    ) {
+        return false;
+    }
+    if c.conditions().all_hold() {
+        run.pose_time_s += c.cycle_s;
+    }
+    let limit_s = c.supervision.calibration_pose_timeout_s;
+    if run.pose_time_s <= limit_s {
+        return false;
+    }
+    c.calibration_failure = Some(super::snapshot::FixedText::new(
+        "a calibration pose was not reached within the allowed time; the run was abandoned \
+         (see last_exit for the pose and the limit that held the arm)",
+    ));
+    c.book.pending = None;
+    let cause = ExitCause::PoseTimeout {
+        pose_index: run.index,
+        limit_s,
+        distance_m: run.distance_m,
+        angle_rad: run.angle_rad,
+        held_by: c.motion_limit,
+    };
+    c.leave(Mode::Idle, cause);
+    true
 }
 
 /// The measured joints are at the commanded ones.
@@ -295,7 +342,7 @@ pub(crate) fn fit_finished(c: &mut Controller, outcome: FitOutcome) {
         FitOutcome::Fitted(fitted) => c.book.pending = Some(fitted),
         FitOutcome::Failed { reason, .. } => {
             c.calibration_failure = Some(reason);
-            c.mode = Mode::Idle;
+            c.leave(Mode::Idle, ExitCause::FitFailed);
         }
     }
 }
@@ -312,7 +359,7 @@ fn verifying(c: &mut Controller, run: &mut VerificationRun) {
             loads: c.book.mounted,
             wrench_in_tool: mean,
         });
-        c.mode = Mode::Idle;
+        c.leave(Mode::Idle, ExitCause::Completed);
     }
 }
 
@@ -347,7 +394,7 @@ fn unloading(c: &mut Controller, run: &mut UnloadRun) -> Desired {
         && run.elapsed_s <= 0.0
         && (measured_n - weight).abs() <= done_band
     {
-        c.mode = Mode::Idle;
+        c.leave(Mode::Idle, ExitCause::Completed);
         return Desired::STILL;
     }
     if run.phase == UnloadPhase::Complete {

@@ -4,6 +4,7 @@
 //!
 //! The server maps these to JSON itself; nothing here knows about serde or the wire.
 
+use super::events::{LimitHit, ModeExit};
 use featherlift_core::follow::AxisLocks;
 use featherlift_core::{JointPositions, Twist, Wrench};
 use nalgebra::{Isometry3, Vector3};
@@ -117,6 +118,15 @@ pub enum StopCause {
     },
     /// The commanded pose could not be reached (IK failed while moving).
     Kinematics,
+    /// Too many consecutive cycles took longer than the compute budget.
+    Overrun {
+        /// Late cycles in a row.
+        consecutive: u32,
+        /// The budget, µs.
+        budget_us: f64,
+        /// The compute time of the last of them, µs.
+        last_us: f64,
+    },
 }
 
 /// Why the cell is in Fault (latched; needs the link back and a re-arm).
@@ -306,6 +316,11 @@ pub struct CellSnapshot {
     pub mode: CellMode,
     /// The stop cause of the last protective stop, kept after re-arm for display.
     pub last_stop: Option<StopCause>,
+    /// How the last guided sequence (calibration, verification, guiding, unload) ended; every
+    /// end is recorded, the operator's own commands included.
+    pub last_exit: Option<ModeExit>,
+    /// The space limit that braked or blocked motion in the last cycle (None: none did).
+    pub motion_limit: Option<LimitHit>,
     /// Measured joints, rad (None before the first state).
     pub joints_rad: Option<JointPositions>,
     /// Measured flange pose in base.

@@ -76,6 +76,8 @@ pub(crate) fn snapshot(c: &Controller) -> CellSnapshot {
         timestamp_ns: c.now_ns,
         mode: cell_mode(&c.mode),
         last_stop: c.last_stop,
+        last_exit: c.last_exit,
+        motion_limit: c.motion_limit,
         joints_rad: c.robot.map(|r| r.joints_rad),
         base_from_flange: c.measured_tool.map(|t| t * c.flange_from_tool.inverse()),
         base_from_tool: c.measured_tool,

@@ -150,6 +150,7 @@ pub(crate) struct Requests {
     pub structure_present: Option<bool>,
     pub structure: Option<super::config::StructureConfig>,
     pub resume: bool,
+    pub offset_creep: Option<Wrench>,
 }
 
 #[derive(Debug, Default)]
@@ -308,6 +309,19 @@ impl SimControl {
         }
         shared.requests.structure = Some(structure);
         shared.requests.structure_present = Some(true);
+        Ok(())
+    }
+
+    /// Makes the sensor offset creep linearly by `per_s` each second (sensor frame), on top of
+    /// the configured temperature drift: a slow, deterministic drift for re-tare tests. Zero
+    /// stops the creep (the offset keeps what it gained). Non-finite values are refused.
+    pub fn set_offset_creep(&self, per_s: Wrench) -> Result<(), SimControlError> {
+        if !per_s.is_finite() {
+            return Err(SimControlError::NonFinite {
+                what: "offset creep",
+            });
+        }
+        self.lock().requests.offset_creep = Some(per_s);
         Ok(())
     }
 

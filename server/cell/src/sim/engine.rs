@@ -165,6 +165,9 @@ impl Engine {
         if std::mem::take(&mut r.resume) {
             self.stopped = false;
         }
+        if let Some(per_s) = r.offset_creep.take() {
+            self.ft.set_creep(per_s);
+        }
         self.load_generation != loads_before
     }
 

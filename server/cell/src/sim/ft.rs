@@ -19,6 +19,10 @@ pub(crate) struct FtElectronics {
     config: SensorConfig,
     /// Temperature deviation driving the offset drift, K.
     temperature_k: f64,
+    /// A deterministic offset creep (test knob, see `SimControl::set_offset_creep`), per s.
+    creep_per_s: Wrench,
+    /// The offset the creep has added so far.
+    creep: Wrench,
 }
 
 impl FtElectronics {
@@ -26,16 +30,27 @@ impl FtElectronics {
         Self {
             config,
             temperature_k: 0.0,
+            creep_per_s: Wrench::ZERO,
+            creep: Wrench::ZERO,
         }
     }
 
     /// The true offset now, sensor frame.
     pub fn offset(&self) -> Wrench {
-        self.config.initial_offset + self.config.drift.offset_per_kelvin * self.temperature_k
+        self.config.initial_offset
+            + self.config.drift.offset_per_kelvin * self.temperature_k
+            + self.creep
+    }
+
+    /// From now on the offset creeps by `per_s` every second (sensor frame); zero stops it
+    /// where it is.
+    pub fn set_creep(&mut self, per_s: Wrench) {
+        self.creep_per_s = per_s;
     }
 
     /// Advances the temperature random walk (exact Ornstein-Uhlenbeck step) by `dt` seconds.
     pub fn drift(&mut self, dt: f64, rng: &mut ChaCha8Rng) {
+        self.creep = self.creep + self.creep_per_s * dt;
         let d = &self.config.drift;
         if d.temperature_std_k <= 0.0 {
             return;

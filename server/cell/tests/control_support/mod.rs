@@ -231,6 +231,8 @@ impl RobotLink for ScriptedLink {
 pub struct SensorScript {
     pub queue: [Option<WrenchSample>; 4],
     pub sequence: u32,
+    /// Each poll takes at least this long (a slow receive path: makes the cycle late).
+    pub poll_delay: Duration,
 }
 
 impl SensorScript {
@@ -256,6 +258,10 @@ pub struct ScriptedSensor {
 
 impl WrenchSensor for ScriptedSensor {
     fn poll(&mut self, sink: &mut dyn FnMut(&WrenchSample)) -> Result<usize, SensorError> {
+        let delay = self.script.lock().expect("script lock").poll_delay;
+        if !delay.is_zero() {
+            std::thread::sleep(delay);
+        }
         let mut s = self.script.lock().expect("script lock");
         let mut n = 0;
         for slot in s.queue.iter_mut() {
