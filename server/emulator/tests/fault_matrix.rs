@@ -10,6 +10,7 @@
 //! | rsi_duplicates | 50 % of `<Rob>` twice | discarded: guiding continues, never answered twice |
 //! | rsi_stale_ipoc | every `<Rob>` with an old IPOC | ProtectiveStop(RobotGap), then RSITimeout |
 //! | rsi_robot_stops_sending | 300 ms silence, then resumes | ProtectiveStop(RobotGap), stays latched after the stream is back |
+//! | rsi_late_replies (ignored: cell defect) | ~15 % of replies late | guiding continues, no step beyond the speed limit |
 //! | ft_loss | 40 records lost (40 ms) | ProtectiveStop(SensorStale) |
 //! | ft_stall | no record for 100 ms | ProtectiveStop(SensorStale) |
 //! | ft_duplicates | 50 % of records twice | discarded: guiding continues |
@@ -175,6 +176,46 @@ fn fault_rsi_robot_stops_sending() {
         );
     }
     assert!(robot_gap(&rig.snapshot().mode), "{:?}", rig.snapshot().mode);
+}
+
+/// Replies that miss the controller's cycle (jittered network delay, ~15 % late): the reaction
+/// table says count and go on (no latch). With HOLDON the controller keeps the last on-time
+/// correction, and the next on-time reply moves the arm by every step the cell integrated
+/// meanwhile: the robot must never be made to move faster than the speed limit.
+#[test]
+#[ignore = "cell defect (reported): the robot's late-reply count (<Delay>) is ignored, so after \
+            late cycles the next on-time correction makes the arm catch up in one cycle (2 mm \
+            steps = 0.5 m/s measured, limit 0.25 m/s)"]
+fn fault_rsi_late_replies() {
+    let rig = guiding_rig(112);
+    let onset = Instant::now();
+    rig.kuka.set_faults(RsiFaults {
+        delay_us: 3_000,
+        jitter_us: 1_500,
+        ..RsiFaults::default()
+    });
+    rig.wait_enabled(Duration::from_millis(1500), |_| false);
+    let applied = rig.applied_since(onset);
+    let stats = rig.kuka.stats();
+    assert!(
+        stats.late > 20 && stats.outcome.is_none(),
+        "{} late",
+        stats.late
+    );
+    let limit_mm = featherlift_core::Thresholds::default().linear_speed_max_m_per_s * 4.0 * 1.1;
+    let worst_mm = applied
+        .windows(2)
+        .map(|w| support::distance_mm(&w[0].flange, &w[1].flange))
+        .fold(0.0f64, f64::max);
+    eprintln!(
+        "rsi_late_replies: {} late, worst step {worst_mm} mm",
+        stats.late
+    );
+    assert!(
+        worst_mm <= limit_mm,
+        "the arm was made to move {worst_mm} mm in one 4 ms cycle (limit {limit_mm} mm)"
+    );
+    assert!(matches!(rig.snapshot().mode, CellMode::HandGuiding { .. }));
 }
 
 #[test]
