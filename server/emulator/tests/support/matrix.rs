@@ -61,20 +61,24 @@ pub fn guiding_rig(seed: u64) -> WireRig {
                 return rig;
             }
             // The product's 20 ms data rules are live in these tests; on a loaded two-core
-            // runner a scheduling stall before the fault can trip them. That is not the row
-            // under test: re-arm (reset is explicit) and set up again.
-            Err(stop) if attempt < 3 => {
-                eprintln!("rig: set-up attempt {attempt} latched {stop:?}; re-arming");
-                rig.send(CellCommand::ResetStop).expect("reset");
+            // runner a scheduling stall before the fault can trip them (or starve the hold-to-run
+            // heartbeat). That is not the row under test: re-arm explicitly and set up again.
+            Err(mode) if attempt < 3 => {
+                eprintln!("rig: set-up attempt {attempt} ended in {mode:?}; starting over");
                 rig.sim.let_go();
+                // Whichever applies: leave guiding, or re-arm after a latch (explicit reset).
+                let _ = rig.send(CellCommand::StopGuiding);
+                let _ = rig.send(CellCommand::ResetStop);
+                rig.wait_until(Duration::from_secs(2), |s| s.mode == CellMode::Idle);
             }
-            Err(stop) => panic!("set-up latched three times, last {stop:?}"),
+            Err(mode) => panic!("set-up failed three times, last in {mode:?}"),
         }
     }
     unreachable!("the loop returns or panics")
 }
 
-/// Tares, verifies, starts guiding and pushes to speed; `Err` with the mode when a stop latched.
+/// Tares, verifies, starts guiding and pushes to speed; `Err` with the mode when a stop latched
+/// or the part did not reach the push's speed.
 fn tare_and_guide(rig: &WireRig) -> Result<(), CellMode> {
     let latched = |rig: &WireRig| {
         let mode = rig.snapshot().mode;
@@ -98,8 +102,11 @@ fn tare_and_guide(rig: &WireRig) -> Result<(), CellMode> {
     });
     latched(rig)?;
     super::steps::accept(rig);
-    super::steps::verify(rig);
+    let verified = super::steps::try_verify(rig);
     latched(rig)?;
+    if !verified {
+        return Err(rig.snapshot().mode);
+    }
     start_guiding(rig, GuidingSubMode::TranslationOnly);
     let at_speed = push_until_at_speed(rig, Vector3::new(0.0, PUSH_N, 0.0), push_speed_m_per_s());
     latched(rig)?;

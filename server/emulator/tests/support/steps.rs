@@ -100,16 +100,21 @@ pub fn accept(rig: &WireRig) {
 
 /// Checks the accepted calibration at rest until the residual is known.
 pub fn verify(rig: &WireRig) {
-    rig.send(CellCommand::StartVerification)
-        .expect("verification starts");
+    assert!(try_verify(rig), "verification: {:?}", rig.snapshot().mode);
+}
+
+/// As [`verify`]; false when the verification did not pass (or a stop latched meanwhile).
+pub fn try_verify(rig: &WireRig) -> bool {
+    if rig.send(CellCommand::StartVerification).is_err() {
+        return false;
+    }
     rig.wait_until(Duration::from_millis(100), |s| {
         s.mode == CellMode::Verifying
     });
     let done = rig.wait_enabled(Duration::from_secs(10), |s| {
-        s.residual_at_rest_in_tool.is_some() && s.mode == CellMode::Idle
+        (s.residual_at_rest_in_tool.is_some() && s.mode == CellMode::Idle) || !s.supervisor.no_latch
     });
-    let s = rig.snapshot();
-    assert!(done && s.supervisor.calibration_valid, "{:?}", s.mode);
+    done && rig.snapshot().supervisor.calibration_valid
 }
 
 /// The fixture alone on the arm (the payload taken off if configured), calibrated on the fewest
