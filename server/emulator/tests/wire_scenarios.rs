@@ -167,13 +167,18 @@ fn the_part_follows_the_push_and_stops_after_let_go(rig: &WireRig) {
 
 fn a_push_above_fmax_latches_until_reset_and_reset_does_not_resume(rig: &WireRig) {
     start_guiding(rig, GuidingSubMode::Free);
-    push(rig, Vector3::new(15.0, 0.0, 0.0), 10.0);
+    // Back the way the guiding scenario came: well inside the workspace.
+    push(rig, Vector3::new(0.0, -15.0, 0.0), 10.0);
     rig.wait_enabled(Duration::from_millis(800), |_| false);
+    let s = rig.snapshot();
     assert!(
-        !rig.snapshot().commanded_twist_in_base.is_zero(),
-        "moving before the spike"
+        !s.commanded_twist_in_base.is_zero(),
+        "moving before the spike: {:?} {:?}, limit {:?}",
+        s.mode,
+        s.last_stop,
+        s.supervisor
     );
-    push(rig, Vector3::new(45.0, 0.0, 0.0), 0.5);
+    push(rig, Vector3::new(0.0, -45.0, 0.0), 0.5);
     let spike = Instant::now();
     rig.wait_enabled(Duration::from_millis(500), |s| {
         matches!(s.mode, CellMode::ProtectiveStop { .. })
@@ -192,7 +197,7 @@ fn a_push_above_fmax_latches_until_reset_and_reset_does_not_resume(rig: &WireRig
     );
     eprintln!("Fmax stop latched {latched_after:?} after the spike");
     // The hand keeps pushing below Fmax: the stop stays latched and nothing moves.
-    push(rig, Vector3::new(15.0, 0.0, 0.0), 10.0);
+    push(rig, Vector3::new(0.0, -15.0, 0.0), 10.0);
     let latched = Instant::now();
     rig.wait_enabled(Duration::from_millis(600), |_| false);
     let s = rig.snapshot();
