@@ -45,6 +45,7 @@ fn frame() -> TelemetryFrame {
         counters: CellCounters::default(),
         cycle_last_us: 0.0,
         cycle_max_us: 0.0,
+        sim: None,
     }
 }
 

@@ -19,7 +19,8 @@ use featherlift_cell::drivers::MonotonicClock;
 use featherlift_cell::drivers::netft::NetFtSensor;
 use featherlift_cell::drivers::rsi::RsiDriver;
 use featherlift_cell::sim::{
-    LoadSpec, Pacing, SimCell, SimConfig, SimControl, load_load_spec, load_robot_model,
+    LoadSpec, MountedLoad, Pacing, SimCell, SimConfig, SimControl, StructureConfig, load_load_spec,
+    load_robot_model,
 };
 use featherlift_core::kinematics::RobotModel;
 use featherlift_core::rotation_from_abc_deg;
@@ -65,6 +66,17 @@ pub struct CellHost {
     pub down_in_base: Unit<Vector3<f64>>,
     /// The loads mounted at start in simulation (name, spec), for seeding the library.
     pub initial_loads: Vec<LoadSpec>,
+    /// The simulated world the technician acts in (None on hardware).
+    pub sim_world: Option<SimWorld>,
+}
+
+/// What the simulated cell was built with, for the technician's acts (`/api/sim/...`).
+#[derive(Debug, Clone)]
+pub struct SimWorld {
+    /// The payload as it sits clamped on the fixture (None: no payload configured).
+    pub clamped_payload: Option<MountedLoad>,
+    /// The satellite structure (None: no payload, so no structure).
+    pub structure: Option<StructureConfig>,
 }
 
 /// The two drivers, the simulation control (if simulated) and the sensor mounting.
@@ -97,6 +109,7 @@ pub fn start(config: &Config) -> Result<CellHost, CellSetupError> {
     let g = config.cell.gravity_direction_in_base;
     let down_in_base = Unit::new_normalize(Vector3::new(g[0], g[1], g[2]));
     let mut initial_loads = Vec::new();
+    let mut sim_world = None;
     let (link, sensor, sim, flange_from_sensor): Drivers = match (
         &config.robot.driver,
         &config.sensor,
@@ -119,6 +132,11 @@ pub fn start(config: &Config) -> Result<CellHost, CellSetupError> {
             };
             sim_config.gravity_in_base_m_per_s2 =
                 down_in_base.into_inner() * featherlift_core::STANDARD_GRAVITY_M_PER_S2;
+            place_sim_world(config, &model, &mut sim_config)?;
+            sim_world = Some(SimWorld {
+                clamped_payload: sim_config.payload.clone(),
+                structure: sim_config.structure.clone(),
+            });
             let flange_from_sensor = sim_config.flange_from_sensor;
             let parts = SimCell::new(sim_config, config.sim.seed)
                 .map_err(|e| CellSetupError::Cell(e.to_string()))?;
@@ -169,7 +187,55 @@ pub fn start(config: &Config) -> Result<CellHost, CellSetupError> {
         flange_from_sensor,
         down_in_base,
         initial_loads,
+        sim_world,
     })
+}
+
+/// `[sim] start_joints_deg` (checked against the model's limits) and the structure:
+/// `structure_face_*` when configured, else facing the payload `standoff_mm` below it.
+fn place_sim_world(
+    config: &Config,
+    model: &RobotModel,
+    sim_config: &mut SimConfig,
+) -> Result<(), CellSetupError> {
+    let joints_rad = config.sim.start_joints_deg.map(f64::to_radians);
+    for (i, (q, joint)) in joints_rad.iter().zip(&model.joints).enumerate() {
+        if !(joint.min_rad..=joint.max_rad).contains(q) {
+            return Err(CellSetupError::Cell(format!(
+                "sim.start_joints_deg: A{} = {:.2} deg is outside the robot's range {:.1}..={:.1} deg",
+                i + 1,
+                q.to_degrees(),
+                joint.min_rad.to_degrees(),
+                joint.max_rad.to_degrees()
+            )));
+        }
+    }
+    sim_config.initial_joints_rad = joints_rad;
+    sim_config.structure = match (&config.sim.structure_face, &sim_config.payload) {
+        (Some(face), Some(payload)) => {
+            let base_from_face = isometry(face.position_mm, face.abc_deg);
+            Some(structure_at(&payload.load, &base_from_face))
+        }
+        _ => sim_config.structure_below_payload(config.sim.standoff_mm / 1000.0),
+    };
+    Ok(())
+}
+
+/// A structure whose mounting face is `base_from_face`, with a pin under each of `load`'s holes
+/// (the part seated on the face with its frame's z along the face's inward normal).
+pub fn structure_at(load: &LoadSpec, base_from_face: &Isometry3<f64>) -> StructureConfig {
+    let base_from_seated_load = base_from_face * seated_face_from_load(load);
+    StructureConfig::facing(load, &base_from_seated_load, 0.0)
+}
+
+/// The load frame in the face frame when `load` sits on the face (inverse of the placement
+/// [`StructureConfig::facing`] uses).
+pub fn seated_face_from_load(load: &LoadSpec) -> Isometry3<f64> {
+    let load_from_face = Isometry3::from_parts(
+        Translation3::new(0.0, 0.0, load.mating_face_m),
+        nalgebra::UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI),
+    );
+    load_from_face.inverse()
 }
 
 fn cell_config(

@@ -18,6 +18,7 @@ pub mod config;
 pub mod lease;
 pub mod metrics;
 pub mod routes;
+pub mod scenario;
 pub mod server;
 pub mod state;
 pub mod store;

@@ -1,10 +1,19 @@
 //! `featherlift [--config PATH]`: the server binary. Loads the configuration (default
 //! `config/default.toml`, overridable from the environment), starts the server, logs the address
 //! to open, and on Ctrl-C or SIGTERM commands standstill before it stops.
+//!
+//! `featherlift scenario <cabin-panel|onboard-unit> [--results DIR] [--url URL] [--config PATH]`:
+//! runs one of the paper's experiments end to end on the simulated cell (in this process by
+//! default; `--url` drives a separately started simulated server over HTTP, loopback only) and
+//! leaves `record.json` + `report.html` in DIR (default `results/<scenario>`). Exits 1 naming
+//! the failing step when the scenario fails.
 
 use anyhow::Context;
 use featherlift::config::Config;
+use featherlift_scenario::ScenarioName;
 use std::path::PathBuf;
+
+const SCENARIO_USAGE: &str = "featherlift scenario <cabin-panel|onboard-unit> [--results DIR] [--url http://127.0.0.1:PORT] [--config PATH]";
 
 fn config_path() -> anyhow::Result<PathBuf> {
     let mut args = std::env::args().skip(1);
@@ -16,7 +25,7 @@ fn config_path() -> anyhow::Result<PathBuf> {
             }
             "--help" | "-h" => {
                 println!(
-                    "featherlift [--config PATH]   (default config/default.toml; keys overridable as FEATHERLIFT_<SECTION>_<KEY>)"
+                    "featherlift [--config PATH]   (default config/default.toml; keys overridable as FEATHERLIFT_<SECTION>_<KEY>)\n{SCENARIO_USAGE}"
                 );
                 std::process::exit(0);
             }
@@ -49,6 +58,58 @@ async fn shutdown_signal() {
     let _ = ctrl_c.await;
 }
 
+/// `featherlift scenario ...` arguments.
+struct ScenarioArgs {
+    name: ScenarioName,
+    results: PathBuf,
+    url: Option<String>,
+    config: PathBuf,
+}
+
+fn scenario_args(mut args: impl Iterator<Item = String>) -> anyhow::Result<ScenarioArgs> {
+    let name: ScenarioName = args
+        .next()
+        .with_context(|| format!("usage: {SCENARIO_USAGE}"))?
+        .parse()
+        .map_err(anyhow::Error::msg)?;
+    let mut parsed = ScenarioArgs {
+        name,
+        results: PathBuf::from("results").join(name.slug()),
+        url: None,
+        config: PathBuf::from("config/default.toml"),
+    };
+    while let Some(arg) = args.next() {
+        let mut value = || args.next().with_context(|| format!("{arg} needs a value"));
+        match arg.as_str() {
+            "--results" => parsed.results = PathBuf::from(value()?),
+            "--url" => parsed.url = Some(value()?),
+            "--config" | "-c" => parsed.config = PathBuf::from(value()?),
+            other => anyhow::bail!("unknown argument {other:?}; usage: {SCENARIO_USAGE}"),
+        }
+    }
+    Ok(parsed)
+}
+
+/// Runs a scenario; prints the outcome; the error names the failing step.
+async fn scenario(args: ScenarioArgs) -> anyhow::Result<()> {
+    let name = args.name;
+    let report = match &args.url {
+        Some(url) => featherlift::scenario::run_over_http(name, url, &args.results).await,
+        None => {
+            let root = std::env::current_dir().context("current directory")?;
+            let launched =
+                featherlift::scenario::launch(name, &args.config, &root, &args.results, &[])
+                    .await?;
+            let outcome = launched.run(name).await;
+            launched.stop().await;
+            outcome
+        }
+    }
+    .with_context(|| format!("scenario {} failed", name.slug()))?;
+    print!("{}", report.summary());
+    Ok(())
+}
+
 #[tokio::main]
 async fn main() -> anyhow::Result<()> {
     tracing_subscriber::fmt()
@@ -57,6 +118,11 @@ async fn main() -> anyhow::Result<()> {
                 .unwrap_or_else(|_| "info,tower_http=warn".into()),
         )
         .init();
+    let mut args = std::env::args().skip(1).peekable();
+    if args.peek().map(String::as_str) == Some("scenario") {
+        args.next();
+        return scenario(scenario_args(args)?).await;
+    }
     let path = config_path()?;
     let (config, overridden) =
         Config::load(&path).with_context(|| format!("configuration {}", path.display()))?;

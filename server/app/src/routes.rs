@@ -2,7 +2,7 @@
 //! The router and the OpenAPI document are both built from it.
 
 use crate::api::openapi::RouteDoc;
-use crate::api::{assembly, calibration, control, library, session, status};
+use crate::api::{assembly, calibration, control, library, session, sim, status};
 use crate::state::AppState;
 use crate::telemetry::ws;
 use axum::routing::{MethodRouter, delete, get, post, put};
@@ -451,6 +451,51 @@ pub fn table() -> Vec<(RouteDoc, MethodRouter<AppState>)> {
             Some("VirtualHand"),
             None,
             control::virtual_hand
+        ),
+        r!(
+            post,
+            "/api/sim/payload/remove",
+            "Simulation only: the technician takes the payload off the fixture (out of the cell)",
+            OPERATOR_LEASE,
+            None,
+            Some("SimActAck"),
+            sim::payload_remove
+        ),
+        r!(
+            post,
+            "/api/sim/payload/clamp",
+            "Simulation only: the technician clamps the configured payload on the fixture (declare it first)",
+            OPERATOR_LEASE,
+            None,
+            Some("SimActAck"),
+            sim::payload_clamp
+        ),
+        r!(
+            post,
+            "/api/sim/fasten",
+            "Simulation only: the technician fastens the part (refused unless seated on its pins)",
+            OPERATOR_LEASE,
+            None,
+            Some("SimActAck"),
+            sim::fasten
+        ),
+        r!(
+            post,
+            "/api/sim/clamps/open",
+            "Simulation only: the technician opens the fixture's clamps (refused unless fastened)",
+            OPERATOR_LEASE,
+            None,
+            Some("SimActAck"),
+            sim::clamps_open
+        ),
+        r!(
+            get,
+            "/api/sim/structure",
+            "Simulation only: the configured structure's face, pins and the payload's seated pose",
+            ANY,
+            None,
+            Some("SimStructure"),
+            sim::structure
         ),
         r!(
             get,

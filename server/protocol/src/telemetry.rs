@@ -268,4 +268,65 @@ pub struct TelemetryFrame {
     pub cycle_last_us: f64,
     /// Largest cycle compute time since start, µs.
     pub cycle_max_us: f64,
+    /// Ground truth of the simulated cell (what a technician at the cell would see); absent
+    /// on real hardware.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sim: Option<SimFlags>,
+}
+
+/// What a technician sees at the simulated cell: ground truth of the simulation, not a
+/// measurement of the control system (only on the simulated cell).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SimFlags {
+    /// The payload is clamped on the fixture (carried by the arm).
+    pub payload_on_arm: bool,
+    /// Every locating pin is inside its hole.
+    pub pins_engaged: bool,
+    /// The part is in place for fastening (pins engaged, or on the face of a pinless structure).
+    pub seated: bool,
+    /// The part is fastened to the structure.
+    pub fastened: bool,
+    /// Some contact point or pin touches.
+    pub in_contact: bool,
+    /// Weight carried by the structure (face, pins and fasteners), N.
+    pub structure_support_n: f64,
+    /// Weight carried by the arm through the sensor, N.
+    pub arm_support_n: f64,
+    /// The payload's pose (on the arm or on the structure), if there is a payload.
+    pub payload_pose_in_base: Option<WirePose>,
+}
+
+/// The answer to a technician's act on the simulated cell (`POST /api/sim/...`): the durable
+/// audit record and what the cell shows afterwards.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SimActAck {
+    /// The audit-trail sequence number of the act.
+    pub audit_seq: i64,
+    /// The simulated cell once the act took effect.
+    pub sim: SimFlags,
+}
+
+/// A locating pin on the simulated mounting face.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SimPin {
+    /// Pin axis on the face (face frame x, y), mm.
+    pub position_on_face_mm: [f64; 2],
+    /// Radius, mm.
+    pub radius_mm: f64,
+    /// Height above the face, mm.
+    pub length_mm: f64,
+}
+
+/// The simulated satellite structure as configured (`GET /api/sim/structure`): where its
+/// mounting face is and where the payload sits once on the pins.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SimStructure {
+    /// The face frame in the base frame: origin on the face, +z its outward normal.
+    pub face_pose_in_base: WirePose,
+    /// Half size of the face along its x and y, mm.
+    pub half_extent_mm: [f64; 2],
+    /// The locating pins.
+    pub pins: Vec<SimPin>,
+    /// The payload frame when the part is seated on the pins, base frame.
+    pub payload_seated_pose_in_base: Option<WirePose>,
 }

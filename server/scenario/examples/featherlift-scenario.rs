@@ -1,21 +1,20 @@
 //! `featherlift-scenario <cabin-panel|onboard-unit|all> [--results DIR]`: starts the server on
 //! the simulated cell in this process (127.0.0.1, free port, fresh store), runs the paper's
-//! experiment over its HTTP API and writes the report into `results/` (git-ignored).
+//! experiment over its HTTP API and writes the report into `DIR/<scenario>/` (default
+//! `results/`, git-ignored). The same as `featherlift scenario <name>`, for several at once.
 //!
-//!     cargo run -p featherlift-scenario --example featherlift-scenario -- cabin-panel
-
-#[path = "../support/launch.rs"]
-mod launch;
+//!     cargo run -p featherlift-scenario --example featherlift-scenario -- all
 
 use anyhow::{Context, bail};
 use featherlift_scenario::ScenarioName;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 #[tokio::main(flavor = "multi_thread", worker_threads = 2)]
 async fn main() -> anyhow::Result<()> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let mut args = std::env::args().skip(1);
     let mut names = Vec::new();
-    let mut results = launch::repo_root().join("results");
+    let mut results = root.join("results");
     while let Some(arg) = args.next() {
         match arg.as_str() {
             "--results" => {
@@ -28,16 +27,13 @@ async fn main() -> anyhow::Result<()> {
     if names.is_empty() {
         bail!("usage: featherlift-scenario <cabin-panel|onboard-unit|all> [--results DIR]");
     }
+    let config = root.join("config/default.toml");
     for name in names {
-        let launched = launch::launch(name, &results, &[])
-            .await
-            .map_err(anyhow::Error::msg)?;
-        let outcome =
-            featherlift_scenario::run(name, &launched.options, &launched.technician).await;
-        if outcome.is_err()
-            && let Some(sim) = launched.running.state.cell.sim.as_ref()
-        {
-            let t = sim.truth();
+        let dir = results.join(name.slug());
+        let launched = featherlift::scenario::launch(name, &config, &root, &dir, &[]).await?;
+        let outcome = launched.run(name).await;
+        if outcome.is_err() {
+            let t = launched.technician.truth();
             eprintln!(
                 "simulated cell at the failure: in contact {}, contact on the part {:?} N / {:?} N·m, sensor saturated {}, payload pose {:?}",
                 t.in_contact,
@@ -49,15 +45,7 @@ async fn main() -> anyhow::Result<()> {
         }
         launched.stop().await;
         let report = outcome.with_context(|| format!("scenario {}", name.slug()))?;
-        println!(
-            "{}: assembly record {} ({:?}), {} telemetry frames, peak guiding force {:.1} N, report {}",
-            name.slug(),
-            report.record.id,
-            report.record.result,
-            report.sample_count,
-            report.peak_guiding_force_n,
-            report.html_path.display()
-        );
+        print!("{}", report.summary());
     }
     Ok(())
 }

@@ -48,7 +48,8 @@ pub struct HandWindow {
 
 impl HandWindow {
     /// From the thresholds in force: just past the dead band and its hysteresis, up to 25 % of
-    /// the way to the stop limit.
+    /// the way to the stop limit (15 N of the paper's 10..30 N: faster pushes decelerate a
+    /// 100 kg part hard enough for its inertia to reach the stop limit).
     pub fn from_settings(settings: &Settings) -> HandWindow {
         let (f0, f1) = (settings.force_min_n, settings.force_max_n);
         let (t0, t1) = (settings.torque_min_nm, settings.torque_max_nm);

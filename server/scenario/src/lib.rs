@@ -14,11 +14,12 @@
 //!     ─▶ sequence: assembly start → fixture calibration → payload calibration → verify →
 //!        approach (hand::steer, virtual hand) → descend onto the pins → fasten (technician) →
 //!        confirm → gravity unload → open the clamps (technician) → assembly finish
-//!     ─▶ report::write: results/<scenario>-<time>/report.html (inline SVG) + record.json
+//!     ─▶ report::write: <results_dir>/report.html (inline SVG) + record.json
 //! ```
 //! The technician's physical acts (clamping the payload on, turning the bolts, opening the
 //! clamps) go through a [`Technician`]; on the simulated cell that is [`SimTechnician`].
 
+pub mod approach;
 pub mod client;
 pub mod hand;
 pub mod recorder;
@@ -28,7 +29,7 @@ pub mod technician;
 
 pub use report::Report;
 pub use sequence::run;
-pub use technician::{SimTechnician, Technician};
+pub use technician::{HttpTechnician, PartView, SimTechnician, Technician};
 
 use std::path::PathBuf;
 
@@ -95,6 +96,16 @@ pub enum ScenarioError {
     /// A technician's act was refused by the cell.
     #[error("technician: {0}")]
     Technician(String),
+    /// A step of the sequence failed.
+    #[error("failed after step {step:?} ({t_s:.1} s into the run): {source}")]
+    Step {
+        /// The last step that completed (or `start`).
+        step: String,
+        /// Seconds since the assembly session opened.
+        t_s: f64,
+        /// Why.
+        source: Box<ScenarioError>,
+    },
     /// Writing the results failed.
     #[error("cannot write {path}: {source}")]
     Io {
@@ -156,6 +167,33 @@ impl ScenarioName {
         }
     }
 
+    /// The `[sim]` configuration the simulated cell needs for this scenario, as
+    /// `FEATHERLIFT_SIM_*` overrides (paths relative to the repository root): the payload, and
+    /// where the structure stands. The cabin panel's face lies [`Self::standoff_mm`] straight
+    /// below it; the on-board unit's face is on the side of the cabin, 585 mm out in +y, its
+    /// normal tilted 30 degrees about base X back towards the arm (the unit arrives from the
+    /// side in that attitude).
+    pub fn sim_overrides(self) -> Vec<(&'static str, String)> {
+        let mut vars = vec![
+            ("FEATHERLIFT_SIM_PAYLOAD", self.payload_file().to_owned()),
+            (
+                "FEATHERLIFT_SIM_STANDOFF_MM",
+                self.standoff_mm().to_string(),
+            ),
+        ];
+        if self == ScenarioName::OnboardUnit {
+            vars.push((
+                "FEATHERLIFT_SIM_STRUCTURE_FACE_MM",
+                "[1475.0, 585.0, 206.0]".into(),
+            ));
+            vars.push((
+                "FEATHERLIFT_SIM_STRUCTURE_FACE_ABC_DEG",
+                "[180.0, 0.0, -30.0]".into(),
+            ));
+        }
+        vars
+    }
+
     /// The part's mass in the paper, kg.
     pub fn mass_kg(self) -> f64 {
         match self {
@@ -184,7 +222,7 @@ pub struct Options {
     pub operator: (String, String),
     /// The engineer who accepts calibrations.
     pub engineer: (String, String),
-    /// Where the report folder goes (`results/` at the repository root by default).
+    /// The folder the report (`report.html`, `record.json`) is written into (created).
     pub results_dir: PathBuf,
     /// Poses per calibration stage (at least 3, not coplanar: the planner chooses them).
     pub calibration_poses: u32,

@@ -31,6 +31,10 @@ pub struct Sample {
     pub unload_target_n: Option<f64>,
     /// Unload: measured support, N.
     pub unload_measured_n: Option<f64>,
+    /// Weight carried by the structure, simulation ground truth, N (None off the simulation).
+    pub structure_support_n: Option<f64>,
+    /// Weight carried by the arm, simulation ground truth, N.
+    pub arm_support_n: Option<f64>,
 }
 
 impl Sample {
@@ -48,6 +52,8 @@ impl Sample {
             tool_abc_deg: frame.tool_pose_in_base.map(|p| p.abc_deg),
             unload_target_n: frame.unload.map(|u| u.target_support_n),
             unload_measured_n: frame.unload.and_then(|u| u.measured_support_n),
+            structure_support_n: frame.sim.map(|s| s.structure_support_n),
+            arm_support_n: frame.sim.map(|s| s.arm_support_n),
         }
     }
 }

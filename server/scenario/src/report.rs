@@ -3,9 +3,12 @@
 //! and `record.json` (the assembly record, the calibrations and every telemetry sample).
 //!
 //! Data flow: run data ─▶ [`Report`] (numbers the tests check) ─▶ `svg::line_plot` /
-//! `svg::bar_plot` ─▶ `results/<scenario>-<unix ms>/report.html` + `record.json`.
+//! `svg::bar_plot` ─▶ `<results_dir>/report.html` + `record.json`.
 
+mod numbers;
 mod svg;
+
+pub use numbers::{Durations, UnloadSummary};
 
 use crate::recorder::Sample;
 use crate::{Options, ScenarioError, ScenarioName};
@@ -44,13 +47,61 @@ pub struct Report {
     pub peak_guiding_force_n: f64,
     /// Largest filtered external torque seen while guiding, N·m.
     pub peak_guiding_torque_nm: f64,
+    /// The unload as the simulated structure felt it (None without simulation truth).
+    pub unload: Option<UnloadSummary>,
+    /// Wall time of the phases.
+    pub durations: Durations,
+}
+
+impl Report {
+    /// A few lines for a terminal: the calibrations, the unload, the durations, the files.
+    pub fn summary(&self) -> String {
+        let mut out = String::new();
+        let _ = writeln!(
+            out,
+            "{}: assembly record {} ({:?}), {} telemetry frames",
+            self.scenario, self.record.id, self.record.result, self.sample_count
+        );
+        for c in &self.calibrations {
+            let _ = writeln!(
+                out,
+                "  {:?} calibration: {:.3} kg, centre of mass {:.1?} mm (tool), R {:.5}, sigma {:.3} N / {:.3} N·m, {} poses",
+                c.stage, c.mass_kg, c.com_in_tool_mm, c.r, c.sigma_n, c.sigma_nm, c.pose_count
+            );
+        }
+        if let Some(u) = &self.unload {
+            let _ = writeln!(
+                out,
+                "  unload: structure carries {:.1} N of {:.1} N ({:.3} % off), largest support rate {:.0} N/s (ramp mean {:.0} N/s), largest step {:.1} N",
+                u.final_structure_support_n,
+                u.part_weight_n,
+                u.final_error_fraction * 100.0,
+                u.max_support_rate_n_per_s,
+                u.mean_ramp_rate_n_per_s,
+                u.max_support_step_n
+            );
+        }
+        let d = &self.durations;
+        let _ = writeln!(
+            out,
+            "  peak guiding force {:.1} N, torque {:.2} N·m; durations: total {:.1} s, calibration {:.1} s, guiding {:.1} s, unload {:.1} s",
+            self.peak_guiding_force_n,
+            self.peak_guiding_torque_nm,
+            d.total_s,
+            d.calibration_s,
+            d.guiding_s,
+            d.unload_s
+        );
+        let _ = writeln!(out, "  report {}", self.html_path.display());
+        out
+    }
 }
 
 fn norm(v: Option<[f64; 3]>) -> f64 {
     v.map_or(0.0, |[x, y, z]| (x * x + y * y + z * z).sqrt())
 }
 
-/// Builds the report and writes it under `options.results_dir`.
+/// Builds the report and writes it into the folder `options.results_dir` (created).
 pub fn write(
     name: ScenarioName,
     options: &Options,
@@ -65,9 +116,7 @@ pub fn write(
         peak_f = peak_f.max(norm(s.external_force_n));
         peak_t = peak_t.max(norm(s.external_torque_nm));
     }
-    let dir = options
-        .results_dir
-        .join(format!("{}-{}", name.slug(), record.started_at_unix_ms));
+    let dir = options.results_dir.clone();
     std::fs::create_dir_all(&dir).map_err(|source| ScenarioError::Io {
         path: dir.clone(),
         source,
@@ -82,12 +131,27 @@ pub fn write(
         sample_count: samples.len(),
         peak_guiding_force_n: peak_f,
         peak_guiding_torque_nm: peak_t,
+        unload: UnloadSummary::from_samples(
+            samples,
+            part_weight_n(name, calibrations),
+            options.unload_duration_s,
+        ),
+        durations: Durations::from_samples(samples),
     };
     let html = html(name, &report, samples);
     save(&report.html_path, html.as_bytes())?;
     let json = serde_json::json!({ "report": &report, "samples": samples });
     save(&report.json_path, json.to_string().as_bytes())?;
     Ok(report)
+}
+
+/// The calibrated payload's weight (the unload's target), else the paper's mass.
+fn part_weight_n(name: ScenarioName, calibrations: &[CalibrationResult]) -> f64 {
+    let mass_kg = calibrations
+        .iter()
+        .rfind(|c| c.stage == featherlift_protocol::calibration::Stage::Payload)
+        .map_or(name.mass_kg(), |c| c.mass_kg);
+    mass_kg * featherlift_core::STANDARD_GRAVITY_M_PER_S2
 }
 
 fn save(path: &Path, bytes: &[u8]) -> Result<(), ScenarioError> {
@@ -151,6 +215,21 @@ fn html(name: ScenarioName, report: &Report, samples: &[Sample]) -> String {
     out.push_str(&svg::residual_plot(&report.calibrations));
     out.push_str("<h2>Gravity unload (support taken over by the structure)</h2>");
     out.push_str(&svg::unload_plot(&r.unload_curve));
+    if let Some(u) = &report.unload {
+        let _ = write!(
+            out,
+            "<h3>Load path (simulation ground truth)</h3><p>At the end the structure carries \
+             {:.1} N of the part's {:.1} N ({:.3} % off). Largest rate of change of its support \
+             {:.0} N/s against the ramp's mean {:.0} N/s; largest step between frames {:.1} N.</p>",
+            u.final_structure_support_n,
+            u.part_weight_n,
+            u.final_error_fraction * 100.0,
+            u.max_support_rate_n_per_s,
+            u.mean_ramp_rate_n_per_s,
+            u.max_support_step_n
+        );
+        out.push_str(&svg::support_plot(samples));
+    }
     out.push_str("<h2>Steps</h2><table><tr><th>t s</th><th>step</th></tr>");
     for s in &report.steps {
         let _ = write!(

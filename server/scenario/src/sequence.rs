@@ -5,25 +5,22 @@
 //! task), records telemetry, then runs the steps; every step is also written into the assembly
 //! record (`POST /api/assembly/{id}/steps`) and into the report's step log.
 
+use crate::approach::{self, Plan};
 use crate::client::Api;
-use crate::hand::{self, HandWindow, Target};
+use crate::hand::{self, HandWindow};
 use crate::recorder::Recorder;
 use crate::report::{self, Report, StepLog};
 use crate::{Options, ScenarioError, ScenarioName, Technician};
 use featherlift_protocol::assembly::AssemblyRecord;
 use featherlift_protocol::calibration::{CalibrationResult, Phase};
 use featherlift_protocol::settings::Settings;
-use featherlift_protocol::telemetry::{Mode, TelemetryFrame, UnloadPhase};
-use nalgebra::{UnitQuaternion, Vector3};
+use featherlift_protocol::telemetry::{Mode, UnloadPhase};
+use nalgebra::Vector3;
 use serde_json::json;
 use std::time::{Duration, Instant};
 
 /// The heartbeat period of the enabling (the cell drops it after 200 ms without one).
 const HEARTBEAT: Duration = Duration::from_millis(50);
-
-/// A waypoint of the approach, relative to the start pose: offset in the base frame (mm), tilt
-/// about base +X (deg).
-type Waypoint = ([f64; 3], f64);
 
 struct Run<'a> {
     op: Api,
@@ -109,12 +106,30 @@ async fn sequence<'a>(
         log: Vec::new(),
         calibrations: Vec::new(),
     };
-    run.calibrate().await?;
-    run.approach(name).await?;
-    run.seat_and_fasten().await?;
-    run.unload_and_release().await?;
-    let record = run.finish().await?;
-    Ok((run, record))
+    let outcome = async {
+        run.calibrate().await?;
+        let plan = run.approach(name).await?;
+        run.seat_and_fasten(&plan).await?;
+        run.unload_and_release().await?;
+        run.finish().await
+    }
+    .await;
+    match outcome {
+        Ok(record) => Ok((run, record)),
+        Err(e) => {
+            let step = run
+                .log
+                .last()
+                .map_or("start", |s| s.text.as_str())
+                .to_owned();
+            let _ = run.abort(&e).await;
+            Err(ScenarioError::Step {
+                step,
+                t_s: run.started.elapsed().as_secs_f64(),
+                source: Box::new(e),
+            })
+        }
+    }
 }
 
 impl Run<'_> {
@@ -157,14 +172,14 @@ impl Run<'_> {
     /// Paper §2.1: the fixture alone, then the payload on it, each over the planner's poses;
     /// the engineer accepts each fit; then the calibration is verified at rest.
     async fn calibrate(&mut self) -> Result<(), ScenarioError> {
-        self.tech.remove_payload()?;
+        self.tech.remove_payload(&self.op).await?;
         self.declare_loads(false).await?;
         self.step("payload off the fixture; calibrating the fixture".into())
             .await?;
         self.calibration_stage("fixture").await?;
         // Declared before it is clamped on: the cell then knows the new weight is expected.
         self.declare_loads(true).await?;
-        self.tech.mount_payload()?;
+        self.tech.mount_payload(&self.op).await?;
         self.step("payload clamped on the fixture; calibrating the payload".into())
             .await?;
         self.calibration_stage("payload").await?;
@@ -259,21 +274,11 @@ impl Run<'_> {
             .map_err(|e| ScenarioError::Unexpected(format!("settings: {e}")))
     }
 
-    /// Guides the part through the scenario's waypoints to just above the pins.
-    async fn approach(&mut self, name: ScenarioName) -> Result<(), ScenarioError> {
+    /// Guides the part through the scenario's waypoints to just off the face, aligned over
+    /// the pins.
+    async fn approach(&mut self, name: ScenarioName) -> Result<Plan, ScenarioError> {
         let window = HandWindow::from_settings(&self.settings().await?);
-        let start = self.op.state().await?;
-        let (p0, r0) = hand::pose_of(&tool_pose(&start)?);
-        // Pins stand 20 mm proud of the face: stop 40 mm above the face, aligned.
-        let above_pins = self.options.standoff_mm - 40.0;
-        let waypoints: Vec<Waypoint> = match name {
-            ScenarioName::CabinPanel => vec![([0.0, 0.0, -above_pins], 0.0)],
-            ScenarioName::OnboardUnit => vec![
-                ([0.0, 320.0, 60.0], 12.0),
-                ([0.0, 140.0, -60.0], 12.0),
-                ([0.0, 0.0, -above_pins], 0.0),
-            ],
-        };
+        let plan = approach::plan(&self.op, name, self.options).await?;
         let sub_mode = match name {
             ScenarioName::CabinPanel => json!({ "kind": "translation_only" }),
             ScenarioName::OnboardUnit => json!({ "kind": "free" }),
@@ -289,29 +294,21 @@ impl Run<'_> {
             sub_mode["kind"]
         ))
         .await?;
-        let last = waypoints.len() - 1;
-        for (i, (offset, tilt_deg)) in waypoints.into_iter().enumerate() {
-            let tilt = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), tilt_deg.to_radians());
-            let target = Target {
-                position_mm: p0 + Vector3::from(offset),
-                rotation: tilt * r0,
-                tolerance_mm: if i == last { 0.3 } else { 5.0 },
-                tolerance_deg: if i == last { 0.03 } else { 1.0 },
-            };
-            let point = self.options.tool_point_in_payload_mm;
+        for (i, (what, target)) in plan.waypoints.iter().enumerate() {
+            let point = plan.tool_point_in_payload_mm;
             let (mm, deg) =
-                hand::steer(&self.op, &target, &window, point, Duration::from_secs(60)).await?;
+                hand::steer(&self.op, target, &window, point, Duration::from_secs(150)).await?;
             self.step(format!(
-                "waypoint {}: offset {offset:?} mm, tilt {tilt_deg} deg about base X reached within {mm:.2} mm, {deg:.3} deg",
+                "waypoint {}: {what}, reached within {mm:.2} mm, {deg:.3} deg",
                 i + 1
             ))
             .await?;
         }
-        Ok(())
+        Ok(plan)
     }
 
-    /// Lowers the part onto the pins and the face, then the technician fastens it.
-    async fn seat_and_fasten(&mut self) -> Result<(), ScenarioError> {
+    /// Presses the part onto the pins and the face, then the technician fastens it.
+    async fn seat_and_fasten(&mut self, plan: &Plan) -> Result<(), ScenarioError> {
         let window = HandWindow::from_settings(&self.settings().await?);
         self.op
             .post(
@@ -319,10 +316,10 @@ impl Run<'_> {
                 Some(json!({ "sub_mode": { "kind": "translation_only" } })),
             )
             .await?;
-        let down = Vector3::new(0.0, 0.0, -window.force_min_n - 1.0);
-        let point = self.options.tool_point_in_payload_mm;
+        let press = plan.press_in_base * (window.force_min_n + 1.0);
+        let point = plan.tool_point_in_payload_mm;
         let deadline = Instant::now() + Duration::from_secs(60);
-        while !self.tech.part_seated() {
+        while !self.tech.look(&self.op).await?.seated {
             if Instant::now() > deadline {
                 return Err(ScenarioError::Technician(
                     "the part did not seat on the pins within 60 s".into(),
@@ -335,19 +332,26 @@ impl Run<'_> {
                     frame.mode, frame.last_stop
                 )));
             }
-            hand::push(&self.op, down, Vector3::zeros(), point, 200).await?;
+            hand::push(&self.op, press, Vector3::zeros(), point, 200).await?;
             tokio::time::sleep(Duration::from_millis(100)).await;
         }
         hand::let_go(&self.op).await?;
         self.op.post("/api/guiding/stop", None).await?;
-        self.step("seated on the locating pins; hands off, guiding stopped".into())
-            .await?;
+        let frame = self.op.state().await?;
+        let off_mm = frame
+            .tool_pose_in_base
+            .map(|p| (hand::pose_of(&p).0 - plan.seated_tool_mm.translation.vector).norm());
+        self.step(format!(
+            "seated on the locating pins ({} from the seated pose); hands off, guiding stopped",
+            off_mm.map_or_else(|| "no tool pose".to_owned(), |mm| format!("{mm:.2} mm"))
+        ))
+        .await?;
         self.op
             .wait_for("standstill", Duration::from_secs(5), |f| {
                 f.supervisor.standstill
             })
             .await?;
-        self.tech.fasten()?;
+        self.tech.fasten(&self.op).await?;
         self.op.post("/api/unload/fastened", None).await?;
         self.step("fasteners installed and confirmed".into()).await
     }
@@ -375,10 +379,21 @@ impl Run<'_> {
             .await?;
         self.step("unload complete: the structure carries the part".into())
             .await?;
-        self.tech.release_clamps()?;
+        self.tech.release_clamps(&self.op).await?;
         self.declare_loads(false).await?;
         self.step("clamps open; the part stays fastened to the structure".into())
             .await
+    }
+
+    /// Hands off, and the assembly session closed as aborted with the failure (best effort).
+    async fn abort(&mut self, e: &ScenarioError) -> Result<(), ScenarioError> {
+        let _ = hand::let_go(&self.op).await;
+        let id = self.assembly_id;
+        let body = json!({ "result": "aborted", "remarks": format!("scenario runner: {e}") });
+        self.op
+            .post(&format!("/api/assembly/{id}/finish"), Some(body))
+            .await
+            .map(|_| ())
     }
 
     async fn finish(&mut self) -> Result<AssemblyRecord, ScenarioError> {
@@ -391,10 +406,4 @@ impl Run<'_> {
         serde_json::from_value(value)
             .map_err(|e| ScenarioError::Unexpected(format!("assembly record: {e}")))
     }
-}
-
-fn tool_pose(frame: &TelemetryFrame) -> Result<featherlift_protocol::WirePose, ScenarioError> {
-    frame
-        .tool_pose_in_base
-        .ok_or_else(|| ScenarioError::Unexpected("no tool pose in telemetry".into()))
 }

@@ -1,34 +1,102 @@
 //! The technician's hands-on acts that are not software commands: taking the payload off the
 //! fixture for the fixture calibration, clamping it back on, turning the bolts once the part is
-//! seated, opening the clamps after the unload.
+//! seated, opening the clamps after the unload; and what the technician sees of the part.
 //!
-//! On the simulated cell these act on the simulated world through its [`SimControl`] (the
-//! server holds the same control; in-process runs pass it here). On a real cell a person does
-//! them, and a [`Technician`] that asks them at a terminal would implement the same trait.
-//! Guiding the part is not here: the scenario does it through the API's virtual hand.
+//! Two technicians of the simulated cell implement [`Technician`]:
+//! - [`HttpTechnician`]: over the server's simulation-only endpoints (`POST /api/sim/payload/
+//!   remove|clamp`, `/api/sim/fasten`, `/api/sim/clamps/open`, and the `sim` flags of
+//!   `GET /api/state`), with the operator's session and lease: drives a separately started
+//!   server, nothing but HTTP;
+//! - [`SimTechnician`]: directly on the in-process [`SimControl`] (the server holds the same
+//!   control), for runs inside the server's process.
+//!
+//! On a real cell a person does these; a technician that asks them at a terminal would implement
+//! the same trait. Guiding the part is not here: the scenario does it through the virtual hand.
 
 use crate::ScenarioError;
-use featherlift_cell::sim::{LoadSlot, MountedLoad, SimControl, SimControlError};
+use crate::client::Api;
+use featherlift_cell::sim::{LoadSlot, MountedLoad, SimControl, SimControlError, SimTruth};
+use futures_util::future::BoxFuture;
+use std::time::Duration;
+
+/// What the technician sees of the part.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct PartView {
+    /// The part sits on its locating pins, ready for the fasteners.
+    pub seated: bool,
+    /// The part is fastened to the structure.
+    pub fastened: bool,
+    /// The part is still clamped on the arm's fixture.
+    pub on_arm: bool,
+}
+
+/// A technician's act or look: done through the operator's session `op` where it needs one.
+pub type Act<'a, T = ()> = BoxFuture<'a, Result<T, ScenarioError>>;
 
 /// Physical acts in the cell.
 pub trait Technician: Send + Sync {
     /// Takes the payload off the fixture (out of the cell).
-    fn remove_payload(&self) -> Result<(), ScenarioError>;
+    fn remove_payload<'a>(&'a self, op: &'a Api) -> Act<'a>;
     /// Clamps the payload onto the fixture.
-    fn mount_payload(&self) -> Result<(), ScenarioError>;
+    fn mount_payload<'a>(&'a self, op: &'a Api) -> Act<'a>;
     /// Fastens the part to the structure. Refused unless the part is seated on its pins.
-    fn fasten(&self) -> Result<(), ScenarioError>;
+    fn fasten<'a>(&'a self, op: &'a Api) -> Act<'a>;
     /// Opens the fixture's clamps (the fastened part stays on the structure).
-    fn release_clamps(&self) -> Result<(), ScenarioError>;
-    /// The part sits on its locating pins, ready for the fasteners (as the technician sees it).
-    fn part_seated(&self) -> bool;
-    /// The part is fastened to the structure (as the technician sees it).
-    fn part_fastened(&self) -> bool;
-    /// The part is still on the arm.
-    fn part_on_arm(&self) -> bool;
+    fn release_clamps<'a>(&'a self, op: &'a Api) -> Act<'a>;
+    /// Looks at the part.
+    fn look<'a>(&'a self, op: &'a Api) -> Act<'a, PartView>;
 }
 
-/// The technician of the simulated cell.
+/// The technician of a simulated cell served over HTTP.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct HttpTechnician;
+
+impl HttpTechnician {
+    async fn act(op: &Api, path: &str) -> Result<(), ScenarioError> {
+        op.post(path, None).await.map(|_| ()).map_err(|e| match e {
+            ScenarioError::Api { code, message, .. } if code == "conflict" => {
+                ScenarioError::Technician(message)
+            }
+            other => other,
+        })
+    }
+}
+
+impl Technician for HttpTechnician {
+    fn remove_payload<'a>(&'a self, op: &'a Api) -> Act<'a> {
+        Box::pin(Self::act(op, "/api/sim/payload/remove"))
+    }
+
+    fn mount_payload<'a>(&'a self, op: &'a Api) -> Act<'a> {
+        Box::pin(Self::act(op, "/api/sim/payload/clamp"))
+    }
+
+    fn fasten<'a>(&'a self, op: &'a Api) -> Act<'a> {
+        Box::pin(Self::act(op, "/api/sim/fasten"))
+    }
+
+    fn release_clamps<'a>(&'a self, op: &'a Api) -> Act<'a> {
+        Box::pin(Self::act(op, "/api/sim/clamps/open"))
+    }
+
+    fn look<'a>(&'a self, op: &'a Api) -> Act<'a, PartView> {
+        Box::pin(async move {
+            let frame = op.state().await?;
+            let sim = frame.sim.ok_or_else(|| {
+                ScenarioError::Unexpected(
+                    "the server's telemetry has no `sim` flags: not a simulated cell".into(),
+                )
+            })?;
+            Ok(PartView {
+                seated: sim.seated,
+                fastened: sim.fastened,
+                on_arm: sim.payload_on_arm,
+            })
+        })
+    }
+}
+
+/// The technician of the simulated cell in this process.
 #[derive(Debug, Clone)]
 pub struct SimTechnician {
     sim: SimControl,
@@ -41,20 +109,21 @@ impl SimTechnician {
         SimTechnician { sim, payload }
     }
 
-    /// Waits (up to 0.5 s wall time) until the simulation shows `pred` of its ground truth.
-    fn settle(
-        &self,
-        what: &str,
-        pred: impl Fn(&featherlift_cell::sim::SimTruth) -> bool,
-    ) -> Result<(), ScenarioError> {
+    /// The ground truth now.
+    pub fn truth(&self) -> SimTruth {
+        self.sim.truth()
+    }
+
+    /// Waits (up to 2 s wall time) until the simulation shows `pred` of its ground truth.
+    async fn settle(&self, what: &str, pred: fn(&SimTruth) -> bool) -> Result<(), ScenarioError> {
         let start = std::time::Instant::now();
         while !pred(&self.sim.truth()) {
-            if start.elapsed() > std::time::Duration::from_millis(500) {
+            if start.elapsed() > Duration::from_secs(2) {
                 return Err(ScenarioError::Technician(format!(
-                    "the simulated cell did not show {what} within 0.5 s"
+                    "the simulated cell did not show {what} within 2 s"
                 )));
             }
-            std::thread::sleep(std::time::Duration::from_millis(5));
+            tokio::time::sleep(Duration::from_millis(5)).await;
         }
         Ok(())
     }
@@ -65,35 +134,44 @@ fn refused(e: SimControlError) -> ScenarioError {
 }
 
 impl Technician for SimTechnician {
-    fn remove_payload(&self) -> Result<(), ScenarioError> {
-        self.sim.unmount(LoadSlot::Payload);
-        self.settle("the payload removed", |t| !t.payload_on_arm)
+    fn remove_payload<'a>(&'a self, _op: &'a Api) -> Act<'a> {
+        Box::pin(async move {
+            self.sim.unmount(LoadSlot::Payload);
+            self.settle("the payload removed", |t| !t.payload_on_arm)
+                .await
+        })
     }
 
-    fn mount_payload(&self) -> Result<(), ScenarioError> {
-        self.sim.mount(LoadSlot::Payload, self.payload.clone());
-        self.settle("the payload clamped on", |t| t.payload_on_arm)
+    fn mount_payload<'a>(&'a self, _op: &'a Api) -> Act<'a> {
+        Box::pin(async move {
+            self.sim.mount(LoadSlot::Payload, self.payload.clone());
+            self.settle("the payload clamped on", |t| t.payload_on_arm)
+                .await
+        })
     }
 
-    fn fasten(&self) -> Result<(), ScenarioError> {
-        self.sim.fasten().map_err(refused)?;
-        self.settle("the part fastened", |t| t.fastened)
+    fn fasten<'a>(&'a self, _op: &'a Api) -> Act<'a> {
+        Box::pin(async move {
+            self.sim.fasten().map_err(refused)?;
+            self.settle("the part fastened", |t| t.fastened).await
+        })
     }
 
-    fn release_clamps(&self) -> Result<(), ScenarioError> {
-        self.sim.release_payload();
-        self.settle("the clamps open", |t| !t.payload_on_arm)
+    fn release_clamps<'a>(&'a self, _op: &'a Api) -> Act<'a> {
+        Box::pin(async move {
+            self.sim.release_payload();
+            self.settle("the clamps open", |t| !t.payload_on_arm).await
+        })
     }
 
-    fn part_seated(&self) -> bool {
-        self.sim.truth().seated
-    }
-
-    fn part_fastened(&self) -> bool {
-        self.sim.truth().fastened
-    }
-
-    fn part_on_arm(&self) -> bool {
-        self.sim.truth().payload_on_arm
+    fn look<'a>(&'a self, _op: &'a Api) -> Act<'a, PartView> {
+        Box::pin(async move {
+            let t = self.sim.truth();
+            Ok(PartView {
+                seated: t.seated,
+                fastened: t.fastened,
+                on_arm: t.payload_on_arm,
+            })
+        })
     }
 }

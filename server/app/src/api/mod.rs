@@ -8,4 +8,5 @@ pub mod extract;
 pub mod library;
 pub mod openapi;
 pub mod session;
+pub mod sim;
 pub mod status;

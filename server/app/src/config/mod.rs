@@ -153,6 +153,21 @@ pub struct SimSection {
     pub standoff_mm: f64,
     /// Pace the simulation against the wall clock (false: as fast as possible, tests only).
     pub realtime: bool,
+    /// The arm's joints at start, degrees (model convention; checked against the robot
+    /// model's limits when the cell starts).
+    pub start_joints_deg: [f64; 6],
+    /// The structure's mounting face in the base frame (origin on the face, +z its outward
+    /// normal); None: facing the payload `standoff_mm` below it at the start pose.
+    pub structure_face: Option<PoseMmDeg>,
+}
+
+/// A pose in the robot base frame as configured: mm and KUKA ABC degrees.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PoseMmDeg {
+    /// Position, mm.
+    pub position_mm: [f64; 3],
+    /// Orientation, KUKA A, B, C (Z-Y'-X''), degrees.
+    pub abc_deg: [f64; 3],
 }
 
 /// `[cell]`: mounting, tool frame and supervision limits of the cell.

@@ -116,18 +116,28 @@ impl Section {
         min: f64,
         max: f64,
     ) -> Result<[f64; 3], ConfigError> {
-        let allowed = format!("an array of 3 finite numbers, each in {min}..={max}");
+        Ok(self.optional_numbers(key, min, max)?.unwrap_or(default))
+    }
+
+    /// `N` finite numbers, each in `min..=max`, or None when the key is absent.
+    pub fn optional_numbers<const N: usize>(
+        &mut self,
+        key: &str,
+        min: f64,
+        max: f64,
+    ) -> Result<Option<[f64; N]>, ConfigError> {
+        let allowed = format!("an array of {N} finite numbers, each in {min}..={max}");
         let Some(value) = self.get(key) else {
-            return Ok(default);
+            return Ok(None);
         };
         let bad = || ConfigError::invalid(&self.key(key), &value, &allowed);
         let Value::Array(items) = &value else {
             return Err(bad());
         };
-        if items.len() != 3 {
+        if items.len() != N {
             return Err(bad());
         }
-        let mut out = [0.0; 3];
+        let mut out = [0.0; N];
         for (slot, item) in out.iter_mut().zip(items) {
             *slot = match item {
                 Value::Float(f) => *f,
@@ -138,7 +148,7 @@ impl Section {
                 return Err(bad());
             }
         }
-        Ok(out)
+        Ok(Some(out))
     }
 
     /// A boolean.

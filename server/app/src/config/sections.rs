@@ -3,6 +3,7 @@
 
 use super::reader::Section;
 use super::*;
+use featherlift_cell::sim::config::DEFAULT_INITIAL_JOINTS_RAD;
 
 pub(super) fn http(mut s: Section) -> Result<HttpConfig, ConfigError> {
     let listen = s.socket_addr("listen", Some("127.0.0.1:8080"))?;
@@ -84,6 +85,24 @@ pub(super) fn optional_path(s: &mut Section, key: &str) -> Result<Option<PathBuf
     Ok((!text.is_empty()).then(|| PathBuf::from(text)))
 }
 
+/// `sim.structure_face_mm` with `sim.structure_face_abc_deg`: both or neither.
+fn structure_face(s: &mut Section) -> Result<Option<PoseMmDeg>, ConfigError> {
+    let position_mm = s.optional_numbers("structure_face_mm", -5000.0, 5000.0)?;
+    let abc_deg = s.optional_numbers("structure_face_abc_deg", -360.0, 360.0)?;
+    match (position_mm, abc_deg) {
+        (None, None) => Ok(None),
+        (Some(position_mm), Some(abc_deg)) => Ok(Some(PoseMmDeg {
+            position_mm,
+            abc_deg,
+        })),
+        (Some(p), None) | (None, Some(p)) => Err(ConfigError::invalid(
+            "sim.structure_face_mm / sim.structure_face_abc_deg",
+            &toml::Value::Array(p.iter().map(|v| toml::Value::Float(*v)).collect()),
+            "both keys set (the face pose in the base frame) or neither (the face below the payload, sim.standoff_mm)",
+        )),
+    }
+}
+
 pub(super) fn sim(mut s: Section) -> Result<SimSection, ConfigError> {
     let config = SimSection {
         seed: s.int("seed", 1, 0, i64::MAX)? as u64,
@@ -91,6 +110,10 @@ pub(super) fn sim(mut s: Section) -> Result<SimSection, ConfigError> {
         payload: optional_path(&mut s, "payload")?,
         standoff_mm: s.float("standoff_mm", 150.0, 0.0, 2000.0)?,
         realtime: s.boolean("realtime", true)?,
+        start_joints_deg: s
+            .optional_numbers("start_joints_deg", -360.0, 360.0)?
+            .unwrap_or(DEFAULT_INITIAL_JOINTS_RAD.map(f64::to_degrees)),
+        structure_face: structure_face(&mut s)?,
     };
     s.finish()?;
     Ok(config)

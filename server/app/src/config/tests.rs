@@ -127,3 +127,75 @@ fn bad_values_name_key_value_and_what_is_allowed() {
         Err(ConfigError::UnknownSection { .. })
     ));
 }
+
+#[test]
+fn the_sim_start_joints_and_structure_face_are_read_and_checked() {
+    let config = load_file("default.toml", &[]).unwrap();
+    assert_eq!(
+        config.sim.structure_face, None,
+        "the face below the payload"
+    );
+    // The default is the cell's DEFAULT_INITIAL_JOINTS_RAD (radians to 8 digits).
+    let default_deg = [0.0, -80.0, 100.0, 0.0, 70.0, 0.0];
+    for (got, want) in config.sim.start_joints_deg.iter().zip(default_deg) {
+        assert!(
+            (got - want).abs() < 1e-5,
+            "{:?}",
+            config.sim.start_joints_deg
+        );
+    }
+    let config = load_file(
+        "default.toml",
+        &[
+            (
+                "FEATHERLIFT_SIM_START_JOINTS_DEG",
+                "[10, -80, 100, 0, 70, 5]",
+            ),
+            (
+                "FEATHERLIFT_SIM_STRUCTURE_FACE_MM",
+                "[1475.0, 585.0, 206.0]",
+            ),
+            ("FEATHERLIFT_SIM_STRUCTURE_FACE_ABC_DEG", "[180, 0, -30]"),
+        ],
+    )
+    .unwrap();
+    assert_eq!(
+        config.sim.start_joints_deg,
+        [10.0, -80.0, 100.0, 0.0, 70.0, 5.0]
+    );
+    assert_eq!(
+        config.sim.structure_face,
+        Some(PoseMmDeg {
+            position_mm: [1475.0, 585.0, 206.0],
+            abc_deg: [180.0, 0.0, -30.0],
+        })
+    );
+    for (vars, key) in [
+        (
+            vec![("FEATHERLIFT_SIM_START_JOINTS_DEG", "[0, 0, 0]")],
+            "sim.start_joints_deg",
+        ),
+        (
+            vec![("FEATHERLIFT_SIM_START_JOINTS_DEG", "[0, 0, 0, 0, 400, 0]")],
+            "sim.start_joints_deg",
+        ),
+        (
+            vec![("FEATHERLIFT_SIM_STRUCTURE_FACE_MM", "[0, 0, 9000]")],
+            "sim.structure_face_mm",
+        ),
+        (
+            vec![("FEATHERLIFT_SIM_STRUCTURE_FACE_MM", "[1475, 585, 206]")],
+            "sim.structure_face_mm / sim.structure_face_abc_deg",
+        ),
+    ] {
+        match load_file("default.toml", &vars) {
+            Err(ConfigError::Invalid {
+                key: k, allowed, ..
+            }) => {
+                assert!(k.starts_with(key), "{k} for {vars:?}");
+                assert!(!allowed.is_empty());
+            }
+            other => panic!("{vars:?} accepted: {other:?}"),
+        }
+    }
+}

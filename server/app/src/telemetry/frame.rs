@@ -12,7 +12,7 @@ use featherlift_protocol::loads::MountedLoads;
 use featherlift_protocol::motion::GuidingSubMode;
 use featherlift_protocol::settings::{LockFrameWire, WireAxisLocks};
 use featherlift_protocol::telemetry::{
-    Cause, CellCounters, FitSummary, Mode, SupervisorFlags, TelemetryFrame, UnloadPhase,
+    Cause, CellCounters, FitSummary, Mode, SimFlags, SupervisorFlags, TelemetryFrame, UnloadPhase,
     UnloadProgress, WireTwist,
 };
 use featherlift_protocol::{WirePose, WireWrench};
@@ -274,6 +274,22 @@ pub struct ServerView {
     pub lease_holder: Option<String>,
     /// The open assembly session.
     pub open_assembly_id: Option<i64>,
+    /// The simulated cell's ground truth (None on hardware).
+    pub sim: Option<SimFlags>,
+}
+
+/// The technician's view of the simulated cell from its ground truth.
+pub fn sim_flags(t: &featherlift_cell::sim::SimTruth) -> SimFlags {
+    SimFlags {
+        payload_on_arm: t.payload_on_arm,
+        pins_engaged: t.pins_engaged,
+        seated: t.seated,
+        fastened: t.fastened,
+        in_contact: t.in_contact,
+        structure_support_n: t.weight_carried_by_structure_n,
+        arm_support_n: t.weight_carried_by_arm_n,
+        payload_pose_in_base: t.base_from_payload.as_ref().map(wire_pose),
+    }
 }
 
 /// The whole frame.
@@ -334,5 +350,6 @@ pub fn telemetry_frame(s: &CellSnapshot, view: &ServerView) -> TelemetryFrame {
         },
         cycle_last_us: s.timing.last_us,
         cycle_max_us: s.timing.max_us,
+        sim: view.sim,
     }
 }

@@ -7,7 +7,9 @@
 //! nothing resumes until the operator re-acquires, resets and re-arms). A store that stopped
 //! taking writes latches a protective stop of any sequence in progress (fail closed).
 
-use super::frame::{ServerView, fit_summary, stop_cause, telemetry_frame, wire_stage, wire_wrench};
+use super::frame::{
+    ServerView, fit_summary, sim_flags, stop_cause, telemetry_frame, wire_stage, wire_wrench,
+};
 use crate::state::{AppState, lock};
 use crate::store::audit::{self, AuditEvent};
 use crate::store::records;
@@ -27,6 +29,7 @@ pub fn current_frame(state: &AppState, frame: u64) -> TelemetryFrame {
         simulated: state.cell.sim.is_some(),
         lease_holder: state.lease.current().map(|l| l.username),
         open_assembly_id: lock(&state.assembly).as_ref().map(|a| a.id),
+        sim: state.cell.sim.as_ref().map(|sim| sim_flags(&sim.truth())),
     };
     telemetry_frame(&state.cell.handle.snapshot(), &view)
 }

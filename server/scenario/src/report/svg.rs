@@ -201,6 +201,27 @@ pub fn unload_plot(curve: &[UnloadPoint]) -> String {
     line_plot("s", "support by the arm N", &series)
 }
 
+/// The weight's path during the unload, simulation ground truth: what the structure and the
+/// arm carry (a stress jump would show as a step).
+pub fn support_plot(samples: &[Sample]) -> String {
+    let during: Vec<Sample> = samples
+        .iter()
+        .filter(|s| s.mode == "unloading")
+        .cloned()
+        .collect();
+    let series = [
+        Series {
+            name: "structure",
+            points: component(&during, |s| s.structure_support_n),
+        },
+        Series {
+            name: "arm",
+            points: component(&during, |s| s.arm_support_n),
+        },
+    ];
+    line_plot("s", "weight carried N (simulation truth)", &series)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
