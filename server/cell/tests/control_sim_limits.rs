@@ -128,12 +128,12 @@ fn descending_into_a_joint_limit_brakes_and_holds_and_moving_away_is_allowed(rig
     assert_eq!(s.last_stop, None, "no stop latched");
     // Still pushing down: nothing moves.
     let held = s.commanded_joints_rad.unwrap();
-    rig.run_enabled(HOLDER, 100, |_| false);
+    run_traced(rig, 100);
     let a2 = rig.snapshot().commanded_joints_rad.unwrap()[1];
     assert!(a2 <= limit_rad + 1e-9 && (a2 - held[1]).abs() < 1e-4);
     // Pushing up (away from the limit) moves the part.
     push(rig, Vector3::new(0.0, 0.0, 24.0));
-    rig.run_enabled(HOLDER, 500, |_| false);
+    run_traced(rig, 500);
     let s = rig.snapshot();
     let up = s.base_from_tool.unwrap().translation.z - z0 - dz;
     assert!(
@@ -178,6 +178,28 @@ fn descending_into_a_joint_limit_brakes_and_holds_and_moving_away_is_allowed(rig
             command: "stop_guiding"
         }
     );
+}
+
+/// Runs `n` cycles; if a protective stop latches, prints the cycles before it and returns.
+fn run_traced(rig: &mut SimRig, n: usize) {
+    let mut trace: Vec<String> = Vec::new();
+    rig.run_enabled(HOLDER, n, |s| {
+        trace.push(format!(
+            "external {:?} twist {:?} A2 {:?} limit {:?} mode {:?}",
+            s.external_wrench_in_tool.map(|w| w.force),
+            s.commanded_twist_in_base.linear,
+            s.commanded_joints_rad.map(|q| q[1]),
+            s.motion_limit,
+            s.mode
+        ));
+        let stopped = matches!(s.mode, CellMode::ProtectiveStop { .. });
+        if stopped {
+            for line in trace.iter().rev().take(16).rev() {
+                eprintln!("before the stop: {line}");
+            }
+        }
+        stopped
+    });
 }
 
 /// The mean external force over `n` cycles (enabling kept alive).

@@ -130,8 +130,13 @@ fn stop_time_s(t: &featherlift_core::Thresholds, now: &Twist, accel_now: &Twist,
         t.angular_accel_max_rad_per_s2,
         t.angular_jerk_max_rad_per_s3,
     );
-    linear.max(angular) + 3.0 * dt
+    // 25 % margin: the joint-space estimate linearises the arm, and the limiter's tail (its
+    // deceleration bounded by sqrt(2 j v)) is slower than the constant-deceleration model.
+    STOP_MARGIN * linear.max(angular) + 3.0 * dt
 }
+
+/// Safety factor on the estimated stopping time.
+const STOP_MARGIN: f64 = 1.25;
 
 /// Zeroes the components of `wish` that would carry the TCP into a boundary before it can brake
 /// (jerk-limited: the deceleration itself needs a ramp); returns the boundary that braked.
