@@ -169,6 +169,11 @@ impl Browser {
             }
             if Instant::now() > deadline {
                 let page = self.js("return document.getElementById('statusbar').innerText + ' | notice: ' + document.getElementById('notice').innerText + ' | next: ' + [...document.querySelectorAll('.next')].map(e => e.innerText).join(' / ') + ' | events: ' + [...document.querySelectorAll('#events-list li')].slice(0, 8).map(e => e.innerText).join(' / ') + ' | body: ' + JSON.stringify(document.body.dataset) + ' | errors: ' + JSON.stringify(window.hmiErrors || []);").await;
+                if let Ok(png) = self.client.screenshot().await {
+                    let path = self.shots.join("FAILED.png");
+                    let _ = std::fs::write(&path, png);
+                    eprintln!("screenshot of the failure: {}", path.display());
+                }
                 panic!(
                     "timed out after {timeout:?} waiting for {what} ({condition}); page: {page}"
                 );

@@ -10,8 +10,10 @@
 
 use fantoccini::actions::{InputSource, KeyAction, KeyActions};
 
+use featherlift_cell::sim::{SimControl, StructureConfig};
 use featherlift_tests::browser::{Browser, require_bundle};
 use featherlift_tests::sim_server::TestServer;
+use nalgebra::Vector3;
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -131,15 +133,126 @@ async fn operator_and_supervisor_see_the_live_cell() {
     server.stop().await;
 }
 
-/// The whole workflow. Ignored for now: under this machine's load the operator's lease lapsed
-/// between taking it and declaring the loads (see the report); run with `--ignored`.
+/// Waits until `done` holds for the simulation's ground truth (what a technician at the cell
+/// would see), checking every 50 ms.
+async fn until_truth(
+    sim: &SimControl,
+    what: &str,
+    timeout: Duration,
+    done: impl Fn(&featherlift_cell::sim::SimTruth) -> bool,
+) {
+    let deadline = std::time::Instant::now() + timeout;
+    while !done(&sim.truth()) {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "timed out after {timeout:?} waiting for {what} in the simulation"
+        );
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+}
+
+/// One calibration stage through the wizard: hold to run until the fit is shown, check the
+/// verdict, and have the engineer accept it at their station.
+async fn calibration_stage(op: &mut Browser, eng: &mut Browser, stage: &str) {
+    op.wait_for(
+        &format!("the {stage} stage"),
+        &format!("document.querySelector('#cal-stages li.current')?.dataset.stage === '{stage}' && [...document.querySelectorAll('#cal-pre li')].every(li => li.classList.contains('met'))"),
+        SECS(15),
+    )
+    .await;
+    op.js("document.getElementById('cal-pose-count').value = '4'; return true;")
+        .await;
+    op.pointer_down("#cal-hold", 0.0, 0.0).await;
+    op.wait_for(
+        "poses being visited",
+        &text_has("mode-v", "calibrating"),
+        SECS(15),
+    )
+    .await;
+    op.wait_for(
+        "the second pose",
+        "/pose [2-9]/.test(document.getElementById('cal-pose-of').innerText)",
+        SECS(60),
+    )
+    .await;
+    op.shot(&format!("calibration-{stage}-running")).await;
+    op.wait_for("the fit", "!document.getElementById('cal-fit').hidden && document.getElementById('cal-verdict').innerText.length > 0", SECS(180)).await;
+    op.pointer_up().await;
+    let verdict = op.text("#cal-verdict").await;
+    assert!(
+        verdict.starts_with("PASS"),
+        "the {stage} fit did not pass: {verdict}"
+    );
+    op.js("document.getElementById('cal-fit').scrollIntoView({block: 'center'}); return true;")
+        .await;
+    op.shot(&format!("calibration-{stage}-fit")).await;
+    eng.wait_for(
+        "the pending fit at the engineer's station",
+        "!document.getElementById('cal-fit').hidden && !document.getElementById('cal-accept').disabled",
+        SECS(15),
+    )
+    .await;
+    eng.shot(&format!("engineer-{stage}-fit")).await;
+    eng.click("#cal-accept").await;
+    op.wait_for(
+        &format!("the accepted {stage} fit"),
+        &format!("document.querySelector('#cal-stages li[data-stage={stage}]').classList.contains('done') && document.getElementById('cal-fit').hidden"),
+        SECS(15),
+    )
+    .await;
+}
+
+async fn select_loads(b: &Browser, fixture: bool, payload: bool) {
+    let pick = |id: &str, on: bool| {
+        format!(
+            "(() => {{ const s = document.getElementById('{id}'); s.selectedIndex = {}; return true; }})()",
+            if on { "s.options.length - 1" } else { "0" }
+        )
+    };
+    b.js(&format!(
+        "return {} && {};",
+        pick("mount-fixture", fixture),
+        pick("mount-payload", payload)
+    ))
+    .await;
+    b.click("#mount-apply").await;
+    b.wait_for(
+        "the loads declared",
+        "document.getElementById('events-list').innerText.split('\\n')[0].includes('loads declared')",
+        SECS(10),
+    )
+    .await;
+}
+
+/// The whole workflow of a technician, with an engineer accepting the fits and a supervisor
+/// watching: calibration (fixture, then part), hand guiding with the virtual hand, an Fmax trip
+/// and re-arm, seating and fastening, gravity unload to completion, the supervisor's stop.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-#[ignore = "being brought up step by step; run with --ignored"]
 async fn technician_workflow_in_headless_chromium() {
     let static_dir = require_bundle();
     let server = TestServer::start(&static_dir, &[]).await;
+    let sim = server
+        .running
+        .state
+        .cell
+        .sim
+        .clone()
+        .expect("a simulated cell");
+    let world = server
+        .running
+        .state
+        .cell
+        .sim_world
+        .clone()
+        .expect("the simulated world");
+    // Calibration happens away from the satellite (a 1.5 m panel tilted 20..40 degrees sweeps
+    // half a metre); the structure comes back, facing the part, before it is seated.
+    sim.set_structure_present(false)
+        .expect("the structure out of the way");
     let url = server.url.clone();
-    let mut op = Browser::open(1600, 1000, &shots_dir()).await;
+    let shots = shots_dir().join("workflow");
+    let _ = std::fs::remove_dir_all(&shots);
+    let mut op = Browser::open(1600, 1000, &shots).await;
 
     // Page load → first 3D frame (performance.now() when the frame was read back).
     op.client.goto(&url).await.expect("open the HMI");
@@ -173,53 +286,39 @@ async fn technician_workflow_in_headless_chromium() {
     .await;
     op.shot("signed-in-operator").await;
 
-    // 2. Calibration: declare the part alone (fixture and part fitted together), hold to run.
-    op.js("const s = document.getElementById('mount-fixture'); s.value = ''; const p = document.getElementById('mount-payload'); p.selectedIndex = p.options.length - 1; return true;").await;
-    op.click("#mount-apply").await;
+    // 2. Calibration (paper §2.1): the part off, the fixture alone; then the part clamped on.
+    let mut eng = Browser::open(1600, 1000, &shots).await;
+    sign_in(&eng, &url, "engineer", "engineer-demo").await;
+    op.click("#sim-payload-remove").await;
     op.wait_for(
-        "the part declared alone",
-        "document.querySelectorAll('#cal-pre li').length === 3",
+        "the part taken off",
+        &text_has("events-list", "part taken off"),
         SECS(10),
     )
     .await;
+    until_truth(&sim, "the part off the fixture", SECS(10), |t| {
+        !t.payload_on_arm
+    })
+    .await;
+    select_loads(&op, true, false).await;
+    calibration_stage(&mut op, &mut eng, "fixture").await;
+    // Declared before it is clamped on: the cell then expects the new weight.
+    select_loads(&op, true, true).await;
     op.wait_for(
-        "the payload stage",
+        "the part declared",
         "document.querySelector('#cal-stages li.current')?.dataset.stage === 'payload'",
         SECS(10),
     )
     .await;
-    op.js("document.getElementById('cal-pose-count').value = '4'; return true;")
-        .await;
-    op.pointer_down("#cal-hold", 0.0, 0.0).await;
+    op.click("#sim-payload-clamp").await;
     op.wait_for(
-        "poses being visited",
-        &text_has("mode-v", "calibrating"),
-        SECS(15),
-    )
-    .await;
-    tokio::time::sleep(SECS(2)).await;
-    op.shot("calibration-running").await;
-    op.wait_for("the fit", "!document.getElementById('cal-fit').hidden && document.getElementById('cal-verdict').innerText.length > 0", SECS(180)).await;
-    op.pointer_up().await;
-    let verdict = op.text("#cal-verdict").await;
-    assert!(
-        verdict.starts_with("PASS"),
-        "the fit did not pass: {verdict}"
-    );
-    op.shot("calibration-fit").await;
-
-    // An engineer accepts it at a second station.
-    let mut eng = Browser::open(1600, 1000, &shots_dir()).await;
-    sign_in(&eng, &url, "engineer", "engineer-demo").await;
-    eng.wait_for(
-        "the pending fit",
-        "!document.getElementById('cal-fit').hidden",
+        "the part clamped on",
+        &text_has("events-list", "part clamped on"),
         SECS(10),
     )
     .await;
-    eng.shot("engineer-sees-fit").await;
-    eng.click("#cal-accept").await;
-    op.wait_for("the accepted fit", "document.querySelector('#cal-stages li[data-stage=payload]').classList.contains('done') || document.getElementById('cal-fit').hidden", SECS(15)).await;
+    until_truth(&sim, "the part clamped on", SECS(10), |t| t.payload_on_arm).await;
+    calibration_stage(&mut op, &mut eng, "payload").await;
     eng.close().await;
     op.click("#cal-verify-start").await;
     op.wait_for(
@@ -228,7 +327,7 @@ async fn technician_workflow_in_headless_chromium() {
         SECS(30),
     )
     .await;
-    op.shot("calibration-accepted").await;
+    op.shot("calibration-verified").await;
 
     // 3. Hand guiding with the virtual hand: hold the space bar, drag on the part.
     op.click(".tab[data-card=guide]").await;
@@ -286,13 +385,13 @@ async fn technician_workflow_in_headless_chromium() {
     .await;
     op.shot("re-armed").await;
 
-    // 5. A supervisor watches from elsewhere; 6. gravity unload to completion.
-    let mut sup = Browser::open(1600, 1000, &shots_dir()).await;
+    // 5. A supervisor watches from elsewhere and cannot command.
+    let mut sup = Browser::open(1600, 1000, &shots).await;
     sign_in(&sup, &url, "supervisor", "supervisor-demo").await;
-    let hidden = sup.js("return ['cal-hold','guide-hold','lease-take','unload-start','cal-accept','hand'].map(id => document.getElementById(id).offsetParent === null);").await;
+    let hidden = sup.js("return ['cal-hold','guide-hold','lease-take','unload-start','cal-accept','hand','sim-fasten'].map(id => document.getElementById(id).offsetParent === null);").await;
     assert_eq!(
         hidden,
-        serde_json::json!([true, true, true, true, true, true]),
+        serde_json::json!([true, true, true, true, true, true, true]),
         "a supervisor sees command controls"
     );
     let refused = sup.js("return fetch('/api/guiding/start', {method: 'POST', headers: {'content-type': 'application/json'}, body: JSON.stringify({sub_mode: {kind: 'free'}})}).then(r => r.status);").await;
@@ -301,15 +400,49 @@ async fn technician_workflow_in_headless_chromium() {
         "the server let a supervisor command: {refused}"
     );
 
-    op.click(".tab[data-card=unload]").await;
-    // Lower the part onto the structure with the virtual hand.
-    op.js("const f = document.getElementById('hand-force'); f.value = '20'; f.dispatchEvent(new Event('input')); return true;").await;
-    op.click(".tab[data-card=guide]").await;
+    // 6. Seat the part: the structure stands 30 mm beyond the part's mating face where the
+    // part is now; push it on with the pad along the face normal, fasten, confirm, unload.
+    let base_from_payload = sim.truth().base_from_payload.expect("the part's pose");
+    let load = &world.clamped_payload.as_ref().expect("a payload").load;
+    sim.set_structure(StructureConfig::facing(load, &base_from_payload, 0.03))
+        .expect("the structure placed");
+    let normal = base_from_payload.rotation * Vector3::z();
+    let axis = normal.iamax();
+    assert!(
+        normal[axis].abs() > 0.6,
+        "the part's mating face is far from every base axis: {normal:?}"
+    );
+    let pad = format!(
+        ".pad[data-push='{}{}']",
+        if normal[axis] > 0.0 { "+" } else { "-" },
+        ["x", "y", "z"][axis]
+    );
+    // Insertion mode along the tool's z (the part's mating-face normal): the pad's push along
+    // the nearest base axis moves the part only along the normal, onto the pins.
+    op.click("#guide-modes .mode[data-mode=insertion]").await;
+    op.js("const f = document.getElementById('hand-force'); f.value = '25'; f.dispatchEvent(new Event('input')); return true;").await;
     space(&op, true).await;
-    op.pointer_down(".pad[data-push='-z']", 0.0, 0.0).await;
-    tokio::time::sleep(SECS(4)).await;
+    op.wait_for("guiding", &text_has("mode-v", "hand guiding"), SECS(10))
+        .await;
+    op.pointer_down(&pad, 0.0, 0.0).await;
+    until_truth(&sim, "the part seated on its pins", SECS(60), |t| t.seated).await;
     op.pointer_up().await;
     space(&op, false).await;
+    op.wait_for(
+        "guiding ended",
+        &format!("!{}", text_has("mode-v", "hand guiding")),
+        SECS(10),
+    )
+    .await;
+    op.shot("seated").await;
+    op.click("#sim-fasten").await;
+    op.wait_for(
+        "the part fastened",
+        &text_has("events-list", "part fastened"),
+        SECS(10),
+    )
+    .await;
+    until_truth(&sim, "the part fastened", SECS(10), |t| t.fastened).await;
     op.click(".tab[data-card=unload]").await;
     op.click("#unload-fastened").await;
     op.wait_for(
@@ -329,7 +462,12 @@ async fn technician_workflow_in_headless_chromium() {
     op.click("#unload-start").await;
     op.wait_for("unloading", &text_has("mode-v", "unloading"), SECS(10))
         .await;
-    tokio::time::sleep(SECS(2)).await;
+    op.wait_for(
+        "the ramp under way",
+        "parseFloat(document.getElementById('unload-pct').innerText) >= 20",
+        SECS(20),
+    )
+    .await;
     op.shot("unload-ramp").await;
     sup.click(".tab[data-card=unload]").await;
     sup.wait_for(
@@ -360,14 +498,22 @@ async fn technician_workflow_in_headless_chromium() {
     op.wait_for("Chinese labels", "document.documentElement.lang === 'zh-CN' && document.querySelector('#estop .big').innerText === '停止'", SECS(5)).await;
     op.shot("zh-CN").await;
 
-    // The protective stop works from the supervisor's page.
+    // 7. The protective stop works from the supervisor's page and reaches the operator's as a
+    // latched stop with its cause.
     sup.click("#estop").await;
     op.wait_for(
-        "the supervisor's stop",
-        "document.getElementById('mode-v').innerText.includes('保护性停止')",
+        "the supervisor's stop on the operator's page",
+        "document.getElementById('mode-v').innerText.includes('保护性停止') && document.getElementById('stop-v').innerText.length > 1",
         SECS(10),
     )
     .await;
+    op.shot("supervisor-stop").await;
+    let errors = op.js("return window.hmiErrors;").await;
+    assert_eq!(
+        errors,
+        serde_json::json!([]),
+        "the operator's page logged errors"
+    );
 
     sup.close().await;
     op.close().await;

@@ -182,6 +182,11 @@ texts! {
     VirtualHandHint => "Hold a pad, or drag on the part in the 3D view (near an edge to twist it).", "按住方向键，或在三维视图中拖动零件（靠近边缘拖动可扭转）。";
     UnloadDuration => "Ramp time, s", "卸载时间（秒）";
     PushForce => "Push", "推力";
+    SimActs => "The technician at the cell (simulation)", "现场技术员操作（仿真）";
+    SimPayloadRemove => "Take the part off", "取下零件";
+    SimPayloadClamp => "Clamp the part on", "夹紧零件";
+    SimFasten => "Fasten the part", "紧固零件";
+    SimClampsOpen => "Open the clamps", "松开夹具";
     CurrentStep => "Current step", "当前步骤";
     Operator => "Operator", "操作者";
     RecentEvents => "Recent events", "最近事件";
@@ -227,6 +232,8 @@ texts! {
     NextTakeLease => "take control (top bar)", "获取控制权（顶部栏）";
     NextResolveStop => "clear the cause, then RE-ARM", "排除原因后重新使能";
     NextRunStage => "hold HOLD TO RUN until all poses are done", "按住“按住运行”直到全部位姿完成";
+    LeaseLost => "control lost: the server received no heartbeat in time", "控制权丢失：服务器未及时收到心跳";
+    NextMountPart => "fixture done: clamp the part on, declare it (Part), then run the part stage", "夹具已完成：夹紧零件并声明（零件），然后运行零件阶段";
     NextDecide => "check the fit, then Accept or Redo", "检查拟合结果，然后接受或重做";
     NextVerify => "guide the part a little; watch the residual", "稍微引导零件，观察残差";
     NextGuide => "hold HOLD TO GUIDE (or the space bar) and move the part", "按住“按住引导”（或空格键）移动零件";

@@ -280,6 +280,13 @@ pub fn next_action(
             (Card::Calibration, _) if frame.pending_calibration.is_some() => T::NextDecide,
             (Card::Calibration, Mode::Verifying) => T::NextVerify,
             (Card::Calibration, _) if frame.supervisor.calibration_valid => T::NextCalDone,
+            (Card::Calibration, _)
+                if frame.mounted.payload.is_none()
+                    && frame.mounted.fixture.is_some()
+                    && frame.fixture_calibration.as_ref().is_some_and(|f| f.valid) =>
+            {
+                T::NextMountPart
+            }
             (Card::Calibration, _) => T::NextRunStage,
             (Card::Guiding, _) => T::NextGuide,
             (

@@ -38,6 +38,10 @@ pub mod path {
     pub const UNLOAD_RESUME: &str = "/api/unload/resume";
     pub const UNLOAD_ABORT: &str = "/api/unload/abort";
     pub const SIM_HAND: &str = "/api/sim/hand";
+    pub const SIM_PAYLOAD_REMOVE: &str = "/api/sim/payload/remove";
+    pub const SIM_PAYLOAD_CLAMP: &str = "/api/sim/payload/clamp";
+    pub const SIM_FASTEN: &str = "/api/sim/fasten";
+    pub const SIM_CLAMPS_OPEN: &str = "/api/sim/clamps/open";
     pub const TELEMETRY: &str = "/api/telemetry";
 }
 
@@ -68,8 +72,10 @@ pub fn set_token(token: Option<String>) {
     TOKEN.with(|t| *t.borrow_mut() = token);
 }
 
-/// Remembers the lease id to send with motion commands.
+/// Remembers the lease id to send with motion commands, and tells the heartbeat worker.
 pub fn set_lease_id(lease_id: Option<String>) {
+    let token = TOKEN.with(|t| t.borrow().clone());
+    super::lease_worker::set_lease(token.as_deref(), lease_id.as_deref());
     LEASE_ID.with(|l| *l.borrow_mut() = lease_id);
 }
 

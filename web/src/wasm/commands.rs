@@ -65,6 +65,44 @@ pub fn wire(app: &AppRc) {
     let a = app.clone();
     dom::on("settings-save", "click", move |_: Event| save_settings(&a));
     super::hand::wire(app);
+    wire_sim_acts(app);
+}
+
+/// The technician's physical acts on the simulated cell (the server refuses them on real
+/// drivers, and unless the arm stands still).
+fn wire_sim_acts(app: &AppRc) {
+    for (id, p, what) in [
+        (
+            "sim-payload-remove",
+            path::SIM_PAYLOAD_REMOVE,
+            "part taken off",
+        ),
+        (
+            "sim-payload-clamp",
+            path::SIM_PAYLOAD_CLAMP,
+            "part clamped on",
+        ),
+        ("sim-fasten", path::SIM_FASTEN, "part fastened"),
+        ("sim-clamps-open", path::SIM_CLAMPS_OPEN, "clamps opened"),
+    ] {
+        let a = app.clone();
+        dom::on(id, "click", move |_: Event| {
+            if !may_command(&a.borrow()) {
+                return;
+            }
+            let app = a.clone();
+            spawn_local(async move {
+                match api::command(p, &serde_json::json!({})).await {
+                    Ok(()) => {
+                        let mut a = app.borrow_mut();
+                        a.card_status("hand", "");
+                        a.log_event(&format!("simulation: {what}"));
+                    }
+                    Err(e) => app.borrow_mut().refused("hand", &e),
+                }
+            });
+        });
+    }
 }
 
 /// The `<input>` with `id`.
@@ -235,13 +273,32 @@ fn wire_calibration(app: &AppRc) {
             fixture: pick("mount-fixture"),
             payload: pick("mount-payload"),
         };
-        if may_command(&a.borrow()) {
-            session::run(&a, "cal", async move {
-                api::put::<_, serde_json::Value>(path::LOADS_MOUNTED, &body)
-                    .await
-                    .map(|_| ())
-            });
+        if !may_command(&a.borrow()) {
+            return;
         }
+        let app = a.clone();
+        spawn_local(async move {
+            match api::put::<_, serde_json::Value>(path::LOADS_MOUNTED, &body).await {
+                Ok(_) => {
+                    let mut a = app.borrow_mut();
+                    a.card_status("cal", "");
+                    let name = |id: Option<u32>| {
+                        a.cell
+                            .loads
+                            .as_ref()
+                            .and_then(|l| l.loads.iter().find(|l| Some(l.id) == id))
+                            .map_or_else(|| "—".to_string(), |l| l.spec.name.clone())
+                    };
+                    let text = format!(
+                        "loads declared: {} / {}",
+                        name(body.fixture),
+                        name(body.payload)
+                    );
+                    a.log_event(&text);
+                }
+                Err(e) => app.borrow_mut().refused("cal", &e),
+            }
+        });
     });
     let a = app.clone();
     dom::on("cal-accept", "click", move |_: Event| {

@@ -43,12 +43,18 @@ pub fn set_el_text(el: &Element, text: &str) {
     }
 }
 
-/// Replaces the inner HTML of `#id` if it changed.
+/// Replaces the inner HTML of `#id` if it differs from what was written last. (Not compared
+/// with `inner_html()`: the browser serialises entities its own way, so that comparison fails
+/// for ever and the element would be rebuilt on every refresh, losing clicks and selections.)
 pub fn set_html(id: &str, html: &str) {
     if let Some(el) = by_id(id)
-        && el.inner_html() != html
+        && let Ok(el) = el.dyn_into::<HtmlElement>()
     {
-        el.set_inner_html(html);
+        let ds = el.dataset();
+        if ds.get("built").as_deref() != Some(html) {
+            el.set_inner_html(html);
+            let _ = ds.set("built", html);
+        }
     }
 }
 

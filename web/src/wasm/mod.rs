@@ -3,7 +3,7 @@
 //! Start-up ([`start`]): install the panic hook, label the page in the stored language, open the
 //! WebGL2 renderer on `#scene`, wire the controls, then run one closure per animation frame
 //! ([`app::App::frame`]) that updates the DOM from the latest telemetry, draws the scene and the
-//! charts, and sends hold-to-run heartbeats. The session (sign-in, telemetry socket, commands)
+//! charts; the lease heartbeat runs on a worker ([`lease_worker`]). The session (sign-in, telemetry socket, commands)
 //! lives in [`session`].
 
 mod api;
@@ -13,6 +13,7 @@ mod commands;
 mod controls;
 mod dom;
 mod hand;
+mod lease_worker;
 mod panels;
 mod render;
 mod session;
@@ -28,6 +29,7 @@ pub fn start() -> Result<(), JsValue> {
     let app = Rc::new(RefCell::new(app::App::new()?));
     controls::wire(&app);
     commands::wire(&app);
+    session::start_lease_worker(&app);
     session::boot(&app);
     app::run_frames(app);
     Ok(())

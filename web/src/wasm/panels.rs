@@ -32,6 +32,7 @@ pub fn update(app: &App) {
     guiding(app, frame, &me);
     unload(app, frame, &me);
     events(app, frame);
+    dom::set_text("hand-status", app.status_of("hand"));
 }
 
 fn stat(id: &str, text: &str, class: &str) {
@@ -191,12 +192,11 @@ fn calibration(app: &App, frame: &TelemetryFrame, me: &Me<'_>) {
             Stage::Payload => &frame.payload_calibration,
         };
         let done = fit.as_ref().is_some_and(|a| a.valid);
-        let class = if stage == view::stage_for(&frame.mounted) {
-            "current"
-        } else if done {
-            "done"
-        } else {
-            ""
+        let class = match (stage == view::stage_for(&frame.mounted), done) {
+            (true, true) => "current done",
+            (true, false) => "current",
+            (false, true) => "done",
+            (false, false) => "",
         };
         let name = format!("{stage:?}").to_lowercase();
         html.push_str(&format!(
@@ -242,10 +242,11 @@ fn calibration(app: &App, frame: &TelemetryFrame, me: &Me<'_>) {
         },
     );
     fit_panel(app, frame);
+    // Offered as soon as the part's fit is accepted (verification is what makes the
+    // calibration valid for guiding), and while it runs.
     let verifying = matches!(frame.mode, Mode::Verifying)
-        || (frame.supervisor.calibration_valid
-            && frame.pending_calibration.is_none()
-            && frame.payload_calibration.is_some());
+        || (frame.pending_calibration.is_none()
+            && frame.payload_calibration.as_ref().is_some_and(|p| p.valid));
     dom::show("cal-verify", verifying);
     if verifying {
         let fmin = app.scene.thresholds.fmin_n;
@@ -317,8 +318,13 @@ fn mount_selects(app: &App, frame: &TelemetryFrame) {
                 quantity(Some(l.spec.mass_kg), Unit::Kg)
             ));
         }
-        if select.inner_html() != html {
+        // Compared with what was written last, not with inner_html(): the browser serialises
+        // it differently (entities), and rewriting on every refresh would throw away the
+        // operator's choice before they press Declare.
+        let ds = select.dataset();
+        if ds.get("built").as_deref() != Some(html.as_str()) {
             select.set_inner_html(&html);
+            let _ = ds.set("built", &html);
         }
     }
 }
@@ -596,6 +602,23 @@ fn events(app: &App, frame: &TelemetryFrame) {
         .map(|e| format!("<li>{}</li>", dom::esc(e)))
         .collect();
     dom::set_html("events-list", &html);
+    // The supervisor's strip: the same, short.
+    dom::set_text("sup-step", tr(lang, view::mode_key(&frame.mode)));
+    dom::set_text(
+        "sup-operator",
+        frame
+            .lease_holder
+            .as_deref()
+            .unwrap_or(tr(lang, T::LeaseFree)),
+    );
+    let recent: String = app
+        .cell
+        .events
+        .iter()
+        .take(5)
+        .map(|e| format!("<li>{}</li>", dom::esc(e)))
+        .collect();
+    dom::set_html("sup-events", &recent);
 }
 
 /// The settings fields: wire name, label, unit.

@@ -241,8 +241,65 @@ pub fn release_lease(app: &AppRc) {
     });
 }
 
-/// Sends the lease heartbeat (10 Hz while the lease is held); `enabling` while a hold is held.
+/// Starts the lease heartbeat's worker; its answers go to [`heartbeat_answered`].
+pub fn start_lease_worker(app: &AppRc) {
+    let a = app.clone();
+    let started = super::lease_worker::start(move |beat| heartbeat_answered(&a, beat));
+    if !started {
+        web_sys::console::warn_1(
+            &"lease worker unavailable: heartbeats from the main thread".into(),
+        );
+    }
+}
+
+/// One heartbeat's answer from the worker: the statistics, and a lost lease.
+pub fn heartbeat_answered(app: &AppRc, beat: super::lease_worker::Beat) {
+    let now = dom::now_ms();
+    let mut a = app.borrow_mut();
+    if beat.rtt_ms > a.cell.heartbeat_max_rtt_ms {
+        a.cell.heartbeat_max_rtt_ms = beat.rtt_ms;
+        dom::set_body_data("hbMaxRttMs", &format!("{:.0}", beat.rtt_ms));
+    }
+    if let Some(last) = a.cell.heartbeat_last_ms {
+        let gap = now - last;
+        if gap > a.cell.heartbeat_max_gap_ms {
+            a.cell.heartbeat_max_gap_ms = gap;
+            dom::set_body_data("hbMaxGapMs", &format!("{gap:.0}"));
+        }
+    }
+    a.cell.heartbeat_last_ms = Some(now);
+    if let Some(code) = beat.code.filter(|_| !beat.ok)
+        && matches!(
+            code.as_str(),
+            "lease_required" | "lease_token_invalid" | "unauthenticated"
+        )
+        && a.cell.holds_lease
+    {
+        api::set_lease_id(None);
+        a.cell.holds_lease = false;
+        a.cancel_holds();
+        let e = ApiError {
+            status: 0,
+            code,
+            message: tr(a.lang, T::LeaseLost).to_string(),
+        };
+        a.refused("lease", &e);
+    }
+}
+
+/// Called every 100 ms and on every press and release: with the worker, confirms whether a
+/// hold-to-run is held; without it, sends the lease heartbeat itself (`enabling` while held).
 pub fn heartbeat(app: &AppRc) {
+    if super::lease_worker::running() {
+        let (holds, enabling) = {
+            let a = app.borrow();
+            (a.cell.holds_lease, a.enabling())
+        };
+        if holds {
+            super::lease_worker::confirm_enabling(enabling);
+        }
+        return;
+    }
     let enabling = {
         let mut a = app.borrow_mut();
         if !a.cell.holds_lease || a.cell.heartbeat_in_flight {
