@@ -14,8 +14,15 @@
 //! | database turns read-only while guiding  | 503 store_unavailable for commands needing an audit    |
 //! |                                         | row; protective stop; /api/health store_ok false;      |
 //! |                                         | reset and re-arm refused (fail closed)                 |
+//! | database read-only, no command needs it | the idle probe notices, the sequence in progress (here |
+//! |                                         | calibration) is latched                                |
 //!
-//! kill -9 while guiding and restart is in `fault_restart.rs` (a child process).
+//! | killed with -9 while guiding, restarted | comes up stopped (idle, no enabling, no lease); every  |
+//! |                                         | acknowledged record there; integrity and audit chain   |
+//! |                                         | pass; nothing moves until re-acquire and re-arm        |
+//!
+//! The last row runs the `featherlift` binary as a child process (`faults/kill9.rs`); it sits in
+//! this test binary so that it runs in parallel with the others.
 
 #![allow(
     clippy::unwrap_used,
@@ -24,6 +31,8 @@
 )]
 
 mod common;
+#[path = "faults/kill9.rs"]
+mod kill9;
 
 use common::operator::{Api, GUIDING_CELL, Heartbeat, PUSH_N, calibrate_and_guide, mode, wait_for};
 use featherlift::Running;
@@ -121,6 +130,7 @@ async fn start(name: &str, lease_timeout_ms: &str) -> (Running, std::path::PathB
 /// already latched it (then audited before the loss).
 fn latched_by_the_lease_loss_or_before(rows: &[Value]) {
     let loss = rows.iter().find(|r| r["event"] == "lease_expired").unwrap();
+    eprintln!("lease loss: {}", loss["detail"]);
     if loss["detail"] != r#"{"protective_stop":true}"# {
         assert!(
             rows.iter().any(|r| r["event"] == "protective_stop_latched"
@@ -353,6 +363,46 @@ async fn the_database_turns_read_only_while_guiding() {
         );
     }
     assert_target_still(&sim, 300, "after the refused re-arm").await;
+    heartbeat.stop().await;
+    running.shutdown().await;
+}
+
+/// The database stops taking writes while the arm moves on its own (visiting calibration poses)
+/// and no command needs the store: the idle probe notices, and the sequence is latched.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_store_failure_stops_a_sequence_without_any_command() {
+    let (running, _dir, mut op, _eng) = start("fault-readonly-idle", "1000").await;
+    let sim = sim(&running);
+    op.acquire_lease().await;
+    let heartbeat = Heartbeat::start(&op);
+    wait_for(&op, "the enabling", Duration::from_secs(5), |s| {
+        s["supervisor"]["enabling"] == true
+    })
+    .await;
+    let (status, body) = op
+        .post(
+            "/api/calibration/start",
+            Some(json!({"stage": "fixture", "pose_count": 3})),
+        )
+        .await;
+    assert_eq!(status, 200, "calibration: {body}");
+    assert_moving(&sim, "visiting the first calibration pose").await;
+    running.state.store.inject_read_only().await.unwrap();
+    let state = wait_for(&op, "the protective stop", Duration::from_secs(5), |s| {
+        mode(s) == "protective_stop"
+    })
+    .await;
+    assert_eq!(state["supervisor"]["enabling"], false, "{state}");
+    assert_eq!(op.get("/api/health").await["store_ok"], false);
+    let truth = sim.truth();
+    sim_time_reaches(&sim, truth.time_ns + 100_000_000).await;
+    let first = sim.truth();
+    sim_time_reaches(&sim, first.time_ns + 500_000_000).await;
+    let moved = target_moved_rad(&first, &sim.truth());
+    assert!(
+        moved <= 1e-9,
+        "the target moved {moved:.3e} rad after the stop"
+    );
     heartbeat.stop().await;
     running.shutdown().await;
 }

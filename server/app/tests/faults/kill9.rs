@@ -5,17 +5,11 @@
 //! database.
 //!
 //! Expected final state: the file passes `PRAGMA integrity_check` and the audit-chain
-//! verification; the server comes up stopped (idle, no enabling, no lease holder); every acknowledged record is there; the tool does not move, and guiding is
-//! refused until an operator re-acquires the lease and re-arms.
+//! verification; the server comes up stopped (idle, no enabling, no lease holder); every
+//! acknowledged record is there; the tool does not move, and guiding is refused until an
+//! operator re-acquires the lease and re-arms.
 
-#![allow(
-    clippy::unwrap_used,
-    clippy::expect_used,
-    reason = "test helpers: a failure should fail the test"
-)]
-
-mod common;
-
+use crate::common;
 use common::operator::{Api, GUIDING_CELL, assert_tool_still, calibrate_and_guide, mode};
 use serde_json::{Value, json};
 use std::io::{BufRead, BufReader};
