@@ -91,6 +91,8 @@ fn frame() -> TelemetryFrame {
         cycle_last_us: 0.0,
         cycle_max_us: 0.0,
         sim: None,
+        last_exit: None,
+        motion_limit: None,
     }
 }
 

@@ -105,7 +105,13 @@ async fn scenario(args: ScenarioArgs) -> anyhow::Result<()> {
             outcome
         }
     }
-    .with_context(|| format!("scenario {} failed", name.slug()))?;
+    .with_context(|| {
+        format!(
+            "scenario {} failed (report and record in {})",
+            name.slug(),
+            args.results.display()
+        )
+    })?;
     print!("{}", report.summary());
     Ok(())
 }

@@ -222,6 +222,15 @@ pub struct TelemetryFrame {
     pub mode: Mode,
     /// The last protective stop's cause, kept after the reset for display.
     pub last_stop: Option<Cause>,
+    /// How the last guided sequence (calibration, verification, guiding, unload) ended, with
+    /// its cause (`commanded`, `completed`, `protective_stop`, `fault`, `fit_failed`,
+    /// `pose_timeout`); None before the first ended.
+    #[serde(default)]
+    pub last_exit: Option<Cause>,
+    /// The space limit braking or blocking motion right now (`workspace`, `keep_out`,
+    /// `joint_limit`, `joint_speed`, `singularity`, `unreachable`), if any.
+    #[serde(default)]
+    pub motion_limit: Option<Cause>,
     /// Measured joints, degrees.
     pub joints_deg: Option<[f64; 6]>,
     /// Tool pose in base.

@@ -157,13 +157,31 @@ impl Api {
                     what: what.to_owned(),
                     after_s: timeout.as_secs_f64(),
                     mode: format!("{:?}", frame.mode),
-                    last_stop: frame
-                        .last_stop
-                        .map(|c| format!("{}: {}", c.code, c.message)),
+                    why: why(&frame),
                 });
             }
             tokio::time::sleep(Duration::from_millis(50)).await;
         }
+    }
+}
+
+/// Why the cell is where it is, for an error: the last stop, how the last guided sequence
+/// ended and the space limit holding motion (each when the server reports one).
+pub fn why(frame: &TelemetryFrame) -> String {
+    let mut parts = Vec::new();
+    if let Some(c) = &frame.last_stop {
+        parts.push(format!("last stop {}: {}", c.code, c.message));
+    }
+    if let Some(c) = &frame.last_exit {
+        parts.push(format!("last exit {}: {}", c.code, c.message));
+    }
+    if let Some(c) = &frame.motion_limit {
+        parts.push(format!("held by {}: {}", c.code, c.message));
+    }
+    if parts.is_empty() {
+        "no stop, exit or limit reported".to_owned()
+    } else {
+        parts.join("; ")
     }
 }
 

@@ -115,8 +115,9 @@ pub async fn steer(
         let frame = api.state().await?;
         if !frame.mode.is_active() {
             return Err(ScenarioError::Unexpected(format!(
-                "guiding ended while steering: mode {:?}, last stop {:?}",
-                frame.mode, frame.last_stop
+                "guiding ended while steering: mode {:?}; {}",
+                frame.mode,
+                crate::client::why(&frame)
             )));
         }
         let pose = frame
@@ -138,6 +139,7 @@ pub async fn steer(
                 remaining_mm: dist_mm,
                 remaining_deg: angle_deg,
                 after_s: timeout.as_secs_f64(),
+                why: crate::client::why(&frame),
             });
         }
         let force = if position_done {

@@ -58,9 +58,7 @@ pub enum ScenarioError {
     #[error("{0} is not a loopback http:// URL (127.0.0.1, localhost or [::1])")]
     NotLoopback(String),
     /// A state was not reached in time.
-    #[error(
-        "timed out after {after_s} s waiting for {what} (mode {mode}, last stop {last_stop:?})"
-    )]
+    #[error("timed out after {after_s} s waiting for {what} (mode {mode}; {why})")]
     Timeout {
         /// What was awaited.
         what: String,
@@ -68,12 +66,12 @@ pub enum ScenarioError {
         after_s: f64,
         /// The mode at the end.
         mode: String,
-        /// The last protective stop's cause.
-        last_stop: Option<String>,
+        /// The last stop, the last sequence exit and the limit holding motion.
+        why: String,
     },
     /// The hand did not bring the part to its target.
     #[error(
-        "steering did not converge in {after_s} s: {remaining_mm:.2} mm, {remaining_deg:.2} deg left"
+        "steering did not converge in {after_s} s: {remaining_mm:.2} mm, {remaining_deg:.2} deg left ({why})"
     )]
     Steering {
         /// Remaining position error, mm.
@@ -82,6 +80,8 @@ pub enum ScenarioError {
         remaining_deg: f64,
         /// The timeout, s.
         after_s: f64,
+        /// The last stop, the last sequence exit and the limit holding motion.
+        why: String,
     },
     /// A calibration fit was refused by its validity criterion.
     #[error("the {stage} calibration is invalid: R {r:.4}, sigma {sigma_n:.3} N")]

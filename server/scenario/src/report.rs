@@ -51,6 +51,8 @@ pub struct Report {
     pub unload: Option<UnloadSummary>,
     /// Wall time of the phases.
     pub durations: Durations,
+    /// Why the run failed (None: it completed).
+    pub failure: Option<String>,
 }
 
 impl Report {
@@ -109,6 +111,7 @@ pub fn write(
     calibrations: &[CalibrationResult],
     record: &AssemblyRecord,
     samples: &[Sample],
+    failure: Option<&str>,
 ) -> Result<Report, ScenarioError> {
     let guiding = samples.iter().filter(|s| s.mode == "hand_guiding");
     let (mut peak_f, mut peak_t) = (0.0f64, 0.0f64);
@@ -137,6 +140,7 @@ pub fn write(
             options.unload_duration_s,
         ),
         durations: Durations::from_samples(samples),
+        failure: failure.map(str::to_owned),
     };
     let html = html(name, &report, samples);
     save(&report.html_path, html.as_bytes())?;
@@ -198,6 +202,13 @@ fn html(name: ScenarioName, report: &Report, samples: &[Sample]) -> String {
         mmin = r.settings.torque_min_nm,
         mmax = r.settings.torque_max_nm,
     );
+    if let Some(f) = &report.failure {
+        let _ = write!(
+            out,
+            "<p style=\"color:#b00;font-weight:bold\">The run FAILED: {}</p>",
+            escape(f)
+        );
+    }
     out.push_str("<h2>External wrench over time (tool frame, filtered)</h2>");
     out.push_str(&svg::wrench_plots(samples));
     out.push_str("<h2>Tool position over time (base frame)</h2>");

@@ -47,16 +47,30 @@ pub async fn run(
     let result = sequence(name, options, technician, &op, &eng).await;
     heartbeat.abort();
     let samples = recorder.finish().await?;
-    let (run, record) = result?;
+    let (run, outcome) = result?;
     let _ = op.delete("/api/lease").await;
-    report::write(
+    let (record, failure) = match outcome {
+        Ok(record) => (record, None),
+        Err(e) => match run.record().await {
+            // The report of a failed run, for the engineer; the failure is the answer.
+            Ok(record) => (record, Some(e)),
+            Err(_) => return Err(e),
+        },
+    };
+    let message = failure.as_ref().map(ToString::to_string);
+    let report = report::write(
         name,
         options,
         &run.log,
         &run.calibrations,
         &record,
         &samples,
-    )
+        message.as_deref(),
+    )?;
+    match failure {
+        None => Ok(report),
+        Some(e) => Err(e),
+    }
 }
 
 /// The enabling hold-to-run: a heartbeat every [`HEARTBEAT`] until aborted.
@@ -78,7 +92,7 @@ async fn sequence<'a>(
     tech: &'a dyn Technician,
     op: &Api,
     eng: &Api,
-) -> Result<(Run<'a>, AssemblyRecord), ScenarioError> {
+) -> Result<(Run<'a>, Result<AssemblyRecord, ScenarioError>), ScenarioError> {
     op.wait_for("the enabling", Duration::from_secs(5), |f| {
         f.supervisor.enabling
     })
@@ -115,7 +129,7 @@ async fn sequence<'a>(
     }
     .await;
     match outcome {
-        Ok(record) => Ok((run, record)),
+        Ok(record) => Ok((run, Ok(record))),
         Err(e) => {
             let step = run
                 .log
@@ -123,11 +137,12 @@ async fn sequence<'a>(
                 .map_or("start", |s| s.text.as_str())
                 .to_owned();
             let _ = run.abort(&e).await;
-            Err(ScenarioError::Step {
+            let failed = ScenarioError::Step {
                 step,
                 t_s: run.started.elapsed().as_secs_f64(),
                 source: Box::new(e),
-            })
+            };
+            Ok((run, Err(failed)))
         }
     }
 }
@@ -172,6 +187,12 @@ impl Run<'_> {
     /// Paper §2.1: the fixture alone, then the payload on it, each over the planner's poses;
     /// the engineer accepts each fit; then the calibration is verified at rest.
     async fn calibrate(&mut self) -> Result<(), ScenarioError> {
+        // Hands-on work only at verified standstill (the server refuses it otherwise).
+        self.op
+            .wait_for("standstill", Duration::from_secs(10), |f| {
+                f.supervisor.standstill
+            })
+            .await?;
         self.tech.remove_payload(&self.op).await?;
         self.declare_loads(false).await?;
         self.step("payload off the fixture; calibrating the fixture".into())
@@ -328,8 +349,9 @@ impl Run<'_> {
             let frame = self.op.state().await?;
             if !frame.mode.is_active() {
                 return Err(ScenarioError::Unexpected(format!(
-                    "guiding ended during the descent: {:?}, last stop {:?}",
-                    frame.mode, frame.last_stop
+                    "guiding ended during the descent: {:?}; {}",
+                    frame.mode,
+                    crate::client::why(&frame)
                 )));
             }
             hand::push(&self.op, press, Vector3::zeros(), point, 200).await?;
@@ -396,14 +418,22 @@ impl Run<'_> {
             .map(|_| ())
     }
 
+    /// The assembly record as the server keeps it.
+    async fn record(&self) -> Result<AssemblyRecord, ScenarioError> {
+        let value = self
+            .op
+            .get(&format!("/api/assembly/{}", self.assembly_id))
+            .await?;
+        serde_json::from_value(value)
+            .map_err(|e| ScenarioError::Unexpected(format!("assembly record: {e}")))
+    }
+
     async fn finish(&mut self) -> Result<AssemblyRecord, ScenarioError> {
         let id = self.assembly_id;
         let body = json!({ "result": "completed", "remarks": "scenario runner" });
         self.op
             .post(&format!("/api/assembly/{id}/finish"), Some(body))
             .await?;
-        let value = self.op.get(&format!("/api/assembly/{id}")).await?;
-        serde_json::from_value(value)
-            .map_err(|e| ScenarioError::Unexpected(format!("assembly record: {e}")))
+        self.record().await
     }
 }

@@ -52,13 +52,24 @@ pub trait Technician: Send + Sync {
 pub struct HttpTechnician;
 
 impl HttpTechnician {
+    /// Does the act; waits (up to 5 s) while the server answers that the arm is not yet at
+    /// standstill, as a technician waits for the arm to settle.
     async fn act(op: &Api, path: &str) -> Result<(), ScenarioError> {
-        op.post(path, None).await.map(|_| ()).map_err(|e| match e {
-            ScenarioError::Api { code, message, .. } if code == "conflict" => {
-                ScenarioError::Technician(message)
+        let deadline = tokio::time::Instant::now() + Duration::from_secs(5);
+        loop {
+            match op.post(path, None).await {
+                Ok(_) => return Ok(()),
+                Err(ScenarioError::Api { code, .. })
+                    if code == "unsafe_while_moving" && tokio::time::Instant::now() < deadline =>
+                {
+                    tokio::time::sleep(Duration::from_millis(100)).await;
+                }
+                Err(ScenarioError::Api { code, message, .. }) if code == "conflict" => {
+                    return Err(ScenarioError::Technician(message));
+                }
+                Err(other) => return Err(other),
             }
-            other => other,
-        })
+        }
     }
 }
 

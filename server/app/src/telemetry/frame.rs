@@ -2,8 +2,8 @@
 
 use featherlift_cell::control::{
     CalibrationPhase, CalibrationProgress as CellProgress, CalibrationStage, CalibrationSummary,
-    CellMode, CellSnapshot, FaultCause, GuidingSubMode as CellSubMode, LockFrame, StopCause,
-    UnloadPhase as CellUnloadPhase,
+    CellMode, CellSnapshot, ExitCause, FaultCause, GuidingSubMode as CellSubMode, LimitHit,
+    LockFrame, ModeExit, SequenceMode, StopCause, UnloadPhase as CellUnloadPhase,
 };
 use featherlift_core::follow::AxisLocks;
 use featherlift_core::{Twist, Wrench, abc_deg_from_rotation};
@@ -278,6 +278,106 @@ pub struct ServerView {
     pub sim: Option<SimFlags>,
 }
 
+/// How a guided sequence ended, on the wire.
+pub fn exit_cause(e: &ModeExit) -> Cause {
+    let from = match e.from {
+        SequenceMode::Calibrating => "calibration",
+        SequenceMode::Verifying => "verification",
+        SequenceMode::HandGuiding => "hand guiding",
+        SequenceMode::Unloading => "unload",
+    };
+    let (code, why) = match &e.cause {
+        ExitCause::Commanded { command } => ("commanded", format!("by the command {command}")),
+        ExitCause::Completed => ("completed", "completed".to_owned()),
+        ExitCause::ProtectiveStop { cause } => (
+            "protective_stop",
+            format!("by a protective stop: {}", stop_cause(cause).message),
+        ),
+        ExitCause::Fault { cause } => (
+            "fault",
+            format!("by a fault: {}", fault_cause(cause).message),
+        ),
+        ExitCause::FitFailed => ("fit_failed", "the calibration fit failed".to_owned()),
+        ExitCause::PoseTimeout {
+            pose_index,
+            limit_s,
+            distance_m,
+            angle_rad,
+            held_by,
+        } => (
+            "pose_timeout",
+            format!(
+                "calibration pose {} not reached in {limit_s} s ({:.1} mm, {:.2} deg to go){}",
+                pose_index + 1,
+                distance_m * 1000.0,
+                angle_rad.to_degrees(),
+                held_by.map_or_else(String::new, |h| format!(
+                    ", held by {}",
+                    limit_cause(&h).message
+                ))
+            ),
+        ),
+    };
+    Cause {
+        code: code.to_owned(),
+        message: format!("{from} ended at cycle {} {why}", e.at_cycle),
+    }
+}
+
+/// A space limit braking or blocking motion, on the wire.
+pub fn limit_cause(l: &LimitHit) -> Cause {
+    const AXES: [&str; 3] = ["x", "y", "z"];
+    let side = |upper: bool| if upper { "upper" } else { "lower" };
+    let (code, message) = match *l {
+        LimitHit::Workspace { axis, upper } => (
+            "workspace",
+            format!(
+                "the {} {} face of the workspace box",
+                side(upper),
+                AXES.get(axis).copied().unwrap_or("?")
+            ),
+        ),
+        LimitHit::KeepOut { index } => ("keep_out", format!("keep-out volume {index}")),
+        LimitHit::JointLimit {
+            joint,
+            upper,
+            position_rad,
+            limit_rad,
+        } => (
+            "joint_limit",
+            format!(
+                "A{} at {:.2} deg, {} limit {:.2} deg (margin applied)",
+                joint + 1,
+                position_rad.to_degrees(),
+                side(upper),
+                limit_rad.to_degrees()
+            ),
+        ),
+        LimitHit::JointSpeed { joint } => (
+            "joint_speed",
+            format!(
+                "A{} would exceed its speed limit (IK branch flip)",
+                joint + 1
+            ),
+        ),
+        LimitHit::Singularity {
+            condition,
+            hold_condition,
+        } => (
+            "singularity",
+            format!("near a singularity: condition {condition:.1}, hold at {hold_condition:.1}"),
+        ),
+        LimitHit::Unreachable => (
+            "unreachable",
+            "no inverse-kinematics solution near the last command".to_owned(),
+        ),
+    };
+    Cause {
+        code: code.to_owned(),
+        message,
+    }
+}
+
 /// The technician's view of the simulated cell from its ground truth.
 pub fn sim_flags(t: &featherlift_cell::sim::SimTruth) -> SimFlags {
     SimFlags {
@@ -302,6 +402,8 @@ pub fn telemetry_frame(s: &CellSnapshot, view: &ServerView) -> TelemetryFrame {
         simulated: view.simulated,
         mode: wire_mode(&s.mode),
         last_stop: s.last_stop.as_ref().map(stop_cause),
+        last_exit: s.last_exit.as_ref().map(exit_cause),
+        motion_limit: s.motion_limit.as_ref().map(limit_cause),
         joints_deg: s.joints_rad.map(|q| q.map(f64::to_degrees)),
         tool_pose_in_base: s.base_from_tool.as_ref().map(wire_pose),
         flange_pose_in_base: s.base_from_flange.as_ref().map(wire_pose),

@@ -1,0 +1,214 @@
+//! Acceptance on the simulated cell: the paper's two experiments (Liu et al. 2020) end to end
+//! through the headless HTTP API of the real server (127.0.0.1, free port, fresh store), judged
+//! against the simulation's ground truth: the calibrated masses and centres of mass and the
+//! paper's validity rule (R >= 0.95, sigma <= k * Fmin), the part seated on its pins and
+//! fastened, the structure carrying the part's weight after the unload without a stress jump,
+//! the clamps open, and the results folder with the assembly record and the report's plots.
+//!
+//! (a) runs with the in-process technician (`SimTechnician`), (b) with the HTTP-only one
+//! (`HttpTechnician`: the server's `/api/sim/...` acts), so both paths are proven. The
+//! simulation is paced in real time (its enabling and lease watchdogs then mean what they mean
+//! on the cell): each test takes a few minutes of wall time.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use featherlift::scenario::{Launched, launch};
+use featherlift_core::{STANDARD_GRAVITY_M_PER_S2, rotation_from_abc_deg};
+use featherlift_protocol::assembly::AssemblyResult;
+use featherlift_protocol::calibration::{CalibrationResult, Stage};
+use featherlift_scenario::{HttpTechnician, Report, ScenarioName, Technician};
+use nalgebra::{Isometry3, Point3, Translation3, Vector3};
+use std::path::{Path, PathBuf};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+/// The centre of mass of a mounted load in the tool frame, mm (ground truth).
+fn com_in_tool_mm(
+    launched: &Launched,
+    mounted: &featherlift_cell::sim::MountedLoad,
+) -> Vector3<f64> {
+    let c = &launched.running.state.config.cell;
+    let t = c.sensor_from_tool_mm;
+    let (a, b, cc) = (
+        c.sensor_from_tool_abc_deg[0],
+        c.sensor_from_tool_abc_deg[1],
+        c.sensor_from_tool_abc_deg[2],
+    );
+    let sensor_from_tool = Isometry3::from_parts(
+        Translation3::new(t[0] / 1000.0, t[1] / 1000.0, t[2] / 1000.0),
+        rotation_from_abc_deg(a, b, cc),
+    );
+    let com_in_sensor = mounted.sensor_from_load * Point3::from(mounted.load.com_in_load_m);
+    (sensor_from_tool.inverse() * com_in_sensor).coords * 1000.0
+}
+
+fn check_fit(fit: &CalibrationResult, mass_kg: f64, com_mm: Vector3<f64>, report: &Report) {
+    let settings = &report.record.settings;
+    assert!(
+        (fit.mass_kg - mass_kg).abs() <= 0.005 * mass_kg,
+        "{:?} mass {} kg, truth {mass_kg} kg",
+        fit.stage,
+        fit.mass_kg
+    );
+    let error_mm = (Vector3::from(fit.com_in_tool_mm) - com_mm).norm();
+    assert!(
+        error_mm < 2.0,
+        "{:?} centre of mass {:?} mm, truth {com_mm:?} mm ({error_mm:.2} mm off)",
+        fit.stage,
+        fit.com_in_tool_mm
+    );
+    assert!(
+        fit.r >= 0.95 && fit.r >= settings.fit_min_correlation,
+        "{:?} R {}",
+        fit.stage,
+        fit.r
+    );
+    let limit_n = settings.fit_sigma_factor_k * settings.force_min_n;
+    assert!(
+        settings.fit_sigma_factor_k < 1.0 && fit.sigma_n <= limit_n,
+        "{:?} sigma {} N > k*Fmin {limit_n} N",
+        fit.stage,
+        fit.sigma_n
+    );
+}
+
+async fn experiment(name: ScenarioName, over_http: bool) {
+    let results = std::env::temp_dir().join(format!(
+        "featherlift-acceptance-{}-{}",
+        name.slug(),
+        std::process::id()
+    ));
+    let _ = std::fs::remove_dir_all(&results);
+    let config = root().join("config/default.toml");
+    let launched = launch(name, &config, &root(), &results, &[])
+        .await
+        .expect("the server starts on the simulated cell");
+    let sim = launched.running.state.cell.sim.clone().expect("simulated");
+    let [fixture_truth, _] = sim.loads();
+    let fixture_truth = fixture_truth.expect("a fixture");
+    let payload_truth = launched.technician.truth();
+    let payload_mounted = launched
+        .running
+        .state
+        .cell
+        .sim_world
+        .as_ref()
+        .and_then(|w| w.clamped_payload.clone())
+        .expect("a payload");
+    assert!(payload_truth.payload_on_arm);
+    let technician: &dyn Technician = if over_http {
+        &HttpTechnician
+    } else {
+        &launched.technician
+    };
+    let outcome = featherlift_scenario::run(name, &launched.options, technician).await;
+    let truth = sim.truth();
+    let last_stop = launched.running.state.cell.handle.snapshot().last_stop;
+    let (fixture_com, payload_com) = (
+        com_in_tool_mm(&launched, &fixture_truth),
+        com_in_tool_mm(&launched, &payload_mounted),
+    );
+    launched.stop().await;
+    let report =
+        outcome.unwrap_or_else(|e| panic!("{}: {e} (last stop {last_stop:?})", name.slug()));
+    eprint!("{}", report.summary());
+
+    // Paper §2.1: both loads recovered, each fit valid by the paper's rule.
+    let [fixture, payload] = &report.calibrations[..] else {
+        panic!("two calibrations: {:?}", report.calibrations)
+    };
+    assert_eq!(
+        (fixture.stage, payload.stage),
+        (Stage::Fixture, Stage::Payload)
+    );
+    check_fit(fixture, fixture_truth.load.mass_kg, fixture_com, &report);
+    check_fit(payload, payload_mounted.load.mass_kg, payload_com, &report);
+    assert!((payload_mounted.load.mass_kg - name.mass_kg()).abs() < 1e-9);
+
+    // Guided below the stop limit all the way; no protective stop.
+    assert!(
+        report.peak_guiding_force_n < report.record.settings.force_max_n,
+        "peak guiding force {} N",
+        report.peak_guiding_force_n
+    );
+    assert!(last_stop.is_none(), "no protective stop: {last_stop:?}");
+
+    // Located on the pins, fastened, the clamps open: the structure holds the part.
+    assert!(
+        truth.fastened && truth.pins_engaged && !truth.payload_on_arm,
+        "fastened on its pins, off the arm: {truth:?}"
+    );
+
+    // Section 1: the unload hands exactly the part's weight to the structure, without a jump.
+    let part_weight_n = name.mass_kg() * STANDARD_GRAVITY_M_PER_S2;
+    let unload = report
+        .unload
+        .expect("the unload seen in the simulation's truth");
+    assert!(
+        (unload.final_structure_support_n - part_weight_n).abs() <= 0.01 * part_weight_n,
+        "the structure carries {} N of {part_weight_n} N at the end of the unload",
+        unload.final_structure_support_n
+    );
+    assert!(
+        unload.max_support_rate_n_per_s <= 3.0 * unload.mean_ramp_rate_n_per_s
+            && unload.max_support_step_n <= 0.05 * part_weight_n,
+        "the support changed in a jump: {unload:?}"
+    );
+
+    // The assembly record: completed, with the calibration used, the steps, the unload curve.
+    let record = &report.record;
+    assert_eq!(record.result, Some(AssemblyResult::Completed));
+    assert_eq!(record.part_number, name.slug());
+    assert!(
+        record.calibration_id.is_some(),
+        "the calibration used is named"
+    );
+    assert!(
+        record.events.len() >= report.steps.len(),
+        "{} events for {} steps",
+        record.events.len(),
+        report.steps.len()
+    );
+    let curve = &record.unload_curve;
+    assert!(curve.len() >= 10, "unload curve of {} points", curve.len());
+    let first = curve.first().map_or(f64::NAN, |p| p.target_n);
+    let last = curve.last().map_or(f64::NAN, |p| p.target_n);
+    assert!(
+        first > 0.9 * part_weight_n && last.abs() < 0.05 * part_weight_n,
+        "unload target from {first} N to {last} N"
+    );
+
+    // The results folder: the report with its plots and the record beside it.
+    assert_eq!(report.html_path, results.join("report.html"));
+    let html = std::fs::read_to_string(&report.html_path).expect("report.html");
+    assert!(
+        html.matches("<svg").count() >= 6,
+        "wrench (2), position, calibration fit, unload curve, load path plots"
+    );
+    assert!(
+        !html.contains("<script") && !html.contains("src=\"http"),
+        "self-contained"
+    );
+    let json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(results.join("record.json")).expect("record.json"))
+            .expect("record.json is JSON");
+    assert_eq!(json["report"]["record"]["id"], record.id);
+    assert!(
+        report.sample_count > 1000,
+        "{} telemetry frames",
+        report.sample_count
+    );
+    let _ = std::fs::remove_dir_all(&results);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn experiment_1_cabin_panel_100_kg() {
+    experiment(ScenarioName::CabinPanel, false).await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn experiment_2_onboard_unit_46_kg_from_the_side_tilted_over_http_only() {
+    experiment(ScenarioName::OnboardUnit, true).await;
+}
