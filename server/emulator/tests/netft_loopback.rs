@@ -46,8 +46,13 @@ fn connect(config: NetFtConfig) -> NetFtSensor {
     NetFtSensor::connect(config, Arc::new(MonotonicClock::new())).unwrap()
 }
 
-/// Polls every millisecond for `duration`, then stops the stream and drains what is in flight.
-fn collect(sensor: &mut NetFtSensor, duration: Duration) -> Vec<WrenchSample> {
+/// Polls every millisecond for `duration`, then stops the stream, waits until the box has
+/// stopped sending and drains what is in flight.
+fn collect(
+    sensor: &mut NetFtSensor,
+    emulator: &NetFtEmulator,
+    duration: Duration,
+) -> Vec<WrenchSample> {
     let mut samples = Vec::new();
     let end = Instant::now() + duration;
     while Instant::now() < end {
@@ -55,9 +60,75 @@ fn collect(sensor: &mut NetFtSensor, duration: Duration) -> Vec<WrenchSample> {
         std::thread::sleep(Duration::from_millis(1));
     }
     sensor.stop().unwrap();
-    std::thread::sleep(Duration::from_millis(30));
-    sensor.poll(&mut |s| samples.push(*s)).unwrap();
+    let end = Instant::now() + Duration::from_secs(2);
+    while emulator.stats().streaming && Instant::now() < end {
+        sensor.poll(&mut |s| samples.push(*s)).unwrap();
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    assert!(!emulator.stats().streaming, "the box ignored the stop");
+    // Loopback delivery may finish in a deferred softirq: drain until quiet for 20 ms.
+    let mut quiet_since = Instant::now();
+    while quiet_since.elapsed() < Duration::from_millis(20) {
+        if sensor.poll(&mut |s| samples.push(*s)).unwrap() > 0 {
+            quiet_since = Instant::now();
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
     samples
+}
+
+/// Datagrams the kernel dropped at the sensor's socket (receive buffer full), from the `drops`
+/// column of /proc/net/udp: the only loss a loopback link has besides the box's fault knobs.
+fn kernel_drops(sensor: &NetFtSensor) -> u64 {
+    let port = sensor.local_addr().unwrap().port();
+    let local = format!("0100007F:{port:04X}");
+    let table = std::fs::read_to_string("/proc/net/udp").unwrap();
+    let line = table
+        .lines()
+        .find(|l| l.split_whitespace().nth(1) == Some(local.as_str()))
+        .unwrap_or_else(|| panic!("no socket {local} in /proc/net/udp"));
+    line.split_whitespace().last().unwrap().parse().unwrap()
+}
+
+/// What one streaming run left behind.
+struct Run {
+    c: NetFtCounters,
+    e: NetFtEmulatorStats,
+    samples: Vec<WrenchSample>,
+    /// Datagrams dropped by the kernel at the sensor's socket.
+    drops: u64,
+}
+
+impl Run {
+    /// Records the box produced after the last one the driver saw: no later record reveals
+    /// their gap.
+    fn unseen_tail(&self) -> u64 {
+        self.e.records - u64::from(self.c.last_rdt_sequence.unwrap())
+    }
+
+    /// The identities that hold whatever the scheduler does (one record per datagram): every
+    /// datagram on the wire was received or dropped by the kernel; every received record was
+    /// delivered or counted as a duplicate or reordered; every sequence number up to the last
+    /// one seen was delivered or counted lost; nothing stale was delivered.
+    fn assert_accounted(&self, wire_datagrams: u64) {
+        let (c, e) = (&self.c, &self.e);
+        assert_eq!(c.records + self.drops, wire_datagrams, "{c:?} {e:?}");
+        assert_eq!(c.delivered + c.duplicates + c.reordered, c.records, "{c:?}");
+        assert_eq!(
+            c.delivered + c.lost,
+            u64::from(c.last_rdt_sequence.unwrap()),
+            "{c:?}"
+        );
+        assert_eq!(c.delivered, self.samples.len() as u64);
+        assert_eq!(self.samples[0].sequence, 1);
+        assert_fresh_only(&self.samples);
+        if self.drops > 0 {
+            eprintln!(
+                "kernel dropped {} datagrams at the sensor socket",
+                self.drops
+            );
+        }
+    }
 }
 
 fn assert_fresh_only(samples: &[WrenchSample]) {
@@ -73,38 +144,46 @@ fn assert_fresh_only(samples: &[WrenchSample]) {
     }
 }
 
-fn run(
-    box_faults: impl FnOnce(&mut NetFtEmulatorConfig),
-    ms: u64,
-) -> (NetFtCounters, NetFtEmulatorStats, Vec<WrenchSample>) {
+fn run(box_faults: impl FnOnce(&mut NetFtEmulatorConfig), ms: u64) -> Run {
     let emulator = start(|c| {
         c.faults.packets.seed = 7;
         box_faults(c);
     });
     let mut sensor = connect(sensor_config(&emulator));
-    let samples = collect(&mut sensor, Duration::from_millis(ms));
-    let counters = sensor.counters();
+    let samples = collect(&mut sensor, &emulator, Duration::from_millis(ms));
+    let drops = kernel_drops(&sensor);
+    let c = sensor.counters();
     drop(sensor);
-    (counters, emulator.shutdown(), samples)
+    Run {
+        c,
+        e: emulator.shutdown(),
+        samples,
+        drops,
+    }
 }
 
 #[test]
 fn readcalinfo_scale_gives_exact_readings_at_7000_hz() {
-    let (c, e, samples) = run(|_| {}, 300);
-    assert!(samples.len() > 1000, "{} samples in 300 ms", samples.len());
-    assert_fresh_only(&samples);
+    let r = run(|_| {}, 300);
+    let (c, e) = (&r.c, &r.e);
     assert!(
-        samples
+        r.samples.len() > 1000,
+        "{} samples in 300 ms",
+        r.samples.len()
+    );
+    assert!(
+        r.samples
             .iter()
             .all(|s| s.wrench_in_sensor == load() && s.status == 0)
     );
+    r.assert_accounted(e.records_sent);
+    assert_eq!(e.records_sent, e.records);
     assert_eq!(
-        (c.lost, c.duplicates, c.reordered, c.malformed_datagrams),
-        (0, 0, 0, 0)
+        (c.duplicates, c.reordered, c.malformed_datagrams),
+        (0, 0, 0)
     );
-    assert_eq!(c.delivered, samples.len() as u64);
-    assert_eq!(c.delivered, e.records_sent);
-    assert_eq!(samples[0].sequence, 1);
+    // The box lost nothing: every gap is a kernel drop, and with none every record arrived.
+    assert_eq!(c.lost + r.unseen_tail(), r.drops, "{c:?} {e:?}");
 }
 
 #[test]
@@ -129,57 +208,69 @@ fn netftapi2_over_http_gives_the_same_scale() {
 
 #[test]
 fn lost_records_are_counted_from_sequence_gaps() {
-    let (c, e, samples) = run(|c| c.faults.packets.loss_percent = 5.0, 300);
+    let r = run(|c| c.faults.packets.loss_percent = 5.0, 300);
+    let (c, e) = (&r.c, &r.e);
     assert!(e.records_lost > 20, "{e:?}");
-    assert_fresh_only(&samples);
-    // Every sequence number up to the last one received was either delivered or counted lost.
+    r.assert_accounted(e.records_sent);
+    // Every record the box or the kernel dropped is a gap, but for those after the last one seen.
     assert_eq!(
-        c.delivered + c.lost,
-        u64::from(c.last_rdt_sequence.unwrap())
-    );
-    // Losses after the last received record cannot be seen.
-    assert!(
-        c.lost <= e.records_lost && c.lost + 3 >= e.records_lost,
+        c.lost + r.unseen_tail(),
+        e.records_lost + r.drops,
         "{c:?} {e:?}"
     );
 }
 
 #[test]
 fn duplicates_are_counted_and_dropped() {
-    let (c, e, samples) = run(|c| c.faults.packets.duplicate_percent = 5.0, 300);
+    let r = run(|c| c.faults.packets.duplicate_percent = 5.0, 300);
+    let (c, e) = (&r.c, &r.e);
     assert!(e.records_duplicated > 20, "{e:?}");
-    assert_eq!(c.duplicates, e.records_duplicated);
-    assert_fresh_only(&samples);
-    assert_eq!(c.lost, 0);
+    r.assert_accounted(e.records_sent + e.records_duplicated);
+    // A kernel drop takes a single record (a gap), or one copy of a pair (one duplicate fewer,
+    // no gap), or both copies (one gap, one duplicate fewer, two drops).
+    assert_eq!(
+        c.lost + r.unseen_tail() + (e.records_duplicated - c.duplicates),
+        r.drops,
+        "{c:?} {e:?}"
+    );
 }
 
 #[test]
 fn reordered_records_are_counted_and_dropped() {
-    let (c, e, samples) = run(|c| c.faults.packets.reorder_percent = 5.0, 300);
+    let r = run(|c| c.faults.packets.reorder_percent = 5.0, 300);
+    let (c, e) = (&r.c, &r.e);
     assert!(e.records_reordered > 20, "{e:?}");
-    // A record still held back when the stream stopped never arrives.
-    assert!(
-        c.reordered <= e.records_reordered && c.reordered + 1 >= e.records_reordered,
+    assert_eq!(e.records, e.records_sent + e.records_reordered);
+    // A record still held back when the stream stopped never goes on the wire.
+    let wire = c.records + r.drops;
+    let held_at_stop = e.records - wire;
+    assert!(held_at_stop <= 1, "{c:?} {e:?} drops {}", r.drops);
+    r.assert_accounted(wire);
+    // A record that arrives after its successor is dropped, so it reads as lost, as does
+    // every record the kernel dropped and the one held back at the stop.
+    assert_eq!(
+        c.lost + r.unseen_tail(),
+        c.reordered + r.drops + held_at_stop,
         "{c:?} {e:?}"
     );
-    // A record that arrives after its successor is dropped, so it reads as lost.
-    assert_eq!(c.lost, c.reordered);
-    assert_fresh_only(&samples);
 }
 
 #[test]
 fn a_stalled_sensor_delivers_nothing_until_it_resumes() {
-    let (c, e, samples) = run(
+    let r = run(
         |c| {
             c.faults.stall_after_records = Some(700);
             c.faults.stall_ms = 120;
         },
         400,
     );
+    let (c, e) = (&r.c, &r.e);
     assert_eq!(e.stalls, 1);
-    assert_eq!(c.lost, 0);
-    assert_fresh_only(&samples);
-    let widest = samples
+    r.assert_accounted(e.records_sent);
+    // The stall itself skips no sequence number.
+    assert_eq!(c.lost + r.unseen_tail(), r.drops, "{c:?} {e:?}");
+    let widest = r
+        .samples
         .windows(2)
         .map(|p| p[1].timestamp_ns - p[0].timestamp_ns)
         .max()
@@ -188,24 +279,34 @@ fn a_stalled_sensor_delivers_nothing_until_it_resumes() {
         widest >= 100_000_000,
         "widest gap between samples {widest} ns"
     );
-    let resumed = samples
+    let resumed = r
+        .samples
         .windows(2)
         .find(|p| p[1].timestamp_ns - p[0].timestamp_ns == widest)
         .unwrap();
-    assert_eq!(resumed[1].sequence, resumed[0].sequence + 1);
+    let skipped = u64::from(resumed[1].sequence - resumed[0].sequence - 1);
+    assert!(skipped <= r.drops, "{skipped} skipped at the resumption");
 }
 
 #[test]
 fn saturation_is_reported_in_the_status_word() {
-    let (c, _, samples) = run(|c| c.faults.saturate = true, 100);
-    assert!(!samples.is_empty());
-    assert!(samples.iter().all(|s| StatusWord(s.status).is_saturated()));
-    assert_eq!(c.saturated, c.delivered);
-    assert_eq!(c.first_fault_status, Some(0x8002_0000));
+    let r = run(|c| c.faults.saturate = true, 100);
+    assert!(!r.samples.is_empty());
+    assert!(
+        r.samples
+            .iter()
+            .all(|s| StatusWord(s.status).is_saturated())
+    );
+    assert_eq!(r.c.saturated, r.c.delivered);
+    assert_eq!(r.c.first_fault_status, Some(0x8002_0000));
     // A load beyond the calibrated range saturates by itself.
-    let (c, _, samples) = run(|c| c.force_range_n = 500.0, 100);
-    assert_eq!(c.saturated, c.delivered);
-    assert!(samples.iter().all(|s| s.wrench_in_sensor.force.z == -500.0));
+    let r = run(|c| c.force_range_n = 500.0, 100);
+    assert_eq!(r.c.saturated, r.c.delivered);
+    assert!(
+        r.samples
+            .iter()
+            .all(|s| s.wrench_in_sensor.force.z == -500.0)
+    );
 }
 
 #[test]
@@ -214,11 +315,14 @@ fn buffered_mode_carries_several_records_per_datagram() {
     let mut config = sensor_config(&emulator);
     config.buffered = true;
     let mut sensor = connect(config);
-    let samples = collect(&mut sensor, Duration::from_millis(200));
-    let c = sensor.counters();
+    let samples = collect(&mut sensor, &emulator, Duration::from_millis(200));
+    let (c, drops) = (sensor.counters(), kernel_drops(&sensor));
+    let e = emulator.stats();
     assert_fresh_only(&samples);
-    assert_eq!(c.lost, 0);
     assert_eq!(c.records, c.datagrams * 10, "{c:?}");
+    assert_eq!(c.records + drops * 10, e.records_sent, "{c:?} {e:?}");
+    let unseen_tail = e.records - u64::from(c.last_rdt_sequence.unwrap());
+    assert_eq!(c.lost + unseen_tail, drops * 10, "{c:?} {e:?}");
     assert!(samples.iter().all(|s| s.wrench_in_sensor == load()));
 }
 
@@ -230,7 +334,7 @@ fn software_bias_on_start_zeroes_the_constant_load() {
     config.bias_samples = 50;
     let mut sensor = connect(config);
     assert_eq!(sensor.bias(), Some(load()));
-    let samples = collect(&mut sensor, Duration::from_millis(50));
+    let samples = collect(&mut sensor, &emulator, Duration::from_millis(50));
     assert!(!samples.is_empty());
     assert!(samples.iter().all(|s| s.wrench_in_sensor == Wrench::ZERO));
 }
@@ -302,3 +406,65 @@ fn a_restarted_stream_is_followed_not_dropped_as_reordered() {
     assert_fresh_only(&samples[restart..]);
     assert!(samples.len() - restart > 400);
 }
+
+/// Streams with the poller itself stalled (not polling) for `stall_ms` after 30 ms.
+fn run_with_stalled_poller(receive_buffer_ms: u32, stall_ms: u64) -> Run {
+    let emulator = start(|_| {});
+    let mut config = sensor_config(&emulator);
+    config.receive_buffer_ms = receive_buffer_ms;
+    let mut sensor = connect(config);
+    let mut samples = collect_for(&mut sensor, 30);
+    std::thread::sleep(Duration::from_millis(stall_ms));
+    samples.extend(collect(&mut sensor, &emulator, Duration::from_millis(50)));
+    let drops = kernel_drops(&sensor);
+    let c = sensor.counters();
+    drop(sensor);
+    Run {
+        c,
+        e: emulator.shutdown(),
+        samples,
+        drops,
+    }
+}
+
+fn collect_for(sensor: &mut NetFtSensor, ms: u64) -> Vec<WrenchSample> {
+    let mut samples = Vec::new();
+    let end = Instant::now() + Duration::from_millis(ms);
+    while Instant::now() < end {
+        sensor.poll(&mut |s| samples.push(*s)).unwrap();
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    samples
+}
+
+#[test]
+fn with_the_os_default_buffer_a_stalled_poller_loses_records_in_the_kernel_all_counted() {
+    // Linux's default buffer holds ~256 small datagrams: ~36 ms at 7 kHz.
+    let r = run_with_stalled_poller(0, 150);
+    assert!(r.drops > 0, "{:?}", r.c);
+    r.assert_accounted(r.e.records_sent);
+    assert_eq!(r.c.lost + r.unseen_tail(), r.drops, "{:?} {:?}", r.c, r.e);
+}
+
+#[test]
+fn the_sized_receive_buffer_rides_out_a_100_ms_stall_of_the_poller() {
+    let r = run_with_stalled_poller(NetFtConfig::new(DEFAULT_ADDR).receive_buffer_ms, 100);
+    let granted = r.c.receive_buffer_bytes.unwrap();
+    // 250 ms at 7 kHz at 1 KiB a datagram, unless net.core.rmem_max caps it (not as root).
+    let rmem_max: u64 = std::fs::read_to_string("/proc/sys/net/core/rmem_max")
+        .unwrap()
+        .trim()
+        .parse()
+        .unwrap();
+    assert!(
+        granted >= 1750 * 1024 || granted == 2 * rmem_max,
+        "granted {granted} B"
+    );
+    r.assert_accounted(r.e.records_sent);
+    assert_eq!((r.drops, r.c.lost + r.unseen_tail()), (0, 0), "{:?}", r.c);
+}
+
+const DEFAULT_ADDR: std::net::SocketAddr = std::net::SocketAddr::V4(std::net::SocketAddrV4::new(
+    std::net::Ipv4Addr::LOCALHOST,
+    49152,
+));

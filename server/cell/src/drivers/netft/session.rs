@@ -1,7 +1,9 @@
 //! The Net F/T session: the [`WrenchSensor`] the cell thread polls on real hardware.
 //!
 //! [`NetFtSensor::connect`] reads the counts-per-unit (READCALINFO, netftapi2.xml, or config),
-//! binds a UDP socket connected to the sensor (the OS then drops datagrams from anyone else),
+//! binds a UDP socket connected to the sensor (the OS then drops datagrams from anyone else)
+//! with a kernel receive buffer sized for `receive_buffer_ms` of stream (so a stall of the cell
+//! thread shorter than that loses nothing),
 //! sends the start request until the first record arrives (it is unacknowledged UDP), and takes
 //! the software bias if configured. `poll` then drains the socket without blocking: each record's
 //! `rdt_sequence` is compared with the last accepted one using wrapping arithmetic — a gap is
@@ -11,7 +13,7 @@
 
 use super::codec::{RECORD_BYTES, RdtCommand, decode_datagram, encode_request};
 pub use super::setup::NetFtError;
-use super::setup::{counts_per_unit, socket_error, validate};
+use super::setup::{counts_per_unit, size_receive_buffer, socket_error, validate};
 use super::types::{BiasMode, CountsPerUnit, NetFtConfig, NetFtCounters, RdtRecord, StatusWord};
 use crate::driver::{CellClock, SensorError, WrenchSample, WrenchSensor};
 use featherlift_core::Wrench;
@@ -62,13 +64,17 @@ impl NetFtSensor {
         socket
             .connect(config.address)
             .map_err(socket_error("connect"))?;
+        let counters = NetFtCounters {
+            receive_buffer_bytes: size_receive_buffer(&socket, &config),
+            ..NetFtCounters::default()
+        };
         let mut sensor = Self {
             period_ns: 1_000_000_000 / u64::from(config.rate_hz),
             config,
             socket,
             clock,
             scale,
-            counters: NetFtCounters::default(),
+            counters,
             bias: None,
             buffer: vec![0u8; RECORD_BYTES * MAX_RECORDS_PER_DATAGRAM].into_boxed_slice(),
             pending_len: None,

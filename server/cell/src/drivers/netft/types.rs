@@ -95,6 +95,12 @@ pub struct NetFtConfig {
     /// Wait for the first record after each attempt, ms.
     #[serde(default = "default_start_wait_ms")]
     pub start_wait_ms: u64,
+    /// How much of the stream the socket's kernel receive buffer must hold while the cell
+    /// thread is not draining it, ms (0 keeps the OS default, which holds only ~36 ms at
+    /// 7 kHz on Linux). The size granted is capped by `net.core.rmem_max` unless the process
+    /// has CAP_NET_ADMIN; it is reported in [`NetFtCounters::receive_buffer_bytes`].
+    #[serde(default = "default_receive_buffer_ms")]
+    pub receive_buffer_ms: u32,
 }
 
 fn default_local_address() -> SocketAddr {
@@ -112,6 +118,9 @@ fn default_start_attempts() -> u32 {
 fn default_start_wait_ms() -> u64 {
     100
 }
+fn default_receive_buffer_ms() -> u32 {
+    250
+}
 
 impl NetFtConfig {
     /// Defaults for a sensor at `address`, counts from READCALINFO on TCP 49151 of the same host.
@@ -126,6 +135,7 @@ impl NetFtConfig {
             bias_samples: default_bias_samples(),
             start_attempts: default_start_attempts(),
             start_wait_ms: default_start_wait_ms(),
+            receive_buffer_ms: default_receive_buffer_ms(),
         }
     }
 }
@@ -284,4 +294,8 @@ pub struct NetFtCounters {
     pub stream_restarts: u64,
     /// Receive errors other than "nothing yet".
     pub socket_errors: u64,
+    /// The socket's receive buffer as the kernel granted it (SO_RCVBUF read back; Linux
+    /// reports twice the request, the half it keeps for bookkeeping included). None if it
+    /// could not be read.
+    pub receive_buffer_bytes: Option<u64>,
 }
