@@ -129,6 +129,10 @@ fn descending_into_a_joint_limit_brakes_and_holds_and_moving_away_is_allowed(rig
     // Still pushing down: nothing moves.
     let held = s.commanded_joints_rad.unwrap();
     run_traced(rig, 100);
+    assert!(
+        !rig.snapshot().supervisor.drift_warning,
+        "a hand pushing at standstill is not drift"
+    );
     let a2 = rig.snapshot().commanded_joints_rad.unwrap()[1];
     assert!(a2 <= limit_rad + 1e-9 && (a2 - held[1]).abs() < 1e-4);
     // Pushing up (away from the limit) moves the part.

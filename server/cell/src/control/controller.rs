@@ -11,8 +11,10 @@
 //!   mode (guide / calibrate / verify / unload) ─▶ desired twist ─▶ gate (all conditions?)
 //!   ─▶ accel/jerk limiter ─▶ space limits ─▶ integrate pose ─▶ IK ─▶ joint limits ─▶ JointTarget
 //! ```
-//! Mode changes and the latch live here and in [`super::commands`]; the sequences (calibration,
-//! verification, unload) in [`super::sequences`]; the motion stage in [`super::motion`].
+//! Mode changes and the latch live here and in [`super::commands`]; every end of a guided
+//! sequence goes through [`Controller::leave`], which records its cause (`last_exit`). The
+//! sequences (calibration, verification, unload) are in [`super::sequences`], the motion stage in
+//! [`super::motion`], the data and cycle-time watchdogs in [`super::timing`].
 
 use super::api::SpawnError;
 use super::book::CalibrationBook;
@@ -22,10 +24,10 @@ use super::events::{ExitCause, LimitHit, ModeExit, SequenceMode};
 use super::fitting::{self, CalibrationRecord, FitWorker};
 use super::sequences::{CalibrationRun, UnloadRun, VerificationRun};
 use super::snapshot::{
-    CYCLE_HISTOGRAM_BUCKETS, CellMode, CellSnapshot, Counters, CycleTiming, FaultCause, FixedText,
-    GuidingSubMode, RecordSample, StopCause, SupervisorStatus,
+    CellMode, CellSnapshot, Counters, CycleTiming, FaultCause, FixedText, GuidingSubMode,
+    RecordSample, StopCause, SupervisorStatus,
 };
-use super::supervisor::{Conditions, EnablingGuard, Freshness, SampleVerdict, sample_health};
+use super::supervisor::{Conditions, EnablingGuard, Freshness, sample_health};
 use crate::driver::{RobotCommand, RobotState, WrenchSample};
 use featherlift_core::filter::{DeadBand, DeadBandSettings, LowPass};
 use featherlift_core::follow::{FollowLaw, MotionLimits, TwistLimiter};
@@ -318,28 +320,6 @@ impl Controller {
         }
     }
 
-    /// Robot wait timed out: count it, and stop if the gap is long while active.
-    pub(crate) fn on_robot_gap(&mut self, waited_ms: u64) {
-        self.counters.robot_gaps += 1;
-        self.robot_fresh = false;
-        self.now_ns = self
-            .now_ns
-            .saturating_add(waited_ms.saturating_mul(1_000_000));
-        if let Some(prev) = self.robot {
-            let gap = self.now_ns.saturating_sub(prev.timestamp_ns);
-            if let (_, Some(cause)) = self.freshness.robot_gap(gap)
-                && self.mode.is_active()
-            {
-                self.latch(cause);
-            }
-        }
-    }
-
-    /// A state arrived but could not be used.
-    pub(crate) fn on_malformed_state(&mut self) {
-        self.robot_fresh = false;
-    }
-
     /// Latches a protective stop (the first cause is kept; a later one never overwrites it).
     pub(crate) fn latch(&mut self, cause: StopCause) {
         if matches!(
@@ -418,36 +398,6 @@ impl Controller {
         }
     }
 
-    fn check_data(&mut self) {
-        if let Some(cause) = self.sensor.fault.take() {
-            self.latch(cause);
-        }
-        if let Some(cause) = self.robot_gap_stop.take()
-            && self.mode.is_active()
-        {
-            self.latch(cause);
-        }
-        match self
-            .freshness
-            .sample(self.sensor.newest.as_ref(), self.now_ns)
-        {
-            SampleVerdict::Fresh => self.sensor_fresh = true,
-            SampleVerdict::Stale { .. } => {
-                self.sensor_fresh = false;
-                self.counters.sensor_stale += 1;
-            }
-            SampleVerdict::Expired { age_ns } => {
-                self.sensor_fresh = false;
-                self.counters.sensor_stale += 1;
-                if self.mode.is_active() {
-                    self.latch(StopCause::SensorStale {
-                        age_ms: age_ns.map(|a| a as f64 * 1e-6),
-                    });
-                }
-            }
-        }
-    }
-
     fn poll_fit(&mut self) {
         if let Ok(outcome) = self.fit.outcomes.try_recv() {
             super::sequences::fit_finished(self, outcome);
@@ -463,6 +413,12 @@ impl Controller {
             return;
         }
         self.standstill_since_ns.get_or_insert(self.now_ns);
+        // The residual at rest is averaged only where nobody is meant to push: still while
+        // guiding (held at a limit, say) the hand's push is no drift.
+        if !matches!(self.mode, Mode::Idle | Mode::Verifying(_)) {
+            self.estimates.rest_in_sensor = None;
+            return;
+        }
         if let Some(external) = self.estimates.external_in_sensor {
             // About a 1 s time constant: a slow average of the residual at rest.
             let alpha = (self.cycle_s / 1.0).min(1.0);
@@ -477,40 +433,6 @@ impl Controller {
     pub(crate) fn still_for(&self, seconds: f64) -> bool {
         self.standstill_since_ns
             .is_some_and(|t| self.now_ns.saturating_sub(t) as f64 * 1e-9 >= seconds)
-    }
-
-    /// Records the compute time of the cycle just answered.
-    pub(crate) fn end_cycle(&mut self, compute: Duration) {
-        let us = compute.as_secs_f64() * 1e6;
-        self.counters.cycles += 1;
-        if us > self.compute_budget_us {
-            self.counters.late_cycles += 1;
-            self.late_streak = self.late_streak.saturating_add(1);
-        } else {
-            self.late_streak = 0;
-        }
-        if self.overrun_stop_cycles > 0
-            && self.late_streak >= self.overrun_stop_cycles
-            && self.mode.is_active()
-        {
-            self.latch(StopCause::Overrun {
-                consecutive: self.late_streak,
-                budget_us: self.compute_budget_us,
-                last_us: us,
-            });
-        }
-        self.timing.last_us = us;
-        self.timing.max_us = self.timing.max_us.max(us);
-        let bounds = CycleTiming::bucket_upper_us();
-        let bucket = bounds
-            .iter()
-            .position(|b| us <= *b)
-            .unwrap_or(CYCLE_HISTOGRAM_BUCKETS - 1);
-        self.timing.histogram[bucket] += 1;
-    }
-
-    pub(crate) fn count_recording_drop(&mut self) {
-        self.counters.recording_drops += 1;
     }
 
     pub(crate) fn supervisor_status(&self) -> SupervisorStatus {

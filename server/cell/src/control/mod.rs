@@ -25,6 +25,7 @@ mod sequences;
 pub mod snapshot;
 mod supervisor;
 pub mod thread;
+mod timing;
 mod view;
 
 pub use api::{
