@@ -13,7 +13,7 @@ use featherlift_emulator::kuka::{
 };
 use std::net::UdpSocket;
 use std::sync::Arc;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 const HOME_DEG: [f64; 6] = [0.0, -90.0, 90.0, 0.0, 90.0, 0.0];
 
@@ -34,15 +34,20 @@ fn emulator(
     KukaEmulator::spawn(config, Box::new(ServoPlant::new(HOME_DEG, 0.0))).unwrap()
 }
 
-/// Answers every state with `policy` until the robot goes quiet; returns the states seen.
+/// Answers every state with `policy` until the session has ended (the emulator reports its
+/// outcome) and nothing is left in flight; returns the states seen. The end is the robot's
+/// break-off, never a quiet gap, which a scheduling stall on a loaded machine can fake.
 fn run(
     driver: &mut RsiDriver,
+    emulator: &KukaEmulator,
     mut policy: impl FnMut(usize, &RobotState) -> Option<RobotCommand>,
 ) -> Vec<RobotState> {
     let mut states: Vec<RobotState> = Vec::new();
-    let mut first = Duration::from_secs(2);
+    let deadline = Instant::now() + Duration::from_secs(20);
     loop {
-        match driver.wait_state(first) {
+        // Everything was sent before the outcome was set: a quiet wait after it drains the rest.
+        let ended = emulator.outcome().is_some();
+        match driver.wait_state(Duration::from_millis(50)) {
             Ok(state) => {
                 if let Some(previous) = states.last() {
                     assert!(
@@ -57,11 +62,13 @@ fn run(
                 }
                 states.push(state);
             }
-            Err(LinkError::Timeout { .. }) => return states,
+            Err(LinkError::Timeout { .. }) if ended => return states,
+            Err(LinkError::Timeout { .. }) => {
+                assert!(Instant::now() < deadline, "the session never ended");
+            }
             Err(LinkError::Malformed { .. }) => {}
             Err(e) => panic!("{e}"),
         }
-        first = Duration::from_millis(150);
     }
 }
 
@@ -79,7 +86,7 @@ fn clean_session_follows_joint_targets_in_absolute_mode() {
     let mut d = driver(|_| {});
     let e = emulator(&d, 60, |_| {});
     let step_rad = 1e-3;
-    let states = run(&mut d, |i, s| {
+    let states = run(&mut d, &e, |i, s| {
         let mut target = s.setpoint_joints_rad.unwrap();
         target[0] += step_rad * (i as f64 + 1.0).min(20.0);
         Some(RobotCommand::JointTarget(target))
@@ -131,7 +138,7 @@ fn faulty(
         c.faults.packets.seed = 42;
         set(c);
     });
-    let states = run(&mut d, hold);
+    let states = run(&mut d, &e, hold);
     (d.counters(), finish(e), states)
 }
 
@@ -203,7 +210,7 @@ fn datagrams_from_other_addresses_are_dropped_and_counted() {
         intruder.send_to(rob.as_bytes(), to).unwrap();
     }
     let e = emulator(&d, 30, |_| {});
-    let states = run(&mut d, hold);
+    let states = run(&mut d, &e, hold);
     finish(e);
     let c = d.counters();
     assert_eq!(c.foreign_dropped, 5);
@@ -216,7 +223,7 @@ fn silence_breaks_off_with_rsi_timeout_after_timeout_late_cycles() {
     let mut d = driver(|_| {});
     let e = emulator(&d, 1_000, |c| c.timeout_cycles = 10);
     // Answer 20 cycles, then stop answering.
-    let states = run(&mut d, |i, _| (i < 20).then_some(RobotCommand::Hold));
+    let states = run(&mut d, &e, |i, _| (i < 20).then_some(RobotCommand::Hold));
     let stats = finish(e);
     assert_eq!(
         stats.outcome,
@@ -236,7 +243,7 @@ fn corrections_are_clamped_like_axiscorr_and_break_off_like_axiscorrmon() {
         c.axis_upper_deg = [2.0; 6];
         c.axis_monitor_deg = [100.0; 6];
     });
-    run(&mut d, |_, s| {
+    run(&mut d, &e, |_, s| {
         let mut target = s.setpoint_joints_rad.unwrap();
         target[1] += 5f64.to_radians();
         Some(RobotCommand::JointTarget(target))
@@ -249,7 +256,7 @@ fn corrections_are_clamped_like_axiscorr_and_break_off_like_axiscorrmon() {
 
     let mut d = driver(|_| {});
     let e = emulator(&d, 400, |c| c.axis_monitor_deg = [3.0; 6]);
-    let states = run(&mut d, |_, s| {
+    let states = run(&mut d, &e, |_, s| {
         let mut target = s.setpoint_joints_rad.unwrap();
         target[2] -= 4f64.to_radians();
         Some(RobotCommand::JointTarget(target))
@@ -269,7 +276,7 @@ fn stop_ends_the_session() {
     let e = emulator(&d, 1_000, |_| {});
     // Stop from cycle 10 on, until the robot ends the session (a Stop that arrives late on a
     // loaded machine is not honoured, so keep sending it).
-    let states = run(&mut d, |i, _| {
+    let states = run(&mut d, &e, |i, _| {
         Some(if i >= 10 {
             RobotCommand::Stop
         } else {
@@ -287,7 +294,7 @@ fn relative_mode_sends_increments_and_zero_when_holding() {
     let mut d = driver(|c| c.correction_mode = CorrectionMode::Relative);
     let e = emulator(&d, 40, |c| c.correction_mode = CorrectionMode::Relative);
     let mut target = None;
-    run(&mut d, |i, s| {
+    run(&mut d, &e, |i, s| {
         let t = target.get_or_insert(s.setpoint_joints_rad.unwrap());
         if i < 10 {
             t[0] += 0.5f64.to_radians();
@@ -317,7 +324,7 @@ fn twelve_ms_simulator_style_with_ipoc_step_one_and_empty_first_frame() {
         c.simulator_style = true;
         c.empty_first_frame = true;
     });
-    let states = run(&mut d, hold);
+    let states = run(&mut d, &e, hold);
     finish(e);
     let c = d.counters();
     assert_eq!(states.len(), 20);

@@ -4,18 +4,18 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code
 
-use featherlift_cell::driver::{RobotCommand, RobotLink, WrenchSensor};
+use featherlift_cell::driver::{LinkError, RobotCommand, RobotLink, WrenchSensor};
 use featherlift_cell::drivers::MonotonicClock;
 use featherlift_cell::drivers::netft::{CountsSource, NetFtConfig, NetFtSensor};
 use featherlift_cell::drivers::rsi::{AxisMapping, RsiConfig, RsiDriver};
 use featherlift_cell::sim::config::DEFAULT_INITIAL_JOINTS_RAD;
 use featherlift_cell::sim::{SimConfig, load_load_spec, load_robot_model};
 use featherlift_core::{STANDARD_GRAVITY_M_PER_S2, Wrench};
-use featherlift_emulator::kuka::{KukaEmulator, KukaEmulatorConfig};
+use featherlift_emulator::kuka::{BreakOff, KukaEmulator, KukaEmulatorConfig};
 use featherlift_emulator::netft::{NetFtEmulator, NetFtEmulatorConfig};
 use featherlift_emulator::sim::sim_backends;
 use std::sync::Arc;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 fn repo(path: &str) -> String {
     format!("{}/../../{path}", env!("CARGO_MANIFEST_DIR"))
@@ -47,8 +47,21 @@ fn drivers_see_the_simulated_arm_and_fixture_weight() {
     let mut sensor = NetFtSensor::connect(netft, clock).unwrap();
 
     let mut last_force = None;
-    let mut states = 0;
-    while let Ok(state) = driver.wait_state(Duration::from_millis(300)) {
+    let mut states = 0u64;
+    let deadline = Instant::now() + Duration::from_secs(20);
+    // Until the controller has ended the session (50 cycles) and nothing is left in flight: a
+    // quiet gap alone could be a scheduling stall on a loaded machine.
+    loop {
+        let ended = emulator.outcome().is_some();
+        let state = match driver.wait_state(Duration::from_millis(50)) {
+            Ok(state) => state,
+            Err(LinkError::Timeout { .. }) if ended => break,
+            Err(LinkError::Timeout { .. } | LinkError::Malformed { .. }) => {
+                assert!(Instant::now() < deadline, "the session never ended");
+                continue;
+            }
+            Err(e) => panic!("{e}"),
+        };
         for (q, q0) in state
             .joints_rad
             .iter()
@@ -62,8 +75,9 @@ fn drivers_see_the_simulated_arm_and_fixture_weight() {
             .unwrap();
         states += 1;
     }
-    emulator.shutdown();
-    assert!(states >= 45, "{states}");
+    let kuka_stats = emulator.shutdown();
+    assert_eq!(kuka_stats.outcome, Some(BreakOff::Finished));
+    assert_eq!(states, kuka_stats.sent);
     let force = last_force.expect("the sensor delivered samples");
     let weight_n = mass_kg * STANDARD_GRAVITY_M_PER_S2;
     assert!(
