@@ -379,18 +379,28 @@ fn a_restarted_stream_is_followed_not_dropped_as_reordered() {
     let emulator = start(|_| {});
     let mut sensor = connect(sensor_config(&emulator));
     let mut samples = Vec::new();
-    let poll_for = |sensor: &mut NetFtSensor, samples: &mut Vec<WrenchSample>, ms: u64| {
-        let end = Instant::now() + Duration::from_millis(ms);
-        while Instant::now() < end {
+    // Until `done`, whatever the scheduler does; a time limit only for a stream that never comes.
+    let poll_until = |sensor: &mut NetFtSensor,
+                      samples: &mut Vec<WrenchSample>,
+                      done: &dyn Fn(&[WrenchSample]) -> bool| {
+        let end = Instant::now() + Duration::from_secs(5);
+        while !done(samples) {
+            assert!(Instant::now() < end, "only {} samples", samples.len());
             sensor.poll(&mut |s| samples.push(*s)).unwrap();
             std::thread::sleep(Duration::from_millis(1));
         }
     };
-    poll_for(&mut sensor, &mut samples, 200);
+    // More than the driver's reorder window, so only the restart rule can follow the new stream.
+    poll_until(&mut sensor, &mut samples, &|s| s.len() > 1100);
     let before = samples.len();
-    assert!(before > 1100, "{before}");
     sensor.restart().unwrap();
-    poll_for(&mut sensor, &mut samples, 100);
+    // Old records still in flight come first, then 400 of the new stream.
+    poll_until(&mut sensor, &mut samples, &|s| {
+        s[before..]
+            .iter()
+            .position(|x| x.sequence == 1)
+            .is_some_and(|p| s.len() - (before + p) >= 400)
+    });
     let c = sensor.counters();
     assert_eq!(
         (c.stream_restarts, c.reordered, c.duplicates),
@@ -404,7 +414,8 @@ fn a_restarted_stream_is_followed_not_dropped_as_reordered() {
         samples.len()
     );
     assert_fresh_only(&samples[restart..]);
-    assert!(samples.len() - restart > 400);
+    assert!(samples.len() - restart >= 400);
+    assert!(c.lost <= kernel_drops(&sensor), "{c:?}");
 }
 
 /// Streams with the poller itself stalled (not polling) for `stall_ms` after 30 ms.
