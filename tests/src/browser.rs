@@ -25,6 +25,9 @@ pub fn require_bundle() -> PathBuf {
     static_dir.canonicalize().unwrap_or(static_dir)
 }
 
+/// Screenshots taken so far by all browsers of this test binary.
+static SHOT_COUNT: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+
 /// Chromium's flags for WebGL2 in a headless container (see wasm-toolchain.md §5): software
 /// rendering through SwiftShader. Never `--disable-software-rasterizer`: it turns WebGL2 off.
 const CHROME_ARGS: &[&str] = &[
@@ -131,7 +134,8 @@ impl Browser {
 
     /// Saves a screenshot as `NN-name.png` and returns its path.
     pub async fn shot(&mut self, name: &str) -> PathBuf {
-        self.shot_count += 1;
+        // One numbering across every browser of the test run, so the files sort in step order.
+        self.shot_count = SHOT_COUNT.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1;
         let path = self
             .shots
             .join(format!("{:02}-{name}.png", self.shot_count));
