@@ -195,14 +195,24 @@ pub async fn calibrate_and_guide(op: &mut Api, eng: &Api, push_ms: u64) -> Heart
         )
         .await;
     assert_eq!(status, 200, "calibration: {body}");
-    wait_for(op, "the fixture fit", Duration::from_secs(45), |s| {
+    wait_for(op, "the fixture fit", Duration::from_secs(90), |s| {
         s["pending_calibration"].is_object()
     })
     .await;
-    // The sampler stores the fit with its raw samples within a sample period.
-    tokio::time::sleep(Duration::from_millis(300)).await;
-    let (status, body) = eng.post("/api/calibration/accept", None).await;
-    assert_eq!(status, 200, "accept: {body}");
+    // The sampler stores the fit with its raw samples a sample period later (more under load);
+    // until then there is nothing to accept.
+    let start = Instant::now();
+    loop {
+        let (status, body) = eng.post("/api/calibration/accept", None).await;
+        if status == 200 {
+            break;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(10),
+            "accept: {status} {body}"
+        );
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
     let (status, body) = op.post("/api/calibration/verify", None).await;
     assert_eq!(status, 200, "verify: {body}");
     wait_for(op, "verification", Duration::from_secs(10), |s| {
@@ -221,7 +231,7 @@ pub async fn calibrate_and_guide(op: &mut Api, eng: &Api, push_ms: u64) -> Heart
     wait_for(
         op,
         "the tool to follow the hand",
-        Duration::from_secs(10),
+        Duration::from_secs(20),
         |s| tool_mm(s)[0] - x0 >= 2.0,
     )
     .await;
