@@ -522,8 +522,8 @@ pub fn notice(text: &str) {
     dom::show("notice", !text.is_empty());
 }
 
-/// Runs [`App::frame`] on every animation frame, for the life of the page, and the lease
-/// heartbeat every 100 ms.
+/// Runs [`App::frame`] on every animation frame, for the life of the page, and every 100 ms
+/// the hold-to-run confirmation (or heartbeat) and the virtual hand's push.
 pub fn run_frames(app: super::session::AppRc) {
     type FrameFn = Closure<dyn FnMut(f64)>;
     let slot: std::rc::Rc<std::cell::RefCell<Option<FrameFn>>> =
@@ -540,7 +540,10 @@ pub fn run_frames(app: super::session::AppRc) {
     if let (Some(window), Some(cb)) = (web_sys::window(), slot.borrow().as_ref()) {
         let _ = window.request_animation_frame(cb.as_ref().unchecked_ref());
     }
-    let beat = Closure::<dyn FnMut()>::new(move || super::session::heartbeat(&app));
+    let beat = Closure::<dyn FnMut()>::new(move || {
+        super::session::heartbeat(&app);
+        super::commands::send_hand_push(&app);
+    });
     if let Some(window) = web_sys::window() {
         let _ = window.set_interval_with_callback_and_timeout_and_arguments_0(
             beat.as_ref().unchecked_ref(),

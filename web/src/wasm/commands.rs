@@ -535,8 +535,8 @@ fn save_settings(app: &AppRc) {
     });
 }
 
-/// Work after each animation frame: fetch a pending fit's residuals, send virtual-hand pushes.
-pub fn after_frame(app: &AppRc, now_ms: f64) {
+/// Work after each animation frame: fetch a pending fit's residuals.
+pub fn after_frame(app: &AppRc, _now_ms: f64) {
     let need = std::mem::take(&mut app.borrow_mut().cell.need_result);
     if need {
         let a = app.clone();
@@ -546,10 +546,16 @@ pub fn after_frame(app: &AppRc, now_ms: f64) {
             }
         });
     }
+}
+
+/// Sends the virtual hand's push (every 100 ms while it pushes). Called from the 100 ms timer,
+/// not from the animation frames: those slow down with the 3D view's frame budget.
+pub fn send_hand_push(app: &AppRc) {
+    let now_ms = dom::now_ms();
     let push = {
         let mut a = app.borrow_mut();
         match a.cell.hand {
-            Some(h) if now_ms - a.cell.hand_sent_ms >= 100.0 => {
+            Some(h) if now_ms - a.cell.hand_sent_ms >= 90.0 => {
                 a.cell.hand_sent_ms = now_ms;
                 Some(h)
             }
