@@ -3,8 +3,8 @@
 //!
 //! Data flow: `GET /api/sim/structure` (the face and the payload's pose once seated on the pins,
 //! as a technician sees the structure) + `GET /api/state` (tool pose, and the payload's pose in
-//! the `sim` flags) ─▶ the tool pose at which the part sits on the pins ─▶ waypoints: for the
-//! on-board unit first well out along the face normal in the final (tilted) attitude, then
+//! the `sim` flags) ─▶ the tool pose at which the part sits on the pins ─▶ waypoints: first
+//! well out along the face normal in the final attitude, then
 //! [`CLEARANCE_MM`] off the face, aligned ─▶ [`Plan`]. A server without the structure endpoint
 //! falls back to a face `Options::standoff_mm` straight below the start pose.
 
@@ -83,13 +83,16 @@ pub async fn plan(op: &Api, name: ScenarioName, options: &Options) -> Result<Pla
         }
     };
     let off_face = |mm: f64| Translation3::from(normal * mm) * seated_tool_mm;
-    let mut waypoints = Vec::new();
-    if name == ScenarioName::OnboardUnit {
-        waypoints.push((
-            format!("out to the side, turned into the mounting attitude, {SIDE_APPROACH_MM} mm off the face"),
-            target(&off_face(SIDE_APPROACH_MM), false),
-        ));
-    }
+    // The calibration leaves the arm at its last pose (tilted): the part is first turned into
+    // the mounting attitude on the way, well off the face.
+    let first = match name {
+        ScenarioName::CabinPanel => "levelled over the mounting face",
+        ScenarioName::OnboardUnit => "out to the side, turned into the mounting attitude",
+    };
+    let mut waypoints = vec![(
+        format!("{first}, {SIDE_APPROACH_MM} mm off the face"),
+        target(&off_face(SIDE_APPROACH_MM), false),
+    )];
     waypoints.push((
         format!("aligned over the pins, {CLEARANCE_MM} mm off the face"),
         target(&off_face(CLEARANCE_MM), true),

@@ -300,14 +300,16 @@ impl Run<'_> {
     async fn approach(&mut self, name: ScenarioName) -> Result<Plan, ScenarioError> {
         let window = HandWindow::from_settings(&self.settings().await?);
         let plan = approach::plan(&self.op, name, self.options).await?;
-        let sub_mode = match name {
-            ScenarioName::CabinPanel => json!({ "kind": "translation_only" }),
-            ScenarioName::OnboardUnit => json!({ "kind": "free" }),
+        // The 100 kg panel goes slower: gentler braking keeps its residual inertial wrench
+        // (1500 mm wide, centre of mass 135 mm below the tool) well under Mmax.
+        let (sub_mode, speed_scale) = match name {
+            ScenarioName::CabinPanel => (json!({ "kind": "free" }), 0.3),
+            ScenarioName::OnboardUnit => (json!({ "kind": "free" }), 0.5),
         };
         self.op
             .post(
                 "/api/guiding/start",
-                Some(json!({ "sub_mode": sub_mode, "speed_scale": 0.5 })),
+                Some(json!({ "sub_mode": sub_mode, "speed_scale": speed_scale })),
             )
             .await?;
         self.step(format!(
@@ -334,7 +336,8 @@ impl Run<'_> {
         self.op
             .post(
                 "/api/guiding/start",
-                Some(json!({ "sub_mode": { "kind": "translation_only" } })),
+                // Slow onto the pins: the impact on the face stays far below Fmax / Mmax.
+                Some(json!({ "sub_mode": { "kind": "translation_only" }, "speed_scale": 0.1 })),
             )
             .await?;
         let press = plan.press_in_base * (window.force_min_n + 1.0);
