@@ -9,6 +9,8 @@
 //! | lease holder disconnects (HTTP + WS)    | standstill within the 200 ms enabling rule; lease lost |
 //! |                                         | after its timeout; protective stop latched; nothing    |
 //! |                                         | moves on return until re-acquire, reset and re-arm     |
+//! | lease released (DELETE) mid-guiding     | protective stop latched, audited with the release; the |
+//! |                                         | next holder finds the stop latched, nothing resumes    |
 //! | browser heartbeat stops, lease held     | standstill within 200 ms while the lease is still held |
 //! |                                         | (WebSocket open, showing it); then as above            |
 //! | database turns read-only while guiding  | 503 store_unavailable for commands needing an audit    |
@@ -243,6 +245,42 @@ async fn the_lease_holder_disconnects_mid_guiding() {
         .await;
     assert_eq!(status, 200, "re-armed: {body}");
     assert_moving(&sim, "re-armed").await;
+    heartbeat.stop().await;
+    running.shutdown().await;
+}
+
+/// The lease holder releases the lease (`DELETE /api/lease`) while guiding, the hand still
+/// pushing: the guiding is latched in a protective stop (audited with the release), the arm stands
+/// still, and whoever takes the lease next finds the stop latched instead of a guiding to resume.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_lease_is_released_mid_guiding() {
+    let (running, _dir, mut op, eng) = start("fault-release", "4000").await;
+    let sim = sim(&running);
+    let heartbeat = calibrate_and_guide(&mut op, &eng, 30_000).await;
+    let (status, body) = op.send(reqwest::Method::DELETE, "/api/lease", None).await;
+    assert_eq!(status, 204, "{body}");
+    let state = wait_for(&eng, "the latch", Duration::from_secs(2), |s| {
+        mode(s) == "protective_stop"
+    })
+    .await;
+    assert!(state["lease_holder"].is_null(), "{state}");
+    let rows = wait_for_audit(&eng, "the release", |r| r["event"] == "lease_release").await;
+    let release = rows.iter().find(|r| r["event"] == "lease_release").unwrap();
+    assert_eq!(
+        release["detail"], r#"{"protective_stop":true}"#,
+        "{release}"
+    );
+    assert_target_still(&sim, 300, "lease released mid-guiding").await;
+    op.acquire_lease().await;
+    let (status, body) = op
+        .post("/api/lease/heartbeat", Some(json!({"enabling": true})))
+        .await;
+    assert_eq!(
+        (status, body["error"]["code"].as_str()),
+        (409, Some("stop_latched")),
+        "{body}"
+    );
+    assert_target_still(&sim, 300, "lease re-acquired, stop still latched").await;
     heartbeat.stop().await;
     running.shutdown().await;
 }

@@ -41,8 +41,9 @@ pub fn leased(state: &AppState, auth: &Auth, action: &str) -> ApiResult<()> {
     Ok(())
 }
 
-/// Ends the lease of `session_id` if it holds it: the enabling is released (the arm stands
-/// still) and the loss is audited.
+/// Ends the lease of `session_id` if it holds it (release, sign-out, revocation): the enabling
+/// is released (the arm stands still), a sequence in progress is latched in a protective stop
+/// (so whoever holds the lease next cannot resume it by enabling), and the loss is audited.
 pub async fn end_lease(state: &AppState, session_id: u64, actor: &Actor, event: &str) {
     if state.lease.release(session_id).is_some() {
         let _ = state
@@ -50,13 +51,18 @@ pub async fn end_lease(state: &AppState, session_id: u64, actor: &Actor, event: 
                 holder_id: session_id,
             })
             .await;
+        let stopped = crate::telemetry::sampler::in_sequence(&state.cell.handle.snapshot().mode)
+            && state
+                .cell_command(CellCommand::ProtectiveStop)
+                .await
+                .is_ok();
         let _ = state
             .audit(AppState::event(
                 actor,
                 "lease",
                 event,
                 "ok".into(),
-                String::new(),
+                serde_json::json!({ "protective_stop": stopped }).to_string(),
             ))
             .await;
     }

@@ -106,7 +106,7 @@ pub async fn run(
 }
 
 /// True while the cell runs a sequence that moves (or may move) the arm.
-fn in_sequence(mode: &CellMode) -> bool {
+pub fn in_sequence(mode: &CellMode) -> bool {
     matches!(
         mode,
         CellMode::Calibrating { .. }
