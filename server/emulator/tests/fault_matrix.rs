@@ -10,13 +10,14 @@
 //! | rsi_duplicates | 50 % of `<Rob>` twice | discarded: guiding continues, never answered twice |
 //! | rsi_stale_ipoc | every `<Rob>` with an old IPOC | ProtectiveStop(RobotGap), then RSITimeout |
 //! | rsi_robot_stops_sending | 300 ms silence, then resumes | ProtectiveStop(RobotGap), stays latched after the stream is back |
-//! | rsi_late_replies (ignored: cell defect) | ~15 % of replies late | guiding continues, no step beyond the speed limit |
+//! | rsi_late_replies | ~15 % of replies late | guiding continues, no step beyond the speed limit (each step from what the robot applied) |
 //! | ft_loss | 40 records lost (40 ms) | ProtectiveStop(SensorStale) |
 //! | ft_stall | no record for 100 ms | ProtectiveStop(SensorStale) |
 //! | ft_duplicates | 50 % of records twice | discarded: guiding continues |
-//! | ft_reordering | 20 % of records swapped | discarded: guiding continues |
+//! | ft_reordering | 2 % of records swapped | discarded: guiding continues |
+//! | ft_loss_rate | 10 % of records lost at random (samples stay fresh) | ProtectiveStop(SensorLoss) within the 1 s window |
 //! | ft_saturation | status bits 31 + 17 | ProtectiveStop(SensorStatus 0x8002_0000) |
-//! | ft_sequence_restart | rdt_sequence back to 0 | ProtectiveStop(SensorStale): no sample after the restart is used |
+//! | ft_sequence_restart | rdt_sequence back to 0 | ProtectiveStop(SensorRestart), tare invalid; after reset the new sequence is used |
 //!
 //! "Latched" rows prove, on what the emulated controller applied to the arm, that nothing moved
 //! beyond the braking distance after the onset and nothing at all after the latch, and that the
@@ -29,7 +30,7 @@
 
 mod support;
 
-use featherlift_cell::control::{CellMode, StopCause};
+use featherlift_cell::control::{CellCommand, CellMode, StopCause};
 use featherlift_cell::drivers::netft::StatusWord;
 use featherlift_emulator::faults::PacketFaults;
 use featherlift_emulator::kuka::{BreakOff, RsiFaults};
@@ -37,12 +38,14 @@ use featherlift_emulator::netft::SensorFaults;
 use std::time::{Duration, Instant};
 use support::matrix::{assert_guiding_unaffected, assert_latched_without_motion, guiding_rig};
 
+/// A robot-gap stop latched on time: past the 20 ms stop gap, and within two more cycles (the
+/// wait for the robot never outlasts the stop gap).
 fn robot_gap(mode: &CellMode) -> bool {
     matches!(
         mode,
         CellMode::ProtectiveStop {
             cause: StopCause::RobotGap { gap_ms }
-        } if *gap_ms > 20.0
+        } if *gap_ms > 20.0 && *gap_ms < 28.0
     )
 }
 
@@ -183,9 +186,6 @@ fn fault_rsi_robot_stops_sending() {
 /// correction, and the next on-time reply moves the arm by every step the cell integrated
 /// meanwhile: the robot must never be made to move faster than the speed limit.
 #[test]
-#[ignore = "cell defect (reported): the robot's late-reply count (<Delay>) is ignored, so after \
-            late cycles the next on-time correction makes the arm catch up in one cycle (2 mm \
-            steps = 0.5 m/s measured, limit 0.25 m/s)"]
 fn fault_rsi_late_replies() {
     let rig = guiding_rig(112);
     let onset = Instant::now();
@@ -207,10 +207,13 @@ fn fault_rsi_late_replies() {
         .windows(2)
         .map(|w| support::distance_mm(&w[0].flange, &w[1].flange))
         .fold(0.0f64, f64::max);
+    let rebases = rig.snapshot().counters.late_reply_rebases;
     eprintln!(
-        "rsi_late_replies: {} late, worst step {worst_mm} mm",
+        "rsi_late_replies: {} late, worst step {worst_mm} mm, {rebases} rebases",
         stats.late
     );
+    // The cell saw the robot drop late replies and restarted its steps from what it held.
+    assert!(rebases > 0, "no late reply was noticed");
     assert!(
         worst_mm <= limit_mm,
         "the arm was made to move {worst_mm} mm in one 4 ms cycle (limit {limit_mm} mm)"
@@ -233,6 +236,45 @@ fn fault_ft_loss() {
         "{:?}",
         s.counters
     );
+}
+
+/// Random loss that never makes a sample stale: the FT-2 loss-rate rule (more than 5 % lost over
+/// 1 s) stops the arm once a window has seen it, and nothing moves from the latch on.
+#[test]
+fn fault_ft_loss_rate() {
+    let rig = guiding_rig(113);
+    let onset = Instant::now();
+    rig.netft.set_faults(SensorFaults {
+        packets: PacketFaults {
+            loss_percent: 10.0,
+            ..packets(0.0, 0.0, 13)
+        },
+        ..SensorFaults::default()
+    });
+    let is_loss = |mode: &CellMode| {
+        matches!(
+            mode,
+            CellMode::ProtectiveStop {
+                cause: StopCause::SensorLoss { lost_percent, limit_percent, .. }
+            } if *lost_percent > *limit_percent && *limit_percent == 5.0
+        )
+    };
+    // Guiding goes on (fresh samples) until the window has seen the loss.
+    assert!(rig.wait_enabled(Duration::from_secs(3), |s| is_loss(&s.mode)));
+    let latched_after = onset.elapsed();
+    let report =
+        assert_latched_without_motion(&rig, Instant::now() - Duration::from_millis(10), is_loss);
+    let s = rig.snapshot();
+    eprintln!(
+        "ft_loss_rate: after {latched_after:?}, {report:?}, {:?}",
+        s.counters
+    );
+    assert!(
+        latched_after < Duration::from_millis(1500),
+        "{latched_after:?}"
+    );
+    assert!(rig.netft.stats().records_lost > 50);
+    assert_eq!(s.counters.sensor_stale, 0, "never stale: {:?}", s.counters);
 }
 
 #[test]
@@ -275,7 +317,9 @@ fn fault_ft_reordering() {
     let rig = guiding_rig(109);
     let lost_before = rig.snapshot().counters.sensor_lost;
     rig.netft.set_faults(SensorFaults {
-        packets: packets(0.0, 20.0, 11),
+        // 2 % swapped: the late record of each pair is dropped, ~2 % loss, well under the 5 %
+        // loss-rate limit (at 10 or 20 % the loss passes 5 % and the FT-2 rule rightly stops).
+        packets: packets(0.0, 2.0, 11),
         ..SensorFaults::default()
     });
     let speed = assert_guiding_unaffected(&rig, Duration::from_millis(800));
@@ -285,7 +329,7 @@ fn fault_ft_reordering() {
         "ft_reordering: {speed} m/s, {} reordered, {:?}",
         stats.records_reordered, s.counters
     );
-    assert!(stats.records_reordered > 50, "{stats:?}");
+    assert!(stats.records_reordered > 5, "{stats:?}");
     // The late record of each swapped pair is dropped by the driver (the cell sees a gap),
     // never delivered after its successor.
     assert_eq!(s.counters.sensor_out_of_order, 0);
@@ -320,10 +364,28 @@ fn fault_ft_sequence_restart() {
     let rig = guiding_rig(111);
     let onset = Instant::now();
     rig.netft.restart_sequence();
-    let report = assert_latched_without_motion(&rig, onset, sensor_stale);
+    let report = assert_latched_without_motion(&rig, onset, |mode| {
+        matches!(
+            mode,
+            CellMode::ProtectiveStop {
+                cause: StopCause::SensorRestart { to_sequence, .. }
+            } if *to_sequence < 100
+        )
+    });
     let s = rig.snapshot();
     eprintln!("ft_sequence_restart: {report:?}, {:?}", s.counters);
-    // Every record after the restart is older than the last one used: none drives the cell.
-    assert!(s.counters.sensor_out_of_order > 100, "{:?}", s.counters);
-    assert!(!s.supervisor.sensor_fresh);
+    assert!(report.latched_after < Duration::from_millis(100));
+    assert_eq!(s.counters.sensor_restarts, 1, "{:?}", s.counters);
+    // The tare is gone: no guiding until verified again at rest.
+    assert!(!s.supervisor.calibration_valid);
+    // The new stream is followed (nothing dropped as out of order), and after an explicit reset
+    // the cell is idle with fresh samples.
+    rig.send(CellCommand::ResetStop).expect("reset");
+    rig.wait_until(Duration::from_secs(1), |s| {
+        s.mode == CellMode::Idle && s.supervisor.sensor_fresh
+    });
+    let s = rig.snapshot();
+    assert_eq!(s.mode, CellMode::Idle);
+    assert!(s.supervisor.sensor_fresh, "{:?}", s.counters);
+    assert!(s.counters.sensor_out_of_order < 5, "{:?}", s.counters);
 }

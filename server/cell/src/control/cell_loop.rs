@@ -34,6 +34,19 @@ pub enum CycleOutcome {
     ShutDown,
 }
 
+/// The wait for the robot: the configured `robot_wait_ms`, but never longer than the stop gap
+/// (`robot_stop_gap_ms`, rounded up to whole ms), so that the gap rule fires when the gap
+/// passes the stop time and not only when a long wait times out.
+pub(crate) fn robot_wait(timing: &super::config::TimingLimits) -> Duration {
+    let stop_gap_ms = timing.robot_stop_gap_ms.ceil();
+    let wait_ms = if stop_gap_ms.is_finite() && stop_gap_ms >= 1.0 {
+        timing.robot_wait_ms.min(stop_gap_ms as u64)
+    } else {
+        timing.robot_wait_ms
+    };
+    Duration::from_millis(wait_ms.max(1))
+}
+
 /// At most this many commands are taken per cycle (the rest wait for the next one).
 const COMMANDS_PER_CYCLE: usize = 8;
 
@@ -46,6 +59,8 @@ pub struct CellLoop {
     snapshots: triple_buffer::Input<CellSnapshot>,
     recording: SyncSender<RecordSample>,
     robot_wait: Duration,
+    /// When the last robot state arrived (wall clock), for the true length of a gap.
+    last_state_at: Option<Instant>,
     shutting_down: bool,
 }
 
@@ -81,7 +96,7 @@ impl CellLoop {
             calibration: controller.calibration_record(),
             reply_timeout,
         };
-        let robot_wait = Duration::from_millis(config.timing.robot_wait_ms);
+        let robot_wait = robot_wait(&config.timing);
         let cell = CellLoop {
             link,
             sensor,
@@ -90,6 +105,7 @@ impl CellLoop {
             snapshots,
             recording,
             robot_wait,
+            last_state_at: None,
             shutting_down: false,
         };
         Ok((cell, handle))
@@ -99,9 +115,13 @@ impl CellLoop {
     /// the command, publishes. See the module doc.
     pub fn cycle(&mut self) -> CycleOutcome {
         let state = match self.link.wait_state(self.robot_wait) {
-            Ok(state) => state,
+            Ok(state) => {
+                self.last_state_at = Some(Instant::now());
+                state
+            }
             Err(LinkError::Timeout { waited_ms }) => {
-                self.controller.on_robot_gap(waited_ms);
+                let since_last_state = self.last_state_at.map(|t| t.elapsed());
+                self.controller.on_robot_gap(waited_ms, since_last_state);
                 self.answer_commands();
                 self.publish();
                 return if self.shutting_down {
@@ -192,5 +212,31 @@ impl CellLoop {
         if let Err(TrySendError::Full(_)) = self.recording.try_send(sample) {
             self.controller.count_recording_drop();
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::config::TimingLimits;
+
+    #[test]
+    fn the_robot_wait_never_outlasts_the_stop_gap() {
+        let wait = |robot_wait_ms, robot_stop_gap_ms| {
+            robot_wait(&TimingLimits {
+                robot_wait_ms,
+                robot_stop_gap_ms,
+                ..TimingLimits::default()
+            })
+        };
+        // The defaults: a 100 ms wait is cut to the 20 ms stop gap.
+        assert_eq!(
+            robot_wait(&TimingLimits::default()),
+            Duration::from_millis(20)
+        );
+        assert_eq!(wait(8, 20.0), Duration::from_millis(8));
+        assert_eq!(wait(100, 12.5), Duration::from_millis(13));
+        assert_eq!(wait(100, f64::NAN), Duration::from_millis(100));
+        assert_eq!(wait(0, 20.0), Duration::from_millis(1));
     }
 }

@@ -102,7 +102,8 @@ pub struct TimingLimits {
     pub robot_stop_gap_ms: f64,
     /// The enabling heartbeat expires after this, ms (hold-to-run).
     pub enabling_timeout_ms: f64,
-    /// How long `wait_state` waits for the robot before the loop counts a gap, ms.
+    /// How long `wait_state` waits for the robot before the loop counts a gap, ms. The loop
+    /// never waits longer than `robot_stop_gap_ms` (rounded up), so the gap rule fires on time.
     pub robot_wait_ms: u64,
     /// Compute budget of one cycle (state received → command sent), as a fraction of the
     /// robot cycle; a longer cycle counts as late.
@@ -110,6 +111,15 @@ pub struct TimingLimits {
     /// This many late cycles in a row latch a protective stop in the motion modes
     /// (`StopCause::Overrun`); 0 disables the rule (counting goes on).
     pub overrun_stop_cycles: u32,
+    /// A force/torque sequence number more than this many records behind the last one is a
+    /// sensor restart (`StopCause::SensorRestart`; the tare is invalidated), not a reorder.
+    pub sensor_restart_backstep: u32,
+    /// More than this share of force/torque records lost over `sensor_loss_window_ms` latches
+    /// a protective stop in the motion modes (`StopCause::SensorLoss`, rule FT-2), percent;
+    /// 0 disables the rule (counting goes on).
+    pub sensor_loss_max_percent: f64,
+    /// The sliding window of the loss-rate rule, ms.
+    pub sensor_loss_window_ms: f64,
 }
 
 impl Default for TimingLimits {
@@ -123,6 +133,9 @@ impl Default for TimingLimits {
             robot_wait_ms: 100,
             compute_budget_fraction: 0.25,
             overrun_stop_cycles: 0,
+            sensor_restart_backstep: 100,
+            sensor_loss_max_percent: 5.0,
+            sensor_loss_window_ms: 1000.0,
         }
     }
 }

@@ -17,17 +17,19 @@
 //! [`super::motion`], the data and cycle-time watchdogs in [`super::timing`].
 
 use super::api::SpawnError;
+use super::applied::AppliedModel;
 use super::book::CalibrationBook;
 use super::config::{CellConfig, SpaceLimits, SupervisionLimits};
 use super::estimation::MotionHistory;
 use super::events::{ExitCause, LimitHit, ModeExit, SequenceMode};
 use super::fitting::{self, CalibrationRecord, FitWorker};
+use super::sensor_stream::LossWindow;
 use super::sequences::{CalibrationRun, UnloadRun, VerificationRun};
 use super::snapshot::{
     CellMode, CellSnapshot, Counters, CycleTiming, FaultCause, FixedText, GuidingSubMode,
     RecordSample, StopCause, SupervisorStatus,
 };
-use super::supervisor::{Conditions, EnablingGuard, Freshness, sample_health};
+use super::supervisor::{Conditions, EnablingGuard, Freshness};
 use crate::driver::{RobotCommand, RobotState, WrenchSample};
 use featherlift_core::filter::{DeadBand, DeadBandSettings, LowPass};
 use featherlift_core::follow::{FollowLaw, MotionLimits, TwistLimiter};
@@ -97,6 +99,8 @@ pub(crate) struct Estimates {
 pub(crate) struct SensorIntake {
     pub(crate) newest: Option<WrenchSample>,
     pub(crate) last_sequence: Option<u32>,
+    /// Delivered and lost samples over the last window (FT-2 loss-rate rule).
+    pub(crate) loss: LossWindow,
     /// First health fault seen since the last step (never used as data).
     pub(crate) fault: Option<StopCause>,
     /// Averaging accumulator (calibration poses): sum and count of healthy samples.
@@ -124,6 +128,8 @@ pub(crate) struct Controller {
     pub(crate) robot: Option<RobotState>,
     pub(crate) robot_fresh: bool,
     pub(crate) robot_gap_stop: Option<StopCause>,
+    /// What the robot holds (the last on-time reply), for capping each step against it.
+    pub(crate) applied: AppliedModel,
     pub(crate) measured_tool: Option<Isometry3<f64>>,
     pub(crate) joint_speed_rad_per_s: f64,
     pub(crate) standstill_since_ns: Option<u64>,
@@ -149,6 +155,8 @@ pub(crate) struct Controller {
     pub(crate) late_streak: u32,
     pub(crate) compute_budget_us: f64,
     pub(crate) overrun_stop_cycles: u32,
+    /// A sequence this far behind the last one is a sensor restart.
+    pub(crate) sensor_restart_backstep: u32,
     pub(crate) counters: Counters,
     pub(crate) timing: CycleTiming,
     pub(crate) fit: FitWorker,
@@ -173,6 +181,7 @@ impl Controller {
                 reason: format!("{budget} is not in (0, 1]"),
             });
         }
+        super::sensor_stream::validate_loss_rule(&config.timing)?;
         let pose_timeout_s = config.supervision.calibration_pose_timeout_s;
         if !(pose_timeout_s > 0.0 && pose_timeout_s.is_finite()) {
             return Err(SpawnError::InvalidConfig {
@@ -215,11 +224,15 @@ impl Controller {
             robot: None,
             robot_fresh: false,
             robot_gap_stop: None,
+            applied: AppliedModel::default(),
             measured_tool: None,
             joint_speed_rad_per_s: 0.0,
             standstill_since_ns: None,
             target: None,
-            sensor: SensorIntake::default(),
+            sensor: SensorIntake {
+                loss: LossWindow::new(&config.timing),
+                ..SensorIntake::default()
+            },
             sensor_fresh: false,
             estimates: Estimates::default(),
             book: CalibrationBook::default(),
@@ -235,6 +248,7 @@ impl Controller {
             late_streak: 0,
             compute_budget_us: cycle_s * 1e6 * config.timing.compute_budget_fraction,
             overrun_stop_cycles: config.timing.overrun_stop_cycles,
+            sensor_restart_backstep: config.timing.sensor_restart_backstep,
             counters: Counters::default(),
             timing: CycleTiming::default(),
             fit,
@@ -276,7 +290,15 @@ impl Controller {
         }
         self.robot = Some(*state);
         let base_from_flange = self.kinematics.base_from_flange(&state.joints_rad);
-        self.measured_tool = Some(base_from_flange * self.flange_from_tool);
+        let tool = base_from_flange * self.flange_from_tool;
+        self.measured_tool = Some(tool);
+        self.applied.on_state(
+            state,
+            Target {
+                joints: state.joints_rad,
+                base_from_tool: tool,
+            },
+        );
         if self.mode == Mode::Disconnected {
             self.activate();
         }
@@ -294,29 +316,6 @@ impl Controller {
             self.limiter.reset();
             self.twist = Twist::ZERO;
             self.mode = Mode::Idle;
-        }
-    }
-
-    /// One sensor sample: sequence bookkeeping, health, averaging.
-    pub(crate) fn on_sample(&mut self, sample: &WrenchSample) {
-        self.counters.sensor_samples += 1;
-        if let Some(last) = self.sensor.last_sequence {
-            let step = sample.sequence.wrapping_sub(last) as i32;
-            if step < 1 {
-                self.counters.sensor_out_of_order += 1;
-                return;
-            }
-            self.counters.sensor_lost += (step - 1) as u64;
-        }
-        self.sensor.last_sequence = Some(sample.sequence);
-        if let Some(cause) = sample_health(sample) {
-            self.sensor.fault.get_or_insert(cause);
-            return;
-        }
-        self.sensor.newest = Some(*sample);
-        if let Some((sum, n)) = self.sensor.averaging.as_mut() {
-            *sum = *sum + sample.wrench_in_sensor;
-            *n += 1;
         }
     }
 
@@ -389,9 +388,11 @@ impl Controller {
         self.estimate_wrench();
         self.check_force_limits();
         self.poll_fit();
+        self.follow_applied();
         let desired = super::sequences::desired_twist(self);
         let moved = super::motion::apply(self, desired);
         self.track_standstill(moved);
+        self.applied.sent(self.target);
         match self.target {
             Some(target) => RobotCommand::JointTarget(target.joints),
             None => RobotCommand::Hold,

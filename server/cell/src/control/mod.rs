@@ -11,6 +11,7 @@
 //! against. [`CellLoop`] runs the same cycles on the caller's thread (tests, benches).
 
 pub mod api;
+mod applied;
 mod book;
 pub mod cell_loop;
 mod commands;
@@ -21,6 +22,7 @@ mod events;
 mod fitting;
 mod motion;
 pub mod refusal;
+mod sensor_stream;
 mod sequences;
 pub mod snapshot;
 mod supervisor;

@@ -127,6 +127,23 @@ pub enum StopCause {
         /// The compute time of the last of them, µs.
         last_us: f64,
     },
+    /// The force/torque sequence jumped far back: the sensor restarted. The tare (verified
+    /// residual) is invalid: verify or re-calibrate at rest, then re-arm.
+    SensorRestart {
+        /// The last sequence number before the restart.
+        from_sequence: u32,
+        /// The first one after it.
+        to_sequence: u32,
+    },
+    /// Too many force/torque records lost over the loss window (rule FT-2).
+    SensorLoss {
+        /// Records lost over the window, percent.
+        lost_percent: f64,
+        /// The limit, percent.
+        limit_percent: f64,
+        /// The window, ms.
+        window_ms: f64,
+    },
 }
 
 /// Why the cell is in Fault (latched; needs the link back and a re-arm).
@@ -303,6 +320,11 @@ pub struct Counters {
     pub refusals: u64,
     /// Protective stops latched.
     pub protective_stops: u64,
+    /// Cycles whose commanded target was moved back onto what the robot applied (a late reply
+    /// the robot dropped): the next step starts from the robot, never catching up.
+    pub late_reply_rebases: u64,
+    /// Force/torque sequence restarts detected (the counter jumped far back: the box rebooted).
+    pub sensor_restarts: u64,
 }
 
 /// Everything the server shows, copied out each cycle.

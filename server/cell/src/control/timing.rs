@@ -10,14 +10,20 @@ use super::supervisor::SampleVerdict;
 use std::time::Duration;
 
 impl Controller {
-    /// Robot wait timed out: count it, and stop if the gap is long while active.
-    pub(crate) fn on_robot_gap(&mut self, waited_ms: u64) {
+    /// Robot wait timed out: count it, and stop if the gap is long while active. The gap is
+    /// the waits added up, or the wall time since the last state arrived when that is longer
+    /// (each wait begins only after the previous cycle's work).
+    pub(crate) fn on_robot_gap(&mut self, waited_ms: u64, since_last_state: Option<Duration>) {
         self.counters.robot_gaps += 1;
         self.robot_fresh = false;
         self.now_ns = self
             .now_ns
             .saturating_add(waited_ms.saturating_mul(1_000_000));
         if let Some(prev) = self.robot {
+            if let Some(since) = since_last_state {
+                let since_ns = u64::try_from(since.as_nanos()).unwrap_or(u64::MAX);
+                self.now_ns = self.now_ns.max(prev.timestamp_ns.saturating_add(since_ns));
+            }
             let gap = self.now_ns.saturating_sub(prev.timestamp_ns);
             if let (_, Some(cause)) = self.freshness.robot_gap(gap)
                 && self.mode.is_active()
@@ -37,6 +43,7 @@ impl Controller {
         if let Some(cause) = self.sensor.fault.take() {
             self.latch(cause);
         }
+        self.check_sensor_loss();
         if let Some(cause) = self.robot_gap_stop.take()
             && self.mode.is_active()
         {
