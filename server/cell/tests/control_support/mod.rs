@@ -182,6 +182,11 @@ pub struct RobotScript {
     /// How long a timed-out wait lasted, ms.
     pub wait_ms: u64,
     pub last_command: Option<RobotCommand>,
+    /// The robot's late-reply count, if it reports one (RSI `Delay`).
+    pub late_reply_count: Option<u64>,
+    /// The next this many replies arrive late: the robot drops them (HOLDON: it keeps the
+    /// last on-time target) and counts each in `late_reply_count`.
+    pub late_replies: u32,
 }
 
 /// A robot link following a [`RobotScript`].
@@ -208,12 +213,18 @@ impl RobotLink for ScriptedLink {
             joints_rad: s.joints,
             setpoint_joints_rad: None,
             base_from_flange: None,
-            late_reply_count: None,
+            late_reply_count: s.late_reply_count,
         })
     }
 
     fn send_command(&mut self, command: &RobotCommand) -> Result<(), LinkError> {
         let mut s = self.script.lock().expect("script lock");
+        if s.late_replies > 0 {
+            s.late_replies -= 1;
+            s.late_reply_count = s.late_reply_count.map(|n| n + 1);
+            s.last_command = Some(*command);
+            return Ok(());
+        }
         if let RobotCommand::JointTarget(q) = command {
             s.joints = *q;
         }
