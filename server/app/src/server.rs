@@ -18,6 +18,7 @@ use axum::extract::ws::Utf8Bytes;
 use featherlift_cell::control::CellCommand;
 use featherlift_protocol::auth::{DemoAccount, Role};
 use featherlift_protocol::loads::{LoadKind, LoadSpec};
+use nalgebra::{Isometry3, Point3, Translation3, Vector3};
 use std::net::SocketAddr;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
@@ -180,50 +181,136 @@ async fn seed_users(
     Ok((demo, generated))
 }
 
-async fn seed_loads(store: &Store, cell: &CellHost) -> Result<(), StartError> {
+/// The description of library entries the server seeded (and may refresh) from load files.
+const SEEDED_DESCRIPTION: &str = "seeded from the simulated cell's load file";
+
+/// The library entry for a load of the simulated cell: mass, centre of mass, inertia and envelope
+/// from its load file, turned into the tool frame where the simulation mounts it.
+fn seeded_spec(
+    load: &featherlift_cell::sim::LoadSpec,
+    tool_from_load: &Isometry3<f64>,
+) -> LoadSpec {
+    let kind = match load.kind {
+        featherlift_cell::sim::LoadKind::Fixture => LoadKind::Fixture,
+        featherlift_cell::sim::LoadKind::Payload => LoadKind::Payload,
+    };
+    let c = (tool_from_load * Point3::from(load.com_in_load_m)).coords * 1000.0;
+    let r = tool_from_load.rotation.to_rotation_matrix();
+    let i = r.matrix() * load.inertia_about_com_kg_m2 * r.matrix().transpose();
+    // The extent of the (possibly turned) box along the tool axes.
+    let e = r.matrix().abs() * load.envelope_m * 1000.0;
+    LoadSpec {
+        name: load.name.clone(),
+        kind,
+        mass_kg: load.mass_kg,
+        com_in_tool_mm: [c.x, c.y, c.z],
+        description: SEEDED_DESCRIPTION.into(),
+        inertia_about_com_kg_m2: Some([
+            i[(0, 0)],
+            i[(1, 1)],
+            i[(2, 2)],
+            i[(0, 1)],
+            i[(0, 2)],
+            i[(1, 2)],
+        ]),
+        envelope_mm: Some([e.x, e.y, e.z]),
+    }
+}
+
+/// Where the simulated cell mounts `name` (sensor frame); the payload as clamped on the fixture
+/// when it is not on the arm at start.
+fn sensor_from_load(cell: &CellHost, name: &str) -> Isometry3<f64> {
+    let on_arm = cell.sim.as_ref().map(|s| s.loads()).unwrap_or_default();
+    let clamped = cell
+        .sim_world
+        .as_ref()
+        .and_then(|w| w.clamped_payload.clone());
+    on_arm
+        .into_iter()
+        .flatten()
+        .chain(clamped)
+        .find(|m| m.load.name == name)
+        .map_or_else(Isometry3::identity, |m| m.sensor_from_load)
+}
+
+/// Seeds the library with the simulated cell's loads (refreshing entries it seeded before that
+/// lack inertia), declares them mounted and, from the entries, their rotational inertia.
+async fn seed_loads(store: &Store, cell: &CellHost, config: &Config) -> Result<(), StartError> {
     let existing = store.read(records::list_loads).await?;
+    let c = &config.cell;
+    let sensor_from_tool = Isometry3::from_parts(
+        Translation3::from(Vector3::from(c.sensor_from_tool_mm) / 1000.0),
+        crate::api::library::sensor_from_tool_rotation(config),
+    );
     let mut mounted = (None, None);
+    let mut specs = Vec::new();
     for load in &cell.initial_loads {
-        let kind = match load.kind {
-            featherlift_cell::sim::LoadKind::Fixture => LoadKind::Fixture,
-            featherlift_cell::sim::LoadKind::Payload => LoadKind::Payload,
-        };
-        let id = match existing.iter().find(|l| l.spec.name == load.name) {
-            Some(l) => l.id,
-            None => {
-                let c = load.com_in_load_m * 1000.0;
-                let spec = LoadSpec {
-                    name: load.name.clone(),
-                    kind,
-                    mass_kg: load.mass_kg,
-                    com_in_tool_mm: [c.x, c.y, c.z],
-                    description: "seeded from the simulated cell's load file".into(),
-                };
+        let tool_from_load = sensor_from_tool.inverse() * sensor_from_load(cell, &load.name);
+        let seeded = seeded_spec(load, &tool_from_load);
+        let (id, spec) = match existing.iter().find(|l| l.spec.name == load.name) {
+            Some(l)
+                if l.spec.description == SEEDED_DESCRIPTION
+                    && l.spec.inertia_about_com_kg_m2.is_none() =>
+            {
+                let (id, s) = (l.id, seeded.clone());
                 store
-                    .write(move |tx| records::insert_load(tx, &spec))
-                    .await?
+                    .write(move |tx| records::update_load(tx, id, &s).map(|_| ()))
+                    .await?;
+                (id, seeded)
+            }
+            Some(l) => (l.id, l.spec.clone()),
+            None => {
+                let s = seeded.clone();
+                let id = store.write(move |tx| records::insert_load(tx, &s)).await?;
+                (id, seeded)
             }
         };
-        match kind {
+        match spec.kind {
             LoadKind::Fixture => mounted.0 = Some(id),
             LoadKind::Payload => mounted.1 = Some(id),
         }
+        specs.push(spec);
     }
     if mounted != (None, None) {
-        let handle = cell.handle.clone();
-        let cmd = CellCommand::SetLoads {
-            fixture: mounted.0,
-            payload: mounted.1,
-        };
-        let result = tokio::task::spawn_blocking(move || handle.command(cmd)).await;
-        if !matches!(result, Ok(Ok(_))) {
-            tracing::warn!(
-                ?result,
-                "could not declare the simulated cell's mounted loads"
-            );
-        }
+        let entries: Vec<&LoadSpec> = specs.iter().collect();
+        let inertia =
+            crate::api::library::declared_inertia_in_sensor(&entries, &sensor_from_tool.rotation);
+        declare_seeded(cell, mounted, inertia).await;
     }
     Ok(())
+}
+
+/// Sends `SetLoads` and (if any entry declares it) `SetLoadInertia` for the seeded loads; a
+/// refusal is logged (the operator can mount again from the HMI).
+async fn declare_seeded(
+    cell: &CellHost,
+    mounted: (Option<u32>, Option<u32>),
+    inertia: Option<nalgebra::Matrix3<f64>>,
+) {
+    let mut cmds = vec![CellCommand::SetLoads {
+        fixture: mounted.0,
+        payload: mounted.1,
+    }];
+    if let Some(i) = inertia {
+        cmds.push(CellCommand::SetLoadInertia {
+            inertia_at_com_in_sensor: i,
+        });
+    }
+    for cmd in cmds {
+        let handle = cell.handle.clone();
+        let what = format!("{cmd:?}");
+        let result = tokio::task::spawn_blocking(move || handle.command(cmd)).await;
+        if !matches!(result, Ok(Ok(_))) {
+            tracing::warn!(?result, command = %what, "could not declare the simulated cell's loads");
+            return;
+        }
+    }
+    if let Some(i) = inertia {
+        tracing::info!(
+            inertia_at_com_in_sensor_kg_m2 = ?crate::api::library::tensor_rows(&i),
+            "declared the seeded loads' rotational inertia"
+        );
+    }
 }
 
 /// Opens the store, seeds users, starts the cell, the sampler and the HTTP listener.
@@ -244,7 +331,7 @@ pub async fn start(config: Config) -> Result<Running, StartError> {
     let cell = tokio::task::spawn_blocking(move || cellhost::start(&cell_config))
         .await
         .map_err(|e| StartError::Other(e.to_string()))??;
-    seed_loads(&store, &cell).await?;
+    seed_loads(&store, &cell, &config).await?;
     let event = AuditEvent::system(
         "system",
         "start",

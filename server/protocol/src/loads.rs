@@ -1,5 +1,5 @@
-//! The loads library: fixtures and payloads with nominal mass and centre of mass
-//! (`/api/loads`), and which of them are mounted (`PUT /api/loads/mounted`).
+//! The loads library: fixtures and payloads with nominal mass, centre of mass and (optionally)
+//! rotational inertia and envelope (`/api/loads`), and which of them are mounted (`PUT /api/loads/mounted`).
 
 use serde::{Deserialize, Serialize};
 
@@ -28,6 +28,15 @@ pub struct LoadSpec {
     /// Free text (drawing number, notes), ≤ 500 characters.
     #[serde(default)]
     pub description: String,
+    /// Rotational inertia about the load's own centre of mass, kg·m², as
+    /// `[Ixx, Iyy, Izz, Ixy, Ixz, Iyz]` (elements of the symmetric tensor). The load's axes are
+    /// taken parallel to the tool axes. Each principal moment ≥ 0, and they satisfy the triangle
+    /// inequality. None: not declared (the cell then compensates no rotational inertia for it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub inertia_about_com_kg_m2: Option<[f64; 6]>,
+    /// Bounding box extent along the tool axes x, y, z, mm (each 0 < e ≤ 5000), for drawing.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub envelope_mm: Option<[f64; 3]>,
 }
 
 /// A library entry.

@@ -1,5 +1,10 @@
 //! Settings (read, update with validation, history) and the loads library (list, create,
 //! update, mount).
+//!
+//! Mounting (`PUT /api/loads/mounted`) sends `SetLoads` and then, when a mounted entry declares
+//! its rotational inertia, `SetLoadInertia` with fixture + payload combined about their common
+//! centre of mass in sensor axes ([`declared_inertia_in_sensor`]), so the cell compensates the
+//! inertial torque of turning and braking the part.
 
 use super::error::{ApiError, ApiResult};
 use super::extract::{ApiJson, Auth};
@@ -12,11 +17,13 @@ use axum::extract::{Path, State};
 use axum::http::StatusCode;
 use featherlift_cell::control::CellCommand;
 use featherlift_core::Thresholds;
+use featherlift_core::inertial::RigidBodyInertia;
 use featherlift_protocol::ErrorCode;
 use featherlift_protocol::auth::Role;
 use featherlift_protocol::loads::{Load, LoadList, LoadSpec, MountedLoads};
 use featherlift_protocol::motion::CommandAccepted;
 use featherlift_protocol::settings::{Settings, SettingsHistory};
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
 /// Thresholds (SI) → wire settings (mm, deg).
 pub fn wire_settings(t: &Thresholds) -> Settings {
@@ -161,7 +168,97 @@ fn check_load(spec: &LoadSpec) -> ApiResult<()> {
             "com_in_tool_mm: each coordinate must be finite with |c| <= 2000 mm",
         ));
     }
+    check_envelope_and_inertia(spec)
+}
+
+/// Largest principal moment accepted, kg·m² (a 300 kg, 5 m plate has about 625).
+const INERTIA_MAX_KG_M2: f64 = 1000.0;
+
+fn check_envelope_and_inertia(spec: &LoadSpec) -> ApiResult<()> {
+    if let Some(e) = spec.envelope_mm
+        && !e.iter().all(|v| v.is_finite() && *v > 0.0 && *v <= 5000.0)
+    {
+        return Err(ApiError::invalid(format!(
+            "envelope_mm is {e:?}, allowed is each extent finite with 0 < e <= 5000 mm"
+        )));
+    }
+    let Some(i) = spec.inertia_about_com_kg_m2 else {
+        return Ok(());
+    };
+    if !i.iter().all(|v| v.is_finite()) {
+        return Err(ApiError::invalid(format!(
+            "inertia_about_com_kg_m2 is {i:?}, every element must be finite"
+        )));
+    }
+    let mut p: Vec<f64> = inertia_tensor(&i)
+        .symmetric_eigenvalues()
+        .iter()
+        .copied()
+        .collect();
+    p.sort_by(f64::total_cmp);
+    let tolerance = 1e-9_f64.max(1e-6 * (p[0].abs() + p[1].abs() + p[2].abs()));
+    if p[0] < -tolerance || p[2] > INERTIA_MAX_KG_M2 {
+        return Err(ApiError::invalid(format!(
+            "inertia_about_com_kg_m2 {i:?} has principal moments {p:?} kg·m², allowed is each \
+             0 <= I <= {INERTIA_MAX_KG_M2}"
+        )));
+    }
+    if p[0] + p[1] < p[2] - tolerance {
+        return Err(ApiError::invalid(format!(
+            "inertia_about_com_kg_m2 {i:?} has principal moments {p:?} kg·m², which violate the \
+             triangle inequality (I1 + I2 >= I3 for every rigid body)"
+        )));
+    }
     Ok(())
+}
+
+/// `[Ixx, Iyy, Izz, Ixy, Ixz, Iyz]` (tensor elements) → the symmetric 3×3 tensor.
+fn inertia_tensor(i: &[f64; 6]) -> Matrix3<f64> {
+    let [ixx, iyy, izz, ixy, ixz, iyz] = *i;
+    Matrix3::new(ixx, ixy, ixz, ixy, iyy, iyz, ixz, iyz, izz)
+}
+
+/// The rotational inertia of `entries` (the mounted fixture and payload) as one rigid body, about
+/// their combined centre of mass, in sensor axes, kg·m²; None when no entry declares its inertia
+/// (then nothing is declared to the cell).
+///
+/// Each entry's `inertia_about_com_kg_m2` is taken in the load's own axes, which are assumed
+/// parallel to the tool axes (the library has no load orientation); an entry without it counts as
+/// a point mass at its `com_in_tool_mm`. The parallel-axis terms come from the entries' nominal
+/// masses and `com_in_tool_mm` (a rigid shift of the origin does not change them, so the tool
+/// frame's offset from the sensor does not matter); the tensor is then turned into sensor axes
+/// with `sensor_from_tool` (the identity in the shipped configurations).
+pub fn declared_inertia_in_sensor(
+    entries: &[&LoadSpec],
+    sensor_from_tool: &UnitQuaternion<f64>,
+) -> Option<Matrix3<f64>> {
+    if !entries.iter().any(|e| e.inertia_about_com_kg_m2.is_some()) {
+        return None;
+    }
+    let total = entries.iter().fold(RigidBodyInertia::none(), |total, e| {
+        total.combined(&RigidBodyInertia {
+            mass_kg: e.mass_kg,
+            // Tool frame here (see above): only the differences between the centres matter.
+            com_in_sensor: Vector3::from(e.com_in_tool_mm) * 1e-3,
+            inertia_at_com_in_sensor: e
+                .inertia_about_com_kg_m2
+                .as_ref()
+                .map_or_else(Matrix3::zeros, inertia_tensor),
+        })
+    });
+    let r = sensor_from_tool.to_rotation_matrix();
+    Some(r.matrix() * total.inertia_at_com_in_sensor * r.matrix().transpose())
+}
+
+/// The rotation of the tool frame in the sensor frame, from `[cell] sensor_from_tool_abc_deg`.
+pub fn sensor_from_tool_rotation(config: &crate::config::Config) -> UnitQuaternion<f64> {
+    let [a, b, c] = config.cell.sensor_from_tool_abc_deg;
+    featherlift_core::frames::rotation_from_abc_deg(a, b, c)
+}
+
+/// A 3×3 tensor as rows, rounded to 0.1 g·m², for audit details.
+pub fn tensor_rows(i: &Matrix3<f64>) -> [[f64; 3]; 3] {
+    std::array::from_fn(|r| std::array::from_fn(|c| (i[(r, c)] * 1e4).round() / 1e4))
 }
 
 /// `GET /api/loads`.
@@ -263,14 +360,33 @@ pub async fn mount(
             return Err(ApiError::not_found(format!("{kind:?} load {id}")));
         }
     }
+    let entries: Vec<&LoadSpec> = loads
+        .iter()
+        .filter(|l| Some(l.id) == body.fixture || Some(l.id) == body.payload)
+        .map(|l| &l.spec)
+        .collect();
+    let inertia = declared_inertia_in_sensor(&entries, &sensor_from_tool_rotation(&state.config));
     let cmd = CellCommand::SetLoads {
         fixture: body.fixture,
         payload: body.payload,
     };
-    let detail = serde_json::to_string(&body).unwrap_or_default();
+    let mut detail = serde_json::json!({ "fixture": body.fixture, "payload": body.payload });
+    if let Some(i) = &inertia {
+        detail["inertia_at_com_in_sensor_kg_m2"] = serde_json::json!(tensor_rows(i));
+    }
+    let accepted = state
+        .command(&actor(&auth), "loads_mount", cmd, detail.to_string())
+        .await?;
+    let Some(inertia) = inertia else {
+        return Ok(Json(accepted));
+    };
+    let detail = serde_json::json!({ "inertia_at_com_in_sensor_kg_m2": tensor_rows(&inertia) });
+    let cmd = CellCommand::SetLoadInertia {
+        inertia_at_com_in_sensor: inertia,
+    };
     Ok(Json(
         state
-            .command(&actor(&auth), "loads_mount", cmd, detail)
+            .command(&actor(&auth), "loads_inertia", cmd, detail.to_string())
             .await?,
     ))
 }
