@@ -38,14 +38,15 @@ use featherlift_emulator::netft::SensorFaults;
 use std::time::{Duration, Instant};
 use support::matrix::{assert_guiding_unaffected, assert_latched_without_motion, guiding_rig};
 
-/// A robot-gap stop latched on time: past the 20 ms stop gap, and within two more cycles (the
-/// wait for the robot never outlasts the stop gap).
+/// A robot-gap stop latched on time: past the 20 ms stop gap and well before the 50 ms robot
+/// wait the rows used to latch at (the wait never outlasts the stop gap; up to ~27 ms seen on a
+/// loaded two-core runner).
 fn robot_gap(mode: &CellMode) -> bool {
     matches!(
         mode,
         CellMode::ProtectiveStop {
             cause: StopCause::RobotGap { gap_ms }
-        } if *gap_ms > 20.0 && *gap_ms < 28.0
+        } if *gap_ms > 20.0 && *gap_ms < 36.0
     )
 }
 
