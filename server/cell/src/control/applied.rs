@@ -6,7 +6,8 @@
 //!  state k (late-reply count d_k, measured joints) ─▶ was the reply to the last state on time?
 //!     yes ─▶ the robot holds the joints last sent      (confirmed)
 //!     no  ─▶ it still holds the last on-time ones      (HOLDON: a late reply is dropped)
-//!     no count reported / nothing sent yet ─▶ the measured joints (AIPos)
+//!     no count reported / nothing sent yet ─▶ the measured joints (AIPos), trusted only
+//!                                             beyond 5 cycles of lead (servo lag)
 //!  ─▶ the commanded target is moved back onto what the robot holds when they differ, so the
 //!     next command is one limited step from the robot, not from the cell's integrator
 //! ```
@@ -81,8 +82,9 @@ impl AppliedModel {
 impl Controller {
     /// Moves the commanded target back onto what the robot holds when they differ (see the
     /// module doc). Exact for a confirmed hold; against the measured joints only when the
-    /// target leads them by more than one cycle at the joint speed limits (servo lag is no
-    /// late reply).
+    /// target leads them by more than `MEASURED_LEAD_CYCLES` cycles at the joint speed limits:
+    /// the measured joints lag the setpoint by the servo lag, and moving the target back onto
+    /// them at every cycle would command the arm backwards.
     pub(crate) fn follow_applied(&mut self) {
         let (Some(target), Some((applied, source))) = (self.target, self.applied.applied()) else {
             return;
@@ -92,7 +94,9 @@ impl Controller {
             match source {
                 AppliedSource::Confirmed => lead > APPLIED_TOLERANCE_RAD,
                 AppliedSource::Measured => {
-                    lead > self.space.joint_speed_max_rad_per_s[i] * self.cycle_s
+                    lead > self.space.joint_speed_max_rad_per_s[i]
+                        * self.cycle_s
+                        * MEASURED_LEAD_CYCLES
                 }
             }
         });
@@ -102,6 +106,10 @@ impl Controller {
         }
     }
 }
+
+/// Without a late-reply count, a target this many cycles (at the joint speed limits) ahead of
+/// the measured joints means the robot did not take the commands: step from where it is.
+const MEASURED_LEAD_CYCLES: f64 = 5.0;
 
 /// Joints closer than this to the confirmed hold count as equal, rad.
 const APPLIED_TOLERANCE_RAD: f64 = 1e-9;
