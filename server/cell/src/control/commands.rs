@@ -50,9 +50,10 @@ impl Controller {
                 .enabling
                 .heartbeat(holder_id, self.now_ns)
                 .map_err(enabling_refusal),
-            F::ReleaseEnable { holder_id } => {
-                self.enabling.release(holder_id).map_err(enabling_refusal)
-            }
+            F::ReleaseEnable { holder_id } => self
+                .enabling
+                .release(holder_id, self.now_ns)
+                .map_err(enabling_refusal),
             F::StartCalibration { stage, plan } => self.start_calibration(stage, plan),
             F::AcceptCalibration => self.decide_calibration(true),
             F::RejectCalibration => self.decide_calibration(false),

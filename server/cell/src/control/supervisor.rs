@@ -87,7 +87,10 @@ impl EnablingGuard {
         }
     }
 
-    pub(crate) fn release(&mut self, holder_id: u64) -> Result<(), EnablingError> {
+    /// Releases the holder's enabling; one already overdue at `now_ns` has lapsed and is not
+    /// held any more (as for `acquire` and `heartbeat`).
+    pub(crate) fn release(&mut self, holder_id: u64, now_ns: u64) -> Result<(), EnablingError> {
+        self.expire(now_ns);
         match self.current {
             Some(e) if e.holder_id == holder_id => {
                 self.current = None;
@@ -244,11 +247,22 @@ mod tests {
             Err(EnablingError::HeldByOther { holder_id: 1 })
         );
         assert_eq!(
-            g.release(2),
+            g.release(2, MS),
             Err(EnablingError::HeldByOther { holder_id: 1 })
         );
-        assert_eq!(g.release(1), Ok(()));
+        assert_eq!(g.release(1, MS), Ok(()));
         assert_eq!(g.acquire(2, 2 * MS), Ok(()));
+    }
+
+    #[test]
+    fn an_overdue_enabling_cannot_be_released_it_has_lapsed() {
+        let mut g = EnablingGuard::new(&TimingLimits::default());
+        assert_eq!(g.acquire(1, 0), Ok(()));
+        assert_eq!(g.release(1, 201 * MS), Err(EnablingError::NotHeld));
+        assert_eq!(
+            g.heartbeat(1, 202 * MS),
+            Err(EnablingError::Expired { ago_ns: 202 * MS })
+        );
     }
 
     #[test]
