@@ -169,6 +169,35 @@ pub fn stop_cause(c: &StopCause) -> Cause {
             "kinematics",
             "the commanded pose could not be reached".to_owned(),
         ),
+        StopCause::Overrun {
+            consecutive,
+            budget_us,
+            last_us,
+        } => (
+            "overrun",
+            format!(
+                "{consecutive} cycles in a row over the compute budget {budget_us:.0} µs (last {last_us:.0} µs)"
+            ),
+        ),
+        StopCause::SensorRestart {
+            from_sequence,
+            to_sequence,
+        } => (
+            "sensor_restart",
+            format!(
+                "the force/torque sensor restarted (sequence {from_sequence} -> {to_sequence}): verify the tare at rest"
+            ),
+        ),
+        StopCause::SensorLoss {
+            lost_percent,
+            limit_percent,
+            window_ms,
+        } => (
+            "sensor_loss",
+            format!(
+                "{lost_percent:.1} % of force/torque records lost over {window_ms:.0} ms (limit {limit_percent:.1} %)"
+            ),
+        ),
         #[allow(unreachable_patterns)]
         other => ("other", format!("{other:?}")),
     };
