@@ -203,13 +203,13 @@ async fn experiment(name: ScenarioName, over_http: bool) {
     let _ = std::fs::remove_dir_all(&results);
 }
 
-#[ignore = "fails today: with the load inertia declared the part reaches the pins (waypoint 2) but does not seat within the runner's 60 s (last stop Requested, no limit trip; see the session report); run with --ignored"]
+#[ignore = "fails today: steering the 100 kg panel to the face does not converge within 150 s on a loaded machine, and a 15 N press onto the pins tripped Fmax at 58 N (the runner now presses just past the dead band, unverified); run with --ignored"]
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn experiment_1_cabin_panel_100_kg() {
     experiment(ScenarioName::CabinPanel, false).await;
 }
 
-#[ignore = "fails today: with the load inertia declared the part reaches the pins (waypoint 2) but does not seat within the runner's 60 s (last stop Requested, no limit trip; see the session report); run with --ignored"]
+#[ignore = "fails today: the unit reaches the pins (waypoint 2, 0.02 mm) but a 15 N press onto them tripped Fmax at 58 N (the runner now presses just past the dead band, unverified); run with --ignored"]
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn experiment_2_onboard_unit_46_kg_from_the_side_tilted_over_http_only() {
     experiment(ScenarioName::OnboardUnit, true).await;

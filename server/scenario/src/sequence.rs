@@ -312,6 +312,7 @@ impl Run<'_> {
                 Some(json!({ "sub_mode": sub_mode, "speed_scale": speed_scale })),
             )
             .await?;
+        self.guiding_shown().await?;
         self.step(format!(
             "hand guiding ({}) to the mounting face",
             sub_mode["kind"]
@@ -331,6 +332,19 @@ impl Run<'_> {
     }
 
     /// Presses the part onto the pins and the face, then the technician fastens it.
+    /// The command is answered when the cell took it; the state the runner then reads may be
+    /// the snapshot of the cycle before. Wait until it shows the guiding.
+    async fn guiding_shown(&self) -> Result<(), ScenarioError> {
+        self.op
+            .wait_for(
+                "the guiding to show in the state",
+                Duration::from_secs(2),
+                |f| f.mode.is_active(),
+            )
+            .await
+            .map(|_| ())
+    }
+
     async fn seat_and_fasten(&mut self, plan: &Plan) -> Result<(), ScenarioError> {
         let window = HandWindow::from_settings(&self.settings().await?);
         self.op
@@ -340,13 +354,13 @@ impl Run<'_> {
                 Some(json!({ "sub_mode": { "kind": "translation_only" }, "speed_scale": 0.1 })),
             )
             .await?;
-        let press = plan.press_in_base * (window.force_min_n + 1.0);
+        self.guiding_shown().await?;
         let point = plan.tool_point_in_payload_mm;
-        let deadline = Instant::now() + Duration::from_secs(60);
+        let deadline = Instant::now() + Duration::from_secs(150);
         while !self.tech.look(&self.op).await?.seated {
             if Instant::now() > deadline {
                 return Err(ScenarioError::Technician(
-                    "the part did not seat on the pins within 60 s".into(),
+                    "the part did not seat on the pins within 150 s".into(),
                 ));
             }
             let frame = self.op.state().await?;
@@ -357,7 +371,18 @@ impl Run<'_> {
                     crate::client::why(&frame)
                 )));
             }
-            hand::push(&self.op, press, Vector3::zeros(), point, 200).await?;
+            // Just past the dead band: under 1 mm/s at this speed scale, so the pins and the
+            // mating face are met softly (a 15 N press, ~4.5 mm/s, tripped Fmax at 58 N on the pins).
+            let force_n = window.force_min_n + 1.0;
+            // Pushes overlap, so the hand force is continuous between the polls.
+            hand::push(
+                &self.op,
+                plan.press_in_base * force_n,
+                Vector3::zeros(),
+                point,
+                300,
+            )
+            .await?;
             tokio::time::sleep(Duration::from_millis(100)).await;
         }
         hand::let_go(&self.op).await?;
