@@ -339,29 +339,33 @@ pub const HOLDER: u64 = 7;
 
 /// Planner poses for a calibration stage from the arm's current joints.
 pub fn planned_poses(rig: &SimRig, n: usize) -> Vec<JointPositions> {
+    poses_from(
+        &rig.config,
+        rig.snapshot().joints_rad.expect("connected"),
+        n,
+    )
+}
+
+/// The planner's `n` poses (30-40 deg tilts) for the cell `config` from the joints `start`, then
+/// back to the start, so that the next step begins where the operator left it. Shared with the
+/// emulator crate's over-the-wire tests.
+pub fn poses_from(config: &SimConfig, start: JointPositions, n: usize) -> Vec<JointPositions> {
     use featherlift_core::planning::{CalibrationPlanner, PlannerSettings};
-    let start = rig.snapshot().joints_rad.expect("connected");
-    let down = nalgebra::Unit::new_normalize(rig.config.gravity_in_base_m_per_s2);
+    let down = nalgebra::Unit::new_normalize(config.gravity_in_base_m_per_s2);
     let settings = PlannerSettings {
         min_tilt_deg: 30.0,
         max_tilt_deg: 40.0,
         tilt_steps: 2,
         ..PlannerSettings::default()
     };
-    let planner = CalibrationPlanner::new(
-        &rig.config.robot,
-        rig.config.flange_from_sensor,
-        down,
-        settings,
-    )
-    .expect("planner");
+    let planner = CalibrationPlanner::new(&config.robot, config.flange_from_sensor, down, settings)
+        .expect("planner");
     let mut poses: Vec<JointPositions> = planner
         .propose(&start, n)
         .expect("poses")
         .into_iter()
         .map(|p| p.joints)
         .collect();
-    // Back to the start at the end, so that the next step begins where the operator left it.
     poses.push(start);
     poses
 }

@@ -5,41 +5,22 @@
 //! thread runs by itself in real time and the test thread waits on snapshots.
 
 use super::WireRig;
-use super::control_support::HOLDER;
+use super::control_support::{self, HOLDER};
 use featherlift_cell::control::{
     CalibrationPhase, CalibrationStage, CalibrationSummary, CellCommand, CellMode, GuidingSubMode,
 };
 use featherlift_cell::sim::{HandAction, LoadSlot};
 use featherlift_core::JointPositions;
-use featherlift_core::planning::{CalibrationPlanner, PlannerSettings};
 use nalgebra::Vector3;
 use std::time::{Duration, Instant};
 
 /// The planner's `n` poses from where the arm is now, then back to the start.
 pub fn planned_poses(rig: &WireRig, n: usize) -> Vec<JointPositions> {
-    let start = rig.snapshot().joints_rad.expect("connected");
-    let down = nalgebra::Unit::new_normalize(rig.config.gravity_in_base_m_per_s2);
-    let settings = PlannerSettings {
-        min_tilt_deg: 30.0,
-        max_tilt_deg: 40.0,
-        tilt_steps: 2,
-        ..PlannerSettings::default()
-    };
-    let planner = CalibrationPlanner::new(
-        &rig.config.robot,
-        rig.config.flange_from_sensor,
-        down,
-        settings,
+    control_support::poses_from(
+        &rig.config,
+        rig.snapshot().joints_rad.expect("connected"),
+        n,
     )
-    .expect("planner");
-    let mut poses: Vec<JointPositions> = planner
-        .propose(&start, n)
-        .expect("poses")
-        .into_iter()
-        .map(|p| p.joints)
-        .collect();
-    poses.push(start);
-    poses
 }
 
 /// Runs one stage on `n` planner poses under the enabling; returns the pending fit.
