@@ -206,7 +206,10 @@ fn judge_motion(after_onset: &[Applied], latched_at: Instant) -> (f64, usize) {
 pub fn assert_guiding_unaffected(rig: &WireRig, window: Duration) -> f64 {
     let before = rig.snapshot();
     let p0 = before.base_from_tool.unwrap().translation.vector;
-    let t0 = Instant::now();
+    // Speed over the simulated cell's clock (the robot cycles that really ran): a scheduling
+    // stall of the shared test machine pauses the emulated robot too, and must not read as a
+    // slower arm.
+    let t0_ns = rig.sim.truth().time_ns;
     let mut slowest = f64::INFINITY;
     rig.wait_enabled(window, |s| {
         slowest = slowest.min(s.commanded_twist_in_base.linear.norm());
@@ -218,7 +221,8 @@ pub fn assert_guiding_unaffected(rig: &WireRig, window: Duration) -> f64 {
         before.counters, s.counters
     );
     let p1 = s.base_from_tool.unwrap().translation.vector;
-    let velocity = (p1 - p0) / t0.elapsed().as_secs_f64();
+    let elapsed_s = rig.sim.truth().time_ns.saturating_sub(t0_ns) as f64 * 1e-9;
+    let velocity = (p1 - p0) / elapsed_s;
     assert!(
         matches!(s.mode, CellMode::HandGuiding { .. }),
         "{:?} {:?}",
