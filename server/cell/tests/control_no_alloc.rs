@@ -1,7 +1,8 @@
 //! RT-1: after warm-up, a cycle of the cell (wait for the robot, read the sensor, answer a
 //! heartbeat, external wrench, follow law, limits, IK, send, publish the snapshot, record) makes
 //! no heap allocation. Measured with a counting global allocator on the thread that runs the
-//! cycles; the simulated robot and sensor run on it too, so they are held to the same rule.
+//! cycles; the simulated robot and sensor run on it too, so they are held to the same rule. The
+//! same for an enabling lapse mid-motion and the controlled stop that follows.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
@@ -79,5 +80,25 @@ fn a_guiding_cycle_does_not_allocate_after_warm_up() {
     assert_eq!(
         info.count_total, 0,
         "allocations in 400 guiding cycles: {info:?}"
+    );
+    // The heartbeats stop while the arm moves: the lapse and the controlled stop that follows
+    // (braking steps, the end at rest, holding) allocate nothing either.
+    let stops = s.counters.enabling_stops_completed;
+    let info = allocation_counter::measure(|| {
+        for _ in 0..250 {
+            rig.cell.cycle();
+        }
+    });
+    let s = rig.snapshot();
+    assert_eq!(
+        s.counters.enabling_stops_completed,
+        stops + 1,
+        "no controlled stop: {:?}",
+        s.mode
+    );
+    assert!(s.commanded_twist_in_base.is_zero() && !s.supervisor.enabling);
+    assert_eq!(
+        info.count_total, 0,
+        "allocations in a lapse and controlled stop: {info:?}"
     );
 }

@@ -6,7 +6,14 @@
 //! that follows every joint target. A reference model, written independently from the rules
 //! (200 ms enabling, 2 cycles / 20 ms freshness, latches), predicts every answer and the latch.
 //! Invariants checked after every cycle:
-//! - the arm moves only when every condition of the model holds, and moves when they all do;
+//! - the arm moves only when every condition of the model holds, and moves when they all do,
+//!   except for a controlled stop (HG-6 category 1): when the enabling is the only condition
+//!   lost while the arm moves, it may go on moving only as a stop: each channel's (TCP speed,
+//!   rotation rate) speed rises at most by what the acceleration under way adds while it ramps
+//!   out at the jerk limit (`a0²/2j` within `a0/j`), then never rises, and the arm is at rest
+//!   within `a0/j + (v + a0²/2j)/a + a/j` plus a few cycles; a new press of the enabling during
+//!   the stop does not end it; any other lost condition holds at once; after the stop, no motion
+//!   until every condition holds again, and then from rest;
 //! - the cell shows a protective stop exactly when the model has latched one: latches clear only
 //!   through an accepted reset, never by themselves;
 //! - each command is accepted or refused exactly as the model says;
@@ -187,12 +194,115 @@ fn latched(s: &CellSnapshot) -> bool {
     )
 }
 
+const CYCLE_S: f64 = 0.004;
+
+/// One channel (TCP speed or rotation rate) of a controlled stop as the model sees it.
+#[derive(Debug, Clone, Copy)]
+struct StopChannel {
+    /// Speed when the stop began and the most it may reach while the acceleration ramps out.
+    start: f64,
+    ceiling: f64,
+    /// Cycles after which the speed never rises again.
+    ramp_out_cycles: u32,
+    bound_cycles: u32,
+    previous: f64,
+}
+
+impl StopChannel {
+    /// From the last two steps' velocities (m/s or rad/s) and the channel's limits.
+    fn new(velocity: Vector3<f64>, before: Option<Vector3<f64>>, accel: f64, jerk: f64) -> Self {
+        let speed = velocity.norm();
+        let a0 = match before {
+            Some(b) if speed > 0.0 => ((velocity - b).dot(&velocity) / speed / CYCLE_S).max(0.0),
+            // Unknown: the most the limiter can have.
+            _ => accel,
+        };
+        let rise = a0 * a0 / (2.0 * jerk);
+        let bound_s = a0 / jerk + (speed + rise) / accel + accel / jerk;
+        StopChannel {
+            start: speed,
+            ceiling: speed + rise + 1e-7,
+            ramp_out_cycles: (a0 / jerk / CYCLE_S).ceil() as u32 + 1,
+            bound_cycles: (bound_s / CYCLE_S).ceil() as u32 + 4,
+            previous: speed,
+        }
+    }
+
+    /// Checks the speed of the stop's `cycle`-th step.
+    fn check(&mut self, speed: f64, cycle: u32, what: &str) -> Result<(), TestCaseError> {
+        prop_assert!(
+            speed <= self.ceiling,
+            "stop cycle {}: {} {} above {} (from {})",
+            cycle,
+            what,
+            speed,
+            self.ceiling,
+            self.start
+        );
+        prop_assert!(
+            cycle <= self.ramp_out_cycles || speed <= self.previous + 1e-7,
+            "stop cycle {}: {} rose from {} to {}",
+            cycle,
+            what,
+            self.previous,
+            speed
+        );
+        prop_assert!(
+            cycle <= self.bound_cycles || speed <= 1e-7,
+            "stop cycle {}: {} still {} past the bound of {} cycles",
+            cycle,
+            what,
+            speed,
+            self.bound_cycles
+        );
+        self.previous = speed;
+        Ok(())
+    }
+}
+
+/// A controlled stop in progress in the model.
+#[derive(Debug, Clone, Copy)]
+struct ModelStop {
+    cycles: u32,
+    linear: StopChannel,
+    angular: StopChannel,
+}
+
+/// The TCP velocity (m/s) and rotation rate (rad/s) of one step between joint targets.
+fn step_velocity(
+    model: &featherlift_core::kinematics::RobotModel,
+    from: &JointPositions,
+    to: &JointPositions,
+) -> (Vector3<f64>, Vector3<f64>) {
+    let (a, b) = (model.base_from_flange(from), model.base_from_flange(to));
+    let linear = (b.translation.vector - a.translation.vector) / CYCLE_S;
+    let angular = (b.rotation * a.rotation.inverse()).scaled_axis() / CYCLE_S;
+    (linear, angular)
+}
+
+/// What a sequence exercised.
+#[derive(Debug, Default)]
+struct Coverage {
+    stops: u32,
+    stop_cycles: u32,
+    /// Stop cycles with the enabling held again (a new press during the stop).
+    re_pressed_cycles: u32,
+}
+
+impl Coverage {
+    fn check(&self) -> Result<(), TestCaseError> {
+        prop_assert!(self.re_pressed_cycles <= self.stop_cycles);
+        Ok(())
+    }
+}
+
 /// Runs one sequence; holder 1 sends a heartbeat every `beat_every` steps (the operator's
 /// hold-to-run, at a period around the 200 ms limit) instead of that step's command.
 fn run_sequence(
     beat_every: usize,
     steps: &[(Cmd, RobotEvent, SensorEvent)],
-) -> Result<(), TestCaseError> {
+) -> Result<Coverage, TestCaseError> {
+    let mut coverage = Coverage::default();
     let mut rig = ScriptedRig::new(START, |_| {});
     let poses = [
         [0.6, -1.2, 1.6, 0.7, 0.9, 0.8],
@@ -227,7 +337,10 @@ fn run_sequence(
         Some(RobotCommand::JointTarget(q)) => q,
         other => return Err(TestCaseError::fail(format!("warm-up command {other:?}"))),
     };
-    let mut last_velocity: Option<Vector3<f64>> = None;
+    // The last two steps' (TCP velocity, rotation rate); None: no motion in that cycle.
+    let mut last_velocity: Option<(Vector3<f64>, Vector3<f64>)> = None;
+    let mut before_velocity: Option<(Vector3<f64>, Vector3<f64>)> = None;
+    let mut stop: Option<ModelStop> = None;
     let limits = featherlift_core::Thresholds::default();
     let auto = featherlift_cell::control::SupervisionLimits::default().automatic_speed_scale;
     for (index, &(c, robot, sensor)) in steps.iter().enumerate() {
@@ -275,6 +388,8 @@ fn run_sequence(
                 index
             );
             last_velocity = None;
+            before_velocity = None;
+            stop = None;
             continue;
         }
         let gap_ns = state_ns - model.last_state_ns;
@@ -351,24 +466,74 @@ fn run_sequence(
             }
         };
         let moved = target != last_target;
-        let all_hold = model.enabled()
-            && robot_fresh
-            && model.sensor_fresh()
-            && !model.latched
-            && model.active;
-        prop_assert_eq!(
-            moved,
-            all_hold,
-            "step {}: moved {} but conditions {:?} fresh robot {}",
-            index,
-            moved,
-            model,
-            robot_fresh
-        );
+        let others_hold = robot_fresh && model.sensor_fresh() && !model.latched && model.active;
+        let all_hold = model.enabled() && others_hold;
+        // A controlled stop begins when the enabling is the only condition lost while moving.
+        if stop.is_none()
+            && others_hold
+            && !model.enabled()
+            && let Some((linear, angular)) = last_velocity
+        {
+            let before = |k: usize| before_velocity.map(|b| if k == 0 { b.0 } else { b.1 });
+            coverage.stops += 1;
+            stop = Some(ModelStop {
+                cycles: 0,
+                linear: StopChannel::new(
+                    linear,
+                    before(0),
+                    limits.linear_accel_max_m_per_s2,
+                    limits.linear_jerk_max_m_per_s3,
+                ),
+                angular: StopChannel::new(
+                    angular,
+                    before(1),
+                    limits.angular_accel_max_rad_per_s2,
+                    limits.angular_jerk_max_rad_per_s3,
+                ),
+            });
+        }
+        let (linear, angular) = step_velocity(&rig.model, &last_target, &target);
+        match stop.as_mut() {
+            // The stop goes on only while every other condition holds (a new press included).
+            Some(st) if others_hold && moved => {
+                st.cycles += 1;
+                coverage.stop_cycles += 1;
+                coverage.re_pressed_cycles += u32::from(model.enabled());
+                st.linear.check(linear.norm(), st.cycles, "TCP speed")?;
+                st.angular
+                    .check(angular.norm(), st.cycles, "rotation rate")?;
+            }
+            Some(_) => {
+                prop_assert!(
+                    !moved,
+                    "step {}: moved after a condition other than the enabling failed during a stop: {:?}",
+                    index,
+                    model
+                );
+                stop = None;
+            }
+            None => {
+                prop_assert_eq!(
+                    moved,
+                    all_hold,
+                    "step {}: moved {} but conditions {:?} fresh robot {}",
+                    index,
+                    moved,
+                    model,
+                    robot_fresh
+                );
+                if moved && last_velocity.is_none() {
+                    prop_assert!(
+                        linear.norm() <= limits.linear_accel_max_m_per_s2 * CYCLE_S + 1e-6,
+                        "step {}: started at {} m/s, not from rest",
+                        index,
+                        linear.norm()
+                    );
+                }
+            }
+        }
         if moved {
-            let p0 = rig.model.base_from_flange(&last_target).translation.vector;
-            let p1 = rig.model.base_from_flange(&target).translation.vector;
-            let v = (p1 - p0) / 0.004;
+            let v = linear;
             // The TCP is the flange here. Hard limit: the configured speed; automatic motion stays
             // at its reduced speed (the limiter may overshoot its target by well under 2 %).
             prop_assert!(
@@ -381,22 +546,45 @@ fn run_sequence(
                 "automatic speed {}",
                 v.norm()
             );
-            if let Some(prev) = last_velocity {
+            if let Some((prev, _)) = last_velocity {
                 let dv = (v - prev).norm();
                 prop_assert!(
-                    dv <= limits.linear_accel_max_m_per_s2 * 0.004 + 1e-6,
+                    dv <= limits.linear_accel_max_m_per_s2 * CYCLE_S + 1e-6,
                     "step {}: accel {}",
                     index,
-                    dv / 0.004
+                    dv / CYCLE_S
                 );
             }
-            last_velocity = Some(v);
+            before_velocity = last_velocity;
+            last_velocity = Some((linear, angular));
         } else {
+            before_velocity = None;
             last_velocity = None;
+            // A stop ends at rest (or on a refused step): any motion after it starts anew.
+            stop = None;
         }
         last_target = target;
     }
-    Ok(())
+    Ok(coverage)
+}
+
+/// A calibration move under the enabling: the heartbeats stop (a lapse mid-acceleration), the
+/// operator presses again during the stop, the motion resumes after it, then the enabling is
+/// released mid-motion.
+#[test]
+fn a_lapse_and_a_release_mid_motion_are_controlled_stops_a_new_press_waits_for_rest() {
+    let fresh = |c: Cmd| (c, RobotEvent::Normal, SensorEvent::Fresh);
+    let mut steps = vec![fresh(Cmd::Nothing); 260];
+    steps[1] = fresh(Cmd::Acquire(1));
+    steps[2] = fresh(Cmd::StartCalibration);
+    steps[62] = fresh(Cmd::Acquire(1));
+    steps[230] = fresh(Cmd::Release(1));
+    // Heartbeats every 60 steps: the one at step 60 comes after the 200 ms lapse at step 51.
+    let coverage = run_sequence(60, &steps).unwrap();
+    eprintln!("{coverage:?}");
+    assert_eq!(coverage.stops, 2, "{coverage:?}");
+    assert!(coverage.stop_cycles > 30, "{coverage:?}");
+    assert!(coverage.re_pressed_cycles > 0, "{coverage:?}");
 }
 
 proptest! {
@@ -407,6 +595,7 @@ proptest! {
         beat_every in 2usize..70,
         steps in prop::collection::vec((cmd(), robot_event(), sensor_event()), 20..300)
     ) {
-        run_sequence(beat_every, &steps)?;
+        let coverage = run_sequence(beat_every, &steps)?;
+        coverage.check()?;
     }
 }

@@ -14,13 +14,15 @@
 //! Mode changes and the latch live here and in [`super::commands`]; every end of a guided
 //! sequence goes through [`Controller::leave`], which records its cause (`last_exit`). The
 //! sequences (calibration, verification, unload) are in [`super::sequences`], the motion stage in
-//! [`super::motion`], the data and cycle-time watchdogs in [`super::timing`].
+//! [`super::motion`] (with the controlled stop on an enabling loss in [`super::braking`]), the
+//! data and cycle-time watchdogs in [`super::timing`].
 
 use super::api::SpawnError;
 use super::applied::AppliedModel;
 use super::book::CalibrationBook;
+use super::braking::ControlledStop;
 use super::config::{CellConfig, SpaceLimits, SupervisionLimits};
-use super::estimation::MotionHistory;
+use super::estimation::{CommandedMotion, MotionHistory};
 use super::events::{ExitCause, LimitHit, ModeExit, SequenceMode};
 use super::fitting::{self, CalibrationRecord, FitWorker};
 use super::sensor_stream::LossWindow;
@@ -139,6 +141,8 @@ pub(crate) struct Controller {
     pub(crate) estimates: Estimates,
     pub(crate) book: CalibrationBook,
     pub(crate) twist: Twist,
+    /// The controlled stop in progress after the enabling ended mid-motion ([`super::braking`]).
+    pub(crate) braking: Option<ControlledStop>,
     pub(crate) within_limits: bool,
     pub(crate) fastened: bool,
     pub(crate) motion_history: MotionHistory,
@@ -237,6 +241,7 @@ impl Controller {
             estimates: Estimates::default(),
             book: CalibrationBook::default(),
             twist: Twist::ZERO,
+            braking: None,
             within_limits: true,
             fastened: false,
             motion_history: MotionHistory::default(),
@@ -358,9 +363,10 @@ impl Controller {
         self.mode = next;
     }
 
-    /// Standstill now: zero twist, the target stays where it is.
+    /// Standstill now: zero twist, the target stays where it is (ends a controlled stop too).
     pub(crate) fn hold(&mut self) {
         self.limiter.reset();
+        self.braking = None;
         self.twist = Twist::ZERO;
         self.joint_rate_rad_per_s = [0.0; 6];
         self.sensor.averaging = None;
@@ -381,8 +387,14 @@ impl Controller {
 
     /// Computes this cycle's command (call once per robot state, after the samples).
     pub(crate) fn step(&mut self) -> RobotCommand {
-        self.motion_history
-            .push(self.twist, self.limiter.acceleration());
+        self.motion_history.push(CommandedMotion {
+            twist: self.twist,
+            accel: match &self.braking {
+                Some(stop) => stop.acceleration(),
+                None => self.limiter.acceleration(),
+            },
+            braking: self.braking.is_some(),
+        });
         self.enabling.expire(self.now_ns);
         self.check_data();
         self.estimate_wrench();
@@ -447,6 +459,7 @@ impl Controller {
             within_limits: self.within_limits,
             drift_warning: super::sequences::drift_warning(self),
             standstill: self.still_for(0.2),
+            braking: self.braking.is_some(),
         }
     }
 

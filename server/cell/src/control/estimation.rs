@@ -12,10 +12,20 @@ use super::snapshot::StopCause;
 use featherlift_core::{Twist, Wrench};
 use nalgebra::Isometry3;
 
-/// The commanded twist and acceleration of the last cycles (fixed ring, newest last).
+/// One cycle of commanded motion.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub(crate) struct CommandedMotion {
+    pub(crate) twist: Twist,
+    pub(crate) accel: Twist,
+    /// Commanded by a controlled stop ([`super::braking`]): its inertial wrench is compensated
+    /// in full (the stop's profile ignores the wrench, so there is no admittance loop to ring).
+    pub(crate) braking: bool,
+}
+
+/// The commanded motion of the last cycles (fixed ring, newest last).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub(crate) struct MotionHistory {
-    entries: [(Twist, Twist); MOTION_HISTORY],
+    entries: [CommandedMotion; MOTION_HISTORY],
     next: usize,
 }
 
@@ -23,13 +33,13 @@ pub(crate) struct MotionHistory {
 pub(crate) const MOTION_HISTORY: usize = 16;
 
 impl MotionHistory {
-    pub(crate) fn push(&mut self, twist: Twist, accel: Twist) {
-        self.entries[self.next] = (twist, accel);
+    pub(crate) fn push(&mut self, motion: CommandedMotion) {
+        self.entries[self.next] = motion;
         self.next = (self.next + 1) % MOTION_HISTORY;
     }
 
     /// The entry pushed `delay` cycles before the newest (0: the newest).
-    pub(crate) fn delayed(&self, delay: usize) -> (Twist, Twist) {
+    pub(crate) fn delayed(&self, delay: usize) -> CommandedMotion {
         let back = delay.min(MOTION_HISTORY - 1) + 1;
         self.entries[(self.next + MOTION_HISTORY - back) % MOTION_HISTORY]
     }
@@ -74,7 +84,11 @@ impl Controller {
         use featherlift_core::inertial::{Motion, RigidBodyInertia};
         // The arm executes a command a few cycles after it leaves (servo lag, interpolation):
         // compensate with the motion commanded that many cycles ago.
-        let (twist, accel) = self
+        let CommandedMotion {
+            twist,
+            accel,
+            braking,
+        } = self
             .motion_history
             .delayed(self.supervision.inertial_delay_cycles);
         if twist.is_zero() && accel.is_zero() {
@@ -95,8 +109,16 @@ impl Controller {
             com_in_sensor: model.load.com_in_sensor,
             inertia_at_com_in_sensor: self.load_inertia_at_com_in_sensor,
         };
-        let d = body.inertial_wrench_in_sensor(&motion)
-            * self.supervision.inertial_compensation_fraction;
+        // The fraction below 1 keeps the admittance loop stable. A controlled stop is no loop
+        // (its profile ignores the wrench), so for its motion the load's whole deceleration
+        // force is removed: otherwise 20 % of 140 kg x 0.5 m/s² (14 N) adds to a hand still
+        // pushing, and a push near the speed limit (near Fmax) would trip Fmax.
+        let fraction = if braking {
+            1.0
+        } else {
+            self.supervision.inertial_compensation_fraction
+        };
+        let d = body.inertial_wrench_in_sensor(&motion) * fraction;
         if d.is_finite() { d } else { Wrench::ZERO }
     }
 

@@ -13,6 +13,7 @@
 pub mod api;
 mod applied;
 mod book;
+mod braking;
 pub mod cell_loop;
 mod commands;
 pub mod config;

@@ -12,7 +12,13 @@
 //! space for the joint limits) zeroes the wish early enough that the S-curve stops the arm before
 //! the boundary; the step checks are the backstop (a refused step holds at once). The limit that
 //! braked or refused is reported in the snapshot ([`LimitHit`]).
+//!
+//! When the only lost condition is the enabling (released or lapsed) and the arm still moves, the
+//! stage does not hold at once: it runs a controlled stop ([`super::braking`]) whose every step
+//! goes through the same step checks; any other lost condition holds at once, as does a refused
+//! braking step. A stop in progress completes to standstill before any new motion.
 
+use super::braking::ControlledStop;
 use super::config::{BoxInBase, SpaceLimits};
 use super::controller::{Controller, Target};
 use super::events::LimitHit;
@@ -32,6 +38,9 @@ pub(crate) fn apply(c: &mut Controller, desired: Desired) -> bool {
         c.hold();
         return false;
     };
+    if c.braking.is_some() || stop_on_enabling_loss(c) {
+        return brake(c, &target);
+    }
     let gate_ok = !desired.needs_gate || c.book.gate(&c.thresholds).is_ok();
     if !(c.conditions().all_hold() && gate_ok && desired.twist.is_finite()) {
         c.hold();
@@ -53,8 +62,47 @@ pub(crate) fn apply(c: &mut Controller, desired: Desired) -> bool {
         c.joint_rate_rad_per_s = [0.0; 6];
         return false;
     }
-    let next_tool = integrate(&target.base_from_tool, &twist, c.cycle_s);
-    match check_step(c, &target, &next_tool, kappa_now) {
+    commit(c, &target, &twist, kappa_now)
+}
+
+/// True when a controlled stop must begin: the enabling is the only lost condition (robot and
+/// sensor data fresh, no latch, an active mode) and the last cycle commanded motion.
+fn stop_on_enabling_loss(c: &Controller) -> bool {
+    let k = c.conditions();
+    let moving = !c.twist.is_zero();
+    !k.enabling && k.robot_fresh && k.sensor_fresh && k.no_latch && c.mode.is_active() && moving
+}
+
+/// One cycle of the controlled stop: the braking twist through the step checks, or the instant
+/// hold when a condition other than the enabling fails, a step is refused, or the arm is at rest.
+fn brake(c: &mut Controller, target: &Target) -> bool {
+    let k = c.conditions();
+    if !(k.robot_fresh && k.sensor_fresh && k.no_latch && c.mode.is_active()) {
+        c.hold();
+        return false;
+    }
+    let stop = match c.braking.as_mut() {
+        Some(stop) => stop,
+        None => {
+            c.counters.enabling_stops += 1;
+            c.braking.insert(ControlledStop::from_limiter(&c.limiter))
+        }
+    };
+    let twist = stop.step(&c.limiter, c.cycle_s);
+    if stop.at_rest() {
+        c.counters.enabling_stops_completed += 1;
+        c.hold();
+        return false;
+    }
+    let kappa_now = condition_number(&c.kinematics.jacobian(&target.joints));
+    commit(c, target, &twist, kappa_now)
+}
+
+/// Integrates `twist` over one cycle and commits the step if the checks pass; otherwise records
+/// the limit and holds at once. True when the target moved.
+fn commit(c: &mut Controller, target: &Target, twist: &Twist, kappa_now: f64) -> bool {
+    let next_tool = integrate(&target.base_from_tool, twist, c.cycle_s);
+    match check_step(c, target, &next_tool, kappa_now) {
         Ok(joints) => {
             c.joint_rate_rad_per_s =
                 std::array::from_fn(|i| (joints[i] - target.joints[i]) / c.cycle_s);
@@ -62,7 +110,7 @@ pub(crate) fn apply(c: &mut Controller, desired: Desired) -> bool {
                 joints,
                 base_from_tool: next_tool,
             });
-            c.twist = twist;
+            c.twist = *twist;
             true
         }
         Err(hit) => {

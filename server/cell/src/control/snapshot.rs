@@ -220,6 +220,10 @@ pub struct SupervisorStatus {
     pub drift_warning: bool,
     /// The arm is at verified standstill (re-tare allowed).
     pub standstill: bool,
+    /// A controlled stop is in progress: the enabling ended while the arm moved and the
+    /// commanded twist is ramping to zero within the acceleration and jerk limits (HG-6 stop
+    /// category 1). It always completes to standstill; a new press moves the arm only after it.
+    pub braking: bool,
 }
 
 /// The fitted load of one calibration stage.
@@ -325,6 +329,11 @@ pub struct Counters {
     pub late_reply_rebases: u64,
     /// Force/torque sequence restarts detected (the counter jumped far back: the box rebooted).
     pub sensor_restarts: u64,
+    /// Controlled stops begun because the enabling ended (released or lapsed) while the arm moved.
+    pub enabling_stops: u64,
+    /// Of those, stops that ended at standstill (the others ended in an instant hold: a data,
+    /// latch, mode or step-check condition failed during the stop).
+    pub enabling_stops_completed: u64,
 }
 
 /// Everything the server shows, copied out each cycle.

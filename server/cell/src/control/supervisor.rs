@@ -3,7 +3,8 @@
 //! Each cycle the controller feeds it the robot state's time and the newest sensor sample; it
 //! answers which motion conditions hold ([`Conditions`]) and whether something must latch a
 //! protective stop. It never moves anything itself: the controller zeroes the motion unless
-//! [`Conditions::all_hold`] is true, and latches clear only through an explicit re-arm
+//! [`Conditions::all_hold`] is true (when the enabling alone ends mid-motion, through a
+//! controlled stop, [`super::braking`]), and latches clear only through an explicit re-arm
 //! (`ResetStop`), never by themselves.
 
 use super::config::TimingLimits;

@@ -1,0 +1,245 @@
+//! The controlled stop when the hold-to-run enabling ends mid-motion (HG-6 stop category 1,
+//! HG-2, HG-7), on the simulated cell with the 100 kg cabin panel on its fixture (~140 kg):
+//!
+//! - guided with a steady 15 N push and with a 25 N push (90 % of the speed limit), the enabling
+//!   released mid-motion and, separately, lapsed (the heartbeats stop), the hand pushing on: the
+//!   commanded speed rises at most by what the acceleration under way adds while it ramps out
+//!   (`a0²/2j`, within `a0/j`), then never rises, and is zero within `a0/j + (v + a0²/2j)/a +
+//!   a/j` plus five cycles; the stop shows as `supervisor.braking` and is counted; no Fmax or
+//!   other protective stop trips, guiding stays selected (with the old instant hold the first
+//!   stop at 26 mm/s read 214 N and latched Fmax);
+//! - the hand keeps pushing after the stop (eased to 15 N): the arm never moves again by itself,
+//!   not when the heartbeats come back either; only a new acquire moves it, and then from rest.
+//!
+//! Prints the measured stop time, distance and peak external force of each stop:
+//! `cargo test -p featherlift-cell --test control_sim_enabling_stop -- --nocapture`
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod control_support;
+
+use control_support::{
+    HOLDER, SimRig, calibrate, config_path, declare_inertia, kr300, tool_origin_in_payload,
+};
+use featherlift_cell::control::{CellCommand, CellMode, CellSnapshot, GuidingSubMode};
+use featherlift_cell::sim::{HandAction, SimConfig, load_load_spec};
+use featherlift_core::Thresholds;
+use featherlift_core::follow::FollowLaw;
+use nalgebra::Vector3;
+use std::time::Duration;
+
+const CYCLE_S: f64 = 0.004;
+
+fn panel_rig() -> SimRig {
+    let fixture = load_load_spec(config_path("loads/fixture_frame.toml")).unwrap();
+    let payload = load_load_spec(config_path("loads/cabin_panel_100kg.toml")).unwrap();
+    let mut sim = SimConfig::new(kr300(), Some(fixture), Some(payload), 2.0);
+    sim.sensor.sample_rate_hz = 2000.0;
+    let rig = SimRig::from_sim(sim, 23, control_support::fast_settings);
+    let mut rig = calibrate(rig);
+    declare_inertia(&mut rig);
+    rig.sim.set_structure_present(false).unwrap();
+    rig
+}
+
+fn push(rig: &SimRig, force_in_base_n: Vector3<f64>) {
+    let action = HandAction::Wrench {
+        point_in_load_m: tool_origin_in_payload(rig),
+        force_in_base_n,
+        torque_in_base_n_m: Vector3::zeros(),
+    };
+    rig.sim
+        .set_hand(action, Some(Duration::from_secs(60)))
+        .unwrap();
+}
+
+#[derive(Debug, Clone, Copy)]
+enum Loss {
+    /// The operator lets go of the enabling (ReleaseEnable).
+    Released,
+    /// The heartbeats stop: the enabling lapses after 200 ms.
+    Lapsed,
+}
+
+/// What one stop measured.
+#[derive(Debug)]
+struct Stop {
+    speed_m_per_s: f64,
+    cycles: usize,
+    distance_m: f64,
+    peak_force_n: f64,
+}
+
+fn speed(s: &CellSnapshot) -> f64 {
+    s.commanded_twist_in_base.linear.norm()
+}
+
+fn external_n(s: &CellSnapshot) -> f64 {
+    s.external_wrench_in_tool.map_or(0.0, |w| w.force.norm())
+}
+
+fn assert_guiding(s: &CellSnapshot, what: &str) {
+    assert!(
+        matches!(s.mode, CellMode::HandGuiding { .. }),
+        "{what}: {:?}, last stop {:?}",
+        s.mode,
+        s.last_stop
+    );
+    assert_eq!(s.last_stop, None, "{what}: a protective stop latched");
+}
+
+/// Guides with `hand_n` until at speed, ends the enabling as `loss` says with the hand still
+/// pushing, and checks the stop; then checks that nothing moves until a new acquire, and that
+/// the new acquire starts from rest.
+fn stop_while_guided(rig: &mut SimRig, hand_n: Vector3<f64>, loss: Loss) -> Stop {
+    let t = Thresholds::default();
+    rig.send(CellCommand::AcquireEnable { holder_id: HOLDER })
+        .unwrap();
+    rig.send(CellCommand::StartGuiding {
+        sub_mode: GuidingSubMode::TranslationOnly,
+        speed_scale: 1.0,
+    })
+    .unwrap();
+    push(rig, hand_n);
+    let expected = FollowLaw::new(&t).force_curve().value(hand_n.norm());
+    // Up to speed (the S-curve's speed within 3 %), then 0.2 s more at it.
+    let mut steady = 0;
+    let cycles = rig.run_enabled(HOLDER, 2500, |s| {
+        assert_guiding(s, "accelerating");
+        if (speed(s) - expected).abs() < 0.03 * expected {
+            steady += 1;
+        }
+        steady >= 50
+    });
+    assert!(cycles < 2500, "never reached {expected} m/s");
+    let before = rig.snapshot();
+    let stops_before = before.counters.enabling_stops;
+    let v0 = speed(&before);
+    match loss {
+        Loss::Released => {
+            rig.send(CellCommand::ReleaseEnable { holder_id: HOLDER })
+                .unwrap();
+        }
+        Loss::Lapsed => {} // no more heartbeats from here on
+    }
+    // Cycles until the enabling is gone (the lapse takes up to 200 ms after the last beat).
+    let (mut lost_after, mut v_before) = (0, v0);
+    while rig.snapshot().supervisor.enabling {
+        v_before = speed(&rig.snapshot());
+        rig.run(1);
+        lost_after += 1;
+        assert!(lost_after < 100, "the enabling never ended");
+    }
+    // The stop began in this cycle, from the twist and acceleration of the one before.
+    let at_loss = rig.snapshot();
+    assert!(at_loss.supervisor.braking, "no controlled stop began");
+    let (v_loss, p_loss) = (v_before, at_loss.base_from_tool.unwrap().translation.vector);
+    let (a, j) = (t.linear_accel_max_m_per_s2, t.linear_jerk_max_m_per_s3);
+    // The acceleration under way along the motion (twist differences of the last cycles);
+    // it ramps out at the jerk limit, the speed rising by at most a0²/2j meanwhile.
+    let a0 = ((speed(&at_loss) - v_loss) / CYCLE_S).max(0.0) + j * CYCLE_S;
+    let (rise_allowed, ramp_out_cycles) = (a0 * a0 / (2.0 * j), (a0 / j / CYCLE_S).ceil() as usize);
+    let bound_s = a0 / j + (v_loss + rise_allowed) / a + a / j + 5.0 * CYCLE_S;
+    let (mut previous, mut peak_force) = (speed(&at_loss), external_n(&at_loss));
+    let mut cycles = 1;
+    while speed(&rig.snapshot()) > 0.0 {
+        rig.run(1);
+        cycles += 1;
+        let s = rig.snapshot();
+        assert_guiding(&s, "braking");
+        let v = speed(&s);
+        assert!(
+            v <= v_loss + rise_allowed + 1e-9,
+            "cycle {cycles}: {v} m/s, above {v_loss} + {rise_allowed} m/s"
+        );
+        assert!(
+            cycles <= ramp_out_cycles + 1 || v <= previous + 1e-12,
+            "cycle {cycles}: the speed rose from {previous} to {v} m/s"
+        );
+        assert!(
+            s.supervisor.braking || v == 0.0,
+            "cycle {cycles}: not shown as braking"
+        );
+        previous = v;
+        peak_force = peak_force.max(external_n(&s));
+        assert!(
+            cycles as f64 * CYCLE_S <= bound_s,
+            "not at rest after {cycles} cycles"
+        );
+    }
+    let rest = rig.snapshot();
+    let distance_m = (rest.base_from_tool.unwrap().translation.vector - p_loss).norm();
+    assert!(!rest.supervisor.braking);
+    assert_eq!(rest.counters.enabling_stops, stops_before + 1);
+    assert_eq!(rest.counters.enabling_stops_completed, stops_before + 1);
+    eprintln!(
+        "{loss:?} at {v0:.4} m/s (hand {:.0} N; {:.4} m/s when the enabling ended, {lost_after} \
+         cycles after the last beat/release): standstill after {cycles} cycles = {:.3} s \
+         (bound {bound_s:.3} s), {:.1} mm, peak external force {peak_force:.1} N (Fmax {})",
+        hand_n.norm(),
+        v_loss,
+        cycles as f64 * CYCLE_S,
+        distance_m * 1e3,
+        t.force_max_n
+    );
+    // The hand keeps pushing: nothing moves by itself, not with heartbeats coming back either.
+    let held = rest.commanded_joints_rad.unwrap();
+    // The hand eases to 15 N (a push near Fmax at standstill reads above it with the noise of
+    // the simulated sensor and servo): still a push that would move the arm if it were enabled.
+    push(rig, hand_n.normalize() * 15.0);
+    rig.run(100);
+    let refused = rig.send(CellCommand::EnablingHeartbeat { holder_id: HOLDER });
+    assert!(refused.is_err(), "a heartbeat revived the enabling");
+    rig.run(150);
+    let s = rig.snapshot();
+    assert_guiding(&s, "after the stop");
+    assert_eq!(
+        s.commanded_joints_rad.unwrap(),
+        held,
+        "moved without enabling"
+    );
+    // A new acquire: motion again, from rest (the first steps within the acceleration limit).
+    rig.send(CellCommand::AcquireEnable { holder_id: HOLDER })
+        .unwrap();
+    let mut first = None;
+    rig.run_enabled(HOLDER, 50, |s| {
+        if first.is_none() && speed(s) > 0.0 {
+            first = Some(speed(s));
+        }
+        first.is_some()
+    });
+    let first = first.expect("moves again after the new acquire");
+    assert!(
+        first <= t.linear_accel_max_m_per_s2 * CYCLE_S,
+        "restarted at {first} m/s, not from rest"
+    );
+    Stop {
+        speed_m_per_s: v_loss,
+        cycles,
+        distance_m,
+        peak_force_n: peak_force,
+    }
+}
+
+#[test]
+fn losing_the_enabling_mid_motion_stops_the_panel_smoothly_without_a_protective_stop() {
+    let mut rig = panel_rig();
+    let near_limit_n = 25.0;
+    let runs = [
+        (Vector3::new(0.0, 15.0, 0.0), Loss::Released),
+        (Vector3::new(0.0, -15.0, 0.0), Loss::Lapsed),
+        (Vector3::new(near_limit_n, 0.0, 0.0), Loss::Released),
+        (Vector3::new(-near_limit_n, 0.0, 0.0), Loss::Lapsed),
+    ];
+    for (hand, loss) in runs {
+        let stop = stop_while_guided(&mut rig, hand, loss);
+        assert!(stop.speed_m_per_s > 0.02, "{stop:?}: was not moving");
+        assert!(stop.cycles > 1, "{stop:?}: stopped in one cycle");
+        rig.sim.let_go();
+        rig.run_enabled(HOLDER, 500, |s| s.commanded_twist_in_base.is_zero());
+        rig.send(CellCommand::StopGuiding).unwrap();
+        rig.run(50);
+        assert!(stop.peak_force_n < Thresholds::default().force_max_n);
+        assert!(stop.distance_m > 0.0);
+    }
+}
