@@ -8,18 +8,14 @@ use super::api::{CommandAck, FixedCommand, PosePlan};
 use super::controller::{Controller, Mode};
 use super::events::ExitCause;
 use super::refusal::Refused;
-use super::sequences::{CalibrationRun, UnloadRun, VerificationRun};
+use super::sequences::{CalibrationRun, VerificationRun};
 use super::snapshot::{
     CalibrationPhase, CalibrationStage, GuidingSubMode, MountedLoads, StopCause, UnloadPhase,
 };
 use super::supervisor::EnablingError;
 use featherlift_core::filter::{DeadBand, DeadBandSettings, LowPass};
 use featherlift_core::follow::{AxisLocks, FollowLaw, MotionLimits, TwistLimiter};
-use featherlift_core::unload::{UnloadMonitor, UnloadProfile};
 use featherlift_core::{Thresholds, Wrench};
-
-/// Consecutive cycles the unload support may stay outside its tolerance before a stop.
-const UNLOAD_DEVIATION_CYCLES: u32 = 25;
 
 impl Controller {
     /// Applies one validated command.
@@ -157,7 +153,7 @@ impl Controller {
         }
     }
 
-    fn wrong_mode(&self, command: &'static str, allowed: &'static str) -> Refused {
+    pub(crate) fn wrong_mode(&self, command: &'static str, allowed: &'static str) -> Refused {
         match self.not_latched() {
             Err(latched) => latched,
             Ok(()) => Refused::WrongMode {
@@ -168,7 +164,7 @@ impl Controller {
         }
     }
 
-    fn idle_and_fresh(&self, command: &'static str) -> Result<(), Refused> {
+    pub(crate) fn idle_and_fresh(&self, command: &'static str) -> Result<(), Refused> {
         if self.mode != Mode::Idle {
             return Err(self.wrong_mode(command, "Idle"));
         }
@@ -299,69 +295,6 @@ impl Controller {
             speed_scale,
         };
         Ok(())
-    }
-
-    fn start_unload(&mut self, duration_s: f64) -> Result<(), Refused> {
-        self.idle_and_fresh("start_unload")?;
-        if !self.fastened {
-            return Err(Refused::NotFastened);
-        }
-        self.book.gate(&self.thresholds)?;
-        let weight_n = self
-            .book
-            .payload_weight_n()
-            .ok_or(Refused::NoPayloadWeight)?;
-        let profile =
-            UnloadProfile::new(weight_n, duration_s).map_err(|_| Refused::NoPayloadWeight)?;
-        let tolerance = self.supervision.unload_tracking_tolerance_n;
-        let monitor = UnloadMonitor::new(tolerance, UNLOAD_DEVIATION_CYCLES)
-            .map_err(|_| Refused::NoPayloadWeight)?;
-        self.mode = Mode::Unloading(UnloadRun {
-            profile,
-            monitor,
-            elapsed_s: 0.0,
-            phase: UnloadPhase::Ramping,
-            target_n: weight_n,
-            measured_n: None,
-        });
-        Ok(())
-    }
-
-    fn unload_phase(
-        &mut self,
-        command: &'static str,
-        from: UnloadPhase,
-        to: UnloadPhase,
-    ) -> Result<(), Refused> {
-        match self.mode {
-            Mode::Unloading(mut run) if run.phase == from => {
-                run.phase = to;
-                self.mode = Mode::Unloading(run);
-                Ok(())
-            }
-            _ => Err(self.wrong_mode(
-                command,
-                if from == UnloadPhase::Ramping {
-                    "Unloading (ramping)"
-                } else {
-                    "Unloading (paused)"
-                },
-            )),
-        }
-    }
-
-    fn abort_unload(&mut self) -> Result<(), Refused> {
-        match self.mode {
-            Mode::Unloading(mut run) if run.phase != UnloadPhase::Aborting => {
-                if run.phase == UnloadPhase::Complete {
-                    run.elapsed_s = run.profile.duration_s();
-                }
-                run.phase = UnloadPhase::Aborting;
-                self.mode = Mode::Unloading(run);
-                Ok(())
-            }
-            _ => Err(self.wrong_mode("abort_unload", "Unloading")),
-        }
     }
 
     /// Bumpless re-tare at verified standstill: the slow residual at rest goes into the offset.

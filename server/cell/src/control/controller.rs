@@ -11,9 +11,10 @@
 //!   mode (guide / calibrate / verify / unload) ─▶ desired twist ─▶ gate (all conditions?)
 //!   ─▶ accel/jerk limiter ─▶ space limits ─▶ integrate pose ─▶ IK ─▶ joint limits ─▶ JointTarget
 //! ```
-//! Mode changes and the latch live here and in [`super::commands`]; every end of a guided
-//! sequence goes through [`Controller::leave`], which records its cause (`last_exit`). The
-//! sequences (calibration, verification, unload) are in [`super::sequences`], the motion stage in
+//! The modes, the latch and every end of a guided sequence ([`Controller::leave`], which records
+//! its cause in `last_exit`) are in [`super::modes`], command-driven mode changes in
+//! [`super::commands`]. The sequences (calibration, verification) are in [`super::sequences`],
+//! gravity unload in [`super::unloading`], the motion stage in
 //! [`super::motion`] (with the controlled stop on an enabling loss in [`super::braking`]), the
 //! data and cycle-time watchdogs in [`super::timing`].
 
@@ -23,13 +24,13 @@ use super::book::CalibrationBook;
 use super::braking::ControlledStop;
 use super::config::{CellConfig, SpaceLimits, SupervisionLimits};
 use super::estimation::{CommandedMotion, MotionHistory};
-use super::events::{ExitCause, LimitHit, ModeExit, SequenceMode};
+use super::events::{LimitHit, ModeExit};
 use super::fitting::{self, CalibrationRecord, FitWorker};
+pub(crate) use super::modes::Mode;
 use super::sensor_stream::LossWindow;
-use super::sequences::{CalibrationRun, UnloadRun, VerificationRun};
 use super::snapshot::{
-    CellMode, CellSnapshot, Counters, CycleTiming, FaultCause, FixedText, GuidingSubMode,
-    RecordSample, StopCause, SupervisorStatus,
+    CellMode, CellSnapshot, Counters, CycleTiming, FaultCause, FixedText, RecordSample, StopCause,
+    SupervisorStatus,
 };
 use super::supervisor::{Conditions, EnablingGuard, Freshness};
 use crate::driver::{RobotCommand, RobotState, WrenchSample};
@@ -39,44 +40,6 @@ use featherlift_core::{JointPositions, Kinematics, Thresholds, Twist, Wrench};
 use nalgebra::{Isometry3, Unit, Vector3};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
-
-/// The cell's mode with the data each mode needs (inline, so a mode change never allocates).
-#[allow(clippy::large_enum_variant)]
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) enum Mode {
-    Disconnected,
-    Idle,
-    Calibrating(CalibrationRun),
-    Verifying(VerificationRun),
-    Guiding {
-        sub_mode: GuidingSubMode,
-        speed_scale: f64,
-    },
-    Unloading(UnloadRun),
-    Stopped(StopCause),
-    Faulted(FaultCause),
-}
-
-impl Mode {
-    /// The guided sequence this mode is, if it is one (its end is recorded).
-    pub(crate) fn sequence(&self) -> Option<SequenceMode> {
-        match self {
-            Mode::Calibrating(_) => Some(SequenceMode::Calibrating),
-            Mode::Verifying(_) => Some(SequenceMode::Verifying),
-            Mode::Guiding { .. } => Some(SequenceMode::HandGuiding),
-            Mode::Unloading(_) => Some(SequenceMode::Unloading),
-            _ => None,
-        }
-    }
-
-    /// Modes in which the arm may be commanded to move (watchdogs stop rather than hold).
-    pub(crate) fn is_active(&self) -> bool {
-        matches!(
-            self,
-            Mode::Calibrating(_) | Mode::Verifying(_) | Mode::Guiding { .. } | Mode::Unloading(_)
-        )
-    }
-}
 
 /// The commanded pose: where the controller has told the robot to be.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -307,60 +270,6 @@ impl Controller {
         if self.mode == Mode::Disconnected {
             self.activate();
         }
-    }
-
-    /// (Re)activation: the first command equals the measured position, then Idle.
-    pub(crate) fn activate(&mut self) {
-        // Only from Disconnected or a latched stop (re-arm): never ends a sequence.
-        debug_assert!(self.mode.sequence().is_none());
-        if let (Some(state), Some(tool)) = (self.robot, self.measured_tool) {
-            self.target = Some(Target {
-                joints: state.joints_rad,
-                base_from_tool: tool,
-            });
-            self.limiter.reset();
-            self.twist = Twist::ZERO;
-            self.mode = Mode::Idle;
-        }
-    }
-
-    /// Latches a protective stop (the first cause is kept; a later one never overwrites it).
-    pub(crate) fn latch(&mut self, cause: StopCause) {
-        if matches!(
-            self.mode,
-            Mode::Stopped(_) | Mode::Faulted(_) | Mode::Disconnected
-        ) {
-            return;
-        }
-        self.leave(Mode::Stopped(cause), ExitCause::ProtectiveStop { cause });
-        self.last_stop = Some(cause);
-        self.counters.protective_stops += 1;
-        self.hold();
-        self.enabling.revoke();
-    }
-
-    /// Latches a fault (kept over a later protective stop or fault).
-    pub(crate) fn fault(&mut self, cause: FaultCause) {
-        if matches!(self.mode, Mode::Faulted(_)) {
-            return;
-        }
-        self.leave(Mode::Faulted(cause), ExitCause::Fault { cause });
-        self.hold();
-        self.enabling.revoke();
-    }
-
-    /// Leaves the current mode for `next`. When the current mode is a guided sequence, its end
-    /// is recorded with `cause`: every change of mode out of a sequence goes through here, so no
-    /// sequence ends silently.
-    pub(crate) fn leave(&mut self, next: Mode, cause: ExitCause) {
-        if let Some(from) = self.mode.sequence() {
-            self.last_exit = Some(ModeExit {
-                from,
-                cause,
-                at_cycle: self.counters.cycles,
-            });
-        }
-        self.mode = next;
     }
 
     /// Standstill now: zero twist, the target stays where it is (ends a controlled stop too).

@@ -14,6 +14,7 @@ pub mod api;
 mod applied;
 mod book;
 mod braking;
+mod causes;
 pub mod cell_loop;
 mod commands;
 pub mod config;
@@ -21,6 +22,8 @@ mod controller;
 mod estimation;
 mod events;
 mod fitting;
+mod fixed_command;
+mod modes;
 mod motion;
 pub mod refusal;
 mod sensor_stream;
@@ -29,6 +32,7 @@ pub mod snapshot;
 mod supervisor;
 pub mod thread;
 mod timing;
+mod unloading;
 mod view;
 
 pub use api::{

@@ -1,6 +1,6 @@
 //! The guided sequences, one cycle at a time: hand guiding (the follow law), calibration (visit
 //! each planned pose, settle, average, then fit off-thread), verification at rest, and gravity
-//! unload (ramp the support down, pause, abort back to full support).
+//! unload (ramp the support down, pause, abort back to full support; in [`super::unloading`]).
 //!
 //! [`desired_twist`] advances the current mode by one cycle and returns the twist it wants (base
 //! frame, about the TCP). It never moves anything itself: the motion stage
@@ -10,9 +10,8 @@ use super::api::{MAX_CALIBRATION_POSES, PosePlan};
 use super::controller::{Controller, Mode};
 use super::events::ExitCause;
 use super::fitting::{FitJob, FitOutcome};
-use super::snapshot::{CalibrationPhase, CalibrationStage, GuidingSubMode, StopCause, UnloadPhase};
+use super::snapshot::{CalibrationPhase, CalibrationStage, GuidingSubMode};
 use featherlift_core::calibration::CalibrationSample;
-use featherlift_core::unload::{UnloadMonitor, UnloadProfile, measured_support_n};
 use featherlift_core::{Twist, Wrench};
 use nalgebra::{Isometry3, Vector3};
 
@@ -28,7 +27,7 @@ pub(crate) struct Desired {
 }
 
 impl Desired {
-    const STILL: Desired = Desired {
+    pub(crate) const STILL: Desired = Desired {
         twist: Twist::ZERO,
         speed_scale: 1.0,
         needs_gate: false,
@@ -84,17 +83,6 @@ pub(crate) struct VerificationRun {
     pub(crate) count: u32,
 }
 
-/// Gravity unload in progress.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) struct UnloadRun {
-    pub(crate) profile: UnloadProfile,
-    pub(crate) monitor: UnloadMonitor,
-    pub(crate) elapsed_s: f64,
-    pub(crate) phase: UnloadPhase,
-    pub(crate) target_n: f64,
-    pub(crate) measured_n: Option<f64>,
-}
-
 /// Advances the mode by one cycle and returns what it wants.
 pub(crate) fn desired_twist(c: &mut Controller) -> Desired {
     match c.mode {
@@ -117,7 +105,7 @@ pub(crate) fn desired_twist(c: &mut Controller) -> Desired {
             Desired::STILL
         }
         Mode::Unloading(mut run) => {
-            let desired = unloading(c, &mut run);
+            let desired = super::unloading::unloading(c, &mut run);
             if let Mode::Unloading(_) = c.mode {
                 c.mode = Mode::Unloading(run);
             }
@@ -361,104 +349,6 @@ fn verifying(c: &mut Controller, run: &mut VerificationRun) {
         });
         c.leave(Mode::Idle, ExitCause::Completed);
     }
-}
-
-fn unloading(c: &mut Controller, run: &mut UnloadRun) -> Desired {
-    let running = c.conditions().all_hold();
-    let dt = c.cycle_s;
-    match run.phase {
-        UnloadPhase::Ramping if running => {
-            run.elapsed_s = (run.elapsed_s + dt).min(run.profile.duration_s())
-        }
-        UnloadPhase::Aborting if running => run.elapsed_s = (run.elapsed_s - dt).max(0.0),
-        _ => {}
-    }
-    run.target_n = run.profile.supported_force_n(run.elapsed_s);
-    let Some(measured_n) = measure_support(c) else {
-        run.measured_n = None;
-        return Desired::STILL;
-    };
-    run.measured_n = Some(measured_n);
-    if check_unload_limits(c, run, measured_n) {
-        return Desired::STILL;
-    }
-    let weight = run.profile.weight_n();
-    let done_band = c.supervision.unload_complete_fraction * weight;
-    if run.phase == UnloadPhase::Ramping
-        && run.elapsed_s >= run.profile.duration_s()
-        && measured_n.abs() <= done_band
-    {
-        run.phase = UnloadPhase::Complete;
-    }
-    if run.phase == UnloadPhase::Aborting
-        && run.elapsed_s <= 0.0
-        && (measured_n - weight).abs() <= done_band
-    {
-        c.leave(Mode::Idle, ExitCause::Completed);
-        return Desired::STILL;
-    }
-    if run.phase == UnloadPhase::Complete {
-        return Desired::STILL;
-    }
-    let speed = (c.supervision.unload_gain_m_per_s_per_n * (measured_n - run.target_n)).clamp(
-        -c.supervision.unload_speed_max_m_per_s,
-        c.supervision.unload_speed_max_m_per_s,
-    );
-    let twist = Twist::new(c.down_in_base.into_inner() * speed, Vector3::zeros());
-    Desired {
-        twist,
-        speed_scale: c.supervision.automatic_speed_scale,
-        needs_gate: false,
-    }
-}
-
-/// The payload weight the arm carries now, N (fresh sample only).
-fn measure_support(c: &Controller) -> Option<f64> {
-    let sample = c.sensor.newest.filter(|_| c.sensor_fresh)?;
-    let tool = c.measured_tool?;
-    let model = c.book.fixture_model(&c.down_in_base, &c.sensor_from_tool)?;
-    let base_from_sensor = model.base_from_sensor_rotation(&tool);
-    Some(measured_support_n(
-        &model,
-        &base_from_sensor,
-        &sample.wrench_in_sensor,
-    ))
-}
-
-/// Contact and tracking limits of unload; true when a stop was latched.
-fn check_unload_limits(c: &mut Controller, run: &mut UnloadRun, measured_n: f64) -> bool {
-    if let (Some(sample), Some(tool), Some(model)) = (
-        c.sensor.newest,
-        c.measured_tool,
-        c.book.fixture_model(&c.down_in_base, &c.sensor_from_tool),
-    ) {
-        let base_from_sensor = model.base_from_sensor_rotation(&tool);
-        let down_in_sensor = base_from_sensor.inverse_transform_vector(&model.down_in_base);
-        let payload =
-            sample.wrench_in_sensor - model.predicted_reading_in_sensor(&base_from_sensor);
-        let across = payload.force - down_in_sensor * payload.force.dot(&down_in_sensor);
-        let limit_n = c.supervision.unload_contact_limit_n;
-        if across.norm() > limit_n {
-            c.latch(StopCause::ContactLimit {
-                force_n: across.norm(),
-                limit_n,
-            });
-            return true;
-        }
-    }
-    if let featherlift_core::unload::UnloadCheck::Fault {
-        measured_n,
-        setpoint_n,
-        ..
-    } = run.monitor.check(run.target_n, measured_n)
-    {
-        c.latch(StopCause::UnloadDeviation {
-            measured_n,
-            target_n: setpoint_n,
-        });
-        return true;
-    }
-    false
 }
 
 /// The residual at rest is creeping towards Fmin (or Mmin).

@@ -4,6 +4,7 @@
 //!
 //! The server maps these to JSON itself; nothing here knows about serde or the wire.
 
+pub use super::causes::{FaultCause, StopCause};
 use super::events::{LimitHit, ModeExit};
 use featherlift_core::follow::AxisLocks;
 use featherlift_core::{JointPositions, Twist, Wrench};
@@ -64,97 +65,6 @@ pub enum UnloadPhase {
     Aborting,
     /// The structure carries the part; the arm supports (nearly) nothing.
     Complete,
-}
-
-/// Why a protective stop was latched.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum StopCause {
-    /// Someone asked for it.
-    Requested,
-    /// External force above Fmax.
-    ForceLimit {
-        /// The force magnitude, N.
-        force_n: f64,
-        /// The limit, N.
-        limit_n: f64,
-    },
-    /// External torque above Mmax.
-    TorqueLimit {
-        /// The torque magnitude, N·m.
-        torque_nm: f64,
-        /// The limit, N·m.
-        limit_nm: f64,
-    },
-    /// During unload, a contact force above the unload contact limit.
-    ContactLimit {
-        /// The force beyond the planned support, N.
-        force_n: f64,
-        /// The limit, N.
-        limit_n: f64,
-    },
-    /// No fresh force/torque sample for too long.
-    SensorStale {
-        /// Age of the newest sample, ms (None: no sample ever).
-        age_ms: Option<f64>,
-    },
-    /// The sensor reported a non-zero status word.
-    SensorStatus {
-        /// The status word.
-        status: u32,
-    },
-    /// The sensor delivered a NaN or infinite value.
-    SensorNonFinite,
-    /// The robot's states stopped arriving for too long.
-    RobotGap {
-        /// The gap, ms.
-        gap_ms: f64,
-    },
-    /// The measured support left the unload ramp's tolerance.
-    UnloadDeviation {
-        /// Measured support, N.
-        measured_n: f64,
-        /// Target support, N.
-        target_n: f64,
-    },
-    /// The commanded pose could not be reached (IK failed while moving).
-    Kinematics,
-    /// Too many consecutive cycles took longer than the compute budget.
-    Overrun {
-        /// Late cycles in a row.
-        consecutive: u32,
-        /// The budget, µs.
-        budget_us: f64,
-        /// The compute time of the last of them, µs.
-        last_us: f64,
-    },
-    /// The force/torque sequence jumped far back: the sensor restarted. The tare (verified
-    /// residual) is invalid: verify or re-calibrate at rest, then re-arm.
-    SensorRestart {
-        /// The last sequence number before the restart.
-        from_sequence: u32,
-        /// The first one after it.
-        to_sequence: u32,
-    },
-    /// Too many force/torque records lost over the loss window (rule FT-2).
-    SensorLoss {
-        /// Records lost over the window, percent.
-        lost_percent: f64,
-        /// The limit, percent.
-        limit_percent: f64,
-        /// The window, ms.
-        window_ms: f64,
-    },
-}
-
-/// Why the cell is in Fault (latched; needs the link back and a re-arm).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum FaultCause {
-    /// The robot link closed or failed to take a command.
-    RobotLinkLost,
-    /// The sensor link closed.
-    SensorLinkLost,
-    /// The robot reported a non-finite or out-of-model joint position.
-    InvalidRobotState,
 }
 
 /// The cell's mode, with its sub-state.

@@ -1,0 +1,164 @@
+//! Commands in the form the cell thread takes them: [`validate`] checks everything in a
+//! [`CellCommand`] that does not depend on the cell's state (pose counts, finite poses and
+//! numbers, threshold ranges) on the caller's thread and copies it into the fixed-size,
+//! unboxed [`FixedCommand`] (a calibration plan as a [`PosePlan`] array), so the cell thread
+//! never allocates or frees for a command.
+//!
+//! ```text
+//!  CellHandle::submit(CellCommand) ─▶ validate ─▶ FixedCommand ─▶ queue ─▶ Controller::handle
+//!                                        └─▶ Err(Refused) to the caller, nothing queued
+//! ```
+
+use super::api::{CellCommand, MAX_CALIBRATION_POSES};
+use super::refusal::Refused;
+use super::snapshot::{CalibrationStage, GuidingSubMode, LoadId};
+use featherlift_core::{JointPositions, Thresholds};
+
+/// The fixed-size form of a calibration plan, as the cell thread stores it (no allocation).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct PosePlan {
+    pub(crate) joints: [JointPositions; MAX_CALIBRATION_POSES],
+    pub(crate) count: usize,
+}
+
+/// [`CellCommand`] with its pose list in a fixed array (unboxed on purpose, see [`Request`]).
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum FixedCommand {
+    ProtectiveStop,
+    ResetStop,
+    AcquireEnable {
+        holder_id: u64,
+    },
+    EnablingHeartbeat {
+        holder_id: u64,
+    },
+    ReleaseEnable {
+        holder_id: u64,
+    },
+    StartCalibration {
+        stage: CalibrationStage,
+        plan: PosePlan,
+    },
+    AcceptCalibration,
+    RejectCalibration,
+    StartVerification,
+    StartGuiding {
+        sub_mode: GuidingSubMode,
+        speed_scale: f64,
+    },
+    StopGuiding,
+    StartUnload {
+        duration_s: f64,
+    },
+    PauseUnload,
+    ResumeUnload,
+    AbortUnload,
+    Retare,
+    SetThresholds(Thresholds),
+    SetLoads {
+        fixture: Option<LoadId>,
+        payload: Option<LoadId>,
+    },
+    ConfirmFastened,
+    SetLoadInertia {
+        inertia_at_com_in_sensor: nalgebra::Matrix3<f64>,
+    },
+}
+
+/// Checks everything that does not depend on the cell's state and copies into fixed form.
+pub(crate) fn validate(cmd: CellCommand) -> Result<FixedCommand, Refused> {
+    use CellCommand as C;
+    use FixedCommand as F;
+    Ok(match cmd {
+        C::ProtectiveStop => F::ProtectiveStop,
+        C::ResetStop => F::ResetStop,
+        C::AcquireEnable { holder_id } => F::AcquireEnable { holder_id },
+        C::EnablingHeartbeat { holder_id } => F::EnablingHeartbeat { holder_id },
+        C::ReleaseEnable { holder_id } => F::ReleaseEnable { holder_id },
+        C::StartCalibration { stage, poses } => F::StartCalibration {
+            stage,
+            plan: pose_plan(stage, &poses)?,
+        },
+        C::AcceptCalibration => F::AcceptCalibration,
+        C::RejectCalibration => F::RejectCalibration,
+        C::StartVerification => F::StartVerification,
+        C::StartGuiding {
+            sub_mode,
+            speed_scale,
+        } => {
+            if !(speed_scale.is_finite() && speed_scale > 0.0 && speed_scale <= 1.0) {
+                return Err(Refused::InvalidSpeedScale { value: speed_scale });
+            }
+            if let GuidingSubMode::Insertion { axis_in_tool } = sub_mode {
+                let norm = axis_in_tool.norm();
+                if !(norm.is_finite() && norm > 1e-6) {
+                    return Err(Refused::InvalidInsertionAxis);
+                }
+            }
+            F::StartGuiding {
+                sub_mode,
+                speed_scale,
+            }
+        }
+        C::StopGuiding => F::StopGuiding,
+        C::StartUnload { duration_s } => {
+            if !(duration_s.is_finite() && (5.0..=600.0).contains(&duration_s)) {
+                return Err(Refused::InvalidUnloadDuration {
+                    value_s: duration_s,
+                });
+            }
+            F::StartUnload { duration_s }
+        }
+        C::PauseUnload => F::PauseUnload,
+        C::ResumeUnload => F::ResumeUnload,
+        C::AbortUnload => F::AbortUnload,
+        C::Retare => F::Retare,
+        C::SetThresholds(t) => {
+            t.validate().map_err(Refused::InvalidThresholds)?;
+            F::SetThresholds(t)
+        }
+        C::SetLoads { fixture, payload } => F::SetLoads { fixture, payload },
+        C::ConfirmFastened => F::ConfirmFastened,
+        C::SetLoadInertia {
+            inertia_at_com_in_sensor: i,
+        } => {
+            let symmetric = (i - i.transpose()).norm() <= 1e-9 * (1.0 + i.norm());
+            if !(i.iter().all(|v| v.is_finite())
+                && symmetric
+                && i.diagonal().iter().all(|d| *d >= 0.0))
+            {
+                return Err(Refused::InvalidInertia);
+            }
+            F::SetLoadInertia {
+                inertia_at_com_in_sensor: i,
+            }
+        }
+    })
+}
+
+fn pose_plan(stage: CalibrationStage, poses: &[JointPositions]) -> Result<PosePlan, Refused> {
+    let min = if stage == CalibrationStage::Offset {
+        1
+    } else {
+        3
+    };
+    if poses.len() < min || poses.len() > MAX_CALIBRATION_POSES {
+        return Err(Refused::InvalidPoseCount {
+            count: poses.len(),
+            min,
+            max: MAX_CALIBRATION_POSES,
+        });
+    }
+    let mut plan = PosePlan {
+        joints: [[0.0; 6]; MAX_CALIBRATION_POSES],
+        count: poses.len(),
+    };
+    for (index, pose) in poses.iter().enumerate() {
+        if !pose.iter().all(|q| q.is_finite()) {
+            return Err(Refused::NonFinitePose { index });
+        }
+        plan.joints[index] = *pose;
+    }
+    Ok(plan)
+}

@@ -1,0 +1,196 @@
+//! Gravity unload (FT-4): its commands (start, pause, resume, abort) and its cycle. The support
+//! force ramps down from the payload's weight to zero over the chosen time while the arm moves
+//! along gravity to keep the measured support on the ramp; a contact across gravity or a support
+//! off the ramp latches a protective stop; abort ramps back up to full support.
+//!
+//! ```text
+//!  command ─▶ UnloadRun (in Mode::Unloading) ─▶ each cycle: ramp target ─▶ measured support
+//!     ─▶ contact / tracking limits ─▶ desired twist along gravity ─▶ motion stage
+//! ```
+
+use super::controller::{Controller, Mode};
+use super::events::ExitCause;
+use super::refusal::Refused;
+use super::sequences::Desired;
+use super::snapshot::{StopCause, UnloadPhase};
+use featherlift_core::Twist;
+use featherlift_core::unload::{UnloadMonitor, UnloadProfile, measured_support_n};
+use nalgebra::Vector3;
+
+/// Consecutive cycles the unload support may stay outside its tolerance before a stop.
+const UNLOAD_DEVIATION_CYCLES: u32 = 25;
+
+/// Gravity unload in progress.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct UnloadRun {
+    pub(crate) profile: UnloadProfile,
+    pub(crate) monitor: UnloadMonitor,
+    pub(crate) elapsed_s: f64,
+    pub(crate) phase: UnloadPhase,
+    pub(crate) target_n: f64,
+    pub(crate) measured_n: Option<f64>,
+}
+
+impl Controller {
+    pub(crate) fn start_unload(&mut self, duration_s: f64) -> Result<(), Refused> {
+        self.idle_and_fresh("start_unload")?;
+        if !self.fastened {
+            return Err(Refused::NotFastened);
+        }
+        self.book.gate(&self.thresholds)?;
+        let weight_n = self
+            .book
+            .payload_weight_n()
+            .ok_or(Refused::NoPayloadWeight)?;
+        let profile =
+            UnloadProfile::new(weight_n, duration_s).map_err(|_| Refused::NoPayloadWeight)?;
+        let tolerance = self.supervision.unload_tracking_tolerance_n;
+        let monitor = UnloadMonitor::new(tolerance, UNLOAD_DEVIATION_CYCLES)
+            .map_err(|_| Refused::NoPayloadWeight)?;
+        self.mode = Mode::Unloading(UnloadRun {
+            profile,
+            monitor,
+            elapsed_s: 0.0,
+            phase: UnloadPhase::Ramping,
+            target_n: weight_n,
+            measured_n: None,
+        });
+        Ok(())
+    }
+
+    pub(crate) fn unload_phase(
+        &mut self,
+        command: &'static str,
+        from: UnloadPhase,
+        to: UnloadPhase,
+    ) -> Result<(), Refused> {
+        match self.mode {
+            Mode::Unloading(mut run) if run.phase == from => {
+                run.phase = to;
+                self.mode = Mode::Unloading(run);
+                Ok(())
+            }
+            _ => Err(self.wrong_mode(
+                command,
+                if from == UnloadPhase::Ramping {
+                    "Unloading (ramping)"
+                } else {
+                    "Unloading (paused)"
+                },
+            )),
+        }
+    }
+
+    pub(crate) fn abort_unload(&mut self) -> Result<(), Refused> {
+        match self.mode {
+            Mode::Unloading(mut run) if run.phase != UnloadPhase::Aborting => {
+                if run.phase == UnloadPhase::Complete {
+                    run.elapsed_s = run.profile.duration_s();
+                }
+                run.phase = UnloadPhase::Aborting;
+                self.mode = Mode::Unloading(run);
+                Ok(())
+            }
+            _ => Err(self.wrong_mode("abort_unload", "Unloading")),
+        }
+    }
+}
+
+/// Advances the unload by one cycle and returns what it wants.
+pub(crate) fn unloading(c: &mut Controller, run: &mut UnloadRun) -> Desired {
+    let running = c.conditions().all_hold();
+    let dt = c.cycle_s;
+    match run.phase {
+        UnloadPhase::Ramping if running => {
+            run.elapsed_s = (run.elapsed_s + dt).min(run.profile.duration_s())
+        }
+        UnloadPhase::Aborting if running => run.elapsed_s = (run.elapsed_s - dt).max(0.0),
+        _ => {}
+    }
+    run.target_n = run.profile.supported_force_n(run.elapsed_s);
+    let Some(measured_n) = measure_support(c) else {
+        run.measured_n = None;
+        return Desired::STILL;
+    };
+    run.measured_n = Some(measured_n);
+    if check_unload_limits(c, run, measured_n) {
+        return Desired::STILL;
+    }
+    let weight = run.profile.weight_n();
+    let done_band = c.supervision.unload_complete_fraction * weight;
+    if run.phase == UnloadPhase::Ramping
+        && run.elapsed_s >= run.profile.duration_s()
+        && measured_n.abs() <= done_band
+    {
+        run.phase = UnloadPhase::Complete;
+    }
+    if run.phase == UnloadPhase::Aborting
+        && run.elapsed_s <= 0.0
+        && (measured_n - weight).abs() <= done_band
+    {
+        c.leave(Mode::Idle, ExitCause::Completed);
+        return Desired::STILL;
+    }
+    if run.phase == UnloadPhase::Complete {
+        return Desired::STILL;
+    }
+    let speed = (c.supervision.unload_gain_m_per_s_per_n * (measured_n - run.target_n)).clamp(
+        -c.supervision.unload_speed_max_m_per_s,
+        c.supervision.unload_speed_max_m_per_s,
+    );
+    let twist = Twist::new(c.down_in_base.into_inner() * speed, Vector3::zeros());
+    Desired {
+        twist,
+        speed_scale: c.supervision.automatic_speed_scale,
+        needs_gate: false,
+    }
+}
+
+/// The payload weight the arm carries now, N (fresh sample only).
+fn measure_support(c: &Controller) -> Option<f64> {
+    let sample = c.sensor.newest.filter(|_| c.sensor_fresh)?;
+    let tool = c.measured_tool?;
+    let model = c.book.fixture_model(&c.down_in_base, &c.sensor_from_tool)?;
+    let base_from_sensor = model.base_from_sensor_rotation(&tool);
+    Some(measured_support_n(
+        &model,
+        &base_from_sensor,
+        &sample.wrench_in_sensor,
+    ))
+}
+
+/// Contact and tracking limits of unload; true when a stop was latched.
+fn check_unload_limits(c: &mut Controller, run: &mut UnloadRun, measured_n: f64) -> bool {
+    if let (Some(sample), Some(tool), Some(model)) = (
+        c.sensor.newest,
+        c.measured_tool,
+        c.book.fixture_model(&c.down_in_base, &c.sensor_from_tool),
+    ) {
+        let base_from_sensor = model.base_from_sensor_rotation(&tool);
+        let down_in_sensor = base_from_sensor.inverse_transform_vector(&model.down_in_base);
+        let payload =
+            sample.wrench_in_sensor - model.predicted_reading_in_sensor(&base_from_sensor);
+        let across = payload.force - down_in_sensor * payload.force.dot(&down_in_sensor);
+        let limit_n = c.supervision.unload_contact_limit_n;
+        if across.norm() > limit_n {
+            c.latch(StopCause::ContactLimit {
+                force_n: across.norm(),
+                limit_n,
+            });
+            return true;
+        }
+    }
+    if let featherlift_core::unload::UnloadCheck::Fault {
+        measured_n,
+        setpoint_n,
+        ..
+    } = run.monitor.check(run.target_n, measured_n)
+    {
+        c.latch(StopCause::UnloadDeviation {
+            measured_n,
+            target_n: setpoint_n,
+        });
+        return true;
+    }
+    false
+}
