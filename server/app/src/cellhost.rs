@@ -68,6 +68,8 @@ pub struct CellHost {
     pub initial_loads: Vec<LoadSpec>,
     /// The simulated world the technician acts in (None on hardware).
     pub sim_world: Option<SimWorld>,
+    /// The cell's enabling (hold-to-run) lapses this long after its last heartbeat.
+    pub enabling_timeout: std::time::Duration,
 }
 
 /// What the simulated cell was built with, for the technician's acts (`/api/sim/...`).
@@ -178,6 +180,9 @@ pub fn start(config: &Config) -> Result<CellHost, CellSetupError> {
         }
     };
     let cell_config = cell_config(config, model.clone(), flange_from_sensor, down_in_base);
+    let enabling_timeout =
+        std::time::Duration::try_from_secs_f64(cell_config.timing.enabling_timeout_ms / 1e3)
+            .unwrap_or_default();
     let handle =
         spawn_cell(link, sensor, cell_config).map_err(|e| CellSetupError::Cell(e.to_string()))?;
     Ok(CellHost {
@@ -188,6 +193,7 @@ pub fn start(config: &Config) -> Result<CellHost, CellSetupError> {
         down_in_base,
         initial_loads,
         sim_world,
+        enabling_timeout,
     })
 }
 

@@ -6,6 +6,9 @@
 //!   heartbeat(session, id) refreshes it; expire() (a 100 ms ticker) ends a silent lease,
 //!   and the server then releases the cell's enabling: the arm stands still.
 //! ```
+//! The lease also remembers when the cell last took the holder's enabling heartbeat
+//! ([`LeaseManager::enabling_kept`]), so that a heartbeat finding the enabling lapsed can say
+//! how long ago, and the lapse is audited once ([`LeaseManager::enabling_lapse`]).
 
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
@@ -20,6 +23,26 @@ pub struct Lease {
     /// The holder's user name.
     pub username: String,
     last_heartbeat: Instant,
+    enabling: EnablingRecord,
+}
+
+/// The holder's enabling as the server saw the cell take it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+struct EnablingRecord {
+    /// When the cell last took a press or heartbeat of this holder (None: not since it ended).
+    kept_at: Option<Instant>,
+    /// The end of this enabling has been reported (audited) already.
+    end_reported: bool,
+}
+
+/// What [`LeaseManager::enabling_lapse`] found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct EnablingEnd {
+    /// Time since the cell last took a heartbeat of this enabling (None: it was released, or
+    /// never taken under this lease).
+    pub since_last_beat: Option<Duration>,
+    /// True the first time this end is reported (audit it then, not on every heartbeat).
+    pub first_report: bool,
 }
 
 /// Why a lease operation was refused.
@@ -89,6 +112,7 @@ impl LeaseManager {
                     session_id,
                     username: username.to_owned(),
                     last_heartbeat: Instant::now(),
+                    enabling: EnablingRecord::default(),
                 };
                 *slot = Some(lease.clone());
                 Ok((lease, true))
@@ -127,6 +151,45 @@ impl LeaseManager {
             }),
             None => Err(LeaseError::NotHeld),
         }
+    }
+
+    fn with_holder<T>(
+        &self,
+        session_id: u64,
+        f: impl FnOnce(&mut EnablingRecord) -> T,
+    ) -> Option<T> {
+        let mut slot = self.slot();
+        slot.as_mut()
+            .filter(|l| l.session_id == session_id)
+            .map(|l| f(&mut l.enabling))
+    }
+
+    /// The cell took a press or heartbeat of the holder's enabling just now.
+    pub fn enabling_kept(&self, session_id: u64) {
+        self.with_holder(session_id, |e| {
+            *e = EnablingRecord {
+                kept_at: Some(Instant::now()),
+                end_reported: false,
+            }
+        });
+    }
+
+    /// The holder released the enabling.
+    pub fn enabling_released(&self, session_id: u64) {
+        self.with_holder(session_id, |e| *e = EnablingRecord::default());
+    }
+
+    /// The cell found the holder's enabling not alive: how long since its last heartbeat, and
+    /// whether this is the first report of that end. None when `session_id` holds no lease.
+    pub fn enabling_lapse(&self, session_id: u64) -> Option<EnablingEnd> {
+        self.with_holder(session_id, |e| {
+            let first_report = !e.end_reported;
+            e.end_reported = true;
+            EnablingEnd {
+                since_last_beat: e.kept_at.map(|t| t.elapsed()),
+                first_report,
+            }
+        })
     }
 
     /// Releases the lease if `session_id` holds it; returns it.
@@ -181,6 +244,42 @@ mod tests {
         assert_eq!(
             lease.check(1, Some(&granted.lease_id)),
             Err(LeaseError::NotHeld)
+        );
+    }
+
+    #[test]
+    fn an_enabling_end_is_reported_once_per_enabling() {
+        let lease = LeaseManager::new(Duration::from_secs(2));
+        assert_eq!(lease.enabling_lapse(1), None, "no lease");
+        lease.acquire(1, "ann").unwrap();
+        let never = lease.enabling_lapse(1).unwrap();
+        assert_eq!((never.since_last_beat, never.first_report), (None, true));
+        lease.enabling_kept(1);
+        std::thread::sleep(Duration::from_millis(20));
+        let lapse = lease.enabling_lapse(1).unwrap();
+        assert!(lapse.first_report);
+        assert!(lapse.since_last_beat.unwrap() >= Duration::from_millis(20));
+        let again = lease.enabling_lapse(1).unwrap();
+        assert!(!again.first_report, "reported once");
+        assert!(again.since_last_beat >= lapse.since_last_beat);
+        assert_eq!(
+            lease.enabling_lapse(2),
+            None,
+            "another session holds no lease"
+        );
+        lease.enabling_kept(1);
+        assert!(
+            lease.enabling_lapse(1).unwrap().first_report,
+            "a new enabling"
+        );
+        lease.enabling_released(1);
+        assert_eq!(lease.enabling_lapse(1).unwrap().since_last_beat, None);
+        lease.release(1);
+        lease.acquire(1, "ann").unwrap();
+        assert_eq!(
+            lease.enabling_lapse(1).unwrap().since_last_beat,
+            None,
+            "a new lease starts with no enabling"
         );
     }
 

@@ -2,7 +2,7 @@
 //! The router and the OpenAPI document are both built from it.
 
 use crate::api::openapi::RouteDoc;
-use crate::api::{assembly, calibration, control, library, session, sim, status};
+use crate::api::{assembly, calibration, control, enabling, library, session, sim, status};
 use crate::state::AppState;
 use crate::telemetry::ws;
 use axum::routing::{MethodRouter, delete, get, post, put};
@@ -302,11 +302,11 @@ pub fn table() -> Vec<(RouteDoc, MethodRouter<AppState>)> {
         r!(
             post,
             "/api/lease/heartbeat",
-            "Heartbeat; enabling=true is the hold-to-run (send every <=100 ms)",
+            "Heartbeat (every <=100 ms); enabling=true keeps the hold-to-run alive, press=true on the first beat after each press takes it; a lapsed enabling answers 409 enabling_lapsed (release and press again)",
             OPERATOR_LEASE,
             Some("HeartbeatRequest"),
             Some("LeaseStatus"),
-            control::heartbeat
+            enabling::heartbeat
         ),
         r!(
             post,

@@ -13,9 +13,12 @@
 //! |                                         | next holder finds the stop latched, nothing resumes    |
 //! | browser heartbeat stops, lease held     | standstill within 200 ms while the lease is still held |
 //! |                                         | (WebSocket open, showing it); then as above            |
+//! | browser stalls > 200 ms, then beats on  | standstill; every plain heartbeat 409 enabling_lapsed  |
+//! | with the button held, no new press      | (audited once), nothing moves; a press re-enables      |
 //! | database turns read-only while guiding  | 503 store_unavailable for commands needing an audit    |
 //! |                                         | row; protective stop; /api/health store_ok false;      |
-//! |                                         | reset and re-arm refused (fail closed)                 |
+//! |                                         | reset and re-arm refused (fail closed); writable again |
+//! |                                         | → healthy, audited, still latched until reset + re-arm |
 //! | database read-only, no command needs it | the idle probe notices, the sequence in progress (here |
 //! |                                         | calibration) is latched                                |
 //!
@@ -35,6 +38,8 @@
 mod common;
 #[path = "faults/kill9.rs"]
 mod kill9;
+#[path = "faults/lapse.rs"]
+mod lapse;
 
 use common::operator::{Api, GUIDING_CELL, Heartbeat, PUSH_N, calibrate_and_guide, mode, wait_for};
 use featherlift::Running;
@@ -216,12 +221,18 @@ async fn the_lease_holder_disconnects_mid_guiding() {
         "{body}"
     );
     let (status, _) = back
-        .post("/api/lease/heartbeat", Some(json!({"enabling": true})))
+        .post(
+            "/api/lease/heartbeat",
+            Some(json!({"enabling": true, "press": true})),
+        )
         .await;
     assert_eq!(status, 409, "no enabling without the lease");
     back.acquire_lease().await;
     let (status, body) = back
-        .post("/api/lease/heartbeat", Some(json!({"enabling": true})))
+        .post(
+            "/api/lease/heartbeat",
+            Some(json!({"enabling": true, "press": true})),
+        )
         .await;
     assert_eq!(
         (status, body["error"]["code"].as_str()),
@@ -273,7 +284,10 @@ async fn the_lease_is_released_mid_guiding() {
     assert_target_still(&sim, 300, "lease released mid-guiding").await;
     op.acquire_lease().await;
     let (status, body) = op
-        .post("/api/lease/heartbeat", Some(json!({"enabling": true})))
+        .post(
+            "/api/lease/heartbeat",
+            Some(json!({"enabling": true, "press": true})),
+        )
         .await;
     assert_eq!(
         (status, body["error"]["code"].as_str()),
@@ -327,7 +341,10 @@ async fn the_browser_heartbeat_stops_while_the_lease_is_held() {
     let rows = wait_for_audit(&eng, "the lease loss", |r| r["event"] == "lease_expired").await;
     latched_by_the_lease_loss_or_before(&rows);
     let (status, body) = op
-        .post("/api/lease/heartbeat", Some(json!({"enabling": true})))
+        .post(
+            "/api/lease/heartbeat",
+            Some(json!({"enabling": true, "press": true})),
+        )
         .await;
     assert_eq!(
         (status, body["error"]["code"].as_str()),
@@ -340,7 +357,9 @@ async fn the_browser_heartbeat_stops_while_the_lease_is_held() {
 
 /// The database stops taking writes while guiding: the next command that needs an audit row is
 /// refused with `store_unavailable`, the arm is stopped (protective stop), `/api/health` says so,
-/// and reset and re-arming are refused while the store is unhealthy.
+/// and reset and re-arming are refused while the store is unhealthy. When it takes writes again
+/// the store recovers without a restart (audited), but the stop stays latched until reset,
+/// press and re-arm.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_database_turns_read_only_while_guiding() {
     let (running, _dir, mut op, eng) = start("fault-readonly", "1000").await;
@@ -383,7 +402,10 @@ async fn the_database_turns_read_only_while_guiding() {
 
     for (path, body) in [
         ("/api/reset", None),
-        ("/api/lease/heartbeat", Some(json!({"enabling": true}))),
+        (
+            "/api/lease/heartbeat",
+            Some(json!({"enabling": true, "press": true})),
+        ),
         (
             "/api/guiding/start",
             Some(json!({"sub_mode": {"kind": "free"}})),
@@ -400,8 +422,55 @@ async fn the_database_turns_read_only_while_guiding() {
             "{path}: {reply}"
         );
     }
+    let (status, reply) = op
+        .post("/api/lease/heartbeat", Some(json!({"enabling": true})))
+        .await;
+    assert_eq!(
+        (status, reply["error"]["code"].as_str()),
+        (409, Some("enabling_lapsed")),
+        "the stop ended the enabling; holding on does not take it again: {reply}"
+    );
     assert_target_still(&sim, 300, "after the refused re-arm").await;
+
+    // The medium takes writes again: the probe notices and audits it, no restart; the stop
+    // stays latched and nothing moves until the operator resets, presses and re-arms. (The
+    // plain heartbeats go on meanwhile: refused enabling_lapsed, but they keep the lease.)
+    running.state.store.inject_writable().await.unwrap();
+    wait_for(&op, "the store to recover", Duration::from_secs(5), |_| {
+        running.state.store.is_healthy()
+    })
+    .await;
+    assert_eq!(op.get("/api/health").await["store_ok"], true);
+    let rows = wait_for_audit(&eng, "the recovery", |r| r["event"] == "store_recovered").await;
+    let recovered = rows
+        .iter()
+        .find(|r| r["event"] == "store_recovered")
+        .unwrap();
+    assert!(
+        recovered["detail"].as_str().unwrap().contains("readonly"),
+        "the cause is recorded: {recovered}"
+    );
+    let state = op.state().await;
+    assert_eq!(mode(&state), "protective_stop", "still latched: {state}");
+    assert_target_still(&sim, 500, "store recovered, stop still latched").await;
+    let (status, body) = op.post("/api/reset", None).await;
+    assert_eq!((status, mode(&body)), (200, "idle".to_owned()), "{body}");
     heartbeat.stop().await;
+    let pressed = Heartbeat::start(&op);
+    wait_for(&op, "the enabling", Duration::from_secs(5), |s| {
+        s["supervisor"]["enabling"] == true
+    })
+    .await;
+    assert_target_still(&sim, 300, "reset and pressed, guiding not restarted").await;
+    let (status, body) = op
+        .post(
+            "/api/guiding/start",
+            Some(json!({"sub_mode": {"kind": "translation_only"}})),
+        )
+        .await;
+    assert_eq!(status, 200, "re-armed: {body}");
+    assert_moving(&sim, "re-armed after the recovery").await;
+    pressed.stop().await;
     running.shutdown().await;
 }
 
@@ -446,7 +515,8 @@ async fn a_store_failure_stops_a_sequence_without_any_command() {
 }
 
 /// The store notices by itself that the database stopped taking writes (the idle probe), with
-/// no command needing it: unhealthy, writes refused, reads still answered.
+/// no command needing it: unhealthy, writes refused, reads still answered; and that it takes
+/// writes again: healthy, the recovery audited, the audit chain intact.
 #[tokio::test]
 async fn an_idle_store_notices_it_turned_read_only() {
     let dir = common::temp_dir("fault-probe");
@@ -474,5 +544,37 @@ async fn an_idle_store_notices_it_turned_read_only() {
     );
     let count = store.read(featherlift::store::records::user_count).await;
     assert!(count.is_ok(), "reads still work: {count:?}");
+    assert!(store.failure().unwrap().cause.contains("readonly"));
+
+    // Writable again while jobs keep coming (faster than the idle probe's interval): the store
+    // still probes, and is healthy again with the recovery audited.
+    store.inject_writable().await.unwrap();
+    let deadline = std::time::Instant::now() + featherlift::store::PROBE_INTERVAL * 10;
+    while !store.is_healthy() {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "the probe should notice the recovery under a steady stream of writes"
+        );
+        let event = featherlift::store::audit::AuditEvent::system("system", "busy", String::new());
+        store
+            .write(move |tx| featherlift::store::audit::append(tx, &event))
+            .await
+            .unwrap();
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    assert!(store.failure().is_none());
+    let recovered = store
+        .read(|conn| {
+            Ok(conn.query_row(
+                "SELECT count(*) FROM audit WHERE event = 'store_recovered'",
+                [],
+                |r| r.get::<_, i64>(0),
+            )?)
+        })
+        .await
+        .unwrap();
+    assert_eq!(recovered, 1, "audited once");
+    drop(store);
+    featherlift::store::check_file(&dir.join("probe.db")).unwrap();
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -131,11 +131,16 @@ async fn guide_with_the_virtual_hand_stop_and_re_arm() {
         lease: op.lease.clone(),
     };
     let heartbeat = tokio::spawn(async move {
+        let mut press = true;
         loop {
             let (status, body) = hb
-                .post("/api/lease/heartbeat", Some(json!({"enabling": true})))
+                .post(
+                    "/api/lease/heartbeat",
+                    Some(json!({"enabling": true, "press": press})),
+                )
                 .await;
             assert!(status == 200 || status == 409, "{status} {body}");
+            press = false;
             tokio::time::sleep(Duration::from_millis(50)).await;
         }
     });

@@ -76,6 +76,10 @@ codes! {
     LeaseRequired => "lease_required",
     /// The lease id in the request header is missing or stale.
     LeaseTokenInvalid => "lease_token_invalid",
+    /// A heartbeat asked to keep an enabling (hold-to-run) that is not alive any more (it
+    /// lapsed, was released, or a stop ended it): nothing changed; release the button and press
+    /// it again (`press: true`).
+    EnablingLapsed => "enabling_lapsed",
     /// The change is not safe while the arm is guided or moving.
     UnsafeWhileMoving => "unsafe_while_moving",
     /// The request conflicts with the current state (e.g. a session already open).

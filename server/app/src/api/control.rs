@@ -1,5 +1,5 @@
-//! The control lease (with the enabling heartbeat), guiding, unload, protective stop and reset,
-//! re-tare, and the simulated cell's virtual hand.
+//! The control lease, guiding, unload, protective stop and reset, re-tare, and the simulated
+//! cell's virtual hand (the enabling heartbeat is in [`super::enabling`]).
 
 use super::error::{ApiError, ApiResult};
 use super::extract::{ApiJson, Auth};
@@ -12,16 +12,18 @@ use featherlift_cell::control::{CellCommand, GuidingSubMode as CellSubMode};
 use featherlift_cell::sim::HandAction;
 use featherlift_protocol::ErrorCode;
 use featherlift_protocol::auth::Role;
-use featherlift_protocol::lease::{HeartbeatRequest, LeaseGrant, LeaseStatus};
+use featherlift_protocol::lease::{LeaseGrant, LeaseStatus};
 use featherlift_protocol::motion::{
     CommandAccepted, GuidingStart, GuidingSubMode, StopRequest, UnloadStart, VirtualHand,
 };
 use nalgebra::Vector3;
 use std::time::Duration;
 
-const OPERATOR: &[Role] = &[Role::Operator];
+/// The role that holds the lease and commands motion.
+pub(super) const OPERATOR: &[Role] = &[Role::Operator];
 
-fn status(state: &AppState, session_id: u64) -> LeaseStatus {
+/// The lease as `session_id` sees it.
+pub(super) fn status(state: &AppState, session_id: u64) -> LeaseStatus {
     let lease = state.lease.current();
     let snapshot = state.cell.handle.snapshot();
     LeaseStatus {
@@ -110,48 +112,6 @@ pub async fn release(State(state): State<AppState>, auth: Auth) -> ApiResult<Sta
         .check(auth.session.id, auth.lease_token.as_deref())?;
     end_lease(&state, auth.session.id, &actor(&auth), "lease_release").await;
     Ok(StatusCode::NO_CONTENT)
-}
-
-/// `POST /api/lease/heartbeat` (holder): keeps the lease; `enabling: true` keeps the cell's
-/// hold-to-run enabling alive (taking it when it is not), `false` releases it.
-pub async fn heartbeat(
-    State(state): State<AppState>,
-    auth: Auth,
-    ApiJson(body): ApiJson<HeartbeatRequest>,
-) -> ApiResult<Json<LeaseStatus>> {
-    auth.require(OPERATOR, "send the enabling heartbeat")?;
-    let id = auth.session.id;
-    state.lease.heartbeat(id, auth.lease_token.as_deref())?;
-    let snapshot = state.cell.handle.snapshot();
-    let mine = snapshot.enabling_holder == Some(id) && snapshot.supervisor.enabling;
-    let a = actor(&auth);
-    if body.enabling {
-        let kept = mine
-            && state
-                .cell_command(CellCommand::EnablingHeartbeat { holder_id: id })
-                .await
-                .is_ok();
-        if !kept {
-            state
-                .command(
-                    &a,
-                    "enabling_on",
-                    CellCommand::AcquireEnable { holder_id: id },
-                    String::new(),
-                )
-                .await?;
-        }
-    } else if snapshot.enabling_holder == Some(id) {
-        state
-            .command(
-                &a,
-                "enabling_off",
-                CellCommand::ReleaseEnable { holder_id: id },
-                String::new(),
-            )
-            .await?;
-    }
-    Ok(Json(status(&state, id)))
 }
 
 fn sub_mode(m: &GuidingSubMode) -> ApiResult<CellSubMode> {

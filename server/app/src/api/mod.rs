@@ -3,6 +3,7 @@
 pub mod assembly;
 pub mod calibration;
 pub mod control;
+pub mod enabling;
 pub mod error;
 pub mod extract;
 pub mod library;

@@ -40,7 +40,10 @@ fn examples() -> Vec<(&'static str, Value)> {
             json!({"username": "operator", "password": "operator-demo"}),
         ),
         ("Settings", v(serde_json::to_value(settings))),
-        ("HeartbeatRequest", json!({"enabling": true})),
+        (
+            "HeartbeatRequest",
+            v(serde_json::to_value(p::lease::HeartbeatRequest::PRESS)),
+        ),
         (
             "GuidingStart",
             v(serde_json::to_value(GuidingStart {

@@ -9,22 +9,27 @@
 //! ```
 //! A full queue is an integrity failure: the write is refused (and so is what it was for), the
 //! store reports unhealthy, nothing is ever dropped silently. A failed write (the database turned
-//! read-only, the disk is full) also marks the store unhealthy, and stays so until restart: the
-//! server then refuses new motion and stops motion in progress (fail closed). When no job came
-//! for [`PROBE_INTERVAL`], the writer commits a probe row, so a database that stopped taking writes
-//! is noticed even while nothing needs recording. The cell thread never touches the store. At open: WAL, synchronous=FULL, foreign keys, busy timeout, `PRAGMA integrity_check`,
-//! migrations, and a verification of the whole audit chain.
+//! read-only, the disk is full) also marks the store unhealthy: the server then refuses new
+//! motion and stops motion in progress (fail closed). When no job came for [`PROBE_INTERVAL`]
+//! (and, while unhealthy, at least that often anyway), the writer commits a probe row, so a
+//! database that stopped taking writes is noticed even while nothing needs recording, and one
+//! that takes writes again is healthy again without a restart, audited (`store_recovered`; see
+//! [`health`]: latched stops stay latched until reset and re-arm). The cell thread never
+//! touches the store. At open: WAL, synchronous=FULL, foreign keys, busy timeout,
+//! `PRAGMA integrity_check`, migrations, and a verification of the whole audit chain.
 
 pub mod audit;
+pub mod health;
 pub mod records;
 mod schema;
 
+use health::Health;
 use rusqlite::{Connection, OpenFlags, Transaction};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::mpsc::{self, RecvTimeoutError, SyncSender, TrySendError};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::mpsc::{self, Receiver, RecvTimeoutError, SyncSender, TrySendError};
 use std::sync::{Arc, Mutex};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 use tokio::sync::oneshot;
 
 /// The writer commits a probe row when it had no job for this long.
@@ -79,7 +84,7 @@ pub struct Store {
     jobs: SyncSender<Job>,
     reader: Arc<Mutex<Connection>>,
     capacity: usize,
-    healthy: Arc<AtomicBool>,
+    health: Arc<Health>,
     writes: Arc<AtomicU64>,
     refused: Arc<AtomicU64>,
 }
@@ -134,19 +139,11 @@ impl Store {
         )?;
         reader.busy_timeout(std::time::Duration::from_secs(5))?;
         let (jobs, queue) = mpsc::sync_channel::<Job>(queue_capacity.max(1));
-        let healthy = Arc::new(AtomicBool::new(true));
-        let probe_health = healthy.clone();
+        let health = Arc::new(Health::new());
+        let probe_health = health.clone();
         std::thread::Builder::new()
             .name("store-writer".into())
-            .spawn(move || {
-                loop {
-                    match queue.recv_timeout(PROBE_INTERVAL) {
-                        Ok(job) => job(&mut writer),
-                        Err(RecvTimeoutError::Timeout) => probe(&mut writer, &probe_health),
-                        Err(RecvTimeoutError::Disconnected) => break,
-                    }
-                }
-            })
+            .spawn(move || run_writer(&mut writer, &queue, &probe_health))
             .map_err(|e| {
                 StoreError::Sqlite(rusqlite::Error::ToSqlConversionFailure(Box::new(e)))
             })?;
@@ -154,7 +151,7 @@ impl Store {
             jobs,
             reader: Arc::new(Mutex::new(reader)),
             capacity: queue_capacity,
-            healthy,
+            health,
             writes: Arc::new(AtomicU64::new(0)),
             refused: Arc::new(AtomicU64::new(0)),
         })
@@ -175,6 +172,19 @@ impl Store {
         Ok(answer.await.map_err(|_| StoreError::WriterGone)??)
     }
 
+    /// Fault injection: undoes [`Store::inject_read_only`] (the medium takes writes again).
+    /// The store stays unhealthy until its next probe commits (within [`PROBE_INTERVAL`] or so).
+    pub async fn inject_writable(&self) -> Result<(), StoreError> {
+        let (reply, answer) = oneshot::channel();
+        let job: Job = Box::new(move |conn: &mut Connection| {
+            let _ = reply.send(conn.pragma_update(None, "query_only", false));
+        });
+        self.jobs.try_send(job).map_err(|_| StoreError::QueueFull {
+            capacity: self.capacity,
+        })?;
+        Ok(answer.await.map_err(|_| StoreError::WriterGone)??)
+    }
+
     /// Runs `job` in one transaction on the writer thread; returns its result once COMMIT has
     /// returned (durable with synchronous=FULL). A failing job rolls back.
     pub async fn write<T, F>(&self, job: F) -> Result<T, StoreError>
@@ -184,7 +194,7 @@ impl Store {
     {
         let (reply, answer) = oneshot::channel();
         let writes = self.writes.clone();
-        let healthy = self.healthy.clone();
+        let health = self.health.clone();
         let boxed: Job = Box::new(move |conn: &mut Connection| {
             let result = (|| {
                 let tx = conn.transaction()?;
@@ -198,7 +208,7 @@ impl Store {
                 }
                 Err(StoreError::Sqlite(e)) if !is_constraint(e) => {
                     tracing::error!(error = %e, "store write failed");
-                    healthy.store(false, Ordering::Relaxed);
+                    health.fail(format!("write: {e}"));
                 }
                 Err(_) => {}
             }
@@ -208,7 +218,8 @@ impl Store {
             self.refused.fetch_add(1, Ordering::Relaxed);
             return Err(match e {
                 TrySendError::Full(_) => {
-                    self.healthy.store(false, Ordering::Relaxed);
+                    self.health
+                        .fail(format!("write queue full ({} jobs)", self.capacity));
                     tracing::error!(
                         capacity = self.capacity,
                         "store queue full: write refused (integrity alarm)"
@@ -240,9 +251,15 @@ impl Store {
         .map_err(|_| StoreError::WriterGone)?
     }
 
-    /// False after a failed write or a full queue (new motion is then refused).
+    /// False after a failed write or a full queue (new motion is then refused), until the
+    /// writer's probe commits again.
     pub fn is_healthy(&self) -> bool {
-        self.healthy.load(Ordering::Relaxed)
+        self.health.is_healthy()
+    }
+
+    /// What made the store unhealthy (None while healthy).
+    pub fn failure(&self) -> Option<health::Failure> {
+        self.health.failure()
     }
 
     /// Committed writes and refused writes since start.
@@ -254,20 +271,24 @@ impl Store {
     }
 }
 
-/// Commits the probe row; a failure marks the store unhealthy (logged once).
-fn probe(conn: &mut Connection, healthy: &AtomicBool) {
-    let result = (|| -> Result<(), rusqlite::Error> {
-        let tx = conn.transaction()?;
-        tx.execute(
-            "INSERT OR REPLACE INTO store_probe (id, at_unix_ms) VALUES (1, ?1)",
-            [now_unix_ms() as i64],
-        )?;
-        tx.commit()
-    })();
-    if let Err(e) = result
-        && healthy.swap(false, Ordering::Relaxed)
-    {
-        tracing::error!(error = %e, "the store stopped taking writes (probe failed): fail closed");
+/// The writer thread: runs the jobs; probes when idle for [`PROBE_INTERVAL`] and, while the
+/// store is unhealthy, also between jobs at least that often (so a busy store notices that it
+/// takes writes again).
+fn run_writer(conn: &mut Connection, queue: &Receiver<Job>, health: &Health) {
+    let mut last_probe = Instant::now();
+    loop {
+        match queue.recv_timeout(PROBE_INTERVAL) {
+            Ok(job) => {
+                job(conn);
+                if health.is_healthy() || last_probe.elapsed() < PROBE_INTERVAL {
+                    continue;
+                }
+            }
+            Err(RecvTimeoutError::Timeout) => {}
+            Err(RecvTimeoutError::Disconnected) => break,
+        }
+        health::probe(conn, health);
+        last_probe = Instant::now();
     }
 }
 

@@ -3,13 +3,13 @@
 //! guiding and push with the virtual hand until the arm is seen moving.
 //!
 //! ```text
-//!   Api::login ─▶ Api::acquire_lease ─▶ Heartbeat::start (50 ms, enabling: true)
+//!   Api::login ─▶ Api::acquire_lease ─▶ Heartbeat::start (50 ms; press, then enabling: true)
 //!     ─▶ calibrate (fixture, 3 poses; the engineer accepts) ─▶ verify ─▶ guide + push
 //! ```
 
 use serde_json::{Value, json};
-use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 /// The overrides every fault test starts with: the fixture only (one calibration stage), the
@@ -108,32 +108,66 @@ impl Api {
     }
 }
 
-/// The browser's enabling heartbeat: `{"enabling": true}` every 50 ms until stopped.
+/// The browser's enabling heartbeat, every 50 ms until stopped: `{"enabling": true, "press":
+/// true}` on the first beat (the button went down), then `{"enabling": true}` (still held; it
+/// never presses again by itself). Every answer is kept (status, error code).
 pub struct Heartbeat {
     stop: Arc<AtomicBool>,
     task: tokio::task::JoinHandle<()>,
+    answers: Arc<Mutex<Vec<BeatAnswer>>>,
 }
 
+/// One heartbeat's answer: HTTP status and the error code, if refused.
+pub type BeatAnswer = (u16, Option<String>);
+
 impl Heartbeat {
-    /// Starts beating for `api` (which must hold the lease).
+    /// Presses and then holds for `api` (which must hold the lease).
     pub fn start(api: &Api) -> Heartbeat {
+        Self::beat(api, true)
+    }
+
+    /// Holds without pressing: keeps an enabling that is still alive, never takes one.
+    pub fn hold(api: &Api) -> Heartbeat {
+        Self::beat(api, false)
+    }
+
+    fn beat(api: &Api, press_first: bool) -> Heartbeat {
         let stop = Arc::new(AtomicBool::new(false));
-        let (flag, api) = (stop.clone(), api.clone());
+        let answers = Arc::new(Mutex::new(Vec::new()));
+        let (flag, api, log) = (stop.clone(), api.clone(), answers.clone());
         let task = tokio::spawn(async move {
+            let mut press = press_first;
             while !flag.load(Ordering::Relaxed) {
                 // A server killed under it resets the connection: the beat is simply lost.
-                let _ = api
+                let sent = api
                     .client
                     .post(format!("{}/api/lease/heartbeat", api.url))
                     .bearer_auth(&api.token)
                     .header("x-featherlift-lease", api.lease.clone().unwrap_or_default())
-                    .json(&json!({"enabling": true}))
+                    .json(&json!({"enabling": true, "press": press}))
+                    .timeout(Duration::from_secs(5))
                     .send()
                     .await;
+                if let Ok(response) = sent {
+                    press = false;
+                    let status = response.status().as_u16();
+                    let body: Value = response.json().await.unwrap_or(Value::Null);
+                    let code = body["error"]["code"].as_str().map(str::to_owned);
+                    log.lock().unwrap().push((status, code));
+                }
                 tokio::time::sleep(Duration::from_millis(50)).await;
             }
         });
-        Heartbeat { stop, task }
+        Heartbeat {
+            stop,
+            task,
+            answers,
+        }
+    }
+
+    /// The answers so far: status and error code.
+    pub fn answers(&self) -> Vec<BeatAnswer> {
+        self.answers.lock().unwrap().clone()
     }
 
     /// Stops beating; returns once no heartbeat is in flight any more.
