@@ -75,6 +75,7 @@ fn check_fit(fit: &CalibrationResult, mass_kg: f64, com_mm: Vector3<f64>, report
 }
 
 async fn experiment(name: ScenarioName, over_http: bool) {
+    let wall = std::time::Instant::now();
     let results = std::env::temp_dir().join(format!(
         "featherlift-acceptance-{}-{}",
         name.slug(),
@@ -111,9 +112,19 @@ async fn experiment(name: ScenarioName, over_http: bool) {
         com_in_tool_mm(&launched, &payload_mounted),
     );
     launched.stop().await;
-    let report =
-        outcome.unwrap_or_else(|e| panic!("{}: {e} (last stop {last_stop:?})", name.slug()));
+    let report = outcome.unwrap_or_else(|e| {
+        panic!(
+            "{}: {e} (last stop {last_stop:?}; report in {})",
+            name.slug(),
+            results.display()
+        )
+    });
     eprint!("{}", report.summary());
+    eprintln!(
+        "{}: wall time {:.1} s (server start to stop)",
+        name.slug(),
+        wall.elapsed().as_secs_f64()
+    );
 
     // Paper §2.1: both loads recovered, each fit valid by the paper's rule.
     let [fixture, payload] = &report.calibrations[..] else {
@@ -184,8 +195,12 @@ async fn experiment(name: ScenarioName, over_http: bool) {
     assert_eq!(report.html_path, results.join("report.html"));
     let html = std::fs::read_to_string(&report.html_path).expect("report.html");
     assert!(
-        html.matches("<svg").count() >= 6,
-        "wrench (2), position, calibration fit, unload curve, load path plots"
+        html.matches("<svg").count() >= 8,
+        "wrench (2), sensor, position, speed, calibration fit, unload curve, load path plots"
+    );
+    assert!(
+        !html.contains("No unload took place") && !html.contains("FAILED"),
+        "a completed run's report"
     );
     assert!(
         !html.contains("<script") && !html.contains("src=\"http"),

@@ -43,6 +43,20 @@ impl Api {
         Ok(api)
     }
 
+    /// The same session (token and lease) over a connection pool of its own, for a task that
+    /// runs on another runtime (the enabling heartbeat's thread).
+    pub fn on_own_connection(&self) -> Result<Api, ScenarioError> {
+        let client = reqwest::Client::builder()
+            .timeout(Duration::from_secs(10))
+            .no_proxy()
+            .build()
+            .map_err(|e| ScenarioError::Transport(e.to_string()))?;
+        Ok(Api {
+            client,
+            ..self.clone()
+        })
+    }
+
     /// The server's base URL.
     pub fn url(&self) -> &str {
         &self.url
@@ -116,6 +130,36 @@ impl Api {
         self.send(reqwest::Method::POST, path, body).await
     }
 
+    /// `POST path` of a command that may be sent again (stop guiding, start guiding with the
+    /// same settings): when the server answers 503 `no_answer` (the cell thread did not answer
+    /// in time, e.g. on a stalled machine), asks `done` of the state and sends it again while
+    /// it is not (up to 5 times, 200 ms apart).
+    pub async fn post_idempotent(
+        &self,
+        path: &str,
+        body: Option<Value>,
+        done: impl Fn(&TelemetryFrame) -> bool,
+    ) -> Result<Value, ScenarioError> {
+        let mut tries = 0;
+        loop {
+            match self.post(path, body.clone()).await {
+                Err(ScenarioError::Api {
+                    status: 503,
+                    ref code,
+                    ..
+                }) if code == "no_answer" && tries < 5 => {
+                    tries += 1;
+                    tracing::warn!(path, tries, "the cell did not answer in time");
+                    tokio::time::sleep(Duration::from_millis(200)).await;
+                    if done(&self.state().await?) {
+                        return Ok(Value::Null);
+                    }
+                }
+                other => return other,
+            }
+        }
+    }
+
     /// `PUT path`.
     pub async fn put(&self, path: &str, body: Value) -> Result<Value, ScenarioError> {
         self.send(reqwest::Method::PUT, path, Some(body)).await
@@ -139,7 +183,9 @@ impl Api {
         })
     }
 
-    /// Polls `/api/state` every 50 ms until `pred` holds or `timeout` passes.
+    /// Polls `/api/state` every 50 ms until `pred` holds or `timeout` passes on the cell's
+    /// clock (robot cycles: the simulated cell falls behind the wall clock on a loaded machine),
+    /// or [`crate::hand::WALL_BACKSTOP_FACTOR`] times that in wall time (a cell that stalled).
     pub async fn wait_for(
         &self,
         what: &str,
@@ -147,12 +193,17 @@ impl Api {
         pred: impl Fn(&TelemetryFrame) -> bool,
     ) -> Result<TelemetryFrame, ScenarioError> {
         let start = tokio::time::Instant::now();
+        let mut cell_start = None;
         loop {
             let frame = self.state().await?;
             if pred(&frame) {
                 return Ok(frame);
             }
-            if start.elapsed() > timeout {
+            let cell_now = crate::hand::cell_time_s(&frame);
+            let cell_elapsed = cell_now - *cell_start.get_or_insert(cell_now);
+            if cell_elapsed > timeout.as_secs_f64()
+                || start.elapsed() > timeout * crate::hand::WALL_BACKSTOP_FACTOR
+            {
                 return Err(ScenarioError::Timeout {
                     what: what.to_owned(),
                     after_s: timeout.as_secs_f64(),

@@ -12,7 +12,8 @@
 //!     ─▶ client::Api (operator with the lease + enabling heartbeat, engineer for decisions)
 //!     ─▶ recorder (telemetry WebSocket, every frame)
 //!     ─▶ sequence: assembly start → fixture calibration → payload calibration → verify →
-//!        approach (hand::steer, virtual hand) → descend onto the pins → fasten (technician) →
+//!        approach (steer::steer, virtual hand) → seat::seat onto the pins and the face →
+//!        fasten (technician) →
 //!        confirm → gravity unload → open the clamps (technician) → assembly finish
 //!     ─▶ report::write: <results_dir>/report.html (inline SVG) + record.json
 //! ```
@@ -24,7 +25,9 @@ pub mod client;
 pub mod hand;
 pub mod recorder;
 pub mod report;
+pub mod seat;
 mod sequence;
+pub mod steer;
 pub mod technician;
 
 pub use report::Report;
@@ -250,5 +253,29 @@ impl Options {
             tool_point_in_payload_mm: [0.0, 0.0, -120.0],
             standoff_mm: 150.0,
         }
+    }
+}
+
+#[cfg(test)]
+/// (Tests) the paper's thresholds and the product's defaults.
+pub(crate) fn paper_settings() -> featherlift_protocol::settings::Settings {
+    featherlift_protocol::settings::Settings {
+        force_min_n: 10.0,
+        force_max_n: 30.0,
+        torque_min_nm: 2.0,
+        torque_max_nm: 5.0,
+        fit_sigma_factor_k: 0.5,
+        fit_min_correlation: 0.95,
+        linear_speed_max_mm_per_s: 250.0,
+        angular_speed_max_deg_per_s: 30.0,
+        filter_cutoff_hz: 15.0,
+        deadband_hysteresis_n: 1.0,
+        deadband_hysteresis_nm: 0.4,
+        deadband_fade_s: 0.1,
+        linear_accel_max_mm_per_s2: 500.0,
+        linear_jerk_max_mm_per_s3: 5000.0,
+        angular_accel_max_deg_per_s2: 60.0,
+        angular_jerk_max_deg_per_s3: 600.0,
+        locks: Default::default(),
     }
 }

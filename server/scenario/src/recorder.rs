@@ -23,6 +23,23 @@ pub struct Sample {
     pub external_force_n: Option<[f64; 3]>,
     /// Filtered external torque in the tool frame, N·m.
     pub external_torque_nm: Option<[f64; 3]>,
+    /// The unfiltered external force in the tool frame, N (what the stop limit is checked on
+    /// may be sharper than the filtered one).
+    pub raw_external_force_n: Option<[f64; 3]>,
+    /// The sensor's reading, force in the sensor frame, N (from the first frame: calibration).
+    pub sensor_force_n: Option<[f64; 3]>,
+    /// The sensor's reading, torque in the sensor frame, N·m.
+    pub sensor_torque_nm: Option<[f64; 3]>,
+    /// The commanded speed of the tool, mm/s.
+    pub commanded_speed_mm_per_s: f64,
+    /// The cell's clock, s (robot cycles × 4 ms; behind the wall clock on a loaded machine).
+    pub cell_time_s: f64,
+    /// The cell's counters: late cycles, robot gaps, stale and lost sensor samples.
+    pub counters: [u64; 4],
+    /// Some contact point or pin touches (simulation ground truth).
+    pub in_contact: Option<bool>,
+    /// Every pin in its hole (simulation ground truth).
+    pub pins_engaged: Option<bool>,
     /// Tool position in the base frame, mm.
     pub tool_position_mm: Option<[f64; 3]>,
     /// Tool orientation in the base frame, KUKA ABC deg.
@@ -48,6 +65,22 @@ impl Sample {
             mode,
             external_force_n: frame.filtered_wrench_in_tool.map(|w| w.force_n),
             external_torque_nm: frame.filtered_wrench_in_tool.map(|w| w.torque_nm),
+            raw_external_force_n: frame.external_wrench_in_tool.map(|w| w.force_n),
+            sensor_force_n: frame.raw_wrench_in_sensor.map(|w| w.force_n),
+            sensor_torque_nm: frame.raw_wrench_in_sensor.map(|w| w.torque_nm),
+            commanded_speed_mm_per_s: {
+                let [x, y, z] = frame.commanded_twist_in_base.linear_mm_per_s;
+                (x * x + y * y + z * z).sqrt()
+            },
+            cell_time_s: crate::hand::cell_time_s(frame),
+            counters: [
+                frame.counters.late_cycles,
+                frame.counters.robot_gaps,
+                frame.counters.sensor_stale,
+                frame.counters.sensor_lost,
+            ],
+            in_contact: frame.sim.map(|s| s.in_contact),
+            pins_engaged: frame.sim.map(|s| s.pins_engaged),
             tool_position_mm: frame.tool_pose_in_base.map(|p| p.position_mm),
             tool_abc_deg: frame.tool_pose_in_base.map(|p| p.abc_deg),
             unload_target_n: frame.unload.map(|u| u.target_support_n),

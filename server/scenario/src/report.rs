@@ -6,6 +6,7 @@
 //! `svg::bar_plot` ─▶ `<results_dir>/report.html` + `record.json`.
 
 mod numbers;
+mod plots;
 mod svg;
 
 pub use numbers::{Durations, UnloadSummary};
@@ -86,10 +87,11 @@ impl Report {
         let d = &self.durations;
         let _ = writeln!(
             out,
-            "  peak guiding force {:.1} N, torque {:.2} N·m; durations: total {:.1} s, calibration {:.1} s, guiding {:.1} s, unload {:.1} s",
+            "  peak guiding force {:.1} N, torque {:.2} N·m; durations (wall): total {:.1} s ({:.1} s on the cell's clock), calibration {:.1} s, guiding {:.1} s, unload {:.1} s",
             self.peak_guiding_force_n,
             self.peak_guiding_torque_nm,
             d.total_s,
+            d.cell_s,
             d.calibration_s,
             d.guiding_s,
             d.unload_s
@@ -165,6 +167,62 @@ fn save(path: &Path, bytes: &[u8]) -> Result<(), ScenarioError> {
     })
 }
 
+/// The run's health, for an engineer reading a failure: the cell's counters over the run and
+/// the telemetry's longest silence (a stalled machine shows there first).
+fn diagnostics(samples: &[Sample]) -> String {
+    let (Some(first), Some(last)) = (samples.first(), samples.last()) else {
+        return "<h2>Diagnostics</h2><p>No telemetry was recorded.</p>".into();
+    };
+    let names = [
+        "late cycles",
+        "robot gaps",
+        "stale sensor samples",
+        "lost sensor samples",
+    ];
+    let mut out = String::from(
+        "<h2>Diagnostics</h2><table><tr><th>counter</th><th>at start</th><th>at end</th></tr>",
+    );
+    for (i, name) in names.iter().enumerate() {
+        let _ = write!(
+            out,
+            "<tr><td>{name}</td><td>{}</td><td>{}</td></tr>",
+            first.counters[i], last.counters[i]
+        );
+    }
+    let (mut gap_s, mut gap_at, mut gaps) = (0.0f64, 0.0, 0usize);
+    for pair in samples.windows(2) {
+        let dt = pair[1].t_s - pair[0].t_s;
+        if dt > 0.1 {
+            gaps += 1;
+        }
+        if dt > gap_s {
+            (gap_s, gap_at) = (dt, pair[0].t_s);
+        }
+    }
+    let peak_raw = samples
+        .iter()
+        .filter(|s| s.mode == "hand_guiding")
+        .map(|s| norm(s.raw_external_force_n))
+        .fold(0.0, f64::max);
+    let wall_s = last.t_s - first.t_s;
+    let cell_s = last.cell_time_s - first.cell_time_s;
+    let _ = write!(
+        out,
+        "</table><p>Telemetry frames {n}; {gaps} silences over 100 ms, the longest {gap_ms:.0} ms at \
+         {gap_at:.1} s. Largest unfiltered external force while guiding {peak_raw:.1} N. The \
+         cell's clock advanced {cell_s:.1} s in {wall_s:.1} s of wall time ({pace:.0} %: the \
+         simulated cell falls behind real time on a loaded machine).</p>",
+        n = samples.len(),
+        gap_ms = gap_s * 1000.0,
+        pace = if wall_s > 0.0 {
+            100.0 * cell_s / wall_s
+        } else {
+            100.0
+        },
+    );
+    out
+}
+
 /// Escapes text for HTML.
 pub fn escape(text: &str) -> String {
     text.replace('&', "&amp;")
@@ -209,10 +267,17 @@ fn html(name: ScenarioName, report: &Report, samples: &[Sample]) -> String {
             escape(f)
         );
     }
+    let ctx = plots::Context::new(samples, r.settings);
+    out.push_str(
+        "<p>Every plot over time shares the run's time axis (s since the recording started); \
+         shaded: calibration (yellow), guiding (blue), unload (green), protective stop (red).</p>",
+    );
     out.push_str("<h2>External wrench over time (tool frame, filtered)</h2>");
-    out.push_str(&svg::wrench_plots(samples));
-    out.push_str("<h2>Tool position over time (base frame)</h2>");
-    out.push_str(&svg::position_plot(samples));
+    out.push_str(&plots::wrench_plots(&ctx, samples));
+    out.push_str("<h2>Sensor reading over time (sensor frame, as measured)</h2>");
+    out.push_str(&plots::sensor_plot(&ctx, samples));
+    out.push_str("<h2>Tool position and commanded speed over time (base frame)</h2>");
+    out.push_str(&plots::position_plot(&ctx, samples));
     out.push_str("<h2>Calibration fits (paper §2.1)</h2><table><tr><th>stage</th><th>mass kg</th>\
                   <th>centre of mass mm</th><th>R</th><th>σ N</th><th>σ N·m</th><th>poses</th></tr>");
     for c in &report.calibrations {
@@ -223,9 +288,29 @@ fn html(name: ScenarioName, report: &Report, samples: &[Sample]) -> String {
         );
     }
     out.push_str("</table>");
-    out.push_str(&svg::residual_plot(&report.calibrations));
+    if report.calibrations.is_empty() {
+        out.push_str("<p><b>No calibration was accepted in this run.</b></p>");
+    } else {
+        out.push_str(&plots::residual_plot(&ctx, &report.calibrations));
+    }
     out.push_str("<h2>Gravity unload (support taken over by the structure)</h2>");
-    out.push_str(&svg::unload_plot(&r.unload_curve));
+    match plots::unload_plot(&r.unload_curve, samples) {
+        Some(svg) => {
+            if r.unload_curve.is_empty() {
+                out.push_str(
+                    "<p>The assembly record holds no unload curve; plotted from the telemetry.</p>",
+                );
+            }
+            out.push_str(&svg);
+        }
+        None => {
+            let _ = write!(
+                out,
+                "<p><b>No unload took place: the run ended before it ({}).</b></p>",
+                escape(report.failure.as_deref().unwrap_or("no unload was started"))
+            );
+        }
+    }
     if let Some(u) = &report.unload {
         let _ = write!(
             out,
@@ -239,8 +324,11 @@ fn html(name: ScenarioName, report: &Report, samples: &[Sample]) -> String {
             u.mean_ramp_rate_n_per_s,
             u.max_support_step_n
         );
-        out.push_str(&svg::support_plot(samples));
+        if let Some(svg) = plots::support_plot(samples) {
+            out.push_str(&svg);
+        }
     }
+    out.push_str(&diagnostics(samples));
     out.push_str("<h2>Steps</h2><table><tr><th>t s</th><th>step</th></tr>");
     for s in &report.steps {
         let _ = write!(

@@ -5,22 +5,54 @@
 //! task), records telemetry, then runs the steps; every step is also written into the assembly
 //! record (`POST /api/assembly/{id}/steps`) and into the report's step log.
 
-use crate::approach::{self, Plan};
+use crate::approach::{self, Plan, Precision};
 use crate::client::Api;
 use crate::hand::{self, HandWindow};
 use crate::recorder::Recorder;
 use crate::report::{self, Report, StepLog};
+use crate::seat;
+use crate::steer::Gait;
 use crate::{Options, ScenarioError, ScenarioName, Technician};
 use featherlift_protocol::assembly::AssemblyRecord;
-use featherlift_protocol::calibration::{CalibrationResult, Phase};
+use featherlift_protocol::calibration::CalibrationResult;
 use featherlift_protocol::settings::Settings;
 use featherlift_protocol::telemetry::{Mode, UnloadPhase};
-use nalgebra::Vector3;
 use serde_json::json;
 use std::time::{Duration, Instant};
 
-/// The heartbeat period of the enabling (the cell drops it after 200 ms without one).
-const HEARTBEAT: Duration = Duration::from_millis(50);
+/// Aligning over the pins: a twentieth of the speed, so the smallest push past the dead band
+/// moves the part under a tenth of a millimetre per second and turns it under a tenth of a
+/// degree per second (the holes, some hundred millimetres from the tool, must come within
+/// 0.04 mm of their pins).
+const FINE_GAIT: Gait = Gait {
+    speed_scale: 0.05,
+    speed_cap_m_per_s: 0.002,
+    rate_cap_rad_per_s: 0.2 * std::f64::consts::PI / 180.0,
+};
+/// Pressing onto the pins and the face.
+const SEATING_SPEED_SCALE: f64 = 0.1;
+
+/// Travelling to the face. The 100 kg, 1500 mm panel goes slower and turns slower: its
+/// rotational inertia about the tool (centre of mass 135 mm below it) is the larger.
+fn travel_gait(name: ScenarioName) -> Gait {
+    match name {
+        ScenarioName::CabinPanel => Gait {
+            speed_scale: 0.3,
+            speed_cap_m_per_s: 0.025,
+            rate_cap_rad_per_s: 3f64.to_radians(),
+        },
+        ScenarioName::OnboardUnit => Gait {
+            speed_scale: 0.5,
+            speed_cap_m_per_s: 0.04,
+            rate_cap_rad_per_s: 5f64.to_radians(),
+        },
+    }
+}
+
+mod calibration;
+mod heartbeat;
+
+use heartbeat::Heartbeat;
 
 struct Run<'a> {
     op: Api,
@@ -42,10 +74,13 @@ pub async fn run(
     let mut op = Api::login(&options.url, &options.operator.0, &options.operator.1).await?;
     let eng = Api::login(&options.url, &options.engineer.0, &options.engineer.1).await?;
     op.acquire_lease().await?;
-    let heartbeat = tokio::spawn(hold_enabling(op.clone()));
+    let heartbeat = Heartbeat::start(&op)?;
     let recorder = Recorder::start(op.url(), op.token()).await?;
     let result = sequence(name, options, technician, &op, &eng).await;
-    heartbeat.abort();
+    let lapses = heartbeat.stop();
+    if lapses > 0 {
+        eprintln!("[enabling] lapsed {lapses} times during the run (late heartbeats)");
+    }
     let samples = recorder.finish().await?;
     let (run, outcome) = result?;
     let _ = op.delete("/api/lease").await;
@@ -70,19 +105,6 @@ pub async fn run(
     match failure {
         None => Ok(report),
         Some(e) => Err(e),
-    }
-}
-
-/// The enabling hold-to-run: a heartbeat every [`HEARTBEAT`] until aborted.
-async fn hold_enabling(op: Api) {
-    loop {
-        if let Err(e) = op
-            .post("/api/lease/heartbeat", Some(json!({ "enabling": true })))
-            .await
-        {
-            tracing::warn!(error = %e, "enabling heartbeat refused");
-        }
-        tokio::time::sleep(HEARTBEAT).await;
     }
 }
 
@@ -184,111 +206,6 @@ impl Run<'_> {
             .map(|_| ())
     }
 
-    /// Paper §2.1: the fixture alone, then the payload on it, each over the planner's poses;
-    /// the engineer accepts each fit; then the calibration is verified at rest.
-    async fn calibrate(&mut self) -> Result<(), ScenarioError> {
-        // Hands-on work only at verified standstill (the server refuses it otherwise).
-        self.op
-            .wait_for("standstill", Duration::from_secs(10), |f| {
-                f.supervisor.standstill
-            })
-            .await?;
-        self.tech.remove_payload(&self.op).await?;
-        self.declare_loads(false).await?;
-        self.step("payload off the fixture; calibrating the fixture".into())
-            .await?;
-        self.calibration_stage("fixture").await?;
-        // Declared before it is clamped on: the cell then knows the new weight is expected.
-        self.declare_loads(true).await?;
-        self.tech.mount_payload(&self.op).await?;
-        self.step("payload clamped on the fixture; calibrating the payload".into())
-            .await?;
-        self.calibration_stage("payload").await?;
-        self.op.post("/api/calibration/verify", None).await?;
-        self.op
-            .wait_for("verification at rest", Duration::from_secs(20), |f| {
-                f.supervisor.calibration_valid && f.mode == Mode::Idle
-            })
-            .await?;
-        self.step("calibration verified at rest".into()).await
-    }
-
-    async fn calibration_stage(&mut self, stage: &str) -> Result<(), ScenarioError> {
-        let body = json!({ "stage": stage, "pose_count": self.options.calibration_poses });
-        self.op.post("/api/calibration/start", Some(body)).await?;
-        self.op
-            .wait_for(
-                &format!("the {stage} stage to run"),
-                Duration::from_secs(5),
-                |f| matches!(f.mode, Mode::Calibrating { .. }),
-            )
-            .await?;
-        self.op
-            .wait_for(&format!("the {stage} fit"), Duration::from_secs(240), |f| {
-                matches!(
-                    f.mode,
-                    Mode::Calibrating {
-                        phase: Phase::AwaitingDecision,
-                        ..
-                    }
-                ) || (f.mode == Mode::Idle && f.pending_calibration.is_some())
-            })
-            .await?;
-        let result = self.stored_result(stage).await?;
-        if result.verdict != featherlift_protocol::calibration::Verdict::Valid {
-            return Err(ScenarioError::CalibrationInvalid {
-                stage: stage.into(),
-                r: result.r,
-                sigma_n: result.sigma_n,
-            });
-        }
-        self.accept().await?;
-        self.step(format!(
-            "{stage} calibration accepted: {:.2} kg, centre of mass {:?} mm, R {:.4}, sigma {:.3} N over {} poses",
-            result.mass_kg, result.com_in_tool_mm.map(|c| (c * 10.0).round() / 10.0), result.r, result.sigma_n, result.pose_count
-        ))
-        .await?;
-        self.calibrations.push(result);
-        Ok(())
-    }
-
-    /// The newest stored result once it is this stage's and waits for a decision (the server
-    /// stores it a moment after the cell finishes the fit).
-    async fn stored_result(&self, stage: &str) -> Result<CalibrationResult, ScenarioError> {
-        let deadline = Instant::now() + Duration::from_secs(5);
-        loop {
-            match self.op.get("/api/calibration/result").await {
-                Ok(value) if value["stage"] == stage && value["decision"] == "pending" => {
-                    return serde_json::from_value(value).map_err(|e| {
-                        ScenarioError::Unexpected(format!("calibration result: {e}"))
-                    });
-                }
-                Ok(_) | Err(ScenarioError::Api { status: 404, .. })
-                    if Instant::now() < deadline => {}
-                Ok(value) => {
-                    return Err(ScenarioError::Unexpected(format!(
-                        "no pending {stage} result stored: {value}"
-                    )));
-                }
-                Err(e) => return Err(e),
-            }
-            tokio::time::sleep(Duration::from_millis(100)).await;
-        }
-    }
-
-    /// The engineer accepts the pending fit (the server stores it first: retry briefly).
-    async fn accept(&self) -> Result<(), ScenarioError> {
-        let mut tries = 0;
-        loop {
-            match self.eng.post("/api/calibration/accept", None).await {
-                Ok(_) => return Ok(()),
-                Err(ScenarioError::Api { status: 409, .. }) if tries < 20 => tries += 1,
-                Err(e) => return Err(e),
-            }
-            tokio::time::sleep(Duration::from_millis(100)).await;
-        }
-    }
-
     async fn settings(&self) -> Result<Settings, ScenarioError> {
         let value = self.op.get("/api/settings").await?;
         serde_json::from_value(value)
@@ -296,104 +213,96 @@ impl Run<'_> {
     }
 
     /// Guides the part through the scenario's waypoints to just off the face, aligned over
-    /// the pins.
+    /// the pins: travelling at the scenario's speed scale, aligning at the fine one (as an
+    /// operator turns the speed down for the last millimetres).
     async fn approach(&mut self, name: ScenarioName) -> Result<Plan, ScenarioError> {
         let window = HandWindow::from_settings(&self.settings().await?);
         let plan = approach::plan(&self.op, name, self.options).await?;
-        // The 100 kg panel goes slower: gentler braking keeps its residual inertial wrench
-        // (1500 mm wide, centre of mass 135 mm below the tool) well under Mmax.
-        let (sub_mode, speed_scale) = match name {
-            ScenarioName::CabinPanel => (json!({ "kind": "free" }), 0.3),
-            ScenarioName::OnboardUnit => (json!({ "kind": "free" }), 0.5),
-        };
-        self.op
-            .post(
-                "/api/guiding/start",
-                Some(json!({ "sub_mode": sub_mode, "speed_scale": speed_scale })),
-            )
+        let travel = travel_gait(name);
+        self.start_guiding(json!({ "kind": "free" }), travel.speed_scale)
             .await?;
-        self.guiding_shown().await?;
         self.step(format!(
-            "hand guiding ({}) to the mounting face",
-            sub_mode["kind"]
+            "hand guiding (free, speed scale {}) to the mounting face",
+            travel.speed_scale
         ))
         .await?;
-        for (i, (what, target)) in plan.waypoints.iter().enumerate() {
+        for (i, waypoint) in plan.waypoints.iter().enumerate() {
+            let gait = match waypoint.precision {
+                Precision::Fine => FINE_GAIT,
+                Precision::Coarse | Precision::Close => travel,
+            };
+            if gait.speed_scale != travel.speed_scale {
+                self.start_guiding(json!({ "kind": "free" }), gait.speed_scale)
+                    .await?;
+            }
             let point = plan.tool_point_in_payload_mm;
-            let (mm, deg) =
-                hand::steer(&self.op, target, &window, point, Duration::from_secs(150)).await?;
+            let started = Instant::now();
+            let timeout = Duration::from_secs(120);
+            let (mm, deg, holes_mm) =
+                hand::steer(&self.op, &waypoint.target, &window, &gait, point, timeout).await?;
+            let holes = if waypoint.target.holes.is_some() {
+                format!(", every hole within {holes_mm:.3} mm of its pin")
+            } else {
+                String::new()
+            };
             self.step(format!(
-                "waypoint {}: {what}, reached within {mm:.2} mm, {deg:.3} deg",
-                i + 1
+                "waypoint {}: {}, reached within {mm:.2} mm, {deg:.3} deg{holes} in {:.1} s (speed scale {})",
+                i + 1,
+                waypoint.what,
+                started.elapsed().as_secs_f64(),
+                gait.speed_scale
             ))
             .await?;
         }
         Ok(plan)
     }
 
-    /// Presses the part onto the pins and the face, then the technician fastens it.
-    /// The command is answered when the cell took it; the state the runner then reads may be
-    /// the snapshot of the cycle before. Wait until it shows the guiding.
-    async fn guiding_shown(&self) -> Result<(), ScenarioError> {
+    /// Starts (or changes) the guiding and waits until the state shows it: the command is
+    /// answered when the cell took it; the state the runner then reads may be the snapshot of
+    /// the cycle before.
+    async fn start_guiding(
+        &self,
+        sub_mode: serde_json::Value,
+        speed_scale: f64,
+    ) -> Result<(), ScenarioError> {
+        let body = json!({ "sub_mode": sub_mode, "speed_scale": speed_scale });
+        let shown = move |f: &featherlift_protocol::telemetry::TelemetryFrame| matches!(f.mode, Mode::HandGuiding { speed_scale: s, .. } if (s - speed_scale).abs() < 1e-9);
+        self.op
+            .post_idempotent("/api/guiding/start", Some(body), shown)
+            .await?;
         self.op
             .wait_for(
                 "the guiding to show in the state",
                 Duration::from_secs(2),
-                |f| f.mode.is_active(),
+                |f| {
+                    matches!(f.mode, Mode::HandGuiding { speed_scale: s, .. } if (s - speed_scale).abs() < 1e-9)
+                },
             )
             .await
             .map(|_| ())
     }
 
+    /// Presses the part onto the pins and the face, then the technician fastens it.
     async fn seat_and_fasten(&mut self, plan: &Plan) -> Result<(), ScenarioError> {
         let window = HandWindow::from_settings(&self.settings().await?);
+        // Translation only, slow: fine control of the speed just past the dead band.
+        self.start_guiding(json!({ "kind": "translation_only" }), SEATING_SPEED_SCALE)
+            .await?;
+        let seated = seat::seat(
+            &self.op,
+            self.tech,
+            plan,
+            &window,
+            SEATING_SPEED_SCALE,
+            Duration::from_secs(90),
+        )
+        .await?;
         self.op
-            .post(
-                "/api/guiding/start",
-                // Slow onto the pins: the impact on the face stays far below Fmax / Mmax.
-                Some(json!({ "sub_mode": { "kind": "translation_only" }, "speed_scale": 0.1 })),
-            )
+            .post_idempotent("/api/guiding/stop", None, |f| f.mode == Mode::Idle)
             .await?;
-        self.guiding_shown().await?;
-        let point = plan.tool_point_in_payload_mm;
-        let deadline = Instant::now() + Duration::from_secs(150);
-        while !self.tech.look(&self.op).await?.seated {
-            if Instant::now() > deadline {
-                return Err(ScenarioError::Technician(
-                    "the part did not seat on the pins within 150 s".into(),
-                ));
-            }
-            let frame = self.op.state().await?;
-            if !frame.mode.is_active() {
-                return Err(ScenarioError::Unexpected(format!(
-                    "guiding ended during the descent: {:?}; {}",
-                    frame.mode,
-                    crate::client::why(&frame)
-                )));
-            }
-            // Just past the dead band: under 1 mm/s at this speed scale, so the pins and the
-            // mating face are met softly (a 15 N press, ~4.5 mm/s, tripped Fmax at 58 N on the pins).
-            let force_n = window.force_min_n + 1.0;
-            // Pushes overlap, so the hand force is continuous between the polls.
-            hand::push(
-                &self.op,
-                plan.press_in_base * force_n,
-                Vector3::zeros(),
-                point,
-                300,
-            )
-            .await?;
-            tokio::time::sleep(Duration::from_millis(100)).await;
-        }
-        hand::let_go(&self.op).await?;
-        self.op.post("/api/guiding/stop", None).await?;
-        let frame = self.op.state().await?;
-        let off_mm = frame
-            .tool_pose_in_base
-            .map(|p| (hand::pose_of(&p).0 - plan.seated_tool_mm.translation.vector).norm());
         self.step(format!(
-            "seated on the locating pins ({} from the seated pose); hands off, guiding stopped",
-            off_mm.map_or_else(|| "no tool pose".to_owned(), |mm| format!("{mm:.2} mm"))
+            "seated on the locating pins and the face in {:.1} s ({:.2} mm gap, {:.3} mm sideways); hands off, guiding stopped",
+            seated.after_s, seated.gap_mm, seated.sideways_mm
         ))
         .await?;
         self.op

@@ -57,8 +57,11 @@ impl UnloadSummary {
 /// Wall time of each phase, s (from the mode of the samples).
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
 pub struct Durations {
-    /// The whole recording.
+    /// The whole recording (wall time).
     pub total_s: f64,
+    /// The cell's clock over the recording (robot cycles × 4 ms): less than `total_s` when the
+    /// simulated cell fell behind real time on a loaded machine.
+    pub cell_s: f64,
     /// Calibrating and verifying.
     pub calibration_s: f64,
     /// Hand guiding (approach and seating).
@@ -80,9 +83,9 @@ impl Durations {
                 _ => {}
             }
         }
-        d.total_s = match (samples.first(), samples.last()) {
-            (Some(a), Some(b)) => b.t_s - a.t_s,
-            _ => 0.0,
+        (d.total_s, d.cell_s) = match (samples.first(), samples.last()) {
+            (Some(a), Some(b)) => (b.t_s - a.t_s, b.cell_time_s - a.cell_time_s),
+            _ => (0.0, 0.0),
         };
         d
     }
@@ -98,6 +101,14 @@ mod tests {
             mode: mode.into(),
             external_force_n: None,
             external_torque_nm: None,
+            raw_external_force_n: None,
+            sensor_force_n: None,
+            sensor_torque_nm: None,
+            commanded_speed_mm_per_s: 0.0,
+            cell_time_s: t_s,
+            counters: [0; 4],
+            in_contact: None,
+            pins_engaged: None,
             tool_position_mm: None,
             tool_abc_deg: None,
             unload_target_n: None,

@@ -1,14 +1,18 @@
-//! Inline SVG plots for the report: line plots of series over a shared x axis, bar plots.
-//! Plain strings, no dependencies; every number is checked finite before it is drawn.
+//! Inline SVG line plots for the report: series over an x axis with ticks and a grid, optional
+//! dashed reference lines (the thresholds), shaded bands (the phases of the run) and point
+//! markers for short series. Plain strings, no dependencies; every number is checked finite
+//! before it is drawn.
+//!
+//! Data flow: [`Plot`] (series, x range, references, bands) ─▶ [`Plot::render`] ─▶ `<svg>`.
 
-use crate::recorder::Sample;
-use featherlift_protocol::assembly::UnloadPoint;
-use featherlift_protocol::calibration::CalibrationResult;
 use std::fmt::Write as _;
 
 const W: f64 = 900.0;
 const H: f64 = 240.0;
-const PAD: f64 = 48.0;
+const LEFT: f64 = 64.0;
+const RIGHT: f64 = 24.0;
+const TOP: f64 = 28.0;
+const BOTTOM: f64 = 36.0;
 const COLOURS: [&str; 4] = ["#c0392b", "#27ae60", "#2c6fbb", "#7f5aa6"];
 
 /// A named series of (x, y) points; None breaks the line.
@@ -17,6 +21,37 @@ pub struct Series<'a> {
     pub name: &'a str,
     /// Points.
     pub points: Vec<Option<(f64, f64)>>,
+}
+
+/// A shaded stretch of the x axis (a phase of the run).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Band {
+    /// Start and end, x units.
+    pub from: f64,
+    /// End.
+    pub to: f64,
+    /// Fill colour.
+    pub colour: &'static str,
+    /// Label written at the top of the band.
+    pub label: &'static str,
+}
+
+/// One plot.
+pub struct Plot<'a> {
+    /// The x axis' unit.
+    pub x_label: &'a str,
+    /// What y is.
+    pub y_label: &'a str,
+    /// The lines.
+    pub series: Vec<Series<'a>>,
+    /// The x range to show (None: the data's). Plots of one run share it, so they line up.
+    pub x_range: Option<(f64, f64)>,
+    /// Dashed horizontal reference lines (label, y).
+    pub references: Vec<(String, f64)>,
+    /// Shaded bands.
+    pub bands: Vec<Band>,
+    /// Draw each point as a dot (for a few points, e.g. calibration poses).
+    pub markers: bool,
 }
 
 fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
@@ -35,52 +70,164 @@ fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     }
 }
 
-/// A line plot with axes, tick labels at the ends and a legend.
-pub fn line_plot(x_label: &str, y_label: &str, series: &[Series<'_>]) -> String {
-    let all = || series.iter().flat_map(|s| s.points.iter().flatten());
-    let (x0, x1) = range(all().map(|p| p.0));
-    let (y0, y1) = range(all().map(|p| p.1));
-    let sx = |x: f64| PAD + (x - x0) / (x1 - x0) * (W - 2.0 * PAD);
-    let sy = |y: f64| H - PAD + (y0 - y) / (y1 - y0) * (H - 2.0 * PAD);
-    let mut out = format!(
-        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{W}\" height=\"{H}\" viewBox=\"0 0 {W} {H}\">"
-    );
-    let _ = write!(
-        out,
-        "<line x1=\"{PAD}\" y1=\"{b}\" x2=\"{r}\" y2=\"{b}\" stroke=\"#333\"/><line x1=\"{PAD}\" y1=\"{PAD}\" x2=\"{PAD}\" y2=\"{b}\" stroke=\"#333\"/>\
-         <text x=\"{PAD}\" y=\"{lb}\" font-size=\"11\">{x0:.1}</text><text x=\"{r}\" y=\"{lb}\" font-size=\"11\" text-anchor=\"end\">{x1:.1} {xl}</text>\
-         <text x=\"4\" y=\"{b}\" font-size=\"11\">{y0:.1}</text><text x=\"4\" y=\"{t}\" font-size=\"11\">{y1:.1}</text>\
-         <text x=\"4\" y=\"14\" font-size=\"12\">{yl}</text>",
-        b = H - PAD,
-        r = W - PAD,
-        lb = H - PAD + 16.0,
-        t = PAD + 4.0,
-        xl = super::escape(x_label),
-        yl = super::escape(y_label),
-    );
-    if y0 < 0.0 && y1 > 0.0 {
+/// Tick positions at a "nice" step (1, 2 or 5 × 10ⁿ), four to seven over `lo..hi`.
+pub fn ticks(lo: f64, hi: f64) -> Vec<f64> {
+    let span = hi - lo;
+    if !(span.is_finite() && span > 0.0) {
+        return vec![lo];
+    }
+    let raw = span / 7.0;
+    let magnitude = 10f64.powf(raw.log10().floor());
+    let step = [1.0, 2.0, 5.0, 10.0]
+        .into_iter()
+        .map(|m| m * magnitude)
+        .find(|s| *s >= raw)
+        .unwrap_or(10.0 * magnitude);
+    let first = (lo / step).ceil() as i64;
+    let last = (hi / step).floor() as i64;
+    (first..=last).map(|i| i as f64 * step).collect()
+}
+
+fn label(v: f64) -> String {
+    if v.abs() >= 100.0 || v == v.round() {
+        format!("{v:.0}")
+    } else {
+        format!("{v:.2}")
+            .trim_end_matches('0')
+            .trim_end_matches('.')
+            .to_owned()
+    }
+}
+
+impl<'a> Plot<'a> {
+    /// A plot with nothing but its series.
+    pub fn new(x_label: &'a str, y_label: &'a str, series: Vec<Series<'a>>) -> Plot<'a> {
+        Plot {
+            x_label,
+            y_label,
+            series,
+            x_range: None,
+            references: Vec::new(),
+            bands: Vec::new(),
+            markers: false,
+        }
+    }
+
+    fn y_range(&self) -> (f64, f64) {
+        let data = self.series.iter().flat_map(|s| s.points.iter().flatten());
+        let refs = self.references.iter().map(|r| r.1);
+        let (lo, hi) = range(data.map(|p| p.1).chain(refs));
+        let pad = 0.05 * (hi - lo);
+        (lo - pad, hi + pad)
+    }
+
+    /// The `<svg>` element.
+    pub fn render(&self) -> String {
+        let (x0, x1) = self.x_range.unwrap_or_else(|| {
+            range(
+                self.series
+                    .iter()
+                    .flat_map(|s| s.points.iter().flatten())
+                    .map(|p| p.0),
+            )
+        });
+        let (y0, y1) = self.y_range();
+        let sx = |x: f64| LEFT + (x - x0) / (x1 - x0) * (W - LEFT - RIGHT);
+        let sy = |y: f64| H - BOTTOM - (y - y0) / (y1 - y0) * (H - TOP - BOTTOM);
+        let (bottom, right) = (H - BOTTOM, W - RIGHT);
+        let mut out = format!(
+            "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{W}\" height=\"{H}\" viewBox=\"0 0 {W} {H}\" font-family=\"sans-serif\">"
+        );
+        for b in &self.bands {
+            let (a, z) = (sx(b.from.max(x0)), sx(b.to.min(x1)));
+            if z > a {
+                let _ = write!(
+                    out,
+                    "<rect x=\"{a:.1}\" y=\"{TOP}\" width=\"{w:.1}\" height=\"{h}\" fill=\"{c}\" opacity=\"0.35\"/>\
+                     <text x=\"{tx:.1}\" y=\"{ty}\" font-size=\"10\" fill=\"#555\">{l}</text>",
+                    w = z - a,
+                    h = bottom - TOP,
+                    c = b.colour,
+                    tx = a + 3.0,
+                    ty = TOP + 11.0,
+                    l = super::escape(b.label),
+                );
+            }
+        }
+        for t in ticks(x0, x1) {
+            let x = sx(t);
+            let _ = write!(
+                out,
+                "<line x1=\"{x:.1}\" y1=\"{TOP}\" x2=\"{x:.1}\" y2=\"{bottom}\" stroke=\"#e4e4e4\"/>\
+                 <text x=\"{x:.1}\" y=\"{ly}\" font-size=\"11\" text-anchor=\"middle\">{l}</text>",
+                ly = bottom + 14.0,
+                l = label(t),
+            );
+        }
+        for t in ticks(y0, y1) {
+            let y = sy(t);
+            let _ = write!(
+                out,
+                "<line x1=\"{LEFT}\" y1=\"{y:.1}\" x2=\"{right}\" y2=\"{y:.1}\" stroke=\"#e4e4e4\"/>\
+                 <text x=\"{lx}\" y=\"{ty:.1}\" font-size=\"11\" text-anchor=\"end\">{l}</text>",
+                lx = LEFT - 4.0,
+                ty = y + 4.0,
+                l = label(t),
+            );
+        }
         let _ = write!(
             out,
-            "<line x1=\"{PAD}\" y1=\"{z}\" x2=\"{r}\" y2=\"{z}\" stroke=\"#bbb\" stroke-dasharray=\"4 3\"/>",
-            z = sy(0.0),
-            r = W - PAD
+            "<line x1=\"{LEFT}\" y1=\"{bottom}\" x2=\"{right}\" y2=\"{bottom}\" stroke=\"#333\"/>\
+             <line x1=\"{LEFT}\" y1=\"{TOP}\" x2=\"{LEFT}\" y2=\"{bottom}\" stroke=\"#333\"/>\
+             <text x=\"{right}\" y=\"{xl}\" font-size=\"11\" text-anchor=\"end\">{x_label}</text>\
+             <text x=\"4\" y=\"16\" font-size=\"12\">{y_label}</text>",
+            xl = H - 4.0,
+            x_label = super::escape(self.x_label),
+            y_label = super::escape(self.y_label),
         );
+        for (name, y) in &self.references {
+            if y.is_finite() {
+                let _ = write!(
+                    out,
+                    "<line x1=\"{LEFT}\" y1=\"{v:.1}\" x2=\"{right}\" y2=\"{v:.1}\" stroke=\"#888\" stroke-dasharray=\"6 4\"/>\
+                     <text x=\"{tx}\" y=\"{ty:.1}\" font-size=\"10\" fill=\"#666\" text-anchor=\"end\">{n}</text>",
+                    v = sy(*y),
+                    tx = right - 2.0,
+                    ty = sy(*y) - 3.0,
+                    n = super::escape(name),
+                );
+            }
+        }
+        for (i, s) in self.series.iter().enumerate() {
+            self.render_series(&mut out, i, s, &sx, &sy);
+        }
+        out.push_str("</svg>");
+        out
     }
-    for (i, s) in series.iter().enumerate() {
+
+    fn render_series(
+        &self,
+        out: &mut String,
+        i: usize,
+        s: &Series<'_>,
+        sx: &dyn Fn(f64) -> f64,
+        sy: &dyn Fn(f64) -> f64,
+    ) {
         let colour = COLOURS[i % COLOURS.len()];
         let mut d = String::new();
         let mut pen_down = false;
         for p in &s.points {
             match p {
                 Some((x, y)) if x.is_finite() && y.is_finite() => {
-                    let _ = write!(
-                        d,
-                        "{}{:.1},{:.1} ",
-                        if pen_down { 'L' } else { 'M' },
-                        sx(*x),
-                        sy(*y)
-                    );
+                    let (px, py) = (sx(*x), sy(*y));
+                    let _ = write!(d, "{}{px:.1},{py:.1} ", if pen_down { 'L' } else { 'M' });
                     pen_down = true;
+                    if self.markers {
+                        let _ = write!(
+                            out,
+                            "<circle cx=\"{px:.1}\" cy=\"{py:.1}\" r=\"3\" fill=\"{colour}\"/>"
+                        );
+                    }
                 }
                 _ => pen_down = false,
             }
@@ -88,138 +235,11 @@ pub fn line_plot(x_label: &str, y_label: &str, series: &[Series<'_>]) -> String 
         let _ = write!(
             out,
             "<path d=\"{d}\" fill=\"none\" stroke=\"{colour}\" stroke-width=\"1.3\"/>\
-             <text x=\"{lx}\" y=\"{ly}\" font-size=\"12\" fill=\"{colour}\">{name}</text>",
-            lx = W - PAD - 150.0 + 50.0 * (i as f64 % 3.0),
-            ly = 16.0 + 14.0 * (i as f64 / 3.0).floor(),
+             <text x=\"{lx}\" y=\"16\" font-size=\"12\" fill=\"{colour}\">{name}</text>",
+            lx = W - RIGHT - 300.0 + 75.0 * i as f64,
             name = super::escape(s.name),
         );
     }
-    out.push_str("</svg>");
-    out
-}
-
-fn component(samples: &[Sample], pick: impl Fn(&Sample) -> Option<f64>) -> Vec<Option<(f64, f64)>> {
-    samples
-        .iter()
-        .map(|s| pick(s).map(|v| (s.t_s, v)))
-        .collect()
-}
-
-/// Force and torque of the filtered external wrench over time.
-pub fn wrench_plots(samples: &[Sample]) -> String {
-    let f = |i: usize| component(samples, move |s| s.external_force_n.map(|v| v[i]));
-    let t = |i: usize| component(samples, move |s| s.external_torque_nm.map(|v| v[i]));
-    let forces = [
-        Series {
-            name: "Fx",
-            points: f(0),
-        },
-        Series {
-            name: "Fy",
-            points: f(1),
-        },
-        Series {
-            name: "Fz",
-            points: f(2),
-        },
-    ];
-    let torques = [
-        Series {
-            name: "Mx",
-            points: t(0),
-        },
-        Series {
-            name: "My",
-            points: t(1),
-        },
-        Series {
-            name: "Mz",
-            points: t(2),
-        },
-    ];
-    line_plot("s", "force N", &forces) + &line_plot("s", "torque N·m", &torques)
-}
-
-/// Tool position over time.
-pub fn position_plot(samples: &[Sample]) -> String {
-    let p = |i: usize| component(samples, move |s| s.tool_position_mm.map(|v| v[i]));
-    let series = [
-        Series {
-            name: "x",
-            points: p(0),
-        },
-        Series {
-            name: "y",
-            points: p(1),
-        },
-        Series {
-            name: "z",
-            points: p(2),
-        },
-    ];
-    line_plot("s", "tool position mm", &series)
-}
-
-/// The residual force of each calibration pose, per stage (the fit's quality, paper §2.3).
-pub fn residual_plot(calibrations: &[CalibrationResult]) -> String {
-    let series: Vec<Series<'_>> = calibrations
-        .iter()
-        .map(|c| Series {
-            name: match c.stage {
-                featherlift_protocol::calibration::Stage::Offset => "offset",
-                featherlift_protocol::calibration::Stage::Fixture => "fixture",
-                featherlift_protocol::calibration::Stage::Payload => "payload",
-            },
-            points: c
-                .residuals_n
-                .iter()
-                .enumerate()
-                .map(|(i, r)| Some(((i + 1) as f64, *r)))
-                .collect(),
-        })
-        .collect();
-    line_plot("pose", "fit residual N", &series)
-}
-
-/// Target and measured support during the unload.
-pub fn unload_plot(curve: &[UnloadPoint]) -> String {
-    let target = curve.iter().map(|p| Some((p.t_s, p.target_n))).collect();
-    let measured = curve
-        .iter()
-        .map(|p| p.measured_n.map(|m| (p.t_s, m)))
-        .collect();
-    let series = [
-        Series {
-            name: "target",
-            points: target,
-        },
-        Series {
-            name: "measured",
-            points: measured,
-        },
-    ];
-    line_plot("s", "support by the arm N", &series)
-}
-
-/// The weight's path during the unload, simulation ground truth: what the structure and the
-/// arm carry (a stress jump would show as a step).
-pub fn support_plot(samples: &[Sample]) -> String {
-    let during: Vec<Sample> = samples
-        .iter()
-        .filter(|s| s.mode == "unloading")
-        .cloned()
-        .collect();
-    let series = [
-        Series {
-            name: "structure",
-            points: component(&during, |s| s.structure_support_n),
-        },
-        Series {
-            name: "arm",
-            points: component(&during, |s| s.arm_support_n),
-        },
-    ];
-    line_plot("s", "weight carried N (simulation truth)", &series)
 }
 
 #[cfg(test)]
@@ -238,7 +258,7 @@ mod tests {
                 Some((3.0, 0.0)),
             ],
         };
-        let svg = line_plot("s", "N", &[s]);
+        let svg = Plot::new("s", "N", vec![s]).render();
         assert!(svg.starts_with("<svg") && svg.ends_with("</svg>"));
         let d = svg
             .split("<path d=\"")
@@ -253,5 +273,45 @@ mod tests {
         );
         assert!(svg.contains("a&lt;b"), "legend escaped");
         assert!(!svg.contains("NaN"));
+    }
+
+    #[test]
+    fn ticks_are_round_numbers_inside_the_range() {
+        assert_eq!(ticks(0.0, 104.5), vec![0.0, 20.0, 40.0, 60.0, 80.0, 100.0]);
+        assert_eq!(ticks(-7.2, 16.7), vec![-5.0, 0.0, 5.0, 10.0, 15.0]);
+        let fine = ticks(0.0, 1.0);
+        assert_eq!(fine.len(), 6);
+        assert!(
+            fine.iter()
+                .zip([0.0, 0.2, 0.4, 0.6, 0.8, 1.0])
+                .all(|(a, b)| (a - b).abs() < 1e-12)
+        );
+        assert_eq!(label(fine[3]), "0.6");
+    }
+
+    #[test]
+    fn a_shared_range_bands_and_references_are_drawn() {
+        let mut p = Plot::new(
+            "s",
+            "N",
+            vec![Series {
+                name: "F",
+                points: vec![Some((50.0, 1.0)), Some((60.0, 2.0))],
+            }],
+        );
+        p.x_range = Some((0.0, 100.0));
+        p.references.push(("Fmax 30 N".into(), 30.0));
+        p.bands.push(Band {
+            from: 10.0,
+            to: 20.0,
+            colour: "#fde",
+            label: "calibrating",
+        });
+        let svg = p.render();
+        // The first point sits half way along the axis, not at its start.
+        let x_mid = LEFT + 0.5 * (W - LEFT - RIGHT);
+        assert!(svg.contains(&format!("M{x_mid:.1},")), "{svg}");
+        assert!(svg.contains("Fmax 30 N") && svg.contains("stroke-dasharray=\"6 4\""));
+        assert!(svg.contains("<rect") && svg.contains("calibrating"));
     }
 }

@@ -1,0 +1,352 @@
+//! The report's plots, from the telemetry samples and the assembly record: every plot over
+//! time shares the run's time axis (0 to the last frame) and shows the run's phases as shaded
+//! bands, so a supervisor reads them one above the other; the thresholds in force are drawn
+//! as dashed lines on the wrench plots.
+//!
+//! Data flow: samples + record ─▶ [`Context`] (time range, phase bands, thresholds) ─▶
+//! `svg::Plot` per plot ─▶ HTML fragments for `report::html`.
+
+use super::svg::{Band, Plot, Series};
+use crate::recorder::Sample;
+use featherlift_protocol::assembly::UnloadPoint;
+use featherlift_protocol::calibration::{CalibrationResult, Stage};
+use featherlift_protocol::settings::Settings;
+
+/// What every plot over time shares.
+pub struct Context {
+    /// 0 to the last sample, s.
+    pub x_range: (f64, f64),
+    /// The run's phases.
+    pub bands: Vec<Band>,
+    /// The thresholds in force.
+    pub settings: Settings,
+}
+
+fn phase(mode: &str) -> Option<(&'static str, &'static str)> {
+    match mode {
+        "calibrating" => Some(("#f6e3b4", "calibration")),
+        "verifying" => Some(("#f6e3b4", "verify")),
+        "hand_guiding" => Some(("#cfe3f7", "guiding")),
+        "unloading" => Some(("#d5efd5", "unload")),
+        "protective_stop" => Some(("#f5c6c6", "STOP")),
+        _ => None,
+    }
+}
+
+impl Context {
+    /// From the samples of a run and the settings it ran with.
+    pub fn new(samples: &[Sample], settings: Settings) -> Context {
+        let end = samples.last().map_or(1.0, |s| s.t_s.max(1e-3));
+        let mut bands: Vec<Band> = Vec::new();
+        for pair in samples.windows(2) {
+            let Some((colour, label)) = phase(&pair[0].mode) else {
+                continue;
+            };
+            match bands.last_mut() {
+                Some(b) if b.label == label && (b.to - pair[0].t_s).abs() < 1e-9 => {
+                    b.to = pair[1].t_s;
+                }
+                _ => bands.push(Band {
+                    from: pair[0].t_s,
+                    to: pair[1].t_s,
+                    colour,
+                    label,
+                }),
+            }
+        }
+        Context {
+            x_range: (0.0, end),
+            bands,
+            settings,
+        }
+    }
+
+    fn plot<'a>(&self, y_label: &'a str, series: Vec<Series<'a>>) -> Plot<'a> {
+        let mut p = Plot::new("s", y_label, series);
+        p.x_range = Some(self.x_range);
+        p.bands = self.bands.clone();
+        p
+    }
+}
+
+fn component(samples: &[Sample], pick: impl Fn(&Sample) -> Option<f64>) -> Vec<Option<(f64, f64)>> {
+    samples
+        .iter()
+        .map(|s| pick(s).map(|v| (s.t_s, v)))
+        .collect()
+}
+
+fn norm(v: [f64; 3]) -> f64 {
+    (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
+}
+
+fn xyz<'a>(
+    samples: &[Sample],
+    names: [&'a str; 3],
+    pick: impl Fn(&Sample) -> Option<[f64; 3]> + Copy,
+) -> Vec<Series<'a>> {
+    (0..3)
+        .map(|i| Series {
+            name: names[i],
+            points: component(samples, move |s| pick(s).map(|v| v[i])),
+        })
+        .collect()
+}
+
+/// The filtered external wrench (tool frame) over the whole run, with |F| and |M| against the
+/// dead band and the stop limit. Before the fixture is calibrated there is no estimate (the
+/// sensor reading plot shows that stretch).
+pub fn wrench_plots(ctx: &Context, samples: &[Sample]) -> String {
+    let st = &ctx.settings;
+    let mut forces = xyz(samples, ["Fx", "Fy", "Fz"], |s| s.external_force_n);
+    forces.push(Series {
+        name: "|F|",
+        points: component(samples, |s| s.external_force_n.map(norm)),
+    });
+    let mut f = ctx.plot("external force N", forces);
+    f.references = vec![
+        (format!("Fmin {} N", st.force_min_n), st.force_min_n),
+        (format!("Fmax {} N", st.force_max_n), st.force_max_n),
+    ];
+    let mut torques = xyz(samples, ["Mx", "My", "Mz"], |s| s.external_torque_nm);
+    torques.push(Series {
+        name: "|M|",
+        points: component(samples, |s| s.external_torque_nm.map(norm)),
+    });
+    let mut t = ctx.plot("external torque N·m", torques);
+    t.references = vec![
+        (format!("Mmin {} N·m", st.torque_min_nm), st.torque_min_nm),
+        (format!("Mmax {} N·m", st.torque_max_nm), st.torque_max_nm),
+    ];
+    f.render() + &t.render()
+}
+
+/// The sensor's own reading (sensor frame) from the first frame: the loads' weight in each
+/// calibration pose, the payload clamped on, the hand's pushes.
+pub fn sensor_plot(ctx: &Context, samples: &[Sample]) -> String {
+    ctx.plot(
+        "sensor reading, force N (sensor frame)",
+        xyz(samples, ["Fx", "Fy", "Fz"], |s| s.sensor_force_n),
+    )
+    .render()
+}
+
+/// Tool position and commanded speed over time.
+pub fn position_plot(ctx: &Context, samples: &[Sample]) -> String {
+    let position = ctx
+        .plot(
+            "tool position mm (base frame)",
+            xyz(samples, ["x", "y", "z"], |s| s.tool_position_mm),
+        )
+        .render();
+    let speed = ctx
+        .plot(
+            "commanded tool speed mm/s",
+            vec![Series {
+                name: "speed",
+                points: component(samples, |s| Some(s.commanded_speed_mm_per_s)),
+            }],
+        )
+        .render();
+    position + &speed
+}
+
+/// The residual force of each calibration pose, per stage (the fit's quality, paper §2.3),
+/// against the validity limit k·Fmin.
+pub fn residual_plot(ctx: &Context, calibrations: &[CalibrationResult]) -> String {
+    let series: Vec<Series<'_>> = calibrations
+        .iter()
+        .map(|c| Series {
+            name: match c.stage {
+                Stage::Offset => "offset",
+                Stage::Fixture => "fixture",
+                Stage::Payload => "payload",
+            },
+            points: c
+                .residuals_n
+                .iter()
+                .enumerate()
+                .map(|(i, r)| Some(((i + 1) as f64, *r)))
+                .collect(),
+        })
+        .collect();
+    let mut p = Plot::new("pose", "fit residual N", series);
+    p.markers = true;
+    let limit = ctx.settings.fit_sigma_factor_k * ctx.settings.force_min_n;
+    p.references = vec![(format!("k·Fmin {limit} N"), limit)];
+    p.render()
+}
+
+/// Target and measured support of the arm during the unload: from the assembly record's curve,
+/// or (when the record has none, e.g. the run failed during the unload) from the telemetry.
+/// None when there was no unload at all.
+pub fn unload_plot(curve: &[UnloadPoint], samples: &[Sample]) -> Option<String> {
+    let (target, measured): (Vec<_>, Vec<_>) = if curve.is_empty() {
+        let during: Vec<&Sample> = samples
+            .iter()
+            .filter(|s| s.unload_target_n.is_some())
+            .collect();
+        let t0 = during.first()?.t_s;
+        during
+            .iter()
+            .map(|s| {
+                let t = s.t_s - t0;
+                (
+                    s.unload_target_n.map(|n| (t, n)),
+                    s.unload_measured_n.map(|m| (t, m)),
+                )
+            })
+            .unzip()
+    } else {
+        curve
+            .iter()
+            .map(|p| (Some((p.t_s, p.target_n)), p.measured_n.map(|m| (p.t_s, m))))
+            .unzip()
+    };
+    let series = vec![
+        Series {
+            name: "target",
+            points: target,
+        },
+        Series {
+            name: "measured",
+            points: measured,
+        },
+    ];
+    Some(Plot::new("s since the unload started", "support by the arm N", series).render())
+}
+
+/// The weight's path during the unload, simulation ground truth: what the structure and the
+/// arm carry (a stress jump would show as a step). None without an unload.
+pub fn support_plot(samples: &[Sample]) -> Option<String> {
+    let during: Vec<Sample> = samples
+        .iter()
+        .filter(|s| s.mode == "unloading")
+        .cloned()
+        .collect();
+    let t0 = during.first()?.t_s;
+    let series = vec![
+        Series {
+            name: "structure",
+            points: component(&during, |s| s.structure_support_n)
+                .into_iter()
+                .map(|p| p.map(|(t, n)| (t - t0, n)))
+                .collect(),
+        },
+        Series {
+            name: "arm",
+            points: component(&during, |s| s.arm_support_n)
+                .into_iter()
+                .map(|p| p.map(|(t, n)| (t - t0, n)))
+                .collect(),
+        },
+    ];
+    Some(
+        Plot::new(
+            "s since the unload started",
+            "weight carried N (simulation truth)",
+            series,
+        )
+        .render(),
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample(t_s: f64, mode: &str) -> Sample {
+        Sample {
+            t_s,
+            mode: mode.into(),
+            external_force_n: None,
+            external_torque_nm: None,
+            raw_external_force_n: None,
+            sensor_force_n: Some([0.0, 0.0, -176.5]),
+            sensor_torque_nm: Some([0.0; 3]),
+            commanded_speed_mm_per_s: 0.0,
+            cell_time_s: t_s,
+            counters: [0; 4],
+            in_contact: None,
+            pins_engaged: None,
+            tool_position_mm: Some([1450.0, 0.0, 1100.0]),
+            tool_abc_deg: None,
+            unload_target_n: None,
+            unload_measured_n: None,
+            structure_support_n: None,
+            arm_support_n: None,
+        }
+    }
+
+    fn settings() -> Settings {
+        crate::paper_settings()
+    }
+
+    /// A run that calibrates for 50 s (no external estimate yet), then guides until 100 s.
+    fn run() -> Vec<Sample> {
+        (0..=100)
+            .map(|i| {
+                let t = f64::from(i);
+                let mut s = sample(
+                    t,
+                    if t < 50.0 {
+                        "calibrating"
+                    } else {
+                        "hand_guiding"
+                    },
+                );
+                if t >= 50.0 {
+                    s.external_force_n = Some([0.0, 0.0, 12.0]);
+                    s.external_torque_nm = Some([0.0; 3]);
+                }
+                s
+            })
+            .collect()
+    }
+
+    #[test]
+    fn plots_over_time_share_the_run_axis_from_zero() {
+        let samples = run();
+        let ctx = Context::new(&samples, settings());
+        assert_eq!(ctx.x_range, (0.0, 100.0));
+        let labels: Vec<_> = ctx.bands.iter().map(|b| (b.label, b.from, b.to)).collect();
+        assert_eq!(
+            labels,
+            vec![("calibration", 0.0, 50.0), ("guiding", 50.0, 100.0)]
+        );
+        let wrench = wrench_plots(&ctx, &samples);
+        // The estimate starts half way along the axis (at 50 s), not at its left end.
+        let first_x: f64 = wrench
+            .split("<path d=\"M")
+            .nth(1)
+            .and_then(|rest| rest.split(',').next())
+            .and_then(|x| x.parse().ok())
+            .expect("a drawn series");
+        assert!(
+            (first_x - (64.0 + 0.5 * (900.0 - 64.0 - 24.0))).abs() < 0.1,
+            "{first_x}"
+        );
+        assert!(wrench.contains("Fmax 30 N") && wrench.contains("Mmax 5 N·m"));
+        // The sensor reading is there from the first frame.
+        let sensor = sensor_plot(&ctx, &samples);
+        assert!(sensor.contains("<path d=\"M64.0,"), "from t = 0");
+    }
+
+    #[test]
+    fn the_unload_plot_falls_back_on_telemetry_and_is_absent_without_an_unload() {
+        let samples = run();
+        assert!(unload_plot(&[], &samples).is_none());
+        assert!(support_plot(&samples).is_none());
+        let mut with_unload = samples.clone();
+        for (i, s) in with_unload.iter_mut().enumerate().skip(90) {
+            s.mode = "unloading".into();
+            s.unload_target_n = Some(981.0 - 98.1 * (i - 90) as f64);
+            s.unload_measured_n = Some(980.0 - 98.1 * (i - 90) as f64);
+            s.structure_support_n = Some(98.1 * (i - 90) as f64);
+            s.arm_support_n = Some(981.0 - 98.1 * (i - 90) as f64);
+        }
+        let svg = unload_plot(&[], &with_unload).expect("from the telemetry");
+        assert_eq!(svg.matches("<path d=\"M").count(), 2, "target and measured");
+        assert!(support_plot(&with_unload).is_some());
+    }
+}
