@@ -10,9 +10,16 @@
 // only while the last confirmation is younger than validMs. A frozen page therefore lets the
 // enabling lapse (and the arm stand still) within validMs, while the lease itself is kept.
 //
+// The press is an edge (HG-2): the first heartbeat after held goes false -> true carries
+// press: true, the only kind that may take the server's enabling; later ones only keep it. A
+// lapsed enabling (a frozen page) is therefore never taken again until the technician releases
+// and presses again: the server answers enabling_lapsed and the page says so. The press is used
+// up by any answer to the beat that carried it (a refused press needs a new one) and sent again
+// when that beat got no answer (web/src/hold.rs EnablingEdge keeps the same rule).
+//
 // Messages in:  {kind: 'lease', token, leaseId}  (leaseId null: stop beating)
 //               {kind: 'enabling', held, validMs}
-// Messages out: {kind: 'beat', ok, code, enabling, rttMs}
+// Messages out: {kind: 'beat', ok, code, message, enabling, press, rttMs}
 'use strict';
 
 const PERIOD_MS = 100;
@@ -21,6 +28,8 @@ let lease = null;
 let timer = null;
 let inFlight = false;
 let held = false;
+let presses = 0; // presses so far
+let pressesAnswered = 0; // the last press a heartbeat's answer used up
 let enablingUntil = 0;
 
 self.onmessage = (e) => {
@@ -34,11 +43,14 @@ self.onmessage = (e) => {
       clearInterval(timer);
       timer = null;
       held = false;
+      pressesAnswered = presses;
       enablingUntil = 0;
     }
   } else if (m.kind === 'enabling') {
     const changed = Boolean(m.held) !== held;
     held = Boolean(m.held);
+    if (changed && held) presses += 1;
+    if (!held) pressesAnswered = presses;
     enablingUntil = held ? performance.now() + Number(m.validMs || 0) : 0;
     if (changed) beat();
   }
@@ -48,6 +60,8 @@ async function beat() {
   if (!lease || inFlight) return;
   inFlight = true;
   const enabling = performance.now() < enablingUntil;
+  const press = enabling && presses !== pressesAnswered;
+  const pressSent = presses;
   const started = performance.now();
   const headers = {
     'accept': 'application/json',
@@ -57,18 +71,22 @@ async function beat() {
   if (lease.token) headers.authorization = 'Bearer ' + lease.token;
   let ok = false;
   let code = null;
+  let message = null;
   try {
     const r = await fetch('/api/lease/heartbeat', {
       method: 'POST',
       headers,
       credentials: 'same-origin',
-      body: JSON.stringify({ enabling }),
+      body: JSON.stringify({ enabling, press }),
       signal: AbortSignal.timeout(TIMEOUT_MS),
     });
     ok = r.ok;
+    if (press) pressesAnswered = pressSent;
     if (!ok) {
       try {
-        code = (await r.json()).error.code;
+        const error = (await r.json()).error;
+        code = error.code;
+        message = error.message;
       } catch (_) {
         code = 'http_' + r.status;
       }
@@ -78,5 +96,7 @@ async function beat() {
   } finally {
     inFlight = false;
   }
-  self.postMessage({ kind: 'beat', ok, code, enabling, rttMs: performance.now() - started });
+  self.postMessage({
+    kind: 'beat', ok, code, message, enabling, press, rttMs: performance.now() - started,
+  });
 }

@@ -268,6 +268,9 @@ pub fn heartbeat_answered(app: &AppRc, beat: super::lease_worker::Beat) {
         }
     }
     a.cell.heartbeat_last_ms = Some(now);
+    if super::lease_worker::lapse_notice(&beat) {
+        enabling_lapsed(&mut a, beat.message.clone().unwrap_or_default());
+    }
     if let Some(code) = beat.code.filter(|_| !beat.ok)
         && matches!(
             code.as_str(),
@@ -287,6 +290,18 @@ pub fn heartbeat_answered(app: &AppRc, beat: super::lease_worker::Beat) {
     }
 }
 
+/// The enabling lapsed while the button is held (the page stalled): nothing moves until the
+/// technician releases the button and presses it again; the card says so.
+fn enabling_lapsed(a: &mut App, message: String) {
+    let e = ApiError {
+        status: 409,
+        code: crate::hold::ENABLING_LAPSED.into(),
+        message,
+    };
+    let card = a.card;
+    a.refused(card, &e);
+}
+
 /// Called every 100 ms and on every press and release: with the worker, confirms whether a
 /// hold-to-run is held; without it, sends the lease heartbeat itself (`enabling` while held).
 pub fn heartbeat(app: &AppRc) {
@@ -300,13 +315,13 @@ pub fn heartbeat(app: &AppRc) {
         }
         return;
     }
-    let enabling = {
+    let (enabling, press) = {
         let mut a = app.borrow_mut();
         if !a.cell.holds_lease || a.cell.heartbeat_in_flight {
             return;
         }
         a.cell.heartbeat_in_flight = true;
-        a.enabling()
+        super::lease_worker::fallback_beat(a.enabling())
     };
     let sent = dom::now_ms();
     {
@@ -322,8 +337,14 @@ pub fn heartbeat(app: &AppRc) {
     }
     let app = app.clone();
     spawn_local(async move {
-        let result = api::command(path::HEARTBEAT, &HeartbeatRequest { enabling }).await;
+        let beat = HeartbeatRequest::new(enabling, press);
+        let result = api::command(path::HEARTBEAT, &beat).await;
         let mut a = app.borrow_mut();
+        if super::lease_worker::fallback_answered(beat.press, &result)
+            && let Err(e) = &result
+        {
+            enabling_lapsed(&mut a, e.message.clone());
+        }
         a.cell.heartbeat_in_flight = false;
         let rtt = dom::now_ms() - sent;
         if rtt > a.cell.heartbeat_max_rtt_ms {
