@@ -23,8 +23,9 @@
 //!
 //! A stop in progress always completes to standstill (HG-6: a stop cannot be interrupted): a
 //! fresh press of the enabling during the stop is accepted, but motion starts again only from
-//! rest, after the stop has ended. Any other lost condition (stale data, a latch, a gap, the mode
-//! left) ends the stop with the instant hold.
+//! rest, after the stop has ended. A sequence ended by command during the stop (Idle, e.g.
+//! `StopGuiding`) does not interrupt it either. Any other lost condition (stale robot or sensor
+//! data, a latched stop or fault) ends the stop with the instant hold.
 
 use featherlift_core::Twist;
 use featherlift_core::follow::{ChannelLimits, TwistLimiter};

@@ -65,19 +65,24 @@ pub(crate) fn apply(c: &mut Controller, desired: Desired) -> bool {
     commit(c, &target, &twist, kappa_now)
 }
 
-/// True when a controlled stop must begin: the enabling is the only lost condition (robot and
-/// sensor data fresh, no latch, an active mode) and the last cycle commanded motion.
+/// True when a controlled stop must begin: the enabling is the only lost condition and the
+/// last cycle commanded motion.
 fn stop_on_enabling_loss(c: &Controller) -> bool {
+    !c.conditions().enabling && may_brake(c) && !c.twist.is_zero()
+}
+
+/// Every condition but the enabling holds: robot and sensor data fresh, no stop or fault latched
+/// (so the mode is a sequence, or Idle: a sequence ended by command, e.g. `StopGuiding`, while
+/// the arm still moves does not turn the stop into an instant halt).
+fn may_brake(c: &Controller) -> bool {
     let k = c.conditions();
-    let moving = !c.twist.is_zero();
-    !k.enabling && k.robot_fresh && k.sensor_fresh && k.no_latch && c.mode.is_active() && moving
+    k.robot_fresh && k.sensor_fresh && k.no_latch
 }
 
 /// One cycle of the controlled stop: the braking twist through the step checks, or the instant
 /// hold when a condition other than the enabling fails, a step is refused, or the arm is at rest.
 fn brake(c: &mut Controller, target: &Target) -> bool {
-    let k = c.conditions();
-    if !(k.robot_fresh && k.sensor_fresh && k.no_latch && c.mode.is_active()) {
+    if !may_brake(c) {
         c.hold();
         return false;
     }
@@ -89,7 +94,10 @@ fn brake(c: &mut Controller, target: &Target) -> bool {
         }
     };
     let twist = stop.step(&c.limiter, c.cycle_s);
-    if stop.at_rest() {
+    // At rest, or too slow to move the target: the stop is over (as for the limiter's standstill).
+    if stop.at_rest()
+        || (twist.linear.norm() < STILL_LINEAR && twist.angular.norm() < STILL_ANGULAR)
+    {
         c.counters.enabling_stops_completed += 1;
         c.hold();
         return false;
