@@ -15,7 +15,9 @@ use crate::kuka::RobotPlant;
 use crate::netft::WrenchSource;
 use featherlift_cell::driver::{LinkError, RobotCommand, RobotLink, WrenchSensor};
 use featherlift_cell::drivers::rsi::AxisMapping;
-use featherlift_cell::sim::{Pacing, SimCell, SimConfig, SimControl, SimError, SimLink, SimSensor};
+use featherlift_cell::sim::{
+    Pacing, SimCell, SimConfig, SimControl, SimError, SimLink, SimSensor, SimTruth,
+};
 use featherlift_core::Kinematics;
 use featherlift_core::Wrench;
 use featherlift_core::frames::KukaFrame;
@@ -79,6 +81,14 @@ pub fn sim_backends(
         last: Wrench::ZERO,
     };
     Ok((robot, wrench, parts.control))
+}
+
+impl SimRobot {
+    /// The simulation's ground truth at the end of the last step (contact, hand and fastening
+    /// forces, poses), read on the emulator's thread without the control handle's lock.
+    pub fn truth(&self) -> &SimTruth {
+        self.link.truth()
+    }
 }
 
 impl RobotPlant for SimRobot {

@@ -9,7 +9,10 @@
 //! - a push above Fmax latches a protective stop that holds until reset, and reset does not
 //!   resume motion;
 //! - the panel is seated on the pins, fastened, and unload hands its weight to the structure
-//!   within 1 %.
+//!   within 1 %; while it is pressed onto the pins one `<Rob>` is dropped on purpose, so the
+//!   robot holds its correction for a cycle (as after any late reply) and jolts the 118 kg load
+//!   by m·v/τ: the cell must not take that jolt for a push (without `control::stall` it latched
+//!   Fmax, at 38-105 N for 1.7-10.6 mm/s, whenever a late reply fell into the press).
 //!
 //! What the robot did is checked on what the emulated controller applied to the arm.
 
@@ -26,6 +29,7 @@ use featherlift_core::{STANDARD_GRAVITY_M_PER_S2, Thresholds};
 use nalgebra::{Point3, Vector3};
 use std::time::{Duration, Instant};
 use support::steps::{accept, calibrate_stage, declare_inertia, push, start_guiding, verify};
+use support::trace::Trace;
 use support::{WireRig, axes_diff_deg, distance_mm, paper_cell};
 
 fn com_truth(m: &MountedLoad) -> Vector3<f64> {
@@ -249,7 +253,6 @@ fn a_push_above_fmax_latches_until_reset_and_reset_does_not_resume(rig: &WireRig
 /// The 100 kg panel: calibrated with the structure out of the way, guided down onto the pins,
 /// fastened, and its weight handed to the structure.
 #[test]
-#[ignore = "flaky (about 1 run in 4, also on an idle machine): pressing the panel gently onto the pins over the wire sometimes latches Fmax at ~70 N with no contact in the simulation; to be diagnosed (run with --ignored)"]
 fn unload_hands_the_weight_to_the_structure_over_the_wire() {
     let started = Instant::now();
     let standoff_m = 0.03;
@@ -303,9 +306,41 @@ fn seat_on_the_pins(rig: &WireRig) {
         .set_hand(gentle, Some(Duration::from_secs(30)))
         .unwrap();
     let sim = rig.sim.clone();
+    let (late_before, lost_before) = (rig.kuka.stats().late, rig.kuka.stats().lost);
+    let press_started = Instant::now();
+    // The cell's recent history next to the simulation's truth, dumped if a stop latches.
+    let mut trace = Trace::new(Duration::from_secs(2));
+    let mut dropped_at: Option<Vector3<f64>> = None;
     rig.wait_enabled(Duration::from_secs(20), |s| {
+        trace.observe(rig, s);
+        // One <Rob> lost while the panel moves down at 3 mm/s: the robot holds its last
+        // correction for a cycle (as after any late reply), the load is jolted, the cell must
+        // not take that for a push.
+        if dropped_at.is_none() && s.commanded_twist_in_base.linear.z < -3e-3 {
+            dropped_at = Some(s.commanded_twist_in_base.linear);
+            rig.kuka.lose_next(1);
+        }
         sim.truth().pins_engaged || matches!(s.mode, CellMode::ProtectiveStop { .. })
     });
+    let stats = rig.kuka.stats();
+    eprintln!(
+        "pressed for {:?}; one <Rob> dropped at {dropped_at:?} m/s; {} late replies meanwhile, {} <Rob> lost",
+        press_started.elapsed(),
+        stats.late - late_before,
+        stats.lost - lost_before
+    );
+    if matches!(rig.snapshot().mode, CellMode::ProtectiveStop { .. }) {
+        std::thread::sleep(Duration::from_millis(20));
+        trace.observe(rig, &rig.snapshot());
+        eprintln!(
+            "stopped while pressing onto the pins; the last 0.5 s:\n{}",
+            trace.dump(rig, Duration::from_millis(500))
+        );
+    }
+    assert!(
+        dropped_at.is_some() && stats.lost > lost_before,
+        "no <Rob> was dropped while moving down"
+    );
     rig.sim.let_go();
     rig.wait_enabled(Duration::from_secs(2), |s| {
         s.commanded_twist_in_base.is_zero()

@@ -43,6 +43,8 @@ pub(crate) struct AppliedModel {
     previous: Option<(u64, Option<u64>)>,
     /// The smallest positive sequence step seen (one robot cycle).
     sequence_step: Option<u64>,
+    /// Cycles the robot held since the previous state (the late-reply count's rise).
+    held: u64,
 }
 
 impl AppliedModel {
@@ -65,12 +67,24 @@ impl AppliedModel {
             let (prev, now) = (prev_delay?, state.late_reply_count?);
             Some(now.saturating_sub(prev) < elapsed.max(1))
         });
+        // Every cycle without an on-time reply (late, or lost on either way) adds one to the
+        // count and is a cycle the robot held its last target.
+        self.held = match (self.previous, state.late_reply_count) {
+            (Some((_, Some(prev))), Some(now)) if self.sent.is_some() => now.saturating_sub(prev),
+            _ => 0,
+        };
         self.previous = Some((state.sequence, state.late_reply_count));
         self.applied = match (on_time, self.sent, self.applied) {
             (Some(true), Some(sent), _) => Some((sent, AppliedSource::Confirmed)),
             (Some(false), _, Some(held @ (_, AppliedSource::Confirmed))) => Some(held),
             _ => Some((measured, AppliedSource::Measured)),
         };
+    }
+
+    /// The cycles the robot held since the previous state (no on-time reply: late, or lost on
+    /// either way), during which its reference stood still.
+    pub(crate) fn held_cycles(&self) -> u64 {
+        self.held
     }
 
     /// The target the robot holds now, if known.

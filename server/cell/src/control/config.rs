@@ -169,6 +169,10 @@ pub struct SupervisionLimits {
     /// (lagging) commanded motion over-compensates and makes the admittance loop ring (a
     /// ±5 N limit cycle with a 64 kg load in simulation); 0.8 keeps it stable.
     pub inertial_compensation_fraction: f64,
+    /// The robot's position servo, modelled as a first-order lag of this time constant, s: how
+    /// a cycle the robot held after a late reply jolts the load ([`super::stall`]). 12 ms is the
+    /// simulated cell's; on a real arm, measure it from a step of the commanded position.
+    pub servo_lag_s: f64,
     /// Calibration: time to settle at each pose before averaging, s.
     pub calibration_settle_s: f64,
     /// Calibration and verification: averaging time at rest, s.
@@ -192,6 +196,7 @@ impl Default for SupervisionLimits {
             standstill_joint_speed_rad_per_s: 0.002,
             inertial_delay_cycles: 2,
             inertial_compensation_fraction: 0.8,
+            servo_lag_s: 0.012,
             calibration_settle_s: 0.6,
             averaging_s: 0.5,
             calibration_pose_timeout_s: 30.0,

@@ -32,6 +32,7 @@ use super::snapshot::{
     CellMode, CellSnapshot, Counters, CycleTiming, FaultCause, FixedText, RecordSample, StopCause,
     SupervisorStatus,
 };
+use super::stall::StallModel;
 use super::supervisor::{Conditions, EnablingGuard, Freshness};
 use crate::driver::{RobotCommand, RobotState, WrenchSample};
 use featherlift_core::filter::{DeadBand, DeadBandSettings, LowPass};
@@ -109,6 +110,8 @@ pub(crate) struct Controller {
     pub(crate) within_limits: bool,
     pub(crate) fastened: bool,
     pub(crate) motion_history: MotionHistory,
+    /// The jolt of a cycle the robot held after a late reply ([`super::stall`]).
+    pub(crate) stall: StallModel,
     /// Rotational inertia of fixture + payload about their centre of mass, sensor axes.
     pub(crate) load_inertia_at_com_in_sensor: nalgebra::Matrix3<f64>,
     pub(crate) last_stop: Option<StopCause>,
@@ -154,6 +157,13 @@ impl Controller {
             return Err(SpawnError::InvalidConfig {
                 field: "supervision.calibration_pose_timeout_s",
                 reason: format!("{pose_timeout_s} s is not a finite positive time"),
+            });
+        }
+        let lag_s = config.supervision.servo_lag_s;
+        if !(lag_s > 0.0 && lag_s < 1.0) {
+            return Err(SpawnError::InvalidConfig {
+                field: "supervision.servo_lag_s",
+                reason: format!("{lag_s} s is not in (0, 1)"),
             });
         }
         let down_in_base = Unit::try_new(config.gravity_direction_in_base, 1e-6).ok_or(
@@ -208,6 +218,7 @@ impl Controller {
             within_limits: true,
             fastened: false,
             motion_history: MotionHistory::default(),
+            stall: StallModel::default(),
             load_inertia_at_com_in_sensor: nalgebra::Matrix3::zeros(),
             last_stop: None,
             last_exit: None,
@@ -304,6 +315,13 @@ impl Controller {
             },
             braking: self.braking.is_some(),
         });
+        // `twist` is still the last cycle's command: the one the robot missed if it held.
+        self.stall.on_state(
+            self.applied.held_cycles(),
+            self.twist,
+            self.cycle_s,
+            self.supervision.servo_lag_s,
+        );
         self.enabling.expire(self.now_ns);
         self.check_data();
         self.estimate_wrench();

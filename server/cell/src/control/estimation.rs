@@ -61,12 +61,18 @@ impl Controller {
             return;
         };
         let inertial = self.inertial_wrench_in_sensor(&model, &tool);
-        let external_in_sensor = featherlift_core::external::external_wrench_in_sensor(
-            &model,
-            &tool,
-            &sample.wrench_in_sensor,
-            &inertial,
-        );
+        let external = |inertial: &Wrench| {
+            featherlift_core::external::external_wrench_in_sensor(
+                &model,
+                &tool,
+                &sample.wrench_in_sensor,
+                inertial,
+            )
+        };
+        let mut external_in_sensor = external(&inertial);
+        if let Some(jolt) = self.stall_jolt_in_sensor(&model, &tool, &external_in_sensor) {
+            external_in_sensor = external(&(inertial + jolt));
+        }
         let external_in_tool = external_in_sensor.transformed(&self.sensor_from_tool.inverse());
         self.estimates.external_in_sensor = Some(external_in_sensor);
         self.estimates.external_in_tool = Some(external_in_tool);
@@ -120,6 +126,55 @@ impl Controller {
         };
         let d = body.inertial_wrench_in_sensor(&motion) * fraction;
         if d.is_finite() { d } else { Wrench::ZERO }
+    }
+
+    /// The part of a held cycle's jolt ([`super::stall`]) to add to the inertial wrench: along
+    /// the jolt's own wrench direction, within its modelled range over the last two cycles, the
+    /// amount that leaves the smallest external wrench (force and torque weighed by Fmax and
+    /// Mmax). None while no jolt lasts.
+    fn stall_jolt_in_sensor(
+        &mut self,
+        model: &featherlift_core::CompensationModel,
+        tool: &Isometry3<f64>,
+        external: &Wrench,
+    ) -> Option<Wrench> {
+        use featherlift_core::inertial::{Motion, RigidBodyInertia};
+        let (dropped, (lo, hi)) = self.stall.jolt()?;
+        let base_from_sensor = model.base_from_sensor_rotation(tool);
+        let tool_to_sensor_in_base =
+            tool.rotation * self.sensor_from_tool.inverse().translation.vector;
+        // The inertial wrench of an acceleration of one dropped twist per second (no rotation
+        // rate: the jolt is a change of speed, linear in the acceleration).
+        let motion = Motion::from_base(
+            &base_from_sensor,
+            &tool_to_sensor_in_base,
+            &dropped.linear,
+            &nalgebra::Vector3::zeros(),
+            &dropped.angular,
+        );
+        let body = RigidBodyInertia {
+            mass_kg: model.load.mass_kg,
+            com_in_sensor: model.load.com_in_sensor,
+            inertia_at_com_in_sensor: self.load_inertia_at_com_in_sensor,
+        };
+        let unit = body.inertial_wrench_in_sensor(&motion);
+        let (wf, wm) = (
+            self.thresholds.force_max_n.recip().powi(2),
+            self.thresholds.torque_max_nm.recip().powi(2),
+        );
+        let dot =
+            |a: &Wrench, b: &Wrench| wf * a.force.dot(&b.force) + wm * a.torque.dot(&b.torque);
+        let size = dot(&unit, &unit);
+        if !(size.is_finite() && size > 0.0) {
+            return None;
+        }
+        // external(c) = external + c · unit: the c in [lo, hi] closest to cancelling it.
+        let c = (-dot(external, &unit) / size).clamp(lo, hi);
+        if c != 0.0 {
+            self.counters.stall_jolt_cycles += 1;
+        }
+        let jolt = unit * c;
+        jolt.is_finite().then_some(jolt)
     }
 
     pub(crate) fn check_force_limits(&mut self) {

@@ -29,6 +29,7 @@ pub mod refusal;
 mod sensor_stream;
 mod sequences;
 pub mod snapshot;
+mod stall;
 mod supervisor;
 pub mod thread;
 mod timing;

@@ -237,6 +237,9 @@ pub struct Counters {
     /// Cycles whose commanded target was moved back onto what the robot applied (a late reply
     /// the robot dropped): the next step starts from the robot, never catching up.
     pub late_reply_rebases: u64,
+    /// Cycles whose external wrench had the jolt of a cycle the robot held taken out of it
+    /// (`control::stall`): the load's own deceleration, not a push.
+    pub stall_jolt_cycles: u64,
     /// Force/torque sequence restarts detected (the counter jumped far back: the box rebooted).
     pub sensor_restarts: u64,
     /// Controlled stops begun because the enabling ended (released or lapsed) while the arm moved.

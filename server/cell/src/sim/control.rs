@@ -159,6 +159,8 @@ pub(crate) struct Shared {
     pub truth: SimTruth,
     /// The loads in the cell (fixture, payload), republished only when they change.
     pub loads: [Option<MountedLoad>; 2],
+    /// Commands still to arrive too late (see [`SimControl::delay_next_commands`]).
+    pub late_commands: u32,
 }
 
 /// Clone it freely; every clone talks to the same simulated cell.
@@ -185,6 +187,14 @@ impl SimControl {
     /// [`SimTruth::payload_on_arm`]). Clones: call it when needed, not every cycle.
     pub fn loads(&self) -> [Option<MountedLoad>; 2] {
         self.lock().loads.clone()
+    }
+
+    /// The next `count` commands arrive too late for their cycle, as an RSI reply after the
+    /// controller's deadline: the arm keeps following the last target (HOLDON) and the state
+    /// after counts each one in its late-reply count. For proving what a held cycle does to a
+    /// moving load.
+    pub fn delay_next_commands(&self, count: u32) {
+        self.lock().late_commands += count;
     }
 
     /// Sets the virtual hand, for `duration` (None: until changed).

@@ -145,6 +145,7 @@ impl SimCell {
                 anchor_cycle: 0,
                 awaiting_answer: false,
                 late_replies: 0,
+                late_commands: 0,
             },
             sensor: SimSensor { samples },
             control,
@@ -179,6 +180,8 @@ pub struct SimLink {
     anchor_cycle: u64,
     awaiting_answer: bool,
     late_replies: u64,
+    /// Commands still to drop as too late.
+    late_commands: u32,
 }
 
 impl SimLink {
@@ -237,6 +240,7 @@ impl RobotLink for SimLink {
                 // Not steady state: a load was mounted, moved or removed.
                 shared.loads = self.engine.loads().clone();
             }
+            self.late_commands += std::mem::take(&mut shared.late_commands);
         }
         self.scratch.clear();
         self.engine.step_cycle(&mut self.scratch);
@@ -269,6 +273,13 @@ impl RobotLink for SimLink {
     fn send_command(&mut self, command: &RobotCommand) -> Result<(), LinkError> {
         if !self.awaiting_answer {
             return Err(LinkError::NothingToAnswer);
+        }
+        self.late_commands += std::mem::take(&mut lock(&self.shared).late_commands);
+        if self.late_commands > 0 {
+            // Too late for this cycle (SimControl::delay_next_commands): dropped, and counted
+            // at the next state.
+            self.late_commands -= 1;
+            return Ok(());
         }
         self.awaiting_answer = false;
         self.engine.command(command);

@@ -19,13 +19,14 @@
 pub mod control_support;
 pub mod matrix;
 pub mod steps;
+pub mod trace;
 
 use control_support::{HOLDER, cell_config_for, config_path, fast_settings, kr300};
 use featherlift_cell::control::{CellCommand, CellConfig, CellHandle, CellMode, CellSnapshot};
 use featherlift_cell::drivers::MonotonicClock;
 use featherlift_cell::drivers::netft::{CountsSource, NetFtConfig, NetFtSensor};
 use featherlift_cell::drivers::rsi::{AxisMapping, RsiConfig, RsiDriver};
-use featherlift_cell::sim::{SimConfig, SimControl, load_load_spec};
+use featherlift_cell::sim::{SimConfig, SimControl, SimTruth, load_load_spec};
 use featherlift_core::Wrench;
 use featherlift_core::frames::KukaFrame;
 use featherlift_emulator::kuka::{KukaEmulator, KukaEmulatorConfig, RobotPlant};
@@ -49,6 +50,10 @@ pub struct Applied {
     pub axes_deg: [f64; 6],
     /// The flange pose of those axes.
     pub flange: KukaFrame,
+    /// The simulation's ground truth after the cycle these axes drove.
+    pub truth: SimTruth,
+    /// How long the simulated cycle took to compute, on the emulator's thread.
+    pub step: Duration,
 }
 
 /// Every applied command, in order: the emulator thread sends, the test drains (no lock the
@@ -108,13 +113,16 @@ impl RobotPlant for RecordingPlant {
         realtime_once(&mut self.realtime);
         let flange = self.inner.pose(commanded_axes_deg).unwrap_or_default();
         let at = Instant::now();
+        let measured = self.inner.step(commanded_axes_deg, dt_s);
+        let step = at.elapsed();
         let _ = self.log.send(Applied {
             at,
             axes_deg: *commanded_axes_deg,
             flange,
+            truth: *self.inner.truth(),
+            step,
         });
-        let measured = self.inner.step(commanded_axes_deg, dt_s);
-        let took_ns = u64::try_from(at.elapsed().as_nanos()).unwrap_or(u64::MAX);
+        let took_ns = u64::try_from(step.as_nanos()).unwrap_or(u64::MAX);
         self.slowest_step_ns.fetch_max(took_ns, Ordering::Relaxed);
         measured
     }
@@ -133,6 +141,8 @@ pub struct WireRig {
     pub netft: NetFtEmulator,
     pub log: CommandLog,
     pub started: Instant,
+    /// The origin of the drivers' clock: a snapshot's `timestamp_ns` after it is an `Instant`.
+    pub clock_origin: Instant,
     slowest_step_ns: Arc<AtomicU64>,
 }
 
@@ -181,6 +191,7 @@ impl WireRig {
     pub fn start_with(sim: SimConfig, seed: u64, adjust: impl FnOnce(&mut CellConfig)) -> WireRig {
         let (arm, ft, control) = sim_backends(sim.clone(), seed).expect("simulated cell");
         let clock = Arc::new(MonotonicClock::new());
+        let clock_origin = clock.origin();
         let mut rsi = RsiConfig::new("127.0.0.1:0".parse().unwrap(), 4);
         rsi.axis_mapping = AxisMapping::from_model(&sim.robot);
         let driver = RsiDriver::bind(rsi, clock.clone(), None).expect("RSI driver binds");
@@ -228,6 +239,7 @@ impl WireRig {
             netft,
             log,
             started: Instant::now(),
+            clock_origin,
             slowest_step_ns,
         };
         rig.wait_until(Duration::from_secs(3), |s| s.mode == CellMode::Idle);
