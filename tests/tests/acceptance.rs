@@ -8,7 +8,9 @@
 //! (a) runs with the in-process technician (`SimTechnician`), (b) with the HTTP-only one
 //! (`HttpTechnician`: the server's `/api/sim/...` acts), so both paths are proven. The
 //! simulation is paced in real time (its enabling and lease watchdogs then mean what they mean
-//! on the cell): each test takes a few minutes of wall time.
+//! on the cell): each test takes a few minutes of wall time. With
+//! `FEATHERLIFT_ACCEPTANCE_RESULTS=<dir>` each run's results folder (`report.html`,
+//! `record.json`) is `<dir>/<scenario>` and is kept.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
@@ -76,11 +78,19 @@ fn check_fit(fit: &CalibrationResult, mass_kg: f64, com_mm: Vector3<f64>, report
 
 async fn experiment(name: ScenarioName, over_http: bool) {
     let wall = std::time::Instant::now();
-    let results = std::env::temp_dir().join(format!(
-        "featherlift-acceptance-{}-{}",
-        name.slug(),
-        std::process::id()
-    ));
+    // FEATHERLIFT_ACCEPTANCE_RESULTS=<dir>: the results are written to <dir>/<scenario> and
+    // kept; otherwise to a temporary folder, removed when the run passes.
+    let keep = std::env::var_os("FEATHERLIFT_ACCEPTANCE_RESULTS").map(PathBuf::from);
+    let results = keep.as_ref().map_or_else(
+        || {
+            std::env::temp_dir().join(format!(
+                "featherlift-acceptance-{}-{}",
+                name.slug(),
+                std::process::id()
+            ))
+        },
+        |dir| dir.join(name.slug()),
+    );
     let _ = std::fs::remove_dir_all(&results);
     let config = root().join("config/default.toml");
     let launched = launch(name, &config, &root(), &results, &[])
@@ -106,7 +116,10 @@ async fn experiment(name: ScenarioName, over_http: bool) {
     };
     let outcome = featherlift_scenario::run(name, &launched.options, technician).await;
     let truth = sim.truth();
-    let last_stop = launched.running.state.cell.handle.snapshot().last_stop;
+    let snapshot = launched.running.state.cell.handle.snapshot();
+    let last_stop = snapshot.last_stop;
+    // For a limit trip near the pins: the late robot replies and held cycles of the run.
+    eprintln!("{}: cell counters {:?}", name.slug(), snapshot.counters);
     let (fixture_com, payload_com) = (
         com_in_tool_mm(&launched, &fixture_truth),
         com_in_tool_mm(&launched, &payload_mounted),
@@ -174,13 +187,24 @@ async fn experiment(name: ScenarioName, over_http: bool) {
     assert_eq!(record.part_number, name.slug());
     assert!(
         record.calibration_id.is_some(),
-        "the calibration used is named"
+        "the calibration in force (calibrated before the session) is named"
     );
+    // Every step after the session opened is in the record (the calibration before it is in
+    // the report's log only), the session's opening and its end besides.
+    let recorded = report.steps.iter().filter(|s| s.recorded).count();
     assert!(
-        record.events.len() >= report.steps.len(),
-        "{} events for {} steps",
+        recorded >= 8 && record.events.len() >= recorded + 2,
+        "{} events for {recorded} recorded steps",
         record.events.len(),
-        report.steps.len()
+    );
+
+    // Seated: pressed onto the pins and the face below the stop limit, ending on the face.
+    let seating = report.seating.expect("a seating");
+    assert!(
+        seating.completed
+            && seating.pins_in_t_s.is_some()
+            && seating.peak_force_n < report.record.settings.force_max_n,
+        "seating: {seating:?}"
     );
     let curve = &record.unload_curve;
     assert!(curve.len() >= 10, "unload curve of {} points", curve.len());
@@ -215,16 +239,18 @@ async fn experiment(name: ScenarioName, over_http: bool) {
         "{} telemetry frames",
         report.sample_count
     );
-    let _ = std::fs::remove_dir_all(&results);
+    if keep.is_none() {
+        let _ = std::fs::remove_dir_all(&results);
+    }
 }
 
-#[ignore = "fails today: steering the 100 kg panel to the face does not converge within 150 s on a loaded machine, and a 15 N press onto the pins tripped Fmax at 58 N (the runner now presses just past the dead band, unverified); run with --ignored"]
+#[ignore = "passes on the simulated cell (3 of 3 runs on 18 Dec 2026, run together with experiment 2 on the 2 shared cores: 217, 166, 247 s wall; no limit trip; peak seating force 18.0-18.3 N filtered): ignored only for its length, over 4 min when the machine is loaded; the lead decides whether the CI budget takes it; run with --ignored"]
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn experiment_1_cabin_panel_100_kg() {
     experiment(ScenarioName::CabinPanel, false).await;
 }
 
-#[ignore = "fails today: the unit reaches the pins (waypoint 2, 0.02 mm) but a 15 N press onto them tripped Fmax at 58 N (the runner now presses just past the dead band, unverified); run with --ignored"]
+#[ignore = "passes on the simulated cell over HTTP only (3 of 3 runs on 18 Dec 2026, run together with experiment 1 on the 2 shared cores: 187, 131, 203 s wall; no limit trip; peak seating force 17.3-17.5 N filtered): ignored only for its length; the lead decides whether the CI budget takes it; run with --ignored"]
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn experiment_2_onboard_unit_46_kg_from_the_side_tilted_over_http_only() {
     experiment(ScenarioName::OnboardUnit, true).await;

@@ -11,9 +11,9 @@
 //!   run(name, options, technician)
 //!     ─▶ client::Api (operator with the lease + enabling heartbeat, engineer for decisions)
 //!     ─▶ recorder (telemetry WebSocket, every frame)
-//!     ─▶ sequence: assembly start → fixture calibration → payload calibration → verify →
-//!        approach (steer::steer, virtual hand) → seat::seat onto the pins and the face →
-//!        fasten (technician) →
+//!     ─▶ sequence: fixture calibration → payload calibration → verify → assembly start (the
+//!        record names the calibration in force) → approach (steer::steer, virtual hand) →
+//!        seat::seat onto the pins and the face → fasten (technician) →
 //!        confirm → gravity unload → open the clamps (technician) → assembly finish
 //!     ─▶ report::write: <results_dir>/report.html (inline SVG) + record.json
 //! ```
@@ -240,8 +240,8 @@ pub struct Options {
 }
 
 impl Options {
-    /// The simulated cell's demo accounts, 4 calibration poses, a 4 s unload, the shipped
-    /// fixture (120 mm high) and the default 150 mm stand-off.
+    /// The simulated cell's demo accounts, 4 calibration poses, a 6 s unload (the cell takes
+    /// 5..=600 s), the shipped fixture (120 mm high) and the default 150 mm stand-off.
     pub fn simulated(url: impl Into<String>, results_dir: impl Into<PathBuf>) -> Options {
         Options {
             url: url.into(),
@@ -249,7 +249,7 @@ impl Options {
             engineer: ("engineer".into(), "engineer-demo".into()),
             results_dir: results_dir.into(),
             calibration_poses: 4,
-            unload_duration_s: 4.0,
+            unload_duration_s: 6.0,
             tool_point_in_payload_mm: [0.0, 0.0, -120.0],
             standoff_mm: 150.0,
         }

@@ -9,7 +9,7 @@ mod numbers;
 mod plots;
 mod svg;
 
-pub use numbers::{Durations, UnloadSummary};
+pub use numbers::{Durations, SeatingSummary, UnloadSummary};
 
 use crate::recorder::Sample;
 use crate::{Options, ScenarioError, ScenarioName};
@@ -25,6 +25,8 @@ pub struct StepLog {
     pub t_s: f64,
     /// What was done.
     pub text: String,
+    /// Written into the assembly record (false: before its session opened).
+    pub recorded: bool,
 }
 
 /// The outcome of a run.
@@ -48,12 +50,16 @@ pub struct Report {
     pub peak_guiding_force_n: f64,
     /// Largest filtered external torque seen while guiding, N·m.
     pub peak_guiding_torque_nm: f64,
+    /// The seating onto the pins and the face (None: not reached).
+    pub seating: Option<SeatingSummary>,
     /// The unload as the simulated structure felt it (None without simulation truth).
     pub unload: Option<UnloadSummary>,
     /// Wall time of the phases.
     pub durations: Durations,
     /// Why the run failed (None: it completed).
     pub failure: Option<String>,
+    /// How often the enabling lapsed (a late heartbeat) and was pressed again.
+    pub enabling_lapses: u32,
 }
 
 impl Report {
@@ -62,14 +68,35 @@ impl Report {
         let mut out = String::new();
         let _ = writeln!(
             out,
-            "{}: assembly record {} ({:?}), {} telemetry frames",
-            self.scenario, self.record.id, self.record.result, self.sample_count
+            "{}: assembly record {} ({}, calibration {}), {} telemetry frames",
+            self.scenario,
+            self.record.id,
+            self.record
+                .result
+                .and_then(|r| serde_json::to_value(r).ok())
+                .and_then(|v| v.as_str().map(str::to_owned))
+                .unwrap_or_else(|| "open".into()),
+            self.record
+                .calibration_id
+                .map_or_else(|| "none".into(), |c| c.to_string()),
+            self.sample_count
         );
         for c in &self.calibrations {
             let _ = writeln!(
                 out,
                 "  {:?} calibration: {:.3} kg, centre of mass {:.1?} mm (tool), R {:.5}, sigma {:.3} N / {:.3} N·m, {} poses",
                 c.stage, c.mass_kg, c.com_in_tool_mm, c.r, c.sigma_n, c.sigma_nm, c.pose_count
+            );
+        }
+        if let Some(s) = &self.seating {
+            let _ = writeln!(
+                out,
+                "  seating: {:.1} s on the cell's clock ({}), peak external force {:.1} N filtered at {:.2} mm/s commanded, {:.1} N unfiltered",
+                s.cell_s,
+                if s.completed { "seated" } else { "not seated" },
+                s.peak_force_n,
+                s.speed_at_peak_mm_per_s,
+                s.peak_raw_force_n
             );
         }
         if let Some(u) = &self.unload {
@@ -105,16 +132,34 @@ fn norm(v: Option<[f64; 3]>) -> f64 {
     v.map_or(0.0, |[x, y, z]| (x * x + y * y + z * z).sqrt())
 }
 
+/// What the runner kept of a run, besides the record and the telemetry.
+#[derive(Debug, Clone, Copy)]
+pub struct RunLog<'a> {
+    /// The steps, in order.
+    pub steps: &'a [StepLog],
+    /// The accepted calibrations, in order.
+    pub calibrations: &'a [CalibrationResult],
+    /// The seating's stretch on the cell's clock, s (end infinite: it did not end seated).
+    pub seating: Option<(f64, f64)>,
+    /// How often the enabling was found lapsed (a late heartbeat) and pressed again.
+    pub enabling_lapses: u32,
+}
+
 /// Builds the report and writes it into the folder `options.results_dir` (created).
 pub fn write(
     name: ScenarioName,
     options: &Options,
-    steps: &[StepLog],
-    calibrations: &[CalibrationResult],
+    log: RunLog<'_>,
     record: &AssemblyRecord,
     samples: &[Sample],
     failure: Option<&str>,
 ) -> Result<Report, ScenarioError> {
+    let RunLog {
+        steps,
+        calibrations,
+        seating,
+        enabling_lapses,
+    } = log;
     let guiding = samples.iter().filter(|s| s.mode == "hand_guiding");
     let (mut peak_f, mut peak_t) = (0.0f64, 0.0f64);
     for s in guiding {
@@ -136,6 +181,7 @@ pub fn write(
         sample_count: samples.len(),
         peak_guiding_force_n: peak_f,
         peak_guiding_torque_nm: peak_t,
+        seating: seating.and_then(|w| SeatingSummary::from_samples(samples, w)),
         unload: UnloadSummary::from_samples(
             samples,
             part_weight_n(name, calibrations),
@@ -143,6 +189,7 @@ pub fn write(
         ),
         durations: Durations::from_samples(samples),
         failure: failure.map(str::to_owned),
+        enabling_lapses,
     };
     let html = html(name, &report, samples);
     save(&report.html_path, html.as_bytes())?;
@@ -169,7 +216,7 @@ fn save(path: &Path, bytes: &[u8]) -> Result<(), ScenarioError> {
 
 /// The run's health, for an engineer reading a failure: the cell's counters over the run and
 /// the telemetry's longest silence (a stalled machine shows there first).
-fn diagnostics(samples: &[Sample]) -> String {
+fn diagnostics(samples: &[Sample], enabling_lapses: u32) -> String {
     let (Some(first), Some(last)) = (samples.first(), samples.last()) else {
         return "<h2>Diagnostics</h2><p>No telemetry was recorded.</p>".into();
     };
@@ -211,7 +258,9 @@ fn diagnostics(samples: &[Sample]) -> String {
         "</table><p>Telemetry frames {n}; {gaps} silences over 100 ms, the longest {gap_ms:.0} ms at \
          {gap_at:.1} s. Largest unfiltered external force while guiding {peak_raw:.1} N. The \
          cell's clock advanced {cell_s:.1} s in {wall_s:.1} s of wall time ({pace:.0} %: the \
-         simulated cell falls behind real time on a loaded machine).</p>",
+         simulated cell falls behind real time on a loaded machine). The enabling lapsed \
+         {enabling_lapses} times (a heartbeat late on a loaded machine; each time released and \
+         pressed again, the cell stopping any motion under way).</p>",
         n = samples.len(),
         gap_ms = gap_s * 1000.0,
         pace = if wall_s > 0.0 {
@@ -240,16 +289,28 @@ fn html(name: ScenarioName, report: &Report, samples: &[Sample]) -> String {
          <style>body{{font:14px system-ui,sans-serif;margin:2em;max-width:1000px}}\
          table{{border-collapse:collapse}}td,th{{border:1px solid #ccc;padding:2px 8px;text-align:left}}\
          svg{{background:#fafafa;border:1px solid #ddd}}</style></head><body><h1>{title}</h1>\
-         <p>Assembly record {id}: operator {op}, structure {ss}, part {pn} / {ps}, result {res:?}, \
-         software {ver}. Peak force {pf:.1} N, peak torque {pt:.2} N·m (record); while guiding \
-         {gf:.1} N, {gt:.2} N·m (telemetry). Thresholds F {fmin}..{fmax} N, M {mmin}..{mmax} N·m.</p>",
+         <p>Assembly record {id}: operator {op}, structure {ss}, part {pn} / {ps}, result {res}, \
+         {cal}, software {ver}. Thresholds F {fmin}..{fmax} N, M {mmin}..{mmax} N·m.</p>\
+         <p>Peak external wrench while guiding {gf:.1} N, {gt:.2} N·m (telemetry, filtered). \
+         Over the whole session the record's peak is {pf:.1} N, {pt:.2} N·m: it includes the \
+         gravity unload, where the sensor sees the part's weight pass to the structure.</p>",
         title = escape(name.title()),
         id = r.id,
         op = escape(&r.operator),
         ss = escape(&r.structure_serial),
         pn = escape(&r.part_number),
         ps = escape(&r.part_serial),
-        res = r.result,
+        res = r
+            .result
+            .and_then(|v| serde_json::to_value(v).ok())
+            .map_or_else(
+                || "open (not finished)".to_owned(),
+                |v| escape(v.as_str().unwrap_or("?"))
+            ),
+        cal = r.calibration_id.map_or_else(
+            || "no calibration in force at its start".to_owned(),
+            |c| format!("calibration {c} in force")
+        ),
         ver = escape(&r.software_version),
         pf = r.peak_force_n,
         pt = r.peak_torque_nm,
@@ -278,6 +339,35 @@ fn html(name: ScenarioName, report: &Report, samples: &[Sample]) -> String {
     out.push_str(&plots::sensor_plot(&ctx, samples));
     out.push_str("<h2>Tool position and commanded speed over time (base frame)</h2>");
     out.push_str(&plots::position_plot(&ctx, samples));
+    out.push_str("<h2>Seating on the locating pins and the face</h2>");
+    match &report.seating {
+        Some(s) => {
+            let at =
+                |t: Option<f64>| t.map_or_else(|| "never".to_owned(), |t| format!("at {t:.1} s"));
+            let _ = write!(
+                out,
+                "<p>From {:.1} s to {:.1} s ({:.1} s on the cell's clock), {}. Largest external \
+                 force {:.1} N filtered (commanded speed then {:.2} mm/s), {:.1} N unfiltered, \
+                 against Fmax {} N. First contact with the structure {}; every pin in its hole {}.</p>",
+                s.from_t_s,
+                s.to_t_s,
+                s.cell_s,
+                if s.completed {
+                    "ended seated"
+                } else {
+                    "<b>did not end seated</b>"
+                },
+                s.peak_force_n,
+                s.speed_at_peak_mm_per_s,
+                s.peak_raw_force_n,
+                r.settings.force_max_n,
+                at(s.first_contact_t_s),
+                at(s.pins_in_t_s),
+            );
+            out.push_str(&plots::seating_plots(&ctx, samples, s));
+        }
+        None => out.push_str("<p><b>The run ended before the seating.</b></p>"),
+    }
     out.push_str("<h2>Calibration fits (paper §2.1)</h2><table><tr><th>stage</th><th>mass kg</th>\
                   <th>centre of mass mm</th><th>R</th><th>σ N</th><th>σ N·m</th><th>poses</th></tr>");
     for c in &report.calibrations {
@@ -328,14 +418,19 @@ fn html(name: ScenarioName, report: &Report, samples: &[Sample]) -> String {
             out.push_str(&svg);
         }
     }
-    out.push_str(&diagnostics(samples));
-    out.push_str("<h2>Steps</h2><table><tr><th>t s</th><th>step</th></tr>");
+    out.push_str(&diagnostics(samples, report.enabling_lapses));
+    out.push_str(
+        "<h2>Steps</h2><p>t: s since the sequence started; the steps before the assembly \
+         session opened (the calibration) are in this log only.</p>\
+         <table><tr><th>t s</th><th>step</th><th>in the record</th></tr>",
+    );
     for s in &report.steps {
         let _ = write!(
             out,
-            "<tr><td>{:.1}</td><td>{}</td></tr>",
+            "<tr><td>{:.1}</td><td>{}</td><td>{}</td></tr>",
             s.t_s,
-            escape(&s.text)
+            escape(&s.text),
+            if s.recorded { "yes" } else { "no" }
         );
     }
     out.push_str("</table><h2>Record events</h2><table><tr><th>kind</th><th>text</th></tr>");

@@ -12,7 +12,8 @@
 //! Data flow per look: telemetry pose ─▶ distance to the seated pose along the normal
 //! ([`Plan::seated_tool_mm`]) and sideways ─▶ wanted speed from [`speed_for_gap`] ─▶ inverse
 //! S-curve + learnt bias ─▶ [`Hand::push_towards`] ─▶ until the technician sees the part on its
-//! pins and the gap is closed.
+//! pins and touching the face, flush ([`FLUSH_MM`]) or resting against it. (Earlier the runner
+//! let go 0.3 mm short of the face, out of contact, and the part was fastened in the air.)
 
 use crate::ScenarioError;
 use crate::approach::Plan;
@@ -22,8 +23,15 @@ use crate::technician::Technician;
 use nalgebra::Vector3;
 use std::time::{Duration, Instant};
 
-/// The gap to the seated pose under which the part sits on the face, mm.
-pub const FLUSH_MM: f64 = 0.3;
+/// The gap to the seated pose under which the part sits flush on the face, mm (the face's
+/// contact gives under the hand's push by some micrometres).
+pub const FLUSH_MM: f64 = 0.05;
+/// Resting against the face: touching it, within this of the seated pose (a part a few
+/// hundredths of a degree off the face's attitude meets it first at one corner, and the
+/// translation-only guiding does not turn it), mm.
+pub const RESTING_WITHIN_MM: f64 = 0.5;
+/// ... and without progress for this long on the cell's clock, s.
+const RESTING_FOR_S: f64 = 1.0;
 /// Sideways corrections are made over this time, s.
 const CENTRING_TIME_S: f64 = 2.0;
 
@@ -57,6 +65,8 @@ pub struct Seated {
     pub sideways_mm: f64,
     /// How long it took on the cell's clock, s.
     pub after_s: f64,
+    /// When it ended on the cell's clock ([`crate::hand::cell_time_s`]), s.
+    pub ended_cell_s: f64,
 }
 
 /// Presses the part of `plan` onto its pins and the face within `timeout` of the cell's time
@@ -85,16 +95,20 @@ pub async fn seat(
         let gap_mm = to_seat.dot(&press);
         let sideways = to_seat - press * gap_mm;
         let seen = tech.look(api).await?;
-        // On the face: the gap closed, or the part rests against the face (a second of the
-        // cell's time without progress in the last millimetres, pins in their holes).
-        let resting =
-            last.is_some_and(|(_, _, speed)| speed.abs() < 2e-5) && gap_mm < 1.0 && stalled_s > 1.0;
-        if seen.seated && (gap_mm <= FLUSH_MM || resting) {
+        // On the face, pins in their holes: touching it with the gap closed, or resting
+        // against it (touching, a second of the cell's time without progress, close to the
+        // seated pose). A part that merely stalls short of the face (on a pin's side) is not
+        // seated: it is fastened only where it sits.
+        let resting = last.is_some_and(|(_, _, speed)| speed.abs() < 2e-5)
+            && gap_mm < RESTING_WITHIN_MM
+            && stalled_s > RESTING_FOR_S;
+        if seen.seated && seen.touching && (gap_mm <= FLUSH_MM || resting) {
             hand.let_go(api).await?;
             return Ok(Seated {
                 gap_mm,
                 sideways_mm: sideways.norm(),
                 after_s: t_s - cell_start.unwrap_or(t_s),
+                ended_cell_s: t_s,
             });
         }
         let cell_elapsed = t_s - *cell_start.get_or_insert(t_s);

@@ -2,8 +2,10 @@
 //! engineer and a technician do at the cell, in the order the paper describes.
 //!
 //! Data flow: [`run`] signs both users in, takes the lease and holds the enabling (a heartbeat
-//! task), records telemetry, then runs the steps; every step is also written into the assembly
-//! record (`POST /api/assembly/{id}/steps`) and into the report's step log.
+//! task), records telemetry, then runs the steps: the calibration first, then the assembly
+//! session (its record names the calibration in force at its start) and the guided assembly.
+//! Every step goes into the report's step log, and once the session is open also into the
+//! assembly record (`POST /api/assembly/{id}/steps`).
 
 use crate::approach::{self, Plan, Precision};
 use crate::client::Api;
@@ -59,10 +61,14 @@ struct Run<'a> {
     eng: Api,
     tech: &'a dyn Technician,
     options: &'a Options,
-    assembly_id: i64,
+    /// The assembly session, once open (after the calibration).
+    assembly_id: Option<i64>,
     started: Instant,
     log: Vec<StepLog>,
     calibrations: Vec<CalibrationResult>,
+    /// The seating's stretch on the cell's clock, s (open-ended while it runs), for the
+    /// report's seating section.
+    seating: Option<(f64, f64)>,
 }
 
 /// Runs scenario `name` against the server of `options` with `technician`'s hands.
@@ -96,8 +102,12 @@ pub async fn run(
     let report = report::write(
         name,
         options,
-        &run.log,
-        &run.calibrations,
+        report::RunLog {
+            steps: &run.log,
+            calibrations: &run.calibrations,
+            seating: run.seating,
+            enabling_lapses: lapses,
+        },
         &record,
         &samples,
         message.as_deref(),
@@ -119,31 +129,22 @@ async fn sequence<'a>(
         f.supervisor.enabling
     })
     .await?;
-    let ack = op
-        .post(
-            "/api/assembly/start",
-            Some(json!({
-                "structure_serial": "SIM-CABIN-001",
-                "part_number": name.slug(),
-                "part_serial": format!("SIM-{}", name.slug().to_uppercase()),
-            })),
-        )
-        .await?;
-    let assembly_id = ack["id"]
-        .as_i64()
-        .ok_or_else(|| ScenarioError::Unexpected(format!("assembly ack without id: {ack}")))?;
     let mut run = Run {
         op: op.clone(),
         eng: eng.clone(),
         tech,
         options,
-        assembly_id,
+        assembly_id: None,
         started: Instant::now(),
         log: Vec::new(),
         calibrations: Vec::new(),
+        seating: None,
     };
     let outcome = async {
+        // Calibrated first: the assembly record names the calibration in force when its
+        // session opens (the one the guiding and the unload use).
         run.calibrate().await?;
+        run.open_session(name).await?;
         let plan = run.approach(name).await?;
         run.seat_and_fasten(&plan).await?;
         run.unload_and_release().await?;
@@ -158,7 +159,7 @@ async fn sequence<'a>(
                 .last()
                 .map_or("start", |s| s.text.as_str())
                 .to_owned();
-            let _ = run.abort(&e).await;
+            let _ = run.abort(name, &e).await;
             let failed = ScenarioError::Step {
                 step,
                 t_s: run.started.elapsed().as_secs_f64(),
@@ -170,20 +171,58 @@ async fn sequence<'a>(
 }
 
 impl Run<'_> {
+    /// Logs a step, and writes it into the assembly record once the session is open.
     async fn step(&mut self, text: String) -> Result<(), ScenarioError> {
         tracing::info!(step = %text, "scenario");
-        self.op
-            .post(
-                &format!("/api/assembly/{}/steps", self.assembly_id),
-                Some(json!({ "text": text })),
-            )
-            .await?;
+        if let Some(id) = self.assembly_id {
+            self.op
+                .post(
+                    &format!("/api/assembly/{id}/steps"),
+                    Some(json!({ "text": text })),
+                )
+                .await?;
+        }
         eprintln!("[{:7.2} s] {text}", self.started.elapsed().as_secs_f64());
         self.log.push(StepLog {
             t_s: self.started.elapsed().as_secs_f64(),
             text,
+            recorded: self.assembly_id.is_some(),
         });
         Ok(())
+    }
+
+    /// Opens the assembly session (the record takes the calibration in force now) and writes
+    /// the calibration that preceded it as its first step.
+    async fn open_session(&mut self, name: ScenarioName) -> Result<(), ScenarioError> {
+        let ack = self
+            .op
+            .post(
+                "/api/assembly/start",
+                Some(json!({
+                    "structure_serial": "SIM-CABIN-001",
+                    "part_number": name.slug(),
+                    "part_serial": format!("SIM-{}", name.slug().to_uppercase()),
+                })),
+            )
+            .await?;
+        let id = ack["id"]
+            .as_i64()
+            .ok_or_else(|| ScenarioError::Unexpected(format!("assembly ack without id: {ack}")))?;
+        self.assembly_id = Some(id);
+        let record = self.record().await?;
+        let masses: Vec<String> = self
+            .calibrations
+            .iter()
+            .map(|c| format!("{:?} {:.2} kg", c.stage, c.mass_kg).to_lowercase())
+            .collect();
+        let text = match record.calibration_id {
+            Some(c) => format!(
+                "assembly session opened with calibration {c} in force ({}; calibrated and verified before it)",
+                masses.join(", ")
+            ),
+            None => "assembly session opened with no accepted calibration in force".into(),
+        };
+        self.step(text).await
     }
 
     async fn declare_loads(&self, with_payload: bool) -> Result<(), ScenarioError> {
@@ -288,6 +327,10 @@ impl Run<'_> {
         // Translation only, slow: fine control of the speed just past the dead band.
         self.start_guiding(json!({ "kind": "translation_only" }), SEATING_SPEED_SCALE)
             .await?;
+        // The seating's stretch for the report, open-ended until it is done (a failed seating
+        // is the one to read).
+        let from_s = hand::cell_time_s(&self.op.state().await?);
+        self.seating = Some((from_s, f64::INFINITY));
         let seated = seat::seat(
             &self.op,
             self.tech,
@@ -297,6 +340,7 @@ impl Run<'_> {
             Duration::from_secs(90),
         )
         .await?;
+        self.seating = Some((from_s, seated.ended_cell_s));
         self.op
             .post_idempotent("/api/guiding/stop", None, |f| f.mode == Mode::Idle)
             .await?;
@@ -345,9 +389,15 @@ impl Run<'_> {
     }
 
     /// Hands off, and the assembly session closed as aborted with the failure (best effort).
-    async fn abort(&mut self, e: &ScenarioError) -> Result<(), ScenarioError> {
+    async fn abort(&mut self, name: ScenarioName, e: &ScenarioError) -> Result<(), ScenarioError> {
         let _ = hand::let_go(&self.op).await;
-        let id = self.assembly_id;
+        if self.assembly_id.is_none() {
+            // Failed before the session: one is opened to record the aborted attempt.
+            self.open_session(name).await?;
+        }
+        let Some(id) = self.assembly_id else {
+            return Ok(());
+        };
         let body = json!({ "result": "aborted", "remarks": format!("scenario runner: {e}") });
         self.op
             .post(&format!("/api/assembly/{id}/finish"), Some(body))
@@ -357,16 +407,18 @@ impl Run<'_> {
 
     /// The assembly record as the server keeps it.
     async fn record(&self) -> Result<AssemblyRecord, ScenarioError> {
-        let value = self
-            .op
-            .get(&format!("/api/assembly/{}", self.assembly_id))
-            .await?;
+        let id = self
+            .assembly_id
+            .ok_or_else(|| ScenarioError::Unexpected("no assembly session was opened".into()))?;
+        let value = self.op.get(&format!("/api/assembly/{id}")).await?;
         serde_json::from_value(value)
             .map_err(|e| ScenarioError::Unexpected(format!("assembly record: {e}")))
     }
 
     async fn finish(&mut self) -> Result<AssemblyRecord, ScenarioError> {
-        let id = self.assembly_id;
+        let id = self
+            .assembly_id
+            .ok_or_else(|| ScenarioError::Unexpected("no assembly session was opened".into()))?;
         let body = json!({ "result": "completed", "remarks": "scenario runner" });
         self.op
             .post(&format!("/api/assembly/{id}/finish"), Some(body))

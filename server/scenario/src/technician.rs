@@ -28,6 +28,8 @@ pub struct PartView {
     pub fastened: bool,
     /// The part is still clamped on the arm's fixture.
     pub on_arm: bool,
+    /// The part touches the structure somewhere (its face, a pin's tip or side).
+    pub touching: bool,
 }
 
 /// A technician's act or look: done through the operator's session `op` where it needs one.
@@ -102,6 +104,7 @@ impl Technician for HttpTechnician {
                 seated: sim.seated,
                 fastened: sim.fastened,
                 on_arm: sim.payload_on_arm,
+                touching: sim.in_contact,
             })
         })
     }
@@ -182,6 +185,7 @@ impl Technician for SimTechnician {
                 seated: t.seated,
                 fastened: t.fastened,
                 on_arm: t.payload_on_arm,
+                touching: t.in_contact,
             })
         })
     }

@@ -91,6 +91,66 @@ impl Durations {
     }
 }
 
+/// The seating onto the pins and the face, from the samples of its stretch.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct SeatingSummary {
+    /// Its first and last sample on the run's time axis, s.
+    pub from_t_s: f64,
+    /// The last sample, s.
+    pub to_t_s: f64,
+    /// Its length on the cell's clock, s.
+    pub cell_s: f64,
+    /// Whether it ended with the part seated (false: it failed or was cut short).
+    pub completed: bool,
+    /// Largest filtered external force, N, and the commanded speed then, mm/s.
+    pub peak_force_n: f64,
+    /// The commanded speed at the filtered peak, mm/s.
+    pub speed_at_peak_mm_per_s: f64,
+    /// Largest unfiltered external force, N.
+    pub peak_raw_force_n: f64,
+    /// When the part first touched the structure (pin side, pin tip or face), s.
+    pub first_contact_t_s: Option<f64>,
+    /// When every pin was first in its hole, s.
+    pub pins_in_t_s: Option<f64>,
+}
+
+impl SeatingSummary {
+    /// The samples from cell time `window.0` to `window.1` (open-ended: to the last guiding
+    /// sample after its start); None when none fall in it.
+    pub fn from_samples(samples: &[Sample], window: (f64, f64)) -> Option<SeatingSummary> {
+        let during: Vec<&Sample> = samples
+            .iter()
+            .filter(|s| s.cell_time_s >= window.0 && s.cell_time_s <= window.1)
+            .filter(|s| window.1.is_finite() || s.mode == "hand_guiding")
+            .collect();
+        let (first, last) = (during.first()?, during.last()?);
+        let norm = |v: Option<[f64; 3]>| v.map_or(0.0, |[x, y, z]| (x * x + y * y + z * z).sqrt());
+        let peak = during
+            .iter()
+            .max_by(|a, b| norm(a.external_force_n).total_cmp(&norm(b.external_force_n)))?;
+        Some(SeatingSummary {
+            from_t_s: first.t_s,
+            to_t_s: last.t_s,
+            cell_s: last.cell_time_s - first.cell_time_s,
+            completed: window.1.is_finite(),
+            peak_force_n: norm(peak.external_force_n),
+            speed_at_peak_mm_per_s: peak.commanded_speed_mm_per_s,
+            peak_raw_force_n: during
+                .iter()
+                .map(|s| norm(s.raw_external_force_n))
+                .fold(0.0, f64::max),
+            first_contact_t_s: during
+                .iter()
+                .find(|s| s.in_contact == Some(true))
+                .map(|s| s.t_s),
+            pins_in_t_s: during
+                .iter()
+                .find(|s| s.pins_engaged == Some(true))
+                .map(|s| s.t_s),
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -132,6 +192,38 @@ mod tests {
         assert!(j.max_support_step_n > 350.0, "{j:?}");
         let d = Durations::from_samples(&ramp);
         assert!((d.unload_s - 4.0).abs() < 1e-9 && (d.total_s - 4.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_seating_window_picks_its_peak_and_firsts() {
+        let mut run: Vec<Sample> = (0..50)
+            .map(|i| {
+                let mut s = sample(f64::from(i) * 0.1, "hand_guiding", 0.0);
+                s.external_force_n = Some([0.0, 0.0, 12.0]);
+                s.raw_external_force_n = Some([0.0, 0.0, 13.0]);
+                s.in_contact = Some(i >= 30);
+                s.pins_engaged = Some(i >= 25);
+                s
+            })
+            .collect();
+        run[10].external_force_n = Some([0.0, 40.0, 0.0]); // before the window
+        run[35].external_force_n = Some([0.0, 3.0, 20.0]);
+        run[35].commanded_speed_mm_per_s = 0.7;
+        let s = SeatingSummary::from_samples(&run, (2.0, 4.0)).expect("in the window");
+        assert!((s.peak_force_n - 409f64.sqrt()).abs() < 1e-9, "{s:?}");
+        assert_eq!(s.speed_at_peak_mm_per_s, 0.7);
+        assert_eq!(s.peak_raw_force_n, 13.0);
+        assert!((s.first_contact_t_s.unwrap() - 3.0).abs() < 1e-9);
+        assert!((s.pins_in_t_s.unwrap() - 2.5).abs() < 1e-9);
+        assert!(s.completed && (s.from_t_s - 2.0).abs() < 1e-9 && (s.to_t_s - 4.0).abs() < 1e-9);
+        // Open-ended (the seating failed): to the last guiding sample.
+        run[45].mode = "protective_stop".into();
+        let open = SeatingSummary::from_samples(&run, (2.0, f64::INFINITY)).expect("open");
+        assert!(
+            !open.completed && (open.to_t_s - 4.9).abs() < 1e-9,
+            "{open:?}"
+        );
+        assert!(SeatingSummary::from_samples(&run, (10.0, 11.0)).is_none());
     }
 
     #[test]

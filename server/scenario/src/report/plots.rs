@@ -6,6 +6,7 @@
 //! Data flow: samples + record ─▶ [`Context`] (time range, phase bands, thresholds) ─▶
 //! `svg::Plot` per plot ─▶ HTML fragments for `report::html`.
 
+use super::numbers::SeatingSummary;
 use super::svg::{Band, Plot, Series};
 use crate::recorder::Sample;
 use featherlift_protocol::assembly::UnloadPoint;
@@ -103,7 +104,10 @@ pub fn wrench_plots(ctx: &Context, samples: &[Sample]) -> String {
         name: "|F|",
         points: component(samples, |s| s.external_force_n.map(norm)),
     });
-    let mut f = ctx.plot("external force N", forces);
+    // The unload's estimate carries the part's weight (hundreds of newtons): clipped at twice
+    // the stop limit so the guiding's pushes stay readable (the unload has its own section).
+    let mut f = ctx.plot("external force N (shown within ±2 Fmax)", forces);
+    f.y_clip = Some((-2.0 * st.force_max_n, 2.0 * st.force_max_n));
     f.references = vec![
         (format!("Fmin {} N", st.force_min_n), st.force_min_n),
         (format!("Fmax {} N", st.force_max_n), st.force_max_n),
@@ -113,7 +117,8 @@ pub fn wrench_plots(ctx: &Context, samples: &[Sample]) -> String {
         name: "|M|",
         points: component(samples, |s| s.external_torque_nm.map(norm)),
     });
-    let mut t = ctx.plot("external torque N·m", torques);
+    let mut t = ctx.plot("external torque N·m (shown within ±2 Mmax)", torques);
+    t.y_clip = Some((-2.0 * st.torque_max_nm, 2.0 * st.torque_max_nm));
     t.references = vec![
         (format!("Mmin {} N·m", st.torque_min_nm), st.torque_min_nm),
         (format!("Mmax {} N·m", st.torque_max_nm), st.torque_max_nm),
@@ -149,6 +154,107 @@ pub fn position_plot(ctx: &Context, samples: &[Sample]) -> String {
         )
         .render();
     position + &speed
+}
+
+/// Stretches where `flag` holds, as bands over the samples' time.
+fn flag_bands(
+    samples: &[Sample],
+    flag: impl Fn(&Sample) -> bool,
+    colour: &'static str,
+    label: &'static str,
+) -> Vec<Band> {
+    let mut bands: Vec<Band> = Vec::new();
+    for pair in samples.windows(2) {
+        if !flag(&pair[0]) {
+            continue;
+        }
+        match bands.last_mut() {
+            Some(b) if (b.to - pair[0].t_s).abs() < 1e-9 => b.to = pair[1].t_s,
+            _ => bands.push(Band {
+                from: pair[0].t_s,
+                to: pair[1].t_s,
+                colour,
+                label,
+            }),
+        }
+    }
+    bands
+}
+
+/// The seating close up (its own time axis, the stretch of `seating`): the external force,
+/// filtered and unfiltered, against the dead band and the stop limit, with the stretches where
+/// every pin is in its hole (green) and where the part touches the structure (red); the
+/// commanded speed; the distance still to go to where the seating ended.
+pub fn seating_plots(ctx: &Context, samples: &[Sample], seating: &SeatingSummary) -> String {
+    let during: Vec<Sample> = samples
+        .iter()
+        .filter(|s| s.t_s >= seating.from_t_s && s.t_s <= seating.to_t_s)
+        .cloned()
+        .collect();
+    let Some(end) = during.iter().rev().find_map(|s| s.tool_position_mm) else {
+        return String::new();
+    };
+    let x_range = Some((
+        seating.from_t_s,
+        seating.to_t_s.max(seating.from_t_s + 1e-3),
+    ));
+    let mut bands = flag_bands(
+        &during,
+        |s| s.pins_engaged == Some(true),
+        "#bfe6bf",
+        "pins in",
+    );
+    bands.extend(flag_bands(
+        &during,
+        |s| s.in_contact == Some(true),
+        "#f3b3b3",
+        "contact",
+    ));
+    let st = &ctx.settings;
+    let mut force = Plot::new(
+        "s",
+        "external force |F| N while seating",
+        vec![
+            Series {
+                name: "unfiltered",
+                points: component(&during, |s| s.raw_external_force_n.map(norm)),
+            },
+            Series {
+                name: "filtered",
+                points: component(&during, |s| s.external_force_n.map(norm)),
+            },
+        ],
+    );
+    force.x_range = x_range;
+    force.bands = bands.clone();
+    force.references = vec![
+        (format!("Fmin {} N", st.force_min_n), st.force_min_n),
+        (format!("Fmax {} N", st.force_max_n), st.force_max_n),
+    ];
+    let mut speed = Plot::new(
+        "s",
+        "commanded tool speed mm/s while seating",
+        vec![Series {
+            name: "speed",
+            points: component(&during, |s| Some(s.commanded_speed_mm_per_s)),
+        }],
+    );
+    speed.x_range = x_range;
+    speed.bands = bands.clone();
+    let mut distance = Plot::new(
+        "s",
+        "distance to where the seating ended mm",
+        vec![Series {
+            name: "distance",
+            points: component(&during, |s| {
+                s.tool_position_mm
+                    .map(|p| norm([p[0] - end[0], p[1] - end[1], p[2] - end[2]]))
+            }),
+        }],
+    );
+    distance.x_range = x_range;
+    distance.bands = bands;
+    force.render() + &speed.render() + &distance.render()
 }
 
 /// The residual force of each calibration pose, per stage (the fit's quality, paper §2.3),

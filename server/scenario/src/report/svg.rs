@@ -52,6 +52,9 @@ pub struct Plot<'a> {
     pub bands: Vec<Band>,
     /// Draw each point as a dot (for a few points, e.g. calibration poses).
     pub markers: bool,
+    /// Show y only within this range (None: the data's), points beyond drawn at its edge: a
+    /// plot whose few large values would flatten the rest.
+    pub y_clip: Option<(f64, f64)>,
 }
 
 fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
@@ -110,10 +113,14 @@ impl<'a> Plot<'a> {
             references: Vec::new(),
             bands: Vec::new(),
             markers: false,
+            y_clip: None,
         }
     }
 
     fn y_range(&self) -> (f64, f64) {
+        if let Some((lo, hi)) = self.y_clip {
+            return (lo, hi);
+        }
         let data = self.series.iter().flat_map(|s| s.points.iter().flatten());
         let refs = self.references.iter().map(|r| r.1);
         let (lo, hi) = range(data.map(|p| p.1).chain(refs));
@@ -143,15 +150,21 @@ impl<'a> Plot<'a> {
             if z > a {
                 let _ = write!(
                     out,
-                    "<rect x=\"{a:.1}\" y=\"{TOP}\" width=\"{w:.1}\" height=\"{h}\" fill=\"{c}\" opacity=\"0.35\"/>\
-                     <text x=\"{tx:.1}\" y=\"{ty}\" font-size=\"10\" fill=\"#555\">{l}</text>",
+                    "<rect x=\"{a:.1}\" y=\"{TOP}\" width=\"{w:.1}\" height=\"{h}\" fill=\"{c}\" opacity=\"0.35\"/>",
                     w = z - a,
                     h = bottom - TOP,
                     c = b.colour,
-                    tx = a + 3.0,
-                    ty = TOP + 11.0,
-                    l = super::escape(b.label),
                 );
+                // A label only where it fits (a short verification would overwrite the next).
+                if z - a >= 8.0 * b.label.len() as f64 {
+                    let _ = write!(
+                        out,
+                        "<text x=\"{tx:.1}\" y=\"{ty}\" font-size=\"10\" fill=\"#555\">{l}</text>",
+                        tx = a + 3.0,
+                        ty = TOP + 11.0,
+                        l = super::escape(b.label),
+                    );
+                }
             }
         }
         for t in ticks(x0, x1) {
@@ -185,15 +198,24 @@ impl<'a> Plot<'a> {
             x_label = super::escape(self.x_label),
             y_label = super::escape(self.y_label),
         );
+        // Labels at the right end; one that would overlap the previous (lines closer than
+        // 12 px, e.g. Fmin and Fmax on a plot that also shows the unload) goes to the left end.
+        let mut last_right: Option<f64> = None;
         for (name, y) in &self.references {
             if y.is_finite() {
+                let v = sy(*y);
+                let crowded = last_right.is_some_and(|r| (r - v).abs() < 12.0);
+                let (tx, anchor) = if crowded {
+                    (LEFT + 4.0, "start")
+                } else {
+                    last_right = Some(v);
+                    (right - 2.0, "end")
+                };
                 let _ = write!(
                     out,
                     "<line x1=\"{LEFT}\" y1=\"{v:.1}\" x2=\"{right}\" y2=\"{v:.1}\" stroke=\"#888\" stroke-dasharray=\"6 4\"/>\
-                     <text x=\"{tx}\" y=\"{ty:.1}\" font-size=\"10\" fill=\"#666\" text-anchor=\"end\">{n}</text>",
-                    v = sy(*y),
-                    tx = right - 2.0,
-                    ty = sy(*y) - 3.0,
+                     <text x=\"{tx}\" y=\"{ty:.1}\" font-size=\"10\" fill=\"#666\" text-anchor=\"{anchor}\">{n}</text>",
+                    ty = v - 3.0,
                     n = super::escape(name),
                 );
             }
@@ -219,7 +241,8 @@ impl<'a> Plot<'a> {
         for p in &s.points {
             match p {
                 Some((x, y)) if x.is_finite() && y.is_finite() => {
-                    let (px, py) = (sx(*x), sy(*y));
+                    let y = self.y_clip.map_or(*y, |(lo, hi)| y.clamp(lo, hi));
+                    let (px, py) = (sx(*x), sy(y));
                     let _ = write!(d, "{}{px:.1},{py:.1} ", if pen_down { 'L' } else { 'M' });
                     pen_down = true;
                     if self.markers {
@@ -303,7 +326,7 @@ mod tests {
         p.references.push(("Fmax 30 N".into(), 30.0));
         p.bands.push(Band {
             from: 10.0,
-            to: 20.0,
+            to: 40.0,
             colour: "#fde",
             label: "calibrating",
         });
@@ -313,5 +336,35 @@ mod tests {
         assert!(svg.contains(&format!("M{x_mid:.1},")), "{svg}");
         assert!(svg.contains("Fmax 30 N") && svg.contains("stroke-dasharray=\"6 4\""));
         assert!(svg.contains("<rect") && svg.contains("calibrating"));
+    }
+
+    #[test]
+    fn a_clipped_plot_draws_large_values_at_its_edge_and_crowded_labels_apart() {
+        let mut p = Plot::new(
+            "s",
+            "N",
+            vec![Series {
+                name: "F",
+                points: vec![Some((0.0, 12.0)), Some((1.0, 980.0))],
+            }],
+        );
+        p.y_clip = Some((-60.0, 60.0));
+        p.references = vec![("Fmin 10 N".into(), 10.0), ("Fmax 30 N".into(), 30.0)];
+        let svg = p.render();
+        // 980 N is drawn at the top edge (y = TOP), not off the plot.
+        assert!(
+            svg.contains(&format!("L{:.1},{TOP:.1}", W - RIGHT)),
+            "{svg}"
+        );
+        assert!(!svg.contains(">1000<"), "no tick beyond the clip");
+        // 20 N apart is 29 px on this axis: both labels at the right end.
+        assert_eq!(svg.matches("text-anchor=\"end\">F").count(), 2, "{svg}");
+        // 1 N apart (a plot of hundreds of newtons): the second label goes to the left end.
+        p.y_clip = Some((-1000.0, 1000.0));
+        let crowded = p.render();
+        assert!(
+            crowded.contains("text-anchor=\"start\">Fmax 30 N"),
+            "{crowded}"
+        );
     }
 }
