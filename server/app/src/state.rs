@@ -3,7 +3,7 @@
 //!
 //! ```text
 //!   handler ─▶ AppState::command(actor, event, CellCommand)
-//!               ├─ cell (blocking pool: the handle waits a few robot cycles for the answer)
+//!               ├─ cell (queued; the answer awaited up to CELL_ANSWER_DEADLINE, not blocking)
 //!               ├─ audit row (writer thread, synchronous=FULL) — the command is acknowledged
 //!               │  only after this commit; if it fails after motion started, the arm is stopped
 //!               └─ CommandAccepted { mode, audit_seq } or the refusal
@@ -18,12 +18,13 @@ use crate::metrics::Metrics;
 use crate::store::Store;
 use crate::store::audit::{self, AuditEvent};
 use axum::extract::ws::Utf8Bytes;
-use featherlift_cell::control::{CellCommand, CommandAck, Refusal};
+use featherlift_cell::control::{CellCommand, CommandAck, Refusal, Refused};
 use featherlift_core::Thresholds;
 use featherlift_protocol::ErrorCode;
 use featherlift_protocol::auth::DemoAccount;
 use featherlift_protocol::motion::CommandAccepted;
 use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
 use tokio::sync::watch;
 
 /// An open assembly session.
@@ -119,13 +120,37 @@ fn starts_motion(cmd: &CellCommand) -> bool {
     )
 }
 
+/// How long the server waits for the cell thread to take a command it has queued. The cell
+/// takes it at its next cycle (4 ms), but on a loaded machine that can come later than the
+/// handle's own wait of a few cycles, and a queued command still takes effect when the cell gets
+/// to it: answering `no_answer` early would report as refused a stop, or a threshold change,
+/// that then happens anyway (seen as a 503 from `/api/stop` and `PUT /api/settings` under load).
+pub const CELL_ANSWER_DEADLINE: Duration = Duration::from_secs(2);
+
+/// How often a queued command's answer is looked for.
+const CELL_ANSWER_POLL: Duration = Duration::from_millis(1);
+
 impl AppState {
-    /// Sends `cmd` to the cell thread (on the blocking pool: the handle waits for the answer).
+    /// Sends `cmd` to the cell thread and waits (asynchronously, up to [`CELL_ANSWER_DEADLINE`])
+    /// for its answer.
     pub async fn cell_command(&self, cmd: CellCommand) -> Result<CommandAck, Refusal> {
-        let handle = self.cell.handle.clone();
-        match tokio::task::spawn_blocking(move || handle.command(cmd)).await {
-            Ok(result) => result,
-            Err(_) => Err(featherlift_cell::control::Refused::CellStopped.into()),
+        let pending = self.cell.handle.submit(cmd)?;
+        let started = Instant::now();
+        loop {
+            if let Some(answer) = pending.try_answer() {
+                return answer;
+            }
+            if started.elapsed() >= CELL_ANSWER_DEADLINE {
+                tracing::error!(
+                    waited_ms = started.elapsed().as_millis() as u64,
+                    "the cell thread did not take a command"
+                );
+                return Err(Refused::NoAnswer {
+                    waited_ms: started.elapsed().as_millis() as u64,
+                }
+                .into());
+            }
+            tokio::time::sleep(CELL_ANSWER_POLL).await;
         }
     }
 

@@ -41,14 +41,16 @@ mod kill9;
 #[path = "faults/lapse.rs"]
 mod lapse;
 
-use common::operator::{Api, GUIDING_CELL, Heartbeat, PUSH_N, calibrate_and_guide, mode, wait_for};
+use common::operator::{
+    Api, Heartbeat, PUSH_N, calibrate_and_guide, mode, start_guiding_cell as start, telemetry,
+    wait_for,
+};
 use featherlift::Running;
 use featherlift_cell::sim::{SimControl, SimTruth};
 use futures_util::StreamExt;
 use serde_json::{Value, json};
 use std::time::Duration;
 use tokio_tungstenite::tungstenite::Message;
-use tokio_tungstenite::tungstenite::client::IntoClientRequest;
 
 /// The cell's enabling rule: no heartbeat for this long, and the arm stands still.
 const ENABLING_TIMEOUT_NS: u64 = 200_000_000;
@@ -123,16 +125,6 @@ async fn heartbeat_stops_and_the_arm_stands_still(sim: &SimControl, heartbeat: H
     assert_target_still(sim, 400, "after the enabling lapsed").await;
 }
 
-async fn start(name: &str, lease_timeout_ms: &str) -> (Running, std::path::PathBuf, Api, Api) {
-    let mut overrides = GUIDING_CELL.to_vec();
-    overrides.push(("FEATHERLIFT_LEASE_TIMEOUT_MS", lease_timeout_ms));
-    let (running, dir) = common::start(name, &overrides).await;
-    let url = running.url();
-    let op = Api::login(&url, "operator", "operator-demo").await;
-    let eng = Api::login(&url, "engineer", "engineer-demo").await;
-    (running, dir, op, eng)
-}
-
 /// The lease loss latched the guiding (`protective_stop: true`), unless a protective stop had
 /// already latched it (then audited before the loss).
 fn latched_by_the_lease_loss_or_before(rows: &[Value]) {
@@ -145,18 +137,6 @@ fn latched_by_the_lease_loss_or_before(rows: &[Value]) {
             "the lease was lost in a sequence without latching it: {rows:?}"
         );
     }
-}
-
-async fn telemetry(
-    url: &str,
-    token: &str,
-) -> tokio_tungstenite::WebSocketStream<tokio_tungstenite::MaybeTlsStream<tokio::net::TcpStream>> {
-    let mut req = format!("{}/api/telemetry", url.replace("http://", "ws://"))
-        .into_client_request()
-        .unwrap();
-    req.headers_mut()
-        .insert("authorization", format!("Bearer {token}").parse().unwrap());
-    tokio_tungstenite::connect_async(req).await.unwrap().0
 }
 
 /// Waits for an audit row that satisfies `pred`; returns all rows, newest first.

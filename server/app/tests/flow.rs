@@ -10,80 +10,11 @@
 
 mod common;
 
+use common::operator::{Api, Heartbeat, accept_calibration, wait_for, ws_request};
 use futures_util::{SinkExt, StreamExt};
 use serde_json::{Value, json};
 use std::time::{Duration, Instant};
-use tokio_tungstenite::tungstenite::client::IntoClientRequest;
 use tokio_tungstenite::tungstenite::{self, Message};
-
-struct Api {
-    client: reqwest::Client,
-    url: String,
-    token: String,
-    lease: Option<String>,
-}
-
-impl Api {
-    async fn send(&self, method: reqwest::Method, path: &str, body: Option<Value>) -> (u16, Value) {
-        let mut req = self
-            .client
-            .request(method, format!("{}{path}", self.url))
-            .bearer_auth(&self.token);
-        if let Some(lease) = &self.lease {
-            req = req.header("x-featherlift-lease", lease);
-        }
-        if let Some(body) = body {
-            req = req.json(&body);
-        }
-        let response = req.send().await.unwrap();
-        let status = response.status().as_u16();
-        (status, response.json().await.unwrap_or(Value::Null))
-    }
-    async fn post(&self, path: &str, body: Option<Value>) -> (u16, Value) {
-        self.send(reqwest::Method::POST, path, body).await
-    }
-    async fn get(&self, path: &str) -> Value {
-        self.send(reqwest::Method::GET, path, None).await.1
-    }
-}
-
-async fn wait_for(
-    api: &Api,
-    what: &str,
-    timeout: Duration,
-    pred: impl Fn(&Value) -> bool,
-) -> Value {
-    let start = Instant::now();
-    loop {
-        let state = api.get("/api/state").await;
-        if pred(&state) {
-            return state;
-        }
-        assert!(
-            start.elapsed() < timeout,
-            "timed out waiting for {what}: {state}"
-        );
-        tokio::time::sleep(Duration::from_millis(100)).await;
-    }
-}
-
-fn ws_request(
-    url: &str,
-    token: Option<&str>,
-    origin: Option<&str>,
-) -> tungstenite::handshake::client::Request {
-    let mut req = format!("{}/api/telemetry", url.replace("http://", "ws://"))
-        .into_client_request()
-        .unwrap();
-    if let Some(t) = token {
-        req.headers_mut()
-            .insert("authorization", format!("Bearer {t}").parse().unwrap());
-    }
-    if let Some(o) = origin {
-        req.headers_mut().insert("origin", o.parse().unwrap());
-    }
-    req
-}
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn guide_with_the_virtual_hand_stop_and_re_arm() {
@@ -95,23 +26,10 @@ async fn guide_with_the_virtual_hand_stop_and_re_arm() {
         ],
     )
     .await;
-    let client = reqwest::Client::new();
     let url = running.url();
-    let mut op = Api {
-        token: common::login(&client, &url, "operator", "operator-demo").await,
-        client: client.clone(),
-        url: url.clone(),
-        lease: None,
-    };
-    let eng = Api {
-        token: common::login(&client, &url, "engineer", "engineer-demo").await,
-        client: client.clone(),
-        url: url.clone(),
-        lease: None,
-    };
-    let (status, grant) = op.post("/api/lease", None).await;
-    assert_eq!(status, 200, "{grant}");
-    op.lease = Some(grant["lease_id"].as_str().unwrap().to_owned());
+    let mut op = Api::login(&url, "operator", "operator-demo").await;
+    let eng = Api::login(&url, "engineer", "engineer-demo").await;
+    op.acquire_lease().await;
     let (status, body) = op
         .post(
             "/api/guiding/start",
@@ -123,27 +41,8 @@ async fn guide_with_the_virtual_hand_stop_and_re_arm() {
         "no guiding without enabling and calibration: {body}"
     );
 
-    // The enabling hold-to-run: a heartbeat every 50 ms for the rest of the test.
-    let hb = Api {
-        client: client.clone(),
-        url: url.clone(),
-        token: op.token.clone(),
-        lease: op.lease.clone(),
-    };
-    let heartbeat = tokio::spawn(async move {
-        let mut press = true;
-        loop {
-            let (status, body) = hb
-                .post(
-                    "/api/lease/heartbeat",
-                    Some(json!({"enabling": true, "press": press})),
-                )
-                .await;
-            assert!(status == 200 || status == 409, "{status} {body}");
-            press = false;
-            tokio::time::sleep(Duration::from_millis(50)).await;
-        }
-    });
+    // The enabling hold-to-run: pressed, then a heartbeat every 50 ms for the rest of the test.
+    let heartbeat = Heartbeat::start(&op);
     wait_for(&op, "the enabling", Duration::from_secs(5), |s| {
         s["supervisor"]["enabling"] == true
     })
@@ -160,12 +59,9 @@ async fn guide_with_the_virtual_hand_stop_and_re_arm() {
         s["pending_calibration"].is_object()
     })
     .await;
-    // The sampler stores the result with its raw samples within a sample period.
-    tokio::time::sleep(Duration::from_millis(300)).await;
     let (status, body) = op.post("/api/calibration/accept", None).await;
     assert_eq!(status, 403, "operators do not accept calibrations: {body}");
-    let (status, body) = eng.post("/api/calibration/accept", None).await;
-    assert_eq!(status, 200, "{body}");
+    accept_calibration(&eng).await;
     let history = eng.get("/api/calibration/history").await;
     assert_eq!(history["results"][0]["decision"], "accepted", "{history}");
     assert!(
@@ -255,7 +151,14 @@ async fn guide_with_the_virtual_hand_stop_and_re_arm() {
         )
         .await;
     assert_eq!(status, 200, "re-armed: {body}");
-    heartbeat.abort();
+    let answers = heartbeat.answers();
+    heartbeat.stop().await;
+    assert!(
+        answers
+            .iter()
+            .all(|(status, _)| *status == 200 || *status == 409),
+        "{answers:?}"
+    );
     wait_for(
         &op,
         "the enabling to lapse without heartbeat",

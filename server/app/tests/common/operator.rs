@@ -1,13 +1,18 @@
-//! An operator (and an engineer) over real HTTP on 127.0.0.1, for the fault-matrix tests: sign in,
-//! take the lease, hold the enabling with a heartbeat loop, calibrate the fixture, verify, start
-//! guiding and push with the virtual hand until the arm is seen moving.
+//! An operator (and an engineer) over real HTTP on 127.0.0.1, for the flow and fault-matrix
+//! tests: sign in, take the lease, hold the enabling with a heartbeat loop, calibrate the
+//! fixture, verify, start guiding and push with the virtual hand until the arm is seen moving;
+//! the telemetry WebSocket.
 //!
 //! ```text
-//!   Api::login ─▶ Api::acquire_lease ─▶ Heartbeat::start (50 ms; press, then enabling: true)
-//!     ─▶ calibrate (fixture, 3 poses; the engineer accepts) ─▶ verify ─▶ guide + push
+//!   start_guiding_cell ─▶ Api::login (operator, engineer) ─▶ Api::acquire_lease
+//!     ─▶ Heartbeat::start (50 ms; press, then enabling: true)
+//!     ─▶ calibrate_fixture (3 poses; accept_calibration by the engineer) ─▶ verify
+//!     ─▶ guide + push                          telemetry / ws_request: the WebSocket
 //! ```
 
+use featherlift::Running;
 use serde_json::{Value, json};
+use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -121,7 +126,9 @@ pub struct Heartbeat {
 pub type BeatAnswer = (u16, Option<String>);
 
 impl Heartbeat {
-    /// Presses and then holds for `api` (which must hold the lease).
+    /// Presses and then holds for `api` (which must hold the lease). Like a technician who sees
+    /// the enabling lapse (this test process stalled for more than 200 ms on a loaded machine),
+    /// it releases and presses again: the next beat after an `enabling_lapsed` is a press.
     pub fn start(api: &Api) -> Heartbeat {
         Self::beat(api, true)
     }
@@ -149,10 +156,13 @@ impl Heartbeat {
                     .send()
                     .await;
                 if let Ok(response) = sent {
-                    press = false;
                     let status = response.status().as_u16();
                     let body: Value = response.json().await.unwrap_or(Value::Null);
                     let code = body["error"]["code"].as_str().map(str::to_owned);
+                    press = press_first && code.as_deref() == Some("enabling_lapsed");
+                    if press {
+                        eprintln!("heartbeat: the enabling lapsed (a stall); pressing again");
+                    }
                     log.lock().unwrap().push((status, code));
                 }
                 tokio::time::sleep(Duration::from_millis(50)).await;
@@ -212,16 +222,42 @@ pub fn mode(state: &Value) -> String {
         .to_owned()
 }
 
-/// From sign-in to guiding: takes the lease, starts the heartbeat, calibrates the fixture
-/// (the engineer accepts), verifies, starts guiding (translation only, full speed) and pushes
-/// along +X for `push_ms` until the tool has moved 2 mm. Returns the running heartbeat.
-pub async fn calibrate_and_guide(op: &mut Api, eng: &Api, push_ms: u64) -> Heartbeat {
-    op.acquire_lease().await;
-    let heartbeat = Heartbeat::start(op);
-    wait_for(op, "the enabling", Duration::from_secs(5), |s| {
-        s["supervisor"]["enabling"] == true
-    })
-    .await;
+/// A server on the [`GUIDING_CELL`] with the lease timeout `lease_timeout_ms`, and an operator
+/// and an engineer signed in (each with their own HTTP client).
+pub async fn start_guiding_cell(
+    name: &str,
+    lease_timeout_ms: &str,
+) -> (Running, PathBuf, Api, Api) {
+    let mut overrides = GUIDING_CELL.to_vec();
+    overrides.push(("FEATHERLIFT_LEASE_TIMEOUT_MS", lease_timeout_ms));
+    let (running, dir) = super::start(name, &overrides).await;
+    let url = running.url();
+    let op = Api::login(&url, "operator", "operator-demo").await;
+    let eng = Api::login(&url, "engineer", "engineer-demo").await;
+    (running, dir, op, eng)
+}
+
+/// The engineer accepts the pending fit. The sampler stores the fit with its raw samples a
+/// sample period later (more under load); until then there is nothing to accept, so this
+/// retries for up to 10 s.
+pub async fn accept_calibration(eng: &Api) -> Value {
+    let start = Instant::now();
+    loop {
+        let (status, body) = eng.post("/api/calibration/accept", None).await;
+        if status == 200 {
+            return body;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(10),
+            "accept: {status} {body}"
+        );
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+}
+
+/// With the lease and the enabling held: calibrates the fixture (3 poses), has the engineer
+/// accept the fit, and verifies it at rest.
+pub async fn calibrate_fixture(op: &Api, eng: &Api) {
     let (status, body) = op
         .post(
             "/api/calibration/start",
@@ -233,26 +269,26 @@ pub async fn calibrate_and_guide(op: &mut Api, eng: &Api, push_ms: u64) -> Heart
         s["pending_calibration"].is_object()
     })
     .await;
-    // The sampler stores the fit with its raw samples a sample period later (more under load);
-    // until then there is nothing to accept.
-    let start = Instant::now();
-    loop {
-        let (status, body) = eng.post("/api/calibration/accept", None).await;
-        if status == 200 {
-            break;
-        }
-        assert!(
-            start.elapsed() < Duration::from_secs(10),
-            "accept: {status} {body}"
-        );
-        tokio::time::sleep(Duration::from_millis(100)).await;
-    }
+    accept_calibration(eng).await;
     let (status, body) = op.post("/api/calibration/verify", None).await;
     assert_eq!(status, 200, "verify: {body}");
     wait_for(op, "verification", Duration::from_secs(10), |s| {
         s["supervisor"]["calibration_valid"] == true && mode(s) == "idle"
     })
     .await;
+}
+
+/// From sign-in to guiding: takes the lease, starts the heartbeat, calibrates the fixture
+/// (the engineer accepts), verifies, starts guiding (translation only, full speed) and pushes
+/// along +X for `push_ms` until the tool has moved 2 mm. Returns the running heartbeat.
+pub async fn calibrate_and_guide(op: &mut Api, eng: &Api, push_ms: u64) -> Heartbeat {
+    op.acquire_lease().await;
+    let heartbeat = Heartbeat::start(op);
+    wait_for(op, "the enabling", Duration::from_secs(5), |s| {
+        s["supervisor"]["enabling"] == true
+    })
+    .await;
+    calibrate_fixture(op, eng).await;
     let (status, body) = op
         .post(
             "/api/guiding/start",
@@ -297,4 +333,36 @@ pub async fn assert_tool_still(api: &Api, for_ms: u64, what: &str) -> Value {
         }
         tokio::time::sleep(Duration::from_millis(50)).await;
     }
+}
+
+/// The telemetry WebSocket's upgrade request, with an optional bearer token and Origin.
+pub fn ws_request(
+    url: &str,
+    token: Option<&str>,
+    origin: Option<&str>,
+) -> tokio_tungstenite::tungstenite::handshake::client::Request {
+    use tokio_tungstenite::tungstenite::client::IntoClientRequest;
+    let mut req = format!("{}/api/telemetry", url.replace("http://", "ws://"))
+        .into_client_request()
+        .unwrap();
+    if let Some(t) = token {
+        req.headers_mut()
+            .insert("authorization", format!("Bearer {t}").parse().unwrap());
+    }
+    if let Some(o) = origin {
+        req.headers_mut().insert("origin", o.parse().unwrap());
+    }
+    req
+}
+
+/// An open telemetry WebSocket.
+pub type Telemetry =
+    tokio_tungstenite::WebSocketStream<tokio_tungstenite::MaybeTlsStream<tokio::net::TcpStream>>;
+
+/// Opens the telemetry WebSocket as `token`.
+pub async fn telemetry(url: &str, token: &str) -> Telemetry {
+    tokio_tungstenite::connect_async(ws_request(url, Some(token), None))
+        .await
+        .unwrap()
+        .0
 }
