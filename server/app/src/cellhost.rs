@@ -277,6 +277,7 @@ fn cell_config(
         space,
         supervision: SupervisionLimits {
             automatic_speed_scale: c.automatic_speed_scale,
+            servo_lag_s: c.servo_lag_ms * 1e-3,
             ..SupervisionLimits::default()
         },
         timing: TimingLimits::default(),

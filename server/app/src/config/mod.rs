@@ -204,6 +204,9 @@ pub struct CellSection {
     pub recording_capacity: usize,
     /// Automatic motion (calibration poses) runs at this fraction of the speed limits.
     pub automatic_speed_scale: f64,
+    /// The robot's position servo as a first-order lag, ms: how a cycle the robot held after a
+    /// late reply jolts the load (the cell takes that jolt out of the external wrench).
+    pub servo_lag_ms: f64,
 }
 
 /// `[store]`.

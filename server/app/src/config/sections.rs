@@ -161,6 +161,7 @@ pub(super) fn cell(mut s: Section) -> Result<CellSection, ConfigError> {
         lock_memory: s.boolean("lock_memory", false)?,
         recording_capacity: s.int("recording_capacity", 16_384, 256, 1 << 22)? as usize,
         automatic_speed_scale: s.float("automatic_speed_scale", 0.25, 0.01, 1.0)?,
+        servo_lag_ms: s.float("servo_lag_ms", 12.0, 1.0, 200.0)?,
     };
     s.finish()?;
     let g = config.gravity_direction_in_base;
