@@ -106,6 +106,11 @@ pub struct CalibrationResult {
     pub pose_count: u32,
     /// Per-sample residual magnitudes (force, N), in recording order; may be empty.
     pub residuals_n: Vec<f64>,
+    /// Condition number of the fit's column-scaled regression (worst of the force and torque
+    /// parts): near 1 the poses pin every parameter down, large means some are barely
+    /// observable. None for the offset stage (a plain mean) and for records stored before it.
+    #[serde(default)]
+    pub condition_number: Option<f64>,
     /// Valid or invalid against R_min and k·Fmin.
     pub verdict: Verdict,
     /// Pending, accepted or rejected.
@@ -123,4 +128,52 @@ pub struct CalibrationResult {
 pub struct CalibrationHistory {
     /// Newest first.
     pub results: Vec<CalibrationResult>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn result(condition_number: Option<f64>) -> CalibrationResult {
+        CalibrationResult {
+            id: 7,
+            stage: Stage::Payload,
+            r: 0.99,
+            sigma_n: 0.2,
+            sigma_nm: 0.02,
+            mass_kg: 100.0,
+            com_in_tool_mm: [0.0, 0.0, 95.0],
+            offset_in_sensor: crate::WireWrench {
+                force_n: [0.0; 3],
+                torque_nm: [0.0; 3],
+            },
+            pose_count: 8,
+            residuals_n: vec![0.1, 0.2],
+            condition_number,
+            verdict: Verdict::Valid,
+            decision: Decision::Pending,
+            decided_by: None,
+            at_unix_ms: 1,
+            mounted: crate::loads::MountedLoads {
+                fixture: Some(1),
+                payload: Some(2),
+            },
+        }
+    }
+
+    #[test]
+    fn the_condition_number_goes_over_the_wire_and_old_records_read_without_it() {
+        let with = result(Some(12.5));
+        let json = serde_json::to_value(&with).expect("serialise");
+        assert_eq!(json["condition_number"], serde_json::json!(12.5));
+        let back: CalibrationResult = serde_json::from_value(json.clone()).expect("read back");
+        assert_eq!(back, with);
+        // A record stored before the field existed.
+        let mut old = json;
+        old.as_object_mut()
+            .expect("an object")
+            .remove("condition_number");
+        let back: CalibrationResult = serde_json::from_value(old).expect("an old record");
+        assert_eq!(back.condition_number, None);
+    }
 }

@@ -168,12 +168,18 @@ async fn store_calibration(state: &AppState, s: &CellSnapshot) {
         return;
     };
     let record = state.cell.handle.last_calibration();
-    let residuals_n: Vec<f64> = record
+    // The core's full fit of this stage (the record of the fit the summary came from).
+    let core_fit = record
         .as_ref()
+        .filter(|r| r.stage == summary.stage)
         .and_then(|r| r.result.as_ref())
-        .and_then(|r| r.as_ref().ok())
+        .and_then(|r| r.as_ref().ok());
+    let residuals_n: Vec<f64> = core_fit
         .map(|r| r.quality.residuals.iter().map(|p| p.force_n).collect())
         .unwrap_or_default();
+    let condition_number = core_fit
+        .map(|r| r.quality.condition_number)
+        .filter(|c| c.is_finite());
     let fit = fit_summary(&summary);
     let result = CalibrationResult {
         id: 0,
@@ -186,6 +192,7 @@ async fn store_calibration(state: &AppState, s: &CellSnapshot) {
         offset_in_sensor: wire_wrench(&summary.offset_in_sensor),
         pose_count: fit.pose_count,
         residuals_n,
+        condition_number,
         verdict: if summary.valid {
             Verdict::Valid
         } else {
