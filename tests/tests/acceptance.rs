@@ -219,8 +219,9 @@ async fn experiment(name: ScenarioName, over_http: bool) {
     assert_eq!(report.html_path, results.join("report.html"));
     let html = std::fs::read_to_string(&report.html_path).expect("report.html");
     assert!(
-        html.matches("<svg").count() >= 8,
-        "wrench (2), sensor, position, speed, calibration fit, unload curve, load path plots"
+        html.matches("<svg").count() >= 12,
+        "wrench (2), sensor, position, speed, seating (force, torque, speed, distance), \
+         calibration fit, unload curve, load path plots"
     );
     assert!(
         !html.contains("No unload took place") && !html.contains("FAILED"),

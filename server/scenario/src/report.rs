@@ -91,12 +91,13 @@ impl Report {
         if let Some(s) = &self.seating {
             let _ = writeln!(
                 out,
-                "  seating: {:.1} s on the cell's clock ({}), peak external force {:.1} N filtered at {:.2} mm/s commanded, {:.1} N unfiltered",
+                "  seating: {:.1} s on the cell's clock ({}), peak external force {:.1} N filtered at {:.2} mm/s commanded, {:.1} N unfiltered, peak torque {:.2} N·m",
                 s.cell_s,
                 if s.completed { "seated" } else { "not seated" },
                 s.peak_force_n,
                 s.speed_at_peak_mm_per_s,
-                s.peak_raw_force_n
+                s.peak_raw_force_n,
+                s.peak_torque_nm
             );
         }
         if let Some(u) = &self.unload {
@@ -348,7 +349,7 @@ fn html(name: ScenarioName, report: &Report, samples: &[Sample]) -> String {
                 out,
                 "<p>From {:.1} s to {:.1} s ({:.1} s on the cell's clock), {}. Largest external \
                  force {:.1} N filtered (commanded speed then {:.2} mm/s), {:.1} N unfiltered, \
-                 against Fmax {} N. First contact with the structure {}; every pin in its hole {}.</p>",
+                 against Fmax {} N; largest external torque {:.2} N·m against Mmax {} N·m. First contact with the structure {}; every pin in its hole {}.</p>",
                 s.from_t_s,
                 s.to_t_s,
                 s.cell_s,
@@ -361,6 +362,8 @@ fn html(name: ScenarioName, report: &Report, samples: &[Sample]) -> String {
                 s.speed_at_peak_mm_per_s,
                 s.peak_raw_force_n,
                 r.settings.force_max_n,
+                s.peak_torque_nm,
+                r.settings.torque_max_nm,
                 at(s.first_contact_t_s),
                 at(s.pins_in_t_s),
             );

@@ -7,7 +7,12 @@
 //! Why so slow at the face: the face is stiff (the simulated contact is 2·10⁵ N/m per point)
 //! and the follow law needs a few tens of milliseconds (filter, dead band fade, braking) to
 //! stop once the contact cancels the push; the contact force grows by stiffness × speed in
-//! that time. At 0.4 mm/s that overshoot stays a few newtons; at 4.5 mm/s it passes Fmax.
+//! that time. At 4.5 mm/s it passes Fmax. And a part a few thousandths of a degree off the
+//! face's attitude touches at one corner first: on the 1500 mm panel that corner is 1.05 m
+//! from the tool, so 4.8 N there is Mmax (5 N·m). At 0.65 mm/s the corner's force rose 4.3 N
+//! in the ~35 ms the arm needed to stop (a torque_limit stop, 4.84 N·m, seen once in five
+//! runs); the last [`FACE_APPROACH_MM`] are therefore made at [`FACE_SPEED_SCALE`], about
+//! 0.1 mm/s, where that overshoot stays near 1 N·m.
 //!
 //! Data flow per look: telemetry pose ─▶ distance to the seated pose along the normal
 //! ([`Plan::seated_tool_mm`]) and sideways ─▶ wanted speed from [`speed_for_gap`] ─▶ inverse
@@ -20,7 +25,9 @@ use crate::approach::Plan;
 use crate::client::Api;
 use crate::hand::{Bias, Hand, HandWindow, STEER_PERIOD, WALL_BACKSTOP_FACTOR, look};
 use crate::technician::Technician;
+use featherlift_protocol::telemetry::Mode;
 use nalgebra::Vector3;
+use serde_json::json;
 use std::time::{Duration, Instant};
 
 /// The gap to the seated pose under which the part sits flush on the face, mm (the face's
@@ -34,11 +41,21 @@ pub const RESTING_WITHIN_MM: f64 = 0.5;
 const RESTING_FOR_S: f64 = 1.0;
 /// Sideways corrections are made over this time, s.
 const CENTRING_TIME_S: f64 = 2.0;
+/// The last stretch before the face, mm: the part goes the slowest here (the seated pose is
+/// known to about a tenth of a millimetre; a part a few thousandths of a degree off the face's
+/// attitude meets it at one corner first).
+pub const FACE_APPROACH_MM: f64 = 0.6;
+/// The guiding's speed scale for that stretch, as an operator turns the speed down for the
+/// touch: the smallest push past the dead band then moves the part about a tenth of a
+/// millimetre per second, however the push wavers by a newton.
+pub const FACE_SPEED_SCALE: f64 = 0.02;
 
 /// The wanted pressing speed (m/s) at `gap_mm` from the seated pose along the normal, with
-/// pins standing `pin_length_mm` proud of the face (None: no pins).
+/// pins standing `pin_length_mm` proud of the face (None: no pins); the last
+/// [`FACE_APPROACH_MM`] are made at [`FACE_SPEED_SCALE`].
 pub fn speed_for_gap(gap_mm: f64, pin_length_mm: Option<f64>) -> f64 {
     let mm_per_s = match pin_length_mm {
+        _ if gap_mm < FACE_APPROACH_MM => 0.08,
         _ if gap_mm < 2.0 => 0.4,
         Some(pin) if gap_mm < pin - 2.0 => 2.5,
         Some(pin) if gap_mm < pin + 3.0 => 1.0,
@@ -77,7 +94,7 @@ pub async fn seat(
     tech: &dyn Technician,
     plan: &Plan,
     window: &HandWindow,
-    speed_scale: f64,
+    mut speed_scale: f64,
     timeout: Duration,
 ) -> Result<Seated, ScenarioError> {
     let start = Instant::now();
@@ -126,6 +143,17 @@ pub async fn seat(
                 },
                 crate::client::why(&frame)
             )));
+        }
+        if gap_mm < FACE_APPROACH_MM && speed_scale > FACE_SPEED_SCALE {
+            // Turned down once for the touch (the part already moves at the last stretch's
+            // pace, so the change asks only a small deceleration).
+            speed_scale = FACE_SPEED_SCALE;
+            let body =
+                json!({ "sub_mode": { "kind": "translation_only" }, "speed_scale": speed_scale });
+            api.post_idempotent("/api/guiding/start", Some(body), move |f| {
+                matches!(f.mode, Mode::HandGuiding { speed_scale: s, .. } if (s - FACE_SPEED_SCALE).abs() < 1e-9)
+            })
+            .await?;
         }
         let wanted = speed_for_gap(gap_mm, plan.pin_length_mm);
         let dt_s = match last {
@@ -194,6 +222,7 @@ mod tests {
         assert_eq!(speed_for_gap(21.0, pin), 0.001);
         assert_eq!(speed_for_gap(10.0, pin), 0.0025);
         assert_eq!(speed_for_gap(1.0, pin), 0.0004);
+        assert_eq!(speed_for_gap(0.3, pin), 0.00008);
         assert_eq!(speed_for_gap(10.0, None), 0.004);
     }
 

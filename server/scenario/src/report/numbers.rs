@@ -108,6 +108,9 @@ pub struct SeatingSummary {
     pub speed_at_peak_mm_per_s: f64,
     /// Largest unfiltered external force, N.
     pub peak_raw_force_n: f64,
+    /// Largest filtered external torque, N·m (a part meeting the face at one corner first
+    /// shows here: the corner's force times its lever).
+    pub peak_torque_nm: f64,
     /// When the part first touched the structure (pin side, pin tip or face), s.
     pub first_contact_t_s: Option<f64>,
     /// When every pin was first in its hole, s.
@@ -138,6 +141,10 @@ impl SeatingSummary {
             peak_raw_force_n: during
                 .iter()
                 .map(|s| norm(s.raw_external_force_n))
+                .fold(0.0, f64::max),
+            peak_torque_nm: during
+                .iter()
+                .map(|s| norm(s.external_torque_nm))
                 .fold(0.0, f64::max),
             first_contact_t_s: during
                 .iter()
@@ -209,10 +216,12 @@ mod tests {
         run[10].external_force_n = Some([0.0, 40.0, 0.0]); // before the window
         run[35].external_force_n = Some([0.0, 3.0, 20.0]);
         run[35].commanded_speed_mm_per_s = 0.7;
+        run[36].external_torque_nm = Some([3.0, 4.0, 0.0]);
         let s = SeatingSummary::from_samples(&run, (2.0, 4.0)).expect("in the window");
         assert!((s.peak_force_n - 409f64.sqrt()).abs() < 1e-9, "{s:?}");
         assert_eq!(s.speed_at_peak_mm_per_s, 0.7);
         assert_eq!(s.peak_raw_force_n, 13.0);
+        assert_eq!(s.peak_torque_nm, 5.0);
         assert!((s.first_contact_t_s.unwrap() - 3.0).abs() < 1e-9);
         assert!((s.pins_in_t_s.unwrap() - 2.5).abs() < 1e-9);
         assert!(s.completed && (s.from_t_s - 2.0).abs() < 1e-9 && (s.to_t_s - 4.0).abs() < 1e-9);

@@ -182,9 +182,9 @@ fn flag_bands(
 }
 
 /// The seating close up (its own time axis, the stretch of `seating`): the external force,
-/// filtered and unfiltered, against the dead band and the stop limit, with the stretches where
-/// every pin is in its hole (green) and where the part touches the structure (red); the
-/// commanded speed; the distance still to go to where the seating ended.
+/// filtered and unfiltered, and torque against the dead band and the stop limits, with the
+/// stretches where every pin is in its hole (green) and where the part touches the structure
+/// (red); the commanded speed; the distance still to go to where the seating ended.
 pub fn seating_plots(ctx: &Context, samples: &[Sample], seating: &SeatingSummary) -> String {
     let during: Vec<Sample> = samples
         .iter()
@@ -231,6 +231,20 @@ pub fn seating_plots(ctx: &Context, samples: &[Sample], seating: &SeatingSummary
         (format!("Fmin {} N", st.force_min_n), st.force_min_n),
         (format!("Fmax {} N", st.force_max_n), st.force_max_n),
     ];
+    let mut torque = Plot::new(
+        "s",
+        "external torque |M| N·m while seating",
+        vec![Series {
+            name: "filtered",
+            points: component(&during, |s| s.external_torque_nm.map(norm)),
+        }],
+    );
+    torque.x_range = x_range;
+    torque.bands = bands.clone();
+    torque.references = vec![
+        (format!("Mmin {} N·m", st.torque_min_nm), st.torque_min_nm),
+        (format!("Mmax {} N·m", st.torque_max_nm), st.torque_max_nm),
+    ];
     let mut speed = Plot::new(
         "s",
         "commanded tool speed mm/s while seating",
@@ -254,7 +268,7 @@ pub fn seating_plots(ctx: &Context, samples: &[Sample], seating: &SeatingSummary
     );
     distance.x_range = x_range;
     distance.bands = bands;
-    force.render() + &speed.render() + &distance.render()
+    force.render() + &torque.render() + &speed.render() + &distance.render()
 }
 
 /// The residual force of each calibration pose, per stage (the fit's quality, paper §2.3),
