@@ -4,13 +4,14 @@
 //!
 //! Two layers:
 //! - a **pure** layer, built and unit-tested natively (`cargo test -p featherlift-web`): the
-//!   string table ([`i18n`]), number formatting ([`format`]), the decimating chart buffers
+//!   string table ([`i18n`]) and the causes in it ([`causes`]), number formatting ([`format`]), the decimating chart buffers
 //!   ([`plot`]), the 3D frame budget ([`pacing`]), the scene model ([`scene`], [`shapes`]) and the orbit camera ([`camera`]);
 //! - a **browser** layer (`wasm` module, only on `wasm32`): DOM panels, the three-d renderer,
 //!   REST and WebSocket to the server. It turns telemetry into the pure layer's inputs and draws
 //!   what comes out.
 
 pub mod camera;
+pub mod causes;
 pub mod format;
 pub mod hold;
 pub mod i18n;

@@ -101,6 +101,37 @@ impl FramePacer {
     }
 }
 
+/// Drawing-buffer pixels a software rasteriser (SwiftShader: no GPU) is given before the 3D
+/// view is scaled below its CSS size times the device pixel ratio: 360 000, about what the fixed
+/// software scale of 0.75 gave the 860 × 560 view of a 1600 × 1000 window, where each frame
+/// already blocks the page's main thread for 100-300 ms on a loaded 2-core machine (and a block
+/// over the enabling's 300 ms validity lapses a held hold-to-run).
+pub const SOFTWARE_PIXEL_BUDGET: f64 = 360_000.0;
+
+/// The smallest resolution scale a software rasteriser is capped at, however large the view.
+pub const SOFTWARE_MAX_SCALE_FLOOR: f64 = 0.75;
+
+/// The largest resolution scale (drawing-buffer pixels per CSS pixel, relative to the device
+/// pixel ratio) for a view of `css_width × css_height` at `device_pixel_ratio`. A GPU always
+/// gets 1. A software rasteriser's cost grows with the pixel count, so a large view is capped
+/// to [`SOFTWARE_PIXEL_BUDGET`] (never below [`SOFTWARE_MAX_SCALE_FLOOR`]), and a small one is
+/// drawn at its full resolution: upscaling an already small drawing buffer is what made the
+/// arm's edges blocky.
+pub fn max_resolution_scale(
+    software: bool,
+    css_width: f64,
+    css_height: f64,
+    device_pixel_ratio: f64,
+) -> f64 {
+    let pixels = css_width * css_height * device_pixel_ratio * device_pixel_ratio;
+    if !software || !pixels.is_finite() || pixels <= 0.0 {
+        return 1.0;
+    }
+    (SOFTWARE_PIXEL_BUDGET / pixels)
+        .sqrt()
+        .clamp(SOFTWARE_MAX_SCALE_FLOOR, 1.0)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -170,5 +201,20 @@ mod tests {
         let share = busy / now;
         assert!(share <= 0.41, "drawing took {share:.2} of the thread");
         assert!(share >= 0.3, "the pacer starved the view: {share:.2}");
+    }
+
+    #[test]
+    fn a_small_software_view_is_drawn_at_full_resolution_and_a_large_one_capped() {
+        assert_eq!(max_resolution_scale(false, 3840.0, 2160.0, 2.0), 1.0);
+        assert_eq!(max_resolution_scale(true, 640.0, 400.0, 1.0), 1.0);
+        // Between: the budget's pixel count exactly.
+        let s = max_resolution_scale(true, 700.0, 600.0, 1.0);
+        assert!(s > 0.75 && s < 1.0, "{s}");
+        assert!((700.0 * 600.0 * s * s - SOFTWARE_PIXEL_BUDGET).abs() < 1e-6);
+        // Large, or a high-density screen (it counts device pixels): never below the floor.
+        assert_eq!(max_resolution_scale(true, 1280.0, 800.0, 1.0), 0.75);
+        assert_eq!(max_resolution_scale(true, 640.0, 400.0, 2.0), 0.75);
+        assert_eq!(max_resolution_scale(true, 0.0, 800.0, 1.0), 1.0);
+        assert_eq!(max_resolution_scale(true, f64::NAN, 800.0, 1.0), 1.0);
     }
 }

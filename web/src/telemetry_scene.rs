@@ -13,16 +13,68 @@ use featherlift_protocol::telemetry::{FitSummary, Mode, TelemetryFrame};
 use featherlift_protocol::{WirePose, WireWrench};
 use nalgebra::{Isometry3, Point3, Vector3};
 
-/// The fixture's box, m (the library does not carry envelopes yet: config/loads/fixture_frame.toml).
+/// A fixture without a declared envelope is drawn as the shipped fixture frame, m
+/// (config/loads/fixture_frame.toml).
 pub const FIXTURE_ENVELOPE_M: [f64; 3] = [0.6, 0.6, 0.12];
-/// A heavy payload is drawn as the paper's cabin panel, m.
+/// A heavy payload without a declared envelope is drawn as the paper's cabin panel, m.
 pub const PANEL_ENVELOPE_M: [f64; 3] = [1.5, 1.5, 0.03];
-/// A lighter payload is drawn as the paper's on-board unit, m.
+/// A lighter payload without a declared envelope is drawn as the paper's on-board unit, m.
 pub const UNIT_ENVELOPE_M: [f64; 3] = [0.45, 0.3, 0.45];
+
+/// What the loads library says about the mounted loads' shapes: each load's envelope (extent
+/// along the tool axes, m; drawn to scale from the library's `envelope_mm`), and the payload's
+/// nominal mass (picks a stand-in shape when no envelope is declared).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct MountedShapes {
+    /// The fixture's envelope, m.
+    pub fixture_envelope_m: Option<[f64; 3]>,
+    /// The payload's envelope, m.
+    pub payload_envelope_m: Option<[f64; 3]>,
+    /// The payload's nominal mass, kg.
+    pub payload_mass_kg: Option<f64>,
+}
+
+impl MountedShapes {
+    /// An envelope in mm from the library as metres, if every extent is finite and positive.
+    pub fn envelope_m(envelope_mm: Option<[f64; 3]>) -> Option<[f64; 3]> {
+        envelope_mm
+            .filter(|e| e.iter().all(|v| v.is_finite() && *v > 0.0))
+            .map(|e| e.map(|v| v * 1e-3))
+    }
+
+    fn fixture(&self) -> [f64; 3] {
+        self.fixture_envelope_m.unwrap_or(FIXTURE_ENVELOPE_M)
+    }
+
+    fn payload(&self) -> [f64; 3] {
+        self.payload_envelope_m
+            .unwrap_or_else(|| envelope_of_payload(self.payload_mass_kg))
+    }
+}
 /// Gap between the part's mating face and the structure at the first pose, m (config `standoff_mm`).
 pub const STRUCTURE_STANDOFF_M: f64 = 0.15;
 /// Half extents of the satellite structure as drawn, m.
 pub const STRUCTURE_HALF_M: [f64; 3] = [1.1, 1.1, 0.6];
+
+/// The structure as the cell configures it (`GET /api/sim/structure`): a block
+/// `2 * STRUCTURE_HALF_M[2]` deep behind its mounting face (face frame: origin on the face, +z its
+/// outward normal), as wide as the face. None when a number is not finite or an extent not
+/// positive. This is where the part seats; the guess from the first pose is only a stand-in.
+pub fn structure_from_face(
+    face_pose_in_base: &WirePose,
+    half_extent_mm: [f64; 2],
+) -> Option<(Isometry3<f64>, Vector3<f64>)> {
+    let base_from_face = isometry(face_pose_in_base)?;
+    let [hx, hy] = half_extent_mm.map(|v| v * 1e-3);
+    if !(hx.is_finite() && hy.is_finite() && hx > 0.0 && hy > 0.0) {
+        return None;
+    }
+    let half = Vector3::new(hx, hy, STRUCTURE_HALF_M[2]);
+    Some((
+        base_from_face * Isometry3::translation(0.0, 0.0, -half.z),
+        half,
+    ))
+}
 
 /// A wire pose as an isometry, if every number is finite.
 pub fn isometry(p: &WirePose) -> Option<Isometry3<f64>> {
@@ -78,13 +130,14 @@ fn com_m(fit: &FitSummary) -> Option<Vector3<f64>> {
     v.iter().all(|c| c.is_finite()).then_some(v)
 }
 
-/// Updates `scene` from `frame`. `payload_mass_kg` is the mounted payload's nominal mass (picks
-/// its drawn shape); `structure` is fixed the first time a payload and a tool pose are known.
+/// Updates `scene` from `frame`. `shapes` are the mounted loads' envelopes from the library;
+/// `structure` is the cell's ([`structure_from_face`]) when known, else a stand-in fixed the
+/// first time a payload and a tool pose are known.
 pub fn update(
     scene: &mut SceneInput,
     frame: &TelemetryFrame,
     robot: Option<&RobotModel>,
-    payload_mass_kg: Option<f64>,
+    shapes: &MountedShapes,
     structure: &mut Option<(Isometry3<f64>, Vector3<f64>)>,
 ) {
     scene.chain_in_base_m = match (robot, frame.joints_deg.as_ref()) {
@@ -109,14 +162,14 @@ pub fn update(
     let part_com = scene.part.and_then(|p| p.com_in_tool_m);
     scene.fixture = frame.mounted.fixture.map(|_| LoadView {
         com_in_tool_m: fixture_com,
-        ..load_box(FIXTURE_ENVELOPE_M, 0.0)
+        ..load_box(shapes.fixture(), 0.0)
     });
     let fixture_depth = if scene.fixture.is_some() {
-        FIXTURE_ENVELOPE_M[2]
+        shapes.fixture()[2]
     } else {
         0.0
     };
-    let payload_envelope = envelope_of_payload(payload_mass_kg);
+    let payload_envelope = shapes.payload();
     scene.part = frame.mounted.payload.map(|_| LoadView {
         com_in_tool_m: part_com,
         ..load_box(payload_envelope, fixture_depth)

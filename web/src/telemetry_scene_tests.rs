@@ -5,6 +5,13 @@ use featherlift_core::kinematics::model::{ArmGeometry, JointSpec};
 use featherlift_protocol::loads::MountedLoads;
 use featherlift_protocol::telemetry::{Cause, CellCounters, SupervisorFlags, WireTwist};
 
+/// The panel as the library knows it: mass only, no envelope (the stand-in shape).
+const PANEL: MountedShapes = MountedShapes {
+    fixture_envelope_m: None,
+    payload_envelope_m: None,
+    payload_mass_kg: Some(100.0),
+};
+
 fn joint(name: &str, sign: f64, offset_deg: f64) -> JointSpec {
     JointSpec {
         name: name.into(),
@@ -155,7 +162,7 @@ fn loads_stack_on_the_tool_and_the_structure_sits_below_the_part() {
         valid: true,
         pose_count: 8,
     });
-    update(&mut scene, &f, Some(&kr300()), Some(100.0), &mut structure);
+    update(&mut scene, &f, Some(&kr300()), &PANEL, &mut structure);
     let part = scene.part.unwrap();
     assert!((part.tool_from_box.translation.vector.z - (0.12 + 0.015)).abs() < 1e-12);
     assert_eq!(part.com_in_tool_m, Some(Vector3::new(0.001, -0.002, 0.135)));
@@ -172,11 +179,11 @@ fn loads_stack_on_the_tool_and_the_structure_sits_below_the_part() {
         position_mm: [1000.0, 0.0, 1000.0],
         abc_deg: [0.0, 180.0, 0.0],
     });
-    update(&mut scene, &f, Some(&kr300()), Some(100.0), &mut structure);
+    update(&mut scene, &f, Some(&kr300()), &PANEL, &mut structure);
     assert_eq!(structure.unwrap().0, pose);
     // The COM estimate stays after the calibration is no longer in the frame.
     f.payload_calibration = None;
-    update(&mut scene, &f, Some(&kr300()), Some(100.0), &mut structure);
+    update(&mut scene, &f, Some(&kr300()), &PANEL, &mut structure);
     assert!(scene.part.unwrap().com_in_tool_m.is_some());
     assert_eq!(scene.chain_in_base_m.len(), 6);
 }
@@ -191,10 +198,65 @@ fn a_force_limit_stop_marks_the_shell() {
             message: "41 N > 30 N".into(),
         },
     };
-    update(&mut scene, &f, None, None, &mut None);
+    update(&mut scene, &f, None, &MountedShapes::default(), &mut None);
     assert!(scene.limit_tripped);
     assert!(scene.chain_in_base_m.is_empty());
     f.mode = Mode::Idle;
-    update(&mut scene, &f, None, None, &mut None);
+    update(&mut scene, &f, None, &MountedShapes::default(), &mut None);
     assert!(!scene.limit_tripped);
+}
+
+#[test]
+fn loads_are_drawn_to_the_scale_of_their_declared_envelopes() {
+    let mut scene = SceneInput::default();
+    let f = frame();
+    let shapes = MountedShapes {
+        fixture_envelope_m: MountedShapes::envelope_m(Some([400.0, 300.0, 80.0])),
+        payload_envelope_m: MountedShapes::envelope_m(Some([450.0, 300.0, 450.0])),
+        payload_mass_kg: Some(100.0),
+    };
+    update(&mut scene, &f, None, &shapes, &mut None);
+    let fixture = scene.fixture.unwrap();
+    assert!((fixture.half_extents_m - Vector3::new(0.2, 0.15, 0.04)).norm() < 1e-12);
+    let part = scene.part.unwrap();
+    assert!((part.half_extents_m - Vector3::new(0.225, 0.15, 0.225)).norm() < 1e-12);
+    // Stacked: the part's box starts at the fixture's far face (80 mm), centred 225 mm on.
+    assert!((part.tool_from_box.translation.vector.z - (0.08 + 0.225)).abs() < 1e-12);
+    // A heavy part without an envelope is still the panel; a bad envelope is no envelope.
+    assert_eq!(MountedShapes::envelope_m(Some([0.0, 1.0, 1.0])), None);
+    assert_eq!(MountedShapes::envelope_m(Some([f64::NAN, 1.0, 1.0])), None);
+}
+
+#[test]
+fn the_structure_is_drawn_behind_the_cells_mounting_face() {
+    // A face 1.2 m in front of the base, its normal towards the robot (-x): the block lies
+    // beyond it (+x), as wide as the face, with its near side on the face.
+    let face = WirePose {
+        position_mm: [1200.0, 100.0, 800.0],
+        abc_deg: [0.0, -90.0, 0.0],
+    };
+    let (base_from_box, half) = structure_from_face(&face, [500.0, 400.0]).expect("a structure");
+    assert!((half - Vector3::new(0.5, 0.4, STRUCTURE_HALF_M[2])).norm() < 1e-12);
+    let normal = isometry(&face).unwrap().rotation * Vector3::z();
+    assert!(
+        (normal - Vector3::new(-1.0, 0.0, 0.0)).norm() < 1e-9,
+        "{normal}"
+    );
+    let near_side = base_from_box * Point3::new(0.0, 0.0, half.z);
+    assert!(
+        (near_side - Point3::new(1.2, 0.1, 0.8)).norm() < 1e-9,
+        "{near_side}"
+    );
+    let centre = base_from_box.translation.vector;
+    assert!(
+        (centre - Vector3::new(1.2 + half.z, 0.1, 0.8)).norm() < 1e-9,
+        "{centre}"
+    );
+    // What the cell says wins over the stand-in guessed from the first pose.
+    let mut scene = SceneInput::default();
+    let mut structure = Some((base_from_box, half));
+    update(&mut scene, &frame(), None, &PANEL, &mut structure);
+    assert_eq!(scene.structure, Some((base_from_box, half)));
+    assert_eq!(structure_from_face(&face, [0.0, 400.0]), None);
+    assert_eq!(structure_from_face(&face, [f64::NAN, 400.0]), None);
 }

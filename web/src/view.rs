@@ -11,7 +11,7 @@ use crate::i18n::{Lang, T, tr, tr_args};
 use featherlift_protocol::WireWrench;
 use featherlift_protocol::calibration::Stage;
 use featherlift_protocol::loads::MountedLoads;
-use featherlift_protocol::telemetry::{Mode, TelemetryFrame, UnloadPhase};
+use featherlift_protocol::telemetry::{Cause, Mode, TelemetryFrame, UnloadPhase};
 
 /// One precondition line of a card.
 #[derive(Debug, Clone, PartialEq)]
@@ -38,12 +38,20 @@ pub fn mode_key(mode: &Mode) -> T {
     }
 }
 
-/// The latched stop or fault message, else the last stop's (kept after a reset).
-pub fn stop_cause(frame: &TelemetryFrame) -> Option<String> {
+/// The latched stop or fault, if one is latched now.
+pub fn latched_cause(frame: &TelemetryFrame) -> Option<&Cause> {
     match &frame.mode {
-        Mode::ProtectiveStop { cause } | Mode::Fault { cause } => Some(cause.message.clone()),
-        _ => frame.last_stop.as_ref().map(|c| c.message.clone()),
+        Mode::ProtectiveStop { cause } | Mode::Fault { cause } => Some(cause),
+        _ => None,
     }
+}
+
+/// The latched stop or fault in `lang`, else the last stop's (kept after a reset, for the
+/// trip history; the status bar shows only a latched one).
+pub fn stop_cause(lang: Lang, frame: &TelemetryFrame) -> Option<String> {
+    latched_cause(frame)
+        .or(frame.last_stop.as_ref())
+        .map(|c| crate::causes::text(lang, c))
 }
 
 /// True when a stop or fault is latched.
@@ -55,7 +63,7 @@ pub fn latched(frame: &TelemetryFrame) -> bool {
 pub fn faults(lang: Lang, frame: &TelemetryFrame) -> Vec<String> {
     let mut out = Vec::new();
     if let Mode::Fault { cause } = &frame.mode {
-        out.push(cause.message.clone());
+        out.push(crate::causes::text(lang, cause));
     }
     let s = &frame.supervisor;
     if !s.robot_fresh || !s.sensor_fresh {
@@ -100,9 +108,21 @@ pub struct Me<'a> {
     pub username: &'a str,
     /// True when this session holds the lease.
     pub holds_lease: bool,
+    /// A supervisor: watches, never holds control (sees who operates instead).
+    pub observer: bool,
 }
 
 fn lease_pre(lang: Lang, frame: &TelemetryFrame, me: &Me<'_>) -> Precondition {
+    if me.observer {
+        return Precondition {
+            label: tr(lang, T::PreLeaseHolder).to_string(),
+            met: frame.lease_holder.is_some(),
+            why: match &frame.lease_holder {
+                Some(who) => tr_args(lang, T::PreLeaseHolderWho, &[who]),
+                None => tr(lang, T::PreLeaseHolderNobody).to_string(),
+            },
+        };
+    }
     let why = match (&frame.lease_holder, me.holds_lease) {
         (_, true) => String::new(),
         (Some(other), false) => tr_args(lang, T::PreLeaseOther, &[other]),
@@ -120,7 +140,7 @@ fn latch_pre(lang: Lang, frame: &TelemetryFrame) -> Precondition {
         label: tr(lang, T::PreNoLatch).to_string(),
         met: !latched(frame),
         why: if latched(frame) {
-            stop_cause(frame).unwrap_or_default()
+            stop_cause(lang, frame).unwrap_or_default()
         } else {
             String::new()
         },
@@ -251,7 +271,11 @@ pub fn unload_preconditions(lang: Lang, frame: &TelemetryFrame, me: &Me<'_>) -> 
         Precondition {
             label: tr(lang, T::PreNotGuiding).to_string(),
             met: !busy,
-            why: String::new(),
+            why: if matches!(frame.mode, Mode::HandGuiding { .. }) {
+                tr(lang, T::PreNotGuidingWhy).to_string()
+            } else {
+                String::new()
+            },
         },
         lease_pre(lang, frame, me),
         latch_pre(lang, frame),

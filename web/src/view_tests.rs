@@ -54,10 +54,17 @@ fn frame() -> TelemetryFrame {
 const ME: Me<'static> = Me {
     username: "op",
     holds_lease: true,
+    observer: false,
 };
 const NOT_ME: Me<'static> = Me {
     username: "op",
     holds_lease: false,
+    observer: false,
+};
+const SUPERVISOR: Me<'static> = Me {
+    username: "sup",
+    holds_lease: false,
+    observer: true,
 };
 
 fn stopped(code: &str, message: &str) -> Mode {
@@ -74,9 +81,15 @@ fn a_latched_stop_shows_its_cause_and_blocks_every_step() {
     let mut f = frame();
     f.mode = stopped("force_limit", "external force 41.2 N above Fmax 30.0 N");
     assert_eq!(
-        stop_cause(&f).as_deref(),
+        stop_cause(Lang::En, &f).as_deref(),
         Some("external force 41.2 N above Fmax 30.0 N")
     );
+    assert_eq!(
+        latched_cause(&f).map(|c| c.code.as_str()),
+        Some("force_limit")
+    );
+    let zh = stop_cause(Lang::ZhCn, &f).unwrap_or_default();
+    assert!(zh.contains("41.2 N") && zh.contains("Fmax 30.0 N"), "{zh}");
     for pre in [
         calibration_preconditions(Lang::En, &f, &ME),
         guiding_preconditions(Lang::En, &f, &ME, 10.0),
@@ -100,8 +113,36 @@ fn the_last_stop_stays_visible_after_reset() {
         code: "requested".into(),
         message: "stop requested by sup".into(),
     });
-    assert_eq!(stop_cause(&f).as_deref(), Some("stop requested by sup"));
+    assert_eq!(
+        stop_cause(Lang::En, &f).as_deref(),
+        Some("stop requested by sup")
+    );
     assert!(!latched(&f));
+    assert_eq!(
+        latched_cause(&f),
+        None,
+        "a re-armed stop is no longer the stop"
+    );
+}
+
+#[test]
+fn a_supervisor_sees_who_operates_not_a_lease_of_their_own() {
+    let mut f = frame();
+    f.lease_holder = Some("operator".into());
+    let lease = |pre: &[Precondition]| {
+        pre.iter()
+            .find(|p| p.label == tr(Lang::En, T::PreLeaseHolder))
+            .cloned()
+    };
+    let pre = unload_preconditions(Lang::En, &f, &SUPERVISOR);
+    let line = lease(&pre).expect("the operator line");
+    assert!(line.met && line.why.contains("operator"), "{line:?}");
+    assert!(!pre.iter().any(|p| p.label == tr(Lang::En, T::PreLease)));
+    f.lease_holder = None;
+    let line = lease(&guiding_preconditions(Lang::En, &f, &SUPERVISOR, 10.0)).expect("line");
+    assert!(!line.met, "{line:?}");
+    let op = calibration_preconditions(Lang::En, &f, &NOT_ME);
+    assert!(op.iter().any(|p| p.label == tr(Lang::En, T::PreLease)));
 }
 
 #[test]

@@ -32,6 +32,7 @@ pub mod path {
     pub const CAL_REJECT: &str = "/api/calibration/reject";
     pub const CAL_VERIFY: &str = "/api/calibration/verify";
     pub const GUIDE_START: &str = "/api/guiding/start";
+    pub const GUIDE_STOP: &str = "/api/guiding/stop";
     pub const UNLOAD_FASTENED: &str = "/api/unload/fastened";
     pub const UNLOAD_START: &str = "/api/unload/start";
     pub const UNLOAD_PAUSE: &str = "/api/unload/pause";
@@ -42,6 +43,7 @@ pub mod path {
     pub const SIM_PAYLOAD_CLAMP: &str = "/api/sim/payload/clamp";
     pub const SIM_FASTEN: &str = "/api/sim/fasten";
     pub const SIM_CLAMPS_OPEN: &str = "/api/sim/clamps/open";
+    pub const SIM_STRUCTURE: &str = "/api/sim/structure";
     pub const TELEMETRY: &str = "/api/telemetry";
 }
 

@@ -13,6 +13,7 @@ use crate::pacing::FramePacer;
 use crate::plot::Envelope;
 use crate::scene::{self, SceneInput, Thresholds};
 use crate::shapes::Shape;
+use crate::telemetry_scene::MountedShapes;
 use featherlift_core::kinematics::model::RobotModel;
 use featherlift_protocol::auth::SessionInfo;
 use featherlift_protocol::calibration::CalibrationResult;
@@ -82,8 +83,15 @@ pub struct Cell {
     pub residual: Envelope<1>,
     /// Support force: target and measured, N.
     pub support: Envelope<2>,
-    /// Where the satellite structure is drawn (fixed once the first pose with a part arrives).
+    /// Where the satellite structure is drawn: the simulated cell's (`GET /api/sim/structure`), else
+    /// a stand-in fixed once the first pose with a part arrives.
     pub structure: Option<(Isometry3<f64>, Vector3<f64>)>,
+    /// Lapses of a held enabling the server reported (each needs a release and a new press).
+    pub enabling_lapses: u32,
+    /// performance.now() of the last read of the simulated structure.
+    pub structure_fetched_ms: Option<f64>,
+    /// A read of the simulated structure is under way.
+    pub structure_fetch_in_flight: bool,
     /// The virtual hand's push now, base frame, N.
     pub hand_force_in_base: Option<Vector3<f64>>,
     /// The virtual hand's push being sent.
@@ -120,6 +128,8 @@ pub struct App {
     pub cal_hold: HoldToRun,
     /// Hold-to-run of hand guiding.
     pub guide_hold: HoldToRun,
+    /// Hold-to-run of the gravity unload ramp.
+    pub unload_hold: HoldToRun,
     /// Frames drawn so far.
     pub frames: u64,
     /// performance.now() at the end of the first drawn 3D frame.
@@ -177,6 +187,9 @@ impl App {
                 residual: Envelope::new(20.0, 200),
                 support: Envelope::new(60.0, 300),
                 structure: None,
+                enabling_lapses: 0,
+                structure_fetched_ms: None,
+                structure_fetch_in_flight: false,
                 hand_force_in_base: None,
                 hand: None,
                 hand_sent_ms: f64::NEG_INFINITY,
@@ -188,6 +201,7 @@ impl App {
             card: "cal",
             cal_hold: HoldToRun::new(100.0),
             guide_hold: HoldToRun::new(100.0),
+            unload_hold: HoldToRun::new(100.0),
             frames: 0,
             first_frame_ms: None,
             pacer: FramePacer::hmi(),
@@ -295,14 +309,15 @@ impl App {
 
     /// True while a hold-to-run control is held.
     pub fn enabling(&self) -> bool {
-        self.cal_hold.is_held() || self.guide_hold.is_held()
+        self.cal_hold.is_held() || self.guide_hold.is_held() || self.unload_hold.is_held()
     }
 
     /// Releases every hold (link lost, focus lost, stop).
     pub fn cancel_holds(&mut self) {
         self.cal_hold.cancel();
         self.guide_hold.cancel();
-        for id in ["cal-hold", "guide-hold"] {
+        self.unload_hold.cancel();
+        for id in ["cal-hold", "guide-hold", "unload-hold"] {
             if let Some(b) = dom::by_id(id) {
                 dom::set_class(&b, "held", false);
             }
@@ -348,20 +363,27 @@ impl App {
             super::api::set_lease_id(None);
             self.cancel_holds();
         }
-        let payload_mass = frame.mounted.payload.and_then(|id| {
+        let spec = |id: Option<u32>| {
+            let id = id?;
             self.cell
                 .loads
                 .as_ref()?
                 .loads
                 .iter()
                 .find(|l| l.id == id)
-                .map(|l| l.spec.mass_kg)
-        });
+                .map(|l| &l.spec)
+        };
+        let (fixture, payload) = (spec(frame.mounted.fixture), spec(frame.mounted.payload));
+        let shapes = MountedShapes {
+            fixture_envelope_m: MountedShapes::envelope_m(fixture.and_then(|s| s.envelope_mm)),
+            payload_envelope_m: MountedShapes::envelope_m(payload.and_then(|s| s.envelope_mm)),
+            payload_mass_kg: payload.map(|s| s.mass_kg),
+        };
         crate::telemetry_scene::update(
             &mut self.scene,
             &frame,
             self.cell.robot.as_ref(),
-            payload_mass,
+            &shapes,
             &mut self.cell.structure,
         );
         self.cell.frame = Some(frame);
@@ -375,10 +397,8 @@ impl App {
         let mode = crate::view::mode_key(&frame.mode);
         if old_mode != Some(mode) {
             let mut text = tr(self.lang, mode).to_string();
-            if let Some(cause) =
-                crate::view::stop_cause(frame).filter(|_| crate::view::latched(frame))
-            {
-                text = format!("{text}: {cause}");
+            if let Some(cause) = crate::view::latched_cause(frame) {
+                text = format!("{text}: {}", crate::causes::text(self.lang, cause));
             }
             self.log_event(&text);
         }

@@ -1,5 +1,5 @@
-//! The command controls: protective stop, lease, sign-in, hold-to-run (buttons and space bar),
-//! calibration decisions, guiding options, re-arm, unload, settings, and the virtual hand.
+//! The command controls: protective stop, lease, sign-in (the hold-to-run buttons are in
+//! [`super::holds`]), calibration decisions, guiding options, re-arm, unload, settings, and the virtual hand.
 //!
 //! Nothing here commands the arm on a supervisor's page: the buttons are hidden by the page
 //! (`body[data-role=supervisor] .command`) and [`may_command`] refuses again before any request;
@@ -9,11 +9,10 @@ use super::api::{self, path};
 use super::app::App;
 use super::dom;
 use super::session::{self, AppRc};
-use crate::hold::{HoldAction, HoldSource};
 use featherlift_protocol::auth::Role;
-use featherlift_protocol::calibration::{CalibrationResult, CalibrationStart, Stage};
+use featherlift_protocol::calibration::CalibrationResult;
 use featherlift_protocol::loads::MountedLoads;
-use featherlift_protocol::motion::{GuidingStart, GuidingSubMode, UnloadStart, VirtualHand};
+use featherlift_protocol::motion::{GuidingStart, GuidingSubMode, VirtualHand};
 use featherlift_protocol::settings::{LockFrameWire, Settings, WireAxisLocks};
 use featherlift_protocol::telemetry::Mode;
 use wasm_bindgen::JsCast;
@@ -58,7 +57,7 @@ pub fn wire(app: &AppRc) {
     });
     let a = app.clone();
     dom::on("signout", "click", move |_: Event| session::sign_out(&a));
-    wire_holds(app);
+    super::holds::wire(app);
     wire_calibration(app);
     wire_guiding(app);
     wire_unload(app);
@@ -108,157 +107,6 @@ fn wire_sim_acts(app: &AppRc) {
 /// The `<input>` with `id`.
 pub fn input(id: &str) -> Option<HtmlInputElement> {
     dom::by_id(id)?.dyn_into().ok()
-}
-
-fn press(app: &AppRc, which: &'static str, source: HoldSource) {
-    let started = {
-        let mut a = app.borrow_mut();
-        if !may_command(&a) || !a.cell.holds_lease {
-            return;
-        }
-        let now = dom::now_ms();
-        let hold = if which == "cal" {
-            &mut a.cal_hold
-        } else {
-            &mut a.guide_hold
-        };
-        hold.press(source, now) == Some(HoldAction::Start)
-    };
-    if !started {
-        return;
-    }
-    if let Some(b) = dom::by_id(if which == "cal" {
-        "cal-hold"
-    } else {
-        "guide-hold"
-    }) {
-        dom::set_class(&b, "held", true);
-    }
-    let mode = app.borrow().cell.frame.as_ref().map(|f| f.mode.clone());
-    if which == "cal" {
-        let (stage, waiting) = {
-            let a = app.borrow();
-            let stage = a
-                .cell
-                .frame
-                .as_ref()
-                .map(|f| crate::view::stage_for(&f.mounted))
-                .unwrap_or(Stage::Offset);
-            (
-                stage,
-                a.cell
-                    .frame
-                    .as_ref()
-                    .is_some_and(|f| f.pending_calibration.is_some()),
-            )
-        };
-        if !matches!(mode, Some(Mode::Calibrating { .. })) && !waiting {
-            let pose_count = match stage {
-                Stage::Offset => None,
-                _ => input("cal-pose-count").and_then(|i| i.value().parse::<u32>().ok()),
-            };
-            let body = CalibrationStart { stage, pose_count };
-            session::run(app, "cal", async move {
-                api::command(path::CAL_START, &body).await
-            });
-        }
-    } else if !matches!(mode, Some(Mode::HandGuiding { .. })) {
-        start_guiding(app);
-    }
-    session::heartbeat(app);
-}
-
-fn release(app: &AppRc, which: &'static str, source: Option<HoldSource>) {
-    let stopped = {
-        let mut a = app.borrow_mut();
-        let hold = if which == "cal" {
-            &mut a.cal_hold
-        } else {
-            &mut a.guide_hold
-        };
-        match source {
-            Some(s) => hold.release(s),
-            None => hold.cancel(),
-        }
-        .is_some()
-    };
-    if stopped {
-        if let Some(b) = dom::by_id(if which == "cal" {
-            "cal-hold"
-        } else {
-            "guide-hold"
-        }) {
-            dom::set_class(&b, "held", false);
-        }
-        session::heartbeat(app);
-    }
-}
-
-fn wire_holds(app: &AppRc) {
-    for (id, which) in [("cal-hold", "cal"), ("guide-hold", "guide")] {
-        let Some(button) = dom::by_id(id) else {
-            continue;
-        };
-        let (a, b) = (app.clone(), button.clone());
-        dom::listen(&button, "pointerdown", move |e: PointerEvent| {
-            e.prevent_default();
-            let _ = b.set_pointer_capture(e.pointer_id());
-            press(&a, which, HoldSource::Pointer(e.pointer_id()));
-        });
-        for ev in ["pointerup", "pointercancel", "lostpointercapture"] {
-            let a = app.clone();
-            dom::listen(&button, ev, move |e: PointerEvent| {
-                release(&a, which, Some(HoldSource::Pointer(e.pointer_id())))
-            });
-        }
-        dom::listen(&button, "contextmenu", |e: Event| e.prevent_default());
-    }
-    let Some(window) = web_sys::window() else {
-        return;
-    };
-    let a = app.clone();
-    dom::listen(&window, "keydown", move |e: KeyboardEvent| {
-        if e.code() != "Space" || e.repeat() || typing(&e) {
-            return;
-        }
-        e.prevent_default();
-        let card = a.borrow().card;
-        let which = if card == "cal" {
-            "cal"
-        } else if card == "guide" {
-            "guide"
-        } else {
-            return;
-        };
-        press(&a, which, HoldSource::SpaceBar);
-    });
-    let a = app.clone();
-    dom::listen(&window, "keyup", move |e: KeyboardEvent| {
-        if e.code() == "Space" {
-            release(&a, "cal", Some(HoldSource::SpaceBar));
-            release(&a, "guide", Some(HoldSource::SpaceBar));
-        }
-    });
-    for ev in ["blur", "pagehide"] {
-        let a = app.clone();
-        dom::listen(&window, ev, move |_: Event| {
-            release(&a, "cal", None);
-            release(&a, "guide", None);
-        });
-    }
-    let a = app.clone();
-    dom::listen(&dom::document(), "visibilitychange", move |_: Event| {
-        if dom::document().hidden() {
-            release(&a, "cal", None);
-            release(&a, "guide", None);
-        }
-    });
-}
-
-fn typing(e: &KeyboardEvent) -> bool {
-    e.target()
-        .and_then(|t| t.dyn_into::<web_sys::Element>().ok())
-        .is_some_and(|el| matches!(el.tag_name().as_str(), "INPUT" | "TEXTAREA" | "SELECT"))
 }
 
 fn wire_calibration(app: &AppRc) {
@@ -348,7 +196,7 @@ fn sub_mode(app: &App) -> GuidingSubMode {
     }
 }
 
-fn start_guiding(app: &AppRc) {
+pub(super) fn start_guiding(app: &AppRc) {
     let body = {
         let a = app.borrow();
         GuidingStart {
@@ -428,6 +276,14 @@ fn wire_guiding(app: &AppRc) {
         }
     });
     let a = app.clone();
+    dom::on("guide-stop", "click", move |_: Event| {
+        if may_command(&a.borrow()) {
+            session::run(&a, "guide", async {
+                api::command(path::GUIDE_STOP, &serde_json::json!({})).await
+            });
+        }
+    });
+    let a = app.clone();
     dom::on("guide-rearm", "click", move |_: Event| {
         if may_command(&a.borrow()) {
             session::run(&a, "guide", async {
@@ -448,17 +304,6 @@ fn wire_unload(app: &AppRc) {
                     &serde_json::json!({ "fastened": fastened }),
                 )
                 .await
-            });
-        }
-    });
-    let a = app.clone();
-    dom::on("unload-start", "click", move |_: Event| {
-        let duration_s = input("unload-duration")
-            .and_then(|i| i.value().parse::<f64>().ok())
-            .unwrap_or(30.0);
-        if may_command(&a.borrow()) {
-            session::run(&a, "unload", async move {
-                api::command(path::UNLOAD_START, &UnloadStart { duration_s }).await
             });
         }
     });
@@ -535,8 +380,10 @@ fn save_settings(app: &AppRc) {
     });
 }
 
-/// Work after each animation frame: fetch a pending fit's residuals.
-pub fn after_frame(app: &AppRc, _now_ms: f64) {
+/// Work after each animation frame: fetch a pending fit's residuals, and read the simulated
+/// structure again when it is due.
+pub fn after_frame(app: &AppRc, now_ms: f64) {
+    session::refresh_structure(app, now_ms);
     let need = std::mem::take(&mut app.borrow_mut().cell.need_result);
     if need {
         let a = app.clone();

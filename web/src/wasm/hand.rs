@@ -47,7 +47,7 @@ pub struct Push {
 /// the fixture) when a payload is mounted, else the fixture's sensor-side face.
 fn load_origin_in_tool_m(app: &App) -> Vector3<f64> {
     match (app.scene.part, app.scene.fixture) {
-        (Some(_), Some(_)) => Vector3::new(0.0, 0.0, crate::telemetry_scene::FIXTURE_ENVELOPE_M[2]),
+        (Some(_), Some(fixture)) => Vector3::new(0.0, 0.0, 2.0 * fixture.half_extents_m.z),
         _ => Vector3::zeros(),
     }
 }
@@ -145,8 +145,28 @@ pub fn wire(app: &AppRc) {
             });
         }
     }
+    let a = app.clone();
     dom::on("hand-force", "input", move |_: Event| {
-        dom::set_text("hand-force-v", &format!("{:.0} N", pad_force()))
+        dom::set_text("hand-force-v", &format!("{:.0} N", pad_force()));
+        // A pad held while the slider moves pushes with the new force at once (ease off or
+        // press harder without letting go).
+        let held = dom::all("#hand .pad.held")
+            .into_iter()
+            .find_map(|p| p.dataset().get("push"));
+        if let Some(name) = held {
+            let push = {
+                let app = a.borrow();
+                if !may_push(&app) {
+                    return;
+                }
+                pad_push(&app, &name, pad_force())
+            };
+            if push.is_some() {
+                let mut app = a.borrow_mut();
+                app.cell.hand = push;
+                app.cell.hand_force_in_base = push.map(|p| Vector3::from(p.force_in_base_n));
+            }
+        }
     });
     wire_view(app);
 }

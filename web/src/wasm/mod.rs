@@ -13,6 +13,7 @@ mod commands;
 mod controls;
 mod dom;
 mod hand;
+mod holds;
 mod lease_worker;
 mod panels;
 mod render;

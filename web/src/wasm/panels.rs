@@ -27,6 +27,11 @@ pub fn update(app: &App) {
     let me = Me {
         username,
         holds_lease: app.cell.holds_lease,
+        observer: app
+            .cell
+            .session
+            .as_ref()
+            .is_some_and(|s| s.role == featherlift_protocol::auth::Role::Supervisor),
     };
     calibration(app, frame, &me);
     guiding(app, frame, &me);
@@ -109,11 +114,14 @@ fn status_bar(app: &App) {
         &text,
         if faults.is_empty() { "ok" } else { "bad" },
     );
-    let stop = view::stop_cause(frame).unwrap_or_else(|| NO_VALUE.to_string());
+    // Only a latched stop: after a re-arm the cell stands clear (the trip stays in the events).
+    let stop = view::latched_cause(frame)
+        .map(|c| crate::causes::text(lang, c))
+        .unwrap_or_else(|| tr(lang, T::FaultsNone).to_string());
     stat(
         "stop-v",
         &stop,
-        if view::latched(frame) { "bad" } else { "" },
+        if view::latched(frame) { "bad" } else { "ok" },
     );
 }
 
@@ -359,14 +367,15 @@ fn fit_panel(app: &App, frame: &TelemetryFrame) {
     let k = settings.map(|s| s.fit_sigma_factor_k).unwrap_or(0.5);
     let r_min = settings.map(|s| s.fit_min_correlation).unwrap_or(0.95);
     let sigma_max = k * app.scene.thresholds.fmin_n;
-    dom::set_text(
-        "fit-cond",
-        &app.cell
-            .cal_result
-            .as_ref()
-            .map(|_| NO_VALUE.to_string())
-            .unwrap_or_else(|| NO_VALUE.to_string()),
-    );
+    // The stored result of this same pending fit (fetched when it appears); its condition
+    // number says how well the poses pin the parameters down.
+    let cond = app
+        .cell
+        .cal_result
+        .as_ref()
+        .filter(|r| r.stage == fit.stage && r.pose_count == fit.pose_count)
+        .and_then(|r| r.condition_number);
+    dom::set_text("fit-cond", &number(cond, 1));
     let verdict = if fit.valid {
         tr_args(
             lang,
@@ -424,10 +433,15 @@ fn guiding(app: &App, frame: &TelemetryFrame, me: &Me<'_>) {
             &tr_args(
                 lang,
                 T::LimitTripped,
-                &[&view::stop_cause(frame).unwrap_or_default()],
+                &[&view::stop_cause(lang, frame).unwrap_or_default()],
             ),
         );
     }
+    // Ending the guiding at rest: not while the hold is held (releasing stops the arm first).
+    dom::show(
+        "guide-end",
+        matches!(frame.mode, Mode::HandGuiding { .. }) && !app.guide_hold.is_held(),
+    );
     if let Some(b) = dom::by_id("guide-hold") {
         dom::set_class(&b, "held", app.guide_hold.is_held());
         let guiding = matches!(frame.mode, Mode::HandGuiding { .. }) && frame.supervisor.enabling;
@@ -515,11 +529,18 @@ fn unload(app: &App, frame: &TelemetryFrame, me: &Me<'_>) {
         "unload-abort",
         matches!(phase, Some(UnloadPhase::Ramping | UnloadPhase::Paused)),
     );
-    dom::show(
-        "unload-start",
-        phase.is_none() || phase == Some(UnloadPhase::Complete),
-    );
-    dom::set_enabled("unload-start", pre.iter().all(|p| p.met) && phase.is_none());
+    let ready = pre.iter().all(|p| p.met);
+    dom::show("unload-hold", phase != Some(UnloadPhase::Complete));
+    dom::set_enabled("unload-hold", ready || phase.is_some());
+    if let Some(b) = dom::by_id("unload-hold") {
+        dom::set_class(&b, "held", app.unload_hold.is_held());
+        let label = match phase {
+            Some(UnloadPhase::Aborting) => T::HoldToRestore,
+            Some(UnloadPhase::Ramping) if frame.supervisor.enabling => T::Unloading,
+            _ => T::HoldToUnload,
+        };
+        b.set_inner_text(tr(lang, label));
+    }
     if let Some(u) = &frame.unload {
         let fraction = if u.duration_s > 0.0 {
             u.elapsed_s / u.duration_s

@@ -31,10 +31,13 @@ pub struct Renderer {
     scale: f64,
 }
 
-/// The largest resolution scale on a software rasteriser.
-const SOFTWARE_MAX_SCALE: f64 = 0.75;
-/// The smallest resolution scale (below it the arm is no longer readable).
+/// The smallest resolution scale on a GPU.
 const MIN_SCALE: f64 = 0.35;
+/// The smallest resolution scale on a software rasteriser: there every pixel is upscaled
+/// without multisampling, and at 35 % the edges of the arm and the loads were blocks of three
+/// screen pixels. A frame at half resolution costs about twice as much, which the frame budget
+/// turns into a lower frame rate, never into a busier page (the heartbeats run on a worker).
+const SOFTWARE_MIN_SCALE: f64 = 0.5;
 /// A frame that costs the page more than this lowers the resolution, ms.
 const SLOW_FRAME_MS: f64 = 60.0;
 /// A frame cheaper than this raises it again, ms.
@@ -143,7 +146,7 @@ impl Renderer {
             InstancedMesh::new(&context, &empty_instances(), &unit_mesh(ShapeKind::Sphere)),
             PhysicalMaterial::new_transparent(&context, &material),
         );
-        Ok(Self {
+        let mut renderer = Self {
             key_light: DirectionalLight::new(&context, 2.2, Srgba::WHITE, vec3(-0.4, 0.6, -1.0)),
             fill_light: DirectionalLight::new(&context, 0.9, Srgba::WHITE, vec3(0.6, -0.3, -0.4)),
             ambient: AmbientLight::new(&context, 0.45, Srgba::WHITE),
@@ -152,8 +155,10 @@ impl Renderer {
             opaque,
             translucent_spheres,
             software,
-            scale: if software { SOFTWARE_MAX_SCALE } else { 1.0 },
-        })
+            scale: 1.0,
+        };
+        renderer.scale = renderer.max_scale();
+        Ok(renderer)
     }
 
     /// Draws `shapes` seen from `camera`; returns the drawing-buffer size.
@@ -256,14 +261,17 @@ impl Renderer {
 
     /// Follows the frame budget: lowers the resolution when a frame costs the page more than
     /// [`SLOW_FRAME_MS`], raises it again when frames are cheap.
+    /// The cap is [`crate::pacing::max_resolution_scale`] for the canvas's size now.
     pub fn adapt(&mut self, frame_cost_ms: f64) {
-        let max = if self.software {
-            SOFTWARE_MAX_SCALE
+        let max = self.max_scale();
+        let min = if self.software {
+            SOFTWARE_MIN_SCALE
         } else {
-            1.0
-        };
+            MIN_SCALE
+        }
+        .min(max);
         if frame_cost_ms > SLOW_FRAME_MS {
-            self.scale = (self.scale * 0.8).max(MIN_SCALE);
+            self.scale = (self.scale * 0.8).max(min);
         } else if frame_cost_ms < FAST_FRAME_MS {
             self.scale = (self.scale * 1.05).min(max);
         }
@@ -278,13 +286,29 @@ impl Renderer {
         )
     }
 
-    /// Makes the drawing buffer match the canvas's CSS size times the device pixel ratio and
-    /// the resolution scale.
-    fn fit_canvas(&self) -> (u32, u32) {
-        let ratio = web_sys::window()
+    fn device_pixel_ratio() -> f64 {
+        web_sys::window()
             .map(|w| w.device_pixel_ratio())
+            .filter(|r| r.is_finite() && *r > 0.0)
             .unwrap_or(1.0)
-            * self.scale;
+    }
+
+    /// The largest scale for the canvas's size now (a small view at full resolution).
+    fn max_scale(&self) -> f64 {
+        crate::pacing::max_resolution_scale(
+            self.software,
+            f64::from(self.canvas.client_width()),
+            f64::from(self.canvas.client_height()),
+            Self::device_pixel_ratio(),
+        )
+    }
+
+    /// Makes the drawing buffer match the canvas's CSS size times the device pixel ratio and
+    /// the resolution scale (capped for the size now: a grown view is not drawn at a scale
+    /// meant for a small one until the next adaptation).
+    fn fit_canvas(&mut self) -> (u32, u32) {
+        self.scale = self.scale.min(self.max_scale());
+        let ratio = Self::device_pixel_ratio() * self.scale;
         let width = ((f64::from(self.canvas.client_width()) * ratio) as u32).max(1);
         let height = ((f64::from(self.canvas.client_height()) * ratio) as u32).max(1);
         if self.canvas.width() != width || self.canvas.height() != height {

@@ -15,7 +15,7 @@ use featherlift_protocol::lease::{HeartbeatRequest, LeaseGrant};
 use featherlift_protocol::loads::LoadList;
 use featherlift_protocol::motion::StopRequest;
 use featherlift_protocol::settings::Settings;
-use featherlift_protocol::telemetry::{ClientMessage, TelemetryFrame};
+use featherlift_protocol::telemetry::{ClientMessage, SimStructure, TelemetryFrame};
 use std::cell::RefCell;
 use std::rc::Rc;
 use wasm_bindgen::JsCast;
@@ -136,11 +136,54 @@ async fn signed_in(app: &AppRc, session: SessionInfo) {
         }
         a.cell.loads = loads.ok();
     }
+    fetch_structure(app).await;
     dom::show(
         "hand",
         app.borrow().cell.simulated && role != Role::Supervisor,
     );
     connect_telemetry(app);
+}
+
+/// How often the simulated structure is read again (it can be moved, brought in or taken out), ms.
+pub const STRUCTURE_REFRESH_MS: f64 = 5000.0;
+
+/// Reads where the simulated cell's structure is (`GET /api/sim/structure`) and draws it there,
+/// in place of the stand-in guessed from the first pose. Only on the simulated cell; a refusal
+/// leaves the drawing as it is.
+async fn fetch_structure(app: &AppRc) {
+    {
+        let mut a = app.borrow_mut();
+        if !a.cell.simulated || a.cell.structure_fetch_in_flight {
+            return;
+        }
+        a.cell.structure_fetch_in_flight = true;
+        a.cell.structure_fetched_ms = Some(dom::now_ms());
+    }
+    let answer = api::get::<SimStructure>(path::SIM_STRUCTURE).await;
+    let mut a = app.borrow_mut();
+    a.cell.structure_fetch_in_flight = false;
+    if let Ok(s) = answer
+        && let Some(structure) =
+            crate::telemetry_scene::structure_from_face(&s.face_pose_in_base, s.half_extent_mm)
+    {
+        a.cell.structure = Some(structure);
+    }
+}
+
+/// Reads the simulated structure again when [`STRUCTURE_REFRESH_MS`] have passed.
+pub fn refresh_structure(app: &AppRc, now_ms: f64) {
+    let due = {
+        let a = app.borrow();
+        a.cell.simulated
+            && a.cell.session.is_some()
+            && a.cell
+                .structure_fetched_ms
+                .is_some_and(|t| now_ms - t >= STRUCTURE_REFRESH_MS)
+    };
+    if due {
+        let app = app.clone();
+        spawn_local(async move { fetch_structure(&app).await });
+    }
 }
 
 fn socket_url() -> Option<String> {
@@ -293,6 +336,9 @@ pub fn heartbeat_answered(app: &AppRc, beat: super::lease_worker::Beat) {
 /// The enabling lapsed while the button is held (the page stalled): nothing moves until the
 /// technician releases the button and presses it again; the card says so.
 fn enabling_lapsed(a: &mut App, message: String) {
+    // Counted on the page too (`data-enabling-lapses`): tests and tooling see each lapse.
+    a.cell.enabling_lapses += 1;
+    dom::set_body_data("enablingLapses", &a.cell.enabling_lapses.to_string());
     let e = ApiError {
         status: 409,
         code: crate::hold::ENABLING_LAPSED.into(),
