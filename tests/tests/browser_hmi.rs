@@ -109,7 +109,7 @@ async fn operator_and_supervisor_see_the_live_cell() {
 
     let mut sup = Browser::open(1600, 1000, &shots).await;
     sign_in(&sup, &url, "supervisor", "supervisor-demo").await;
-    let hidden = sup.js("return ['cal-hold','guide-hold','lease-take','unload-start','cal-accept','hand'].map(id => document.getElementById(id).offsetParent === null);").await;
+    let hidden = sup.js("return ['cal-hold','guide-hold','lease-take','unload-hold','cal-accept','hand'].map(id => document.getElementById(id).offsetParent === null);").await;
     assert_eq!(
         hidden,
         serde_json::json!([true, true, true, true, true, true]),
@@ -151,6 +151,258 @@ async fn until_truth(
     }
 }
 
+/// How the technician holds the enabling: the pointer on a hold-to-run button, or the space bar.
+#[derive(Clone, Copy)]
+enum Hold<'a> {
+    Pointer(&'a str),
+    Space,
+}
+
+impl Hold<'_> {
+    async fn press(self, b: &Browser) {
+        match self {
+            Hold::Pointer(css) => b.pointer_down(css, 0.0, 0.0).await,
+            Hold::Space => space(b, true).await,
+        }
+    }
+
+    async fn release(self, b: &Browser) {
+        match self {
+            Hold::Pointer(_) => b.pointer_up().await,
+            Hold::Space => space(b, false).await,
+        }
+    }
+}
+
+/// The enabling lapses the page has reported so far (`data-enabling-lapses`).
+async fn lapses(b: &Browser) -> u64 {
+    b.js("return Number(document.body.dataset.enablingLapses || 0);")
+        .await
+        .as_u64()
+        .unwrap_or(0)
+}
+
+/// What the card asks after a lapse of a held enabling (the page stalled past the enabling's
+/// validity, HG-2): release the enabling and press it again. True when it did so (`seen` is the
+/// count of lapses already answered).
+async fn press_again_after_a_lapse(b: &Browser, hold: Hold<'_>, seen: &mut u64) -> bool {
+    let now = lapses(b).await;
+    if now <= *seen {
+        return false;
+    }
+    *seen = now;
+    hold.release(b).await;
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    hold.press(b).await;
+    true
+}
+
+/// Keeps `hold` pressed (it is pressed already) until `condition` holds, pressing again after
+/// each lapse of the enabling as a technician does; panics with the page's state after
+/// `timeout`. Returns how many times it pressed again.
+async fn hold_until(
+    b: &Browser,
+    hold: Hold<'_>,
+    what: &str,
+    condition: &str,
+    timeout: Duration,
+) -> u64 {
+    let deadline = std::time::Instant::now() + timeout;
+    let script = format!("return !!({condition});");
+    let mut seen = lapses(b).await;
+    let mut again = 0;
+    loop {
+        if b.js(&script).await == serde_json::Value::Bool(true) {
+            if again > 0 {
+                eprintln!("{what}: pressed again after {again} lapse(s) of the enabling");
+            }
+            return again;
+        }
+        // A latched stop ends the hold: pressing again cannot bring the condition.
+        let stopped = b
+            .js("return document.getElementById('mode-v').innerText.includes('STOP');")
+            .await
+            == serde_json::Value::Bool(true);
+        if stopped || std::time::Instant::now() > deadline {
+            b.wait_for(what, condition, Duration::ZERO).await;
+        }
+        if press_again_after_a_lapse(b, hold, &mut seen).await {
+            again += 1;
+        }
+        tokio::time::sleep(Duration::from_millis(200)).await;
+    }
+}
+
+/// Holds HOLD TO UNLOAD (pressed already) until the page shows the unload record, pressing again
+/// after a lapse of the enabling. Every 2 s (and on a stop) it prints the ramp (elapsed, target
+/// and measured support from the cell), who carries the weight (sim truth) and the contact force
+/// on the part, so a ramp that stalls or trips says where.
+async fn watch_unload(
+    op: &Browser,
+    sim: &SimControl,
+    handle: &featherlift_cell::control::CellHandle,
+    timeout: Duration,
+) {
+    let hold = Hold::Pointer("#unload-hold");
+    let begun = std::time::Instant::now();
+    let mut report = begun;
+    let mut seen = lapses(op).await;
+    let done = "return !document.getElementById('unload-record').hidden;";
+    loop {
+        let s = handle.snapshot();
+        let stopped = matches!(
+            s.mode,
+            featherlift_cell::control::CellMode::ProtectiveStop { .. }
+                | featherlift_cell::control::CellMode::Fault { .. }
+        );
+        if stopped || report.elapsed() >= SECS(2) || begun.elapsed() > timeout {
+            report = std::time::Instant::now();
+            let t = sim.truth();
+            let c = t.contact_on_part_in_base.force;
+            eprintln!(
+                "unload {:.1} s: ramp {:?}, arm {:.1} N, structure {:.1} N, hand {:.1} N, contact on part [{:.1}, {:.1}, {:.1}] N, pins {}, fastened {}, mode {:?}",
+                begun.elapsed().as_secs_f64(),
+                s.unload.map(|u| (
+                    (u.elapsed_s * 10.0).round() / 10.0,
+                    u.duration_s,
+                    (u.target_support_n * 10.0).round() / 10.0,
+                    u.measured_support_n.map(|m| (m * 10.0).round() / 10.0)
+                )),
+                t.weight_carried_by_arm_n,
+                t.weight_carried_by_structure_n,
+                t.weight_carried_by_hand_n,
+                c.x,
+                c.y,
+                c.z,
+                t.pins_engaged,
+                t.fastened,
+                s.mode,
+            );
+        }
+        if stopped || begun.elapsed() > timeout {
+            op.wait_for(
+                "the unload complete",
+                "!document.getElementById('unload-record').hidden",
+                Duration::ZERO,
+            )
+            .await;
+        }
+        if op.js(done).await == serde_json::Value::Bool(true) {
+            return;
+        }
+        press_again_after_a_lapse(op, hold, &mut seen).await;
+        tokio::time::sleep(Duration::from_millis(200)).await;
+    }
+}
+
+/// Fmin of the shipped configuration (config/default.toml `force_min_n`), N.
+const FMIN_N: f64 = 10.0;
+/// The push a careful technician aims for along the face normal, N: just past the dead band,
+/// a few mm/s at 20 % speed (the S-curve is flat near Fmin).
+const SEATING_ALONG_NORMAL_N: f64 = FMIN_N + 4.0;
+/// The hardest push along the normal the technician uses, N (a third below Fmax 30 N).
+const SEATING_MAX_ALONG_NORMAL_N: f64 = FMIN_N + 9.0;
+
+/// Sets the virtual hand's push force (the slider; a held pad follows it at once).
+async fn set_push_n(b: &Browser, newtons: f64) {
+    b.js(&format!("const f = document.getElementById('hand-force'); f.value = '{newtons:.0}'; f.dispatchEvent(new Event('input')); return true;")).await;
+}
+
+/// How the part is pushed onto the pins: the pad, the part's pose when the structure was placed,
+/// the face normal, and the share of the pad's push along that normal.
+struct Approach {
+    pad: String,
+    start: nalgebra::Isometry3<f64>,
+    normal: Vector3<f64>,
+    along: f64,
+}
+
+/// Seats the part with the pad `pad` held, as a careful technician does: a steady push just past
+/// the dead band; 1 N more every 2 s while the part creeps (below 1 mm/s) short of the pins,
+/// 1 N less while it runs faster than 5 mm/s. Every 5 s it prints the travel along the face
+/// normal from `start` (face 30 mm away, pin tips ~10 mm), contact, push and mode, so a slow
+/// or stuck seating says why. `along` is |normal · pad axis|: the share of the pad's push
+/// along the normal.
+async fn seat(
+    op: &Browser,
+    sim: &SimControl,
+    handle: &featherlift_cell::control::CellHandle,
+    approach: &Approach,
+    timeout: Duration,
+) {
+    let Approach {
+        pad,
+        start,
+        normal,
+        along,
+    } = approach;
+    let along = *along;
+    let begun = std::time::Instant::now();
+    let mut push_n = (SEATING_ALONG_NORMAL_N / along).round();
+    let max_push_n = (SEATING_MAX_ALONG_NORMAL_N / along).floor();
+    set_push_n(op, push_n).await;
+    op.pointer_down(pad, 0.0, 0.0).await;
+    let travel = |t: &featherlift_cell::sim::SimTruth| {
+        t.base_from_payload
+            .map(|p| (p.translation.vector - start.translation.vector).dot(normal) * 1e3)
+            .unwrap_or(f64::NAN)
+    };
+    let (mut report, mut adjust) = (begun, begun);
+    let mut last_mm = travel(&sim.truth());
+    let mut seen = lapses(op).await;
+    loop {
+        let t = sim.truth();
+        if t.seated {
+            return;
+        }
+        if press_again_after_a_lapse(op, Hold::Space, &mut seen).await {
+            eprintln!(
+                "seating {:.0} s: the enabling lapsed; space bar released and pressed again",
+                begun.elapsed().as_secs_f64()
+            );
+        }
+        let now_mm = travel(&t);
+        if adjust.elapsed() >= SECS(2) {
+            let speed = (now_mm - last_mm) / adjust.elapsed().as_secs_f64();
+            let next = if speed < 1.0 && !t.in_contact {
+                (push_n + 1.0).min(max_push_n)
+            } else if speed > 5.0 {
+                push_n - 1.0
+            } else {
+                push_n
+            };
+            if next != push_n {
+                push_n = next;
+                set_push_n(op, push_n).await;
+            }
+            (adjust, last_mm) = (std::time::Instant::now(), now_mm);
+        }
+        if report.elapsed() >= SECS(5) || begun.elapsed() > timeout {
+            report = std::time::Instant::now();
+            let s = handle.snapshot();
+            eprintln!(
+                "seating {:.0} s: travel {now_mm:.1} mm, push {push_n} N, pins engaged {}, contact {:.1} N, measured {:?} N, mode {:?}",
+                begun.elapsed().as_secs_f64(),
+                t.pins_engaged,
+                t.contact_on_part_in_base.force.norm(),
+                s.filtered_wrench_in_tool
+                    .map(|w| (w.force.z * 10.0).round() / 10.0),
+                s.mode,
+            );
+        }
+        if begun.elapsed() > timeout {
+            // Fails with the page's status bar, events and a screenshot.
+            op.wait_for(
+                &format!("the part seated on its pins within {timeout:?}"),
+                "false",
+                Duration::ZERO,
+            )
+            .await;
+        }
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+}
+
 /// One calibration stage through the wizard: hold to run until the fit is shown, check the
 /// verdict, and have the engineer accept it at their station.
 async fn calibration_stage(op: &mut Browser, eng: &mut Browser, stage: &str) {
@@ -169,14 +421,16 @@ async fn calibration_stage(op: &mut Browser, eng: &mut Browser, stage: &str) {
         SECS(15),
     )
     .await;
-    op.wait_for(
+    hold_until(
+        op,
+        Hold::Pointer("#cal-hold"),
         "the second pose",
         "/pose [2-9]/.test(document.getElementById('cal-pose-of').innerText)",
         SECS(60),
     )
     .await;
     op.shot(&format!("calibration-{stage}-running")).await;
-    op.wait_for("the fit", "!document.getElementById('cal-fit').hidden && document.getElementById('cal-verdict').innerText.length > 0", SECS(180)).await;
+    hold_until(op, Hold::Pointer("#cal-hold"), "the fit", "!document.getElementById('cal-fit').hidden && document.getElementById('cal-verdict').innerText.length > 0", SECS(180)).await;
     op.pointer_up().await;
     let verdict = op.text("#cal-verdict").await;
     assert!(
@@ -226,10 +480,10 @@ async fn select_loads(b: &Browser, fixture: bool, payload: bool) {
 
 /// The whole workflow of a technician, with an engineer accepting the fits and a supervisor
 /// watching: calibration (fixture, then part), hand guiding with the virtual hand, an Fmax trip
-/// and re-arm, seating and fastening, the gravity unload started and watched live, the
-/// supervisor's stop reaching the operator's page. (The unload's completion is not yet checked.)
+/// and re-arm, seating and fastening, the gravity unload held to completion (the structure
+/// then carries the part) and watched live, the supervisor's stop reaching the operator's page.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-#[ignore = "passes 2 runs in 3 (135 s): the seating step (insertion push onto the pins) sometimes does not seat within 60 s; run with --ignored"]
+#[ignore = "fails at the gravity unload: on the part's mating face, tilted ~28 deg from level here, the cell's ramp (moving the arm along gravity only, server/cell control/unloading.rs) loads the pins sideways and trips ContactLimit 80 N at ~60 % (contact on part [-76.7, -24.3, 43.6] N, structure 847 N of 1157 N); everything before it passes (calibration, guiding, Fmax trip, seating in ~5 s); ~175 s on the shared 2-core machine, with 5-30 enabling lapses from page stalls over 300 ms; run with --ignored"]
 async fn technician_workflow_in_headless_chromium() {
     let static_dir = require_bundle();
     let server = TestServer::start(&static_dir, &[]).await;
@@ -351,7 +605,7 @@ async fn technician_workflow_in_headless_chromium() {
     op.pointer_down("#scene", px, py).await;
     op.pointer_move_by(140.0, 0.0, Duration::from_millis(400))
         .await;
-    op.wait_for("the part to move", &format!(
+    hold_until(&op, Hold::Space, "the part to move", &format!(
         "(() => {{ const v = [...document.querySelectorAll('#pose-row td')].slice(0,3).map(td => parseFloat(td.innerText)); const b = [{}, {}, {}]; return Math.hypot(v[0]-b[0], v[1]-b[1], v[2]-b[2]) > 20; }})()",
         before[0], before[1], before[2]
     ), SECS(20)).await;
@@ -363,7 +617,9 @@ async fn technician_workflow_in_headless_chromium() {
     // 4. Trip Fmax with a hard push, then re-arm.
     op.js("const f = document.getElementById('hand-force'); f.value = '60'; f.dispatchEvent(new Event('input')); return true;").await;
     op.pointer_down(".pad[data-push='+y']", 0.0, 0.0).await;
-    op.wait_for(
+    hold_until(
+        &op,
+        Hold::Space,
         "the protective stop",
         &text_has("mode-v", "PROTECTIVE STOP"),
         SECS(15),
@@ -390,7 +646,7 @@ async fn technician_workflow_in_headless_chromium() {
     // 5. A supervisor watches from elsewhere and cannot command.
     let mut sup = Browser::open(1600, 1000, &shots).await;
     sign_in(&sup, &url, "supervisor", "supervisor-demo").await;
-    let hidden = sup.js("return ['cal-hold','guide-hold','lease-take','unload-start','cal-accept','hand','sim-fasten'].map(id => document.getElementById(id).offsetParent === null);").await;
+    let hidden = sup.js("return ['cal-hold','guide-hold','lease-take','unload-hold','cal-accept','hand','sim-fasten'].map(id => document.getElementById(id).offsetParent === null);").await;
     assert_eq!(
         hidden,
         serde_json::json!([true, true, true, true, true, true, true]),
@@ -419,47 +675,61 @@ async fn technician_workflow_in_headless_chromium() {
         if normal[axis] > 0.0 { "+" } else { "-" },
         ["x", "y", "z"][axis]
     );
+    let handle = server.running.state.cell.handle.clone();
     // Insertion mode along the tool's z (the part's mating-face normal): the pad's push along
-    // the nearest base axis moves the part only along the normal, onto the pins.
+    // the nearest base axis moves the part only along the normal, onto the pins. A careful
+    // technician presses gently and steadily, just past the dead band (Fmin 10 N): a few mm/s,
+    // so the pins and the face are met softly.
     op.click("#guide-modes .mode[data-mode=insertion]").await;
     op.js("const s = document.getElementById('guide-speed'); s.value = '20'; s.dispatchEvent(new Event('input')); return true;").await;
-    op.js("const f = document.getElementById('hand-force'); f.value = '25'; f.dispatchEvent(new Event('input')); return true;").await;
     space(&op, true).await;
     op.wait_for("guiding", &text_has("mode-v", "hand guiding"), SECS(10))
         .await;
-    op.pointer_down(&pad, 0.0, 0.0).await;
-    until_truth(&sim, "the part seated on its pins", SECS(60), |t| t.seated).await;
-    // Enabling off first: the arm stops at once, before the pad is let go.
-    space(&op, false).await;
+    let seating = std::time::Instant::now();
+    let approach = Approach {
+        pad: pad.clone(),
+        start: base_from_payload,
+        normal,
+        along: normal[axis].abs(),
+    };
+    seat(&op, &sim, &handle, &approach, SECS(90)).await;
+    // Hands off first: the arm slows to a stop on its own (force inside the dead band), then
+    // the enabling is let go at rest.
     op.pointer_up().await;
+    let deadline = std::time::Instant::now() + SECS(10);
+    while !handle.snapshot().supervisor.standstill {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "no standstill after letting go of the seated part"
+        );
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    space(&op, false).await;
+    op.wait_for(
+        "End guiding offered",
+        "!document.getElementById('guide-end').hidden",
+        SECS(5),
+    )
+    .await;
+    op.click("#guide-stop").await;
     op.wait_for(
         "guiding ended",
         &format!("!{}", text_has("mode-v", "hand guiding")),
         SECS(10),
     )
     .await;
+    eprintln!(
+        "seated in {:.1} s (push along {pad}, {:.2} of it along the face normal)",
+        seating.elapsed().as_secs_f64(),
+        normal[axis].abs()
+    );
     op.shot("seated").await;
-    if op.text("#mode-v").await.contains("STOP") {
-        // Pressing on past the seat trips Fmax (the structure carries the part): re-arm.
-        eprintln!("seating tripped: {}", op.text("#stop-v").await);
-        op.click(".tab[data-card=guide]").await;
-        op.click("#guide-rearm").await;
-        op.wait_for(
-            "re-armed after seating",
-            "!document.getElementById('mode-v').innerText.includes('STOP')",
-            SECS(10),
-        )
-        .await;
-    }
-    let handle = server.running.state.cell.handle.clone();
-    let deadline = std::time::Instant::now() + SECS(10);
-    while !handle.snapshot().supervisor.standstill {
-        assert!(
-            std::time::Instant::now() < deadline,
-            "no standstill after seating"
-        );
-        tokio::time::sleep(Duration::from_millis(50)).await;
-    }
+    let mode = op.text("#mode-v").await;
+    assert!(
+        !mode.contains("STOP"),
+        "seating tripped a protective stop: {}",
+        op.text("#stop-v").await
+    );
     op.click("#sim-fasten").await;
     op.wait_for(
         "the part fastened",
@@ -480,13 +750,23 @@ async fn technician_workflow_in_headless_chromium() {
         .await;
     op.wait_for(
         "unload ready",
-        "!document.getElementById('unload-start').disabled",
+        "!document.getElementById('unload-hold').disabled",
         SECS(10),
     )
     .await;
-    op.click("#unload-start").await;
+    // Hold to run: the first press starts the ramp, which runs only while it is held.
+    let unloading = std::time::Instant::now();
+    op.pointer_down("#unload-hold", 0.0, 0.0).await;
     op.wait_for("unloading", &text_has("mode-v", "unloading"), SECS(10))
         .await;
+    hold_until(
+        &op,
+        Hold::Pointer("#unload-hold"),
+        "the ramp under way",
+        "parseFloat(document.getElementById('unload-pct').innerText) >= 30",
+        SECS(30),
+    )
+    .await;
     op.shot("unload-ramp").await;
     sup.click(".tab[data-card=unload]").await;
     sup.wait_for(
@@ -496,13 +776,34 @@ async fn technician_workflow_in_headless_chromium() {
     )
     .await;
     sup.shot("supervisor-live").await;
-    // Known gap: in this flow the ramp stays at 0 % (the cell does not advance it after the
-    // seating trip and re-arm); completion is not checked yet. See the HMI report.
+    watch_unload(&op, &sim, &handle, SECS(60)).await;
+    op.pointer_up().await;
+    let truth = sim.truth();
     eprintln!(
-        "unload: {} · support {}",
+        "unload complete in {:.1} s: the arm carries {:.1} N, the structure {:.1} N; page: {} · support {}",
+        unloading.elapsed().as_secs_f64(),
+        truth.weight_carried_by_arm_n,
+        truth.weight_carried_by_structure_n,
         op.text("#unload-pct").await,
         op.text("#unload-force").await
     );
+    let weight_n = world
+        .clamped_payload
+        .as_ref()
+        .expect("a payload")
+        .load
+        .mass_kg
+        * featherlift_core::STANDARD_GRAVITY_M_PER_S2;
+    assert!(
+        truth.weight_carried_by_structure_n > 0.9 * weight_n,
+        "after the unload the structure carries only {:.1} N of the part's {weight_n:.1} N",
+        truth.weight_carried_by_structure_n
+    );
+    op.js(
+        "document.getElementById('unload-record').scrollIntoView({block: 'center'}); return true;",
+    )
+    .await;
+    op.shot("unload-complete").await;
     sup.click(".tab[data-card=events]").await;
     sup.wait_for(
         "the operator's name",
