@@ -245,13 +245,13 @@ async fn experiment(name: ScenarioName, over_http: bool) {
     }
 }
 
-#[ignore = "passes on the simulated cell (3 of 3 runs on 18 Dec 2026, run together with experiment 2 on the 2 shared cores: 217, 166, 247 s wall; no limit trip; peak seating force 18.0-18.3 N filtered): ignored only for its length, over 4 min when the machine is loaded; the lead decides whether the CI budget takes it; run with --ignored"]
+#[ignore = "passes on the simulated cell: 4 of 4 runs since the slow touch of the face (18 Dec 2026, both experiments together on 2 shared, loaded cores: 168-231 s wall, seating peak 17.8-18.2 N and 0.3-2.3 N·m; the run before it stopped on torque_limit, 4.84 N·m, meeting the face at one corner); ignored only for its length (up to 247 s seen): the lead decides whether CI takes it; run with --ignored"]
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn experiment_1_cabin_panel_100_kg() {
     experiment(ScenarioName::CabinPanel, false).await;
 }
 
-#[ignore = "passes on the simulated cell over HTTP only (3 of 3 runs on 18 Dec 2026, run together with experiment 1 on the 2 shared cores: 187, 131, 203 s wall; no limit trip; peak seating force 17.3-17.5 N filtered): ignored only for its length; the lead decides whether the CI budget takes it; run with --ignored"]
+#[ignore = "passes on the simulated cell over HTTP only: 8 of 8 runs (18 Dec 2026, together with experiment 1 on 2 shared, loaded cores: 131-209 s wall, seating peak 17.3-17.5 N, under 2.2 N·m); ignored only for its length: the lead decides whether CI takes it; run with --ignored"]
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn experiment_2_onboard_unit_46_kg_from_the_side_tilted_over_http_only() {
     experiment(ScenarioName::OnboardUnit, true).await;
