@@ -448,6 +448,16 @@ impl App {
         };
         // The wall time the main thread spends here, GPU back-pressure included.
         renderer.adapt(self.pacer.cost_ms());
+        // A held hold-to-run is confirmed to the lease worker just before a frame that may block
+        // this thread (a software rasteriser on a loaded machine: 100-300 ms), so the enabling's
+        // validity (ENABLING_VALID_MS) starts now rather than at the last 100 ms timer tick. A
+        // page frozen inside the frame still lets the enabling lapse within that validity.
+        if self.cell.holds_lease
+            && (self.cal_hold.is_held() || self.guide_hold.is_held() || self.unload_hold.is_held())
+            && super::lease_worker::running()
+        {
+            super::lease_worker::confirm_enabling(true);
+        }
         let start = dom::now_ms();
         renderer.draw(&shapes, &self.camera);
         self.pacer.drawn(start, dom::now_ms());
