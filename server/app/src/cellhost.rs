@@ -70,6 +70,8 @@ pub struct CellHost {
     pub sim_world: Option<SimWorld>,
     /// The cell's enabling (hold-to-run) lapses this long after its last heartbeat.
     pub enabling_timeout: std::time::Duration,
+    /// The protocol emulators the simulated cell runs behind (`[sim] over_the_wire`).
+    pub emulators: Option<Arc<crate::emulated::Emulators>>,
 }
 
 /// What the simulated cell was built with, for the technician's acts (`/api/sim/...`).
@@ -112,6 +114,7 @@ pub fn start(config: &Config) -> Result<CellHost, CellSetupError> {
     let down_in_base = Unit::new_normalize(Vector3::new(g[0], g[1], g[2]));
     let mut initial_loads = Vec::new();
     let mut sim_world = None;
+    let mut emulators = None;
     let (link, sensor, sim, flange_from_sensor): Drivers = match (
         &config.robot.driver,
         &config.sensor,
@@ -140,14 +143,22 @@ pub fn start(config: &Config) -> Result<CellHost, CellSetupError> {
                 structure: sim_config.structure.clone(),
             });
             let flange_from_sensor = sim_config.flange_from_sensor;
-            let parts = SimCell::new(sim_config, config.sim.seed)
-                .map_err(|e| CellSetupError::Cell(e.to_string()))?;
-            (
-                Box::new(parts.link),
-                Box::new(parts.sensor),
-                Some(parts.control),
-                flange_from_sensor,
-            )
+            if config.sim.over_the_wire {
+                let (link, sensor, control, devices) =
+                    crate::emulated::start(sim_config, config.sim.seed, model.clone())
+                        .map_err(CellSetupError::Cell)?;
+                emulators = Some(Arc::new(devices));
+                (link, sensor, Some(control), flange_from_sensor)
+            } else {
+                let parts = SimCell::new(sim_config, config.sim.seed)
+                    .map_err(|e| CellSetupError::Cell(e.to_string()))?;
+                (
+                    Box::new(parts.link),
+                    Box::new(parts.sensor),
+                    Some(parts.control),
+                    flange_from_sensor,
+                )
+            }
         }
         (RobotDriver::KukaRsi(rsi), SensorDriver::NetFt(netft)) => {
             let clock: Arc<dyn CellClock> = Arc::new(MonotonicClock::new());
@@ -194,6 +205,7 @@ pub fn start(config: &Config) -> Result<CellHost, CellSetupError> {
         initial_loads,
         sim_world,
         enabling_timeout,
+        emulators,
     })
 }
 
@@ -280,7 +292,11 @@ fn cell_config(
             servo_lag_s: c.servo_lag_ms * 1e-3,
             ..SupervisionLimits::default()
         },
-        timing: TimingLimits::default(),
+        timing: TimingLimits {
+            robot_stop_gap_ms: c.robot_stop_gap_ms,
+            sensor_stop_age_ms: c.sensor_stop_age_ms,
+            ..TimingLimits::default()
+        },
         realtime_priority: (c.realtime_priority > 0).then_some(c.realtime_priority),
         lock_memory: c.lock_memory,
         recording_capacity: c.recording_capacity,

@@ -15,6 +15,7 @@ pub mod api;
 pub mod auth;
 pub mod cellhost;
 pub mod config;
+pub mod emulated;
 pub mod lease;
 pub mod metrics;
 pub mod routes;

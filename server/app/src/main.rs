@@ -2,9 +2,10 @@
 //! `config/default.toml`, overridable from the environment), starts the server, logs the address
 //! to open, and on Ctrl-C or SIGTERM commands standstill before it stops.
 //!
-//! `featherlift scenario <cabin-panel|onboard-unit> [--results DIR] [--url URL] [--config PATH]`:
-//! runs one of the paper's experiments end to end on the simulated cell (in this process by
-//! default; `--url` drives a separately started simulated server over HTTP, loopback only) and
+//! `featherlift scenario <cabin-panel|onboard-unit> [--results DIR] [--url URL] [--config PATH]
+//! [--over-the-wire]`: runs one of the paper's experiments end to end on the simulated cell (in
+//! this process by default, `--over-the-wire` behind the KUKA RSI and Net F/T emulators with the
+//! real drivers; `--url` drives a separately started simulated server over HTTP, loopback only) and
 //! leaves `record.json` + `report.html` in DIR (default `results/<scenario>`). Exits 1 naming
 //! the failing step when the scenario fails.
 
@@ -13,7 +14,7 @@ use featherlift::config::Config;
 use featherlift_scenario::ScenarioName;
 use std::path::PathBuf;
 
-const SCENARIO_USAGE: &str = "featherlift scenario <cabin-panel|onboard-unit> [--results DIR] [--url http://127.0.0.1:PORT] [--config PATH]";
+const SCENARIO_USAGE: &str = "featherlift scenario <cabin-panel|onboard-unit> [--results DIR] [--url http://127.0.0.1:PORT] [--config PATH] [--over-the-wire]";
 
 fn config_path() -> anyhow::Result<PathBuf> {
     let mut args = std::env::args().skip(1);
@@ -64,6 +65,7 @@ struct ScenarioArgs {
     results: PathBuf,
     url: Option<String>,
     config: PathBuf,
+    over_the_wire: bool,
 }
 
 fn scenario_args(mut args: impl Iterator<Item = String>) -> anyhow::Result<ScenarioArgs> {
@@ -77,6 +79,7 @@ fn scenario_args(mut args: impl Iterator<Item = String>) -> anyhow::Result<Scena
         results: PathBuf::from("results").join(name.slug()),
         url: None,
         config: PathBuf::from("config/default.toml"),
+        over_the_wire: false,
     };
     while let Some(arg) = args.next() {
         let mut value = || args.next().with_context(|| format!("{arg} needs a value"));
@@ -84,6 +87,7 @@ fn scenario_args(mut args: impl Iterator<Item = String>) -> anyhow::Result<Scena
             "--results" => parsed.results = PathBuf::from(value()?),
             "--url" => parsed.url = Some(value()?),
             "--config" | "-c" => parsed.config = PathBuf::from(value()?),
+            "--over-the-wire" => parsed.over_the_wire = true,
             other => anyhow::bail!("unknown argument {other:?}; usage: {SCENARIO_USAGE}"),
         }
     }
@@ -97,8 +101,13 @@ async fn scenario(args: ScenarioArgs) -> anyhow::Result<()> {
         Some(url) => featherlift::scenario::run_over_http(name, url, &args.results).await,
         None => {
             let root = std::env::current_dir().context("current directory")?;
+            let extra = if args.over_the_wire {
+                featherlift::scenario::over_the_wire_overrides()
+            } else {
+                Vec::new()
+            };
             let launched =
-                featherlift::scenario::launch(name, &args.config, &root, &args.results, &[])
+                featherlift::scenario::launch(name, &args.config, &root, &args.results, &extra)
                     .await?;
             let outcome = launched.run(name).await;
             launched.stop().await;

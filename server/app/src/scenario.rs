@@ -122,6 +122,22 @@ pub fn scenario_config(
         .map_err(|e| refused(e.to_string()))
 }
 
+/// The configuration overrides of a scenario over the wire: the simulated cell behind the KUKA
+/// RSI and Net F/T emulators on loopback, driven by the real drivers. The emulators share this
+/// machine with the server (and, in tests, with other builds): a scheduling stall of their
+/// threads is not a robot's gap, so the data rules' protective stops (robot gap, sensor age) are
+/// at 250 ms instead of the product's 20 ms for these runs; the standstill rules (two cycles)
+/// stay as they are, and the fault matrix proves the 20 ms rules.
+pub fn over_the_wire_overrides() -> Vec<(String, String)> {
+    [
+        ("FEATHERLIFT_SIM_OVER_THE_WIRE", "true"),
+        ("FEATHERLIFT_CELL_ROBOT_STOP_GAP_MS", "250"),
+        ("FEATHERLIFT_CELL_SENSOR_STOP_AGE_MS", "250"),
+    ]
+    .map(|(k, v)| (k.to_owned(), v.to_owned()))
+    .to_vec()
+}
+
 /// Starts this server in process on the simulated cell for scenario `name` (configuration
 /// `config_path`, data files under `root`); the report goes into `results_dir`.
 pub async fn launch(

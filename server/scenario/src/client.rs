@@ -160,6 +160,37 @@ impl Api {
         }
     }
 
+    /// `POST path` of a command that needs fresh data, as a technician sends it: once the status
+    /// shows fresh robot and sensor data (up to 5 s), and again (up to 20 times, 250 ms apart)
+    /// when the cell refuses it `data_not_fresh`. Over the wire, right after a load is mounted
+    /// in the simulation behind the emulators, robot states come late for a moment (seen: 5
+    /// refusals in a row, 200 ms apart).
+    pub async fn post_when_fresh(
+        &self,
+        path: &str,
+        body: Option<Value>,
+    ) -> Result<Value, ScenarioError> {
+        self.wait_for("fresh robot and sensor data", Duration::from_secs(5), |f| {
+            f.supervisor.robot_fresh && f.supervisor.sensor_fresh
+        })
+        .await?;
+        let mut tries = 0;
+        loop {
+            match self.post(path, body.clone()).await {
+                Err(ScenarioError::Api {
+                    status: 409,
+                    ref code,
+                    ..
+                }) if code == "data_not_fresh" && tries < 20 => {
+                    tries += 1;
+                    tracing::warn!(path, tries, "refused for stale data; sending again");
+                    tokio::time::sleep(Duration::from_millis(250)).await;
+                }
+                other => return other,
+            }
+        }
+    }
+
     /// `PUT path`.
     pub async fn put(&self, path: &str, body: Value) -> Result<Value, ScenarioError> {
         self.send(reqwest::Method::PUT, path, Some(body)).await

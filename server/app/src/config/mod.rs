@@ -153,6 +153,9 @@ pub struct SimSection {
     pub standoff_mm: f64,
     /// Pace the simulation against the wall clock (false: as fast as possible, tests only).
     pub realtime: bool,
+    /// Run the simulated cell behind the protocol emulators on loopback (KUKA RSI at 4 ms, ATI
+    /// Net F/T at 7 kHz) and drive it with the real drivers: the same bytes as the real cell.
+    pub over_the_wire: bool,
     /// The arm's joints at start, degrees (model convention; checked against the robot
     /// model's limits when the cell starts).
     pub start_joints_deg: [f64; 6],
@@ -207,6 +210,11 @@ pub struct CellSection {
     /// The robot's position servo as a first-order lag, ms: how a cycle the robot held after a
     /// late reply jolts the load (the cell takes that jolt out of the external wrench).
     pub servo_lag_ms: f64,
+    /// A gap between robot states longer than this is a protective stop, ms (20: the product's
+    /// rule; raised only by tests of long scenarios on a shared machine).
+    pub robot_stop_gap_ms: f64,
+    /// A force/torque sample older than this is a protective stop, ms (as above).
+    pub sensor_stop_age_ms: f64,
 }
 
 /// `[store]`.

@@ -110,6 +110,7 @@ pub(super) fn sim(mut s: Section) -> Result<SimSection, ConfigError> {
         payload: optional_path(&mut s, "payload")?,
         standoff_mm: s.float("standoff_mm", 150.0, 0.0, 2000.0)?,
         realtime: s.boolean("realtime", true)?,
+        over_the_wire: s.boolean("over_the_wire", false)?,
         start_joints_deg: s
             .optional_numbers("start_joints_deg", -360.0, 360.0)?
             .unwrap_or(DEFAULT_INITIAL_JOINTS_RAD.map(f64::to_degrees)),
@@ -162,6 +163,8 @@ pub(super) fn cell(mut s: Section) -> Result<CellSection, ConfigError> {
         recording_capacity: s.int("recording_capacity", 16_384, 256, 1 << 22)? as usize,
         automatic_speed_scale: s.float("automatic_speed_scale", 0.25, 0.01, 1.0)?,
         servo_lag_ms: s.float("servo_lag_ms", 12.0, 1.0, 200.0)?,
+        robot_stop_gap_ms: s.float("robot_stop_gap_ms", 20.0, 8.0, 250.0)?,
+        sensor_stop_age_ms: s.float("sensor_stop_age_ms", 20.0, 2.0, 250.0)?,
     };
     s.finish()?;
     let g = config.gravity_direction_in_base;

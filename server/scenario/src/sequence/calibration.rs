@@ -45,7 +45,9 @@ impl Run<'_> {
 
     async fn calibration_stage(&mut self, stage: &str) -> Result<(), ScenarioError> {
         let body = json!({ "stage": stage, "pose_count": self.options.calibration_poses });
-        self.op.post("/api/calibration/start", Some(body)).await?;
+        self.op
+            .post_when_fresh("/api/calibration/start", Some(body))
+            .await?;
         self.op
             .wait_for(
                 &format!("the {stage} stage to run"),

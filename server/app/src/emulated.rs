@@ -1,0 +1,99 @@
+//! The simulated cell behind the protocol emulators (`[sim] over_the_wire = true`): the cell
+//! thread drives it with the real KUKA RSI and ATI Net F/T drivers over loopback UDP, the same
+//! bytes the real devices exchange, while the server keeps the simulation's control handle
+//! (virtual hand, loads, fastening) for `/api/sim/...`.
+//!
+//! ```text
+//!   SimConfig ─▶ sim_backends ─┬─ SimRobot  ─▶ KukaEmulator (4 ms, <Rob>/<Sen>) ◀─UDP─▶ RsiDriver
+//!                              ├─ SimWrench ─▶ NetFtEmulator (RDT 7 kHz, READCALINFO) ─▶ NetFtSensor
+//!                              └─ SimControl ─▶ the server (/api/sim)
+//! ```
+//! The emulators run on their own threads for as long as the [`Emulators`] value lives (the
+//! cell host keeps it).
+
+use featherlift_cell::driver::{CellClock, RobotLink, WrenchSensor};
+use featherlift_cell::drivers::MonotonicClock;
+use featherlift_cell::drivers::netft::{CountsSource, NetFtConfig, NetFtSensor};
+use featherlift_cell::drivers::rsi::{AxisMapping, RsiConfig, RsiDriver};
+use featherlift_cell::sim::{SimConfig, SimControl};
+use featherlift_emulator::kuka::{KukaEmulator, KukaEmulatorConfig};
+use featherlift_emulator::netft::{NetFtEmulator, NetFtEmulatorConfig};
+use featherlift_emulator::sim::sim_backends;
+use std::sync::Arc;
+
+/// The Omega191's rate over RDT, Hz.
+const SENSOR_RATE_HZ: u32 = 7000;
+
+/// The running emulators (dropping them ends the devices' threads).
+pub struct Emulators {
+    _kuka: KukaEmulator,
+    _netft: NetFtEmulator,
+}
+
+impl std::fmt::Debug for Emulators {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("Emulators { kuka, netft }")
+    }
+}
+
+/// The drivers connected to the emulators of `sim`, the simulation's control and the emulators.
+pub type EmulatedCell = (
+    Box<dyn RobotLink>,
+    Box<dyn WrenchSensor>,
+    SimControl,
+    Emulators,
+);
+
+/// Starts both emulators on free loopback ports with `sim` behind them and connects the real
+/// drivers to them.
+pub fn start(
+    sim: SimConfig,
+    seed: u64,
+    kinematics: Arc<dyn featherlift_core::Kinematics + Send + Sync>,
+) -> Result<EmulatedCell, String> {
+    let mapping = AxisMapping::from_model(&sim.robot);
+    let (arm, wrench, control) = sim_backends(sim, seed).map_err(|e| e.to_string())?;
+    let clock: Arc<dyn CellClock> = Arc::new(MonotonicClock::new());
+    let mut rsi = RsiConfig::new(([127, 0, 0, 1], 0).into(), 4);
+    rsi.axis_mapping = mapping;
+    let driver = RsiDriver::bind(rsi, clock.clone(), Some(kinematics))
+        .map_err(|e| format!("RSI driver: {e}"))?;
+    let box_config = NetFtEmulatorConfig {
+        rate_hz: SENSOR_RATE_HZ,
+        ..NetFtEmulatorConfig::default()
+    };
+    let netft = NetFtEmulator::spawn(box_config, Box::new(wrench))
+        .map_err(|e| format!("Net F/T emulator: {e}"))?;
+    let mut ft = NetFtConfig::new(netft.rdt_addr());
+    ft.local_address = ([127, 0, 0, 1], 0).into();
+    ft.rate_hz = SENSOR_RATE_HZ;
+    let tcp = netft
+        .tcp_addr()
+        .ok_or("the Net F/T emulator has no TCP port")?;
+    ft.counts = CountsSource::Readcalinfo { port: tcp.port() };
+    let sensor = NetFtSensor::connect(ft, clock).map_err(|e| format!("Net F/T driver: {e}"))?;
+    let target = driver
+        .local_addr()
+        .map_err(|e| format!("RSI driver: {e}"))?;
+    let kuka = KukaEmulator::spawn(kuka_config(target), Box::new(arm))
+        .map_err(|e| format!("KUKA emulator: {e}"))?;
+    Ok((
+        Box::new(driver),
+        Box::new(sensor),
+        control,
+        Emulators {
+            _kuka: kuka,
+            _netft: netft,
+        },
+    ))
+}
+
+/// The emulated controller at 4 ms, its AXISCORR window wide enough for the calibration
+/// poses' tilts (the product's corrections are absolute from the RSI start position).
+fn kuka_config(target: std::net::SocketAddr) -> KukaEmulatorConfig {
+    let mut kuka = KukaEmulatorConfig::new(target);
+    kuka.axis_lower_deg = [-120.0; 6];
+    kuka.axis_upper_deg = [120.0; 6];
+    kuka.axis_monitor_deg = [125.0; 6];
+    kuka
+}
