@@ -26,8 +26,30 @@ const SENSOR_RATE_HZ: u32 = 7000;
 
 /// The running emulators (dropping them ends the devices' threads).
 pub struct Emulators {
-    _kuka: KukaEmulator,
+    _kuka: Arc<KukaEmulator>,
     _netft: NetFtEmulator,
+}
+
+/// Logs why the emulated controller ended its RSI session (as a real one shows a KSS message),
+/// for as long as the emulator lives.
+fn watch_session(kuka: &Arc<KukaEmulator>) {
+    let weak = Arc::downgrade(kuka);
+    let _ = std::thread::Builder::new()
+        .name("kuka-emulator-watch".into())
+        .spawn(move || {
+            while let Some(kuka) = weak.upgrade() {
+                if let Some(ended) = kuka.wait(std::time::Duration::from_millis(500)) {
+                    let stats = kuka.stats();
+                    tracing::error!(
+                        ?ended,
+                        cycles = stats.cycles,
+                        late = stats.late,
+                        "the emulated KUKA controller ended the RSI session"
+                    );
+                    return;
+                }
+            }
+        });
 }
 
 impl std::fmt::Debug for Emulators {
@@ -75,8 +97,11 @@ pub fn start(
     let target = driver
         .local_addr()
         .map_err(|e| format!("RSI driver: {e}"))?;
-    let kuka = KukaEmulator::spawn(kuka_config(target), Box::new(arm))
-        .map_err(|e| format!("KUKA emulator: {e}"))?;
+    let kuka = Arc::new(
+        KukaEmulator::spawn(kuka_config(target), Box::new(arm))
+            .map_err(|e| format!("KUKA emulator: {e}"))?,
+    );
+    watch_session(&kuka);
     Ok((
         Box::new(driver),
         Box::new(sensor),

@@ -55,7 +55,8 @@ impl Run<'_> {
                 |f| matches!(f.mode, Mode::Calibrating { .. }),
             )
             .await?;
-        self.op
+        let fit = self
+            .op
             .wait_for(&format!("the {stage} fit"), Duration::from_secs(240), |f| {
                 matches!(
                     f.mode,
@@ -64,8 +65,16 @@ impl Run<'_> {
                         ..
                     }
                 ) || (f.mode == Mode::Idle && f.pending_calibration.is_some())
+                    || matches!(f.mode, Mode::ProtectiveStop { .. } | Mode::Fault { .. })
             })
             .await?;
+        if let Mode::ProtectiveStop { cause } | Mode::Fault { cause } = &fit.mode {
+            // A stop during the stage ends the run at once, naming its cause (it used to wait
+            // out the fit's 240 s).
+            return Err(ScenarioError::Unexpected(format!(
+                "the {stage} stage stopped: {cause:?}"
+            )));
+        }
         let result = self.stored_result(stage).await?;
         if result.verdict != featherlift_protocol::calibration::Verdict::Valid {
             return Err(ScenarioError::CalibrationInvalid {
