@@ -1,11 +1,15 @@
 //! Gravity unload (FT-4): its commands (start, pause, resume, abort) and its cycle. The support
 //! force ramps down from the payload's weight to zero over the chosen time while the arm moves
-//! along gravity to keep the measured support on the ramp; a contact across gravity or a support
-//! off the ramp latches a protective stop; abort ramps back up to full support.
+//! along gravity to keep the measured support on the ramp, and yields across gravity to keep the
+//! force across it where it was when the unload began (a mating face that is not level turns
+//! the arm's descent into a sideways load on the pins: 77 N at 60 % of the ramp on a face tilted
+//! 28°, without this); a contact across gravity or a support off the ramp latches a protective
+//! stop; abort ramps back up to full support.
 //!
 //! ```text
 //!  command ─▶ UnloadRun (in Mode::Unloading) ─▶ each cycle: ramp target ─▶ measured support
-//!     ─▶ contact / tracking limits ─▶ desired twist along gravity ─▶ motion stage
+//!     and force across gravity ─▶ contact / tracking limits
+//!     ─▶ desired twist: along gravity (support error) + across it (force change) ─▶ motion stage
 //! ```
 
 use super::controller::{Controller, Mode};
@@ -29,6 +33,9 @@ pub(crate) struct UnloadRun {
     pub(crate) phase: UnloadPhase,
     pub(crate) target_n: f64,
     pub(crate) measured_n: Option<f64>,
+    /// The payload's force across gravity when the unload began (base frame), N: the arm yields
+    /// to keep it there.
+    pub(crate) across_start_in_base: Option<Vector3<f64>>,
 }
 
 impl Controller {
@@ -54,6 +61,7 @@ impl Controller {
             phase: UnloadPhase::Ramping,
             target_n: weight_n,
             measured_n: None,
+            across_start_in_base: None,
         });
         Ok(())
     }
@@ -108,11 +116,12 @@ pub(crate) fn unloading(c: &mut Controller, run: &mut UnloadRun) -> Desired {
         _ => {}
     }
     run.target_n = run.profile.supported_force_n(run.elapsed_s);
-    let Some(measured_n) = measure_support(c) else {
+    let Some((measured_n, across_in_base)) = measure_support(c) else {
         run.measured_n = None;
         return Desired::STILL;
     };
     run.measured_n = Some(measured_n);
+    let across_start = *run.across_start_in_base.get_or_insert(across_in_base);
     if check_unload_limits(c, run, measured_n) {
         return Desired::STILL;
     }
@@ -134,11 +143,18 @@ pub(crate) fn unloading(c: &mut Controller, run: &mut UnloadRun) -> Desired {
     if run.phase == UnloadPhase::Complete {
         return Desired::STILL;
     }
-    let speed = (c.supervision.unload_gain_m_per_s_per_n * (measured_n - run.target_n)).clamp(
-        -c.supervision.unload_speed_max_m_per_s,
-        c.supervision.unload_speed_max_m_per_s,
-    );
-    let twist = Twist::new(c.down_in_base.into_inner() * speed, Vector3::zeros());
+    // Along gravity, down while the arm carries more than the ramp wants; across it, along the
+    // force the structure adds (the part's force on the sensor across gravity is the contact's).
+    let gain = c.supervision.unload_gain_m_per_s_per_n;
+    let velocity = c.down_in_base.into_inner() * gain * (measured_n - run.target_n)
+        + (across_in_base - across_start) * gain;
+    let cap = c.supervision.unload_speed_max_m_per_s;
+    let velocity = if velocity.norm() > cap {
+        velocity * (cap / velocity.norm())
+    } else {
+        velocity
+    };
+    let twist = Twist::new(velocity, Vector3::zeros());
     Desired {
         twist,
         speed_scale: c.supervision.automatic_speed_scale,
@@ -146,17 +162,20 @@ pub(crate) fn unloading(c: &mut Controller, run: &mut UnloadRun) -> Desired {
     }
 }
 
-/// The payload weight the arm carries now, N (fresh sample only).
-fn measure_support(c: &Controller) -> Option<f64> {
+/// The payload weight the arm carries now, N, and the payload's force across gravity in the
+/// base frame, N (fresh sample only).
+fn measure_support(c: &Controller) -> Option<(f64, Vector3<f64>)> {
     let sample = c.sensor.newest.filter(|_| c.sensor_fresh)?;
     let tool = c.measured_tool?;
     let model = c.book.fixture_model(&c.down_in_base, &c.sensor_from_tool)?;
     let base_from_sensor = model.base_from_sensor_rotation(&tool);
-    Some(measured_support_n(
-        &model,
-        &base_from_sensor,
-        &sample.wrench_in_sensor,
-    ))
+    let support_n = measured_support_n(&model, &base_from_sensor, &sample.wrench_in_sensor);
+    let payload = sample.wrench_in_sensor - model.predicted_reading_in_sensor(&base_from_sensor);
+    let force_in_base = base_from_sensor * payload.force;
+    let down = model.down_in_base.into_inner();
+    let across_in_base = force_in_base - down * force_in_base.dot(&down);
+    Some((support_n, across_in_base))
+        .filter(|(s, a)| s.is_finite() && a.iter().all(|v| v.is_finite()))
 }
 
 /// Contact and tracking limits of unload; true when a stop was latched.
