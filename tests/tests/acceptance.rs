@@ -245,13 +245,11 @@ async fn experiment(name: ScenarioName, over_http: bool) {
     }
 }
 
-#[ignore = "passes on the simulated cell: 5 of 5 runs since the slow touch of the face (18 Dec 2026, both experiments together on 2 shared, loaded cores: 168-252 s wall, seating peak 17.8-18.2 N and 0.3-2.4 N·m; the run before it stopped on torque_limit, 4.84 N·m, meeting the face at one corner); ignored only for its length (over 4 min when the machine is loaded): the lead decides whether CI takes it; run with --ignored"]
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn experiment_1_cabin_panel_100_kg() {
     experiment(ScenarioName::CabinPanel, false).await;
 }
 
-#[ignore = "passes on the simulated cell over HTTP only: 9 of 9 runs (18 Dec 2026, together with experiment 1 on 2 shared, loaded cores: 131-219 s wall, seating peak 17.3-17.5 N, under 2.2 N·m); ignored only for its length: the lead decides whether CI takes it; run with --ignored"]
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn experiment_2_onboard_unit_46_kg_from_the_side_tilted_over_http_only() {
     experiment(ScenarioName::OnboardUnit, true).await;

@@ -483,7 +483,6 @@ async fn select_loads(b: &Browser, fixture: bool, payload: bool) {
 /// and re-arm, seating and fastening, the gravity unload held to completion (the structure
 /// then carries the part) and watched live, the supervisor's stop reaching the operator's page.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-#[ignore = "fails at the gravity unload: on the part's mating face, tilted ~28 deg from level here, the cell's ramp (moving the arm along gravity only, server/cell control/unloading.rs) loads the pins sideways and trips ContactLimit 80 N at ~60 % (3 runs of 3: contact on part [-76.8, -24.4, 45.4] N, structure 854 N of 1157 N); everything before it passes (calibration, guiding, Fmax trip, seating in 5-7 s); 151-174 s to that point on the shared 2-core machine, with 5-42 enabling lapses per run from page stalls over 300 ms; run with --ignored"]
 async fn technician_workflow_in_headless_chromium() {
     let static_dir = require_bundle();
     let server = TestServer::start(&static_dir, &[]).await;
