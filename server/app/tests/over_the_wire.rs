@@ -40,7 +40,12 @@ async fn the_cell_runs_over_the_wire_and_the_simulation_answers_the_technician()
         .sqrt();
     assert!(norm > 100.0, "raw force {raw_n}");
     // The technician takes the payload off: the simulation behind the emulators shows it.
-    let sim = running.state.cell.sim.clone().expect("a simulation control");
+    let sim = running
+        .state
+        .cell
+        .sim
+        .clone()
+        .expect("a simulation control");
     assert!(sim.truth().payload_on_arm);
     sim.unmount(LoadSlot::Payload);
     let start = Instant::now();
