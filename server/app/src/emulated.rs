@@ -98,7 +98,7 @@ pub fn start(
         .local_addr()
         .map_err(|e| format!("RSI driver: {e}"))?;
     let kuka = Arc::new(
-        KukaEmulator::spawn(kuka_config(target), Box::new(arm))
+        KukaEmulator::spawn(KukaEmulatorConfig::wide_axis_window(target), Box::new(arm))
             .map_err(|e| format!("KUKA emulator: {e}"))?,
     );
     watch_session(&kuka);
@@ -111,14 +111,4 @@ pub fn start(
             _netft: netft,
         },
     ))
-}
-
-/// The emulated controller at 4 ms, its AXISCORR window wide enough for the calibration
-/// poses' tilts (the product's corrections are absolute from the RSI start position).
-fn kuka_config(target: std::net::SocketAddr) -> KukaEmulatorConfig {
-    let mut kuka = KukaEmulatorConfig::new(target);
-    kuka.axis_lower_deg = [-120.0; 6];
-    kuka.axis_upper_deg = [120.0; 6];
-    kuka.axis_monitor_deg = [125.0; 6];
-    kuka
 }

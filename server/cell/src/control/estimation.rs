@@ -87,7 +87,6 @@ impl Controller {
         model: &featherlift_core::CompensationModel,
         tool: &Isometry3<f64>,
     ) -> Wrench {
-        use featherlift_core::inertial::{Motion, RigidBodyInertia};
         // The arm executes a command a few cycles after it leaves (servo lag, interpolation):
         // compensate with the motion commanded that many cycles ago.
         let CommandedMotion {
@@ -100,21 +99,6 @@ impl Controller {
         if twist.is_zero() && accel.is_zero() {
             return Wrench::ZERO;
         }
-        let base_from_sensor = model.base_from_sensor_rotation(tool);
-        let tool_to_sensor_in_base =
-            tool.rotation * self.sensor_from_tool.inverse().translation.vector;
-        let motion = Motion::from_base(
-            &base_from_sensor,
-            &tool_to_sensor_in_base,
-            &accel.linear,
-            &twist.angular,
-            &accel.angular,
-        );
-        let body = RigidBodyInertia {
-            mass_kg: model.load.mass_kg,
-            com_in_sensor: model.load.com_in_sensor,
-            inertia_at_com_in_sensor: self.load_inertia_at_com_in_sensor,
-        };
         // The fraction below 1 keeps the admittance loop stable. A controlled stop is no loop
         // (its profile ignores the wrench), so for its motion the load's whole deceleration
         // force is removed: otherwise 20 % of 140 kg x 0.5 m/s² (14 N) adds to a hand still
@@ -124,12 +108,41 @@ impl Controller {
         } else {
             self.supervision.inertial_compensation_fraction
         };
-        let d = body.inertial_wrench_in_sensor(&motion) * fraction;
+        let d = self.load_inertial_wrench_in_sensor(model, tool, &accel, &twist.angular) * fraction;
         if d.is_finite() { d } else { Wrench::ZERO }
     }
 
+    /// The wrench that gives the mounted loads (calibrated mass and centre of mass, declared
+    /// rotational inertia) the tool's acceleration `accel` (base frame, at the tool) while it
+    /// turns at `angular_velocity_in_base`, in sensor axes.
+    fn load_inertial_wrench_in_sensor(
+        &self,
+        model: &featherlift_core::CompensationModel,
+        tool: &Isometry3<f64>,
+        accel: &Twist,
+        angular_velocity_in_base: &nalgebra::Vector3<f64>,
+    ) -> Wrench {
+        use featherlift_core::inertial::{Motion, RigidBodyInertia};
+        let base_from_sensor = model.base_from_sensor_rotation(tool);
+        let tool_to_sensor_in_base =
+            tool.rotation * self.sensor_from_tool.inverse().translation.vector;
+        let motion = Motion::from_base(
+            &base_from_sensor,
+            &tool_to_sensor_in_base,
+            &accel.linear,
+            angular_velocity_in_base,
+            &accel.angular,
+        );
+        let body = RigidBodyInertia {
+            mass_kg: model.load.mass_kg,
+            com_in_sensor: model.load.com_in_sensor,
+            inertia_at_com_in_sensor: self.load_inertia_at_com_in_sensor,
+        };
+        body.inertial_wrench_in_sensor(&motion)
+    }
+
     /// The part of a held cycle's jolt ([`super::stall`]) to add to the inertial wrench: along
-    /// the jolt's own wrench direction, within its modelled range over the last two cycles, the
+    /// the jolt's own wrench direction, within its modelled range over the last three cycles, the
     /// amount that leaves the smallest external wrench (force and torque weighed by Fmax and
     /// Mmax). None while no jolt lasts.
     fn stall_jolt_in_sensor(
@@ -138,26 +151,11 @@ impl Controller {
         tool: &Isometry3<f64>,
         external: &Wrench,
     ) -> Option<Wrench> {
-        use featherlift_core::inertial::{Motion, RigidBodyInertia};
         let (dropped, (lo, hi)) = self.stall.jolt()?;
-        let base_from_sensor = model.base_from_sensor_rotation(tool);
-        let tool_to_sensor_in_base =
-            tool.rotation * self.sensor_from_tool.inverse().translation.vector;
         // The inertial wrench of an acceleration of one dropped twist per second (no rotation
         // rate: the jolt is a change of speed, linear in the acceleration).
-        let motion = Motion::from_base(
-            &base_from_sensor,
-            &tool_to_sensor_in_base,
-            &dropped.linear,
-            &nalgebra::Vector3::zeros(),
-            &dropped.angular,
-        );
-        let body = RigidBodyInertia {
-            mass_kg: model.load.mass_kg,
-            com_in_sensor: model.load.com_in_sensor,
-            inertia_at_com_in_sensor: self.load_inertia_at_com_in_sensor,
-        };
-        let unit = body.inertial_wrench_in_sensor(&motion);
+        let unit =
+            self.load_inertial_wrench_in_sensor(model, tool, &dropped, &nalgebra::Vector3::zeros());
         let (wf, wm) = (
             self.thresholds.force_max_n.recip().powi(2),
             self.thresholds.torque_max_nm.recip().powi(2),

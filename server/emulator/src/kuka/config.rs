@@ -135,6 +135,18 @@ fn default_precision() -> usize {
 }
 
 impl KukaEmulatorConfig {
+    /// As [`KukaEmulatorConfig::new`], with the AXISCORR window (±120°, AXISCORRMON 125°) wide
+    /// enough for the calibration poses' tilts: the product's corrections are absolute from the
+    /// RSI start position. The simulated cell over the wire and its tests use it.
+    pub fn wide_axis_window(target: SocketAddr) -> Self {
+        Self {
+            axis_lower_deg: [-120.0; 6],
+            axis_upper_deg: [120.0; 6],
+            axis_monitor_deg: [125.0; 6],
+            ..Self::new(target)
+        }
+    }
+
     /// Defaults sending to `target`: 4 ms, IPOC step 4, Timeout 100, absolute joint corrections,
     /// AXISCORR ±30°, AXISCORRMON 35°.
     pub fn new(target: SocketAddr) -> Self {

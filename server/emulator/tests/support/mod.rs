@@ -157,16 +157,6 @@ pub fn paper_cell(payload: Option<&str>, standoff_m: f64) -> SimConfig {
     sim
 }
 
-/// The emulated controller: 4 ms, and AXISCORR wide enough for the calibration poses' tilts
-/// (the product's corrections are absolute from the RSI start position).
-fn kuka_config(target: std::net::SocketAddr) -> KukaEmulatorConfig {
-    let mut kuka = KukaEmulatorConfig::new(target);
-    kuka.axis_lower_deg = [-120.0; 6];
-    kuka.axis_upper_deg = [120.0; 6];
-    kuka.axis_monitor_deg = [125.0; 6];
-    kuka
-}
-
 impl WireRig {
     /// Starts the emulators on `sim` and the cell thread on the real drivers (quicker
     /// calibration settling than the product's defaults, as the in-process rigs use).
@@ -226,8 +216,11 @@ impl WireRig {
             realtime: false,
             slowest_step_ns: slowest_step_ns.clone(),
         };
-        let kuka = KukaEmulator::spawn(kuka_config(driver.local_addr().unwrap()), Box::new(plant))
-            .expect("KUKA emulator");
+        let kuka = KukaEmulator::spawn(
+            KukaEmulatorConfig::wide_axis_window(driver.local_addr().unwrap()),
+            Box::new(plant),
+        )
+        .expect("KUKA emulator");
         let handle =
             featherlift_cell::control::spawn_cell(Box::new(driver), Box::new(sensor), config)
                 .expect("cell thread");
