@@ -79,3 +79,32 @@ pub struct CommandAccepted {
     /// The audit-trail sequence number of the durable record of this command.
     pub audit_seq: i64,
 }
+
+#[cfg(test)]
+mod float_round_trip_tests {
+    use super::UnloadStart;
+
+    /// A number that decodes must re-encode to the same number (no silent loss between client
+    /// and server): serde_json's default float parser can land one ulp off on long mantissas
+    /// (found by the api_bodies fuzzer: `4111111111111250` re-encodes as `4111111111111250.0`,
+    /// which the default parser reads as 4111111111111249.5).
+    #[test]
+    fn a_decoded_number_re_encodes_to_itself() {
+        for text in [
+            r#"{"duration_s": 4111111111111250}"#,
+            r#"{"duration_s": 41111111111111111250}"#,
+            r#"{"duration_s": 5.000000000000001}"#,
+            r#"{"duration_s": 0.30000000000000004}"#,
+            r#"{"duration_s": 123456789012345678901234567890}"#,
+        ] {
+            let first: UnloadStart = serde_json::from_str(text).unwrap();
+            let again: UnloadStart =
+                serde_json::from_str(&serde_json::to_string(&first).unwrap()).unwrap();
+            assert_eq!(
+                first.duration_s.to_bits(),
+                again.duration_s.to_bits(),
+                "{text}"
+            );
+        }
+    }
+}
