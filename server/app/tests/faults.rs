@@ -466,13 +466,7 @@ async fn a_store_failure_stops_a_sequence_without_any_command() {
         s["supervisor"]["enabling"] == true
     })
     .await;
-    let (status, body) = op
-        .post(
-            "/api/calibration/start",
-            Some(json!({"stage": "fixture", "pose_count": 3})),
-        )
-        .await;
-    assert_eq!(status, 200, "calibration: {body}");
+    common::operator::start_fixture_calibration(&op).await;
     assert_moving(&sim, "visiting the first calibration pose").await;
     running.state.store.inject_read_only().await.unwrap();
     let state = wait_for(&op, "the protective stop", Duration::from_secs(5), |s| {

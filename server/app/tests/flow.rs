@@ -48,13 +48,7 @@ async fn guide_with_the_virtual_hand_stop_and_re_arm() {
     })
     .await;
 
-    let (status, body) = op
-        .post(
-            "/api/calibration/start",
-            Some(json!({"stage": "fixture", "pose_count": 3})),
-        )
-        .await;
-    assert_eq!(status, 200, "{body}");
+    common::operator::start_fixture_calibration(&op).await;
     wait_for(&op, "the fixture fit", Duration::from_secs(45), |s| {
         s["pending_calibration"].is_object()
     })

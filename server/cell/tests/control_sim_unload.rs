@@ -51,15 +51,7 @@ fn the_panel_is_seated_fastened_and_its_weight_handed_to_the_structure() {
     );
 
     // Guide the panel straight down onto the pins (insertion along gravity, in tool axes).
-    let tool = rig.snapshot().base_from_tool.unwrap();
-    let axis_in_tool = tool.rotation.inverse() * -Vector3::z();
-    rig.send(CellCommand::AcquireEnable { holder_id: HOLDER })
-        .unwrap();
-    rig.send(CellCommand::StartGuiding {
-        sub_mode: GuidingSubMode::Insertion { axis_in_tool },
-        speed_scale: 1.0,
-    })
-    .unwrap();
+    control_support::start_insertion_down(&mut rig);
     let point = tool_origin_in_payload(&rig);
     let at = rig.sim.truth().base_from_payload.unwrap() * Point3::from(point);
     // First the long way down with a firm push that fades out about 3 cm above the face...

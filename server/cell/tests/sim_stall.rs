@@ -15,7 +15,7 @@
 mod control_support;
 
 use control_support::{HOLDER, SimRig, calibrate, declare_inertia, tool_origin_in_payload};
-use featherlift_cell::control::{CellCommand, CellMode, GuidingSubMode};
+use featherlift_cell::control::CellMode;
 use featherlift_cell::driver::{RobotCommand, RobotLink};
 use featherlift_cell::sim::{HandAction, SimCell, SimConfig};
 use nalgebra::Vector3;
@@ -75,15 +75,7 @@ fn a_late_reply_while_pressing_the_panel_onto_the_pins_is_no_push() {
     let mut rig = calibrate(rig);
     rig.sim.set_structure_present(true).unwrap();
     declare_inertia(&mut rig);
-    let tool = rig.snapshot().base_from_tool.unwrap();
-    let axis_in_tool = tool.rotation.inverse() * -Vector3::z();
-    rig.send(CellCommand::AcquireEnable { holder_id: HOLDER })
-        .unwrap();
-    rig.send(CellCommand::StartGuiding {
-        sub_mode: GuidingSubMode::Insertion { axis_in_tool },
-        speed_scale: 1.0,
-    })
-    .unwrap();
+    control_support::start_insertion_down(&mut rig);
     let gentle = HandAction::Wrench {
         point_in_load_m: tool_origin_in_payload(&rig),
         force_in_base_n: -Vector3::z() * 11.8,

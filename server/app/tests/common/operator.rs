@@ -255,9 +255,9 @@ pub async fn accept_calibration(eng: &Api) -> Value {
     }
 }
 
-/// With the lease and the enabling held: calibrates the fixture (3 poses), has the engineer
-/// accept the fit, and verifies it at rest.
-pub async fn calibrate_fixture(op: &Api, eng: &Api) {
+/// Starts the fixture stage on 3 poses (the lease and the enabling held) and checks that the
+/// cell took it.
+pub async fn start_fixture_calibration(op: &Api) {
     let (status, body) = op
         .post(
             "/api/calibration/start",
@@ -265,6 +265,12 @@ pub async fn calibrate_fixture(op: &Api, eng: &Api) {
         )
         .await;
     assert_eq!(status, 200, "calibration: {body}");
+}
+
+/// With the lease and the enabling held: calibrates the fixture (3 poses), has the engineer
+/// accept the fit, and verifies it at rest.
+pub async fn calibrate_fixture(op: &Api, eng: &Api) {
+    start_fixture_calibration(op).await;
     wait_for(op, "the fixture fit", Duration::from_secs(90), |s| {
         s["pending_calibration"].is_object()
     })

@@ -471,6 +471,20 @@ pub fn declare_inertia(rig: &mut SimRig) {
 }
 
 /// The point of the payload (load frame) that sits at the tool origin (the sensor origin here).
+/// Takes the enabling and starts guiding along the insertion axis straight down (gravity, in
+/// tool axes), at full speed scale: the pin-locating mode of the unload scenarios.
+pub fn start_insertion_down(rig: &mut SimRig) {
+    let tool = rig.snapshot().base_from_tool.expect("a measured tool pose");
+    let axis_in_tool = tool.rotation.inverse() * -nalgebra::Vector3::z();
+    rig.send(CellCommand::AcquireEnable { holder_id: HOLDER })
+        .expect("enable");
+    rig.send(CellCommand::StartGuiding {
+        sub_mode: featherlift_cell::control::GuidingSubMode::Insertion { axis_in_tool },
+        speed_scale: 1.0,
+    })
+    .expect("guiding starts");
+}
+
 pub fn tool_origin_in_payload(rig: &SimRig) -> nalgebra::Vector3<f64> {
     let payload = rig.config.payload.as_ref().expect("payload");
     payload.sensor_from_load.inverse().translation.vector
