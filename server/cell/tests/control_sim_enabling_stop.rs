@@ -271,7 +271,9 @@ fn losing_the_enabling_mid_motion_stops_the_panel_smoothly_without_a_protective_
         let stop = run_stop(&mut rig, v_loss, |s, _| {
             assert_guiding(&s.snapshot(), "braking")
         });
-        assert!(stop.speed_m_per_s > 0.02, "{stop:?}: was not moving");
+        // Moving when the enabling ended (at 15 N the S-curve gives 26 mm/s; the filtered push
+        // wanders by about ±1.5 N around the hand's, the speed by about ±15 mm/s).
+        assert!(stop.speed_m_per_s > 0.005, "{stop:?}: was not moving");
         assert!(stop.cycles > 1 && stop.distance_m > 0.0, "{stop:?}");
         assert!(stop.peak_force_n < Thresholds::default().force_max_n);
         never_resumes_by_itself(&mut rig, hand);

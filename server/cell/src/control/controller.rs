@@ -28,6 +28,7 @@ use super::events::{LimitHit, ModeExit};
 use super::fitting::{self, CalibrationRecord, FitWorker};
 pub(crate) use super::modes::Mode;
 use super::sensor_stream::LossWindow;
+use super::servo::ServoModel;
 use super::snapshot::{
     CellMode, CellSnapshot, Counters, CycleTiming, FaultCause, FixedText, RecordSample, StopCause,
     SupervisorStatus,
@@ -112,6 +113,8 @@ pub(crate) struct Controller {
     pub(crate) motion_history: MotionHistory,
     /// The jolt of a cycle the robot held after a late reply ([`super::stall`]).
     pub(crate) stall: StallModel,
+    /// The load's motion under a controlled stop, as the servo gives it ([`super::servo`]).
+    pub(crate) servo: ServoModel,
     /// Rotational inertia of fixture + payload about their centre of mass, sensor axes.
     pub(crate) load_inertia_at_com_in_sensor: nalgebra::Matrix3<f64>,
     pub(crate) last_stop: Option<StopCause>,
@@ -218,6 +221,7 @@ impl Controller {
             within_limits: true,
             fastened: false,
             motion_history: MotionHistory::default(),
+            servo: ServoModel::default(),
             stall: StallModel::default(),
             load_inertia_at_com_in_sensor: nalgebra::Matrix3::zeros(),
             last_stop: None,
@@ -313,8 +317,13 @@ impl Controller {
                 Some(stop) => stop.acceleration(),
                 None => self.limiter.acceleration(),
             },
-            braking: self.braking.is_some(),
         });
+        self.servo.on_cycle(
+            self.twist,
+            self.braking.is_some(),
+            self.cycle_s,
+            self.supervision.servo_lag_s,
+        );
         // `twist` is still the last cycle's command: the one the robot missed if it held.
         self.stall.on_state(
             self.applied.held_cycles(),

@@ -17,9 +17,6 @@ use nalgebra::Isometry3;
 pub(crate) struct CommandedMotion {
     pub(crate) twist: Twist,
     pub(crate) accel: Twist,
-    /// Commanded by a controlled stop ([`super::braking`]): its inertial wrench is compensated
-    /// in full (the stop's profile ignores the wrench, so there is no admittance loop to ring).
-    pub(crate) braking: bool,
 }
 
 /// The commanded motion of the last cycles (fixed ring, newest last).
@@ -87,27 +84,24 @@ impl Controller {
         model: &featherlift_core::CompensationModel,
         tool: &Isometry3<f64>,
     ) -> Wrench {
+        // A controlled stop ([`super::braking`]) ignores the wrench, so there is no admittance
+        // loop to ring: its whole inertial wrench is removed, as the servo gives the motion
+        // ([`super::servo`]). Otherwise 20 % of 118 kg x 0.5 m/s² adds to a hand still pushing,
+        // and a push near the speed limit (near Fmax) trips Fmax.
+        if let Some((twist, accel)) = self.servo.stopping() {
+            let d = self.load_inertial_wrench_in_sensor(model, tool, &accel, &twist.angular);
+            return if d.is_finite() { d } else { Wrench::ZERO };
+        }
         // The arm executes a command a few cycles after it leaves (servo lag, interpolation):
-        // compensate with the motion commanded that many cycles ago.
-        let CommandedMotion {
-            twist,
-            accel,
-            braking,
-        } = self
+        // compensate with the motion commanded that many cycles ago. The fraction below 1 keeps
+        // the admittance loop stable.
+        let CommandedMotion { twist, accel } = self
             .motion_history
             .delayed(self.supervision.inertial_delay_cycles);
         if twist.is_zero() && accel.is_zero() {
             return Wrench::ZERO;
         }
-        // The fraction below 1 keeps the admittance loop stable. A controlled stop is no loop
-        // (its profile ignores the wrench), so for its motion the load's whole deceleration
-        // force is removed: otherwise 20 % of 140 kg x 0.5 m/s² (14 N) adds to a hand still
-        // pushing, and a push near the speed limit (near Fmax) would trip Fmax.
-        let fraction = if braking {
-            1.0
-        } else {
-            self.supervision.inertial_compensation_fraction
-        };
+        let fraction = self.supervision.inertial_compensation_fraction;
         let d = self.load_inertial_wrench_in_sensor(model, tool, &accel, &twist.angular) * fraction;
         if d.is_finite() { d } else { Wrench::ZERO }
     }

@@ -28,6 +28,7 @@ mod motion;
 pub mod refusal;
 mod sensor_stream;
 mod sequences;
+mod servo;
 pub mod snapshot;
 mod stall;
 mod supervisor;
