@@ -1,13 +1,16 @@
 //! The emulated controller's cycle, on its own thread.
 //!
-//! Every cycle (4 or 12 ms, deadline-scheduled): apply the correction held from the last on-time
-//! reply (HOLDON=1: a late cycle repeats it, which in relative mode keeps adding the increment),
-//! check AXISCORRMON/POSCORRMON (break off), clamp like AXISCORR/POSCORR (silently), move the
-//! plant, send `<Rob>` from the ephemeral socket (through the fault knobs), then wait until the
-//! next cycle for a `<Sen>` whose IPOC matches. No match in time is a late reply; `Timeout` late
-//! replies (consecutive by default) break off with RSITimeout, like KSS29002. A `Stop` of 1
-//! ends the session. The handle may swap the fault knobs or order a loss burst while it runs;
-//! both take effect at the next cycle.
+//! Every cycle (4 or 12 ms, deadline-scheduled): send `<Rob>` from the ephemeral socket (through
+//! the fault knobs), then wait until the next cycle for a `<Sen>` whose IPOC matches. The cycle's
+//! motion is computed as soon as the reply is taken, from its correction, or at the deadline from
+//! the one held from the last on-time reply (HOLDON=1: a late cycle repeats it, which in relative
+//! mode keeps adding the increment): check AXISCORRMON/POSCORRMON (break off), clamp like
+//! AXISCORR/POSCORR (silently), move the plant. The next `<Rob>` reports where that left the arm;
+//! a plant that produces force/torque samples along the way (the simulated cell) has them from
+//! the start of the cycle, so the Net F/T box streams them as they happen instead of a cycle
+//! late. No match in time is a late reply; `Timeout` late replies (consecutive by default) break
+//! off with RSITimeout, like KSS29002. A `Stop` of 1 ends the session. The handle may swap the
+//! fault knobs or order a loss burst while it runs; both take effect at the next cycle.
 
 use super::config::RsiFaults;
 use super::config::{KukaEmulatorConfig, LateCounting};
@@ -137,9 +140,6 @@ impl Controller {
             }
             let cycle_start = next;
             next += cycle;
-            if let Err(outcome) = self.apply_correction(cycle.as_secs_f64()) {
-                return outcome;
-            }
             let sent_at = match self.send_cycle(cycle_start) {
                 Ok(t) => t,
                 Err(e) => {
@@ -148,7 +148,7 @@ impl Controller {
                     };
                 }
             };
-            match self.await_reply(sent_at, next) {
+            match self.await_reply(sent_at, next, cycle.as_secs_f64()) {
                 Ok(Some(outcome)) => return outcome,
                 Ok(None) => {}
                 Err(e) => {
@@ -306,13 +306,15 @@ impl Controller {
         Ok(sent_at)
     }
 
-    /// Waits until `deadline` for the reply to this cycle. `Some` ends the session.
-    fn await_reply(&mut self, sent_at: Instant, deadline: Instant) -> io::Result<Option<BreakOff>> {
-        let layout = SenLayout {
-            tags: &self.config.tags,
-            space: self.config.correction_space,
-            decimals: 0,
-        };
+    /// Waits until `deadline` for the reply to this cycle and moves the plant over the cycle
+    /// (`dt_s`) with its correction as soon as it arrives, or with the held one at the deadline.
+    /// `Some` ends the session.
+    fn await_reply(
+        &mut self,
+        sent_at: Instant,
+        deadline: Instant,
+        dt_s: f64,
+    ) -> io::Result<Option<BreakOff>> {
         let mut answered = false;
         while let Some(remaining) = deadline
             .checked_duration_since(Instant::now())
@@ -329,6 +331,11 @@ impl Controller {
                 Err(e) => return Err(e),
             };
             let received_at = Instant::now();
+            let layout = SenLayout {
+                tags: &self.config.tags,
+                space: self.config.correction_space,
+                decimals: 0,
+            };
             let reply = match decode_sen(&self.recv_buf[..len], &layout) {
                 Ok(r) => r,
                 Err(_) => {
@@ -360,6 +367,12 @@ impl Controller {
             if stop {
                 return Ok(Some(BreakOff::Stopped));
             }
+            if let Err(outcome) = self.apply_correction(dt_s) {
+                return Ok(Some(outcome));
+            }
+        }
+        if !answered && let Err(outcome) = self.apply_correction(dt_s) {
+            return Ok(Some(outcome));
         }
         if answered {
             self.late_consecutive = 0;
