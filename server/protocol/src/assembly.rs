@@ -53,7 +53,8 @@ pub struct AssemblyFinish {
 pub struct AssemblyEvent {
     /// When, Unix ms.
     pub at_unix_ms: u64,
-    /// `step`, `stop`, `mode`, `start`, `finish`.
+    /// `step`, `stop`, `mode`, `start`, `calibration` (one accepted during the session),
+    /// `finish`.
     pub kind: String,
     /// What.
     pub text: String,

@@ -177,9 +177,17 @@ async fn decide(
         )
         .await?;
     let by = auth.session.username.clone();
+    // Accepted while an assembly session is open: the record names it from here on.
+    let session = lock(&state.assembly).as_ref().map(|open| open.id);
     state
         .store
-        .write(move |tx| records::decide_calibration(tx, id, decision, &by))
+        .write(move |tx| {
+            records::decide_calibration(tx, id, decision, &by)?;
+            if let (Decision::Accepted, Some(session)) = (decision, session) {
+                records::set_assembly_calibration(tx, session, id, &by)?;
+            }
+            Ok(())
+        })
         .await?;
     *lock(&state.pending_calibration) = None;
     Ok(Json(accepted))

@@ -321,6 +321,26 @@ pub fn insert_assembly_event(
     Ok(())
 }
 
+/// Puts calibration `calibration_id` in force for the open record `id` (one accepted while the
+/// session is open), with an event saying so; false when the record is not open.
+pub fn set_assembly_calibration(
+    conn: &Connection,
+    id: i64,
+    calibration_id: i64,
+    decided_by: &str,
+) -> Result<bool, StoreError> {
+    let changed = conn.execute(
+        "UPDATE assembly SET calibration_id = ?2 WHERE id = ?1 AND finished_unix_ms IS NULL",
+        params![id, calibration_id],
+    )? == 1;
+    if changed {
+        let text =
+            format!("calibration {calibration_id} accepted by {decided_by}, in force from here");
+        insert_assembly_event(conn, id, "calibration", &text)?;
+    }
+    Ok(changed)
+}
+
 /// Closes an open record with its result and measurements; false when not open.
 pub fn finish_assembly(
     conn: &Connection,
@@ -429,4 +449,55 @@ pub fn list_assemblies(conn: &Connection, limit: i64) -> Result<Vec<AssemblySumm
         });
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn record() -> AssemblyRecord {
+        AssemblyRecord {
+            id: 0,
+            operator: "operator".into(),
+            structure_serial: "SAT-1".into(),
+            part_number: "PNL".into(),
+            part_serial: "SN-1".into(),
+            started_at_unix_ms: 1,
+            finished_at_unix_ms: None,
+            result: None,
+            remarks: String::new(),
+            calibration_id: Some(1),
+            settings: crate::api::library::wire_settings(&featherlift_core::Thresholds::default()),
+            peak_force_n: 0.0,
+            peak_torque_nm: 0.0,
+            unload_curve: Vec::new(),
+            events: Vec::new(),
+            software_version: "test".into(),
+        }
+    }
+
+    #[test]
+    fn a_calibration_accepted_in_an_open_session_is_in_force_for_its_record_and_logged() {
+        let mut conn = Connection::open_in_memory().expect("in-memory store");
+        crate::store::schema::migrate(&mut conn).expect("schema");
+        let id = insert_assembly(&conn, &record()).expect("insert");
+        assert!(set_assembly_calibration(&conn, id, 2, "engineer").expect("update"));
+        let stored = get_assembly(&conn, id).expect("read").expect("present");
+        assert_eq!(stored.calibration_id, Some(2));
+        let last = stored.events.last().expect("an event");
+        assert_eq!(last.kind, "calibration");
+        assert!(
+            last.text.contains("calibration 2 accepted by engineer"),
+            "{}",
+            last.text
+        );
+        // A finished record keeps the calibration it finished with.
+        assert!(
+            finish_assembly(&conn, id, AssemblyResult::Completed, "", (0.0, 0.0), &[])
+                .expect("finish")
+        );
+        assert!(!set_assembly_calibration(&conn, id, 3, "engineer").expect("no-op"));
+        let stored = get_assembly(&conn, id).expect("read").expect("present");
+        assert_eq!(stored.calibration_id, Some(2));
+    }
 }
