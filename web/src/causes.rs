@@ -46,8 +46,16 @@ pub fn values(message: &str) -> Vec<&str> {
         .collect()
 }
 
-/// The cause as the operator reads it in `lang`.
+/// The cause as the operator reads it in `lang`, with who asked for it when the server says.
 pub fn text(lang: Lang, cause: &Cause) -> String {
+    let what = sentence(lang, cause);
+    match &cause.by {
+        Some(by) => tr_args(lang, T::CauseBy, &[&what, by]),
+        None => what,
+    }
+}
+
+fn sentence(lang: Lang, cause: &Cause) -> String {
     if lang == Lang::En {
         return cause.message.clone();
     }
@@ -71,7 +79,23 @@ mod tests {
         Cause {
             code: code.into(),
             message: message.into(),
+            by: None,
         }
+    }
+
+    #[test]
+    fn a_requested_stop_says_who_asked_in_both_languages() {
+        let mut c = cause("requested", "a protective stop was requested");
+        c.by = Some("sup (supervisor)".into());
+        assert_eq!(
+            text(Lang::En, &c),
+            "a protective stop was requested (by sup (supervisor))"
+        );
+        let zh = text(Lang::ZhCn, &c);
+        assert!(
+            zh.starts_with("已请求保护性停止") && zh.contains("sup (supervisor)"),
+            "{zh}"
+        );
     }
 
     #[test]

@@ -256,6 +256,7 @@ texts! {
     AssemblyId => "Assembly record", "装配记录";
     LinkLost => "Connection to the cell lost: the arm stops by itself. Reconnecting…", "与设备的连接已断开：机械臂会自动停止。正在重连…";
     CauseRequested => "a protective stop was requested", "已请求保护性停止";
+    CauseBy => "{} (by {})", "{}（由 {} 请求）";
     CauseForceLimit => "external force {} N above Fmax {} N", "外力 {} N 超过 Fmax {} N";
     CauseTorqueLimit => "external torque {} N·m above Mmax {} N·m", "外力矩 {} N·m 超过 Mmax {} N·m";
     CauseContactLimit => "contact force {} N during unload above {} N", "卸载中接触力 {} N 超过 {} N";

@@ -196,6 +196,7 @@ fn a_force_limit_stop_marks_the_shell() {
         cause: Cause {
             code: "force_limit".into(),
             message: "41 N > 30 N".into(),
+            by: None,
         },
     };
     update(&mut scene, &f, None, &MountedShapes::default(), &mut None);

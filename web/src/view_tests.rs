@@ -72,6 +72,7 @@ fn stopped(code: &str, message: &str) -> Mode {
         cause: Cause {
             code: code.into(),
             message: message.into(),
+            by: None,
         },
     }
 }
@@ -112,6 +113,7 @@ fn the_last_stop_stays_visible_after_reset() {
     f.last_stop = Some(Cause {
         code: "requested".into(),
         message: "stop requested by sup".into(),
+        by: None,
     });
     assert_eq!(
         stop_cause(Lang::En, &f).as_deref(),
@@ -206,6 +208,7 @@ fn stale_links_are_faults() {
         cause: Cause {
             code: "sensor_stale".into(),
             message: "no sensor data for 12 ms".into(),
+            by: None,
         },
     };
     assert_eq!(faults(Lang::En, &f)[0], "no sensor data for 12 ms");

@@ -357,6 +357,7 @@ pub async fn start(config: Config) -> Result<Running, StartError> {
         thresholds: Mutex::new(thresholds),
         demo_accounts: demo,
         assembly: Mutex::new(None),
+        stop_requested_by: Mutex::new(None),
         pending_calibration: Mutex::new(None),
         config,
     };

@@ -81,6 +81,8 @@ pub struct Shared {
     pub assembly: Mutex<Option<OpenAssembly>>,
     /// The stored id of the calibration waiting for a decision.
     pub pending_calibration: Mutex<Option<i64>>,
+    /// Who asked for the last protective stop ("name (role)"), shown with a requested stop.
+    pub stop_requested_by: Mutex<Option<String>>,
 }
 
 impl std::fmt::Debug for Shared {

@@ -173,6 +173,18 @@ async fn a_supervisor_never_holds_the_lease_and_stop_always_works() {
     .await;
     assert_eq!(status, 200, "{body}");
     assert_eq!(body["mode"]["kind"], "protective_stop");
+    // Everyone watching sees who asked for the stop.
+    let (status, frame) = call(&state, "GET", "/api/state", Some(&supervisor), None, None).await;
+    assert_eq!(status, 200);
+    assert_eq!(frame["mode"]["cause"]["code"], "requested", "{frame}");
+    assert_eq!(
+        frame["mode"]["cause"]["by"], "supervisor (supervisor)",
+        "{frame}"
+    );
+    assert_eq!(
+        frame["last_stop"]["by"], "supervisor (supervisor)",
+        "{frame}"
+    );
     let (status, _) = call(&state, "POST", "/api/stop", Some(&supervisor), None, None).await;
     assert_eq!(status, 200, "a stop without a body works too");
     let (status, body) = call(&state, "GET", "/api/audit", Some(&supervisor), None, None).await;

@@ -47,6 +47,9 @@ pub struct Cause {
     pub code: String,
     /// What happened, with the values.
     pub message: String,
+    /// Who asked for it (`requested` stops: the user name and role), when known.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub by: Option<String>,
 }
 
 /// Where gravity unload stands.

@@ -21,6 +21,7 @@ fn modes_are_tagged_with_kind() {
         cause: Cause {
             code: "requested".into(),
             message: "x".into(),
+            by: None,
         },
     };
     assert_eq!(

@@ -4,7 +4,7 @@
 use super::error::{ApiError, ApiResult};
 use super::extract::{ApiJson, Auth};
 use super::session::actor;
-use crate::state::{Actor, AppState};
+use crate::state::{Actor, AppState, lock};
 use axum::Json;
 use axum::extract::State;
 use axum::http::StatusCode;
@@ -53,7 +53,13 @@ pub async fn end_lease(state: &AppState, session_id: u64, actor: &Actor, event: 
                 holder_id: session_id,
             })
             .await;
-        let stopped = crate::telemetry::sampler::in_sequence(&state.cell.handle.snapshot().mode)
+        let in_sequence =
+            crate::telemetry::sampler::in_sequence(&state.cell.handle.snapshot().mode);
+        if in_sequence {
+            *lock(&state.stop_requested_by) =
+                Some(format!("{} (lease ended: {event})", actor.username));
+        }
+        let stopped = in_sequence
             && state
                 .cell_command(CellCommand::ProtectiveStop)
                 .await
@@ -227,6 +233,8 @@ pub async fn protective_stop(
     };
     let reason: String = reason.chars().take(200).collect();
     let detail = serde_json::json!({ "reason": reason }).to_string();
+    let by = actor(&auth);
+    *lock(&state.stop_requested_by) = Some(format!("{} ({})", by.username, by.role));
     Ok(Json(
         state
             .command(

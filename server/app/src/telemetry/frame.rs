@@ -204,6 +204,7 @@ pub fn stop_cause(c: &StopCause) -> Cause {
     Cause {
         code: code.to_owned(),
         message,
+        by: None,
     }
 }
 
@@ -221,6 +222,7 @@ fn fault_cause(c: &FaultCause) -> Cause {
     Cause {
         code: code.to_owned(),
         message: message.to_owned(),
+        by: None,
     }
 }
 
@@ -305,6 +307,17 @@ pub struct ServerView {
     pub open_assembly_id: Option<i64>,
     /// The simulated cell's ground truth (None on hardware).
     pub sim: Option<SimFlags>,
+    /// Who asked for the last requested protective stop ("name (role)").
+    pub stop_requested_by: Option<String>,
+}
+
+/// A stop cause with who asked for it when it is a requested stop.
+fn stop_cause_by(c: &StopCause, view: &ServerView) -> Cause {
+    let mut cause = stop_cause(c);
+    if matches!(c, StopCause::Requested) {
+        cause.by = view.stop_requested_by.clone();
+    }
+    cause
 }
 
 /// How a guided sequence ended, on the wire.
@@ -350,6 +363,7 @@ pub fn exit_cause(e: &ModeExit) -> Cause {
     Cause {
         code: code.to_owned(),
         message: format!("{from} ended at cycle {} {why}", e.at_cycle),
+        by: None,
     }
 }
 
@@ -404,6 +418,7 @@ pub fn limit_cause(l: &LimitHit) -> Cause {
     Cause {
         code: code.to_owned(),
         message,
+        by: None,
     }
 }
 
@@ -429,8 +444,13 @@ pub fn telemetry_frame(s: &CellSnapshot, view: &ServerView) -> TelemetryFrame {
         robot_sequence: s.robot_sequence,
         server_time_unix_ms: crate::store::now_unix_ms(),
         simulated: view.simulated,
-        mode: wire_mode(&s.mode),
-        last_stop: s.last_stop.as_ref().map(stop_cause),
+        mode: match &s.mode {
+            CellMode::ProtectiveStop { cause } => Mode::ProtectiveStop {
+                cause: stop_cause_by(cause, view),
+            },
+            other => wire_mode(other),
+        },
+        last_stop: s.last_stop.as_ref().map(|c| stop_cause_by(c, view)),
         last_exit: s.last_exit.as_ref().map(exit_cause),
         motion_limit: s.motion_limit.as_ref().map(limit_cause),
         joints_deg: s.joints_rad.map(|q| q.map(f64::to_degrees)),

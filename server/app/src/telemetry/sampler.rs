@@ -30,6 +30,7 @@ pub fn current_frame(state: &AppState, frame: u64) -> TelemetryFrame {
         lease_holder: state.lease.current().map(|l| l.username),
         open_assembly_id: lock(&state.assembly).as_ref().map(|a| a.id),
         sim: state.cell.sim.as_ref().map(|sim| sim_flags(&sim.truth())),
+        stop_requested_by: lock(&state.stop_requested_by).clone(),
     };
     telemetry_frame(&state.cell.handle.snapshot(), &view)
 }
