@@ -69,8 +69,15 @@ async fn space(b: &Browser, down: bool) {
 /// Sign in as operator and supervisor, see the live cell in 3D, switch language, and check that
 /// the supervisor's page shows no command and the server refuses its commands, while its
 /// protective stop works.
+/// One browser test at a time. On two cores, two headless Chromiums drawing WebGL in software
+/// (three while the workflow's engineer signs in) starve each other's pages for seconds, and a
+/// page starved for 2 s loses its control lease: the workflow saw "Control: free" 2 s after
+/// taking control in one CI run. A technician's workstation runs one HMI.
+static ONE_AT_A_TIME: tokio::sync::Mutex<()> = tokio::sync::Mutex::const_new(());
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn operator_and_supervisor_see_the_live_cell() {
+    let _one = ONE_AT_A_TIME.lock().await;
     let static_dir = require_bundle();
     let server = TestServer::start(&static_dir, &[]).await;
     let url = server.url.clone();
@@ -484,6 +491,7 @@ async fn select_loads(b: &Browser, fixture: bool, payload: bool) {
 /// then carries the part) and watched live, the supervisor's stop reaching the operator's page.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn technician_workflow_in_headless_chromium() {
+    let _one = ONE_AT_A_TIME.lock().await;
     let static_dir = require_bundle();
     let server = TestServer::start(&static_dir, &[]).await;
     let sim = server
