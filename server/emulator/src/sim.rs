@@ -6,8 +6,12 @@
 //!  KukaEmulator ── RobotPlant::step(commanded A1..A6) ──▶ SimRobot: send_command → wait_state
 //!                                                          (advances the simulation one cycle)
 //!  NetFtEmulator ── WrenchSource::wrench_in_sensor ──▶ SimWrench: the sim's samples, in order,
-//!                                                          at most one robot cycle behind
+//!                                                          each when its time has come
 //! ```
+//! The controller computes a cycle's motion, and with it the cycle's force/torque samples, as soon
+//! as the reply arrives; the box sends each sample when the wall clock reaches its time in that
+//! cycle (the newest sample the cell reads with a state is then from the end of the cycle, as
+//! from a real box, not from wherever the two emulators' free-running clocks have drifted).
 //! The simulation runs as fast as possible ([`Pacing::AsFastAsPossible`]); the emulated
 //! controller's cycle is the clock. Keep the [`SimControl`] to move the virtual hand.
 
@@ -22,7 +26,7 @@ use featherlift_core::Kinematics;
 use featherlift_core::Wrench;
 use featherlift_core::frames::KukaFrame;
 use std::collections::VecDeque;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 /// The arm of a simulated cell, in KUKA units at its edge.
 #[derive(Debug)]
@@ -40,6 +44,10 @@ pub struct SimWrench {
     /// (simulated time ns, reading), oldest first.
     queue: VecDeque<(u64, Wrench)>,
     last: Wrench,
+    /// When the newest cycle's samples arrived, and the simulated time its cycle began.
+    anchor: Option<(Instant, u64)>,
+    /// The robot cycle, ns.
+    cycle_ns: u64,
 }
 
 /// How far the oldest reading the emulated box still holds may lag the newest one the
@@ -64,6 +72,7 @@ pub fn sim_backends(
     seed: u64,
 ) -> Result<(SimRobot, SimWrench, SimControl), SimPlantError> {
     config.pacing = Pacing::AsFastAsPossible;
+    let cycle_ns = u64::try_from(config.cycle.as_nanos()).unwrap_or(u64::MAX);
     let parts = SimCell::new(config, seed)?;
     let mapping = AxisMapping::from_model(parts.link.model());
     let mut link = parts.link;
@@ -79,6 +88,8 @@ pub fn sim_backends(
         sensor: parts.sensor,
         queue: VecDeque::with_capacity(64),
         last: Wrench::ZERO,
+        anchor: None,
+        cycle_ns,
     };
     Ok((robot, wrench, parts.control))
 }
@@ -120,17 +131,23 @@ impl RobotPlant for SimRobot {
 
 impl WrenchSource for SimWrench {
     fn wrench_in_sensor(&mut self, _t_s: f64) -> Wrench {
-        // Take every sample the simulation produced since the last record, and stream them in
-        // order; a backlog beyond one robot cycle (the two sides' clocks drift and jitter) is
-        // dropped, oldest first, so the box never sends readings that lag the arm.
+        // Take every sample the simulation produced since the last record. A new cycle's samples
+        // restart the clock: its first sample is due now, the rest as the wall clock reaches
+        // their time; the newest due sample is sent (repeated or skipped as the box's rate and
+        // the robot's cycle drift apart). A backlog beyond one robot cycle is dropped.
         let queue = &mut self.queue;
+        let newest_before = queue.back().map(|&(t, _)| t);
         let _ = self.sensor.poll(&mut |s| {
             if queue.len() == queue.capacity() {
                 queue.pop_front();
             }
             queue.push_back((s.timestamp_ns, s.wrench_in_sensor));
         });
-        if let Some(&(newest_ns, _)) = queue.back() {
+        let now = Instant::now();
+        if let Some(&(newest_ns, _)) = queue.back()
+            && Some(newest_ns) != newest_before
+        {
+            self.anchor = Some((now, newest_ns.saturating_sub(self.cycle_ns)));
             while queue
                 .front()
                 .is_some_and(|&(t, _)| newest_ns.saturating_sub(t) > MAX_BACKLOG_NS)
@@ -138,8 +155,16 @@ impl WrenchSource for SimWrench {
                 queue.pop_front();
             }
         }
-        if let Some((_, w)) = self.queue.pop_front() {
+        let due_ns = self.anchor.map_or(u64::MAX, |(at, start_ns)| {
+            let elapsed = u64::try_from(now.duration_since(at).as_nanos()).unwrap_or(u64::MAX);
+            start_ns.saturating_add(elapsed)
+        });
+        while let Some(&(t, w)) = self.queue.front() {
+            if t > due_ns && self.queue.len() < self.queue.capacity() {
+                break;
+            }
             self.last = w;
+            self.queue.pop_front();
         }
         self.last
     }
