@@ -63,6 +63,9 @@ pub struct Cell {
     pub socket: Option<web_sys::WebSocket>,
     /// This page holds the control lease.
     pub holds_lease: bool,
+    /// A telemetry frame has shown this page's user as the holder since the lease was taken
+    /// (frames built before the grant still show the old holder and must not end it).
+    pub lease_seen: bool,
     /// A heartbeat request is on its way.
     pub heartbeat_in_flight: bool,
     /// When the last heartbeat was sent, ms.
@@ -176,6 +179,7 @@ impl App {
                 link: Link::Connecting,
                 socket: None,
                 holds_lease: false,
+                lease_seen: false,
                 heartbeat_in_flight: false,
                 heartbeat_last_ms: None,
                 heartbeat_max_gap_ms: 0.0,
@@ -358,10 +362,16 @@ impl App {
             self.cell.cal_result = None;
         }
         let me = self.cell.session.as_ref().map(|s| s.username.as_str());
-        if self.cell.holds_lease && frame.lease_holder.as_deref() != me {
-            self.cell.holds_lease = false;
-            super::api::set_lease_id(None);
-            self.cancel_holds();
+        if self.cell.holds_lease {
+            if frame.lease_holder.as_deref() == me {
+                self.cell.lease_seen = true;
+            } else if self.cell.lease_seen {
+                // Lost (taken over, expired, revoked). Until a frame has shown the grant, an older
+                // frame says nothing: a refused heartbeat ends a lease that never took.
+                self.cell.holds_lease = false;
+                super::api::set_lease_id(None);
+                self.cancel_holds();
+            }
         }
         let spec = |id: Option<u32>| {
             let id = id?;

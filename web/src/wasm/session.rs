@@ -263,6 +263,7 @@ pub fn take_lease(app: &AppRc) {
                 api::set_lease_id(Some(grant.lease_id));
                 let mut a = app.borrow_mut();
                 a.cell.holds_lease = true;
+                a.cell.lease_seen = false;
                 a.cell.heartbeat_last_ms = None;
                 a.log_event("control taken");
             }
