@@ -90,7 +90,10 @@ impl Running {
 
     /// Commands standstill (protective stop), stops serving, stops the cell thread.
     pub async fn shutdown(self) {
-        let stop = self.state.cell_command(CellCommand::ProtectiveStop).await;
+        let stop = self
+            .state
+            .protective_stop_by("server (shutting down)".into())
+            .await;
         let mut event = AuditEvent::system(
             "stop",
             "shutdown",

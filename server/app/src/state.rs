@@ -133,6 +133,13 @@ pub const CELL_ANSWER_DEADLINE: Duration = Duration::from_secs(2);
 const CELL_ANSWER_POLL: Duration = Duration::from_millis(1);
 
 impl AppState {
+    /// Latches a protective stop that `by` asked for (a user "name (role)", or the server and
+    /// why): the telemetry's requested-stop cause names it.
+    pub async fn protective_stop_by(&self, by: String) -> Result<CommandAck, Refusal> {
+        *lock(&self.stop_requested_by) = Some(by);
+        self.cell_command(CellCommand::ProtectiveStop).await
+    }
+
     /// Sends `cmd` to the cell thread and waits (asynchronously, up to [`CELL_ANSWER_DEADLINE`])
     /// for its answer.
     pub async fn cell_command(&self, cmd: CellCommand) -> Result<CommandAck, Refusal> {
@@ -226,7 +233,9 @@ impl AppState {
                         event,
                         "audit failed after a motion command: protective stop"
                     );
-                    let _ = self.cell_command(CellCommand::ProtectiveStop).await;
+                    let _ = self
+                        .protective_stop_by(format!("server (audit failed after {event})"))
+                        .await;
                 }
                 Err(e)
             }

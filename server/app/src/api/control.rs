@@ -53,15 +53,9 @@ pub async fn end_lease(state: &AppState, session_id: u64, actor: &Actor, event: 
                 holder_id: session_id,
             })
             .await;
-        let in_sequence =
-            crate::telemetry::sampler::in_sequence(&state.cell.handle.snapshot().mode);
-        if in_sequence {
-            *lock(&state.stop_requested_by) =
-                Some(format!("{} (lease ended: {event})", actor.username));
-        }
-        let stopped = in_sequence
+        let stopped = crate::telemetry::sampler::in_sequence(&state.cell.handle.snapshot().mode)
             && state
-                .cell_command(CellCommand::ProtectiveStop)
+                .protective_stop_by(format!("{} (lease ended: {event})", actor.username))
                 .await
                 .is_ok();
         let _ = state

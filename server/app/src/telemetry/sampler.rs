@@ -71,7 +71,9 @@ pub async fn run(
         }
         if !state.store.is_healthy() && in_sequence(&snapshot.mode) {
             tracing::error!("the store failed while the cell is in a sequence: protective stop");
-            let _ = state.cell_command(CellCommand::ProtectiveStop).await;
+            let _ = state
+                .protective_stop_by("server (store failed)".into())
+                .await;
         }
         if let Some(lease) = state.lease.expire(|id| state.sessions.is_alive(id)) {
             let _ = state
@@ -81,7 +83,7 @@ pub async fn run(
                 .await;
             let stopped = in_sequence(&snapshot.mode)
                 && state
-                    .cell_command(CellCommand::ProtectiveStop)
+                    .protective_stop_by(format!("server ({}'s lease expired)", lease.username))
                     .await
                     .is_ok();
             let event = AuditEvent {
