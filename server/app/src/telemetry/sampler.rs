@@ -61,7 +61,7 @@ pub async fn run(
         }
         drained.clear();
         state.cell.handle.drain_recording(&mut drained, 4096);
-        track_assembly(&state, &snapshot, &mut last_unload_s);
+        track_assembly(&state, &snapshot, &drained, &mut last_unload_s);
         if snapshot.counters.protective_stops > last_stops {
             last_stops = snapshot.counters.protective_stops;
             record_stop(&state, &snapshot).await;
@@ -119,10 +119,21 @@ pub fn in_sequence(mode: &CellMode) -> bool {
     )
 }
 
-fn track_assembly(state: &AppState, s: &CellSnapshot, last_unload_s: &mut f64) {
+/// The open session's peaks (over every cycle the cell recorded since the last tick, and the
+/// snapshot's, so a full recording ring loses none) and its unload curve.
+fn track_assembly(
+    state: &AppState,
+    s: &CellSnapshot,
+    cycles: &[RecordSample],
+    last_unload_s: &mut f64,
+) {
     let mut open = lock(&state.assembly);
     let Some(open) = open.as_mut() else { return };
-    if let Some(w) = &s.external_wrench_in_tool {
+    let wrenches = cycles
+        .iter()
+        .filter_map(|r| r.external_wrench_in_tool.as_ref())
+        .chain(s.external_wrench_in_tool.as_ref());
+    for w in wrenches.filter(|w| w.is_finite()) {
         open.peak_force_n = open.peak_force_n.max(w.force.norm());
         open.peak_torque_nm = open.peak_torque_nm.max(w.torque.norm());
     }
