@@ -144,9 +144,13 @@ pub fn start(config: &Config) -> Result<CellHost, CellSetupError> {
             });
             let flange_from_sensor = sim_config.flange_from_sensor;
             if config.sim.over_the_wire {
-                let (link, sensor, control, devices) =
-                    crate::emulated::start(sim_config, config.sim.seed, model.clone())
-                        .map_err(CellSetupError::Cell)?;
+                let (link, sensor, control, devices) = crate::emulated::start(
+                    sim_config,
+                    config.sim.seed,
+                    model.clone(),
+                    (config.cell.realtime_priority > 0).then_some(config.cell.realtime_priority),
+                )
+                .map_err(CellSetupError::Cell)?;
                 emulators = Some(Arc::new(devices));
                 (link, sensor, Some(control), flange_from_sensor)
             } else {

@@ -288,7 +288,12 @@ impl Controller {
     }
 
     /// Standstill now: zero twist, the target stays where it is (ends a controlled stop too).
+    /// Dropping a moving command at once jolts the load: modelled ([`super::stall`]) unless a
+    /// controlled stop governs the motion ([`super::servo`] models its tail).
     pub(crate) fn hold(&mut self) {
+        if self.braking.is_none() {
+            self.stall.on_command_drop(self.twist);
+        }
         self.limiter.reset();
         self.braking = None;
         self.twist = Twist::ZERO;

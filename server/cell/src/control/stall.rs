@@ -17,6 +17,12 @@
 //!  ─▶ estimation removes c · (inertial wrench of v_d per second), c in that range, the c that
 //!     leaves the smallest external wrench
 //! ```
+//! The cell's own instant hold while the load moves (a robot gap, a stale sample, a refused
+//! step: [`super::motion`]) is the same jolt without the catch-up: the command drops to zero, the
+//! reference stands still, and the load, one dropped twist faster than the new command, slows
+//! down with the servo (`on_command_drop`; without it two robot states lost at 26 mm/s latched
+//! Fmax at 57 N in the simulation and at 176 N over the wire).
+//!
 //! Only the jolt's own direction, at most its modelled size, only while the deviation lasts
 //! (a few τ): a real push or collision shows in full in every other direction, and along the
 //! jolt beyond its size. The servo lag is `SupervisionLimits::servo_lag_s`.
@@ -79,6 +85,24 @@ impl StallModel {
         if !self.active() {
             *self = Self::default();
         }
+    }
+
+    /// The cell dropped the command `dropped` at once (an instant hold, [`super::motion`]):
+    /// from the next cycle on the robot's reference stands still while the load still moves
+    /// at the old command, the same deceleration as a held cycle's but with no catch-up after
+    /// it. The load's velocity off the new command (zero) is one `dropped`, plus what a jolt
+    /// still under way had left.
+    pub(crate) fn on_command_drop(&mut self, dropped: Twist) {
+        if dropped.is_zero() || !dropped.is_finite() {
+            return;
+        }
+        let carried = if self.active() {
+            self.deviation * norm(&self.dropped) / norm(&dropped).max(f64::MIN_POSITIVE)
+        } else {
+            0.0
+        };
+        self.dropped = dropped;
+        self.deviation = 1.0 + carried;
     }
 
     /// One cycle whose reference ran `s` dropped twists off the command (−1 held, 0 on time):
@@ -151,6 +175,43 @@ mod tests {
         // ρ^n (1 − ρ) < 1e-3 after 18 cycles, and the window empties 2 cycles later (80 ms).
         assert!((18..=22).contains(&cycles), "{cycles} cycles");
         assert_eq!(m, StallModel::default());
+    }
+
+    #[test]
+    fn an_instant_hold_decelerates_the_load_with_the_servo_and_ends() {
+        let mut m = StallModel::default();
+        m.on_command_drop(down(0.024));
+        // The next state: the reference stood still over the cycle, the load slowed from the
+        // dropped speed by (1 − ρ).
+        m.on_state(0, Twist::ZERO, T, TAU);
+        let rho = (-T / TAU).exp();
+        let (dropped, (lo, hi)) = m.jolt().unwrap();
+        assert_eq!(dropped, down(0.024));
+        assert!((lo + 1.0 / TAU).abs() < 1e-9 && hi == 0.0, "{lo} {hi}");
+        assert!((m.deviation - rho).abs() < 1e-12, "{}", m.deviation);
+        // No catch-up: the acceleration stays a deceleration until the jolt ends.
+        let mut cycles = 0;
+        while m.active() {
+            let (_, (_, hi)) = m.jolt().unwrap();
+            assert!(hi <= 0.0, "a catch-up after a hold: {hi}");
+            m.on_state(0, Twist::ZERO, T, TAU);
+            cycles += 1;
+            assert!(cycles < 100, "the jolt never ends");
+        }
+        assert!((18..=24).contains(&cycles), "{cycles} cycles");
+    }
+
+    #[test]
+    fn a_hold_after_held_cycles_carries_their_deviation_on() {
+        let mut m = StallModel::default();
+        m.on_state(2, down(0.02), T, TAU);
+        let held = m.deviation;
+        assert!(held < 0.0);
+        m.on_command_drop(down(0.02));
+        assert!((m.deviation - (1.0 + held)).abs() < 1e-12);
+        let mut still = StallModel::default();
+        still.on_command_drop(Twist::ZERO);
+        assert!(!still.active(), "no motion dropped, no jolt");
     }
 
     #[test]

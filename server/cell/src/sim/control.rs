@@ -161,6 +161,8 @@ pub(crate) struct Shared {
     pub loads: [Option<MountedLoad>; 2],
     /// Commands still to arrive too late (see [`SimControl::delay_next_commands`]).
     pub late_commands: u32,
+    /// Robot states still to lose (see [`SimControl::lose_next_states`]).
+    pub lost_states: u32,
 }
 
 /// Clone it freely; every clone talks to the same simulated cell.
@@ -195,6 +197,14 @@ impl SimControl {
     /// moving load.
     pub fn delay_next_commands(&self, count: u32) {
         self.lock().late_commands += count;
+    }
+
+    /// The next `count` robot states never reach the cell (lost datagrams, or a cell thread
+    /// descheduled for that long): the arm runs those cycles unanswered, holding the last target
+    /// (HOLDON), and the state after arrives `count` cycles late with each of them in its
+    /// late-reply count. For proving what a gap does to a moving load.
+    pub fn lose_next_states(&self, count: u32) {
+        self.lock().lost_states += count;
     }
 
     /// Sets the virtual hand, for `duration` (None: until changed).

@@ -234,6 +234,7 @@ impl RobotLink for SimLink {
             // Like the robot: an unanswered cycle counts as late and the last command stands.
             self.late_replies += 1;
         }
+        let lost;
         {
             let mut shared = lock(&self.shared);
             if self.engine.take_requests(&mut shared.requests) {
@@ -241,9 +242,15 @@ impl RobotLink for SimLink {
                 shared.loads = self.engine.loads().clone();
             }
             self.late_commands += std::mem::take(&mut shared.late_commands);
+            lost = std::mem::take(&mut shared.lost_states);
         }
         self.scratch.clear();
         self.engine.step_cycle(&mut self.scratch);
+        for _ in 0..lost {
+            // A lost state is an unanswered cycle: late, and the last command stands.
+            self.late_replies += 1;
+            self.engine.step_cycle(&mut self.scratch);
+        }
         {
             let mut ring = lock(&self.samples);
             for s in &self.scratch {
