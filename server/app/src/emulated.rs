@@ -11,8 +11,9 @@
 //! The emulators run on their own threads for as long as the [`Emulators`] value lives (the
 //! cell host keeps it). They stand in for real-time devices: with a real-time priority
 //! configured for the cell (`[cell] realtime_priority`), their threads take the same SCHED_FIFO
-//! priority where the system allows it, so that a loaded host does not stall the robot's 4 ms
-//! cycle or the sensor's stream behind a compiler (both sleep to their deadlines).
+//! priority where the system allows it (both sleep to their deadlines). Off by default: in one
+//! panel run over the wire with all three at priority 20 on two cores, the server's own
+//! (normal) threads answered a heartbeat late and the enabling lapsed.
 
 use featherlift_cell::driver::{CellClock, RobotLink, WrenchSensor};
 use featherlift_cell::drivers::MonotonicClock;

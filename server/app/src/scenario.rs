@@ -133,10 +133,6 @@ pub fn over_the_wire_overrides() -> Vec<(String, String)> {
         ("FEATHERLIFT_SIM_OVER_THE_WIRE", "true"),
         ("FEATHERLIFT_CELL_ROBOT_STOP_GAP_MS", "250"),
         ("FEATHERLIFT_CELL_SENSOR_STOP_AGE_MS", "250"),
-        // The cell and the emulated devices on SCHED_FIFO where allowed, as deployed (the real
-        // devices are real-time): on a shared 2-core host a stall of the cell or emulator thread
-        // otherwise reads as a robot gap, and the hold it gives jolts the moving load.
-        ("FEATHERLIFT_CELL_REALTIME_PRIORITY", "20"),
     ]
     .map(|(k, v)| (k.to_owned(), v.to_owned()))
     .to_vec()
