@@ -129,14 +129,11 @@ fn track_assembly(
 ) {
     let mut open = lock(&state.assembly);
     let Some(open) = open.as_mut() else { return };
-    let wrenches = cycles
-        .iter()
-        .filter_map(|r| r.external_wrench_in_tool.as_ref())
-        .chain(s.external_wrench_in_tool.as_ref());
-    for w in wrenches.filter(|w| w.is_finite()) {
-        open.peak_force_n = open.peak_force_n.max(w.force.norm());
-        open.peak_torque_nm = open.peak_torque_nm.max(w.torque.norm());
-    }
+    (open.peak_force_n, open.peak_torque_nm) = raise_peaks(
+        (open.peak_force_n, open.peak_torque_nm),
+        cycles,
+        s.external_wrench_in_tool,
+    );
     match s.unload {
         Some(u) if u.elapsed_s >= *last_unload_s + 0.5 || u.elapsed_s < *last_unload_s => {
             *last_unload_s = u.elapsed_s;
@@ -151,6 +148,23 @@ fn track_assembly(
         None => *last_unload_s = f64::NEG_INFINITY,
         _ => {}
     }
+}
+
+/// `peaks` (force N, torque N·m) raised by the external wrench (tool frame) of every recorded
+/// cycle and of the snapshot; non-finite wrenches are skipped.
+fn raise_peaks(
+    peaks: (f64, f64),
+    cycles: &[RecordSample],
+    snapshot: Option<featherlift_core::Wrench>,
+) -> (f64, f64) {
+    cycles
+        .iter()
+        .filter_map(|r| r.external_wrench_in_tool)
+        .chain(snapshot)
+        .filter(|w| w.is_finite())
+        .fold(peaks, |(f, m), w| {
+            (f.max(w.force.norm()), m.max(w.torque.norm()))
+        })
 }
 
 async fn record_stop(state: &AppState, s: &CellSnapshot) {
@@ -238,5 +252,51 @@ async fn store_calibration(state: &AppState, s: &CellSnapshot) {
     match stored {
         Ok(id) => *lock(&state.pending_calibration) = Some(id),
         Err(e) => tracing::error!(error = %e, "could not store the calibration result"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use featherlift_core::{Twist, Wrench};
+    use nalgebra::Vector3;
+
+    fn wrench(force_n: f64, torque_nm: f64) -> Wrench {
+        Wrench {
+            force: Vector3::new(force_n, 0.0, 0.0),
+            torque: Vector3::new(0.0, 0.0, torque_nm),
+        }
+    }
+
+    fn cycle(force_n: f64, torque_nm: f64) -> RecordSample {
+        RecordSample {
+            robot_sequence: 0,
+            timestamp_ns: 0,
+            joints_rad: [0.0; 6],
+            raw_wrench_in_sensor: None,
+            external_wrench_in_tool: Some(wrench(force_n, torque_nm)),
+            commanded_twist_in_base: Twist::ZERO,
+            unload_support_n: None,
+        }
+    }
+
+    #[test]
+    fn a_one_cycle_spike_between_snapshots_is_the_peak_and_nan_is_skipped() {
+        let snapshot = Some(wrench(12.0, 2.0));
+        let cycles = [
+            cycle(11.0, 2.5),
+            cycle(21.5, 4.7),
+            cycle(f64::NAN, 99.0),
+            cycle(13.0, 2.1),
+        ];
+        let peaks = raise_peaks((0.0, 0.0), &cycles, snapshot);
+        assert_eq!(
+            peaks,
+            (21.5, 4.7),
+            "the spike the 60 Hz snapshot never showed"
+        );
+        // Peaks only rise, and a tick without records still counts the snapshot.
+        assert_eq!(raise_peaks((30.0, 1.0), &[], snapshot), (30.0, 2.0));
+        assert_eq!(raise_peaks((3.0, 1.0), &[], None), (3.0, 1.0));
     }
 }

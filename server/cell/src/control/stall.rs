@@ -20,8 +20,9 @@
 //! The cell's own instant hold while the load moves (a robot gap, a stale sample, a refused
 //! step: [`super::motion`]) is the same jolt without the catch-up: the command drops to zero, the
 //! reference stands still, and the load, one dropped twist faster than the new command, slows
-//! down with the servo (`on_command_drop`; without it two robot states lost at 26 mm/s latched
-//! Fmax at 57 N in the simulation and at 176 N over the wire).
+//! down with the servo (`on_command_drop`; without it, two or three robot states lost while
+//! guiding the 140 kg panel at 7–21 mm/s latched Fmax at 36–50 N in the simulation, test
+//! `sim_gap_hold`, and over the wire a 9.6 ms gap at 24 mm/s read as a 176 N push).
 //!
 //! Only the jolt's own direction, at most its modelled size, only while the deviation lasts
 //! (a few τ): a real push or collision shows in full in every other direction, and along the
