@@ -19,40 +19,13 @@
 
 mod control_support;
 
-use control_support::{
-    HOLDER, SimRig, calibrate, config_path, declare_inertia, kr300, tool_origin_in_payload,
-};
+use control_support::{HOLDER, SimRig, panel_rig, push_at_tool};
 use featherlift_cell::control::{CellCommand, CellMode, CellSnapshot, GuidingSubMode};
-use featherlift_cell::sim::{HandAction, SimConfig, load_load_spec};
 use featherlift_core::Thresholds;
 use featherlift_core::follow::FollowLaw;
 use nalgebra::Vector3;
-use std::time::Duration;
 
 const CYCLE_S: f64 = 0.004;
-
-fn panel_rig() -> SimRig {
-    let fixture = load_load_spec(config_path("loads/fixture_frame.toml")).unwrap();
-    let payload = load_load_spec(config_path("loads/cabin_panel_100kg.toml")).unwrap();
-    let mut sim = SimConfig::new(kr300(), Some(fixture), Some(payload), 2.0);
-    sim.sensor.sample_rate_hz = 2000.0;
-    let rig = SimRig::from_sim(sim, 23, control_support::fast_settings);
-    let mut rig = calibrate(rig);
-    declare_inertia(&mut rig);
-    rig.sim.set_structure_present(false).unwrap();
-    rig
-}
-
-fn push(rig: &SimRig, force_in_base_n: Vector3<f64>) {
-    let action = HandAction::Wrench {
-        point_in_load_m: tool_origin_in_payload(rig),
-        force_in_base_n,
-        torque_in_base_n_m: Vector3::zeros(),
-    };
-    rig.sim
-        .set_hand(action, Some(Duration::from_secs(60)))
-        .unwrap();
-}
 
 #[derive(Debug, Clone, Copy)]
 enum Loss {
@@ -111,7 +84,7 @@ fn guide_to_speed(rig: &mut SimRig, hand_n: Vector3<f64>) {
         speed_scale: 1.0,
     })
     .unwrap();
-    push(rig, hand_n);
+    push_at_tool(rig, hand_n);
     let expected = FollowLaw::new(&Thresholds::default())
         .force_curve()
         .value(hand_n.norm());
@@ -217,7 +190,7 @@ fn run_stop(rig: &mut SimRig, v_loss: f64, mut during: impl FnMut(&mut SimRig, u
 /// from rest (the first step within the acceleration limit).
 fn never_resumes_by_itself(rig: &mut SimRig, hand_n: Vector3<f64>) {
     let held = rig.snapshot().commanded_joints_rad.unwrap();
-    push(rig, hand_n.normalize() * 15.0);
+    push_at_tool(rig, hand_n.normalize() * 15.0);
     rig.run(100);
     let refused = rig.send(CellCommand::EnablingHeartbeat { holder_id: HOLDER });
     assert!(refused.is_err(), "a heartbeat revived the enabling");
@@ -251,7 +224,7 @@ fn finish(rig: &mut SimRig) {
 
 #[test]
 fn losing_the_enabling_mid_motion_stops_the_panel_smoothly_without_a_protective_stop() {
-    let mut rig = panel_rig();
+    let mut rig = panel_rig(23, |_| {}, control_support::fast_settings);
     let near_limit_n = 25.0;
     let runs = [
         (Vector3::new(0.0, 15.0, 0.0), Loss::Released),

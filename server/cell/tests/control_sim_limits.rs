@@ -14,49 +14,28 @@
 
 mod control_support;
 
-use control_support::{
-    HOLDER, SimRig, calibrate, config_path, declare_inertia, fast_settings, kr300,
-    tool_origin_in_payload,
-};
+use control_support::{HOLDER, SimRig, fast_settings, push_at_tool};
 use featherlift_cell::control::{
     CellCommand, CellMode, ExitCause, GuidingSubMode, LimitHit, RefusalCode, SequenceMode,
 };
-use featherlift_cell::sim::{HandAction, SimConfig, load_load_spec};
 use featherlift_core::{Thresholds, Wrench};
 use nalgebra::Vector3;
-use std::time::Duration;
 
 /// The configured upper limit of A2 in this cell, deg (the model allows -5 deg): tighter, so the
 /// panel reaches it after about 40 cm of descent instead of 1.6 m; the calibration poses stay
 /// below it (at most -72.2 deg).
 const A2_MAX_DEG: f64 = -66.0;
 
-fn push(rig: &SimRig, force_in_base_n: Vector3<f64>) {
-    let action = HandAction::Wrench {
-        point_in_load_m: tool_origin_in_payload(rig),
-        force_in_base_n,
-        torque_in_base_n_m: Vector3::zeros(),
-    };
-    rig.sim
-        .set_hand(action, Some(Duration::from_secs(60)))
-        .unwrap();
-}
-
 fn panel_rig() -> SimRig {
-    let fixture = load_load_spec(config_path("loads/fixture_frame.toml")).unwrap();
-    let payload = load_load_spec(config_path("loads/cabin_panel_100kg.toml")).unwrap();
-    let mut sim = SimConfig::new(kr300(), Some(fixture), Some(payload), 2.0);
-    sim.sensor.sample_rate_hz = 2000.0;
     // Only the test's own offset creep drifts (the temperature walk would blur the numbers).
-    sim.sensor.drift.temperature_std_k = 0.0;
-    let rig = SimRig::from_sim(sim, 11, |c| {
-        fast_settings(c);
-        c.space.joint_max_rad[1] = A2_MAX_DEG.to_radians();
-    });
-    let mut rig = calibrate(rig);
-    declare_inertia(&mut rig);
-    rig.sim.set_structure_present(false).unwrap();
-    rig
+    control_support::panel_rig(
+        11,
+        |sim| sim.sensor.drift.temperature_std_k = 0.0,
+        |c| {
+            fast_settings(c);
+            c.space.joint_max_rad[1] = A2_MAX_DEG.to_radians();
+        },
+    )
 }
 
 #[test]
@@ -77,7 +56,7 @@ fn descending_into_a_joint_limit_brakes_and_holds_and_moving_away_is_allowed(rig
     })
     .unwrap();
     let z0 = rig.snapshot().base_from_tool.unwrap().translation.z;
-    push(rig, Vector3::new(0.0, 0.0, -22.0));
+    push_at_tool(rig, Vector3::new(0.0, 0.0, -22.0));
     let (mut peak_speed, mut previous, mut worst_dv, mut highest_a2) = (0.0, 0.0, 0.0, f64::MIN);
     let mut peak_force: f64 = 0.0;
     let cycles = rig.run_enabled(HOLDER, 2500, |s| {
@@ -136,7 +115,7 @@ fn descending_into_a_joint_limit_brakes_and_holds_and_moving_away_is_allowed(rig
     let a2 = rig.snapshot().commanded_joints_rad.unwrap()[1];
     assert!(a2 <= limit_rad + 1e-9 && (a2 - held[1]).abs() < 1e-4);
     // Pushing up (away from the limit) moves the part.
-    push(rig, Vector3::new(0.0, 0.0, 24.0));
+    push_at_tool(rig, Vector3::new(0.0, 0.0, 24.0));
     run_traced(rig, 500);
     let s = rig.snapshot();
     let up = s.base_from_tool.unwrap().translation.z - z0 - dz;
@@ -258,7 +237,7 @@ fn drift_warns_before_fmin_and_the_re_tare_is_bumpless_at_standstill(rig: &mut S
         rig.send(CellCommand::Retare).unwrap_err().code,
         RefusalCode::WrongMode
     );
-    push(rig, Vector3::new(0.0, 22.0, 0.0));
+    push_at_tool(rig, Vector3::new(0.0, 22.0, 0.0));
     rig.run_enabled(HOLDER, 250, |_| false);
     assert!(!rig.snapshot().commanded_twist_in_base.is_zero());
     rig.sim.let_go();

@@ -23,36 +23,9 @@
 
 mod control_support;
 
-use control_support::{
-    HOLDER, SimRig, calibrate, config_path, declare_inertia, kr300, tool_origin_in_payload,
-};
+use control_support::{HOLDER, SimRig, fast_settings, panel_rig, push_at_tool};
 use featherlift_cell::control::{CellCommand, CellMode, CellSnapshot, GuidingSubMode};
-use featherlift_cell::sim::{HandAction, SimConfig, load_load_spec};
 use nalgebra::Vector3;
-use std::time::Duration;
-
-fn panel_rig(seed: u64) -> SimRig {
-    let fixture = load_load_spec(config_path("loads/fixture_frame.toml")).unwrap();
-    let payload = load_load_spec(config_path("loads/cabin_panel_100kg.toml")).unwrap();
-    let mut sim = SimConfig::new(kr300(), Some(fixture), Some(payload), 2.0);
-    sim.sensor.sample_rate_hz = 2000.0;
-    let rig = SimRig::from_sim(sim, seed, control_support::fast_settings);
-    let mut rig = calibrate(rig);
-    declare_inertia(&mut rig);
-    rig.sim.set_structure_present(false).unwrap();
-    rig
-}
-
-fn push(rig: &SimRig, force_in_base_n: Vector3<f64>) {
-    let action = HandAction::Wrench {
-        point_in_load_m: tool_origin_in_payload(rig),
-        force_in_base_n,
-        torque_in_base_n_m: Vector3::zeros(),
-    };
-    rig.sim
-        .set_hand(action, Some(Duration::from_secs(60)))
-        .unwrap();
-}
 
 fn speed(s: &CellSnapshot) -> f64 {
     s.commanded_twist_in_base.linear.norm()
@@ -91,7 +64,7 @@ fn guide_and_lose(rig: &mut SimRig, hand_n: Vector3<f64>, lost: u32) -> Gap {
         speed_scale: 1.0,
     })
     .unwrap();
-    push(rig, hand_n);
+    push_at_tool(rig, hand_n);
     let mut peak_before_n = 0.0_f64;
     let mut last_speed = 0.0;
     let mut steady = 0;
@@ -142,7 +115,7 @@ fn states_lost_while_guiding_the_panel_at_speed_hold_without_a_false_fmax() {
         (35, Vector3::new(0.0, 0.0, 13.5), 2),
         (36, Vector3::new(0.0, -10.0, -10.0), 2),
     ] {
-        let mut rig = panel_rig(seed);
+        let mut rig = panel_rig(seed, |_| {}, fast_settings);
         let gap = guide_and_lose(&mut rig, hand_n, lost);
         let s = rig.snapshot();
         eprintln!(

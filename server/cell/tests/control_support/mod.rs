@@ -489,3 +489,35 @@ pub fn tool_origin_in_payload(rig: &SimRig) -> nalgebra::Vector3<f64> {
     let payload = rig.config.payload.as_ref().expect("payload");
     payload.sensor_from_load.inverse().translation.vector
 }
+
+/// The 100 kg cabin panel on its fixture (~140 kg on the sensor) on the KR 300, F/T at 2 kHz,
+/// calibrated, its rotational inertia declared, the structure out of the way: the rig of the
+/// guiding tests with the panel. `sim_adjust` tunes the simulation, `adjust` the cell.
+pub fn panel_rig(
+    seed: u64,
+    sim_adjust: impl FnOnce(&mut SimConfig),
+    adjust: impl FnOnce(&mut CellConfig),
+) -> SimRig {
+    let fixture = load_load_spec(config_path("loads/fixture_frame.toml")).unwrap();
+    let payload = load_load_spec(config_path("loads/cabin_panel_100kg.toml")).unwrap();
+    let mut sim = SimConfig::new(kr300(), Some(fixture), Some(payload), 2.0);
+    sim.sensor.sample_rate_hz = 2000.0;
+    sim_adjust(&mut sim);
+    let rig = SimRig::from_sim(sim, seed, adjust);
+    let mut rig = calibrate(rig);
+    declare_inertia(&mut rig);
+    rig.sim.set_structure_present(false).unwrap();
+    rig
+}
+
+/// The hand pushes `force_in_base_n` (base frame) at the tool origin, with no torque, for 60 s.
+pub fn push_at_tool(rig: &SimRig, force_in_base_n: nalgebra::Vector3<f64>) {
+    let action = featherlift_cell::sim::HandAction::Wrench {
+        point_in_load_m: tool_origin_in_payload(rig),
+        force_in_base_n,
+        torque_in_base_n_m: nalgebra::Vector3::zeros(),
+    };
+    rig.sim
+        .set_hand(action, Some(Duration::from_secs(60)))
+        .unwrap();
+}
