@@ -88,12 +88,17 @@ impl Running {
         format!("http://{}", self.addr)
     }
 
-    /// Commands standstill (protective stop), stops serving, stops the cell thread.
+    /// Commands standstill (protective stop), stops the sampler (whose last pass audits the
+    /// latched stop), audits `shutdown` last, stops serving, stops the cell thread.
     pub async fn shutdown(self) {
+        let stops_before = self.state.cell.handle.snapshot().counters.protective_stops;
         let stop = self
             .state
             .protective_stop_by("server (shutting down)".into())
             .await;
+        if stop.is_ok() {
+            self.wait_for_latched_stop(stops_before).await;
+        }
         let mut event = AuditEvent::system(
             "stop",
             "shutdown",
@@ -102,18 +107,41 @@ impl Running {
         if let Err(refusal) = &stop {
             event.result = format!("refused:{}", refusal.code.as_str());
         }
+        let _ = self.stop.send(true);
+        let _ = self.sampler.await;
         let _ = self
             .state
             .store
             .write(move |tx| audit::append(tx, &event))
             .await;
-        let _ = self.stop.send(true);
         let _ = self.server.await;
-        let _ = self.sampler.await;
         let handle = self.state.cell.handle.clone();
         let _ = tokio::task::spawn_blocking(move || handle.shutdown()).await;
     }
 }
+
+impl Running {
+    /// Waits (up to [`LATCH_PUBLISH_DEADLINE`]) until the cell's published snapshot shows the
+    /// stop it acknowledged: the answer comes within a cycle, the snapshot at that cycle's end.
+    async fn wait_for_latched_stop(&self, stops_before: u64) {
+        let started = std::time::Instant::now();
+        while started.elapsed() < LATCH_PUBLISH_DEADLINE {
+            let snapshot = self.state.cell.handle.snapshot();
+            if snapshot.counters.protective_stops > stops_before
+                || matches!(
+                    snapshot.mode,
+                    featherlift_cell::control::CellMode::ProtectiveStop { .. }
+                )
+            {
+                return;
+            }
+            tokio::time::sleep(std::time::Duration::from_millis(1)).await;
+        }
+    }
+}
+
+/// How long shutdown waits for the cell's snapshot to show the stop it acknowledged.
+const LATCH_PUBLISH_DEADLINE: std::time::Duration = std::time::Duration::from_millis(200);
 
 /// The full router: the API from the route table, `/metrics`, and the static HMI.
 pub fn router(state: AppState) -> Router {

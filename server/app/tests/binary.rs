@@ -77,9 +77,11 @@ fn sigterm_commands_standstill_before_exit() {
         .unwrap()
         .collect::<Result<_, _>>()
         .unwrap();
+    // The standstill is latched (and audited) before the server says it shut down, and nothing
+    // is audited after that.
     assert_eq!(
-        events.last().map(String::as_str),
-        Some("shutdown"),
+        events.iter().rev().take(2).map(String::as_str).collect::<Vec<_>>(),
+        ["shutdown", "protective_stop_latched"],
         "{events:?}"
     );
     let _ = std::fs::remove_dir_all(&dir);

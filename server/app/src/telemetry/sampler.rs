@@ -51,7 +51,14 @@ pub async fn run(
     loop {
         tokio::select! {
             _ = ticker.tick() => {}
-            _ = stop.changed() => return,
+            _ = stop.changed() => {
+                // The last pass: a stop latched since the last tick (shutdown's) is audited.
+                let snapshot = state.cell.handle.snapshot();
+                if snapshot.counters.protective_stops > last_stops {
+                    record_stop(&state, &snapshot).await;
+                }
+                return;
+            }
         }
         counter += 1;
         let frame = current_frame(&state, counter);
