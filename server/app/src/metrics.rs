@@ -101,6 +101,12 @@ pub fn render(m: &Metrics, s: &CellSnapshot, store: (u64, u64), store_healthy: b
     );
     counter(
         &mut out,
+        "featherlift_robot_late_holds_total",
+        "Robot states later than the hold gap: the cell held for that cycle.",
+        c.robot_late_holds,
+    );
+    counter(
+        &mut out,
         "featherlift_sensor_stale_cycles_total",
         "Cycles with a stale sensor sample.",
         c.sensor_stale,

@@ -80,7 +80,12 @@ fn sigterm_commands_standstill_before_exit() {
     // The standstill is latched (and audited) before the server says it shut down, and nothing
     // is audited after that.
     assert_eq!(
-        events.iter().rev().take(2).map(String::as_str).collect::<Vec<_>>(),
+        events
+            .iter()
+            .rev()
+            .take(2)
+            .map(String::as_str)
+            .collect::<Vec<_>>(),
         ["shutdown", "protective_stop_latched"],
         "{events:?}"
     );

@@ -19,7 +19,7 @@
 
 mod control_support;
 
-use control_support::{HOLDER, SimRig, panel_rig, push_at_tool};
+use control_support::{HOLDER, SimRig, external_n, panel_rig, push_at_tool, speed};
 use featherlift_cell::control::{CellCommand, CellMode, CellSnapshot, GuidingSubMode};
 use featherlift_core::Thresholds;
 use featherlift_core::follow::FollowLaw;
@@ -43,14 +43,6 @@ struct Stop {
     cycles: usize,
     distance_m: f64,
     peak_force_n: f64,
-}
-
-fn speed(s: &CellSnapshot) -> f64 {
-    s.commanded_twist_in_base.linear.norm()
-}
-
-fn external_n(s: &CellSnapshot) -> f64 {
-    s.external_wrench_in_tool.map_or(0.0, |w| w.force.norm())
 }
 
 fn assert_no_stop(s: &CellSnapshot, what: &str) {

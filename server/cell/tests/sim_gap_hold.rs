@@ -23,17 +23,9 @@
 
 mod control_support;
 
-use control_support::{HOLDER, SimRig, fast_settings, panel_rig, push_at_tool};
+use control_support::{HOLDER, SimRig, external_n, fast_settings, panel_rig, push_at_tool, speed};
 use featherlift_cell::control::{CellCommand, CellMode, CellSnapshot, GuidingSubMode};
 use nalgebra::Vector3;
-
-fn speed(s: &CellSnapshot) -> f64 {
-    s.commanded_twist_in_base.linear.norm()
-}
-
-fn external_n(s: &CellSnapshot) -> f64 {
-    s.external_wrench_in_tool.map_or(0.0, |w| w.force.norm())
-}
 
 fn assert_no_stop(s: &CellSnapshot, what: &str) {
     assert!(
@@ -129,6 +121,8 @@ fn states_lost_while_guiding_the_panel_at_speed_hold_without_a_false_fmax() {
             s.counters.stall_jolt_cycles
         );
         assert!(gap.held_cycles >= 1, "the gap did not hold: {gap:?}");
+        // The one late state is the one hold counted (the simulated clock has no other).
+        assert_eq!(s.counters.robot_late_holds, 1, "{:?}", s.counters);
         assert!(
             gap.peak_after_n < gap.peak_before_n + 3.0,
             "the hold's jolt shows: {gap:?}"

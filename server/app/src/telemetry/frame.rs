@@ -497,6 +497,7 @@ pub fn telemetry_frame(s: &CellSnapshot, view: &ServerView) -> TelemetryFrame {
             sensor_stale: s.counters.sensor_stale,
             sensor_lost: s.counters.sensor_lost,
             robot_gaps: s.counters.robot_gaps,
+            robot_late_holds: s.counters.robot_late_holds,
             protective_stops: s.counters.protective_stops,
         },
         cycle_last_us: s.timing.last_us,

@@ -259,6 +259,9 @@ impl Controller {
             None => (true, None),
         };
         self.robot_fresh = fresh;
+        if !fresh {
+            self.counters.robot_late_holds += 1;
+        }
         self.robot_gap_stop = stop;
         if !state.joints_rad.iter().all(|q| q.is_finite()) {
             self.fault(FaultCause::InvalidRobotState);

@@ -226,6 +226,9 @@ pub struct Counters {
     pub sensor_lost: u64,
     /// Robot waits that timed out (RSI gaps).
     pub robot_gaps: u64,
+    /// Robot states that came more than the hold gap (k cycles + 0.5 ms) after the one before:
+    /// the cell held (zero correction) for that cycle.
+    pub robot_late_holds: u64,
     /// Recording samples dropped because the ring was full.
     pub recording_drops: u64,
     /// Commands received.

@@ -521,3 +521,13 @@ pub fn push_at_tool(rig: &SimRig, force_in_base_n: nalgebra::Vector3<f64>) {
         .set_hand(action, Some(Duration::from_secs(60)))
         .unwrap();
 }
+
+/// The commanded TCP speed, m/s.
+pub fn speed(s: &CellSnapshot) -> f64 {
+    s.commanded_twist_in_base.linear.norm()
+}
+
+/// The external force on the tool, N (0 before the first estimate).
+pub fn external_n(s: &CellSnapshot) -> f64 {
+    s.external_wrench_in_tool.map_or(0.0, |w| w.force.norm())
+}

@@ -110,11 +110,17 @@ fn tare_and_guide(rig: &WireRig) -> Result<(), CellMode> {
     start_guiding(rig, GuidingSubMode::TranslationOnly);
     let at_speed = push_until_at_speed(rig, Vector3::new(0.0, PUSH_N, 0.0), push_speed_m_per_s());
     latched(rig)?;
-    assert!(
-        at_speed,
-        "guiding at speed before the fault: {:?}",
-        rig.snapshot()
-    );
+    if !at_speed {
+        // Not the row under test either: a hold for a late robot state restarts the ramp. The
+        // counters say why; three short set-ups in a row fail the row.
+        let s = rig.snapshot();
+        eprintln!(
+            "rig: short of the push's speed before the fault: {} m/s, {:?}",
+            s.commanded_twist_in_base.linear.norm(),
+            s.counters
+        );
+        return Err(s.mode);
+    }
     Ok(())
 }
 
@@ -201,9 +207,44 @@ fn judge_motion(after_onset: &[Applied], latched_at: Instant) -> (f64, usize) {
     (travel, after_latch.len())
 }
 
+/// Windows measured at most, looking for one no host stall disturbed.
+const WINDOWS: usize = 3;
+
 /// The fault runs for `window`: the part must keep following the push only, then stop after
 /// let-go without drifting. Returns the measured speed, m/s.
+///
+/// A robot state that comes late because the shared test machine stalled a thread makes the
+/// cell hold for a cycle (RT-3), which restarts the speed ramp: that is not the row's fault.
+/// Such a window (counted in `robot_late_holds`) is measured again, up to [`WINDOWS`] times;
+/// the last one is judged whatever happened in it.
 pub fn assert_guiding_unaffected(rig: &WireRig, window: Duration) -> f64 {
+    let mut measured = measure_window(rig, window);
+    for attempt in 2..=WINDOWS {
+        if measured.late_holds == 0 {
+            break;
+        }
+        eprintln!(
+            "window {}: {} holds for late robot states (host stall): measuring again",
+            attempt - 1,
+            measured.late_holds
+        );
+        rig.wait_enabled(Duration::from_secs(1), |s| {
+            s.commanded_twist_in_base.linear.norm() >= 0.95 * push_speed_m_per_s()
+        });
+        measured = measure_window(rig, window);
+    }
+    judge_window(rig, &measured)
+}
+
+/// What one window of guiding under a fault measured.
+struct Window {
+    /// Mean TCP velocity over the simulated cell's clock, m/s (base).
+    velocity: Vector3<f64>,
+    /// Holds for late robot states during the window.
+    late_holds: u64,
+}
+
+fn measure_window(rig: &WireRig, window: Duration) -> Window {
     let before = rig.snapshot();
     let p0 = before.base_from_tool.unwrap().translation.vector;
     // Speed over the simulated cell's clock (the robot cycles that really ran): a scheduling
@@ -222,7 +263,16 @@ pub fn assert_guiding_unaffected(rig: &WireRig, window: Duration) -> f64 {
     );
     let p1 = s.base_from_tool.unwrap().translation.vector;
     let elapsed_s = rig.sim.truth().time_ns.saturating_sub(t0_ns) as f64 * 1e-9;
-    let velocity = (p1 - p0) / elapsed_s;
+    Window {
+        velocity: (p1 - p0) / elapsed_s,
+        late_holds: s.counters.robot_late_holds - before.counters.robot_late_holds,
+    }
+}
+
+/// The verdict on `measured`, then let-go: stops, no drift, still guiding. Returns the speed.
+fn judge_window(rig: &WireRig, measured: &Window) -> f64 {
+    let s = rig.snapshot();
+    let velocity = measured.velocity;
     assert!(
         matches!(s.mode, CellMode::HandGuiding { .. }),
         "{:?} {:?}",
@@ -236,8 +286,10 @@ pub fn assert_guiding_unaffected(rig: &WireRig, window: Duration) -> f64 {
     );
     assert!(
         (velocity.norm() - expected).abs() < 0.1 * expected,
-        "speed {} m/s under the fault, S-curve {expected} m/s",
-        velocity.norm()
+        "speed {} m/s under the fault, S-curve {expected} m/s ({} holds for late robot states \
+         in the window)",
+        velocity.norm(),
+        measured.late_holds
     );
     rig.sim.let_go();
     let stopped = rig.wait_enabled(Duration::from_secs(3), |s| {
