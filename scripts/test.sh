@@ -13,7 +13,9 @@ log "lints"
 cargo clippy --workspace --all-targets -- -D warnings
 cargo clippy -p featherlift-web --target wasm32-unknown-unknown -- -D warnings
 log "the pure crates build for wasm32"
-cargo build -p featherlift-core -p featherlift-protocol --target wasm32-unknown-unknown
+# (a check: the web crate's lint above already checked their dependencies for wasm32, and the
+# HMI bundle below compiles them; this proves their default features build there too)
+cargo check -p featherlift-core -p featherlift-protocol --target wasm32-unknown-unknown
 ensure_chromium
 build_web
 log "tests"
