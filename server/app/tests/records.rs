@@ -174,6 +174,24 @@ async fn an_assembly_record_keeps_who_what_and_every_step() {
             && kinds.last() == Some(&"finish"),
         "{kinds:?}"
     );
+    // The stop comes with the cycles before it, cycle by cycle, the last one the stop's.
+    let cycles = record["events"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|e| e["kind"] == "stop_cycles")
+        .expect("the cycles before the stop are recorded");
+    let cycles: featherlift_protocol::assembly::StopCycles =
+        serde_json::from_str(cycles["text"].as_str().unwrap()).unwrap();
+    let n = cycles.ipoc.len();
+    assert!((10..=250).contains(&n), "{n} cycles");
+    assert!(cycles.ipoc.windows(2).all(|w| w[1] > w[0]), "in order");
+    assert_eq!(cycles.t_ms.last(), Some(&0.0));
+    assert!(cycles.t_ms[0] < -0.004 * 1e3 * (n as f64 - 2.0));
+    assert!(
+        cycles.commanded_speed_mm_per_s.iter().all(|v| *v == 0.0),
+        "idle"
+    );
     let path = running.state.config.store.path.clone();
     running.shutdown().await;
     let refusals = rusqlite_check(&path);

@@ -53,11 +53,37 @@ pub struct AssemblyFinish {
 pub struct AssemblyEvent {
     /// When, Unix ms.
     pub at_unix_ms: u64,
-    /// `step`, `stop`, `mode`, `start`, `calibration` (one accepted during the session),
-    /// `finish`.
+    /// `step`, `stop`, `stop_cycles` (the text is a [`StopCycles`] in JSON), `mode`, `start`,
+    /// `calibration` (one accepted during the session), `finish`.
     pub kind: String,
     /// What.
     pub text: String,
+}
+
+/// The cycles before a protective stop, one column per quantity, oldest first (the text of a
+/// `stop_cycles` event): what an engineer reads to see why the cell stopped.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct StopCycles {
+    /// Robot sequence (IPOC) of each cycle.
+    pub ipoc: Vec<u64>,
+    /// Cell time of each cycle relative to the last one, ms (≤ 0).
+    pub t_ms: Vec<f64>,
+    /// External force on the tool (unfiltered: what Fmax is checked on), N.
+    pub external_force_n: Vec<Option<f64>>,
+    /// External torque on the tool (unfiltered: what Mmax is checked on), N·m.
+    pub external_torque_nm: Vec<Option<f64>>,
+    /// Commanded TCP speed, mm/s.
+    pub commanded_speed_mm_per_s: Vec<f64>,
+    /// Age of the newest sensor sample, ms.
+    pub sample_age_ms: Vec<Option<f64>>,
+    /// Sensor samples taken in the cycle.
+    pub samples: Vec<u64>,
+    /// Holds for a late robot state in the cycle (0 or 1).
+    pub late_holds: Vec<u64>,
+    /// Our replies the robot missed (it held the target) before the cycle's state.
+    pub late_replies: Vec<u64>,
+    /// 1 when the cycle's wrench had a held cycle's jolt taken out (`control::stall`).
+    pub jolt: Vec<u64>,
 }
 
 /// One point of the unload curve.

@@ -34,8 +34,9 @@ pub struct Sample {
     pub commanded_speed_mm_per_s: f64,
     /// The cell's clock, s (robot cycles × 4 ms; behind the wall clock on a loaded machine).
     pub cell_time_s: f64,
-    /// The cell's counters: late cycles, robot gaps, stale and lost sensor samples.
-    pub counters: [u64; 4],
+    /// The cell's counters: late cycles, robot gaps, stale and lost sensor samples, holds for
+    /// late robot states.
+    pub counters: [u64; 5],
     /// Some contact point or pin touches (simulation ground truth).
     pub in_contact: Option<bool>,
     /// Every pin in its hole (simulation ground truth).
@@ -78,6 +79,7 @@ impl Sample {
                 frame.counters.robot_gaps,
                 frame.counters.sensor_stale,
                 frame.counters.sensor_lost,
+                frame.counters.robot_late_holds,
             ],
             in_contact: frame.sim.map(|s| s.in_contact),
             pins_engaged: frame.sim.map(|s| s.pins_engaged),

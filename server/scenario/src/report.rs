@@ -13,7 +13,7 @@ pub use numbers::{Durations, SeatingSummary, UnloadSummary};
 
 use crate::recorder::Sample;
 use crate::{Options, ScenarioError, ScenarioName};
-use featherlift_protocol::assembly::AssemblyRecord;
+use featherlift_protocol::assembly::{AssemblyRecord, StopCycles};
 use featherlift_protocol::calibration::CalibrationResult;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -226,6 +226,7 @@ fn diagnostics(samples: &[Sample], enabling_lapses: u32) -> String {
         "robot gaps",
         "stale sensor samples",
         "lost sensor samples",
+        "holds for late robot states",
     ];
     let mut out = String::from(
         "<h2>Diagnostics</h2><table><tr><th>counter</th><th>at start</th><th>at end</th></tr>",
@@ -437,14 +438,33 @@ fn html(name: ScenarioName, report: &Report, samples: &[Sample]) -> String {
         );
     }
     out.push_str("</table><h2>Record events</h2><table><tr><th>kind</th><th>text</th></tr>");
+    let mut stops = Vec::new();
     for e in &r.events {
+        let text = match serde_json::from_str::<StopCycles>(&e.text) {
+            Ok(cycles) if e.kind == "stop_cycles" => {
+                stops.push(cycles);
+                format!(
+                    "the last {} cycles: plotted below",
+                    stops[stops.len() - 1].ipoc.len()
+                )
+            }
+            _ => e.text.clone(),
+        };
         let _ = write!(
             out,
             "<tr><td>{}</td><td>{}</td></tr>",
             escape(&e.kind),
-            escape(&e.text)
+            escape(&text)
         );
     }
-    out.push_str("</table></body></html>\n");
+    out.push_str("</table>");
+    for cycles in &stops {
+        out.push_str(
+            "<h2>The cycles before the stop</h2><p>One point per robot cycle, from the cell's \
+             own recording (the plots above are the 60 Hz telemetry).</p>",
+        );
+        out.push_str(&plots::stop_cycles_plots(cycles, &r.settings));
+    }
+    out.push_str("</body></html>\n");
     out
 }

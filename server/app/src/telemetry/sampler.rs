@@ -7,6 +7,7 @@
 //! nothing resumes until the operator re-acquires, resets and re-arms). A store that stopped
 //! taking writes latches a protective stop of any sequence in progress (fail closed).
 
+use super::blackbox::BlackBox;
 use super::frame::{
     ServerView, fit_summary, sim_flags, stop_cause, telemetry_frame, wire_stage, wire_wrench,
 };
@@ -48,6 +49,7 @@ pub async fn run(
     let mut last_stops = state.cell.handle.snapshot().counters.protective_stops;
     let mut last_unload_s = f64::NEG_INFINITY;
     let mut drained: Vec<RecordSample> = Vec::with_capacity(4096);
+    let mut black_box = BlackBox::default();
     loop {
         tokio::select! {
             _ = ticker.tick() => {}
@@ -55,7 +57,10 @@ pub async fn run(
                 // The last pass: a stop latched since the last tick (shutdown's) is audited.
                 let snapshot = state.cell.handle.snapshot();
                 if snapshot.counters.protective_stops > last_stops {
-                    record_stop(&state, &snapshot).await;
+                    drained.clear();
+                    state.cell.handle.drain_recording(&mut drained, 4096);
+                    black_box.extend(&drained);
+                    record_stop(&state, &snapshot, &black_box).await;
                 }
                 return;
             }
@@ -68,10 +73,11 @@ pub async fn run(
         }
         drained.clear();
         state.cell.handle.drain_recording(&mut drained, 4096);
+        black_box.extend(&drained);
         track_assembly(&state, &snapshot, &drained, &mut last_unload_s);
         if snapshot.counters.protective_stops > last_stops {
             last_stops = snapshot.counters.protective_stops;
-            record_stop(&state, &snapshot).await;
+            record_stop(&state, &snapshot, &black_box).await;
         }
         if snapshot.pending_calibration.is_some() && lock(&state.pending_calibration).is_none() {
             store_calibration(&state, &snapshot).await;
@@ -174,7 +180,9 @@ fn raise_peaks(
         })
 }
 
-async fn record_stop(state: &AppState, s: &CellSnapshot) {
+/// Audits the latched stop; with an assembly open, records it and the cycles before it
+/// ([`BlackBox`]) as its events.
+async fn record_stop(state: &AppState, s: &CellSnapshot, black_box: &BlackBox) {
     let cause = match &s.mode {
         featherlift_cell::control::CellMode::ProtectiveStop { cause } => Some(stop_cause(cause)),
         _ => s.last_stop.as_ref().map(stop_cause),
@@ -184,11 +192,17 @@ async fn record_stop(state: &AppState, s: &CellSnapshot) {
     let event = AuditEvent::system("stop", "protective_stop_latched", detail);
     let open = lock(&state.assembly).as_ref().map(|a| a.id);
     let text = format!("{}: {}", cause.code, cause.message);
+    let cycles = black_box
+        .stop_cycles()
+        .and_then(|c| serde_json::to_string(&c).ok());
     let written = state
         .store
         .write(move |tx| {
             if let Some(id) = open {
                 records::insert_assembly_event(tx, id, "stop", &text)?;
+                if let Some(cycles) = &cycles {
+                    records::insert_assembly_event(tx, id, "stop_cycles", cycles)?;
+                }
             }
             audit::append(tx, &event)
         })
@@ -284,6 +298,8 @@ mod tests {
             external_wrench_in_tool: Some(wrench(force_n, torque_nm)),
             commanded_twist_in_base: Twist::ZERO,
             unload_support_n: None,
+            sample_age_ns: None,
+            counters: Default::default(),
         }
     }
 

@@ -343,6 +343,11 @@ pub struct RecordSample {
     pub commanded_twist_in_base: Twist,
     /// Unload support target and measurement, N, while unloading.
     pub unload_support_n: Option<(f64, f64)>,
+    /// Age of the newest sensor sample at this cycle, ns (None: no sample yet).
+    pub sample_age_ns: Option<u64>,
+    /// The counters after this cycle (cumulative: a difference between two cycles says what
+    /// happened in between: samples taken, holds, late replies, modelled jolts).
+    pub counters: Counters,
 }
 
 /// Capacity of a [`FixedText`], bytes.

@@ -120,5 +120,10 @@ pub(crate) fn record_sample(c: &Controller) -> Option<RecordSample> {
         external_wrench_in_tool: c.estimates.external_in_tool,
         commanded_twist_in_base: c.twist,
         unload_support_n,
+        sample_age_ns: c
+            .sensor
+            .newest
+            .map(|n| c.now_ns.saturating_sub(n.timestamp_ns)),
+        counters: c.counters,
     })
 }

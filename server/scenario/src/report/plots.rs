@@ -9,7 +9,7 @@
 use super::numbers::SeatingSummary;
 use super::svg::{Band, Plot, Series};
 use crate::recorder::Sample;
-use featherlift_protocol::assembly::UnloadPoint;
+use featherlift_protocol::assembly::{StopCycles, UnloadPoint};
 use featherlift_protocol::calibration::{CalibrationResult, Stage};
 use featherlift_protocol::settings::Settings;
 
@@ -371,6 +371,94 @@ pub fn support_plot(samples: &[Sample]) -> Option<String> {
     )
 }
 
+/// The cycles before a stop (the record's `stop_cycles` event), one point per 4 ms cycle: the
+/// unfiltered external force and torque the stop limits are checked on, the commanded speed,
+/// and bands where a late robot state held the arm (red), the robot missed a reply (orange)
+/// or a held cycle's jolt was taken out (grey).
+pub fn stop_cycles_plots(cycles: &StopCycles, st: &Settings) -> String {
+    let t = &cycles.t_ms;
+    let column = |values: &[Option<f64>]| -> Vec<Option<(f64, f64)>> {
+        t.iter()
+            .zip(values)
+            .map(|(t, v)| v.map(|v| (*t, v)))
+            .collect()
+    };
+    let flags = |flags: &[u64], colour: &'static str, label: &'static str| -> Vec<Band> {
+        t.iter()
+            .zip(flags)
+            .filter(|(_, n)| **n > 0)
+            .map(|(t, _)| Band {
+                from: t - 4.0,
+                to: *t,
+                colour,
+                label,
+            })
+            .collect()
+    };
+    let bands: Vec<Band> = [
+        flags(&cycles.late_holds, "#f5b7b1", "late state"),
+        flags(&cycles.late_replies, "#fad7a0", "reply missed"),
+        flags(&cycles.jolt, "#d5d8dc", "jolt"),
+    ]
+    .concat();
+    let plot = |label, series, references: Vec<(String, f64)>| {
+        let mut p = Plot::new("ms before the last cycle recorded", label, series);
+        p.references = references;
+        p.bands = bands.clone();
+        p.render()
+    };
+    let force = plot(
+        "external force N (unfiltered)",
+        vec![Series {
+            name: "|F|",
+            points: column(&cycles.external_force_n),
+        }],
+        vec![(format!("Fmax {} N", st.force_max_n), st.force_max_n)],
+    );
+    let torque = plot(
+        "external torque N·m (unfiltered)",
+        vec![Series {
+            name: "|M|",
+            points: column(&cycles.external_torque_nm),
+        }],
+        vec![(format!("Mmax {} N·m", st.torque_max_nm), st.torque_max_nm)],
+    );
+    let speeds: Vec<Option<f64>> = cycles
+        .commanded_speed_mm_per_s
+        .iter()
+        .map(|v| Some(*v))
+        .collect();
+    let speed = plot(
+        "commanded speed mm/s",
+        vec![Series {
+            name: "speed",
+            points: column(&speeds),
+        }],
+        Vec::new(),
+    );
+    let when = |flags: &[u64]| -> String {
+        let at: Vec<String> = t
+            .iter()
+            .zip(flags)
+            .filter(|(_, n)| **n > 0)
+            .map(|(t, _)| format!("{t:.0}"))
+            .collect();
+        if at.is_empty() {
+            "none".into()
+        } else {
+            format!("at {} ms", at.join(", "))
+        }
+    };
+    let legend = format!(
+        "<p>Shaded: a late robot state held the arm (red: {}), the robot missed a reply \
+         (orange: {}), a held cycle's jolt was taken out (grey: {} cycles).</p>",
+        when(&cycles.late_holds),
+        when(&cycles.late_replies),
+        cycles.jolt.iter().sum::<u64>()
+    );
+    legend + &force + &torque + &speed
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -386,7 +474,7 @@ mod tests {
             sensor_torque_nm: Some([0.0; 3]),
             commanded_speed_mm_per_s: 0.0,
             cell_time_s: t_s,
-            counters: [0; 4],
+            counters: [0; 5],
             in_contact: None,
             pins_engaged: None,
             tool_position_mm: Some([1450.0, 0.0, 1100.0]),
@@ -468,5 +556,31 @@ mod tests {
         let svg = unload_plot(&[], &with_unload).expect("from the telemetry");
         assert_eq!(svg.matches("<path d=\"M").count(), 2, "target and measured");
         assert!(support_plot(&with_unload).is_some());
+    }
+
+    #[test]
+    fn the_cycles_before_a_stop_plot_the_limits_and_flag_the_late_cycles() {
+        let n = 250;
+        let mut c = StopCycles::default();
+        for i in 0..n {
+            c.ipoc.push(1000 + 4 * i as u64);
+            c.t_ms.push(-4.0 * (n - 1 - i) as f64);
+            c.external_force_n
+                .push(Some(if i == n - 2 { 32.3 } else { 18.0 }));
+            c.external_torque_nm.push(Some(3.0));
+            c.commanded_speed_mm_per_s.push(22.0);
+            c.sample_age_ms.push(Some(0.2));
+            c.samples.push(28);
+            c.late_holds.push(u64::from(i == 100));
+            c.late_replies.push(0);
+            c.jolt.push(0);
+        }
+        let html = stop_cycles_plots(&c, &settings());
+        assert_eq!(html.matches("<svg").count(), 3, "force, torque, speed");
+        assert!(html.contains("Fmax 30 N") && html.contains("Mmax 5 N·m"));
+        // One late state: its band on each plot; no missed reply, no jolt.
+        assert_eq!(html.matches("#f5b7b1").count(), 3);
+        assert!(!html.contains("#fad7a0") && !html.contains("#d5d8dc"));
+        assert!(html.contains("(red: at -596 ms)") && html.contains("(orange: none)"));
     }
 }
