@@ -41,6 +41,10 @@ pub const PUSH_N: f64 = 20.0;
 /// two cycles at the push's S-curve speed, with margin, mm.
 pub const BRAKING_MM: f64 = 5.0;
 
+/// Set-ups tried before a row fails: a host stall past the 20 ms data rules, or a hold for a
+/// late state just before the speed check, spoils one; a product fault spoils every one.
+const SET_UP_ATTEMPTS: usize = 5;
+
 /// The guiding cell every row starts from.
 pub fn guiding_rig(seed: u64) -> WireRig {
     let plate = load_spec_from_toml_str(HANDLE_PLATE).expect("handle plate spec");
@@ -54,7 +58,9 @@ pub fn guiding_rig(seed: u64) -> WireRig {
         payload: None,
     })
     .expect("loads");
-    for attempt in 1..=3 {
+    super::host::watch();
+    for attempt in 1..=SET_UP_ATTEMPTS {
+        let began = Instant::now();
         match tare_and_guide(&rig) {
             Ok(()) => {
                 eprintln!("rig: guiding at speed after {:?}", rig.started.elapsed());
@@ -63,15 +69,23 @@ pub fn guiding_rig(seed: u64) -> WireRig {
             // The product's 20 ms data rules are live in these tests; on a loaded two-core
             // runner a scheduling stall before the fault can trip them (or starve the hold-to-run
             // heartbeat). That is not the row under test: re-arm explicitly and set up again.
-            Err(mode) if attempt < 3 => {
-                eprintln!("rig: set-up attempt {attempt} ended in {mode:?}; starting over");
+            Err(mode) if attempt < SET_UP_ATTEMPTS => {
+                eprintln!(
+                    "rig: set-up attempt {attempt} ended in {mode:?} (the host stalled up to \
+                     {:.1} ms meanwhile); starting over",
+                    super::host::largest_stall_since_ms(began)
+                );
                 rig.sim.let_go();
                 // Whichever applies: leave guiding, or re-arm after a latch (explicit reset).
                 let _ = rig.send(CellCommand::StopGuiding);
                 let _ = rig.send(CellCommand::ResetStop);
                 rig.wait_until(Duration::from_secs(2), |s| s.mode == CellMode::Idle);
             }
-            Err(mode) => panic!("set-up failed three times, last in {mode:?}"),
+            Err(mode) => panic!(
+                "set-up failed {SET_UP_ATTEMPTS} times, last in {mode:?} (the host stalled up to \
+                 {:.1} ms in the last attempt)",
+                super::host::largest_stall_since_ms(began)
+            ),
         }
     }
     unreachable!("the loop returns or panics")
@@ -112,7 +126,7 @@ fn tare_and_guide(rig: &WireRig) -> Result<(), CellMode> {
     latched(rig)?;
     if !at_speed {
         // Not the row under test either: a hold for a late robot state restarts the ramp. The
-        // counters say why; three short set-ups in a row fail the row.
+        // counters say why; short set-ups count against the row's attempts.
         let s = rig.snapshot();
         eprintln!(
             "rig: short of the push's speed before the fault: {} m/s, {:?}",
