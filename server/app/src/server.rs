@@ -118,9 +118,7 @@ impl Running {
         let handle = self.state.cell.handle.clone();
         let _ = tokio::task::spawn_blocking(move || handle.shutdown()).await;
     }
-}
 
-impl Running {
     /// Waits (up to [`LATCH_PUBLISH_DEADLINE`]) until the cell's published snapshot shows the
     /// stop it acknowledged: the answer comes within a cycle, the snapshot at that cycle's end.
     async fn wait_for_latched_stop(&self, stops_before: u64) {
