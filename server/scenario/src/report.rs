@@ -440,15 +440,18 @@ fn html(name: ScenarioName, report: &Report, samples: &[Sample]) -> String {
     out.push_str("</table><h2>Record events</h2><table><tr><th>kind</th><th>text</th></tr>");
     let mut stops = Vec::new();
     for e in &r.events {
-        let text = match serde_json::from_str::<StopCycles>(&e.text) {
-            Ok(cycles) if e.kind == "stop_cycles" => {
+        let cycles = (e.kind == "stop_cycles")
+            .then(|| serde_json::from_str::<StopCycles>(&e.text).ok())
+            .flatten();
+        let text = match cycles {
+            Some(cycles) => {
                 stops.push(cycles);
                 format!(
                     "the last {} cycles: plotted below",
                     stops[stops.len() - 1].ipoc.len()
                 )
             }
-            _ => e.text.clone(),
+            None => e.text.clone(),
         };
         let _ = write!(
             out,

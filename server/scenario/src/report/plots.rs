@@ -383,13 +383,26 @@ pub fn stop_cycles_plots(cycles: &StopCycles, st: &Settings) -> String {
             .map(|(t, v)| v.map(|v| (*t, v)))
             .collect()
     };
+    // The flagged cycles: each from the cycle before it (its own length, 4 or 12 ms) to itself.
+    let flagged = |flags: &[u64]| -> Vec<(f64, f64)> {
+        (0..t.len().min(flags.len()))
+            .filter(|&i| flags[i] > 0)
+            .map(|i| {
+                let from = if i > 0 {
+                    t[i - 1]
+                } else {
+                    t[i] - t.get(1).map_or(4.0, |t1| t1 - t[0])
+                };
+                (from, t[i])
+            })
+            .collect()
+    };
     let flags = |flags: &[u64], colour: &'static str, label: &'static str| -> Vec<Band> {
-        t.iter()
-            .zip(flags)
-            .filter(|(_, n)| **n > 0)
-            .map(|(t, _)| Band {
-                from: t - 4.0,
-                to: *t,
+        flagged(flags)
+            .into_iter()
+            .map(|(from, to)| Band {
+                from,
+                to,
                 colour,
                 label,
             })
@@ -437,11 +450,9 @@ pub fn stop_cycles_plots(cycles: &StopCycles, st: &Settings) -> String {
         Vec::new(),
     );
     let when = |flags: &[u64]| -> String {
-        let at: Vec<String> = t
+        let at: Vec<String> = flagged(flags)
             .iter()
-            .zip(flags)
-            .filter(|(_, n)| **n > 0)
-            .map(|(t, _)| format!("{t:.0}"))
+            .map(|(_, t)| format!("{t:.0}"))
             .collect();
         if at.is_empty() {
             "none".into()
