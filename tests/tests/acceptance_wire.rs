@@ -1,15 +1,17 @@
-//! Acceptance over the wire (issue 8 §2): experiment (a), the 100 kg cabin panel, end to end
-//! through the headless API with the server's simulated cell behind the KUKA RSI and ATI Net
-//! F/T emulators on loopback, driven by the real `kuka-rsi` and `netft` drivers: the same bytes
-//! the real devices exchange (`featherlift scenario cabin-panel --over-the-wire`). Judged as
-//! in process (`acceptance.rs`). Its own test binary, so that it does not share the two cores
-//! with the in-process experiments: the emulators keep the robot's 4 ms cycle in real time.
-//! With `FEATHERLIFT_ACCEPTANCE_RESULTS=<dir>` the results folder is kept.
+//! Acceptance over the wire (issue 8 §2): the paper's two experiments end to end through the
+//! headless API with the server's simulated cell behind the KUKA RSI and ATI Net F/T emulators
+//! on loopback, driven by the real `kuka-rsi` and `netft` drivers: the same bytes the real
+//! devices exchange (`featherlift scenario <name> --over-the-wire`). Judged as in process
+//! (`acceptance.rs`). Its own test binary, and the two experiments one after the other, so that
+//! nothing else shares the two cores: the emulators keep the robot's 4 ms cycle in real time.
 //!
-//! Not in the default run: 5 of 6 runs passed (150 s each), one latched `torque_limit` (5.10 N·m)
-//! in a single cycle while guiding at the hand's torque cap (3.05 N·m, ringing ±0.5 N·m), with no
-//! late reply, gap or lost sample. Run it with `cargo test -p featherlift-tests --test
-//! acceptance_wire -- --ignored --nocapture`; see the README's known limits.
+//! The cell thread and the emulated devices' threads run at SCHED_FIFO (priority 20, as
+//! `over_the_wire_overrides` configures), as the real devices are their own real-time hardware
+//! and the product's cell thread is real-time (`config/kuka-rsi.toml`). On normal scheduling
+//! the panel passed 2 runs in 6: a device thread woken 2 ms late shifted the newest F/T sample
+//! within the robot's cycle and a single cycle read 5.2-5.5 N·m against Mmax 5 N·m (README,
+//! reliability). Where the system refuses SCHED_FIFO the run goes on and says so.
+//! With `FEATHERLIFT_ACCEPTANCE_RESULTS=<dir>` the results folders are kept.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
@@ -20,8 +22,37 @@ use featherlift::scenario::over_the_wire_overrides;
 use featherlift_scenario::ScenarioName;
 use support::experiment;
 
+/// One experiment at a time: two sets of real-time emulators would share two cores.
+static ONE_AT_A_TIME: tokio::sync::Mutex<()> = tokio::sync::Mutex::const_new(());
+
+/// Says whether this system grants the cell and the emulators SCHED_FIFO (tried on a thread of
+/// its own, which then ends).
+fn report_realtime(scenario: &str) {
+    let setup = std::thread::spawn(|| {
+        featherlift_cell::control::thread::configure_realtime(Some(20), false)
+    })
+    .join()
+    .unwrap();
+    match setup.fifo_priority {
+        Some(p) => eprintln!("{scenario}: SCHED_FIFO {p} granted for the cell and the emulators"),
+        None => eprintln!(
+            "{scenario}: WARNING: no SCHED_FIFO here ({:?}); the cell and the emulators run on \
+             normal scheduling and a late device thread can trip a limit (README, reliability)",
+            setup.warnings
+        ),
+    }
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-#[ignore = "over the wire a single-cycle Mmax trip while guiding failed 1 run in 6 (README, known limits)"]
 async fn experiment_1_cabin_panel_100_kg_over_the_wire() {
+    let _alone = ONE_AT_A_TIME.lock().await;
+    report_realtime("cabin-panel");
     experiment(ScenarioName::CabinPanel, false, &over_the_wire_overrides()).await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn experiment_2_onboard_unit_46_kg_over_the_wire_over_http_only() {
+    let _alone = ONE_AT_A_TIME.lock().await;
+    report_realtime("onboard-unit");
+    experiment(ScenarioName::OnboardUnit, true, &over_the_wire_overrides()).await;
 }

@@ -11,9 +11,12 @@
 //! The emulators run on their own threads for as long as the [`Emulators`] value lives (the
 //! cell host keeps it). They stand in for real-time devices: with a real-time priority
 //! configured for the cell (`[cell] realtime_priority`), their threads take the same SCHED_FIFO
-//! priority where the system allows it (both sleep to their deadlines). Off by default: in one
-//! panel run over the wire with all three at priority 20 on two cores, the server's own
-//! (normal) threads answered a heartbeat late and the enabling lapsed.
+//! priority where the system allows it (both sleep to their deadlines). The scenarios over the
+//! wire set priority 20 (`scenario::over_the_wire_overrides`): on normal scheduling the Net F/T
+//! thread, woken 2 ms late, sent the newest sample from earlier in the robot's cycle than the
+//! inertial compensation assumes, and one cycle read 5.2-5.5 N·m against Mmax (4 panel runs in
+//! 6). A configuration that sets `[sim] over_the_wire` itself keeps its own priority (0, normal
+//! scheduling, in `config/default.toml`).
 
 use featherlift_cell::driver::{CellClock, RobotLink, WrenchSensor};
 use featherlift_cell::drivers::MonotonicClock;

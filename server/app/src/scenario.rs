@@ -127,12 +127,17 @@ pub fn scenario_config(
 /// machine with the server (and, in tests, with other builds): a scheduling stall of their
 /// threads is not a robot's gap, so the data rules' protective stops (robot gap, sensor age) are
 /// at 250 ms instead of the product's 20 ms for these runs; the standstill rules (two cycles)
-/// stay as they are, and the fault matrix proves the 20 ms rules.
+/// stay as they are, and the fault matrix proves the 20 ms rules. The cell thread runs at
+/// SCHED_FIFO 20, as on the real cell (`config/kuka-rsi.toml`), and so do the emulated devices'
+/// threads, which stand in for real-time hardware: on normal scheduling a device thread woken
+/// 2 ms late moved the newest F/T sample within the robot's cycle and tripped Mmax in 4 panel
+/// runs of 6 (README, reliability).
 pub fn over_the_wire_overrides() -> Vec<(String, String)> {
     [
         ("FEATHERLIFT_SIM_OVER_THE_WIRE", "true"),
         ("FEATHERLIFT_CELL_ROBOT_STOP_GAP_MS", "250"),
         ("FEATHERLIFT_CELL_SENSOR_STOP_AGE_MS", "250"),
+        ("FEATHERLIFT_CELL_REALTIME_PRIORITY", "20"),
     ]
     .map(|(k, v)| (k.to_owned(), v.to_owned()))
     .to_vec()
