@@ -22,10 +22,18 @@ use support::experiment;
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn experiment_1_cabin_panel_100_kg() {
-    experiment(ScenarioName::CabinPanel, false, &[]).await;
+    let cell = experiment(ScenarioName::CabinPanel, false, &[]).await;
+    assert_eq!(
+        cell, None,
+        "the default configuration asks for normal scheduling"
+    );
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn experiment_2_onboard_unit_46_kg_from_the_side_tilted_over_http_only() {
-    experiment(ScenarioName::OnboardUnit, true, &[]).await;
+    let cell = experiment(ScenarioName::OnboardUnit, true, &[]).await;
+    assert_eq!(
+        cell, None,
+        "the default configuration asks for normal scheduling"
+    );
 }

@@ -25,9 +25,9 @@ use support::experiment;
 /// One experiment at a time: two sets of real-time emulators would share two cores.
 static ONE_AT_A_TIME: tokio::sync::Mutex<()> = tokio::sync::Mutex::const_new(());
 
-/// Says whether this system grants the cell and the emulators SCHED_FIFO (tried on a thread of
-/// its own, which then ends).
-fn report_realtime(scenario: &str) {
+/// The SCHED_FIFO priority this system grants the scenarios' threads, tried on a thread of its
+/// own (which then ends); says so, with a warning where it refuses.
+fn fifo_granted(scenario: &str) -> Option<u8> {
     let setup = std::thread::spawn(|| {
         featherlift_cell::control::thread::configure_realtime(Some(20), false)
     })
@@ -37,22 +37,31 @@ fn report_realtime(scenario: &str) {
         Some(p) => eprintln!("{scenario}: SCHED_FIFO {p} granted for the cell and the emulators"),
         None => eprintln!(
             "{scenario}: WARNING: no SCHED_FIFO here ({:?}); the cell and the emulators run on \
-             normal scheduling and a late device thread can trip a limit (README, reliability)",
+             normal scheduling and a late device thread can trip a limit (README, known limits)",
             setup.warnings
         ),
     }
+    setup.fifo_priority
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn experiment_1_cabin_panel_100_kg_over_the_wire() {
     let _alone = ONE_AT_A_TIME.lock().await;
-    report_realtime("cabin-panel");
-    experiment(ScenarioName::CabinPanel, false, &over_the_wire_overrides()).await;
+    let granted = fifo_granted("cabin-panel");
+    let cell = experiment(ScenarioName::CabinPanel, false, &over_the_wire_overrides()).await;
+    assert_eq!(
+        cell, granted,
+        "the cell thread's priority, as /api/health reports it"
+    );
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn experiment_2_onboard_unit_46_kg_over_the_wire_over_http_only() {
     let _alone = ONE_AT_A_TIME.lock().await;
-    report_realtime("onboard-unit");
-    experiment(ScenarioName::OnboardUnit, true, &over_the_wire_overrides()).await;
+    let granted = fifo_granted("onboard-unit");
+    let cell = experiment(ScenarioName::OnboardUnit, true, &over_the_wire_overrides()).await;
+    assert_eq!(
+        cell, granted,
+        "the cell thread's priority, as /api/health reports it"
+    );
 }

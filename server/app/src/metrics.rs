@@ -49,7 +49,13 @@ fn gauge(out: &mut String, name: &str, help: &str, value: f64) {
 }
 
 /// Renders every metric.
-pub fn render(m: &Metrics, s: &CellSnapshot, store: (u64, u64), store_healthy: bool) -> String {
+pub fn render(
+    m: &Metrics,
+    s: &CellSnapshot,
+    cell_fifo_priority: Option<u8>,
+    store: (u64, u64),
+    store_healthy: bool,
+) -> String {
     let mut out = String::with_capacity(4096);
     let bounds = CycleTiming::bucket_upper_us();
     let name = "featherlift_cycle_seconds";
@@ -152,6 +158,12 @@ pub fn render(m: &Metrics, s: &CellSnapshot, store: (u64, u64), store_healthy: b
         "featherlift_cell_refusals_total",
         "Commands refused by the cell thread.",
         c.refusals,
+    );
+    gauge(
+        &mut out,
+        "featherlift_cell_fifo_priority",
+        "SCHED_FIFO priority of the cell thread; 0 on normal scheduling.",
+        f64::from(cell_fifo_priority.unwrap_or(0)),
     );
     let load = |a: &AtomicU64| a.load(Ordering::Relaxed);
     gauge(

@@ -277,5 +277,22 @@ async fn the_websocket_refuses_no_session_foreign_origins_and_bad_messages() {
         "{metrics}"
     );
     assert!(metrics.contains("featherlift_telemetry_clients"));
+    // The default cell asks for no real-time priority: health and metrics say so.
+    assert!(
+        metrics.contains("\nfeatherlift_cell_fifo_priority 0\n"),
+        "{metrics}"
+    );
+    let health: Value = serde_json::from_str(
+        &client
+            .get(format!("{url}/api/health"))
+            .send()
+            .await
+            .unwrap()
+            .text()
+            .await
+            .unwrap(),
+    )
+    .unwrap();
+    assert_eq!(health["cell_fifo_priority"], Value::Null, "{health}");
     running.shutdown().await;
 }

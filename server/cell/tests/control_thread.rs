@@ -7,6 +7,7 @@
 mod control_support;
 
 use control_support::{cell_config_for, kr300};
+use featherlift_cell::control::thread::configure_realtime;
 use featherlift_cell::control::{CellCommand, CellMode, RefusalCode, spawn_cell};
 use featherlift_cell::driver::RobotLink;
 use featherlift_cell::sim::{Pacing, SimCell, SimConfig, SimParts};
@@ -32,6 +33,14 @@ fn a_spawned_cell_answers_commands_publishes_snapshots_and_shuts_down_to_standst
         std::thread::sleep(cycle);
     }
     assert_eq!(handle.snapshot().mode, CellMode::Idle);
+    // The handle tells what the thread's real-time set-up achieved, as a thread of its own here
+    // would get it (granted where the system allows SCHED_FIFO, else refused with a reason).
+    let probe = std::thread::spawn(|| configure_realtime(Some(10), false))
+        .join()
+        .unwrap();
+    let achieved = handle.realtime().expect("the thread has started");
+    assert_eq!(achieved.fifo_priority, probe.fifo_priority, "{achieved:?}");
+    assert_eq!(achieved.warnings.is_empty(), probe.fifo_priority.is_some());
     // Answers come back from the thread: one accepted, one refused with its reason.
     let ack = handle
         .command(CellCommand::AcquireEnable { holder_id: 3 })

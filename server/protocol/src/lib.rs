@@ -64,6 +64,11 @@ pub struct Health {
     pub simulated: bool,
     /// True when the store is writable and the audit trail is healthy.
     pub store_ok: bool,
+    /// The SCHED_FIFO priority the cell thread runs at; `null` when it runs on normal
+    /// scheduling (the system refused real-time priority, or none is configured), where the
+    /// host's load can delay the robot's answers.
+    #[serde(default)]
+    pub cell_fifo_priority: Option<u8>,
 }
 
 /// True when every number is finite (used by both sides to check bodies).

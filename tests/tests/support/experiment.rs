@@ -66,8 +66,13 @@ fn check_fit(fit: &CalibrationResult, mass_kg: f64, com_mm: Vector3<f64>, report
 
 /// Runs scenario `name` on a fresh server (configuration overrides `extra`, e.g. over the wire)
 /// with the in-process technician, or the HTTP-only one if `over_http`, and checks everything
-/// against the simulation's ground truth.
-pub async fn experiment(name: ScenarioName, over_http: bool, extra: &[(String, String)]) {
+/// against the simulation's ground truth. Returns the SCHED_FIFO priority the cell thread ran at
+/// (what `/api/health` reports as `cell_fifo_priority`).
+pub async fn experiment(
+    name: ScenarioName,
+    over_http: bool,
+    extra: &[(String, String)],
+) -> Option<u8> {
     let wall = std::time::Instant::now();
     // FEATHERLIFT_ACCEPTANCE_RESULTS=<dir>: the results are written to <dir>/<scenario> and
     // kept; otherwise to a temporary folder, removed when the run passes.
@@ -109,6 +114,13 @@ pub async fn experiment(name: ScenarioName, over_http: bool, extra: &[(String, S
     let truth = sim.truth();
     let snapshot = launched.running.state.cell.handle.snapshot();
     let last_stop = snapshot.last_stop;
+    let cell_fifo_priority = launched
+        .running
+        .state
+        .cell
+        .handle
+        .realtime()
+        .and_then(|r| r.fifo_priority);
     // For a limit trip near the pins: the late robot replies and held cycles of the run.
     eprintln!("{}: cell counters {:?}", name.slug(), snapshot.counters);
     let (fixture_com, payload_com) = (
@@ -234,4 +246,5 @@ pub async fn experiment(name: ScenarioName, over_http: bool, extra: &[(String, S
     if keep.is_none() {
         let _ = std::fs::remove_dir_all(&results);
     }
+    cell_fifo_priority
 }

@@ -127,6 +127,15 @@ async fn signed_in(app: &AppRc, session: SessionInfo) {
     {
         let mut a = app.borrow_mut();
         a.cell.simulated = health.as_ref().map(|h| h.simulated).unwrap_or(false);
+        if let Ok(h) = &health
+            && !h.simulated
+            && h.cell_fifo_priority.is_none()
+        {
+            a.log_event(
+                "warning: the cell thread runs on normal scheduling (no SCHED_FIFO): a loaded \
+                 server can delay the robot's answers",
+            );
+        }
         match robot {
             Ok(model) => a.cell.robot = Some(model),
             Err(e) => a.log_event(&format!("robot model unavailable: {e}")),

@@ -30,6 +30,7 @@ pub async fn health(State(state): State<AppState>) -> Json<Health> {
         version: env!("CARGO_PKG_VERSION").into(),
         simulated: state.cell.sim.is_some(),
         store_ok: state.store.is_healthy(),
+        cell_fifo_priority: state.cell.handle.realtime().and_then(|r| r.fifo_priority),
     })
 }
 

@@ -30,6 +30,7 @@ pub async fn metrics(State(state): State<AppState>) -> impl IntoResponse {
     let text = crate::metrics::render(
         &state.metrics,
         &state.cell.handle.snapshot(),
+        state.cell.handle.realtime().and_then(|r| r.fifo_priority),
         state.store.counts(),
         state.store.is_healthy(),
     );

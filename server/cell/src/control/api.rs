@@ -16,12 +16,13 @@ use super::config::CellConfig;
 use super::fitting::CalibrationRecord;
 use super::snapshot::RecordSample;
 use super::snapshot::{CalibrationStage, CellMode, CellSnapshot, GuidingSubMode, LoadId};
+use super::thread::RealtimeSetup;
 use crate::driver::{RobotLink, WrenchSensor};
 use featherlift_core::JointPositions;
 use featherlift_core::Thresholds;
 use featherlift_core::settings::SettingsError;
 use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TrySendError};
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Mutex, OnceLock};
 use std::thread::JoinHandle;
 use std::time::Duration;
 
@@ -167,6 +168,8 @@ pub struct CellHandle {
     pub(crate) recording: Arc<Mutex<Receiver<RecordSample>>>,
     pub(crate) thread: Arc<Mutex<Option<JoinHandle<()>>>>,
     pub(crate) calibration: Arc<Mutex<Option<CalibrationRecord>>>,
+    /// What the cell thread's real-time set-up achieved, once it has started.
+    pub(crate) realtime: Arc<OnceLock<RealtimeSetup>>,
     pub(crate) reply_timeout: Duration,
 }
 
@@ -234,6 +237,13 @@ impl CellHandle {
             Err(TrySendError::Full(_)) => Err(Refused::Busy.into()),
             Err(TrySendError::Disconnected(_)) => Err(Refused::CellStopped.into()),
         }
+    }
+
+    /// What the cell thread's real-time set-up achieved (SCHED_FIFO priority, locked memory,
+    /// warnings): `None` until the thread has started, and for a [`super::CellLoop`] run by
+    /// its caller.
+    pub fn realtime(&self) -> Option<RealtimeSetup> {
+        self.realtime.get().cloned()
     }
 
     /// The latest snapshot the cell thread published.

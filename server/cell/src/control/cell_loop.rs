@@ -94,6 +94,7 @@ impl CellLoop {
             recording: Arc::new(Mutex::new(recording_rx)),
             thread: Arc::new(Mutex::new(None)),
             calibration: controller.calibration_record(),
+            realtime: Arc::new(std::sync::OnceLock::new()),
             reply_timeout,
         };
         let robot_wait = robot_wait(&config.timing);

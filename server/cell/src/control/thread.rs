@@ -9,6 +9,7 @@ use super::api::{CellHandle, SpawnError};
 use super::cell_loop::{CellLoop, CycleOutcome};
 use super::config::CellConfig;
 use crate::driver::{RobotLink, WrenchSensor};
+use std::sync::Arc;
 use std::time::Duration;
 use thread_priority::{
     RealtimeThreadSchedulePolicy, ThreadPriority, ThreadPriorityValue, ThreadSchedulePolicy,
@@ -71,12 +72,14 @@ pub(crate) fn spawn(
     let name = config.name.clone();
     let (priority, lock_memory) = (config.realtime_priority, config.lock_memory);
     let (mut cell, handle) = CellLoop::new(link, sensor, config)?;
+    let achieved = Arc::clone(&handle.realtime);
     let thread = std::thread::Builder::new().name(name.clone()).spawn(move || {
         let setup = configure_realtime(priority, lock_memory);
         for warning in &setup.warnings {
             tracing::warn!(cell = %name, "{warning}");
         }
         tracing::info!(cell = %name, fifo = ?setup.fifo_priority, locked = setup.memory_locked, "cell thread started");
+        let _ = achieved.set(setup);
         loop {
             match cell.cycle() {
                 CycleOutcome::Answered | CycleOutcome::NoState => {}
