@@ -7,6 +7,8 @@
 //! cargo build --release -p featherlift-emulator
 //! cargo bench -p featherlift --bench soak -- --duration 600 --viewers 100 --rate 30
 //! ```
+//! The cell thread and both device threads run at SCHED_FIFO `--realtime-priority` (80, as
+//! `config/kuka-rsi.toml`; 0: normal scheduling); the header line says what the cell got.
 //! Prints one row a minute (server RSS, cycle-time percentiles of that minute, late replies the
 //! emulated controller counted, the server's late cycles, frames delivered) and a summary table:
 //! late replies, cycle time p50/p99/p99.9/max, RSS at start (after warm-up) and end.
@@ -38,6 +40,8 @@ struct Args {
     viewers: usize,
     rate_hz: f64,
     warmup_s: u64,
+    /// SCHED_FIFO for the cell thread and both device threads (0: normal scheduling).
+    realtime_priority: u8,
 }
 
 fn args() -> Args {
@@ -46,6 +50,7 @@ fn args() -> Args {
         viewers: 100,
         rate_hz: 30.0,
         warmup_s: 15,
+        realtime_priority: 80,
     };
     let argv: Vec<String> = std::env::args().collect();
     let mut i = 1;
@@ -56,6 +61,9 @@ fn args() -> Args {
             "--viewers" => a.viewers = value.parse().expect("--viewers N"),
             "--rate" => a.rate_hz = value.parse().expect("--rate HZ"),
             "--warmup" => a.warmup_s = value.parse().expect("--warmup SECONDS"),
+            "--realtime-priority" => {
+                a.realtime_priority = value.parse().expect("--realtime-priority 0..99")
+            }
             _ => {
                 i += 1;
                 continue;
@@ -183,12 +191,17 @@ fn parse_rsi(line: &str) -> Option<Rsi> {
     })
 }
 
-fn spawn_emulator(root: &Path, config: &Path) -> (Proc, Arc<Mutex<EmulatorLog>>) {
+fn spawn_emulator(root: &Path, config: &Path, priority: u8) -> (Proc, Arc<Mutex<EmulatorLog>>) {
+    let realtime = (priority > 0)
+        .then(|| ["--realtime-priority".to_owned(), priority.to_string()])
+        .into_iter()
+        .flatten();
     let mut child = Command::new(emulator_bin())
         .current_dir(root)
         .arg("--config")
         .arg(config)
         .args(["--payload", "config/loads/cabin_panel_100kg.toml"])
+        .args(realtime)
         .stdout(Stdio::piped())
         .stderr(Stdio::null())
         .spawn()
@@ -200,6 +213,9 @@ fn spawn_emulator(root: &Path, config: &Path) -> (Proc, Arc<Mutex<EmulatorLog>>)
     );
     std::thread::spawn(move || {
         for line in lines.map_while(Result::ok) {
+            if line.contains("device thread on") {
+                println!("emulator: {line}");
+            }
             let mut log = shared.lock().unwrap();
             if line.contains("session ended") {
                 log.ended = Some(line);
@@ -211,12 +227,13 @@ fn spawn_emulator(root: &Path, config: &Path) -> (Proc, Arc<Mutex<EmulatorLog>>)
     (Proc(child), log)
 }
 
-fn spawn_server(root: &Path, config: &Path, db: &Path) -> (Proc, String) {
+fn spawn_server(root: &Path, config: &Path, db: &Path, priority: u8) -> (Proc, String) {
     let mut child = Command::new(env!("CARGO_BIN_EXE_featherlift"))
         .current_dir(root)
         .arg("--config")
         .arg(config)
         .env("FEATHERLIFT_STORE_PATH", db)
+        .env("FEATHERLIFT_CELL_REALTIME_PRIORITY", priority.to_string())
         .env("FEATHERLIFT_ADMIN_PASSWORD", "soak-admin-password")
         .env("NO_COLOR", "1")
         .stdout(Stdio::piped())
@@ -354,11 +371,24 @@ async fn main() {
     std::fs::create_dir_all(&dir).unwrap();
     let (emulator_toml, server_toml) = write_configs(&root, &dir);
     let load_at_start = load_average();
-    let (emulator, emulator_log) = spawn_emulator(&root, &emulator_toml);
+    let (emulator, emulator_log) = spawn_emulator(&root, &emulator_toml, a.realtime_priority);
     std::thread::sleep(Duration::from_millis(300)); // the Net F/T box answers before the server asks
-    let (server, url) = spawn_server(&root, &server_toml, &dir.join("soak.db"));
+    let (server, url) = spawn_server(
+        &root,
+        &server_toml,
+        &dir.join("soak.db"),
+        a.realtime_priority,
+    );
     let pid = server.0.id();
     let client = reqwest::Client::new();
+    let health: serde_json::Value = client
+        .get(format!("{url}/api/health"))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
     let login: serde_json::Value = client
         .post(format!("{url}/api/session"))
         .json(&serde_json::json!({"username": "admin", "password": "soak-admin-password"}))
@@ -372,7 +402,8 @@ async fn main() {
     let frames = Arc::new(AtomicU64::new(0));
     let viewers = connect_viewers(&url, &token, &a, &frames).await;
     println!(
-        "soak: server {url} (pid {pid}), emulator pid {}, {} viewers at {} Hz, warm-up {} s, then {} s; load average {load_at_start}",
+        "soak: server {url} (pid {pid}, cell thread SCHED_FIFO {}), emulator pid {}, {} viewers at {} Hz, warm-up {} s, then {} s; load average {load_at_start}",
+        health["cell_fifo_priority"],
         emulator.0.id(),
         a.viewers,
         a.rate_hz,

@@ -23,10 +23,9 @@ use featherlift_cell::drivers::MonotonicClock;
 use featherlift_cell::drivers::netft::{CountsSource, NetFtConfig, NetFtSensor};
 use featherlift_cell::drivers::rsi::{AxisMapping, RsiConfig, RsiDriver};
 use featherlift_cell::sim::{SimConfig, SimControl};
-use featherlift_core::Wrench;
-use featherlift_core::frames::KukaFrame;
-use featherlift_emulator::kuka::{KukaEmulator, KukaEmulatorConfig, RobotPlant};
-use featherlift_emulator::netft::{NetFtEmulator, NetFtEmulatorConfig, WrenchSource};
+use featherlift_emulator::kuka::{KukaEmulator, KukaEmulatorConfig};
+use featherlift_emulator::netft::{NetFtEmulator, NetFtEmulatorConfig};
+use featherlift_emulator::realtime::{RealtimeOnce, RealtimePlant, RealtimeSource};
 use featherlift_emulator::sim::sim_backends;
 use std::sync::Arc;
 
@@ -75,64 +74,13 @@ pub type EmulatedCell = (
     Emulators,
 );
 
-/// Raises the thread that first calls it to SCHED_FIFO `priority` (once; where the system does
-/// not allow it, logs why and stays normal).
-#[derive(Debug)]
-struct RealtimeOnce {
-    priority: Option<u8>,
-    device: &'static str,
-}
-
-impl RealtimeOnce {
-    fn raise(&mut self) {
-        let Some(priority) = self.priority.take() else {
-            return;
-        };
-        let setup = featherlift_cell::control::thread::configure_realtime(Some(priority), false);
-        match setup.fifo_priority {
-            Some(p) => tracing::info!(
-                device = self.device,
-                priority = p,
-                "emulator thread on SCHED_FIFO"
-            ),
-            None => {
-                tracing::warn!(device = self.device, warnings = ?setup.warnings, "emulator thread on normal scheduling")
-            }
+/// Logs what an emulated device thread's real-time set-up achieved.
+fn log_realtime(device: &'static str, setup: &featherlift_cell::control::thread::RealtimeSetup) {
+    match setup.fifo_priority {
+        Some(p) => tracing::info!(device, priority = p, "emulator thread on SCHED_FIFO"),
+        None => {
+            tracing::warn!(device, warnings = ?setup.warnings, "emulator thread on normal scheduling")
         }
-    }
-}
-
-/// The emulated controller's arm, on a real-time thread.
-struct RealtimePlant<P> {
-    inner: P,
-    realtime: RealtimeOnce,
-}
-
-impl<P: RobotPlant> RobotPlant for RealtimePlant<P> {
-    fn setpoint_axes_deg(&self) -> [f64; 6] {
-        self.inner.setpoint_axes_deg()
-    }
-
-    fn step(&mut self, commanded_axes_deg: &[f64; 6], dt_s: f64) -> [f64; 6] {
-        self.realtime.raise();
-        self.inner.step(commanded_axes_deg, dt_s)
-    }
-
-    fn pose(&self, axes_deg: &[f64; 6]) -> Option<KukaFrame> {
-        self.inner.pose(axes_deg)
-    }
-}
-
-/// The emulated transducer, on a real-time thread.
-struct RealtimeSource<S> {
-    inner: S,
-    realtime: RealtimeOnce,
-}
-
-impl<S: WrenchSource> WrenchSource for RealtimeSource<S> {
-    fn wrench_in_sensor(&mut self, t_s: f64) -> Wrench {
-        self.realtime.raise();
-        self.inner.wrench_in_sensor(t_s)
     }
 }
 
@@ -147,20 +95,14 @@ pub fn start(
 ) -> Result<EmulatedCell, String> {
     let mapping = AxisMapping::from_model(&sim.robot);
     let (arm, wrench, control) = sim_backends(sim, seed).map_err(|e| e.to_string())?;
-    let arm = RealtimePlant {
-        inner: arm,
-        realtime: RealtimeOnce {
-            priority: realtime_priority,
-            device: "kuka",
-        },
-    };
-    let wrench = RealtimeSource {
-        inner: wrench,
-        realtime: RealtimeOnce {
-            priority: realtime_priority,
-            device: "netft",
-        },
-    };
+    let arm = RealtimePlant::new(
+        Box::new(arm),
+        RealtimeOnce::new(realtime_priority, "kuka", log_realtime),
+    );
+    let wrench = RealtimeSource::new(
+        Box::new(wrench),
+        RealtimeOnce::new(realtime_priority, "netft", log_realtime),
+    );
     let clock: Arc<dyn CellClock> = Arc::new(MonotonicClock::new());
     let mut rsi = RsiConfig::new(([127, 0, 0, 1], 0).into(), 4);
     rsi.axis_mapping = mapping;

@@ -16,5 +16,6 @@
 pub mod faults;
 pub mod kuka;
 pub mod netft;
+pub mod realtime;
 pub mod sim;
 mod wait;

@@ -6,21 +6,26 @@
 //!                      [--netft-http 127.0.0.1:8080] [--no-kuka] [--no-netft]
 //!                      [--robot-model config/robots/kr300_r2500_ultra.toml]
 //!                      [--fixture config/loads/fixture_frame.toml] [--payload PATH] [--plain]
+//!                      [--realtime-priority 1..99]
 //! ```
 //! The TOML file has optional `[kuka]` (a `KukaEmulatorConfig`, `target` required) and `[netft]`
 //! (a `NetFtEmulatorConfig`) tables; flags override it. Behind both devices runs the simulated
 //! cell (`featherlift_cell::sim`) of the robot description, with the fixture and payload given;
 //! `--plain` (or a missing description) uses an ideal servo at the KUKA home
 //! `{A1 0, A2 -90, A3 90, A4 0, A5 90, A6 0}` and a sensor with no load instead.
+//! `--realtime-priority` puts both device threads on SCHED_FIFO (needs CAP_SYS_NICE; where it is
+//! refused they say so and stay on normal scheduling), as the real devices are real-time hardware.
 //! Runs until the RSI session breaks off or Ctrl-C.
 
 use anyhow::{Context, Result, bail};
+use featherlift_cell::control::thread::RealtimeSetup;
 use featherlift_core::Wrench;
 use featherlift_emulator::kuka::RobotPlant;
 use featherlift_emulator::kuka::{KukaEmulator, KukaEmulatorConfig, ServoPlant};
 use featherlift_emulator::netft::{
     ConstantWrench, NetFtEmulator, NetFtEmulatorConfig, WrenchSource,
 };
+use featherlift_emulator::realtime::{RealtimeOnce, RealtimePlant, RealtimeSource};
 use serde::Deserialize;
 use std::net::SocketAddr;
 use std::time::Duration;
@@ -31,6 +36,8 @@ struct Plant {
     robot_model: Option<String>,
     fixture: Option<String>,
     payload: Option<String>,
+    /// SCHED_FIFO for both device threads, as real devices are real-time hardware.
+    realtime_priority: Option<u8>,
 }
 
 #[derive(Debug, Default, Deserialize)]
@@ -65,6 +72,7 @@ fn parse_args() -> Result<Args> {
         robot_model: Some("config/robots/kr300_r2500_ultra.toml".to_owned()),
         fixture: Some("config/loads/fixture_frame.toml".to_owned()),
         payload: None,
+        realtime_priority: None,
     };
     let mut args = std::env::args().skip(1);
     while let Some(arg) = args.next() {
@@ -98,6 +106,17 @@ fn parse_args() -> Result<Args> {
             "--fixture" => plant.fixture = Some(args.next().context("--fixture needs a path")?),
             "--payload" => plant.payload = Some(args.next().context("--payload needs a path")?),
             "--plain" => plant.robot_model = None,
+            "--realtime-priority" => {
+                let value: u8 = args
+                    .next()
+                    .context("--realtime-priority needs 1..=99")?
+                    .parse()
+                    .context("--realtime-priority needs 1..=99")?;
+                if !(1..=99).contains(&value) {
+                    bail!("--realtime-priority is {value}, SCHED_FIFO takes 1..=99");
+                }
+                plant.realtime_priority = Some(value);
+            }
             "--no-kuka" => no_kuka = true,
             "--no-netft" => no_netft = true,
             "-h" | "--help" => {
@@ -174,9 +193,29 @@ fn backends(plant: &Plant) -> Result<Backends> {
     Ok((Box::new(robot), Box::new(wrench), Some(control)))
 }
 
+/// Prints what a device thread's real-time set-up achieved.
+fn print_realtime(device: &'static str, setup: &RealtimeSetup) {
+    match setup.fifo_priority {
+        Some(p) => println!("{device}: device thread on SCHED_FIFO {p}"),
+        None => println!(
+            "{device}: device thread on normal scheduling ({})",
+            setup.warnings.join("; ")
+        ),
+    }
+}
+
 fn main() -> Result<()> {
     let (kuka, netft, plant) = parse_args()?;
     let (robot_plant, wrench_source, _control) = backends(&plant)?;
+    let priority = plant.realtime_priority;
+    let robot_plant = Box::new(RealtimePlant::new(
+        robot_plant,
+        RealtimeOnce::new(priority, "kuka", print_realtime),
+    ));
+    let wrench_source = Box::new(RealtimeSource::new(
+        wrench_source,
+        RealtimeOnce::new(priority, "netft", print_realtime),
+    ));
     let sensor = match netft {
         Some(config) => {
             let box_ = NetFtEmulator::spawn(config, wrench_source)

@@ -1,0 +1,37 @@
+//! The `featherlift-emulator` binary's command line: a bad real-time priority is refused at once,
+//! naming the range, and `--help` documents it.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::process::Command;
+
+fn emulator(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_featherlift-emulator"))
+        .args(args)
+        .output()
+        .expect("the emulator binary runs")
+}
+
+#[test]
+fn a_real_time_priority_outside_1_to_99_is_refused_naming_the_range() {
+    for bad in ["0", "100", "-3", "high"] {
+        let out = emulator(&["--plain", "--no-kuka", "--realtime-priority", bad]);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{bad} accepted");
+        assert!(
+            stderr.contains("--realtime-priority") && stderr.contains("1..=99"),
+            "{bad}: {stderr}"
+        );
+    }
+    let out = emulator(&["--plain", "--no-kuka", "--realtime-priority"]);
+    assert!(!out.status.success(), "a missing value accepted");
+}
+
+#[test]
+fn help_documents_the_real_time_priority() {
+    let out = emulator(&["--help"]);
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("--realtime-priority 1..99"), "{text}");
+    assert!(text.contains("SCHED_FIFO"), "{text}");
+}
