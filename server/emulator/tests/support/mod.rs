@@ -28,11 +28,11 @@ use featherlift_cell::drivers::MonotonicClock;
 use featherlift_cell::drivers::netft::{CountsSource, NetFtConfig, NetFtSensor};
 use featherlift_cell::drivers::rsi::{AxisMapping, RsiConfig, RsiDriver};
 use featherlift_cell::sim::{SimConfig, SimControl, SimTruth, load_load_spec};
-use featherlift_core::Wrench;
 use featherlift_core::frames::KukaFrame;
 use featherlift_emulator::kuka::{KukaEmulator, KukaEmulatorConfig, RobotPlant};
-use featherlift_emulator::netft::{NetFtEmulator, NetFtEmulatorConfig, WrenchSource};
-use featherlift_emulator::sim::{SimRobot, SimWrench, sim_backends};
+use featherlift_emulator::netft::{NetFtEmulator, NetFtEmulatorConfig};
+use featherlift_emulator::realtime::{RealtimeOnce, RealtimeSource};
+use featherlift_emulator::sim::{SimRobot, sim_backends};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{Receiver, Sender};
 use std::sync::{Arc, Mutex};
@@ -76,33 +76,18 @@ impl CommandLog {
 /// the system allows SCHED_FIFO: the suite shares two cores with compilers in CI.
 pub const RT_PRIORITY: u8 = 20;
 
-/// Raises the calling thread to SCHED_FIFO once (silently stays normal where not allowed).
-fn realtime_once(done: &mut bool) {
-    if !*done {
-        *done = true;
-        let _ = featherlift_cell::control::thread::configure_realtime(Some(RT_PRIORITY), false);
-    }
+/// SCHED_FIFO for an emulated device's thread at its first call (silently stays normal where
+/// not allowed).
+fn realtime_once(device: &'static str) -> RealtimeOnce {
+    RealtimeOnce::new(Some(RT_PRIORITY), device, |_, _| {})
 }
 
 /// The simulated arm, logging each command the controller applies before moving.
 pub struct RecordingPlant {
     inner: SimRobot,
     log: Sender<Applied>,
-    realtime: bool,
+    realtime: RealtimeOnce,
     slowest_step_ns: Arc<AtomicU64>,
-}
-
-/// The simulated sensor, on a real-time emulator thread.
-pub struct RealtimeSource {
-    inner: SimWrench,
-    realtime: bool,
-}
-
-impl WrenchSource for RealtimeSource {
-    fn wrench_in_sensor(&mut self, t_s: f64) -> Wrench {
-        realtime_once(&mut self.realtime);
-        self.inner.wrench_in_sensor(t_s)
-    }
 }
 
 impl RobotPlant for RecordingPlant {
@@ -111,7 +96,7 @@ impl RobotPlant for RecordingPlant {
     }
 
     fn step(&mut self, commanded_axes_deg: &[f64; 6], dt_s: f64) -> [f64; 6] {
-        realtime_once(&mut self.realtime);
+        self.realtime.raise();
         let flange = self.inner.pose(commanded_axes_deg).unwrap_or_default();
         let at = Instant::now();
         let measured = self.inner.step(commanded_axes_deg, dt_s);
@@ -190,10 +175,7 @@ impl WireRig {
             rate_hz: SENSOR_RATE_HZ,
             ..NetFtEmulatorConfig::default()
         };
-        let source = RealtimeSource {
-            inner: ft,
-            realtime: false,
-        };
+        let source = RealtimeSource::new(Box::new(ft), realtime_once("netft"));
         let netft = NetFtEmulator::spawn(box_config, Box::new(source)).expect("Net F/T emulator");
         let mut ft_config = NetFtConfig::new(netft.rdt_addr());
         ft_config.local_address = "127.0.0.1:0".parse().unwrap();
@@ -214,7 +196,7 @@ impl WireRig {
         let plant = RecordingPlant {
             inner: arm,
             log: sender,
-            realtime: false,
+            realtime: realtime_once("kuka"),
             slowest_step_ns: slowest_step_ns.clone(),
         };
         let kuka = KukaEmulator::spawn(
