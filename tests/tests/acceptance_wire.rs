@@ -22,7 +22,10 @@ use featherlift::scenario::over_the_wire_overrides;
 use featherlift_scenario::ScenarioName;
 use support::experiment;
 
-/// One experiment at a time: two sets of real-time emulators would share two cores.
+/// One experiment at a time: two sets of real-time emulators would share two cores. Both at once
+/// (stop 14) finished in 152 s instead of 276 s and passed 3 of 3 on an idle machine, but beside
+/// two busy loops the panel latched `force_limit` at 162.7 N after 9 late robot holds (six
+/// SCHED_FIFO threads on two cores), where one at a time passed.
 static ONE_AT_A_TIME: tokio::sync::Mutex<()> = tokio::sync::Mutex::const_new(());
 
 /// The SCHED_FIFO priority this system grants the scenarios' threads, tried on a thread of its
