@@ -16,7 +16,9 @@ pub struct UnloadSummary {
     pub final_structure_support_n: f64,
     /// `|final - weight| / weight`.
     pub final_error_fraction: f64,
-    /// The largest rate of change of the structure's support between two samples, N/s.
+    /// The largest rate of change of the structure's support between two samples, N/s, on the
+    /// cell's clock (the support and the cycle count come from the same cell snapshot; the
+    /// frame's wall time is stamped later by the web side and its jitter would show as rate).
     pub max_support_rate_n_per_s: f64,
     /// The ramp's mean rate (weight / duration), N/s: a stress jump is many times this.
     pub mean_ramp_rate_n_per_s: f64,
@@ -31,7 +33,7 @@ impl UnloadSummary {
         let during: Vec<(f64, f64)> = samples
             .iter()
             .filter(|s| s.mode == "unloading")
-            .filter_map(|s| s.structure_support_n.map(|n| (s.t_s, n)))
+            .filter_map(|s| s.structure_support_n.map(|n| (s.cell_time_s, n)))
             .collect();
         let &(_, last) = during.last()?;
         let (mut max_rate, mut max_step) = (0.0f64, 0.0f64);
@@ -199,6 +201,27 @@ mod tests {
         assert!(j.max_support_step_n > 350.0, "{j:?}");
         let d = Durations::from_samples(&ramp);
         assert!((d.unload_s - 4.0).abs() < 1e-9 && (d.total_s - 4.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_support_rate_is_measured_on_the_cells_clock_not_the_frames_wall_stamp() {
+        // A 250 N/s ramp sampled every 20 ms of the cell's clock; every other frame is stamped
+        // 6 ms late by the web side (as a loaded machine does), so on the wall clock some pairs
+        // look 14 ms apart for 20 ms worth of ramp (357 N/s).
+        let ramp: Vec<Sample> = (0..=200)
+            .map(|i| {
+                let mut s = sample(0.0, "unloading", f64::from(i) * 5.0);
+                s.cell_time_s = f64::from(i) * 0.02;
+                s.t_s = s.cell_time_s + if i % 2 == 1 { 0.006 } else { 0.0 };
+                s
+            })
+            .collect();
+        let s = UnloadSummary::from_samples(&ramp, 1000.0, 4.0).expect("unload");
+        assert!(
+            (s.max_support_rate_n_per_s - 250.0).abs() < 1e-6,
+            "{}",
+            s.max_support_rate_n_per_s
+        );
     }
 
     #[test]
