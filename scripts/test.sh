@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Runs every test of the project, from a fresh machine: installs what is missing first
 # (wasm target, wasm-bindgen-cli, npm binaryen, Debian chromium + chromium-driver + a CJK font).
-#   format -> lints (the HMI and the pure crates it uses for wasm32 too) -> HMI bundle -> unit, system, wire and browser tests
+#   format -> lints (the HMI and the pure crates it uses for wasm32 too) -> HMI bundle -> unit, system,
+#   wire and browser tests (cargo-nextest) -> doctests
 set -euo pipefail
 cd "$(dirname "$0")/.."
 source scripts/tools.sh
@@ -17,5 +18,10 @@ cargo clippy --workspace --all-targets -- -D warnings
 cargo clippy -p featherlift-web --target wasm32-unknown-unknown -- -D warnings
 ensure_chromium
 build_web
+ensure_nextest
 log "tests"
-cargo test --workspace
+# Every test binary's tests side by side on the cores (cargo-nextest; .config/nextest.toml gives
+# the real-time experiments and the browser tests both cores to themselves), then the doctests,
+# which nextest does not run.
+cargo nextest run --workspace --no-fail-fast
+cargo test --workspace --doc

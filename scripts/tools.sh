@@ -7,7 +7,7 @@ ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 TOOLS=${FEATHERLIFT_TOOLS_DIR:-${XDG_CACHE_HOME:-$HOME/.cache}/featherlift-tools}
 export PATH="$TOOLS/bin:$PATH"
 
-log() { printf '\033[1m==> %s\033[0m\n' "$*" >&2; }
+log() { printf '\033[1m==> [%4d s] %s\033[0m\n' "$SECONDS" "$*" >&2; }
 
 ensure_wasm_target() {
   if ! rustup target list --installed 2>/dev/null | grep -qx wasm32-unknown-unknown; then
@@ -39,6 +39,28 @@ ensure_wasm_opt() {
       npm install --prefix "$TOOLS" --no-save --no-audit --no-fund binaryen@132 >/dev/null
     fi
   fi
+}
+
+ensure_nextest() {
+  if ! command -v cargo-nextest >/dev/null 2>&1; then
+    log "installing cargo-nextest into $TOOLS (the test runner, once)"
+    cargo install cargo-nextest --locked --root "$TOOLS"
+  fi
+}
+
+# A compiler cache for builds from scratch (a clean clone, CI): Debian's sccache, its cache in
+# ~/.cache/sccache, so the dependencies compile once per machine rather than once per clone.
+# Only with CARGO_INCREMENTAL=0: sccache cannot cache incremental builds.
+use_sccache() {
+  [ "${CARGO_INCREMENTAL:-}" = 0 ] || return 0
+  if ! command -v sccache >/dev/null 2>&1; then
+    log "installing Debian's sccache (compiler cache)"
+    local sudo=""; [ "$(id -u)" = 0 ] || sudo="sudo"
+    $sudo apt-get update -q >/dev/null
+    DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -q sccache >/dev/null || return 0
+  fi
+  export RUSTC_WRAPPER=sccache
+  sccache --start-server >/dev/null 2>&1 || true
 }
 
 ensure_chromium() {

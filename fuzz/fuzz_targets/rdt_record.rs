@@ -1,24 +1,7 @@
-//! Fuzzes the Net F/T decoders (RDT datagram and record, request, READCALINFO response):
-//! never panic; a datagram decodes to exactly len / 36 records that re-encode to the same bytes.
+//! cargo-fuzz target: see `checks/rdt_record.rs` for what it checks.
 #![no_main]
 
-use featherlift_cell::drivers::netft::codec::{
-    RECORD_BYTES, decode_calinfo_response, decode_datagram, decode_request, encode_record,
-};
-use libfuzzer_sys::fuzz_target;
+#[path = "../checks/rdt_record.rs"]
+mod checks;
 
-fuzz_target!(|data: &[u8]| {
-    let _ = decode_request(data);
-    if let Ok(info) = decode_calinfo_response(data) {
-        let _ = info.counts_per_unit();
-    }
-    let Ok(records) = decode_datagram(data) else { return };
-    let mut count = 0;
-    for (record, chunk) in records.zip(data.chunks_exact(RECORD_BYTES)) {
-        let mut out = [0u8; RECORD_BYTES];
-        encode_record(&record, &mut out);
-        assert_eq!(&out[..], chunk);
-        count += 1;
-    }
-    assert_eq!(count, data.len() / RECORD_BYTES);
-});
+libfuzzer_sys::fuzz_target!(|data: &[u8]| checks::check(data));

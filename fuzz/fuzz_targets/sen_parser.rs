@@ -1,16 +1,7 @@
-//! Fuzzes the emulator-side `<Sen>` decoder (same tolerant XML walk as `<Rob>`): never panics.
+//! cargo-fuzz target: see `checks/sen_parser.rs` for what it checks.
 #![no_main]
 
-use featherlift_cell::drivers::rsi::codec::{SenLayout, decode_sen};
-use featherlift_cell::drivers::rsi::{CorrectionSpace, RsiTags};
-use libfuzzer_sys::fuzz_target;
+#[path = "../checks/sen_parser.rs"]
+mod checks;
 
-fuzz_target!(|data: &[u8]| {
-    let tags = RsiTags::default();
-    for space in [CorrectionSpace::Joint, CorrectionSpace::Cartesian] {
-        let layout = SenLayout { tags: &tags, space, decimals: 6 };
-        if let Ok(sen) = decode_sen(data, &layout) {
-            assert!(sen.correction.is_none_or(|c| c.iter().all(|v| v.is_finite())));
-        }
-    }
-});
+libfuzzer_sys::fuzz_target!(|data: &[u8]| checks::check(data));
