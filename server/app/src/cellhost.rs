@@ -72,6 +72,8 @@ pub struct CellHost {
     pub enabling_timeout: std::time::Duration,
     /// The protocol emulators the simulated cell runs behind (`[sim] over_the_wire`).
     pub emulators: Option<Arc<crate::emulated::Emulators>>,
+    /// The wire drivers' published counters (None in the in-process simulation).
+    pub drivers: Option<crate::metrics::DriverStats>,
 }
 
 /// What the simulated cell was built with, for the technician's acts (`/api/sim/...`).
@@ -115,6 +117,7 @@ pub fn start(config: &Config) -> Result<CellHost, CellSetupError> {
     let mut initial_loads = Vec::new();
     let mut sim_world = None;
     let mut emulators = None;
+    let mut drivers = None;
     let (link, sensor, sim, flange_from_sensor): Drivers = match (
         &config.robot.driver,
         &config.sensor,
@@ -144,7 +147,7 @@ pub fn start(config: &Config) -> Result<CellHost, CellSetupError> {
             });
             let flange_from_sensor = sim_config.flange_from_sensor;
             if config.sim.over_the_wire {
-                let (link, sensor, control, devices) = crate::emulated::start(
+                let (link, sensor, control, devices, stats) = crate::emulated::start(
                     sim_config,
                     config.sim.seed,
                     model.clone(),
@@ -152,6 +155,7 @@ pub fn start(config: &Config) -> Result<CellHost, CellSetupError> {
                 )
                 .map_err(CellSetupError::Cell)?;
                 emulators = Some(Arc::new(devices));
+                drivers = Some(stats);
                 (link, sensor, Some(control), flange_from_sensor)
             } else {
                 let parts = SimCell::new(sim_config, config.sim.seed)
@@ -180,6 +184,10 @@ pub fn start(config: &Config) -> Result<CellHost, CellSetupError> {
                     message: e.to_string(),
                 }
             })?;
+            drivers = Some(crate::metrics::DriverStats {
+                rsi: link.stats_reader(),
+                netft: sensor.stats_reader(),
+            });
             let c = &config.cell;
             (
                 Box::new(link),
@@ -210,6 +218,7 @@ pub fn start(config: &Config) -> Result<CellHost, CellSetupError> {
         sim_world,
         enabling_timeout,
         emulators,
+        drivers,
     })
 }
 

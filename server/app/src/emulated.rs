@@ -72,6 +72,7 @@ pub type EmulatedCell = (
     Box<dyn WrenchSensor>,
     SimControl,
     Emulators,
+    crate::metrics::DriverStats,
 );
 
 /// Logs what an emulated device thread's real-time set-up achieved.
@@ -130,6 +131,10 @@ pub fn start(
             .map_err(|e| format!("KUKA emulator: {e}"))?,
     );
     watch_session(&kuka);
+    let stats = crate::metrics::DriverStats {
+        rsi: driver.stats_reader(),
+        netft: sensor.stats_reader(),
+    };
     Ok((
         Box::new(driver),
         Box::new(sensor),
@@ -138,5 +143,6 @@ pub fn start(
             _kuka: kuka,
             _netft: netft,
         },
+        stats,
     ))
 }

@@ -151,6 +151,10 @@ pub fn router(state: AppState) -> Router {
         ServeDir::new(&state.config.http.static_dir).append_index_html_on_directories(true);
     api.fallback_service(static_dir)
         .layer(DefaultBodyLimit::max(state.config.http.max_body_bytes))
+        .layer(axum::middleware::from_fn_with_state(
+            state.clone(),
+            crate::metrics::track_http,
+        ))
         .layer(tower_http::trace::TraceLayer::new_for_http())
         .with_state(state)
 }

@@ -6,7 +6,7 @@ use crate::state::AppState;
 use crate::store::audit::{self, AuditRow};
 use axum::Json;
 use axum::extract::State;
-use axum::http::header;
+use axum::http::{HeaderMap, header};
 use axum::response::IntoResponse;
 use featherlift_protocol::auth::Role;
 use featherlift_protocol::telemetry::TelemetryFrame;
@@ -25,14 +25,18 @@ pub async fn audit_trail(
     Ok(Json(state.store.read(|c| audit::recent(c, 500)).await?))
 }
 
-/// `GET /metrics` (Prometheus text format).
-pub async fn metrics(State(state): State<AppState>) -> impl IntoResponse {
-    let text = crate::metrics::render(
-        &state.metrics,
-        &state.cell.handle.snapshot(),
-        state.cell.handle.realtime().and_then(|r| r.fifo_priority),
-        state.store.counts(),
-        state.store.is_healthy(),
-    );
-    ([(header::CONTENT_TYPE, "text/plain; version=0.0.4")], text)
+/// `GET /metrics`: OpenMetrics text when the `Accept` header asks for it, else Prometheus text.
+pub async fn metrics(State(state): State<AppState>, headers: HeaderMap) -> impl IntoResponse {
+    let openmetrics = headers
+        .get_all(header::ACCEPT)
+        .iter()
+        .filter_map(|v| v.to_str().ok())
+        .any(|v| v.contains("application/openmetrics-text"));
+    let text = crate::metrics::render(&state, openmetrics);
+    let content_type = if openmetrics {
+        crate::metrics::OPENMETRICS_CONTENT_TYPE
+    } else {
+        crate::metrics::PROMETHEUS_CONTENT_TYPE
+    };
+    ([(header::CONTENT_TYPE, content_type)], text)
 }

@@ -187,6 +187,8 @@ pub struct CycleTiming {
     /// Counts per bucket; bucket `i` counts cycles ≤ `bucket_upper_us()[i]` (and above the
     /// previous bound); the last bucket counts everything larger.
     pub histogram: [u64; CYCLE_HISTOGRAM_BUCKETS],
+    /// Sum of every cycle's compute time since start, µs.
+    pub sum_us: f64,
 }
 
 impl CycleTiming {

@@ -92,6 +92,7 @@ impl Controller {
         }
         self.timing.last_us = us;
         self.timing.max_us = self.timing.max_us.max(us);
+        self.timing.sum_us += us;
         let bounds = CycleTiming::bucket_upper_us();
         let bucket = bounds
             .iter()

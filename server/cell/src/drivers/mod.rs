@@ -9,6 +9,7 @@
 pub mod clock;
 pub mod histogram;
 pub mod netft;
+pub mod published;
 pub mod rsi;
 
 pub use clock::MonotonicClock;

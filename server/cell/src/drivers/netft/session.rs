@@ -16,6 +16,7 @@ pub use super::setup::NetFtError;
 use super::setup::{counts_per_unit, size_receive_buffer, socket_error, validate};
 use super::types::{BiasMode, CountsPerUnit, NetFtConfig, NetFtCounters, RdtRecord, StatusWord};
 use crate::driver::{CellClock, SensorError, WrenchSample, WrenchSensor};
+use crate::drivers::published::{StatsReader, StatsWriter, stats_channel};
 use featherlift_core::Wrench;
 use std::io;
 use std::net::{SocketAddr, UdpSocket};
@@ -36,6 +37,8 @@ pub struct NetFtSensor {
     clock: Arc<dyn CellClock>,
     scale: CountsPerUnit,
     counters: NetFtCounters,
+    stats: StatsWriter<NetFtCounters>,
+    stats_reader: StatsReader<NetFtCounters>,
     bias: Option<Wrench>,
     buffer: Box<[u8]>,
     /// Length of a datagram received during start-up and not yet handed over.
@@ -68,6 +71,7 @@ impl NetFtSensor {
             receive_buffer_bytes: size_receive_buffer(&socket, &config),
             ..NetFtCounters::default()
         };
+        let (stats, stats_reader) = stats_channel(&counters);
         let mut sensor = Self {
             period_ns: 1_000_000_000 / u64::from(config.rate_hz),
             config,
@@ -75,6 +79,8 @@ impl NetFtSensor {
             clock,
             scale,
             counters,
+            stats,
+            stats_reader,
             bias: None,
             buffer: vec![0u8; RECORD_BYTES * MAX_RECORDS_PER_DATAGRAM].into_boxed_slice(),
             pending_len: None,
@@ -195,6 +201,12 @@ impl NetFtSensor {
     /// Everything counted so far.
     pub fn counters(&self) -> NetFtCounters {
         self.counters
+    }
+
+    /// A reader of the counters, published after every poll, for readers on other threads (the
+    /// server's `/metrics`).
+    pub fn stats_reader(&self) -> StatsReader<NetFtCounters> {
+        self.stats_reader.clone()
     }
 
     /// The software bias subtracted from every reading, if any.
@@ -327,6 +339,14 @@ impl NetFtSensor {
 
 impl WrenchSensor for NetFtSensor {
     fn poll(&mut self, sink: &mut dyn FnMut(&WrenchSample)) -> Result<usize, SensorError> {
+        let handed = self.receive(sink);
+        self.stats.publish(self.counters);
+        handed
+    }
+}
+
+impl NetFtSensor {
+    fn receive(&mut self, sink: &mut dyn FnMut(&WrenchSample)) -> Result<usize, SensorError> {
         let mut handed = 0;
         let bias = self.bias;
         if let Some(len) = self.pending_len.take() {

@@ -18,6 +18,6 @@ mod xml;
 pub use correction::{CorrectionError, SharedKinematics};
 pub use session::{RsiDriver, RsiError};
 pub use types::{
-    AxisMapping, CorrectionMode, CorrectionSpace, RobFrame, RsiConfig, RsiCounters, RsiTags,
-    SenReply, ZeroReference,
+    AxisMapping, CorrectionMode, CorrectionSpace, RobFrame, RsiConfig, RsiCounters, RsiStats,
+    RsiTags, SenReply, ZeroReference,
 };

@@ -13,9 +13,10 @@
 use super::codec::{SenLayout, decode_rob, encode_sen};
 use super::correction::{Corrector, SharedKinematics};
 use super::transport::{Received, RsiTransport};
-use super::types::{CorrectionSpace, RobFrame, RsiConfig, RsiCounters, SenReply};
+use super::types::{CorrectionSpace, RobFrame, RsiConfig, RsiCounters, RsiStats, SenReply};
 use crate::driver::{CellClock, LinkError, RobotCommand, RobotLink, RobotState};
 use crate::drivers::histogram::LatencyHistogram;
+use crate::drivers::published::{LatencyBuckets, StatsReader, StatsWriter, stats_channel};
 use std::net::{IpAddr, SocketAddr};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -59,6 +60,9 @@ pub struct RsiDriver {
     corrector: Corrector,
     counters: RsiCounters,
     latency: LatencyHistogram,
+    latency_buckets: LatencyBuckets,
+    stats: StatsWriter<RsiStats>,
+    stats_reader: StatsReader<RsiStats>,
     robot_ip: Option<IpAddr>,
     pending: Option<Pending>,
     last_ipoc: Option<u64>,
@@ -160,6 +164,7 @@ impl RsiDriver {
             config.axis_mapping,
             kinematics,
         );
+        let (stats, stats_reader) = stats_channel(&RsiStats::default());
         Ok(Self {
             robot_ip: config.robot_address,
             config,
@@ -168,6 +173,9 @@ impl RsiDriver {
             corrector,
             counters: RsiCounters::default(),
             latency: LatencyHistogram::new(),
+            latency_buckets: LatencyBuckets::default(),
+            stats,
+            stats_reader,
             pending: None,
             last_ipoc: None,
             last_arrival_ns: None,
@@ -193,6 +201,19 @@ impl RsiDriver {
     /// The reply-latency distribution (receive → reply sent), ns.
     pub fn reply_latency(&self) -> &LatencyHistogram {
         &self.latency
+    }
+
+    /// A reader of the counters and coarse reply latency, published after every reply and every
+    /// failed wait, for readers on other threads (the server's `/metrics`).
+    pub fn stats_reader(&self) -> StatsReader<RsiStats> {
+        self.stats_reader.clone()
+    }
+
+    fn publish(&mut self) {
+        self.stats.publish(RsiStats {
+            counters: self.counters,
+            reply_latency: self.latency_buckets,
+        });
     }
 
     /// The robot's IP (configured, or locked onto from the first datagram).
@@ -312,6 +333,26 @@ impl RsiDriver {
 
 impl RobotLink for RsiDriver {
     fn wait_state(&mut self, timeout: Duration) -> Result<RobotState, LinkError> {
+        let state = self.receive_state(timeout);
+        if state.is_err() {
+            self.publish();
+        }
+        state
+    }
+
+    fn send_command(&mut self, command: &RobotCommand) -> Result<(), LinkError> {
+        let sent = self.answer(command);
+        self.publish();
+        sent
+    }
+
+    fn cycle(&self) -> Duration {
+        Duration::from_millis(self.config.cycle_ms)
+    }
+}
+
+impl RsiDriver {
+    fn receive_state(&mut self, timeout: Duration) -> Result<RobotState, LinkError> {
         let start = Instant::now();
         loop {
             let remaining = timeout.saturating_sub(start.elapsed());
@@ -341,7 +382,7 @@ impl RobotLink for RsiDriver {
         }
     }
 
-    fn send_command(&mut self, command: &RobotCommand) -> Result<(), LinkError> {
+    fn answer(&mut self, command: &RobotCommand) -> Result<(), LinkError> {
         let pending = self.pending.take().ok_or(LinkError::NothingToAnswer)?;
         let mut invalid = None;
         let (correction, stop) = match command {
@@ -378,6 +419,7 @@ impl RobotLink for RsiDriver {
         self.corrector.sent(correction);
         let latency_ns = self.clock.now_ns().saturating_sub(pending.received_ns);
         self.latency.record(latency_ns);
+        self.latency_buckets.record(latency_ns);
         self.counters.replies_sent += 1;
         self.counters.reply_latency_last_ns = latency_ns;
         self.counters.reply_latency_max_ns = self.counters.reply_latency_max_ns.max(latency_ns);
@@ -390,9 +432,5 @@ impl RobotLink for RsiDriver {
             }),
             None => Ok(()),
         }
-    }
-
-    fn cycle(&self) -> Duration {
-        Duration::from_millis(self.config.cycle_ms)
     }
 }

@@ -225,6 +225,16 @@ pub struct SenReply {
     pub stop: bool,
 }
 
+/// What the RSI session publishes for readers on other threads: its counters and the reply
+/// latency in coarse buckets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct RsiStats {
+    /// Everything counted so far.
+    pub counters: RsiCounters,
+    /// Reply latency (receive → reply sent).
+    pub reply_latency: crate::drivers::published::LatencyBuckets,
+}
+
 /// What the RSI session counted since it started. Plain numbers, cheap to copy and publish.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct RsiCounters {
