@@ -35,43 +35,31 @@ use std::time::{Duration, Instant};
 use tokio_tungstenite::tungstenite::Message;
 use tokio_tungstenite::tungstenite::client::IntoClientRequest;
 
+/// Soak: the release server against the emulator binary, with telemetry viewers.
+#[derive(Debug, clap::Parser)]
 struct Args {
+    /// Seconds measured after the warm-up.
+    #[arg(long = "duration", default_value_t = 600)]
     duration_s: u64,
+    /// Telemetry WebSocket clients.
+    #[arg(long, default_value_t = 100)]
     viewers: usize,
+    /// Frame rate each viewer asks for, Hz.
+    #[arg(long = "rate", default_value_t = 30.0)]
     rate_hz: f64,
+    /// Seconds of warm-up before measuring.
+    #[arg(long = "warmup", default_value_t = 15)]
     warmup_s: u64,
-    /// SCHED_FIFO for the cell thread and both device threads (0: normal scheduling).
+    /// SCHED_FIFO for the cell thread and both device threads, 0..=99 (0: normal scheduling).
+    #[arg(long, default_value_t = 80, value_parser = clap::value_parser!(u8).range(0..=99))]
     realtime_priority: u8,
+    /// Passed by `cargo bench`; ignored.
+    #[arg(long = "bench", hide = true)]
+    _bench: bool,
 }
 
 fn args() -> Args {
-    let mut a = Args {
-        duration_s: 600,
-        viewers: 100,
-        rate_hz: 30.0,
-        warmup_s: 15,
-        realtime_priority: 80,
-    };
-    let argv: Vec<String> = std::env::args().collect();
-    let mut i = 1;
-    while i < argv.len() {
-        let value = argv.get(i + 1).cloned().unwrap_or_default();
-        match argv[i].as_str() {
-            "--duration" => a.duration_s = value.parse().expect("--duration SECONDS"),
-            "--viewers" => a.viewers = value.parse().expect("--viewers N"),
-            "--rate" => a.rate_hz = value.parse().expect("--rate HZ"),
-            "--warmup" => a.warmup_s = value.parse().expect("--warmup SECONDS"),
-            "--realtime-priority" => {
-                a.realtime_priority = value.parse().expect("--realtime-priority 0..99")
-            }
-            _ => {
-                i += 1;
-                continue;
-            }
-        }
-        i += 2;
-    }
-    a
+    clap::Parser::parse()
 }
 
 /// A child process, ended when dropped.

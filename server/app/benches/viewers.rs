@@ -22,34 +22,25 @@ use std::time::{Duration, Instant};
 use tokio_tungstenite::tungstenite::Message;
 use tokio_tungstenite::tungstenite::client::IntoClientRequest;
 
+/// Telemetry fan-out: the server's CPU and cycle time without and with viewers.
+#[derive(Debug, clap::Parser)]
 struct Args {
+    /// Seconds per window (without, then with viewers).
+    #[arg(long = "duration", default_value_t = 10)]
     duration_s: u64,
+    /// Telemetry WebSocket clients.
+    #[arg(long, default_value_t = 200)]
     viewers: usize,
+    /// Frame rate each viewer asks for, Hz.
+    #[arg(long = "rate", default_value_t = 30.0)]
     rate_hz: f64,
+    /// Passed by `cargo bench`; ignored.
+    #[arg(long = "bench", hide = true)]
+    _bench: bool,
 }
 
 fn args() -> Args {
-    let mut a = Args {
-        duration_s: 10,
-        viewers: 200,
-        rate_hz: 30.0,
-    };
-    let argv: Vec<String> = std::env::args().collect();
-    let mut i = 1;
-    while i < argv.len() {
-        let value = argv.get(i + 1).cloned().unwrap_or_default();
-        match argv[i].as_str() {
-            "--duration" => a.duration_s = value.parse().expect("--duration SECONDS"),
-            "--viewers" => a.viewers = value.parse().expect("--viewers N"),
-            "--rate" => a.rate_hz = value.parse().expect("--rate HZ"),
-            _ => {
-                i += 1;
-                continue;
-            }
-        }
-        i += 2;
-    }
-    a
+    clap::Parser::parse()
 }
 
 fn cpu_ticks(pid: u32) -> u64 {

@@ -15,10 +15,15 @@ pub mod api;
 pub mod auth;
 pub mod cellhost;
 pub mod config;
+#[cfg(feature = "harness")]
+pub mod emulated;
+#[cfg(not(feature = "harness"))]
+#[path = "emulated_off.rs"]
 pub mod emulated;
 pub mod lease;
 pub mod metrics;
 pub mod routes;
+#[cfg(feature = "harness")]
 pub mod scenario;
 pub mod server;
 pub mod state;

@@ -10,32 +10,62 @@
 //! the failing step when the scenario fails.
 
 use anyhow::Context;
+use clap::Parser;
 use featherlift::config::Config;
-use featherlift_scenario::ScenarioName;
 use std::path::PathBuf;
 
-const SCENARIO_USAGE: &str = "featherlift scenario <cabin-panel|onboard-unit> [--results DIR] [--url http://127.0.0.1:PORT] [--config PATH] [--over-the-wire]";
+/// The Featherlift server: REST + WebSocket API, HMI and the cell thread.
+///
+/// Every configuration key can also be set from the environment as FEATHERLIFT_<SECTION>_<KEY>
+/// (e.g. FEATHERLIFT_HTTP_LISTEN=127.0.0.1:8080); log filter in FEATHERLIFT_LOG.
+#[derive(Debug, Parser)]
+#[command(name = "featherlift", version)]
+struct Cli {
+    /// Configuration file.
+    #[arg(
+        short,
+        long,
+        value_name = "PATH",
+        default_value = "config/default.toml"
+    )]
+    config: PathBuf,
+    #[cfg(feature = "harness")]
+    #[command(subcommand)]
+    command: Option<Command>,
+}
 
-fn config_path() -> anyhow::Result<PathBuf> {
-    let mut args = std::env::args().skip(1);
-    let mut path = PathBuf::from("config/default.toml");
-    while let Some(arg) = args.next() {
-        match arg.as_str() {
-            "--config" | "-c" => {
-                path = PathBuf::from(args.next().context("--config needs a path")?)
-            }
-            "--help" | "-h" => {
-                println!(
-                    "featherlift [--config PATH]   (default config/default.toml; keys overridable as FEATHERLIFT_<SECTION>_<KEY>)\n{SCENARIO_USAGE}"
-                );
-                std::process::exit(0);
-            }
-            other => {
-                anyhow::bail!("unknown argument {other:?}; usage: featherlift [--config PATH]")
-            }
-        }
-    }
-    Ok(path)
+#[cfg(feature = "harness")]
+#[derive(Debug, clap::Subcommand)]
+enum Command {
+    /// Runs one of the paper's experiments end to end on the simulated cell and leaves
+    /// record.json and report.html in the results folder; exits 1 naming the failing step.
+    Scenario(ScenarioArgs),
+}
+
+/// `featherlift scenario ...` arguments.
+#[cfg(feature = "harness")]
+#[derive(Debug, clap::Args)]
+struct ScenarioArgs {
+    /// cabin-panel or onboard-unit.
+    name: featherlift_scenario::ScenarioName,
+    /// Where record.json and report.html go [default: results/<scenario>].
+    #[arg(long, value_name = "DIR")]
+    results: Option<PathBuf>,
+    /// Drive a separately started simulated server over HTTP (loopback only) instead of one in
+    /// this process.
+    #[arg(long, value_name = "http://127.0.0.1:PORT")]
+    url: Option<String>,
+    /// Configuration of the in-process server.
+    #[arg(
+        short,
+        long,
+        value_name = "PATH",
+        default_value = "config/default.toml"
+    )]
+    config: PathBuf,
+    /// Run the in-process cell behind the KUKA RSI and Net F/T emulators, with the real drivers.
+    #[arg(long)]
+    over_the_wire: bool,
 }
 
 async fn shutdown_signal() {
@@ -59,46 +89,16 @@ async fn shutdown_signal() {
     let _ = ctrl_c.await;
 }
 
-/// `featherlift scenario ...` arguments.
-struct ScenarioArgs {
-    name: ScenarioName,
-    results: PathBuf,
-    url: Option<String>,
-    config: PathBuf,
-    over_the_wire: bool,
-}
-
-fn scenario_args(mut args: impl Iterator<Item = String>) -> anyhow::Result<ScenarioArgs> {
-    let name: ScenarioName = args
-        .next()
-        .with_context(|| format!("usage: {SCENARIO_USAGE}"))?
-        .parse()
-        .map_err(anyhow::Error::msg)?;
-    let mut parsed = ScenarioArgs {
-        name,
-        results: PathBuf::from("results").join(name.slug()),
-        url: None,
-        config: PathBuf::from("config/default.toml"),
-        over_the_wire: false,
-    };
-    while let Some(arg) = args.next() {
-        let mut value = || args.next().with_context(|| format!("{arg} needs a value"));
-        match arg.as_str() {
-            "--results" => parsed.results = PathBuf::from(value()?),
-            "--url" => parsed.url = Some(value()?),
-            "--config" | "-c" => parsed.config = PathBuf::from(value()?),
-            "--over-the-wire" => parsed.over_the_wire = true,
-            other => anyhow::bail!("unknown argument {other:?}; usage: {SCENARIO_USAGE}"),
-        }
-    }
-    Ok(parsed)
-}
-
 /// Runs a scenario; prints the outcome; the error names the failing step.
+#[cfg(feature = "harness")]
 async fn scenario(args: ScenarioArgs) -> anyhow::Result<()> {
     let name = args.name;
+    let results = args
+        .results
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("results").join(name.slug()));
     let report = match &args.url {
-        Some(url) => featherlift::scenario::run_over_http(name, url, &args.results).await,
+        Some(url) => featherlift::scenario::run_over_http(name, url, &results).await,
         None => {
             let root = std::env::current_dir().context("current directory")?;
             let extra = if args.over_the_wire {
@@ -107,8 +107,7 @@ async fn scenario(args: ScenarioArgs) -> anyhow::Result<()> {
                 Vec::new()
             };
             let launched =
-                featherlift::scenario::launch(name, &args.config, &root, &args.results, &extra)
-                    .await?;
+                featherlift::scenario::launch(name, &args.config, &root, &results, &extra).await?;
             let outcome = launched.run(name).await;
             launched.stop().await;
             outcome
@@ -118,7 +117,7 @@ async fn scenario(args: ScenarioArgs) -> anyhow::Result<()> {
         format!(
             "scenario {} failed (report and record in {})",
             name.slug(),
-            args.results.display()
+            results.display()
         )
     })?;
     print!("{}", report.summary());
@@ -133,12 +132,12 @@ async fn main() -> anyhow::Result<()> {
                 .unwrap_or_else(|_| "info,tower_http=warn".into()),
         )
         .init();
-    let mut args = std::env::args().skip(1).peekable();
-    if args.peek().map(String::as_str) == Some("scenario") {
-        args.next();
-        return scenario(scenario_args(args)?).await;
+    let cli = Cli::parse();
+    #[cfg(feature = "harness")]
+    if let Some(Command::Scenario(args)) = cli.command {
+        return scenario(args).await;
     }
-    let path = config_path()?;
+    let path = cli.config;
     let (config, overridden) =
         Config::load(&path).with_context(|| format!("configuration {}", path.display()))?;
     if !overridden.is_empty() {

@@ -91,3 +91,38 @@ fn sigterm_commands_standstill_before_exit() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn help_documents_the_config_and_the_scenario_subcommand() {
+    let dir = common::temp_dir("bin-help");
+    let help = |args: &[&str]| {
+        let out = server(&dir).args(args).output().unwrap();
+        assert!(out.status.success(), "{args:?}");
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    };
+    let text = help(&["--help"]);
+    for item in ["--config <PATH>", "scenario", "FEATHERLIFT_<SECTION>_<KEY>"] {
+        assert!(text.contains(item), "{item} missing from --help:\n{text}");
+    }
+    let text = help(&["scenario", "--help"]);
+    for item in [
+        "--results <DIR>",
+        "--url",
+        "--config <PATH>",
+        "--over-the-wire",
+    ] {
+        assert!(
+            text.contains(item),
+            "{item} missing from scenario --help:\n{text}"
+        );
+    }
+    let out = server(&dir).arg("--no-such-flag").output().unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--no-such-flag"));
+    let out = server(&dir)
+        .args(["scenario", "tea-break"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("cabin-panel or onboard-unit"));
+}

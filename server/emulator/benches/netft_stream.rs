@@ -16,18 +16,26 @@ use featherlift_emulator::netft::{ConstantWrench, NetFtEmulator, NetFtEmulatorCo
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-fn flag(name: &str, default: u64) -> u64 {
-    let args: Vec<String> = std::env::args().collect();
-    args.iter()
-        .position(|a| a == name)
-        .and_then(|i| args.get(i + 1))
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(default)
+/// Net F/T RDT stream, driver against emulator on loopback.
+#[derive(Debug, clap::Parser)]
+struct Args {
+    /// Seconds to measure.
+    #[arg(long, default_value_t = 60)]
+    duration_s: u64,
+    /// Driver poll period, ms (the robot cycle, as the cell thread polls).
+    #[arg(long, default_value_t = 4)]
+    poll_ms: u64,
+    /// Passed by `cargo bench`; ignored.
+    #[arg(long = "bench", hide = true)]
+    _bench: bool,
 }
 
 fn main() {
-    let duration_s = flag("--duration-s", 60);
-    let poll_ms = flag("--poll-ms", 4);
+    let Args {
+        duration_s,
+        poll_ms,
+        ..
+    } = clap::Parser::parse();
     let emulator = NetFtEmulator::spawn(
         NetFtEmulatorConfig::default(),
         Box::new(ConstantWrench(Wrench::ZERO)),

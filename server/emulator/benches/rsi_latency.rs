@@ -16,13 +16,18 @@ use featherlift_emulator::kuka::{KukaEmulator, KukaEmulatorConfig, ServoPlant};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-fn flag(name: &str, default: u64) -> u64 {
-    let args: Vec<String> = std::env::args().collect();
-    args.iter()
-        .position(|a| a == name)
-        .and_then(|i| args.get(i + 1))
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(default)
+/// RSI reply latency, driver against emulator on loopback, as the robot sees it.
+#[derive(Debug, clap::Parser)]
+struct Args {
+    /// Seconds to measure.
+    #[arg(long, default_value_t = 60)]
+    duration_s: u64,
+    /// Robot cycle, ms (4 or 12).
+    #[arg(long, default_value_t = 4)]
+    cycle_ms: u64,
+    /// Passed by `cargo bench`; ignored.
+    #[arg(long = "bench", hide = true)]
+    _bench: bool,
 }
 
 fn print(label: &str, s: &LatencySummary) {
@@ -39,8 +44,11 @@ fn print(label: &str, s: &LatencySummary) {
 }
 
 fn main() {
-    let duration_s = flag("--duration-s", 60);
-    let cycle_ms = flag("--cycle-ms", 4);
+    let Args {
+        duration_s,
+        cycle_ms,
+        ..
+    } = clap::Parser::parse();
     let config = RsiConfig::new("127.0.0.1:0".parse().unwrap(), cycle_ms);
     let mut driver = RsiDriver::bind(config, Arc::new(MonotonicClock::new()), None).unwrap();
     let cycles = duration_s * 1000 / cycle_ms;

@@ -1,159 +1,21 @@
 //! `featherlift-emulator`: plays the KUKA controller (RSI) and the ATI Net F/T box on loopback.
-//!
-//! ```text
-//! featherlift-emulator [--config emulator.toml] [--rsi-target 127.0.0.1:59152] [--cycle-ms 4]
-//!                      [--netft-rdt 127.0.0.1:49152] [--netft-tcp 127.0.0.1:49151]
-//!                      [--netft-http 127.0.0.1:8080] [--no-kuka] [--no-netft]
-//!                      [--robot-model config/robots/kr300_r2500_ultra.toml]
-//!                      [--fixture config/loads/fixture_frame.toml] [--payload PATH] [--plain]
-//!                      [--realtime-priority 1..99]
-//! ```
-//! The TOML file has optional `[kuka]` (a `KukaEmulatorConfig`, `target` required) and `[netft]`
-//! (a `NetFtEmulatorConfig`) tables; flags override it. Behind both devices runs the simulated
-//! cell (`featherlift_cell::sim`) of the robot description, with the fixture and payload given;
-//! `--plain` (or a missing description) uses an ideal servo at the KUKA home
-//! `{A1 0, A2 -90, A3 90, A4 0, A5 90, A6 0}` and a sensor with no load instead.
-//! `--realtime-priority` puts both device threads on SCHED_FIFO (needs CAP_SYS_NICE; where it is
-//! refused they say so and stay on normal scheduling), as the real devices are real-time hardware.
-//! Runs until the RSI session breaks off or Ctrl-C.
+//! `featherlift-emulator --help` lists every flag (addresses, plant, real-time priority and the
+//! fault knobs of both devices); the command line is in [`cli`].
 
-use anyhow::{Context, Result, bail};
+mod cli;
+
+use anyhow::{Context, Result};
+use clap::Parser;
+use cli::Plant;
 use featherlift_cell::control::thread::RealtimeSetup;
 use featherlift_core::Wrench;
 use featherlift_emulator::kuka::RobotPlant;
-use featherlift_emulator::kuka::{KukaEmulator, KukaEmulatorConfig, ServoPlant};
-use featherlift_emulator::netft::{
-    ConstantWrench, NetFtEmulator, NetFtEmulatorConfig, WrenchSource,
-};
+use featherlift_emulator::kuka::{KukaEmulator, ServoPlant};
+use featherlift_emulator::netft::{ConstantWrench, NetFtEmulator, WrenchSource};
 use featherlift_emulator::realtime::{RealtimeOnce, RealtimePlant, RealtimeSource};
-use serde::Deserialize;
-use std::net::SocketAddr;
 use std::time::Duration;
 
-/// Where the physics come from.
-#[derive(Debug)]
-struct Plant {
-    robot_model: Option<String>,
-    fixture: Option<String>,
-    payload: Option<String>,
-    /// SCHED_FIFO for both device threads, as real devices are real-time hardware.
-    realtime_priority: Option<u8>,
-}
-
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct FileConfig {
-    kuka: Option<KukaEmulatorConfig>,
-    netft: Option<NetFtEmulatorConfig>,
-}
-
 const HOME_DEG: [f64; 6] = [0.0, -90.0, 90.0, 0.0, 90.0, 0.0];
-
-fn addr(value: Option<String>, flag: &str) -> Result<SocketAddr> {
-    let value = value.with_context(|| format!("{flag} needs an address"))?;
-    value
-        .parse()
-        .with_context(|| format!("{flag} {value:?} is not host:port"))
-}
-
-type Args = (
-    Option<KukaEmulatorConfig>,
-    Option<NetFtEmulatorConfig>,
-    Plant,
-);
-
-fn parse_args() -> Result<Args> {
-    let mut file = FileConfig::default();
-    let mut kuka_target = None;
-    let mut cycle_ms = None;
-    let mut netft = NetFtEmulatorConfig::default();
-    let (mut no_kuka, mut no_netft, mut netft_flags) = (false, false, false);
-    let mut plant = Plant {
-        robot_model: Some("config/robots/kr300_r2500_ultra.toml".to_owned()),
-        fixture: Some("config/loads/fixture_frame.toml".to_owned()),
-        payload: None,
-        realtime_priority: None,
-    };
-    let mut args = std::env::args().skip(1);
-    while let Some(arg) = args.next() {
-        match arg.as_str() {
-            "--config" => {
-                let path = args.next().context("--config needs a path")?;
-                let text =
-                    std::fs::read_to_string(&path).with_context(|| format!("reading {path}"))?;
-                file = toml::from_str(&text).with_context(|| format!("parsing {path}"))?;
-            }
-            "--rsi-target" => kuka_target = Some(addr(args.next(), "--rsi-target")?),
-            "--cycle-ms" => {
-                cycle_ms = Some(
-                    args.next()
-                        .context("--cycle-ms needs 4 or 12")?
-                        .parse::<u64>()?,
-                )
-            }
-            "--netft-rdt" => {
-                (netft.rdt_bind, netft_flags) = (addr(args.next(), "--netft-rdt")?, true)
-            }
-            "--netft-tcp" => {
-                (netft.tcp_bind, netft_flags) = (Some(addr(args.next(), "--netft-tcp")?), true)
-            }
-            "--netft-http" => {
-                (netft.http_bind, netft_flags) = (Some(addr(args.next(), "--netft-http")?), true)
-            }
-            "--robot-model" => {
-                plant.robot_model = Some(args.next().context("--robot-model needs a path")?)
-            }
-            "--fixture" => plant.fixture = Some(args.next().context("--fixture needs a path")?),
-            "--payload" => plant.payload = Some(args.next().context("--payload needs a path")?),
-            "--plain" => plant.robot_model = None,
-            "--realtime-priority" => {
-                let value: u8 = args
-                    .next()
-                    .context("--realtime-priority needs 1..=99")?
-                    .parse()
-                    .context("--realtime-priority needs 1..=99")?;
-                if !(1..=99).contains(&value) {
-                    bail!("--realtime-priority is {value}, SCHED_FIFO takes 1..=99");
-                }
-                plant.realtime_priority = Some(value);
-            }
-            "--no-kuka" => no_kuka = true,
-            "--no-netft" => no_netft = true,
-            "-h" | "--help" => {
-                println!("{}", include_str!("usage.txt"));
-                std::process::exit(0);
-            }
-            other => bail!("unknown argument {other:?} (try --help)"),
-        }
-    }
-    let mut kuka = file
-        .kuka
-        .or_else(|| kuka_target.map(KukaEmulatorConfig::new));
-    if let (Some(k), Some(t)) = (kuka.as_mut(), kuka_target) {
-        k.target = t;
-    }
-    if let (Some(k), Some(c)) = (kuka.as_mut(), cycle_ms) {
-        k.cycle_ms = c;
-    }
-    if let Some(k) = &kuka
-        && k.cycle_ms != 4
-        && k.cycle_ms != 12
-    {
-        bail!(
-            "cycle_ms is {}, the controller runs 4 (#IPO_FAST) or 12 (#IPO)",
-            k.cycle_ms
-        );
-    }
-    let netft = match file.netft {
-        Some(n) if !netft_flags => Some(n),
-        _ => Some(netft),
-    };
-    Ok((
-        kuka.filter(|_| !no_kuka),
-        netft.filter(|_| !no_netft),
-        plant,
-    ))
-}
 
 type Backends = (
     Box<dyn RobotPlant>,
@@ -205,7 +67,7 @@ fn print_realtime(device: &'static str, setup: &RealtimeSetup) {
 }
 
 fn main() -> Result<()> {
-    let (kuka, netft, plant) = parse_args()?;
+    let (kuka, netft, plant) = cli::Cli::parse().devices()?;
     let (robot_plant, wrench_source, _control) = backends(&plant)?;
     let priority = plant.realtime_priority;
     let robot_plant = Box::new(RealtimePlant::new(

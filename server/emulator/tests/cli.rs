@@ -1,5 +1,5 @@
 //! The `featherlift-emulator` binary's command line: a bad real-time priority is refused at once,
-//! naming the range, and `--help` documents it.
+//! naming the range; `--help` documents it and every fault knob.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
@@ -32,6 +32,41 @@ fn help_documents_the_real_time_priority() {
     let out = emulator(&["--help"]);
     assert!(out.status.success());
     let text = String::from_utf8_lossy(&out.stdout);
-    assert!(text.contains("--realtime-priority 1..99"), "{text}");
+    assert!(text.contains("--realtime-priority <1..99>"), "{text}");
     assert!(text.contains("SCHED_FIFO"), "{text}");
+}
+
+#[test]
+fn help_lists_every_fault_knob() {
+    let out = emulator(&["--help"]);
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    for flag in [
+        "--rsi-loss-percent",
+        "--rsi-duplicate-percent",
+        "--rsi-reorder-percent",
+        "--rsi-stale-ipoc-percent",
+        "--rsi-delay-us",
+        "--rsi-jitter-us",
+        "--rsi-fault-seed",
+        "--netft-loss-percent",
+        "--netft-duplicate-percent",
+        "--netft-reorder-percent",
+        "--netft-stall-after-records",
+        "--netft-stall-ms",
+        "--netft-saturate",
+        "--netft-fault-seed",
+    ] {
+        assert!(text.contains(flag), "{flag} missing from --help:\n{text}");
+    }
+}
+
+#[test]
+fn an_unknown_flag_and_a_bad_percentage_are_refused_naming_the_flag() {
+    let out = emulator(&["--plain", "--no-kuka", "--rsi-loss", "5"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--rsi-loss"));
+    let out = emulator(&["--plain", "--no-kuka", "--netft-loss-percent", "lots"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--netft-loss-percent"));
 }
