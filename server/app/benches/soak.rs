@@ -39,19 +39,19 @@ use tokio_tungstenite::tungstenite::client::IntoClientRequest;
 #[derive(Debug, clap::Parser)]
 struct Args {
     /// Seconds measured after the warm-up.
-    #[arg(long = "duration", default_value_t = 600)]
+    #[arg(long = "duration", value_name = "SECONDS", default_value_t = 600)]
     duration_s: u64,
     /// Telemetry WebSocket clients.
-    #[arg(long, default_value_t = 100)]
+    #[arg(long, value_name = "N", default_value_t = 100)]
     viewers: usize,
     /// Frame rate each viewer asks for, Hz.
-    #[arg(long = "rate", default_value_t = 30.0)]
+    #[arg(long = "rate", value_name = "HZ", default_value_t = 30.0)]
     rate_hz: f64,
     /// Seconds of warm-up before measuring.
-    #[arg(long = "warmup", default_value_t = 15)]
+    #[arg(long = "warmup", value_name = "SECONDS", default_value_t = 15)]
     warmup_s: u64,
     /// SCHED_FIFO for the cell thread and both device threads, 0..=99 (0: normal scheduling).
-    #[arg(long, default_value_t = 80, value_parser = clap::value_parser!(u8).range(0..=99))]
+    #[arg(long, value_name = "0..99", default_value_t = 80, value_parser = clap::value_parser!(u8).range(0..=99))]
     realtime_priority: u8,
     /// Passed by `cargo bench`; ignored.
     #[arg(long = "bench", hide = true)]

@@ -26,13 +26,13 @@ use tokio_tungstenite::tungstenite::client::IntoClientRequest;
 #[derive(Debug, clap::Parser)]
 struct Args {
     /// Seconds per window (without, then with viewers).
-    #[arg(long = "duration", default_value_t = 10)]
+    #[arg(long = "duration", value_name = "SECONDS", default_value_t = 10)]
     duration_s: u64,
     /// Telemetry WebSocket clients.
-    #[arg(long, default_value_t = 200)]
+    #[arg(long, value_name = "N", default_value_t = 200)]
     viewers: usize,
     /// Frame rate each viewer asks for, Hz.
-    #[arg(long = "rate", default_value_t = 30.0)]
+    #[arg(long = "rate", value_name = "HZ", default_value_t = 30.0)]
     rate_hz: f64,
     /// Passed by `cargo bench`; ignored.
     #[arg(long = "bench", hide = true)]

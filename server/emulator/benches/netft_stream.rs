@@ -20,10 +20,10 @@ use std::time::{Duration, Instant};
 #[derive(Debug, clap::Parser)]
 struct Args {
     /// Seconds to measure.
-    #[arg(long, default_value_t = 60)]
+    #[arg(long, value_name = "SECONDS", default_value_t = 60)]
     duration_s: u64,
     /// Driver poll period, ms (the robot cycle, as the cell thread polls).
-    #[arg(long, default_value_t = 4)]
+    #[arg(long, value_name = "MS", default_value_t = 4)]
     poll_ms: u64,
     /// Passed by `cargo bench`; ignored.
     #[arg(long = "bench", hide = true)]
