@@ -10,6 +10,12 @@
 //! ```
 //! Tests (and the browser tests in `tests/`) call [`server::start`] with `http.listen =
 //! 127.0.0.1:0` and talk to [`server::Running::addr`], or drive [`server::router`] directly.
+//!
+//! The cargo feature `harness` (on by default) adds the test harness: [`emulated`] (the simulated
+//! cell behind the KUKA RSI and Net F/T protocol emulators, `[sim] over_the_wire`) and
+//! [`scenario`] (the `featherlift scenario` subcommand). Without it (`--no-default-features`,
+//! the release build for the real cell) the binary links neither `featherlift-emulator` nor
+//! `featherlift-scenario`, and `over_the_wire = true` is refused at start.
 
 pub mod api;
 pub mod auth;

@@ -5,6 +5,8 @@
 //! `transport` (the socket) → `session` (the [`crate::driver`] trait implementation, which
 //! measures the link and keeps counters). The cell thread only sees the traits; the server builds
 //! the drivers from its TOML config, which embeds [`rsi::RsiConfig`] and [`netft::NetFtConfig`].
+//! Each session publishes its counters through [`published`] (a triple buffer written on the cell
+//! thread, read by the server's `/metrics` whenever it scrapes).
 
 pub mod clock;
 pub mod histogram;
