@@ -2,15 +2,27 @@
 //! server-side revocation, and a login rate limiter.
 //!
 //! ```text
-//!   POST /api/session ─▶ LoginLimiter::check ─▶ verify (blocking pool) ─▶ Sessions::create
+//!   POST /api/session ─▶ LoginLimiter::begin (slot) ─▶ HashPool (permit or 429) ─▶ Sessions::create
 //!   every request     ─▶ Sessions::touch(token) ─▶ Session (id, user, role) or 401
+//!   POST /api/stop    ─▶ Sessions::for_stop(token) ─▶ also a session that went idle
 //! ```
 //! Tokens are 256 random bits from the thread CSPRNG, hex; they travel in the
 //! `featherlift_session` cookie (HttpOnly, SameSite=Strict) or an `Authorization: Bearer` header,
 //! never in a URL.
+//!
+//! A session that passed its idle timeout is signed out for everything but STOP: the page that
+//! still shows its STOP button may press it until the session's absolute lifetime ends (the
+//! stop is audited under the session's user). A revoked session (sign-out, account disabled)
+//! is gone for STOP too. [`Sessions::sweep`] (run periodically) drops sessions past their
+//! lifetime.
 
-use argon2::Argon2;
-use argon2::password_hash::{PasswordHash, PasswordHasher, PasswordVerifier, SaltString};
+mod hasher;
+pub mod limiter;
+pub mod password;
+
+pub use hasher::HashPool;
+pub use limiter::{LoginLimiter, Refusal as LimiterRefusal, Slot, address_key, user_key};
+
 use featherlift_protocol::auth::Role;
 use std::collections::HashMap;
 use std::sync::Mutex;
@@ -21,22 +33,12 @@ pub const SESSION_COOKIE: &str = "featherlift_session";
 
 /// Hashes `password` with Argon2id (default parameters, random salt) as a PHC string.
 pub fn hash_password(password: &str) -> Result<String, String> {
-    let mut salt = [0u8; 16];
-    rand::fill(&mut salt);
-    let salt = SaltString::encode_b64(&salt).map_err(|e| e.to_string())?;
-    Argon2::default()
-        .hash_password(password.as_bytes(), &salt)
-        .map(|h| h.to_string())
-        .map_err(|e| e.to_string())
+    password::hash_with(&mut password::Memory::new(), password)
 }
 
 /// True when `password` matches the PHC string `hash`.
 pub fn verify_password(hash: &str, password: &str) -> bool {
-    PasswordHash::new(hash).is_ok_and(|parsed| {
-        Argon2::default()
-            .verify_password(password.as_bytes(), &parsed)
-            .is_ok()
-    })
+    password::verify_with(&mut password::Memory::new(), hash, password)
 }
 
 /// A random token: 32 bytes, hex.
@@ -72,6 +74,8 @@ pub struct Session {
     pub expires_at_unix_ms: u64,
     created: Instant,
     last_seen: Instant,
+    /// Set once the idle timeout passed: from then on the session may only STOP.
+    idle_expired: bool,
 }
 
 /// All sessions, by token.
@@ -125,22 +129,36 @@ impl Sessions {
             expires_at_unix_ms: crate::store::now_unix_ms() + self.lifetime.as_millis() as u64,
             created: now,
             last_seen: now,
+            idle_expired: false,
         };
         let token = random_token();
         self.map().insert(token.clone(), session.clone());
         (token, session)
     }
 
-    /// The live session of `token` (refreshing its idle timer), or None (expired ones are
-    /// removed).
+    fn past_lifetime(&self, s: &Session, now: Instant) -> bool {
+        now.duration_since(s.created) > self.lifetime
+    }
+
+    /// Marks `s` idle-expired when its idle timeout passed; true while it is live.
+    fn still_live(&self, s: &mut Session, now: Instant) -> bool {
+        if !s.idle_expired && now.duration_since(s.last_seen) > self.idle {
+            s.idle_expired = true;
+        }
+        !s.idle_expired && !self.past_lifetime(s, now)
+    }
+
+    /// The live session of `token` (refreshing its idle timer), or None. A session past its
+    /// lifetime is removed; one past its idle timeout is kept for STOP only.
     pub fn touch(&self, token: &str) -> Option<Session> {
         let mut map = self.map();
         let now = Instant::now();
         let session = map.get_mut(token)?;
-        if now.duration_since(session.last_seen) > self.idle
-            || now.duration_since(session.created) > self.lifetime
-        {
+        if self.past_lifetime(session, now) {
             map.remove(token);
+            return None;
+        }
+        if !self.still_live(session, now) {
             return None;
         }
         session.last_seen = now;
@@ -149,24 +167,31 @@ impl Sessions {
 
     /// The live session of `token` without refreshing it.
     pub fn peek(&self, token: &str) -> Option<Session> {
-        let map = self.map();
+        let mut map = self.map();
         let now = Instant::now();
-        map.get(token)
-            .filter(|s| {
-                now.duration_since(s.last_seen) <= self.idle
-                    && now.duration_since(s.created) <= self.lifetime
-            })
-            .cloned()
+        let session = map.get_mut(token)?;
+        self.still_live(session, now).then(|| session.clone())
     }
 
-    /// True while session `id` exists and has not expired.
+    /// The session of `token` for a STOP: live, or idle-expired but within its lifetime; with
+    /// `true` when it had gone idle. Does not refresh it.
+    pub fn for_stop(&self, token: &str) -> Option<(Session, bool)> {
+        let mut map = self.map();
+        let now = Instant::now();
+        let session = map.get_mut(token)?;
+        if self.past_lifetime(session, now) {
+            return None;
+        }
+        let live = self.still_live(session, now);
+        Some((session.clone(), !live))
+    }
+
+    /// True while session `id` exists and is live.
     pub fn is_alive(&self, id: u64) -> bool {
         let now = Instant::now();
-        self.map().values().any(|s| {
-            s.id == id
-                && now.duration_since(s.last_seen) <= self.idle
-                && now.duration_since(s.created) <= self.lifetime
-        })
+        self.map()
+            .values_mut()
+            .any(|s| s.id == id && self.still_live(s, now))
     }
 
     /// Ends the session of `token`.
@@ -186,85 +211,14 @@ impl Sessions {
         ids
     }
 
-    /// Removes expired sessions; returns how many remain.
+    /// Removes sessions past their lifetime and marks idle ones; returns how many are live.
     pub fn sweep(&self) -> usize {
         let now = Instant::now();
         let mut map = self.map();
-        map.retain(|_, s| {
-            now.duration_since(s.last_seen) <= self.idle
-                && now.duration_since(s.created) <= self.lifetime
-        });
-        map.len()
-    }
-}
-
-/// Counts failed logins per key (`user:<name>`, `ip:<address>`) and locks a key out for a while
-/// after too many: `max_failures` for a user name, four times that for a client address (a
-/// shared HMI station must not be locked by one user's typos, a password sprayer must).
-#[derive(Debug)]
-pub struct LoginLimiter {
-    failures: Mutex<HashMap<String, (u32, Option<Instant>)>>,
-    max_failures: u32,
-    lockout: Duration,
-}
-
-impl LoginLimiter {
-    /// `max_failures` failures lock a key out for `lockout`.
-    pub fn new(max_failures: u32, lockout: Duration) -> Self {
-        Self {
-            failures: Mutex::new(HashMap::new()),
-            max_failures,
-            lockout,
-        }
-    }
-
-    fn map(&self) -> std::sync::MutexGuard<'_, HashMap<String, (u32, Option<Instant>)>> {
-        self.failures
-            .lock()
-            .unwrap_or_else(std::sync::PoisonError::into_inner)
-    }
-
-    /// Remaining lockout of any of `keys`, if locked.
-    pub fn locked(&self, keys: &[&str]) -> Option<Duration> {
-        let mut map = self.map();
-        let now = Instant::now();
-        let mut worst = None;
-        for key in keys {
-            if let Some((_, Some(until))) = map.get(*key).copied() {
-                if until > now {
-                    worst = Some(worst.map_or(until - now, |w: Duration| w.max(until - now)));
-                } else {
-                    map.remove(*key);
-                }
-            }
-        }
-        worst
-    }
-
-    /// Counts a failure for each key.
-    pub fn fail(&self, keys: &[&str]) {
-        let mut map = self.map();
-        for key in keys {
-            let entry = map.entry((*key).to_owned()).or_insert((0, None));
-            entry.0 += 1;
-            let max = if key.starts_with("ip:") {
-                self.max_failures.saturating_mul(4)
-            } else {
-                self.max_failures
-            };
-            if entry.0 >= max {
-                entry.1 = Some(Instant::now() + self.lockout);
-                entry.0 = 0;
-            }
-        }
-    }
-
-    /// Clears the keys after a success.
-    pub fn succeed(&self, keys: &[&str]) {
-        let mut map = self.map();
-        for key in keys {
-            map.remove(*key);
-        }
+        map.retain(|_, s| !self.past_lifetime(s, now));
+        map.values_mut()
+            .filter_map(|s| self.still_live(s, now).then_some(()))
+            .count()
     }
 }
 
@@ -288,20 +242,22 @@ mod tests {
         assert_eq!(sessions.touch(&token).map(|x| x.id), Some(s.id));
         std::thread::sleep(Duration::from_millis(80));
         assert!(sessions.touch(&token).is_none());
+        assert!(
+            sessions.peek(&token).is_none(),
+            "an idle session is not revived"
+        );
+        assert_eq!(
+            sessions.for_stop(&token).map(|(x, idle)| (x.id, idle)),
+            Some((s.id, true))
+        );
+        assert!(!sessions.is_alive(s.id));
+        assert_eq!(sessions.sweep(), 0);
+        assert!(
+            sessions.for_stop(&token).is_some(),
+            "kept for STOP until its lifetime ends"
+        );
         let (token, _) = sessions.create("ann", Role::Operator, "127.0.0.1");
-        assert_eq!(sessions.revoke_user("ann").len(), 1);
+        assert_eq!(sessions.revoke_user("ann").len(), 2, "the idle one too");
         assert!(sessions.touch(&token).is_none());
-    }
-
-    #[test]
-    fn the_limiter_locks_out_after_max_failures() {
-        let limiter = LoginLimiter::new(3, Duration::from_secs(60));
-        for _ in 0..2 {
-            limiter.fail(&["user:ann"]);
-            assert!(limiter.locked(&["user:ann"]).is_none());
-        }
-        limiter.fail(&["user:ann"]);
-        assert!(limiter.locked(&["user:ann", "ip:x"]).is_some());
-        assert!(limiter.locked(&["user:bob"]).is_none());
     }
 }

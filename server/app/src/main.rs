@@ -148,11 +148,13 @@ async fn main() -> anyhow::Result<()> {
     let running = featherlift::start(config)
         .await
         .context("start-up failed")?;
-    if let Some(password) = &running.generated_admin_password {
-        println!("First start: created engineer account `admin` with password {password}");
+    if let Some(path) = &running.admin_password_file {
         println!(
-            "(shown once; set FEATHERLIFT_ADMIN_PASSWORD before the first start to choose it)"
+            "First start: created engineer account `admin`; its password is in {} (mode 0600, \
+             readable by this user only: read it, sign in, then delete the file)",
+            path.display()
         );
+        println!("(set FEATHERLIFT_ADMIN_PASSWORD before the first start to choose it instead)");
     }
     tracing::info!(url = %running.url(), simulated, "Featherlift is running: open {}/", running.url());
     shutdown_signal().await;

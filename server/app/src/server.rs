@@ -4,7 +4,7 @@
 //! and a `shutdown` that commands standstill first (protective stop of the cell), then stops the
 //! listener, the sampler and the cell thread.
 
-use crate::auth::{LoginLimiter, Sessions, hash_password, random_password};
+use crate::auth::{HashPool, LoginLimiter, Sessions, hash_password, random_password};
 use crate::cellhost::{self, CellHost};
 use crate::config::Config;
 use crate::lease::LeaseManager;
@@ -20,6 +20,7 @@ use featherlift_protocol::auth::{DemoAccount, Role};
 use featherlift_protocol::loads::{LoadKind, LoadSpec};
 use nalgebra::{Isometry3, Point3, Translation3, Vector3};
 use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 use tokio::sync::watch;
@@ -75,11 +76,12 @@ pub struct Running {
     pub addr: SocketAddr,
     /// The shared state (tests read it).
     pub state: AppState,
-    /// The first engineer's password, when this start generated it (printed once by main).
-    pub generated_admin_password: Option<String>,
+    /// Where this start wrote the first engineer's generated password (mode 0600), if it did.
+    pub admin_password_file: Option<PathBuf>,
     stop: watch::Sender<bool>,
     server: tokio::task::JoinHandle<()>,
     sampler: tokio::task::JoinHandle<()>,
+    sweeper: tokio::task::JoinHandle<()>,
 }
 
 impl Running {
@@ -109,6 +111,7 @@ impl Running {
         }
         let _ = self.stop.send(true);
         let _ = self.sampler.await;
+        let _ = self.sweeper.await;
         let _ = self
             .state
             .store
@@ -141,7 +144,10 @@ impl Running {
 /// How long shutdown waits for the cell's snapshot to show the stop it acknowledged.
 const LATCH_PUBLISH_DEADLINE: std::time::Duration = std::time::Duration::from_millis(200);
 
-/// The full router: the API from the route table, `/metrics`, and the static HMI.
+pub mod guard;
+
+/// The full router: the API from the route table, `/metrics`, and the static HMI, all behind
+/// the HTTP guard (Host, Origin, security headers; see [`guard`]).
 pub fn router(state: AppState) -> Router {
     let mut api = Router::new();
     for (doc, method_router) in crate::routes::table() {
@@ -151,14 +157,54 @@ pub fn router(state: AppState) -> Router {
         ServeDir::new(&state.config.http.static_dir).append_index_html_on_directories(true);
     api.fallback_service(static_dir)
         .layer(DefaultBodyLimit::max(state.config.http.max_body_bytes))
+        .layer(axum::middleware::from_fn_with_state(
+            state.clone(),
+            guard::guard,
+        ))
         .layer(tower_http::trace::TraceLayer::new_for_http())
         .with_state(state)
+}
+
+/// Where a generated first-engineer password is written: beside the database.
+pub fn admin_password_path(config: &Config) -> PathBuf {
+    let mut name = config
+        .store
+        .path
+        .file_name()
+        .map(|n| n.to_os_string())
+        .unwrap_or_else(|| "featherlift.db".into());
+    name.push(".admin-password");
+    config.store.path.with_file_name(name)
+}
+
+/// Writes `password` to `path`, readable by the server's user only (0600), replacing a file
+/// left there.
+fn write_secret_file(path: &Path, password: &str) -> Result<(), StartError> {
+    use std::io::Write;
+    let fail = |e: std::io::Error| {
+        StartError::Other(format!(
+            "cannot write the generated admin password to {}: {e}",
+            path.display()
+        ))
+    };
+    match std::fs::remove_file(path) {
+        Ok(()) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+        Err(e) => return Err(fail(e)),
+    }
+    let mut options = std::fs::OpenOptions::new();
+    options.write(true).create_new(true);
+    #[cfg(unix)]
+    std::os::unix::fs::OpenOptionsExt::mode(&mut options, 0o600);
+    let mut file = options.open(path).map_err(fail)?;
+    writeln!(file, "{password}").map_err(fail)?;
+    file.sync_all().map_err(fail)
 }
 
 async fn seed_users(
     store: &Store,
     config: &Config,
-) -> Result<(Vec<DemoAccount>, Option<String>), StartError> {
+) -> Result<(Vec<DemoAccount>, Option<PathBuf>), StartError> {
     let count = store.read(records::user_count).await?;
     let mut generated = None;
     if count == 0 {
@@ -171,7 +217,9 @@ async fn seed_users(
             }
             Err(_) => {
                 let p = random_password();
-                generated = Some(p.clone());
+                let path = admin_password_path(config);
+                write_secret_file(&path, &p)?;
+                generated = Some(path);
                 p
             }
         };
@@ -378,6 +426,7 @@ pub async fn start(config: Config) -> Result<Running, StartError> {
             auth.login_max_failures,
             Duration::from_secs(auth.login_lockout_s),
         ),
+        hasher: HashPool::new(auth.login_concurrent_hashes),
         lease: LeaseManager::new(Duration::from_millis(config.lease.timeout_ms)),
         store,
         cell,
@@ -407,6 +456,7 @@ pub async fn start(config: Config) -> Result<Running, StartError> {
         frames_tx,
         stop_rx.clone(),
     ));
+    let sweeper = tokio::spawn(sweep(state.clone(), stop_rx.clone()));
     let app = router(state.clone()).into_make_service_with_connect_info::<SocketAddr>();
     let mut server_stop = stop_rx;
     let server = tokio::spawn(async move {
@@ -423,9 +473,28 @@ pub async fn start(config: Config) -> Result<Running, StartError> {
     Ok(Running {
         addr,
         state,
-        generated_admin_password: generated,
+        admin_password_file: generated,
         stop,
         server,
         sampler,
+        sweeper,
     })
+}
+
+/// How often expired sessions and idle limiter entries are dropped.
+const SWEEP_PERIOD: Duration = Duration::from_secs(30);
+
+/// Sweeps sessions and limiter entries every [`SWEEP_PERIOD`] until `stop`.
+async fn sweep(state: AppState, mut stop: watch::Receiver<bool>) {
+    let mut ticker = tokio::time::interval(SWEEP_PERIOD);
+    loop {
+        tokio::select! {
+            _ = ticker.tick() => {
+                let sessions = state.sessions.sweep();
+                let limited = state.limiter.sweep();
+                tracing::debug!(sessions, limited, "swept sessions and login limiter");
+            }
+            _ = stop.wait_for(|s| *s) => return,
+        }
+    }
 }

@@ -10,7 +10,7 @@
 //! ```
 
 use crate::api::error::{ApiError, ApiResult};
-use crate::auth::{LoginLimiter, Sessions};
+use crate::auth::{HashPool, LoginLimiter, Sessions};
 use crate::cellhost::CellHost;
 use crate::config::Config;
 use crate::lease::LeaseManager;
@@ -65,6 +65,8 @@ pub struct Shared {
     pub sessions: Sessions,
     /// Login limiter.
     pub limiter: LoginLimiter,
+    /// The password hashers (bounded; see [`HashPool`]).
+    pub hasher: HashPool,
     /// The control lease.
     pub lease: LeaseManager,
     /// The cell.

@@ -62,6 +62,8 @@ codes! {
     BadCredentials => "bad_credentials",
     /// Too many failed logins; wait.
     TooManyAttempts => "too_many_attempts",
+    /// Every password hasher is busy with other sign-ins; try again in a moment.
+    TooManyLogins => "too_many_logins",
     /// The body is not valid JSON for this endpoint (syntax, types, unknown fields).
     MalformedBody => "malformed_body",
     /// The body is larger than the limit.
@@ -88,8 +90,11 @@ codes! {
     SimulationOnly => "simulation_only",
     /// The store could not make the record durable; nothing was acknowledged.
     StoreUnavailable => "store_unavailable",
-    /// The Origin of a WebSocket upgrade is not allowed.
+    /// The Origin (or Referer) of a state-changing request or a WebSocket upgrade is neither
+    /// the server's own nor in `http.allowed_origins`.
     OriginNotAllowed => "origin_not_allowed",
+    /// The request's Host is not one of the names the server answers to (`http.allowed_hosts`).
+    HostNotAllowed => "host_not_allowed",
     /// Something unexpected failed on the server (logged there).
     Internal => "internal",
 }

@@ -210,14 +210,16 @@ pub async fn unload_start(
     ))
 }
 
-/// `POST /api/stop`: any signed-in user, always; no lease, no role check.
+/// `POST /api/stop`: any signed-in user, always; no lease, no role check, and also a session
+/// that went idle while its page stayed open (audited under its user).
 /// The body is optional; even an unreadable body stops the arm (the reason is then recorded as
 /// unreadable).
 pub async fn protective_stop(
     State(state): State<AppState>,
-    auth: Auth,
+    stop_auth: crate::api::session::StopAuth,
     body: axum::body::Bytes,
 ) -> ApiResult<Json<CommandAccepted>> {
+    let auth = stop_auth.auth;
     let reason = if body.is_empty() {
         String::new()
     } else {
@@ -226,7 +228,12 @@ pub async fn protective_stop(
             .unwrap_or_else(|_| "(unreadable reason)".to_owned())
     };
     let reason: String = reason.chars().take(200).collect();
-    let detail = serde_json::json!({ "reason": reason }).to_string();
+    let detail = if stop_auth.idle_expired {
+        serde_json::json!({ "reason": reason, "session_idle_expired": true })
+    } else {
+        serde_json::json!({ "reason": reason })
+    }
+    .to_string();
     let by = actor(&auth);
     *lock(&state.stop_requested_by) = Some(format!("{} ({})", by.username, by.role));
     Ok(Json(

@@ -2,7 +2,8 @@
 
 use super::error::{ApiError, ApiResult};
 use super::extract::{ApiJson, Auth, source_of};
-use crate::auth::{SESSION_COOKIE, hash_password, verify_password};
+use crate::auth::limiter::MAX_KEY_USERNAME_CHARS;
+use crate::auth::{LimiterRefusal, SESSION_COOKIE, address_key, password, user_key};
 use crate::state::{Actor, AppState};
 use crate::store::records;
 use axum::Json;
@@ -20,6 +21,40 @@ pub fn actor(auth: &Auth) -> Actor {
         username: auth.session.username.clone(),
         role: auth.session.role.as_str().to_owned(),
         source: auth.source.clone(),
+    }
+}
+
+/// The caller of `POST /api/stop`: a live session, or one that passed its idle timeout while
+/// its page stayed open (within the session's lifetime). STOP is never refused for idleness.
+#[derive(Debug, Clone)]
+pub struct StopAuth {
+    /// The session, as for any request.
+    pub auth: Auth,
+    /// The session had gone idle (it may STOP, nothing else).
+    pub idle_expired: bool,
+}
+
+impl axum::extract::FromRequestParts<AppState> for StopAuth {
+    type Rejection = ApiError;
+
+    async fn from_request_parts(
+        parts: &mut axum::http::request::Parts,
+        state: &AppState,
+    ) -> Result<Self, Self::Rejection> {
+        let token = super::extract::token_of(parts).ok_or_else(ApiError::unauthenticated)?;
+        let (session, idle_expired) = state
+            .sessions
+            .for_stop(&token)
+            .ok_or_else(ApiError::unauthenticated)?;
+        Ok(StopAuth {
+            auth: Auth {
+                session,
+                token,
+                lease_token: None,
+                source: source_of(parts),
+            },
+            idle_expired,
+        })
     }
 }
 
@@ -50,7 +85,54 @@ fn session_info(state: &AppState, s: &crate::auth::Session) -> SessionInfo {
     }
 }
 
-/// `POST /api/session`: sign in.
+fn too_many(code: ErrorCode, message: String) -> ApiError {
+    ApiError::new(StatusCode::TOO_MANY_REQUESTS, code, message)
+}
+
+fn count_failed(state: &AppState) {
+    state
+        .metrics
+        .logins_failed
+        .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+}
+
+/// Checks the password of `user` on the hasher pool (a dummy hash of the same cost when there
+/// is no user that may sign in); `None` when every hasher is busy. Returns whether it matched
+/// and, on a refusal, why (for the audit).
+async fn check_password(
+    state: &AppState,
+    user: Option<&records::StoredUser>,
+    password: String,
+) -> Option<Result<(), &'static str>> {
+    let demo_off = !state.config.auth.demo_accounts;
+    let why_not = match user {
+        None => Some("bad_credentials"),
+        Some(u) if !u.enabled => Some("bad_credentials"),
+        Some(u) if u.demo && demo_off => Some("demo_accounts_off"),
+        Some(_) => None,
+    };
+    let hash = user
+        .filter(|_| why_not.is_none())
+        .map(|u| u.password_hash.clone());
+    let job = state.hasher.try_run(move |memory| match hash {
+        Some(hash) => password::verify_with(memory, &hash, &password),
+        None => {
+            // Same cost whether or not the user may sign in.
+            let _ = password::hash_with(memory, &password);
+            false
+        }
+    })?;
+    let matched = job.await.unwrap_or(false);
+    Some(match why_not {
+        Some(why) => Err(why),
+        None if matched => Ok(()),
+        None => Err("bad_credentials"),
+    })
+}
+
+/// `POST /api/session`: sign in. A limiter slot is taken before the hash, the hash runs on the
+/// bounded hasher pool (busy: 429 `too_many_logins` at once), and demo accounts sign in only
+/// while `auth.demo_accounts` is on.
 pub async fn login(State(state): State<AppState>, req: Request) -> ApiResult<Response> {
     let (parts, body) = req.into_parts();
     let source = source_of(&parts);
@@ -60,75 +142,83 @@ pub async fn login(State(state): State<AppState>, req: Request) -> ApiResult<Res
             &state,
         )
         .await?;
-    let user_key = format!("user:{}", body.username);
-    let ip_key = format!("ip:{source}");
-    let keys = [user_key.as_str(), ip_key.as_str()];
-    if let Some(wait) = state.limiter.locked(&keys) {
-        state
-            .metrics
-            .logins_failed
-            .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-        return Err(ApiError::new(
-            StatusCode::TOO_MANY_REQUESTS,
-            ErrorCode::TooManyAttempts,
-            format!(
-                "too many failed sign-ins; try again in {} s",
-                wait.as_secs() + 1
-            ),
-        ));
-    }
+    let slot = match state
+        .limiter
+        .begin([user_key(&body.username), address_key(&source)])
+    {
+        Ok(slot) => slot,
+        Err(refusal) => {
+            count_failed(&state);
+            let wait_s = match refusal {
+                LimiterRefusal::Locked(wait) => wait.as_secs() + 1,
+                LimiterRefusal::Busy => 1,
+            };
+            return Err(too_many(
+                ErrorCode::TooManyAttempts,
+                format!("too many failed sign-ins; try again in {wait_s} s"),
+            ));
+        }
+    };
     let username = body.username.clone();
     let user = state
         .store
         .read(move |c| records::find_user(c, &username))
         .await?;
-    let password = body.password.clone();
-    let verified = match user.clone() {
-        Some(u) if u.enabled => {
-            tokio::task::spawn_blocking(move || verify_password(&u.password_hash, &password))
-                .await
-                .unwrap_or(false)
-        }
-        _ => {
-            // Same cost whether or not the user exists.
-            let _ = tokio::task::spawn_blocking(move || hash_password(&password)).await;
-            false
-        }
+    let Some(checked) = check_password(&state, user.as_ref(), body.password.clone()).await else {
+        slot.not_tried();
+        count_failed(&state);
+        return Err(too_many(
+            ErrorCode::TooManyLogins,
+            format!(
+                "{} sign-ins are being checked already; try again in a moment",
+                state.config.auth.login_concurrent_hashes
+            ),
+        ));
     };
     let actor = Actor {
-        username: body.username.clone(),
+        username: body.username.chars().take(MAX_KEY_USERNAME_CHARS).collect(),
         role: user
             .as_ref()
             .map_or("unknown", |u| u.role.as_str())
             .to_owned(),
         source: source.clone(),
     };
-    let Some(user) = user.filter(|_| verified) else {
-        state.limiter.fail(&keys);
-        state
-            .metrics
-            .logins_failed
-            .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-        state
-            .audit(AppState::event(
-                &actor,
-                "auth",
-                "login",
-                "refused:bad_credentials".into(),
-                String::new(),
-            ))
-            .await?;
-        return Err(ApiError::new(
-            StatusCode::UNAUTHORIZED,
-            ErrorCode::BadCredentials,
-            "wrong user name or password",
-        ));
+    let user = match (checked, user) {
+        (Ok(()), Some(user)) => user,
+        (refused, _) => {
+            drop(slot);
+            count_failed(&state);
+            let why = refused.err().unwrap_or("bad_credentials");
+            state
+                .audit(AppState::event(
+                    &actor,
+                    "auth",
+                    "login",
+                    format!("refused:{why}"),
+                    String::new(),
+                ))
+                .await?;
+            return Err(ApiError::new(
+                StatusCode::UNAUTHORIZED,
+                ErrorCode::BadCredentials,
+                "wrong user name or password",
+            ));
+        }
     };
-    state.limiter.succeed(&keys);
-    let (token, session) = state.sessions.create(&user.username, user.role, &source);
+    slot.succeeded();
+    signed_in(&state, &actor, &user, &source).await
+}
+
+async fn signed_in(
+    state: &AppState,
+    actor: &Actor,
+    user: &records::StoredUser,
+    source: &str,
+) -> ApiResult<Response> {
+    let (token, session) = state.sessions.create(&user.username, user.role, source);
     if let Err(e) = state
         .audit(AppState::event(
-            &actor,
+            actor,
             "auth",
             "login",
             "ok".into(),
@@ -144,7 +234,7 @@ pub async fn login(State(state): State<AppState>, req: Request) -> ApiResult<Res
         state.config.auth.session_lifetime_s
     );
     let body = LoginResponse {
-        session: session_info(&state, &session),
+        session: session_info(state, &session),
         token,
     };
     let mut response = Json(body).into_response();
@@ -220,9 +310,18 @@ pub async fn create_user(
         ));
     }
     let password = body.password.clone();
-    let hash = tokio::task::spawn_blocking(move || hash_password(&password))
+    let Some(job) = state
+        .hasher
+        .try_run(move |memory| password::hash_with(memory, &password))
+    else {
+        return Err(too_many(
+            ErrorCode::TooManyLogins,
+            "the password hashers are busy; try again in a moment".into(),
+        ));
+    };
+    let hash = job
         .await
-        .map_err(|_| {
+        .ok_or_else(|| {
             ApiError::new(
                 StatusCode::INTERNAL_SERVER_ERROR,
                 ErrorCode::Internal,

@@ -107,8 +107,11 @@ pub struct HttpConfig {
     pub listen: SocketAddr,
     /// The HMI's static files (index.html and pkg/).
     pub static_dir: PathBuf,
-    /// Origins besides the server's own that may open the telemetry WebSocket.
+    /// Origins besides the server's own that may send state-changing requests and open the
+    /// telemetry WebSocket (`scheme://host[:port]`).
     pub allowed_origins: Vec<String>,
+    /// Host names the server answers to (empty: the listen address, localhost, 127.0.0.1, ::1).
+    pub allowed_hosts: Vec<String>,
     /// Largest accepted request body, bytes.
     pub max_body_bytes: usize,
 }
@@ -237,8 +240,11 @@ pub struct AuthConfig {
     pub login_max_failures: u32,
     /// Lockout after too many failures, s.
     pub login_lockout_s: u64,
-    /// Seed demonstration operator and supervisor accounts (simulated cell only).
+    /// Seed demonstration operator and supervisor accounts (simulated cell only); when off,
+    /// stored demo accounts cannot sign in.
     pub demo_accounts: bool,
+    /// Password hashes run at once (each takes about 19 MiB); more logins at once get 429.
+    pub login_concurrent_hashes: usize,
 }
 
 /// `[lease]`.

@@ -11,6 +11,7 @@ pub(super) fn http(mut s: Section) -> Result<HttpConfig, ConfigError> {
         listen: listen.unwrap_or_else(|| SocketAddr::from(([127, 0, 0, 1], 8080))),
         static_dir: s.path("static_dir", "static")?,
         allowed_origins: s.strings("allowed_origins")?,
+        allowed_hosts: s.strings("allowed_hosts")?,
         max_body_bytes: s.int("max_body_bytes", 64 * 1024, 1024, 16 * 1024 * 1024)? as usize,
     };
     s.finish()?;
@@ -227,6 +228,7 @@ pub(super) fn auth(mut s: Section) -> Result<AuthConfig, ConfigError> {
         login_max_failures: s.int("login_max_failures", 5, 1, 100)? as u32,
         login_lockout_s: s.int("login_lockout_s", 60, 1, 86_400)? as u64,
         demo_accounts: s.boolean("demo_accounts", false)?,
+        login_concurrent_hashes: s.int("login_concurrent_hashes", 2, 1, 16)? as usize,
     };
     s.finish()?;
     Ok(config)

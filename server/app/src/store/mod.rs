@@ -57,6 +57,14 @@ pub enum StoreError {
         /// What did not match.
         reason: String,
     },
+    /// The database file could not be created or restricted to its owner.
+    #[error("database file {path}: {message}")]
+    File {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        message: String,
+    },
     /// The writer's queue is full (an integrity failure: nothing was written).
     #[error("the store's write queue is full ({capacity} jobs); the write was refused")]
     QueueFull {
@@ -128,6 +136,7 @@ impl Store {
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             let _ = std::fs::create_dir_all(dir);
         }
+        owner_only(path)?;
         let mut writer = Connection::open(path)?;
         configure(&writer)?;
         integrity_check(&writer, path)?;
@@ -302,6 +311,32 @@ pub fn now_unix_ms() -> u64 {
         .duration_since(std::time::UNIX_EPOCH)
         .map(|d| d.as_millis() as u64)
         .unwrap_or(0)
+}
+
+/// Creates the database file readable and writable by its owner only (0600), or restricts an
+/// existing one to that; SQLite gives its `-wal` and `-shm` files the same mode.
+fn owner_only(path: &Path) -> Result<(), StoreError> {
+    let fail = |e: std::io::Error| StoreError::File {
+        path: path.to_owned(),
+        message: e.to_string(),
+    };
+    let mut options = std::fs::OpenOptions::new();
+    options.write(true).create(true).truncate(false);
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::{OpenOptionsExt, PermissionsExt};
+        options.mode(0o600);
+        let file = options.open(path).map_err(fail)?;
+        let mode = file.metadata().map_err(fail)?.permissions().mode();
+        if mode & 0o077 != 0 {
+            tracing::warn!(path = %path.display(), mode = format!("{mode:o}"), "restricting the database file to its owner (0600)");
+            file.set_permissions(std::fs::Permissions::from_mode(0o600))
+                .map_err(fail)?;
+        }
+    }
+    #[cfg(not(unix))]
+    options.open(path).map_err(fail)?;
+    Ok(())
 }
 
 /// Runs the integrity check and the audit-chain verification on a database file (used after a

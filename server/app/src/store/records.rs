@@ -33,6 +33,8 @@ pub struct StoredUser {
     pub password_hash: String,
     /// Not disabled.
     pub enabled: bool,
+    /// A demonstration account (signs in only while `auth.demo_accounts` is on).
+    pub demo: bool,
 }
 
 /// Number of users.
@@ -59,7 +61,7 @@ pub fn insert_user(
 pub fn find_user(conn: &Connection, username: &str) -> Result<Option<StoredUser>, StoreError> {
     let row = conn
         .query_row(
-            "SELECT username, role, password_hash, enabled FROM users WHERE username = ?1",
+            "SELECT username, role, password_hash, enabled, demo FROM users WHERE username = ?1",
             [username],
             |r| {
                 Ok((
@@ -67,11 +69,12 @@ pub fn find_user(conn: &Connection, username: &str) -> Result<Option<StoredUser>
                     r.get::<_, String>(1)?,
                     r.get::<_, String>(2)?,
                     r.get::<_, bool>(3)?,
+                    r.get::<_, bool>(4)?,
                 ))
             },
         )
         .optional()?;
-    row.map(|(username, role, password_hash, enabled)| {
+    row.map(|(username, role, password_hash, enabled, demo)| {
         let role = Role::parse(&role).ok_or_else(|| StoreError::Corrupt {
             what: format!("user {username}"),
             message: format!("role {role}"),
@@ -81,6 +84,7 @@ pub fn find_user(conn: &Connection, username: &str) -> Result<Option<StoredUser>
             role,
             password_hash,
             enabled,
+            demo,
         })
     })
     .transpose()

@@ -6,6 +6,8 @@
 //!   sampler ──watch (latest JSON text)──▶ per client: tick at its rate ─▶ send (timeout)
 //!   client ──{"rate_hz": n}──▶ rate change;  anything else ─▶ close 1008
 //! ```
+//! A supervisor's open socket keeps the session alive (refreshing its idle timer once a
+//! second); other roles' sockets end with the session.
 //! A client that cannot keep up misses frames (watch keeps only the newest); a client whose
 //! send does not complete within the timeout is dropped. Neither can delay the cell or the
 //! other clients.
@@ -18,6 +20,7 @@ use axum::extract::{FromRequestParts, Request, State};
 use axum::http::StatusCode;
 use axum::response::{IntoResponse, Response};
 use featherlift_protocol::ErrorCode;
+use featherlift_protocol::auth::Role;
 use featherlift_protocol::telemetry::{
     ClientMessage, DEFAULT_RATE_HZ, MAX_CLIENT_MESSAGE_BYTES, MAX_RATE_HZ,
 };
@@ -29,20 +32,6 @@ const SEND_TIMEOUT: Duration = Duration::from_secs(2);
 /// Most client messages per second; more closes the connection (1008).
 const MAX_CLIENT_MESSAGES_PER_S: u32 = 10;
 
-fn origin_allowed(state: &AppState, origin: &str, host: Option<&str>) -> bool {
-    if state
-        .config
-        .http
-        .allowed_origins
-        .iter()
-        .any(|o| o == origin)
-    {
-        return true;
-    }
-    let Some(host) = host else { return false };
-    origin == format!("http://{host}") || origin == format!("https://{host}")
-}
-
 /// `GET /api/telemetry` (any signed-in user).
 pub async fn upgrade(State(state): State<AppState>, req: Request) -> Response {
     let (mut parts, _body) = req.into_parts();
@@ -53,7 +42,7 @@ pub async fn upgrade(State(state): State<AppState>, req: Request) -> Response {
             .and_then(|h| h.to_str().ok());
         let ok = origin
             .to_str()
-            .is_ok_and(|o| origin_allowed(&state, o, host));
+            .is_ok_and(|o| crate::server::guard::origin_allowed(&state.config.http, o, host));
         if !ok {
             return ApiError::new(
                 StatusCode::FORBIDDEN,
@@ -83,7 +72,7 @@ pub async fn upgrade(State(state): State<AppState>, req: Request) -> Response {
     ws.max_message_size(MAX_CLIENT_MESSAGE_BYTES)
         .max_frame_size(MAX_CLIENT_MESSAGE_BYTES)
         .max_write_buffer_size(256 * 1024)
-        .on_upgrade(move |socket| serve(state, socket, session.0))
+        .on_upgrade(move |socket| serve(state, socket, session.0, session.1.role))
 }
 
 async fn close(
@@ -99,7 +88,25 @@ async fn close(
         .await;
 }
 
-async fn serve(state: AppState, socket: WebSocket, token: String) {
+/// How often an open socket of a watching supervisor refreshes the session's idle timer.
+const KEEP_ALIVE_PERIOD: Duration = Duration::from_secs(1);
+
+/// True while the session of `token` is live; a supervisor's socket keeps it alive (the
+/// supervisor watches without clicking), other roles' sockets only check it.
+fn session_live(
+    state: &AppState,
+    token: &str,
+    role: Role,
+    last_refresh: &mut std::time::Instant,
+) -> bool {
+    if role == Role::Supervisor && last_refresh.elapsed() >= KEEP_ALIVE_PERIOD {
+        *last_refresh = std::time::Instant::now();
+        return state.sessions.touch(token).is_some();
+    }
+    state.sessions.peek(token).is_some()
+}
+
+async fn serve(state: AppState, socket: WebSocket, token: String, role: Role) {
     state.metrics.clients.fetch_add(1, Ordering::Relaxed);
     let (mut tx, mut rx) = socket.split();
     let mut frames = state.telemetry.clone();
@@ -108,10 +115,11 @@ async fn serve(state: AppState, socket: WebSocket, token: String) {
     ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     let mut first = true;
     let mut window = (std::time::Instant::now(), 0u32);
+    let mut last_refresh = std::time::Instant::now();
     loop {
         tokio::select! {
             _ = ticker.tick() => {
-                if state.sessions.peek(&token).is_none() {
+                if !session_live(&state, &token, role, &mut last_refresh) {
                     close(&mut tx, 1008, "session ended").await;
                     break;
                 }

@@ -4,6 +4,7 @@
 #![allow(dead_code, clippy::unwrap_used, clippy::expect_used)]
 
 pub mod operator;
+pub mod spawned;
 
 use featherlift::Running;
 use featherlift::config::Config;
