@@ -34,6 +34,16 @@ pub(super) fn robot(mut s: Section) -> Result<RobotConfig, ConfigError> {
                     "the IP:port the KUKA controller sends <Rob> to, e.g. \"192.168.10.1:59152\""
                         .into(),
             })?;
+        let robot_address = s.string("robot_address", "")?;
+        if robot_address.is_empty() {
+            return Err(ConfigError::Invalid {
+                key: "robot.robot_address".into(),
+                value: "(missing)".into(),
+                allowed: "the KUKA controller's IP, e.g. \"192.168.10.2\" (datagrams from any other \
+                          address are dropped and counted; the driver never locks onto a first sender)"
+                    .into(),
+            });
+        }
         let cycle_ms = s.int("cycle_ms", 4, 4, 12)?;
         if cycle_ms != 4 && cycle_ms != 12 {
             return Err(ConfigError::invalid(
@@ -45,6 +55,7 @@ pub(super) fn robot(mut s: Section) -> Result<RobotConfig, ConfigError> {
         let mut rest = s.rest();
         rest.insert("listen_address".into(), Value::String(listen.to_string()));
         rest.insert("cycle_ms".into(), Value::Integer(cycle_ms));
+        rest.insert("robot_address".into(), Value::String(robot_address));
         let rsi: RsiConfig = rest
             .try_into()
             .map_err(|e: toml::de::Error| ConfigError::Driver {

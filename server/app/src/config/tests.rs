@@ -38,6 +38,7 @@ fn the_real_cell_example_builds_both_driver_configs() {
     };
     assert_eq!(rsi.cycle_ms, 4);
     assert_eq!(rsi.listen_address, "192.168.10.1:59152".parse().unwrap());
+    assert_eq!(rsi.robot_address, Some("192.168.10.2".parse().unwrap()));
     let SensorDriver::NetFt(netft) = &config.sensor else {
         panic!("not Net F/T")
     };
@@ -56,6 +57,7 @@ fn environment_overrides_reach_every_section() {
             ("FEATHERLIFT_AUTH_DEMO_ACCOUNTS", "false"),
             ("FEATHERLIFT_ROBOT_DRIVER", "kuka-rsi"),
             ("FEATHERLIFT_ROBOT_LISTEN", "127.0.0.1:59152"),
+            ("FEATHERLIFT_ROBOT_ROBOT_ADDRESS", "127.0.0.1"),
             ("FEATHERLIFT_SENSOR_DRIVER", "netft"),
             ("FEATHERLIFT_SENSOR_ADDRESS", "127.0.0.1:49152"),
         ],
@@ -109,8 +111,12 @@ fn bad_values_name_key_value_and_what_is_allowed() {
             ["thresholds", "force_min_n", "force_max_n"],
         ),
         (
-            "[robot]\ndriver = \"kuka-rsi\"\nlisten = \"1.2.3.4:5\"\ncycle_ms = 8",
+            "[robot]\ndriver = \"kuka-rsi\"\nlisten = \"1.2.3.4:5\"\nrobot_address = \"1.2.3.6\"\ncycle_ms = 8",
             ["robot.cycle_ms", "8", "12"],
+        ),
+        (
+            "[robot]\ndriver = \"kuka-rsi\"\nlisten = \"1.2.3.4:5\"",
+            ["robot.robot_address", "missing", "controller's ip"],
         ),
     ];
     for (text, needles) in cases {
