@@ -398,6 +398,12 @@ pub async fn start(config: Config) -> Result<Running, StartError> {
         .await
         .map_err(|e| StartError::Other(e.to_string()))??;
     let (demo, generated) = seed_users(&store, &config).await?;
+    let closed = store
+        .write(|tx| records::close_interrupted_assemblies(tx))
+        .await?;
+    if !closed.is_empty() {
+        tracing::warn!(ids = ?closed, "closed assembly records left open by the last run as aborted");
+    }
     let stored_settings = store.read(records::latest_settings).await?;
     let mut thresholds = config.thresholds;
     if let Some(s) = stored_settings.and_then(|s| crate::api::library::thresholds_of(&s).ok()) {

@@ -54,6 +54,15 @@ async fn crash_child() {
             .write(move |tx| {
                 let id = records::insert_assembly(tx, &record(n))?;
                 records::insert_assembly_event(tx, id, "step", &format!("step of {n}"))?;
+                // One session is open at a time: each is finished before the next opens.
+                records::finish_assembly(
+                    tx,
+                    id,
+                    featherlift_protocol::assembly::AssemblyResult::Completed,
+                    "",
+                    (0.0, 0.0),
+                    &[],
+                )?;
                 let seq = append(
                     tx,
                     &AuditEvent::system("assembly", "assembly_start", format!("{{\"n\":{n}}}")),

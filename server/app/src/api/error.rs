@@ -95,6 +95,9 @@ impl From<Refusal> for ApiError {
 
 impl From<StoreError> for ApiError {
     fn from(e: StoreError) -> Self {
+        if let StoreError::AssemblyOpen { .. } = e {
+            return Self::conflict(ErrorCode::Conflict, e.to_string());
+        }
         tracing::error!(error = %e, "store error");
         let message = match &e {
             StoreError::QueueFull { .. } => e.to_string(),

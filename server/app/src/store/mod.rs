@@ -65,6 +65,12 @@ pub enum StoreError {
         /// Why.
         message: String,
     },
+    /// An assembly session is open already (one at a time, enforced in the store).
+    #[error("assembly session {id} is open; finish it first")]
+    AssemblyOpen {
+        /// The open record.
+        id: i64,
+    },
     /// The writer's queue is full (an integrity failure: nothing was written).
     #[error("the store's write queue is full ({capacity} jobs); the write was refused")]
     QueueFull {

@@ -294,6 +294,16 @@ pub fn latest_accepted_calibration(conn: &Connection) -> Result<Option<i64>, Sto
 
 /// Opens an assembly record; returns its id.
 pub fn insert_assembly(conn: &Connection, record: &AssemblyRecord) -> Result<i64, StoreError> {
+    let open: Option<i64> = conn
+        .query_row(
+            "SELECT id FROM assembly WHERE finished_unix_ms IS NULL",
+            [],
+            |r| r.get(0),
+        )
+        .optional()?;
+    if let Some(id) = open {
+        return Err(StoreError::AssemblyOpen { id });
+    }
     conn.execute(
         "INSERT INTO assembly (operator, structure_serial, part_number, part_serial, started_unix_ms, calibration_id, settings_json, software_version)
          VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)",
@@ -309,6 +319,28 @@ pub fn insert_assembly(conn: &Connection, record: &AssemblyRecord) -> Result<i64
         ],
     )?;
     Ok(conn.last_insert_rowid())
+}
+
+/// Closes records left open by an earlier run (the server stopped while a session was open)
+/// as aborted, each with an event saying so; returns their ids.
+pub fn close_interrupted_assemblies(conn: &Connection) -> Result<Vec<i64>, StoreError> {
+    let ids: Vec<i64> = conn
+        .prepare("SELECT id FROM assembly WHERE finished_unix_ms IS NULL")?
+        .query_map([], |r| r.get(0))?
+        .collect::<Result<_, _>>()?;
+    for id in &ids {
+        insert_assembly_event(
+            conn,
+            *id,
+            "finish",
+            "closed as aborted at start-up: the server stopped while the session was open",
+        )?;
+        conn.execute(
+            "UPDATE assembly SET finished_unix_ms = ?2, result = ?3 WHERE id = ?1",
+            params![id, now_unix_ms() as i64, encode(&AssemblyResult::Aborted)],
+        )?;
+    }
+    Ok(ids)
 }
 
 /// Appends an event to an assembly record.
@@ -503,5 +535,32 @@ mod tests {
         assert!(!set_assembly_calibration(&conn, id, 3, "engineer").expect("no-op"));
         let stored = get_assembly(&conn, id).expect("read").expect("present");
         assert_eq!(stored.calibration_id, Some(2));
+    }
+
+    #[test]
+    fn one_assembly_is_open_at_a_time_and_interrupted_ones_are_closed() {
+        let mut conn = Connection::open_in_memory().expect("in-memory store");
+        crate::store::schema::migrate(&mut conn).expect("schema");
+        let id = insert_assembly(&conn, &record()).expect("insert");
+        assert!(matches!(
+            insert_assembly(&conn, &record()),
+            Err(StoreError::AssemblyOpen { id: open }) if open == id
+        ));
+        let raw = conn.execute(
+            "INSERT INTO assembly (operator, structure_serial, part_number, part_serial, started_unix_ms, settings_json, software_version)
+             VALUES ('x', 's', 'p', 'q', 0, '{}', 'v')",
+            [],
+        );
+        assert!(
+            raw.is_err(),
+            "the unique index refuses a second open record"
+        );
+        assert_eq!(
+            close_interrupted_assemblies(&conn).expect("close"),
+            vec![id]
+        );
+        let closed = get_assembly(&conn, id).expect("read").expect("present");
+        assert_eq!(closed.result, Some(AssemblyResult::Aborted));
+        assert!(insert_assembly(&conn, &record()).is_ok());
     }
 }

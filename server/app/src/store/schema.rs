@@ -97,6 +97,12 @@ CREATE TABLE store_probe (
     at_unix_ms INTEGER NOT NULL
 );
 "#,
+    r#"
+UPDATE assembly SET finished_unix_ms = started_unix_ms, result = '"aborted"',
+    remarks = remarks || '(closed by the store: left open when the server stopped)'
+    WHERE finished_unix_ms IS NULL;
+CREATE UNIQUE INDEX assembly_one_open ON assembly ((finished_unix_ms IS NULL)) WHERE finished_unix_ms IS NULL;
+"#,
 ];
 
 /// Brings the schema to the newest version, one transaction per migration.
