@@ -11,6 +11,7 @@ pub(super) fn http(mut s: Section) -> Result<HttpConfig, ConfigError> {
         listen: listen.unwrap_or_else(|| SocketAddr::from(([127, 0, 0, 1], 8080))),
         static_dir: s.path("static_dir", "static")?,
         allowed_origins: s.strings("allowed_origins")?,
+        allowed_hosts: s.strings("allowed_hosts")?,
         max_body_bytes: s.int("max_body_bytes", 64 * 1024, 1024, 16 * 1024 * 1024)? as usize,
     };
     s.finish()?;
@@ -33,6 +34,16 @@ pub(super) fn robot(mut s: Section) -> Result<RobotConfig, ConfigError> {
                     "the IP:port the KUKA controller sends <Rob> to, e.g. \"192.168.10.1:59152\""
                         .into(),
             })?;
+        let robot_address = s.string("robot_address", "")?;
+        if robot_address.is_empty() {
+            return Err(ConfigError::Invalid {
+                key: "robot.robot_address".into(),
+                value: "(missing)".into(),
+                allowed: "the KUKA controller's IP, e.g. \"192.168.10.2\" (datagrams from any other \
+                          address are dropped and counted; the driver never locks onto a first sender)"
+                    .into(),
+            });
+        }
         let cycle_ms = s.int("cycle_ms", 4, 4, 12)?;
         if cycle_ms != 4 && cycle_ms != 12 {
             return Err(ConfigError::invalid(
@@ -44,6 +55,7 @@ pub(super) fn robot(mut s: Section) -> Result<RobotConfig, ConfigError> {
         let mut rest = s.rest();
         rest.insert("listen_address".into(), Value::String(listen.to_string()));
         rest.insert("cycle_ms".into(), Value::Integer(cycle_ms));
+        rest.insert("robot_address".into(), Value::String(robot_address));
         let rsi: RsiConfig = rest
             .try_into()
             .map_err(|e: toml::de::Error| ConfigError::Driver {
@@ -227,6 +239,7 @@ pub(super) fn auth(mut s: Section) -> Result<AuthConfig, ConfigError> {
         login_max_failures: s.int("login_max_failures", 5, 1, 100)? as u32,
         login_lockout_s: s.int("login_lockout_s", 60, 1, 86_400)? as u64,
         demo_accounts: s.boolean("demo_accounts", false)?,
+        login_concurrent_hashes: s.int("login_concurrent_hashes", 2, 1, 16)? as usize,
     };
     s.finish()?;
     Ok(config)
