@@ -162,6 +162,7 @@ impl Controller {
             }
             self.ipoc += self.config.step();
             let now = Instant::now();
+            self.note_overrun(now.saturating_duration_since(next.max(sent_at)));
             if now > next + cycle {
                 next = now;
             }
@@ -386,6 +387,17 @@ impl Controller {
             });
         }
         Ok(None)
+    }
+
+    /// Counts a cycle that ended `late` past its deadline (see [`KukaStats::overruns`]).
+    fn note_overrun(&self, late: Duration) {
+        let late_ns = u64::try_from(late.as_nanos()).unwrap_or(u64::MAX);
+        if late_ns >= super::stats::OVERRUN_NS {
+            self.shared.update(|s| {
+                s.overruns += 1;
+                s.longest_overrun_ns = s.longest_overrun_ns.max(late_ns);
+            });
+        }
     }
 
     fn check_timeout(&self) -> Option<BreakOff> {

@@ -9,7 +9,7 @@ mod stats;
 
 pub use config::{KukaEmulatorConfig, LateCounting, RsiFaults};
 pub use plant::{RobotPlant, ServoPlant};
-pub use stats::{BreakOff, KukaStats};
+pub use stats::{BreakOff, KukaStats, OVERRUN_NS};
 
 use controller::{Controller, Shared};
 use std::net::{SocketAddr, UdpSocket};
@@ -70,6 +70,18 @@ impl KukaEmulator {
             .lock()
             .map(|s| s.clone())
             .unwrap_or_default()
+    }
+
+    /// The longest overrun of the controller's cycle since the last call (or start), and
+    /// resets it: the host's stall of the emulated controller over a stretch of a test.
+    pub fn take_longest_overrun(&self) -> Duration {
+        let ns = self
+            .shared
+            .stats
+            .lock()
+            .map(|mut s| std::mem::take(&mut s.longest_overrun_ns))
+            .unwrap_or(0);
+        Duration::from_nanos(ns)
     }
 
     /// Why the session ended, if it has.

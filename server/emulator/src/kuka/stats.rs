@@ -38,6 +38,9 @@ pub enum BreakOff {
     },
 }
 
+/// An overrun of the controller's cycle counted in [`KukaStats::overruns`], ns.
+pub const OVERRUN_NS: u64 = 1_000_000;
+
 /// Counters of the emulated controller.
 #[derive(Debug, Clone, Default)]
 pub struct KukaStats {
@@ -77,6 +80,14 @@ pub struct KukaStats {
     pub measured_axes_deg: [f64; 6],
     /// Send → on-time reply, ns.
     pub latency: LatencyHistogram,
+    /// Cycles that the controller's own thread ended at least [`OVERRUN_NS`] past their
+    /// deadline (or past a delayed send, with the delay knob): the host did not run it in time.
+    /// Nothing the PC sends or omits delays the cycle, so this is evidence of a host stall that
+    /// is independent of the software under test.
+    pub overruns: u64,
+    /// The longest such overrun, ns, since start or since [`crate::kuka::KukaEmulator::
+    /// take_longest_overrun`].
+    pub longest_overrun_ns: u64,
     /// Set when the session has ended.
     pub outcome: Option<BreakOff>,
 }

@@ -11,7 +11,11 @@
 //!   pushing;
 //! - [`assert_guiding_unaffected`]: the fault is one the reaction table says to discard (FT-2,
 //!   safety-and-security.md §2.4): the part keeps following the push only (direction and
-//!   S-curve speed), stops after let-go and does not drift.
+//!   S-curve speed) with no hold for a late robot state, stops after let-go and does not drift.
+//!
+//! A set-up or a window is done again only on independent evidence of a host stall (the
+//! emulated controller's own cycle overrun, [`retry_on_host_stall`]), at most twice, each retry
+//! printed with its evidence; any other failure fails the row.
 
 use super::steps::{push_until_at_speed, start_guiding};
 use super::{Applied, SENSOR_RATE_HZ, WireRig, axes_diff_deg, distance_mm};
@@ -41,9 +45,46 @@ pub const PUSH_N: f64 = 20.0;
 /// two cycles at the push's S-curve speed, with margin, mm.
 pub const BRAKING_MM: f64 = 5.0;
 
-/// Set-ups tried before a row fails: a host stall past the 20 ms data rules, or a hold for a
-/// late state just before the speed check, spoils one; a product fault spoils every one.
-const SET_UP_ATTEMPTS: usize = 5;
+/// Retries a set-up or a window gets at most, each only on evidence of a host stall.
+pub const STALL_RETRIES: usize = 2;
+
+/// Evidence of a host stall: the emulated controller's own thread ended a cycle this much past
+/// its deadline (a whole 4 ms cycle missed). It is measured by the emulator, not by the product:
+/// nothing the cell sends or omits delays the controller's cycle.
+pub const STALL_EVIDENCE: Duration = Duration::from_millis(4);
+
+/// Runs `attempt`; when it fails, retries it (after `reset`) only if the emulated controller's
+/// thread overran its cycle by [`STALL_EVIDENCE`] or more meanwhile, at most [`STALL_RETRIES`]
+/// times, printing each retry with its evidence. A failure without that evidence is the
+/// product's and fails the test, naming `what` and the failure.
+pub fn retry_on_host_stall<T, E: std::fmt::Debug>(
+    rig: &WireRig,
+    what: &str,
+    mut attempt: impl FnMut(&WireRig) -> Result<T, E>,
+    mut reset: impl FnMut(&WireRig),
+) -> T {
+    let mut retries = 0;
+    loop {
+        rig.kuka.take_longest_overrun();
+        let failure = match attempt(rig) {
+            Ok(done) => return done,
+            Err(failure) => failure,
+        };
+        let overrun = rig.kuka.take_longest_overrun();
+        assert!(
+            overrun >= STALL_EVIDENCE && retries < STALL_RETRIES,
+            "{what} failed: {failure:?}; the emulated controller's longest overrun meanwhile              was {:.1} ms (host-stall evidence needs {:.0} ms), {retries} retries taken",
+            overrun.as_secs_f64() * 1e3,
+            STALL_EVIDENCE.as_secs_f64() * 1e3
+        );
+        retries += 1;
+        eprintln!(
+            "RETRY {retries} of {STALL_RETRIES}: {what} failed ({failure:?}) while the host              stalled the emulated controller by {:.1} ms past its cycle",
+            overrun.as_secs_f64() * 1e3
+        );
+        reset(rig);
+    }
+}
 
 /// The guiding cell every row starts from.
 pub fn guiding_rig(seed: u64) -> WireRig {
@@ -58,37 +99,20 @@ pub fn guiding_rig(seed: u64) -> WireRig {
         payload: None,
     })
     .expect("loads");
-    super::host::watch();
-    for attempt in 1..=SET_UP_ATTEMPTS {
-        let began = Instant::now();
-        match tare_and_guide(&rig) {
-            Ok(()) => {
-                eprintln!("rig: guiding at speed after {:?}", rig.started.elapsed());
-                return rig;
-            }
-            // The product's 20 ms data rules are live in these tests; on a loaded two-core
-            // runner a scheduling stall before the fault can trip them (or starve the hold-to-run
-            // heartbeat). That is not the row under test: re-arm explicitly and set up again.
-            Err(mode) if attempt < SET_UP_ATTEMPTS => {
-                eprintln!(
-                    "rig: set-up attempt {attempt} ended in {mode:?} (the host stalled up to \
-                     {:.1} ms meanwhile); starting over",
-                    super::host::largest_stall_since_ms(began)
-                );
-                rig.sim.let_go();
-                // Whichever applies: leave guiding, or re-arm after a latch (explicit reset).
-                let _ = rig.send(CellCommand::StopGuiding);
-                let _ = rig.send(CellCommand::ResetStop);
-                rig.wait_until(Duration::from_secs(2), |s| s.mode == CellMode::Idle);
-            }
-            Err(mode) => panic!(
-                "set-up failed {SET_UP_ATTEMPTS} times, last in {mode:?} (the host stalled up to \
-                 {:.1} ms in the last attempt)",
-                super::host::largest_stall_since_ms(began)
-            ),
-        }
-    }
-    unreachable!("the loop returns or panics")
+    retry_on_host_stall(
+        &rig,
+        "the set-up (tare, verify, guide to speed)",
+        tare_and_guide,
+        |rig| {
+            rig.sim.let_go();
+            // Whichever applies: leave guiding, or re-arm after a latch (explicit reset).
+            let _ = rig.send(CellCommand::StopGuiding);
+            let _ = rig.send(CellCommand::ResetStop);
+            rig.wait_until(Duration::from_secs(2), |s| s.mode == CellMode::Idle);
+        },
+    );
+    eprintln!("rig: guiding at speed after {:?}", rig.started.elapsed());
+    rig
 }
 
 /// Tares, verifies, starts guiding and pushes to speed; `Err` with the mode when a stop latched
@@ -125,8 +149,7 @@ fn tare_and_guide(rig: &WireRig) -> Result<(), CellMode> {
     let at_speed = push_until_at_speed(rig, Vector3::new(0.0, PUSH_N, 0.0), push_speed_m_per_s());
     latched(rig)?;
     if !at_speed {
-        // Not the row under test either: a hold for a late robot state restarts the ramp. The
-        // counters say why; short set-ups count against the row's attempts.
+        // A hold for a late robot state restarts the ramp; the counters say whether one did.
         let s = rig.snapshot();
         eprintln!(
             "rig: short of the push's speed before the fault: {} m/s, {:?}",
@@ -221,32 +244,33 @@ fn judge_motion(after_onset: &[Applied], latched_at: Instant) -> (f64, usize) {
     (travel, after_latch.len())
 }
 
-/// Windows measured at most, looking for one no host stall disturbed.
-const WINDOWS: usize = 3;
-
-/// The fault runs for `window`: the part must keep following the push only, then stop after
-/// let-go without drifting. Returns the measured speed, m/s.
+/// The fault runs for `window`: the part must keep following the push only, with no hold for
+/// a late robot state, then stop after let-go without drifting. Returns the measured speed, m/s.
 ///
-/// A robot state that comes late because the shared test machine stalled a thread makes the
-/// cell hold for a cycle (RT-3), which restarts the speed ramp: that is not the row's fault.
-/// Such a window (counted in `robot_late_holds`) is measured again, up to [`WINDOWS`] times;
-/// the last one is judged whatever happened in it.
+/// A late robot state makes the cell hold for a cycle (RT-3), which restarts the speed ramp. A
+/// window with such holds is measured again only on evidence that the host stalled the emulated
+/// controller meanwhile ([`retry_on_host_stall`]); the judged window has none.
 pub fn assert_guiding_unaffected(rig: &WireRig, window: Duration) -> f64 {
-    let mut measured = measure_window(rig, window);
-    for attempt in 2..=WINDOWS {
-        if measured.late_holds == 0 {
-            break;
-        }
-        eprintln!(
-            "window {}: {} holds for late robot states (host stall): measuring again",
-            attempt - 1,
-            measured.late_holds
-        );
-        rig.wait_enabled(Duration::from_secs(1), |s| {
-            s.commanded_twist_in_base.linear.norm() >= 0.95 * push_speed_m_per_s()
-        });
-        measured = measure_window(rig, window);
-    }
+    let measured = retry_on_host_stall(
+        rig,
+        "a window of guiding under a discarded fault",
+        |rig| {
+            let measured = measure_window(rig, window);
+            if measured.late_holds == 0 {
+                Ok(measured)
+            } else {
+                Err(format!(
+                    "{} holds for late robot states",
+                    measured.late_holds
+                ))
+            }
+        },
+        |rig| {
+            rig.wait_enabled(Duration::from_secs(1), |s| {
+                s.commanded_twist_in_base.linear.norm() >= 0.95 * push_speed_m_per_s()
+            });
+        },
+    );
     judge_window(rig, &measured)
 }
 
@@ -292,6 +316,10 @@ fn judge_window(rig: &WireRig, measured: &Window) -> f64 {
         "{:?} {:?}",
         s.mode,
         s.last_stop
+    );
+    assert_eq!(
+        measured.late_holds, 0,
+        "the judged window has no late holds"
     );
     let expected = push_speed_m_per_s();
     assert!(

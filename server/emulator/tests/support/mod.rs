@@ -17,7 +17,6 @@
 
 #[path = "../../../cell/tests/control_support/mod.rs"]
 pub mod control_support;
-pub mod host;
 pub mod matrix;
 pub mod steps;
 pub mod trace;
