@@ -1,16 +1,16 @@
-//! Acceptance over the wire (issue 8 §2): the paper's two experiments end to end through the
-//! headless API with the server's simulated cell behind the KUKA RSI and ATI Net F/T emulators
-//! on loopback, driven by the real `kuka-rsi` and `netft` drivers: the same bytes the real
-//! devices exchange (`featherlift scenario <name> --over-the-wire`). Judged as in process
-//! (`acceptance.rs`). Its own test binary, and the two experiments one after the other, so that
-//! nothing else shares the two cores: the emulators keep the robot's 4 ms cycle in real time.
+//! Acceptance over the wire: the paper's two experiments end to end through the headless API
+//! with the server's simulated cell behind the KUKA RSI and ATI Net F/T emulators on loopback,
+//! driven by the real `kuka-rsi` and `netft` drivers: the same bytes the real devices exchange
+//! (`featherlift scenario <name> --over-the-wire`). Judged as in process (`acceptance.rs`),
+//! lapses, resends and late holds bounded alike. Its own test binary, the two experiments one
+//! after the other, so that the emulators keep the robot's 4 ms cycle in real time.
 //!
-//! The cell thread and the emulated devices' threads run at SCHED_FIFO (priority 20, as
-//! `over_the_wire_overrides` configures), as the real devices are their own real-time hardware
-//! and the product's cell thread is real-time (`config/kuka-rsi.toml`). On normal scheduling
-//! the panel passed 2 runs in 6: a device thread woken 2 ms late shifted the newest F/T sample
-//! within the robot's cycle and a single cycle read 5.2-5.5 N·m against Mmax 5 N·m (README,
-//! reliability). Where the system refuses SCHED_FIFO the run goes on and says so.
+//! The cell thread and the emulated devices' threads ask for SCHED_FIFO 20
+//! (`over_the_wire_overrides`), as the real devices are real-time hardware and the product's
+//! cell thread is real-time (`config/kuka-rsi.toml`). What each test requires of scheduling:
+//! that the cell thread runs at what this system grants (SCHED_FIFO 20 where the process may,
+//! none where it may not: then the run is on normal scheduling, says so, and is judged the
+//! same). It does not require SCHED_FIFO.
 //! With `FEATHERLIFT_ACCEPTANCE_RESULTS=<dir>` the results folders are kept.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
@@ -22,10 +22,7 @@ use featherlift::scenario::over_the_wire_overrides;
 use featherlift_scenario::ScenarioName;
 use support::experiment;
 
-/// One experiment at a time: two sets of real-time emulators would share two cores. Both at once
-/// (stop 14) finished in 152 s instead of 276 s and passed 3 of 3 on an idle machine, but beside
-/// two busy loops the panel latched `force_limit` at 162.7 N after 9 late robot holds (six
-/// SCHED_FIFO threads on two cores), where one at a time passed.
+/// One experiment at a time: two sets of real-time emulators would share two cores.
 static ONE_AT_A_TIME: tokio::sync::Mutex<()> = tokio::sync::Mutex::const_new(());
 
 /// The SCHED_FIFO priority this system grants the scenarios' threads, tried on a thread of its
@@ -40,7 +37,7 @@ fn fifo_granted(scenario: &str) -> Option<u8> {
         Some(p) => eprintln!("{scenario}: SCHED_FIFO {p} granted for the cell and the emulators"),
         None => eprintln!(
             "{scenario}: WARNING: no SCHED_FIFO here ({:?}); the cell and the emulators run on \
-             normal scheduling and a late device thread can trip a limit (README, known limits)",
+             normal scheduling and a late device thread can trip a limit",
             setup.warnings
         ),
     }
@@ -54,7 +51,7 @@ async fn experiment_1_cabin_panel_100_kg_over_the_wire() {
     let cell = experiment(ScenarioName::CabinPanel, false, &over_the_wire_overrides()).await;
     assert_eq!(
         cell, granted,
-        "the cell thread's priority, as /api/health reports it"
+        "the cell thread runs at the SCHED_FIFO priority this system grants (None: refused)"
     );
 }
 
@@ -65,6 +62,6 @@ async fn experiment_2_onboard_unit_46_kg_over_the_wire_over_http_only() {
     let cell = experiment(ScenarioName::OnboardUnit, true, &over_the_wire_overrides()).await;
     assert_eq!(
         cell, granted,
-        "the cell thread's priority, as /api/health reports it"
+        "the cell thread runs at the SCHED_FIFO priority this system grants (None: refused)"
     );
 }

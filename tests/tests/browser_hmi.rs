@@ -71,8 +71,7 @@ async fn space(b: &Browser, down: bool) {
 /// protective stop works.
 /// One browser test at a time. On two cores, two headless Chromiums drawing WebGL in software
 /// (three while the workflow's engineer signs in) starve each other's pages for seconds, and a
-/// page starved for 2 s loses its control lease: the workflow saw "Control: free" 2 s after
-/// taking control in one CI run. A technician's workstation runs one HMI.
+/// page starved for 2 s loses its control lease. A technician's workstation runs one HMI.
 static ONE_AT_A_TIME: tokio::sync::Mutex<()> = tokio::sync::Mutex::const_new(());
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

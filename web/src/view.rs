@@ -106,7 +106,7 @@ pub fn torque_magnitude(w: Option<&WireWrench>) -> Option<f64> {
 pub struct Me<'a> {
     /// The user name.
     pub username: &'a str,
-    /// True when this session holds the lease.
+    /// True when the signed-in user holds the lease.
     pub holds_lease: bool,
     /// A supervisor: watches, never holds control (sees who operates instead).
     pub observer: bool,

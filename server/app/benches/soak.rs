@@ -1,4 +1,4 @@
-//! Soak bench (issue 8, section 5): the release `featherlift` server with `config/emulator.toml`
+//! Soak bench: the release `featherlift` server with `config/emulator.toml`
 //! against the `featherlift-emulator` binary (KUKA RSI `<Rob>` every 4 ms, ATI Net F/T RDT at
 //! 7 kHz, the 100 kg panel on the simulated arm), both child processes on 127.0.0.1, with
 //! `--viewers` telemetry WebSocket clients, for `--duration` seconds after a warm-up.

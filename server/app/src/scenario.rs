@@ -123,15 +123,18 @@ pub fn scenario_config(
 }
 
 /// The configuration overrides of a scenario over the wire: the simulated cell behind the KUKA
-/// RSI and Net F/T emulators on loopback, driven by the real drivers. The emulators share this
-/// machine with the server (and, in tests, with other builds): a scheduling stall of their
-/// threads is not a robot's gap, so the data rules' protective stops (robot gap, sensor age) are
-/// at 250 ms instead of the product's 20 ms for these runs; the standstill rules (two cycles)
-/// stay as they are, and the fault matrix proves the 20 ms rules. The cell thread runs at
-/// SCHED_FIFO 20, as on the real cell (`config/kuka-rsi.toml`), and so do the emulated devices'
-/// threads, which stand in for real-time hardware: on normal scheduling a device thread woken
-/// 2 ms late moved the newest F/T sample within the robot's cycle and tripped Mmax in 4 panel
-/// runs of 6 (README, reliability).
+/// RSI and Net F/T emulators on loopback, driven by the real drivers.
+///
+/// Contract: the data rules' protective stops (robot gap `robot_stop_gap_ms`, sensor age
+/// `sensor_stop_age_ms`) are 250 ms here instead of the product's 20 ms, because the emulators
+/// share the machine with the server and a scheduling stall of their threads is not a robot's
+/// gap. The 20 ms values are proved over the same drivers by the fault matrix
+/// (`cargo test -p featherlift-emulator --test fault_matrix`: `fault_rsi_loss_burst`,
+/// `fault_rsi_delay`, `fault_rsi_robot_stops_sending` for the robot gap, `fault_ft_loss` and
+/// `fault_ft_stall` for the sensor age). Every other threshold, the standstill rules (two
+/// cycles) among them, is the product's. The cell thread runs at SCHED_FIFO 20, as on the real
+/// cell (`config/kuka-rsi.toml`), and so do the emulated devices' threads, which stand in for
+/// real-time hardware.
 pub fn over_the_wire_overrides() -> Vec<(String, String)> {
     [
         ("FEATHERLIFT_SIM_OVER_THE_WIRE", "true"),

@@ -1,4 +1,4 @@
-//! The server rows of the fault matrix (issue 8, section 3), on the simulated cell over real
+//! The server rows of the fault matrix, on the simulated cell over real
 //! sockets on 127.0.0.1. Each test guides the arm with the virtual hand still pushing, injects
 //! one fault and checks the final state: latched or safe, and no unintended motion, judged on
 //! the simulation's ground truth (the joint target the arm is commanded to follow, against the

@@ -15,11 +15,8 @@ use std::time::{Duration, Instant};
 async fn the_cell_runs_over_the_wire_and_the_simulation_answers_the_technician() {
     let (running, _dir) = common::start(
         "over-the-wire",
-        &[
-            ("FEATHERLIFT_SIM_OVER_THE_WIRE", "true"),
-            ("FEATHERLIFT_CELL_ROBOT_STOP_GAP_MS", "250"),
-            ("FEATHERLIFT_CELL_SENSOR_STOP_AGE_MS", "250"),
-        ],
+        // The product's thresholds: nothing here is loosened.
+        &[("FEATHERLIFT_SIM_OVER_THE_WIRE", "true")],
     )
     .await;
     assert!(running.state.cell.emulators.is_some(), "no emulators");

@@ -1,4 +1,4 @@
-//! Cycle-time percentiles of the cell thread (issue 5 §6).
+//! Cycle-time percentiles of the cell thread.
 //!
 //! The cell runs on the simulated KR 300 with the 46 kg unit at the Omega191's 7 kHz, calibrated
 //! and in hand guiding with a virtual hand pushing, while another thread reads snapshots as fast

@@ -6,8 +6,7 @@
 //!   commanded speed rises at most by what the acceleration under way adds while it ramps out
 //!   (`a0²/2j`, within `a0/j`), then never rises, and is zero within `a0/j + (v + a0²/2j)/a +
 //!   a/j` plus five cycles; the stop shows as `supervisor.braking` and is counted; no Fmax or
-//!   other protective stop trips, guiding stays selected (with the old instant hold the first
-//!   stop at 26 mm/s read 214 N and latched Fmax);
+//!   other protective stop trips, guiding stays selected;
 //! - the hand keeps pushing after the stop (eased to 15 N): the arm never moves again by itself,
 //!   not when the heartbeats come back either; only a new acquire moves it, and then from rest;
 //! - guiding ended by command (`StopGuiding`) during a stop: the stop still completes in Idle.

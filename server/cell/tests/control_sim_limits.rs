@@ -1,4 +1,4 @@
-//! Limits and drift on the simulated cell with the 100 kg cabin panel (HG-4, HG-8, issue 5 §3):
+//! Limits and drift on the simulated cell with the 100 kg cabin panel (HG-4, HG-8):
 //!
 //! - guiding the panel down into a joint limit brakes along the S-curve and holds before the
 //!   limit minus margin on every emitted command, still in HandGuiding, no spurious Fmax trip

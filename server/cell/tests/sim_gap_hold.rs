@@ -7,8 +7,7 @@
 //! to `v / τ`, ~140 N at 10 mm/s, and the sensor reads that as a push in the direction of
 //! motion. The cell models both (`control::stall`: the held cycles, then the dropped command),
 //! so the hold's own jolt is not a push: no Fmax latch, and guiding takes up again from rest
-//! while the enabling is held and the hand pushes on. Without the dropped command's model all
-//! five cases latched Fmax at 36-50 N. A real push or collision shows in full in every other
+//! while the enabling is held and the hand pushes on. A real push or collision shows in full in every other
 //! direction, and along the jolt beyond its modelled size.
 //!
 //! Not covered (known limit): faster than an axis can decelerate with the servo (`v / τ` above

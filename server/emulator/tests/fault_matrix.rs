@@ -1,4 +1,4 @@
-//! The fault matrix over the wire (issue 8 §3, the RSI and F/T rows; TST-2): one test per
+//! The fault matrix over the wire (the RSI and F/T rows; TST-2): one test per
 //! fault, each injected by `KukaEmulator` or `NetFtEmulator` while the cell thread (real
 //! `RsiDriver` and `NetFtSensor` on 127.0.0.1) is hand guiding under a steady push, each with
 //! its expected final state:
@@ -38,9 +38,8 @@ use featherlift_emulator::netft::SensorFaults;
 use std::time::{Duration, Instant};
 use support::matrix::{assert_guiding_unaffected, assert_latched_without_motion, guiding_rig};
 
-/// A robot-gap stop latched on time: past the 20 ms stop gap and well before the 50 ms robot
-/// wait the rows used to latch at (the wait never outlasts the stop gap; up to ~27 ms seen on a
-/// loaded two-core runner).
+/// A robot-gap stop latched on time: past the 20 ms stop gap and well before 50 ms (the robot
+/// wait never outlasts the stop gap).
 fn robot_gap(mode: &CellMode) -> bool {
     matches!(
         mode,

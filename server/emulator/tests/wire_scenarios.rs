@@ -1,4 +1,4 @@
-//! The cell scenarios over the wire (issue 5 §5, issue 8 §2): the cell thread on the real
+//! The cell scenarios over the wire: the cell thread on the real
 //! `RsiDriver` and `NetFtSensor`, on 127.0.0.1, against `KukaEmulator` (4 ms) and
 //! `NetFtEmulator` (1 kHz) in front of the simulated cell, everything in real time.
 //!

@@ -8,7 +8,36 @@ use crate::ScenarioError;
 use featherlift_protocol::lease::LEASE_HEADER;
 use featherlift_protocol::telemetry::TelemetryFrame;
 use serde_json::Value;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU32, Ordering};
 use std::time::Duration;
+
+/// Commands the client sent again, by the refusal that made it (over every clone of one
+/// signed-in session). A run's counts are in its report and asserted by the acceptance tests.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct Resends {
+    /// Sent again after 503 `no_answer` ([`Api::post_idempotent`]).
+    pub no_answer: u32,
+    /// Sent again after 409 `data_not_fresh` ([`Api::post_when_fresh`]).
+    pub data_not_fresh: u32,
+}
+
+impl std::ops::Add for Resends {
+    type Output = Resends;
+
+    fn add(self, other: Resends) -> Resends {
+        Resends {
+            no_answer: self.no_answer + other.no_answer,
+            data_not_fresh: self.data_not_fresh + other.data_not_fresh,
+        }
+    }
+}
+
+#[derive(Debug, Default)]
+struct ResendCounters {
+    no_answer: AtomicU32,
+    data_not_fresh: AtomicU32,
+}
 
 /// One signed-in user of the API.
 #[derive(Debug, Clone)]
@@ -17,6 +46,7 @@ pub struct Api {
     url: String,
     token: String,
     lease: Option<String>,
+    resends: Arc<ResendCounters>,
 }
 
 impl Api {
@@ -33,6 +63,7 @@ impl Api {
             url: url.trim_end_matches('/').to_owned(),
             token: String::new(),
             lease: None,
+            resends: Arc::default(),
         };
         let body = serde_json::json!({ "username": username, "password": password });
         let answer = api.post("/api/session", Some(body)).await?;
@@ -57,12 +88,20 @@ impl Api {
         })
     }
 
+    /// The commands sent again so far by this signed-in user (every clone).
+    pub fn resends(&self) -> Resends {
+        Resends {
+            no_answer: self.resends.no_answer.load(Ordering::Relaxed),
+            data_not_fresh: self.resends.data_not_fresh.load(Ordering::Relaxed),
+        }
+    }
+
     /// The server's base URL.
     pub fn url(&self) -> &str {
         &self.url
     }
 
-    /// The bearer token of this session.
+    /// The bearer token of the signed-in user.
     pub fn token(&self) -> &str {
         &self.token
     }
@@ -133,7 +172,7 @@ impl Api {
     /// `POST path` of a command that may be sent again (stop guiding, start guiding with the
     /// same settings): when the server answers 503 `no_answer` (the cell thread did not answer
     /// in time, e.g. on a stalled machine), asks `done` of the state and sends it again while
-    /// it is not (up to 5 times, 200 ms apart).
+    /// it is not (up to 5 times, 200 ms apart). Each resend is counted ([`Api::resends`]).
     pub async fn post_idempotent(
         &self,
         path: &str,
@@ -149,6 +188,7 @@ impl Api {
                     ..
                 }) if code == "no_answer" && tries < 5 => {
                     tries += 1;
+                    self.resends.no_answer.fetch_add(1, Ordering::Relaxed);
                     tracing::warn!(path, tries, "the cell did not answer in time");
                     tokio::time::sleep(Duration::from_millis(200)).await;
                     if done(&self.state().await?) {
@@ -162,9 +202,9 @@ impl Api {
 
     /// `POST path` of a command that needs fresh data, as a technician sends it: once the status
     /// shows fresh robot and sensor data (up to 5 s), and again (up to 20 times, 250 ms apart)
-    /// when the cell refuses it `data_not_fresh`. Over the wire, right after a load is mounted
-    /// in the simulation behind the emulators, robot states come late for a moment (seen: 5
-    /// refusals in a row, 200 ms apart).
+    /// when the cell refuses it `data_not_fresh` (over the wire, right after a load is mounted
+    /// in the simulation behind the emulators, robot states can come late for a moment). Each
+    /// resend is counted ([`Api::resends`]).
     pub async fn post_when_fresh(
         &self,
         path: &str,
@@ -183,6 +223,7 @@ impl Api {
                     ..
                 }) if code == "data_not_fresh" && tries < 20 => {
                     tries += 1;
+                    self.resends.data_not_fresh.fetch_add(1, Ordering::Relaxed);
                     tracing::warn!(path, tries, "refused for stale data; sending again");
                     tokio::time::sleep(Duration::from_millis(250)).await;
                 }

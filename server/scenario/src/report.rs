@@ -60,6 +60,8 @@ pub struct Report {
     pub failure: Option<String>,
     /// How often the enabling lapsed (a late heartbeat) and was pressed again.
     pub enabling_lapses: u32,
+    /// Commands sent again after `no_answer` or `data_not_fresh`.
+    pub resends: crate::client::Resends,
 }
 
 impl Report {
@@ -124,6 +126,12 @@ impl Report {
             d.guiding_s,
             d.unload_s
         );
+        let _ = writeln!(
+            out,
+            "  enabling lapses (each pressed again) {}; commands sent again after no_answer {}, \
+             after data_not_fresh {}",
+            self.enabling_lapses, self.resends.no_answer, self.resends.data_not_fresh
+        );
         let _ = writeln!(out, "  report {}", self.html_path.display());
         out
     }
@@ -144,6 +152,8 @@ pub struct RunLog<'a> {
     pub seating: Option<(f64, f64)>,
     /// How often the enabling was found lapsed (a late heartbeat) and pressed again.
     pub enabling_lapses: u32,
+    /// Commands sent again after `no_answer` or `data_not_fresh`.
+    pub resends: crate::client::Resends,
 }
 
 /// Builds the report and writes it into the folder `options.results_dir` (created).
@@ -160,6 +170,7 @@ pub fn write(
         calibrations,
         seating,
         enabling_lapses,
+        resends,
     } = log;
     let guiding = samples.iter().filter(|s| s.mode == "hand_guiding");
     let (mut peak_f, mut peak_t) = (0.0f64, 0.0f64);
@@ -191,6 +202,7 @@ pub fn write(
         durations: Durations::from_samples(samples),
         failure: failure.map(str::to_owned),
         enabling_lapses,
+        resends,
     };
     let html = html(name, &report, samples);
     save(&report.html_path, html.as_bytes())?;

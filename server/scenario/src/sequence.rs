@@ -84,9 +84,12 @@ pub async fn run(
     let recorder = Recorder::start(op.url(), op.token()).await?;
     let result = sequence(name, options, technician, &op, &eng).await;
     let lapses = heartbeat.stop();
-    if lapses > 0 {
-        eprintln!("[enabling] lapsed {lapses} times during the run (late heartbeats)");
-    }
+    let resends = op.resends() + eng.resends();
+    eprintln!(
+        "[counts] enabling lapses (each pressed again) {lapses}; commands sent again after \
+         no_answer {}, after data_not_fresh {}",
+        resends.no_answer, resends.data_not_fresh
+    );
     let samples = recorder.finish().await?;
     let (run, outcome) = result?;
     let _ = op.delete("/api/lease").await;
@@ -107,6 +110,7 @@ pub async fn run(
             calibrations: &run.calibrations,
             seating: run.seating,
             enabling_lapses: lapses,
+            resends,
         },
         &record,
         &samples,

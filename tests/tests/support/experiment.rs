@@ -10,6 +10,15 @@ use featherlift_scenario::{HttpTechnician, Report, ScenarioName, Technician};
 use nalgebra::{Isometry3, Point3, Translation3, Vector3};
 use std::path::{Path, PathBuf};
 
+/// Enabling lapses a run may have (each a heartbeat more than 200 ms late, then a fresh press).
+pub const MAX_ENABLING_LAPSES: u32 = 2;
+
+/// Commands a run may send again after `no_answer` or `data_not_fresh`, each cause.
+pub const MAX_RESENDS: u32 = 5;
+
+/// Holds for late robot states a run may have (each stops the cell's motion for a cycle).
+pub const MAX_LATE_HOLDS: u64 = 5;
+
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
 }
@@ -66,8 +75,10 @@ fn check_fit(fit: &CalibrationResult, mass_kg: f64, com_mm: Vector3<f64>, report
 
 /// Runs scenario `name` on a fresh server (configuration overrides `extra`, e.g. over the wire)
 /// with the in-process technician, or the HTTP-only one if `over_http`, and checks everything
-/// against the simulation's ground truth. Returns the SCHED_FIFO priority the cell thread ran at
-/// (what `/api/health` reports as `cell_fifo_priority`).
+/// against the simulation's ground truth, with at most [`MAX_ENABLING_LAPSES`] lapses of the
+/// enabling, [`MAX_RESENDS`] resends of each cause and [`MAX_LATE_HOLDS`] holds for late robot
+/// states. Returns the SCHED_FIFO priority the cell thread ran at (what `/api/health` reports
+/// as `cell_fifo_priority`).
 pub async fn experiment(
     name: ScenarioName,
     over_http: bool,
@@ -121,7 +132,6 @@ pub async fn experiment(
         .handle
         .realtime()
         .and_then(|r| r.fifo_priority);
-    // For a limit trip near the pins: the late robot replies and held cycles of the run.
     eprintln!("{}: cell counters {:?}", name.slug(), snapshot.counters);
     let (fixture_com, payload_com) = (
         com_in_tool_mm(&launched, &fixture_truth),
@@ -140,6 +150,26 @@ pub async fn experiment(
         "{}: wall time {:.1} s (server start to stop)",
         name.slug(),
         wall.elapsed().as_secs_f64()
+    );
+
+    // The technician's patience is bounded: lapses, resends and late holds are counted.
+    assert!(
+        report.enabling_lapses <= MAX_ENABLING_LAPSES,
+        "{}: the enabling lapsed {} times (at most {MAX_ENABLING_LAPSES})",
+        name.slug(),
+        report.enabling_lapses
+    );
+    let resends = report.resends;
+    assert!(
+        resends.no_answer <= MAX_RESENDS && resends.data_not_fresh <= MAX_RESENDS,
+        "{}: commands sent again {resends:?} (at most {MAX_RESENDS} each)",
+        name.slug()
+    );
+    assert!(
+        snapshot.counters.robot_late_holds <= MAX_LATE_HOLDS,
+        "{}: {} holds for late robot states (at most {MAX_LATE_HOLDS})",
+        name.slug(),
+        snapshot.counters.robot_late_holds
     );
 
     // Paper §2.1: both loads recovered, each fit valid by the paper's rule.

@@ -1,4 +1,4 @@
-//! Fault matrix, server row "killed with -9 while guiding, then restarted" (issue 8, section 3):
+//! Fault matrix, server row "killed with -9 while guiding, then restarted":
 //! the real `featherlift` binary on the simulated cell, as a child process. The test guides the
 //! arm with the virtual hand, records acknowledged writes (command audit rows, an assembly record
 //! and its steps), kills the server with SIGKILL mid-guiding and restarts it on the same

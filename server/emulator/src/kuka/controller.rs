@@ -294,6 +294,7 @@ impl Controller {
             }
         }
         let sent_at = Instant::now();
+        self.note_overrun(sent_at.saturating_duration_since(send_at));
         if !held_back && let Some(old) = self.reorder_buf.take() {
             self.socket.send_to(&old, target)?;
         }

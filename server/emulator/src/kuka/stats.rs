@@ -80,8 +80,9 @@ pub struct KukaStats {
     pub measured_axes_deg: [f64; 6],
     /// Send → on-time reply, ns.
     pub latency: LatencyHistogram,
-    /// Cycles that the controller's own thread ended at least [`OVERRUN_NS`] past their
-    /// deadline (or past a delayed send, with the delay knob): the host did not run it in time.
+    /// Cycles whose `<Rob>` the controller's own thread sent, or which it ended, at least
+    /// [`OVERRUN_NS`] later than scheduled (the delay knob moves both): the host did not run it
+    /// in time.
     /// Nothing the PC sends or omits delays the cycle, so this is evidence of a host stall that
     /// is independent of the software under test.
     pub overruns: u64,

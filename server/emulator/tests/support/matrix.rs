@@ -73,17 +73,38 @@ pub fn retry_on_host_stall<T, E: std::fmt::Debug>(
         let overrun = rig.kuka.take_longest_overrun();
         assert!(
             overrun >= STALL_EVIDENCE && retries < STALL_RETRIES,
-            "{what} failed: {failure:?}; the emulated controller's longest overrun meanwhile              was {:.1} ms (host-stall evidence needs {:.0} ms), {retries} retries taken",
+            "{what} failed: {failure:?}; the emulated controller's longest overrun meanwhile \
+             was {:.1} ms (host-stall evidence needs {:.0} ms), {retries} retries taken; \
+             controller {}; cell counters {:?}",
             overrun.as_secs_f64() * 1e3,
-            STALL_EVIDENCE.as_secs_f64() * 1e3
+            STALL_EVIDENCE.as_secs_f64() * 1e3,
+            controller_summary(rig),
+            rig.snapshot().counters
         );
         retries += 1;
         eprintln!(
-            "RETRY {retries} of {STALL_RETRIES}: {what} failed ({failure:?}) while the host              stalled the emulated controller by {:.1} ms past its cycle",
+            "RETRY {retries} of {STALL_RETRIES}: {what} failed ({failure:?}) while the host \
+             stalled the emulated controller by {:.1} ms past its cycle",
             overrun.as_secs_f64() * 1e3
         );
         reset(rig);
     }
+}
+
+/// What the emulated controller saw, for a failure message.
+fn controller_summary(rig: &WireRig) -> String {
+    let k = rig.kuka.stats();
+    let (longest, at_s) = rig.longest_cycle();
+    format!(
+        "{} cycles, {} late replies (longest run {}), {} overruns, longest gap between applied \
+         commands {:.1} ms at {at_s:.2} s, outcome {:?}",
+        k.cycles,
+        k.late,
+        k.max_late_consecutive,
+        k.overruns,
+        longest.as_secs_f64() * 1e3,
+        k.outcome
+    )
 }
 
 /// The guiding cell every row starts from.

@@ -150,10 +150,13 @@ impl WireRig {
     }
 
     /// As [`WireRig::start`], with the data rules' stop thresholds (robot gap, sensor age) at
-    /// 250 ms instead of 20 ms: for the scenarios, whose subject is not those rules (the fault
-    /// matrix proves them at the product's values) and which run for tens of seconds on a
-    /// two-core CI runner where a scheduling stall must not stop them. The standstill rules
-    /// (two cycles) stay as they are.
+    /// 250 ms instead of the product's 20 ms, for the wire scenarios, which run for tens of
+    /// seconds beside other work on the machine and whose subject is not those rules.
+    ///
+    /// Contract: every other threshold (the standstill rules of two cycles among them) is the
+    /// product's, and the 20 ms values are proved on [`WireRig::start`] by the fault matrix
+    /// (`fault_rsi_loss_burst`, `fault_rsi_delay`, `fault_rsi_robot_stops_sending`,
+    /// `fault_ft_loss`, `fault_ft_stall`).
     pub fn start_tolerant(sim: SimConfig, seed: u64) -> WireRig {
         Self::start_with(sim, seed, |c| {
             fast_settings(c);

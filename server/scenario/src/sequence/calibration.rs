@@ -69,8 +69,7 @@ impl Run<'_> {
             })
             .await?;
         if let Mode::ProtectiveStop { cause } | Mode::Fault { cause } = &fit.mode {
-            // A stop during the stage ends the run at once, naming its cause (it used to wait
-            // out the fit's 240 s).
+            // A stop during the stage ends the run at once, naming its cause.
             return Err(ScenarioError::Unexpected(format!(
                 "the {stage} stage stopped: {cause:?}"
             )));
