@@ -23,6 +23,7 @@ use featherlift_cell::control::{CalibrationStage, CellCommand, CellMode, Guiding
 use featherlift_cell::sim::{SimConfig, load_spec_from_toml_str};
 use featherlift_core::Thresholds;
 use featherlift_core::follow::FollowLaw;
+use featherlift_emulator::kuka::KukaStats;
 use nalgebra::Vector3;
 use std::time::{Duration, Instant};
 
@@ -66,6 +67,7 @@ pub fn retry_on_host_stall<T, E: std::fmt::Debug>(
     let mut retries = 0;
     loop {
         rig.kuka.take_longest_overrun();
+        let (began, before) = (Instant::now(), rig.kuka.stats());
         let failure = match attempt(rig) {
             Ok(done) => return done,
             Err(failure) => failure,
@@ -78,7 +80,7 @@ pub fn retry_on_host_stall<T, E: std::fmt::Debug>(
              controller {}; cell counters {:?}",
             overrun.as_secs_f64() * 1e3,
             STALL_EVIDENCE.as_secs_f64() * 1e3,
-            controller_summary(rig),
+            controller_summary(rig, began, &before),
             rig.snapshot().counters
         );
         retries += 1;
@@ -91,18 +93,24 @@ pub fn retry_on_host_stall<T, E: std::fmt::Debug>(
     }
 }
 
-/// What the emulated controller saw, for a failure message.
-fn controller_summary(rig: &WireRig) -> String {
+/// What the emulated controller saw since `since` (its counters then: `before`), for a
+/// failure message.
+fn controller_summary(rig: &WireRig, since: Instant, before: &KukaStats) -> String {
     let k = rig.kuka.stats();
-    let (longest, at_s) = rig.longest_cycle();
+    let (longest, at_s) = rig
+        .applied_since(since)
+        .windows(2)
+        .map(|w| (w[1].at - w[0].at, (w[1].at - rig.started).as_secs_f64()))
+        .max_by(|a, b| a.0.cmp(&b.0))
+        .unwrap_or_default();
     format!(
-        "{} cycles, {} late replies (longest run {}), {} overruns, longest gap between applied \
-         commands {:.1} ms at {at_s:.2} s, outcome {:?}",
-        k.cycles,
-        k.late,
-        k.max_late_consecutive,
-        k.overruns,
+        "in the attempt {} cycles, {} late replies, {} overruns, longest gap between applied \
+         commands {:.1} ms at {at_s:.2} s (rig time {:.2} s), outcome {:?}",
+        k.cycles - before.cycles,
+        k.late - before.late,
+        k.overruns - before.overruns,
         longest.as_secs_f64() * 1e3,
+        rig.started.elapsed().as_secs_f64(),
         k.outcome
     )
 }
