@@ -24,7 +24,7 @@ use std::time::Duration;
 #[test]
 fn a_late_command_is_dropped_counted_and_the_axes_coast_down_with_the_servo_lag() {
     let config = SimConfig::new(control_support::kr300(), None, None, 0.6);
-    let (cycle_s, lag_s) = (config.cycle.as_secs_f64(), config.servo_lag_s);
+    let (cycle_s, lag_s) = (config.cycle.as_secs_f64(), config.servo.ramp_lag_s());
     let mut parts = SimCell::new(config, 5).unwrap();
     // rad/s on A1, reached at 0.01 rad/s²: slow enough that the stall's deceleration (v/τ,
     // 0.8 rad/s²) stays within the axis's acceleration limit (1.6), which would otherwise cap it

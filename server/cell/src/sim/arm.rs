@@ -1,11 +1,51 @@
 //! The simulated arm's axes. Like the robot's interpolator, each new joint target is reached by a
-//! linear ramp over one robot cycle (a staircase of targets becomes a smooth reference); each axis
-//! follows that reference like a position-controlled servo with a first-order lag, limited by the
-//! axis's speed and acceleration (and braking early enough not to overshoot). Stepped at the
-//! sensor rate by the engine.
+//! linear ramp over one robot cycle (a staircase of targets becomes a smooth reference), after a
+//! transport delay of whole cycles; each axis follows that reference like a position-controlled
+//! servo ([`ServoResponse`]: first-order lag or second-order), limited by the axis's speed and
+//! acceleration (and braking early enough not to overshoot). Stepped at the sensor rate by the
+//! engine.
 
+use super::config::{MAX_DELAY_CYCLES, ServoPlant, ServoResponse};
 use featherlift_core::JointPositions;
 use featherlift_core::kinematics::RobotModel;
+
+/// Targets waiting out the servo's transport delay, oldest first.
+#[derive(Debug, Clone)]
+struct DelayLine {
+    pending: [JointPositions; MAX_DELAY_CYCLES as usize],
+    len: usize,
+    delay: usize,
+}
+
+impl DelayLine {
+    fn new(delay_cycles: u32) -> Self {
+        Self {
+            pending: [[0.0; 6]; MAX_DELAY_CYCLES as usize],
+            len: 0,
+            delay: (delay_cycles.min(MAX_DELAY_CYCLES)) as usize,
+        }
+    }
+
+    /// Takes `target` in; returns the target due now (`None` while the line fills).
+    fn push(&mut self, target: JointPositions) -> Option<JointPositions> {
+        if self.delay == 0 {
+            return Some(target);
+        }
+        if self.len < self.delay {
+            self.pending[self.len] = target;
+            self.len += 1;
+            return None;
+        }
+        let due = self.pending[0];
+        self.pending.copy_within(1..self.delay, 0);
+        self.pending[self.delay - 1] = target;
+        Some(due)
+    }
+
+    fn clear(&mut self) {
+        self.len = 0;
+    }
+}
 
 /// Joint positions and velocities of the arm, and what it is following.
 #[derive(Debug, Clone)]
@@ -21,11 +61,17 @@ pub(crate) struct ArmAxes {
     max_accel: [f64; 6],
     min: [f64; 6],
     max: [f64; 6],
-    lag_s: f64,
+    response: ServoResponse,
+    delay: DelayLine,
 }
 
 impl ArmAxes {
-    pub fn new(model: &RobotModel, initial: JointPositions, lag_s: f64, cycle_s: f64) -> Self {
+    pub fn new(
+        model: &RobotModel,
+        initial: JointPositions,
+        servo: ServoPlant,
+        cycle_s: f64,
+    ) -> Self {
         Self {
             q: initial,
             qd: [0.0; 6],
@@ -37,27 +83,34 @@ impl ArmAxes {
             max_accel: std::array::from_fn(|i| model.joints[i].max_accel_rad_per_s2),
             min: std::array::from_fn(|i| model.joints[i].min_rad),
             max: std::array::from_fn(|i| model.joints[i].max_rad),
-            lag_s,
+            response: servo.response,
+            delay: DelayLine::new(servo.delay_cycles),
         }
     }
 
-    /// Sets the target, clamped into the limits; returns true when clamping was needed.
+    /// Takes a new target, clamped into the limits; the interpolator starts on it after the
+    /// servo's transport delay. Returns true when clamping was needed.
     pub fn set_target(&mut self, target: &JointPositions) -> bool {
-        self.ramp_from = self.reference();
-        self.ramp_elapsed_s = 0.0;
         let mut clamped = false;
-        for (i, t) in target.iter().enumerate() {
-            let c = t.clamp(self.min[i], self.max[i]);
-            clamped |= c != *t;
-            self.target[i] = c;
+        let limited: JointPositions = std::array::from_fn(|i| {
+            let c = target[i].clamp(self.min[i], self.max[i]);
+            clamped |= c != target[i];
+            c
+        });
+        if let Some(due) = self.delay.push(limited) {
+            self.ramp_from = self.reference();
+            self.ramp_elapsed_s = 0.0;
+            self.target = due;
         }
         clamped
     }
 
-    /// Holds the current position (the target becomes where the axes are now).
+    /// Holds the current position (the target becomes where the axes are now; targets still in
+    /// the delay line are dropped).
     pub fn hold(&mut self) {
         self.target = self.q;
         self.ramp_from = self.q;
+        self.delay.clear();
     }
 
     /// The interpolated reference now.
@@ -86,9 +139,22 @@ impl ArmAxes {
             } else {
                 self.max_speed[i].min(braking)
             };
-            // First-order lag towards the reference, within the caps.
-            let wanted = (error / self.lag_s).clamp(-speed_cap, speed_cap);
-            let dv = (wanted - self.qd[i]).clamp(-self.max_accel[i] * dt, self.max_accel[i] * dt);
+            let dv = match self.response {
+                // First-order lag towards the reference, within the caps.
+                ServoResponse::FirstOrder { lag_s } => {
+                    (error / lag_s).clamp(-speed_cap, speed_cap) - self.qd[i]
+                }
+                ServoResponse::SecondOrder {
+                    natural_hz,
+                    damping,
+                } => {
+                    let w = std::f64::consts::TAU * natural_hz;
+                    let accel = w * w * error - 2.0 * damping * w * self.qd[i];
+                    let capped = (self.qd[i] + accel * dt).clamp(-speed_cap, speed_cap);
+                    capped - self.qd[i]
+                }
+            };
+            let dv = dv.clamp(-self.max_accel[i] * dt, self.max_accel[i] * dt);
             self.qd[i] += dv;
             self.q[i] += self.qd[i] * dt;
         }
@@ -110,7 +176,7 @@ mod tests {
     fn respects_speed_and_acceleration_limits_and_settles() {
         let m = model();
         let start = crate::sim::config::DEFAULT_INITIAL_JOINTS_RAD;
-        let mut arm = ArmAxes::new(&m, start, 0.012, 0.004);
+        let mut arm = ArmAxes::new(&m, start, ServoPlant::first_order(0.012), 0.004);
         let mut target = start;
         target[0] += 3.0;
         target[5] -= 2.0;
@@ -140,7 +206,7 @@ mod tests {
     fn a_streamed_ramp_is_followed_with_a_first_order_lag() {
         let m = model();
         let start = crate::sim::config::DEFAULT_INITIAL_JOINTS_RAD;
-        let mut arm = ArmAxes::new(&m, start, 0.012, 0.004);
+        let mut arm = ArmAxes::new(&m, start, ServoPlant::first_order(0.012), 0.004);
         let speed = 0.8; // rad/s, below every axis limit, reached at 0.8 rad/s² (limit 1.6)
         let mut target = start;
         for k in 0..750 {
@@ -160,13 +226,67 @@ mod tests {
         );
     }
 
+    /// Streams a ramp on A1 at `speed` rad/s for 3 s; returns (speed reached, lag behind target).
+    fn follow_ramp(servo: ServoPlant, speed: f64) -> (f64, f64) {
+        let m = model();
+        let start = crate::sim::config::DEFAULT_INITIAL_JOINTS_RAD;
+        let mut arm = ArmAxes::new(&m, start, servo, 0.004);
+        let mut target = start;
+        for k in 0..750 {
+            target[0] += speed * (k as f64 / 250.0).min(1.0) * 0.004;
+            arm.set_target(&target);
+            for _ in 0..28 {
+                arm.step(0.004 / 28.0);
+            }
+        }
+        (arm.qd[0], target[0] - arm.q[0])
+    }
+
+    #[test]
+    fn a_second_order_servo_trails_a_ramp_by_two_zeta_over_omega() {
+        let servo = ServoPlant {
+            response: ServoResponse::SecondOrder {
+                natural_hz: 6.0,
+                damping: 0.9,
+            },
+            delay_cycles: 0,
+        };
+        let (speed, lag) = follow_ramp(servo, 0.5);
+        assert!((speed - 0.5).abs() < 1e-3, "speed {speed}");
+        let expected = 0.5 * servo.ramp_lag_s();
+        // The interpolator's half-cycle ramp and the sample step add under a cycle of travel.
+        assert!(
+            (lag - expected).abs() < 0.5 * 0.004,
+            "lag {lag} vs {expected}"
+        );
+    }
+
+    #[test]
+    fn a_transport_delay_adds_whole_cycles_of_lag() {
+        let (_, lag0) = follow_ramp(ServoPlant::first_order(0.012), 0.5);
+        for delay_cycles in 1..=2 {
+            let servo = ServoPlant {
+                delay_cycles,
+                ..ServoPlant::first_order(0.012)
+            };
+            let (speed, lag) = follow_ramp(servo, 0.5);
+            assert!((speed - 0.5).abs() < 1e-6, "speed {speed}");
+            let extra = lag - lag0;
+            let expected = 0.5 * 0.004 * f64::from(delay_cycles);
+            assert!(
+                (extra - expected).abs() < 1e-6,
+                "{delay_cycles}: {extra} vs {expected}"
+            );
+        }
+    }
+
     #[test]
     fn targets_outside_limits_are_clamped() {
         let m = model();
         let mut arm = ArmAxes::new(
             &m,
             crate::sim::config::DEFAULT_INITIAL_JOINTS_RAD,
-            0.012,
+            ServoPlant::first_order(0.012),
             0.004,
         );
         let mut t = arm.q;

@@ -18,6 +18,63 @@ pub enum Pacing {
     Realtime,
 }
 
+/// How the simulated robot's position servo follows its interpolated reference: the plant the
+/// cell works against, set apart from what the cell assumes of it (`SupervisionLimits`), so that
+/// tests can run the cell on servos it was not tuned for.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ServoResponse {
+    /// A first-order lag: commanded speed = error / `lag_s`.
+    FirstOrder {
+        /// Time constant, s.
+        lag_s: f64,
+    },
+    /// A second-order servo without velocity feed-forward: acceleration =
+    /// ω²·error − 2ζω·speed, with ω = 2π·`natural_hz`. It trails a ramp by 2ζ/ω.
+    SecondOrder {
+        /// Natural frequency, Hz.
+        natural_hz: f64,
+        /// Damping ratio (1 = critically damped).
+        damping: f64,
+    },
+}
+
+/// The simulated robot's servo: its response and a transport delay of whole robot cycles between
+/// a command's arrival and the interpolator taking it (0 on the paper's controller).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ServoPlant {
+    /// The servo's response.
+    pub response: ServoResponse,
+    /// Robot cycles a new target waits before the interpolator takes it, 0..=[`MAX_DELAY_CYCLES`].
+    pub delay_cycles: u32,
+}
+
+/// The longest transport delay (servo) or latency (sensor) the simulation models, robot cycles.
+pub const MAX_DELAY_CYCLES: u32 = 2;
+
+/// Largest cross-talk fraction between two sensor channels the simulation accepts (2 %).
+pub const MAX_CROSS_TALK: f64 = 0.02;
+
+impl ServoPlant {
+    /// The paper's cell: a first-order lag of 12 ms, no delay.
+    pub const fn first_order(lag_s: f64) -> Self {
+        Self {
+            response: ServoResponse::FirstOrder { lag_s },
+            delay_cycles: 0,
+        }
+    }
+
+    /// How far the servo trails a constant-speed reference, s (τ, or 2ζ/ω).
+    pub fn ramp_lag_s(&self) -> f64 {
+        match self.response {
+            ServoResponse::FirstOrder { lag_s } => lag_s,
+            ServoResponse::SecondOrder {
+                natural_hz,
+                damping,
+            } => 2.0 * damping / (std::f64::consts::TAU * natural_hz),
+        }
+    }
+}
+
 /// The simulated ATI Omega191 (SI-7200-1400 calibration) behind a Net F/T box.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SensorConfig {
@@ -39,6 +96,13 @@ pub struct SensorConfig {
     pub initial_offset: Wrench,
     /// Temperature-like drift of the offset.
     pub drift: DriftConfig,
+    /// Robot cycles between a sample's measurement and its delivery, 0..=[`MAX_DELAY_CYCLES`]
+    /// (filtering in the box, the network).
+    pub latency_cycles: u32,
+    /// Channel cross-talk: reading channel `i` (Fx, Fy, Fz, Tx, Ty, Tz) picks up
+    /// `cross_talk[i][j]` times the true value of channel `j`; zero on the diagonal, each within
+    /// ±[`MAX_CROSS_TALK`] (a calibration matrix slightly off).
+    pub cross_talk: [[f64; 6]; 6],
 }
 
 /// The offset drifts like a temperature: an Ornstein-Uhlenbeck random walk of a temperature
@@ -121,8 +185,8 @@ pub struct SimConfig {
     pub pacing: Pacing,
     /// Joints at start, model convention, rad.
     pub initial_joints_rad: JointPositions,
-    /// Time constant of the first-order servo lag, s.
-    pub servo_lag_s: f64,
+    /// The robot's position servo (the plant).
+    pub servo: ServoPlant,
     /// Gravity in the robot base frame, m/s² (floor mount: (0, 0, −g)).
     pub gravity_in_base_m_per_s2: Vector3<f64>,
     /// The sensor frame in the flange frame.
@@ -155,6 +219,8 @@ impl SensorConfig {
                 time_constant_s: 600.0,
                 offset_per_kelvin: Wrench::from_array([1.5, 1.0, 3.0, 0.15, 0.15, 0.05]),
             },
+            latency_cycles: 0,
+            cross_talk: [[0.0; 6]; 6],
         }
     }
 
@@ -221,7 +287,7 @@ impl SimConfig {
             cycle: Duration::from_millis(4),
             pacing: Pacing::AsFastAsPossible,
             initial_joints_rad: DEFAULT_INITIAL_JOINTS_RAD,
-            servo_lag_s: 0.012,
+            servo: ServoPlant::first_order(0.012),
             gravity_in_base_m_per_s2: Vector3::new(0.0, 0.0, -STANDARD_GRAVITY_M_PER_S2),
             flange_from_sensor,
             sensor: SensorConfig::omega191(),

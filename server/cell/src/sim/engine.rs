@@ -7,7 +7,7 @@
 use super::arm::ArmAxes;
 use super::config::SimConfig;
 use super::control::{HandAction, Requests, SimTruth};
-use super::ft::FtElectronics;
+use super::ft::{FtElectronics, SampleDelay};
 use super::load::MountedLoad;
 use super::world::{StructureForces, World};
 use super::{dynamics, hand};
@@ -26,6 +26,7 @@ pub(crate) struct Engine {
     model: RobotModel,
     arm: ArmAxes,
     ft: FtElectronics,
+    ft_latency: SampleDelay,
     world: Option<World>,
     flange_from_sensor: Isometry3<f64>,
     gravity: Vector3<f64>,
@@ -53,12 +54,18 @@ pub(crate) struct Engine {
     truth: SimTruth,
 }
 
+/// The sensor's latency in samples: whole robot cycles at the sample rate.
+fn latency_samples(config: &SimConfig) -> usize {
+    let per_cycle = config.sensor.sample_rate_hz * config.cycle.as_secs_f64();
+    (f64::from(config.sensor.latency_cycles) * per_cycle).round() as usize
+}
+
 impl Engine {
     pub fn new(config: &SimConfig, seed: u64) -> Self {
         let arm = ArmAxes::new(
             &config.robot,
             config.initial_joints_rad,
-            config.servo_lag_s,
+            config.servo,
             config.cycle.as_secs_f64(),
         );
         let max_points = [&config.fixture, &config.payload]
@@ -75,6 +82,7 @@ impl Engine {
             model: config.robot.clone(),
             arm,
             ft: FtElectronics::new(config.sensor.clone()),
+            ft_latency: SampleDelay::new(latency_samples(config)),
             world,
             flange_from_sensor: config.flange_from_sensor,
             gravity: config.gravity_in_base_m_per_s2,
@@ -300,7 +308,9 @@ impl Engine {
             base_from_sensor,
         ];
         let true_in_sensor = self.evaluate(&base_from_sensor, dt);
-        let (reading, status) = self.ft.read(&true_in_sensor, &mut self.rng);
+        let measured = self.ft.read(&true_in_sensor, &mut self.rng);
+        let (reading, status) = self.ft_latency.pass(measured);
+        let saturated_now = measured.1 != 0;
         self.ft_sequence = self.ft_sequence.wrapping_add(1);
         out.push(WrenchSample {
             sequence: self.ft_sequence,
@@ -308,7 +318,7 @@ impl Engine {
             wrench_in_sensor: reading,
             status,
         });
-        status != 0
+        saturated_now
     }
 
     /// The true wrench the sensor carries at `base_from_sensor` (sensor frame); records the truth.

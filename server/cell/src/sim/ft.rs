@@ -1,6 +1,7 @@
-//! The simulated F/T sensor's electronics: true wrench → + drifting offset → + Gaussian noise →
-//! saturation at full scale (status bit 17 + summary bit 31, as a Net F/T reports it) →
-//! quantisation to the resolution (counts). One call per sample, no allocation.
+//! The simulated F/T sensor's electronics: true wrench → + channel cross-talk → + drifting offset
+//! → + Gaussian noise → saturation at full scale (status bit 17 + summary bit 31, as a Net F/T
+//! reports it) → quantisation to the resolution (counts) → a latency of whole robot cycles
+//! ([`SampleDelay`]). One call per sample, no allocation after construction.
 
 use super::config::SensorConfig;
 use featherlift_core::Wrench;
@@ -83,8 +84,9 @@ impl FtElectronics {
             };
             (clamped / resolution).round() * resolution
         };
-        let f = true_in_sensor.force + offset.force;
-        let t = true_in_sensor.torque + offset.torque;
+        let seen = with_cross_talk(true_in_sensor, &c.cross_talk);
+        let f = seen.force + offset.force;
+        let t = seen.torque + offset.torque;
         let force = Vector3::new(
             channel(
                 f.x,
@@ -129,6 +131,50 @@ impl FtElectronics {
     }
 }
 
+/// `w + C·w`: each channel picks up its fractions of the others.
+fn with_cross_talk(w: &Wrench, cross_talk: &[[f64; 6]; 6]) -> Wrench {
+    let v = w.to_array();
+    let mut out = v;
+    for (i, row) in cross_talk.iter().enumerate() {
+        out[i] += row.iter().zip(&v).map(|(c, x)| c * x).sum::<f64>();
+    }
+    Wrench::from_array(out)
+}
+
+/// The sensor's latency: readings come out `len` samples after they were taken. Sized once; the
+/// first reading fills the line (the sensor is at rest when the cell starts).
+#[derive(Debug, Clone)]
+pub(crate) struct SampleDelay {
+    ring: Vec<(Wrench, u32)>,
+    next: usize,
+    filled: bool,
+}
+
+impl SampleDelay {
+    /// A delay of `samples` readings (0: none).
+    pub fn new(samples: usize) -> Self {
+        Self {
+            ring: vec![(Wrench::ZERO, 0); samples],
+            next: 0,
+            filled: false,
+        }
+    }
+
+    /// Takes a reading in and gives the one taken `samples` readings ago.
+    pub fn pass(&mut self, reading: (Wrench, u32)) -> (Wrench, u32) {
+        if self.ring.is_empty() {
+            return reading;
+        }
+        if !self.filled {
+            self.ring.fill(reading);
+            self.filled = true;
+        }
+        let out = std::mem::replace(&mut self.ring[self.next], reading);
+        self.next = (self.next + 1) % self.ring.len();
+        out
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -152,6 +198,31 @@ mod tests {
         );
         assert_eq!(s, 0x8002_0000);
         assert_eq!(r.force.x, 7200.0);
+    }
+
+    #[test]
+    fn cross_talk_adds_fractions_of_the_other_channels() {
+        let mut cfg = super::super::config::SensorConfig::omega191().noiseless();
+        cfg.initial_offset = Wrench::ZERO;
+        cfg.cross_talk[0][2] = 0.02; // Fx picks up 2 % of Fz
+        let ft = FtElectronics::new(cfg);
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let (r, _) = ft.read(
+            &Wrench::from_array([0.0, 0.0, -1000.0, 0.0, 0.0, 0.0]),
+            &mut rng,
+        );
+        assert_eq!(r.force.x, -20.0);
+        assert_eq!(r.force.z, -1000.0);
+    }
+
+    #[test]
+    fn a_latency_delivers_each_reading_that_many_samples_later() {
+        let mut delay = SampleDelay::new(3);
+        let w = |x: f64| (Wrench::from_array([x, 0.0, 0.0, 0.0, 0.0, 0.0]), 0);
+        let out: Vec<f64> = (1..=6).map(|k| delay.pass(w(k as f64)).0.force.x).collect();
+        assert_eq!(out, [1.0, 1.0, 1.0, 1.0, 2.0, 3.0]);
+        let mut none = SampleDelay::new(0);
+        assert_eq!(none.pass(w(7.0)).0.force.x, 7.0);
     }
 
     #[test]

@@ -27,8 +27,8 @@ mod validate;
 mod world;
 
 pub use config::{
-    ContactConfig, DriftConfig, FasteningConfig, LocatingPin, Pacing, SensorConfig, SimConfig,
-    StructureConfig,
+    ContactConfig, DriftConfig, FasteningConfig, LocatingPin, MAX_CROSS_TALK, MAX_DELAY_CYCLES,
+    Pacing, SensorConfig, ServoPlant, ServoResponse, SimConfig, StructureConfig,
 };
 pub use control::{HandAction, LoadSlot, SimControl, SimControlError, SimTruth};
 pub use files::{

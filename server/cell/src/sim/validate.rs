@@ -1,6 +1,7 @@
 //! Checks a simulation configuration before a cell is built (or a structure is replaced), so a
 //! wrong value is refused with its field instead of producing nonsense physics.
 
+use super::config::{MAX_CROSS_TALK, MAX_DELAY_CYCLES, SensorConfig, ServoPlant, ServoResponse};
 use super::{SimConfig, SimError, StructureConfig};
 
 pub(crate) fn validate(config: &SimConfig) -> Result<(), SimError> {
@@ -27,9 +28,7 @@ pub(crate) fn validate(config: &SimConfig) -> Result<(), SimError> {
             "one sample per cycle ..= 100 kHz",
         );
     }
-    if !(config.servo_lag_s.is_finite() && config.servo_lag_s > 0.0 && config.servo_lag_s < 1.0) {
-        return invalid("servo_lag_s", config.servo_lag_s, "0 < lag < 1 s");
-    }
+    validate_servo(&config.servo)?;
     if !config
         .gravity_in_base_m_per_s2
         .iter()
@@ -55,6 +54,7 @@ pub(crate) fn validate(config: &SimConfig) -> Result<(), SimError> {
     {
         return invalid("sensor noise/drift", f64::NAN, "finite and >= 0");
     }
+    validate_sensor_plant(s)?;
     if let Some(structure) = &config.structure {
         validate_structure(structure)?;
     }
@@ -140,6 +140,68 @@ pub(crate) fn validate_structure(s: &StructureConfig) -> Result<(), SimError> {
                 pin.radius_m.min(pin.length_m),
                 "finite, radius and length > 0",
             );
+        }
+    }
+    Ok(())
+}
+
+fn invalid_field(field: &'static str, value: f64, allowed: &'static str) -> Result<(), SimError> {
+    Err(SimError::Invalid {
+        field,
+        value,
+        allowed,
+    })
+}
+
+/// The servo plant: a physical response and a delay the simulation models.
+fn validate_servo(servo: &ServoPlant) -> Result<(), SimError> {
+    match servo.response {
+        ServoResponse::FirstOrder { lag_s } => {
+            if !(lag_s.is_finite() && lag_s > 0.0 && lag_s < 1.0) {
+                return invalid_field("servo.lag_s", lag_s, "0 < lag < 1 s");
+            }
+        }
+        ServoResponse::SecondOrder {
+            natural_hz,
+            damping,
+        } => {
+            if !(natural_hz.is_finite() && (0.5..=200.0).contains(&natural_hz)) {
+                return invalid_field("servo.natural_hz", natural_hz, "0.5 ..= 200 Hz");
+            }
+            if !(damping.is_finite() && (0.1..=5.0).contains(&damping)) {
+                return invalid_field("servo.damping", damping, "0.1 ..= 5");
+            }
+        }
+    }
+    if servo.delay_cycles > MAX_DELAY_CYCLES {
+        return invalid_field(
+            "servo.delay_cycles",
+            f64::from(servo.delay_cycles),
+            "0 ..= 2 cycles",
+        );
+    }
+    Ok(())
+}
+
+/// The sensor's latency and cross-talk.
+fn validate_sensor_plant(sensor: &SensorConfig) -> Result<(), SimError> {
+    if sensor.latency_cycles > MAX_DELAY_CYCLES {
+        return invalid_field(
+            "sensor.latency_cycles",
+            f64::from(sensor.latency_cycles),
+            "0 ..= 2 cycles",
+        );
+    }
+    for (i, row) in sensor.cross_talk.iter().enumerate() {
+        for (j, c) in row.iter().enumerate() {
+            let allowed = if i == j { 0.0 } else { MAX_CROSS_TALK };
+            if !(c.is_finite() && c.abs() <= allowed) {
+                return invalid_field(
+                    "sensor.cross_talk",
+                    *c,
+                    "0 on the diagonal, within +-0.02 elsewhere",
+                );
+            }
         }
     }
     Ok(())
