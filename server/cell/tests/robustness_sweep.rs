@@ -403,3 +403,54 @@ fn the_protective_functions_hold_over_the_grid_of_plants() {
         .collect();
     assert!(translation.is_empty(), "the nominal plant: {translation:?}");
 }
+
+#[test]
+fn plant_parameters_out_of_range_are_refused_naming_the_field() {
+    use featherlift_cell::sim::{SimCell, SimError};
+    let base = SimConfig::new(kr300(), None, None, 0.5);
+    let cases: Vec<(&str, Box<dyn Fn(&mut SimConfig)>)> = vec![
+        (
+            "servo.lag_s",
+            Box::new(|c| c.servo = ServoPlant::first_order(f64::NAN)),
+        ),
+        (
+            "servo.natural_hz",
+            Box::new(|c| {
+                c.servo.response = ServoResponse::SecondOrder {
+                    natural_hz: -1.0,
+                    damping: 0.7,
+                }
+            }),
+        ),
+        (
+            "servo.damping",
+            Box::new(|c| {
+                c.servo.response = ServoResponse::SecondOrder {
+                    natural_hz: 8.0,
+                    damping: f64::INFINITY,
+                }
+            }),
+        ),
+        ("servo.delay_cycles", Box::new(|c| c.servo.delay_cycles = 3)),
+        (
+            "sensor.latency_cycles",
+            Box::new(|c| c.sensor.latency_cycles = 3),
+        ),
+        (
+            "sensor.cross_talk",
+            Box::new(|c| c.sensor.cross_talk[0][1] = 0.03),
+        ),
+        (
+            "sensor.cross_talk",
+            Box::new(|c| c.sensor.cross_talk[2][2] = 0.01),
+        ),
+    ];
+    for (field, adjust) in cases {
+        let mut config = base.clone();
+        adjust(&mut config);
+        match SimCell::new(config, 1) {
+            Err(SimError::Invalid { field: got, .. }) => assert_eq!(got, field),
+            other => panic!("{field}: expected a refusal, got {:?}", other.err()),
+        }
+    }
+}
