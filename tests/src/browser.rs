@@ -122,14 +122,48 @@ impl Browser {
                 Err(e) => panic!("chromedriver at {url} did not start a session: {e}"),
             }
         };
-        Browser {
+        let browser = Browser {
             client,
             driver,
             profile,
             shots: shots.to_path_buf(),
             shot_count: 0,
             opened: Instant::now(),
+        };
+        browser.fit_viewport(width, height).await;
+        browser
+    }
+
+    /// Resizes the window so that the page's viewport (`innerWidth` × `innerHeight`) is
+    /// `width` × `height`: `--window-size` counts the window's frame too.
+    async fn fit_viewport(&self, width: u32, height: u32) {
+        let inner = self
+            .js("return [window.innerWidth, window.innerHeight];")
+            .await;
+        // The window's frame on each axis is what the window has beyond its viewport.
+        let with_frame = |i: usize, want: u32| {
+            let got = inner[i]
+                .as_u64()
+                .and_then(|v| u32::try_from(v).ok())
+                .unwrap_or(want);
+            want + want.saturating_sub(got)
+        };
+        let (w, h) = (with_frame(0, width), with_frame(1, height));
+        if (w, h) != (width, height) {
+            self.client
+                .set_window_size(w, h)
+                .await
+                .unwrap_or_else(|e| panic!("resize the window to {w}x{h}: {e}"));
         }
+    }
+
+    /// The viewport's size and the page's scroll width: `[innerWidth, innerHeight, scrollWidth]`.
+    pub async fn viewport(&self) -> [f64; 3] {
+        let v = self
+            .js("return [window.innerWidth, window.innerHeight, document.documentElement.scrollWidth];")
+            .await;
+        let n = |i: usize| v[i].as_f64().unwrap_or(f64::NAN);
+        [n(0), n(1), n(2)]
     }
 
     /// Saves a screenshot as `NN-name.png` and returns its path.

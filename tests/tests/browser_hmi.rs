@@ -48,6 +48,32 @@ fn text_has(id: &str, needle: &str) -> String {
     format!("document.getElementById('{id}').innerText.includes('{needle}')")
 }
 
+/// 15 mm in CSS pixels (96 px per inch): the smallest height of the STOP button.
+const STOP_MIN_HEIGHT_PX: f64 = 15.0 * 96.0 / 25.4;
+
+/// The page fits its viewport: no sideways scroll, and the STOP button wholly on screen and at
+/// least 15 mm tall.
+async fn assert_fits(b: &Browser, what: &str) {
+    let [width, height, scroll_width] = b.viewport().await;
+    assert!(
+        scroll_width <= width,
+        "{what}: the page scrolls sideways (scroll width {scroll_width} px, viewport {width} px)"
+    );
+    let stop = b
+        .js("const r = document.getElementById('estop').getBoundingClientRect(); return [r.left, r.top, r.right, r.bottom];")
+        .await;
+    let r = |i: usize| stop[i].as_f64().unwrap_or(f64::NAN);
+    assert!(
+        r(0) >= 0.0 && r(1) >= 0.0 && r(2) <= width && r(3) <= height,
+        "{what}: STOP at {stop} is not inside the {width}x{height} viewport"
+    );
+    assert!(
+        r(3) - r(1) >= STOP_MIN_HEIGHT_PX,
+        "{what}: STOP is {} px tall, less than 15 mm ({STOP_MIN_HEIGHT_PX:.1} px)",
+        r(3) - r(1)
+    );
+}
+
 async fn tool_pose_mm(b: &Browser) -> [f64; 3] {
     let v = b.js("return [...document.querySelectorAll('#pose-row td')].slice(0,3).map(td => parseFloat(td.innerText));").await;
     let n = |i: usize| v[i].as_f64().unwrap_or(f64::NAN);
@@ -82,7 +108,8 @@ async fn operator_and_supervisor_see_the_live_cell() {
     let server = TestServer::start(&static_dir, &[]).await;
     let url = server.url.clone();
     let shots = shots_dir().join("live");
-    let mut op = Browser::open(1600, 1000, &shots).await;
+    // A tablet's viewport: the technician's whole workflow must fit it.
+    let mut op = Browser::open(1024, 768, &shots).await;
     op.client.goto(&url).await.expect("open the HMI");
     op.wait_for(
         "the first 3D frame",
@@ -113,6 +140,15 @@ async fn operator_and_supervisor_see_the_live_cell() {
         "no live tool pose: {pose:?}"
     );
     op.shot("operator-live").await;
+    assert_eq!(
+        op.viewport().await[..2],
+        [1024.0, 768.0],
+        "the tablet's viewport"
+    );
+    assert_fits(&op, "operator at 1024x768").await;
+    op.click("#lease-take").await;
+    op.wait_for("the lease", &text_has("lease-v", "operator"), SECS(10))
+        .await;
 
     let mut sup = Browser::open(1600, 1000, &shots).await;
     sign_in(&sup, &url, "supervisor", "supervisor-demo").await;
@@ -122,21 +158,86 @@ async fn operator_and_supervisor_see_the_live_cell() {
         serde_json::json!([true, true, true, true, true, true]),
         "a supervisor sees command controls"
     );
-    let refused = sup
-        .js("return fetch('/api/lease', {method: 'POST'}).then(r => r.status);")
-        .await;
-    assert!(
-        matches!(refused.as_u64(), Some(401..=403)),
-        "the server gave a supervisor the lease: {refused}"
-    );
+    // That the server refuses a supervisor's commands is tested over HTTP (server/app/tests/
+    // api_roles.rs); the page only offers none.
     sup.shot("supervisor-read-only").await;
 
     op.click("#lang").await;
     op.wait_for("Chinese labels", "document.documentElement.lang === 'zh-CN' && document.querySelector('#estop .big').innerText === '停止'", SECS(5)).await;
     op.shot("operator-zh-CN").await;
+    assert_fits(&op, "operator at 1024x768 in Chinese").await;
+    // The status bar wraps between items, never inside one: "release control" stays on one line.
+    let release = op
+        .js("const b = document.getElementById('lease-release'); return [b.innerText, b.getBoundingClientRect().height, b.getBoundingClientRect().width];")
+        .await;
+    assert_eq!(release[0], "释放控制权", "the release button in Chinese");
+    assert!(
+        release[1].as_f64().unwrap_or(f64::NAN) < 60.0
+            && release[2].as_f64().unwrap_or(0.0) > release[1].as_f64().unwrap_or(f64::NAN),
+        "释放控制权 wraps: {release}"
+    );
 
     sup.close().await;
     op.close().await;
+    server.stop().await;
+}
+
+/// A supervisor on a phone (390x844): the cell's state, the 3D view, the wrench, the recent
+/// events and STOP, in one column without sideways scroll; STOP stays on screen wherever the
+/// page is scrolled, and stops the cell.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn supervisor_on_a_phone() {
+    let _one = ONE_AT_A_TIME.lock().await;
+    let static_dir = require_bundle();
+    let server = TestServer::start(&static_dir, &[]).await;
+    let url = server.url.clone();
+    let mut sup = Browser::open(390, 844, &shots_dir().join("phone")).await;
+    assert_eq!(
+        sup.viewport().await[..2],
+        [390.0, 844.0],
+        "the phone's viewport"
+    );
+    sign_in(&sup, &url, "supervisor", "supervisor-demo").await;
+    sup.wait_for(
+        "the 3D view and the events",
+        "Number(document.body.dataset.shapes) > 12 && document.getElementById('sup-events').children.length > 0",
+        SECS(20),
+    )
+    .await;
+    sup.shot("phone-supervisor").await;
+    assert_fits(&sup, "supervisor at 390x844").await;
+    let shown = sup
+        .js("return ['mode-v', 'scene', 'wrench-chart', 'sup-events', 'estop'].map(id => { const r = document.getElementById(id).getBoundingClientRect(); return [id, Math.round(r.width), Math.round(r.height)]; });")
+        .await;
+    for item in shown.as_array().into_iter().flatten() {
+        assert!(
+            item[1].as_f64().unwrap_or(0.0) > 40.0 && item[2].as_f64().unwrap_or(0.0) > 10.0,
+            "the phone does not show {item} (id, width, height in px)"
+        );
+    }
+    let hidden = sup
+        .js("return ['cal-hold','guide-hold','lease-take','unload-hold','hand'].every(id => document.getElementById(id).offsetParent === null);")
+        .await;
+    assert_eq!(hidden, serde_json::json!(true), "the phone shows commands");
+    // Scrolled to the end (the events), STOP is still on screen.
+    sup.js("window.scrollTo(0, document.documentElement.scrollHeight); return 0;")
+        .await;
+    sup.shot("phone-supervisor-scrolled").await;
+    assert_fits(&sup, "supervisor at 390x844, scrolled down").await;
+    sup.click("#estop").await;
+    sup.wait_for(
+        "the protective stop on the phone",
+        "document.getElementById('mode-v').innerText.includes('PROTECTIVE STOP')",
+        SECS(10),
+    )
+    .await;
+    sup.shot("phone-supervisor-stop").await;
+    assert_eq!(
+        sup.js("return window.hmiErrors;").await,
+        serde_json::json!([]),
+        "the phone's page logged errors"
+    );
+    sup.close().await;
     server.stop().await;
 }
 
