@@ -52,6 +52,28 @@ ensure_chromium() {
   fi
 }
 
+ensure_brotli() {
+  if ! command -v brotli >/dev/null 2>&1; then
+    log "installing Debian's brotli (precompressed HMI bundle)"
+    local sudo=""; [ "$(id -u)" = 0 ] || sudo="sudo"
+    $sudo apt-get update -q >/dev/null
+    DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -q brotli >/dev/null
+  fi
+}
+
+# Writes a .br and a .gz beside each of the bundle's wasm and JS files (static/pkg/ only: it is
+# rebuilt whole, so a compressed copy can never be older than its source), which the server sends
+# with Content-Encoding to browsers that accept them.
+precompress_bundle() {
+  ensure_brotli
+  local f
+  for f in "$ROOT"/static/pkg/*.wasm "$ROOT"/static/pkg/*.js; do
+    [ -f "$f" ] || continue
+    brotli --best --force --output="$f.br" "$f"
+    gzip --best --no-name --force --keep "$f"
+  done
+}
+
 # Builds the HMI bundle into static/pkg/ (release profile, optimised with wasm-opt when available).
 build_web() {
   ensure_wasm_target
@@ -72,5 +94,6 @@ build_web() {
       mv "$ROOT/static/pkg/web_bg.wasm.opt" "$ROOT/static/pkg/web_bg.wasm"
     fi
   fi
-  log "HMI bundle: $(du -b "$ROOT/static/pkg/web_bg.wasm" | cut -f1) bytes of wasm"
+  precompress_bundle
+  log "HMI bundle: $(du -b "$ROOT/static/pkg/web_bg.wasm" | cut -f1) bytes of wasm, $(du -b "$ROOT/static/pkg/web_bg.wasm.br" | cut -f1) as br"
 }

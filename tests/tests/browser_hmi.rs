@@ -48,6 +48,62 @@ fn text_has(id: &str, needle: &str) -> String {
     format!("document.getElementById('{id}').innerText.includes('{needle}')")
 }
 
+/// Waits for the first 3D frame and prints start-up's milestones (ms after navigation start):
+/// the page shell shown, the wasm received, the wasm running, the first frame drawn; with the
+/// wasm's bytes on the wire and unpacked. Checks that the shell showed before the wasm ran, that
+/// the wasm came compressed, and that the frame drew something. The goal (first frame within
+/// 1.0 s on a quiet machine) is printed, not asserted: wall time on a shared machine is not a
+/// test's to judge.
+async fn start_up(b: &Browser) {
+    b.wait_for(
+        "the first 3D frame",
+        "document.body.dataset.firstFrameMs",
+        SECS(20),
+    )
+    .await;
+    let t = b
+        .js("const d = document.body.dataset; \
+             const nav = performance.getEntriesByType('navigation')[0]; \
+             const paint = performance.getEntriesByName('first-contentful-paint')[0]; \
+             const wasm = performance.getEntriesByType('resource').find(e => e.name.endsWith('/pkg/web_bg.wasm')); \
+             return { shell: paint ? paint.startTime : nav.domContentLoadedEventEnd, \
+                      wasm_received: wasm ? wasm.responseEnd : null, wasm_start: Number(d.wasmStartMs), \
+                      first_frame: Number(d.firstFrameMs), pixels: Number(d.drawnPixels), \
+                      wasm_wire_bytes: wasm ? wasm.encodedBodySize : null, wasm_bytes: wasm ? wasm.decodedBodySize : null, \
+                      wasm_fetches: performance.getEntriesByType('resource').filter(e => e.name.endsWith('/pkg/web_bg.wasm')).length };")
+        .await;
+    let n = |k: &str| t[k].as_f64().unwrap_or(f64::NAN);
+    eprintln!(
+        "start-up: shell painted at {:.0} ms, wasm received at {:.0} ms ({:.0} of {:.0} bytes on the wire), \
+         wasm running at {:.0} ms, first 3D frame at {:.0} ms (goal <= 1000 ms quiet, <= 1500 ms at load 4), {} pixels drawn",
+        n("shell"),
+        n("wasm_received"),
+        n("wasm_wire_bytes"),
+        n("wasm_bytes"),
+        n("wasm_start"),
+        n("first_frame"),
+        n("pixels")
+    );
+    assert!(
+        n("pixels") > 10_000.0,
+        "the first frame drew almost nothing: {t}"
+    );
+    assert!(
+        n("shell") < n("wasm_start"),
+        "the page showed nothing before the wasm ran: {t}"
+    );
+    assert!(
+        n("wasm_wire_bytes") < 0.5 * n("wasm_bytes"),
+        "the wasm came uncompressed: {t}"
+    );
+    // The preload's fetch is the one init() compiles from (streaming; a fallback is an HMI error).
+    assert_eq!(
+        n("wasm_fetches"),
+        1.0,
+        "the wasm was fetched more than once: {t}"
+    );
+}
+
 /// 15 mm in CSS pixels (96 px per inch): the smallest height of the STOP button.
 const STOP_MIN_HEIGHT_PX: f64 = 15.0 * 96.0 / 25.4;
 
@@ -111,21 +167,7 @@ async fn operator_and_supervisor_see_the_live_cell() {
     // A tablet's viewport: the technician's whole workflow must fit it.
     let mut op = Browser::open(1024, 768, &shots).await;
     op.client.goto(&url).await.expect("open the HMI");
-    op.wait_for(
-        "the first 3D frame",
-        "document.body.dataset.firstFrameMs",
-        SECS(20),
-    )
-    .await;
-    let first = op.js("return [Number(document.body.dataset.firstFrameMs), Number(document.body.dataset.drawnPixels)];").await;
-    eprintln!(
-        "first 3D frame at {} ms after navigation start, {} pixels drawn",
-        first[0], first[1]
-    );
-    assert!(
-        first[1].as_f64().unwrap_or(0.0) > 10_000.0,
-        "the first frame drew almost nothing: {first}"
-    );
+    start_up(&op).await;
     op.shot("sign-in").await;
     sign_in(&op, &url, "operator", "operator-demo").await;
     op.wait_for(
@@ -177,6 +219,12 @@ async fn operator_and_supervisor_see_the_live_cell() {
         "释放控制权 wraps: {release}"
     );
 
+    let errors = op.js("return window.hmiErrors;").await;
+    assert_eq!(
+        errors,
+        serde_json::json!([]),
+        "the operator's page logged errors"
+    );
     sup.close().await;
     op.close().await;
     server.stop().await;
@@ -620,21 +668,7 @@ async fn technician_workflow_in_headless_chromium() {
 
     // Page load → first 3D frame (performance.now() when the frame was read back).
     op.client.goto(&url).await.expect("open the HMI");
-    op.wait_for(
-        "the first 3D frame",
-        "document.body.dataset.firstFrameMs",
-        SECS(20),
-    )
-    .await;
-    let first = op.js("return [Number(document.body.dataset.firstFrameMs), Number(document.body.dataset.drawnPixels)];").await;
-    eprintln!(
-        "first 3D frame at {} ms after navigation start, {} pixels drawn",
-        first[0], first[1]
-    );
-    assert!(
-        first[1].as_f64().unwrap_or(0.0) > 10_000.0,
-        "the first frame drew almost nothing: {first}"
-    );
+    start_up(&op).await;
     op.shot("sign-in").await;
 
     // 1. Sign in as the operator, take control.

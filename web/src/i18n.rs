@@ -363,6 +363,28 @@ mod tests {
         }
     }
 
+    /// The page's shell shows each `data-t` element's English text before the wasm runs.
+    #[test]
+    fn the_page_carries_each_labels_english_text() {
+        let page = include_str!("../../static/index.html");
+        for chunk in page.split("data-t=\"").skip(1) {
+            let name = chunk.split('"').next().unwrap_or_default();
+            let Some(key) = T::from_name(name) else {
+                continue;
+            };
+            let inline = chunk
+                .split_once('>')
+                .and_then(|(_, rest)| rest.split_once('<'))
+                .map(|(text, _)| text)
+                .unwrap_or_default();
+            let english = tr(Lang::En, key)
+                .replace('&', "&amp;")
+                .replace('<', "&lt;")
+                .replace('>', "&gt;");
+            assert_eq!(inline, english, "index.html's text of {name}");
+        }
+    }
+
     #[test]
     fn tags_round_trip() {
         for lang in [Lang::En, Lang::ZhCn] {

@@ -147,8 +147,12 @@ pub fn router(state: AppState) -> Router {
     for (doc, method_router) in crate::routes::table() {
         api = api.route(doc.path, method_router);
     }
-    let static_dir =
-        ServeDir::new(&state.config.http.static_dir).append_index_html_on_directories(true);
+    // The bundle's wasm and JS sit beside their `.br` and `.gz` copies (built by `build_web`):
+    // a browser that accepts either gets it with `Content-Encoding`, others the plain file.
+    let static_dir = ServeDir::new(&state.config.http.static_dir)
+        .append_index_html_on_directories(true)
+        .precompressed_br()
+        .precompressed_gzip();
     api.fallback_service(static_dir)
         .layer(DefaultBodyLimit::max(state.config.http.max_body_bytes))
         .layer(tower_http::trace::TraceLayer::new_for_http())

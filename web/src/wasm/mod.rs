@@ -27,6 +27,8 @@ use wasm_bindgen::prelude::*;
 #[wasm_bindgen(start)]
 pub fn start() -> Result<(), JsValue> {
     console_error_panic_hook::set_once();
+    // The wasm is fetched, compiled and instantiated: start-up's first milestone.
+    dom::set_body_data("wasmStartMs", &format!("{:.0}", dom::now_ms()));
     let app = Rc::new(RefCell::new(app::App::new()?));
     controls::wire(&app);
     commands::wire(&app);
