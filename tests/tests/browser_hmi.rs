@@ -289,6 +289,117 @@ async fn supervisor_on_a_phone() {
     server.stop().await;
 }
 
+/// The error under field `name` of the settings form ("" when none shows).
+async fn settings_error(b: &Browser, name: &str) -> String {
+    let v = b
+        .js(&format!(
+            "const e = document.getElementById('err-{name}'); return e.hidden ? '' : e.innerText;"
+        ))
+        .await;
+    v.as_str().unwrap_or_default().to_string()
+}
+
+/// An engineer edits the settings on a tablet: values shown rounded with their units and
+/// allowed ranges; "abc", "10,5" and an Fmax below Fmin refused in place, under the field that is
+/// wrong, and not saved; an Fmax above the paper's default marked; a good value saved. In English and
+/// in Chinese.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn engineer_settings_are_checked_in_place() {
+    let _one = ONE_AT_A_TIME.lock().await;
+    let static_dir = require_bundle();
+    let server = TestServer::start(&static_dir, &[]).await;
+    let url = server.url.clone();
+    let mut eng = Browser::open(1024, 768, &shots_dir().join("settings")).await;
+    sign_in(&eng, &url, "engineer", "engineer-demo").await;
+    eng.click("#tabs [data-card=settings]").await;
+    eng.wait_for(
+        "the settings form",
+        "document.getElementById('set-force_max_n') && document.getElementById('set-force_max_n').value === '30'",
+        SECS(10),
+    )
+    .await;
+    let form = eng.text("#settings-form").await;
+    assert!(
+        !form.contains('_') && form.contains("allowed: over 0 up to 7200 N"),
+        "the form shows wire names or no ranges: {form}"
+    );
+    let turn = eng
+        .js("return document.getElementById('set-angular_speed_max_deg_per_s').value;")
+        .await;
+    assert_eq!(turn, "30", "the turn rate is not rounded for display");
+
+    for (typed, expect) in [
+        ("abc", "“abc” is not a number"),
+        ("10,5", "“10,5” is not a number"),
+    ] {
+        eng.type_into("#set-force_max_n", typed).await;
+        eng.click("#settings-save").await;
+        let err = settings_error(&eng, "force_max_n").await;
+        assert!(
+            err.contains(expect),
+            "{typed}: the error under Fmax is {err:?}"
+        );
+        let status = eng.text("#settings-status").await;
+        assert!(
+            status.starts_with("Not saved"),
+            "{typed}: the status beside Save is {status:?}"
+        );
+    }
+    eng.type_into("#set-force_max_n", "8").await;
+    eng.click("#settings-save").await;
+    assert_eq!(
+        settings_error(&eng, "force_max_n").await,
+        "must be more than Fmin (10 N)"
+    );
+    assert_eq!(
+        settings_error(&eng, "force_min_n").await,
+        "",
+        "an error under Fmin"
+    );
+    eng.shot("settings-fmax-below-fmin").await;
+
+    eng.type_into("#set-force_max_n", "3000").await;
+    let mark = eng
+        .js("const e = document.getElementById('mark-force_max_n'); return e.hidden ? '' : e.innerText;")
+        .await;
+    assert_eq!(mark, "above the default (30 N)");
+    eng.type_into("#set-force_max_n", "25").await;
+    eng.click("#settings-save").await;
+    eng.wait_for(
+        "Saved",
+        "document.getElementById('settings-status').innerText === 'Saved'",
+        SECS(10),
+    )
+    .await;
+    eng.shot("settings-saved").await;
+
+    eng.click("#lang").await;
+    eng.wait_for(
+        "Chinese labels",
+        "document.documentElement.lang === 'zh-CN'",
+        SECS(5),
+    )
+    .await;
+    eng.type_into("#set-torque_max_nm", "1").await;
+    eng.click("#settings-save").await;
+    assert_eq!(
+        settings_error(&eng, "torque_max_nm").await,
+        "必须大于 Mmin（2 N·m）"
+    );
+    assert_eq!(
+        eng.text("#settings-status").await,
+        "未保存：请更正标红的字段"
+    );
+    eng.shot("settings-zh-CN").await;
+    assert_eq!(
+        eng.js("return window.hmiErrors;").await,
+        serde_json::json!([]),
+        "the engineer's page logged errors"
+    );
+    eng.close().await;
+    server.stop().await;
+}
+
 /// Waits until `done` holds for the simulation's ground truth (what a technician at the cell
 /// would see), checking every 50 ms.
 async fn until_truth(

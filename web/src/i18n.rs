@@ -278,6 +278,16 @@ texts! {
     PreLeaseHolderNobody => "nobody is operating", "无人操作";
     Error => "Error: {}", "错误：{}";
     Refused => "Refused: {}", "被拒绝：{}";
+    SetAllowed => "allowed: over {} up to {}", "允许：大于 {}，至多 {}";
+    SetAllowedBelow => "allowed: over {} and under {}", "允许：大于 {}，小于 {}";
+    SetPaper => "default: {}", "默认：{}";
+    SetAbovePaper => "above the default ({})", "高于默认值（{}）";
+    SetBelowPaper => "below the default ({})", "低于默认值（{}）";
+    SetNotANumber => "“{}” is not a number: type digits and a point, e.g. 12.5", "“{}”不是数字：请输入数字和小数点，例如 12.5";
+    SetOutOfRange => "{} is outside the allowed range ({})", "{} 超出允许范围（{}）";
+    SetNotAbove => "must be more than {} ({})", "必须大于 {}（{}）";
+    SetNotAboveHysteresis => "must be more than the dead band's hysteresis ({})", "必须大于死区滞环（{}）";
+    SetNotSaved => "Not saved: correct the fields marked in red", "未保存：请更正标红的字段";
 }
 
 /// The text of `key` in `lang`.

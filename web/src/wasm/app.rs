@@ -245,6 +245,7 @@ impl App {
             let _ = storage.set_item("featherlift.lang", lang.tag());
         }
         self.relabel();
+        super::settings::render(self);
         self.last_panel_ms = f64::NEG_INFINITY;
     }
 
@@ -271,7 +272,7 @@ impl App {
             mmax_nm: s.torque_max_nm,
         };
         self.cell.settings = Some(s);
-        panels::settings_form(self);
+        super::settings::render(self);
     }
 
     /// Adds a line to the events card.

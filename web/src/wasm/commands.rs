@@ -1,5 +1,6 @@
 //! The command controls: protective stop, lease, sign-in (the hold-to-run buttons are in
-//! [`super::holds`]), calibration decisions, guiding options, re-arm, unload, settings, and the virtual hand.
+//! [`super::holds`]), calibration decisions, guiding options, re-arm, unload, and the virtual hand
+//! (the settings card is [`super::settings`]).
 //!
 //! Nothing here commands the arm on a supervisor's page: the buttons are hidden by the page
 //! (`body[data-role=supervisor] .command`) and [`may_command`] refuses again before any request;
@@ -13,7 +14,7 @@ use featherlift_protocol::auth::Role;
 use featherlift_protocol::calibration::CalibrationResult;
 use featherlift_protocol::loads::MountedLoads;
 use featherlift_protocol::motion::{GuidingStart, GuidingSubMode, VirtualHand};
-use featherlift_protocol::settings::{LockFrameWire, Settings, WireAxisLocks};
+use featherlift_protocol::settings::{LockFrameWire, WireAxisLocks};
 use featherlift_protocol::telemetry::Mode;
 use wasm_bindgen::JsCast;
 use wasm_bindgen_futures::spawn_local;
@@ -61,8 +62,7 @@ pub fn wire(app: &AppRc) {
     wire_calibration(app);
     wire_guiding(app);
     wire_unload(app);
-    let a = app.clone();
-    dom::on("settings-save", "click", move |_: Event| save_settings(&a));
+    super::settings::wire(app);
     super::hand::wire(app);
     wire_sim_acts(app);
 }
@@ -321,63 +321,6 @@ fn wire_unload(app: &AppRc) {
             }
         });
     }
-}
-
-fn save_settings(app: &AppRc) {
-    let Some(current) = app.borrow().cell.settings else {
-        return;
-    };
-    let Ok(serde_json::Value::Object(mut values)) = serde_json::to_value(current) else {
-        return;
-    };
-    for (name, _, _) in super::panels::SETTINGS_FIELDS {
-        if let Some(v) =
-            input(&format!("set-{name}")).and_then(|i| i.value().trim().parse::<f64>().ok())
-        {
-            values.insert(name.to_string(), serde_json::json!(v));
-        }
-    }
-    let app = app.clone();
-    spawn_local(async move {
-        for (name, _, _) in super::panels::SETTINGS_FIELDS {
-            dom::show(&format!("err-{name}"), false);
-            if let Some(i) = input(&format!("set-{name}")) {
-                dom::set_class(&i, "invalid", false);
-            }
-        }
-        let body = serde_json::Value::Object(values);
-        let lang = app.borrow().lang;
-        match api::put::<_, Settings>(path::SETTINGS, &body).await {
-            Ok(saved) => {
-                app.borrow_mut().set_settings(saved);
-                dom::set_text(
-                    "settings-status",
-                    crate::i18n::tr(lang, crate::i18n::T::Saved),
-                );
-            }
-            Err(e) => {
-                // Show the message under the field it names, else under the form.
-                let field = super::panels::SETTINGS_FIELDS
-                    .iter()
-                    .map(|f| f.0)
-                    .find(|n| e.message.contains(n));
-                match field {
-                    Some(name) => {
-                        dom::set_text(&format!("err-{name}"), &e.message);
-                        dom::show(&format!("err-{name}"), true);
-                        if let Some(i) = input(&format!("set-{name}")) {
-                            dom::set_class(&i, "invalid", true);
-                        }
-                        dom::set_text("settings-status", "");
-                    }
-                    None => dom::set_text(
-                        "settings-status",
-                        &crate::i18n::tr_args(lang, crate::i18n::T::Refused, &[&e.message]),
-                    ),
-                }
-            }
-        }
-    });
 }
 
 /// Work after each animation frame: fetch a pending fit's residuals, and read the simulated

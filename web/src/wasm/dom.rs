@@ -123,6 +123,13 @@ pub fn on<E: wasm_bindgen::convert::FromWasmAbi + 'static>(
     }
 }
 
+/// Sets or clears `class` on `#id`.
+pub fn set_class_id(id: &str, class: &str, on: bool) {
+    if let Some(el) = by_id(id) {
+        set_class(&el, class, on);
+    }
+}
+
 /// Every element matching `selector`.
 pub fn all(selector: &str) -> Vec<HtmlElement> {
     let Ok(list) = document().query_selector_all(selector) else {

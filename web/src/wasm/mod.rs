@@ -18,6 +18,7 @@ mod lease_worker;
 mod panels;
 mod render;
 mod session;
+mod settings;
 
 use std::cell::RefCell;
 use std::rc::Rc;

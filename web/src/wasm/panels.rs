@@ -1,5 +1,5 @@
-//! The panels' per-frame update (at most 30 Hz): status bar, pose readout, the step cards, the
-//! events, and the settings form. Text comes from the string table and the formatting module;
+//! The panels' per-frame update (at most 30 Hz): status bar, pose readout, the step cards and
+//! the events. Text comes from the string table and the formatting module;
 //! the rules (preconditions, next action) from [`crate::view`].
 
 use super::app::{App, Link};
@@ -640,40 +640,4 @@ fn events(app: &App, frame: &TelemetryFrame) {
         .map(|e| format!("<li>{}</li>", dom::esc(e)))
         .collect();
     dom::set_html("sup-events", &recent);
-}
-
-/// The settings fields: wire name, label, unit.
-pub const SETTINGS_FIELDS: [(&str, T, &str); 9] = [
-    ("force_min_n", T::SetForceMin, "N"),
-    ("force_max_n", T::SetForceMax, "N"),
-    ("torque_min_nm", T::SetTorqueMin, "N·m"),
-    ("torque_max_nm", T::SetTorqueMax, "N·m"),
-    ("fit_sigma_factor_k", T::SetSigmaK, ""),
-    ("fit_min_correlation", T::SetMinR, ""),
-    ("linear_speed_max_mm_per_s", T::SetLinearSpeed, "mm/s"),
-    ("angular_speed_max_deg_per_s", T::SetAngularSpeed, "°/s"),
-    ("filter_cutoff_hz", T::SetFilter, "Hz"),
-];
-
-/// Rebuilds the settings form from the server's settings (labels in the current language).
-pub fn settings_form(app: &App) {
-    let Some(settings) = &app.cell.settings else {
-        return;
-    };
-    let Ok(serde_json::Value::Object(values)) = serde_json::to_value(settings) else {
-        return;
-    };
-    let mut html = String::new();
-    for (name, label, unit) in SETTINGS_FIELDS {
-        let value = values
-            .get(name)
-            .and_then(|v| v.as_f64())
-            .map(|v| format!("{v}"))
-            .unwrap_or_default();
-        html.push_str(&format!(
-            "<label for=\"set-{name}\">{}</label><input id=\"set-{name}\" data-field=\"{name}\" inputmode=\"decimal\" value=\"{value}\"><span>{unit}</span><div class=\"err\" id=\"err-{name}\" hidden></div>",
-            dom::esc(tr(app.lang, label))
-        ));
-    }
-    dom::set_html("settings-form", &html);
 }
