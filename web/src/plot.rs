@@ -136,6 +136,29 @@ impl<const N: usize> Envelope<N> {
     }
 }
 
+impl<const N: usize> Envelope<N> {
+    /// The sample of `channel` farthest from zero in the window, as (bucket start s, value):
+    /// the peak a chart marks (a trip's spike is one sample, kept by its bucket's min or max).
+    pub fn peak(&self, channel: usize) -> Option<(f64, f64)> {
+        if channel >= N {
+            return None;
+        }
+        self.buckets
+            .iter()
+            .fold(None, |best: Option<(f64, f64)>, b| {
+                let v = if b.max[channel].abs() >= b.min[channel].abs() {
+                    b.max[channel]
+                } else {
+                    b.min[channel]
+                };
+                match best {
+                    Some((_, p)) if p.abs() >= v.abs() => best,
+                    _ => Some((b.t_start_s, v)),
+                }
+            })
+    }
+}
+
 /// The vertical range of a chart: the data, the ±band lines, and a little headroom, so the bands
 /// are always on screen and the scale does not jump for every small wiggle.
 pub fn chart_range(data: Option<(f64, f64)>, bands: &[f64]) -> (f64, f64) {
@@ -150,6 +173,21 @@ pub fn chart_range(data: Option<(f64, f64)>, bands: &[f64]) -> (f64, f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_peak_is_the_sample_farthest_from_zero() {
+        let mut env: Envelope<2> = Envelope::new(10.0, 100);
+        for i in 0..1000 {
+            let t = i as f64 * 0.005;
+            let spike = if i == 700 { -61.0 } else { 0.0 };
+            env.push(t, [(t * 2.0).sin() * 5.0 + spike, 1.0]);
+        }
+        let (t, v) = env.peak(0).expect("a peak");
+        assert_eq!(v, -61.0 + (3.5_f64 * 2.0).sin() * 5.0);
+        assert!((t - 3.5).abs() < 0.2, "the peak's bucket starts at {t}");
+        assert_eq!(env.peak(1).map(|p| p.1), Some(1.0));
+        assert_eq!(env.peak(2), None);
+    }
 
     #[test]
     fn seven_kilohertz_for_a_minute_stays_bounded_and_keeps_spikes() {

@@ -270,6 +270,23 @@ pub fn message(lang: Lang, index: usize, problem: &Problem) -> String {
     }
 }
 
+/// The twist (N·m) that sits in the torque window where `force_n` sits in the force window:
+/// Fmin maps to Mmin and Fmax to Mmax, so a pad push that trips Fmax as a force trips Mmax as a
+/// twist, and one in the dead band stays in it. Never negative.
+pub fn matching_torque_nm(
+    force_n: f64,
+    force_window_n: (f64, f64),
+    torque_window_nm: (f64, f64),
+) -> f64 {
+    let (fmin, fmax) = force_window_n;
+    let (mmin, mmax) = torque_window_nm;
+    let span = fmax - fmin;
+    if span.is_nan() || span <= 0.0 {
+        return mmin.max(0.0);
+    }
+    (mmin + (force_n - fmin) / span * (mmax - mmin)).max(0.0)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -370,6 +387,17 @@ mod tests {
         t[0] = "0.5";
         let p = check(&texts(&t), (1.0, 0.4)).expect_err("refused");
         assert_eq!(p, vec![(FMIN, Problem::NotAboveHysteresis(1.0))]);
+    }
+
+    #[test]
+    fn twist_pads_span_the_torque_window() {
+        let w = ((10.0, 30.0), (2.0, 5.0));
+        assert_eq!(matching_torque_nm(10.0, w.0, w.1), 2.0);
+        assert_eq!(matching_torque_nm(30.0, w.0, w.1), 5.0);
+        assert_eq!(matching_torque_nm(20.0, w.0, w.1), 3.5);
+        assert_eq!(matching_torque_nm(0.0, w.0, w.1), 0.5);
+        assert_eq!(matching_torque_nm(-100.0, w.0, w.1), 0.0);
+        assert_eq!(matching_torque_nm(20.0, (10.0, 10.0), w.1), 2.0);
     }
 
     #[test]

@@ -273,6 +273,7 @@ impl App {
         };
         self.cell.settings = Some(s);
         super::settings::render(self);
+        super::hand::show_pad_force(self);
     }
 
     /// Adds a line to the events card.

@@ -86,7 +86,47 @@ const CHANNEL_COLORS: [&str; 6] = [
     "#d6272d", "#1f9d4a", "#1f5fbf", "#c1561a", "#2f8f8a", "#7a3fc0",
 ];
 
-/// The six wrench channels in six lanes, each with its dead band (green) and stop lines (red).
+/// Seconds between the time axis's ticks.
+const TIME_TICK_S: f64 = 2.0;
+
+/// The time grid: a faint line every [`TIME_TICK_S`], labelled in seconds before now along the
+/// bottom.
+fn time_grid(pen: &Pen, x: &Scale, now: f64, bottom: f64) {
+    pen.stroke("rgba(90,100,110,0.18)", 1.0);
+    let mut back = 0.0;
+    while now - back >= x.lo - 1e-9 {
+        let px = x.at(now - back);
+        pen.line(px, 0.0, px, bottom);
+        let label = if back == 0.0 {
+            "0 s".to_string()
+        } else {
+            format!("−{back:.0} s")
+        };
+        pen.text(
+            &label,
+            px - if back == 0.0 { 22.0 } else { 12.0 },
+            bottom - 3.0,
+            "#5b6570",
+        );
+        back += TIME_TICK_S;
+    }
+}
+
+/// A threshold line's value, just above the line at `x_px`, in small type.
+fn band_label(pen: &Pen, value: f64, x_px: f64, y_px: f64, color: &str) {
+    pen.ctx.set_font("10px sans-serif");
+    pen.text(
+        &format!("±{}", crate::settings_form::display(value, 1)),
+        x_px,
+        y_px - 2.0,
+        color,
+    );
+    pen.ctx.set_font("12px sans-serif");
+}
+
+/// The six wrench channels in six lanes, each with its dead band (green, labelled ±Fmin) and
+/// stop lines (red, labelled ±Fmax), a time grid in seconds before now, and the window's peak
+/// marked with its value (red beyond the stop line: what tripped).
 pub fn wrench(env: &Envelope<6>, force_band: (f64, f64), torque_band: (f64, f64)) {
     let Some(pen) = Pen::open("wrench-chart") else {
         return;
@@ -135,12 +175,41 @@ pub fn wrench(env: &Envelope<6>, force_band: (f64, f64), torque_band: (f64, f64)
                 .line_to(px, if (y0 - y1).abs() < 1.0 { y1 - 1.0 } else { y1 });
         }
         pen.ctx.stroke();
+        band_label(
+            &pen,
+            max_band,
+            pen.w - 30.0,
+            y.at(max_band).max(top + 11.0),
+            "#c8161d",
+        );
+        band_label(&pen, min_band, left + 3.0, y.at(min_band) + 11.0, "#1f8f45");
+        if let Some((t, v)) = env.peak(ch).filter(|p| p.1.abs() > min_band) {
+            let (px, py) = (x.at(t), y.at(v));
+            let color = if v.abs() > max_band {
+                "#c8161d"
+            } else {
+                CHANNEL_COLORS[ch]
+            };
+            pen.ctx.set_fill_style_str(color);
+            pen.ctx.begin_path();
+            let _ = pen.ctx.arc(px, py, 3.5, 0.0, std::f64::consts::TAU);
+            pen.ctx.fill();
+            let label = crate::settings_form::display(v, 1);
+            let lx = (px + 5.0).min(pen.w - 40.0);
+            pen.text(
+                &label,
+                lx,
+                (py + 4.0).clamp(top + 11.0, top + lane_h - 3.0),
+                color,
+            );
+        }
         let unit = if ch < 3 { "N" } else { "N·m" };
         pen.text(CHANNELS[ch], 3.0, top + 14.0, CHANNEL_COLORS[ch]);
         let last = env.latest().map(|v| v[ch]);
         pen.text(&crate::format::number(last, 1), 3.0, top + 28.0, "#15191e");
         pen.text(unit, 3.0, top + 41.0, "#5b6570");
     }
+    time_grid(&pen, &x, now, pen.h);
 }
 
 /// An S-curve `points` (x, y) with the vertical Fmin/Fmax lines and the live operating point.
@@ -202,7 +271,7 @@ pub fn curve(
     pen.text(labels.1, 2.0, 12.0, "#5b6570");
 }
 
-/// One bar per pose with the acceptance line `limit`.
+/// One bar per pose, each with its value, and the acceptance line `limit`.
 pub fn bars(id: &str, values: &[f64], limit: f64, unit: &str) {
     let Some(pen) = Pen::open(id) else { return };
     let top = values
@@ -221,6 +290,14 @@ pub fn bars(id: &str, values: &[f64], limit: f64, unit: &str) {
         let x0 = 36.0 + i as f64 * slot + slot * 0.15;
         let color = if *v <= limit { "#1f8f45" } else { "#c8161d" };
         pen.rect(x0, y.at(*v), slot * 0.7, y.px_lo - y.at(*v), color);
+        if slot >= 26.0 {
+            pen.text(
+                &crate::settings_form::display(*v, 2),
+                x0,
+                (y.at(*v) - 3.0).max(11.0),
+                "#15191e",
+            );
+        }
         pen.text(
             &format!("{}", i + 1),
             x0 + slot * 0.3,

@@ -68,12 +68,30 @@ fn load_centre_mm(app: &App) -> [f64; 3] {
     in_load_mm(app, centre)
 }
 
-/// Lever of the twist pads, m: the pad force times this is the torque.
-const TWIST_LEVER_M: f64 = 0.2;
+/// The twist pads' torque for the pad force `newtons`, N·m: at the same place in the Mmin–Mmax
+/// window as the force in the Fmin–Fmax window.
+fn twist_nm(app: &App, newtons: f64) -> f64 {
+    let th = app.scene.thresholds;
+    crate::settings_form::matching_torque_nm(
+        newtons,
+        (th.fmin_n, th.fmax_n),
+        (th.mmin_nm, th.mmax_nm),
+    )
+}
+
+/// The slider's readout: the pad force and the twist it gives.
+pub(super) fn show_pad_force(app: &App) {
+    let n = pad_force();
+    dom::set_text(
+        "hand-force-v",
+        &format!("{n:.0} N · {:.1} N·m", twist_nm(app, n)),
+    );
+}
 
 fn pad_push(app: &App, pad: &str, newtons: f64) -> Option<Push> {
     app.scene.base_from_tool?;
     let point_in_load_mm = load_centre_mm(app);
+    let twist = twist_nm(app, newtons);
     let (force, torque) = match pad {
         "+x" => (Vector3::x(), Vector3::zeros()),
         "-x" => (-Vector3::x(), Vector3::zeros()),
@@ -81,13 +99,13 @@ fn pad_push(app: &App, pad: &str, newtons: f64) -> Option<Push> {
         "-y" => (-Vector3::y(), Vector3::zeros()),
         "+z" => (Vector3::z(), Vector3::zeros()),
         "-z" => (-Vector3::z(), Vector3::zeros()),
-        "+rz" => (Vector3::zeros(), Vector3::z() * TWIST_LEVER_M),
-        "-rz" => (Vector3::zeros(), -Vector3::z() * TWIST_LEVER_M),
+        "+rz" => (Vector3::zeros(), Vector3::z()),
+        "-rz" => (Vector3::zeros(), -Vector3::z()),
         _ => return None,
     };
     Some(Push {
         force_in_base_n: (force * newtons).into(),
-        torque_in_base_nm: (torque * newtons).into(),
+        torque_in_base_nm: (torque * twist).into(),
         point_in_load_mm,
     })
 }
@@ -147,7 +165,7 @@ pub fn wire(app: &AppRc) {
     }
     let a = app.clone();
     dom::on("hand-force", "input", move |_: Event| {
-        dom::set_text("hand-force-v", &format!("{:.0} N", pad_force()));
+        show_pad_force(&a.borrow());
         // A pad held while the slider moves pushes with the new force at once (ease off or
         // press harder without letting go).
         let held = dom::all("#hand .pad.held")
