@@ -178,7 +178,7 @@ pub fn wrench(env: &Envelope<6>, force_band: (f64, f64), torque_band: (f64, f64)
         band_label(
             &pen,
             max_band,
-            pen.w - 30.0,
+            left + 3.0,
             y.at(max_band).max(top + 11.0),
             "#c8161d",
         );
@@ -195,7 +195,12 @@ pub fn wrench(env: &Envelope<6>, force_band: (f64, f64), torque_band: (f64, f64)
             let _ = pen.ctx.arc(px, py, 3.5, 0.0, std::f64::consts::TAU);
             pen.ctx.fill();
             let label = crate::settings_form::display(v, 1);
-            let lx = (px + 5.0).min(pen.w - 40.0);
+            // Beside the point, on the side with room for the value.
+            let lx = if px + 48.0 > pen.w {
+                px - 44.0
+            } else {
+                px + 5.0
+            };
             pen.text(
                 &label,
                 lx,
