@@ -49,7 +49,8 @@ fn text_has(id: &str, needle: &str) -> String {
 }
 
 /// Waits for the first 3D frame and prints start-up's milestones (ms after navigation start):
-/// the page shell shown, the wasm received, the wasm running, the first frame drawn; with the
+/// the page shell shown, the wasm received, the wasm running, the renderer made, the first frame
+/// drawn; with the
 /// wasm's bytes on the wire and unpacked. Checks that the shell showed before the wasm ran, that
 /// the wasm came compressed, and that the frame drew something. The goal (first frame within
 /// 1.0 s on a quiet machine) is printed, not asserted: wall time on a shared machine is not a
@@ -68,6 +69,7 @@ async fn start_up(b: &Browser) {
              const wasm = performance.getEntriesByType('resource').find(e => e.name.endsWith('/pkg/web_bg.wasm')); \
              return { shell: paint ? paint.startTime : nav.domContentLoadedEventEnd, \
                       wasm_received: wasm ? wasm.responseEnd : null, wasm_start: Number(d.wasmStartMs), \
+                      renderer_ready: Number(d.rendererReadyMs), \
                       first_frame: Number(d.firstFrameMs), pixels: Number(d.drawnPixels), \
                       wasm_wire_bytes: wasm ? wasm.encodedBodySize : null, wasm_bytes: wasm ? wasm.decodedBodySize : null, \
                       wasm_fetches: performance.getEntriesByType('resource').filter(e => e.name.endsWith('/pkg/web_bg.wasm')).length };")
@@ -75,12 +77,14 @@ async fn start_up(b: &Browser) {
     let n = |k: &str| t[k].as_f64().unwrap_or(f64::NAN);
     eprintln!(
         "start-up: shell painted at {:.0} ms, wasm received at {:.0} ms ({:.0} of {:.0} bytes on the wire), \
-         wasm running at {:.0} ms, first 3D frame at {:.0} ms (goal <= 1000 ms quiet, <= 1500 ms at load 4), {} pixels drawn",
+         wasm running at {:.0} ms, renderer ready at {:.0} ms, first 3D frame at {:.0} ms (goal <= 1000 ms quiet, \
+         <= 1500 ms at load 4), {} pixels drawn",
         n("shell"),
         n("wasm_received"),
         n("wasm_wire_bytes"),
         n("wasm_bytes"),
         n("wasm_start"),
+        n("renderer_ready"),
         n("first_frame"),
         n("pixels")
     );

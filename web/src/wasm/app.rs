@@ -163,6 +163,9 @@ impl App {
             },
             None => None,
         };
+        // The WebGL2 context and the renderer's meshes and materials exist (start-up's second
+        // milestone; the shaders compile at the first draw).
+        dom::set_body_data("rendererReadyMs", &format!("{:.0}", dom::now_ms()));
         let app = App {
             lang,
             renderer,
