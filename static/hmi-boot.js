@@ -13,6 +13,10 @@ window.hmiErrors = [];
   };
   const error = console.error.bind(console);
   console.error = (...args) => { keep(args.join(' ')); error(...args); };
+  // wasm-bindgen's init() warns when it cannot compile the wasm while it streams in (a wrong
+  // Content-Type) and falls back to a slower start: a fault of the server, kept like an error.
+  const warn = console.warn.bind(console);
+  console.warn = (...args) => { if (String(args[0]).includes('instantiateStreaming')) keep(args.join(' ')); warn(...args); };
   window.addEventListener('error', (e) => keep(e.message || e));
   // Main-thread responsiveness: how late a 100 ms timer ran, at worst (body[data-lag-max-ms]).
   let last = performance.now(), lagMax = 0;

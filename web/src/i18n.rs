@@ -278,6 +278,16 @@ texts! {
     PreLeaseHolderNobody => "nobody is operating", "无人操作";
     Error => "Error: {}", "错误：{}";
     Refused => "Refused: {}", "被拒绝：{}";
+    SetAllowed => "allowed: over {} up to {}", "允许：大于 {}，至多 {}";
+    SetAllowedBelow => "allowed: over {} and under {}", "允许：大于 {}，小于 {}";
+    SetPaper => "default: {}", "默认：{}";
+    SetAbovePaper => "above the default ({})", "高于默认值（{}）";
+    SetBelowPaper => "below the default ({})", "低于默认值（{}）";
+    SetNotANumber => "“{}” is not a number: type digits and a point, e.g. 12.5", "“{}”不是数字：请输入数字和小数点，例如 12.5";
+    SetOutOfRange => "{} is outside the allowed range ({})", "{} 超出允许范围（{}）";
+    SetNotAbove => "must be more than {} ({})", "必须大于 {}（{}）";
+    SetNotAboveHysteresis => "must be more than the dead band's hysteresis ({})", "必须大于死区滞环（{}）";
+    SetNotSaved => "Not saved: correct the fields marked in red", "未保存：请更正标红的字段";
 }
 
 /// The text of `key` in `lang`.
@@ -360,6 +370,28 @@ mod tests {
         assert!(count > 40, "only {count} labels found");
         for &key in T::ALL {
             assert_eq!(T::from_name(key.name()), Some(key));
+        }
+    }
+
+    /// The page's shell shows each `data-t` element's English text before the wasm runs.
+    #[test]
+    fn the_page_carries_each_labels_english_text() {
+        let page = include_str!("../../static/index.html");
+        for chunk in page.split("data-t=\"").skip(1) {
+            let name = chunk.split('"').next().unwrap_or_default();
+            let Some(key) = T::from_name(name) else {
+                continue;
+            };
+            let inline = chunk
+                .split_once('>')
+                .and_then(|(_, rest)| rest.split_once('<'))
+                .map(|(text, _)| text)
+                .unwrap_or_default();
+            let english = tr(Lang::En, key)
+                .replace('&', "&amp;")
+                .replace('<', "&lt;")
+                .replace('>', "&gt;");
+            assert_eq!(inline, english, "index.html's text of {name}");
         }
     }
 

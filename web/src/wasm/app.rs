@@ -163,6 +163,9 @@ impl App {
             },
             None => None,
         };
+        // The WebGL2 context and the renderer's meshes and materials exist (start-up's second
+        // milestone; the shaders compile at the first draw).
+        dom::set_body_data("rendererReadyMs", &format!("{:.0}", dom::now_ms()));
         let app = App {
             lang,
             renderer,
@@ -245,6 +248,7 @@ impl App {
             let _ = storage.set_item("featherlift.lang", lang.tag());
         }
         self.relabel();
+        super::settings::render(self);
         self.last_panel_ms = f64::NEG_INFINITY;
     }
 
@@ -271,7 +275,8 @@ impl App {
             mmax_nm: s.torque_max_nm,
         };
         self.cell.settings = Some(s);
-        panels::settings_form(self);
+        super::settings::render(self);
+        super::hand::show_pad_force(self);
     }
 
     /// Adds a line to the events card.
