@@ -7,7 +7,7 @@
 #
 # Targets (docs/performance.md):
 #   cell cycle compute, guiding, snapshot reader running   p99.9 <= 1000 us, 0 late cycles (> 1 ms)
-#   RSI reply latency seen by the emulated controller      p99.9 <= 1000 us, 0 late replies
+#   RSI reply latency seen by the emulated controller      p99.9 <= 200 us, 0 late replies
 #   Net F/T stream at 7000 Hz                              0 records lost
 # Exits non-zero naming every target that was missed. Needs CAP_SYS_NICE for SCHED_FIFO (root,
 # or `ulimit -r`); without it the benches run on normal scheduling and the script says so.
@@ -57,7 +57,7 @@ bin=$(bench_binary featherlift-emulator rsi_latency)
 out=$(fifo "$bin" --duration-s "$seconds")
 echo "$out"
 emulator_line=$(grep 'emulator send->reply' <<<"$out")
-judge "RSI reply p99.9 (us)" "$(value 'p99.9' "$emulator_line")" 1000
+judge "RSI reply p99.9 (us)" "$(value 'p99.9' "$emulator_line")" 200
 judge "RSI late replies" "$(value 'late' "$(grep '^late=' <<<"$out")")" 0
 
 echo "== Net F/T stream (featherlift-emulator, bench netft_stream, $seconds s)"

@@ -358,7 +358,7 @@ impl RsiDriver {
             let remaining = timeout.saturating_sub(start.elapsed());
             if remaining.is_zero() {
                 return Err(LinkError::Timeout {
-                    waited_ms: timeout.as_millis() as u64,
+                    waited_ms: start.elapsed().as_millis() as u64,
                 });
             }
             let received = self
@@ -370,7 +370,7 @@ impl RsiDriver {
             match received {
                 Received::TimedOut => {
                     return Err(LinkError::Timeout {
-                        waited_ms: timeout.as_millis() as u64,
+                        waited_ms: start.elapsed().as_millis() as u64,
                     });
                 }
                 Received::Datagram { len, from } => {
