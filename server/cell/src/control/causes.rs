@@ -85,6 +85,23 @@ pub enum StopCause {
     },
 }
 
+impl StopCause {
+    /// A stop for failed robot or sensor data (not for what the data shows): the arm moving at
+    /// the latch brakes to rest with the controlled stop instead of holding at once.
+    pub fn is_data_fault(&self) -> bool {
+        matches!(
+            self,
+            StopCause::SensorStale { .. }
+                | StopCause::SensorStatus { .. }
+                | StopCause::SensorNonFinite
+                | StopCause::RobotGap { .. }
+                | StopCause::Overrun { .. }
+                | StopCause::SensorRestart { .. }
+                | StopCause::SensorLoss { .. }
+        )
+    }
+}
+
 /// Why the cell is in Fault (latched; needs the link back and a re-arm).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum FaultCause {
