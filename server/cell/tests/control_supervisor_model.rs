@@ -7,13 +7,14 @@
 //! (200 ms enabling, 2 cycles / 20 ms freshness, latches), predicts every answer and the latch.
 //! Invariants checked after every cycle:
 //! - the arm moves only when every condition of the model holds, and moves when they all do,
-//!   except for a controlled stop (HG-6 category 1): when the enabling is the only condition
-//!   lost while the arm moves, it may go on moving only as a stop: each channel's (TCP speed,
+//!   except for a controlled stop (HG-6 category 1): when a condition is lost while the arm
+//!   moves (the enabling, fresh robot or sensor data, a latch on a data fault: a robot gap,
+//!   stale or unhealthy samples), it may go on moving only as a stop: each channel's (TCP speed,
 //!   rotation rate) speed rises at most by what the acceleration under way adds while it ramps
 //!   out at the jerk limit (`a0²/2j` within `a0/j`), then never rises, and the arm is at rest
 //!   within `a0/j + (v + a0²/2j)/a + a/j` plus a few cycles; a new press of the enabling during
-//!   the stop does not end it; any other lost condition holds at once; after the stop, no motion
-//!   until every condition holds again, and then from rest;
+//!   the stop does not end it, a re-arm is refused during it; a requested stop holds at once;
+//!   after the stop, no motion until every condition holds again, and then from rest;
 //! - the cell shows a protective stop exactly when the model has latched one: latches clear only
 //!   through an accepted reset, never by themselves;
 //! - each command is accepted or refused exactly as the model says;
@@ -92,6 +93,9 @@ struct Model {
     now_ns: u64,
     enabling: Option<(u64, u64)>,
     latched: bool,
+    /// The latch holds the arm at once (a requested stop); a data-fault latch lets a controlled
+    /// stop brake to rest.
+    latch_holds: bool,
     active: bool,
     newest_sample_ns: Option<u64>,
     sensor_fresh_prev: bool,
@@ -118,13 +122,22 @@ impl Model {
         self.newest_sample_ns
             .is_none_or(|t| self.now_ns.saturating_sub(t) > 20 * MS)
     }
-    fn latch(&mut self) {
+    fn latch(&mut self, holds: bool) {
+        if !self.latched {
+            self.latch_holds = holds;
+        }
         self.latched = true;
         self.active = false;
         self.enabling = None;
     }
     /// Whether `cmd` must be accepted now; updates the model as the rule says.
-    fn command(&mut self, cmd: Cmd, robot_fresh_now: bool) -> Option<bool> {
+    /// A controlled stop may brake the arm: no latch that holds at once.
+    fn may_brake(&self) -> bool {
+        !(self.latched && self.latch_holds)
+    }
+    /// Whether `cmd` must be accepted now (`braking`: a controlled stop is under way); updates
+    /// the model as the rule says.
+    fn command(&mut self, cmd: Cmd, robot_fresh_now: bool, braking: bool) -> Option<bool> {
         self.expire();
         let accepted = match cmd {
             Cmd::Nothing => return None,
@@ -150,11 +163,12 @@ impl Model {
                 ok
             }
             Cmd::Stop => {
-                self.latch();
+                self.latch(true);
                 true
             }
             Cmd::Reset => {
-                let ok = self.latched && robot_fresh_now && self.sensor_fresh_prev;
+                // A controlled stop completes to rest before a re-arm.
+                let ok = self.latched && robot_fresh_now && self.sensor_fresh_prev && !braking;
                 if ok {
                     self.latched = false;
                 }
@@ -367,9 +381,9 @@ fn run_sequence(
             rig.cell.cycle();
             model.now_ns += 8 * MS;
             if model.active && model.now_ns - model.last_state_ns > 20 * MS {
-                model.latch();
+                model.latch(false);
             }
-            let expected = model.command(c, false);
+            let expected = model.command(c, false, stop.is_some());
             if let (Some(expected), Some(p)) = (expected, pending) {
                 let got = p.try_answer().expect("answered in the same cycle");
                 prop_assert_eq!(
@@ -387,9 +401,7 @@ fn run_sequence(
                 "step {} (timeout)",
                 index
             );
-            last_velocity = None;
-            before_velocity = None;
-            stop = None;
+            // No state, no command: a stop under way goes on at the next state.
             continue;
         }
         let gap_ns = state_ns - model.last_state_ns;
@@ -426,16 +438,16 @@ fn run_sequence(
         }
         rig.cell.cycle();
         // Commands are answered after the samples are read, before the cycle's checks.
-        let expected = model.command(c, robot_fresh);
+        let expected = model.command(c, robot_fresh, stop.is_some());
         model.expire();
         if unhealthy {
-            model.latch();
+            model.latch(false);
         }
         if model.active && gap_ns > 20 * MS {
-            model.latch();
+            model.latch(false);
         }
         if model.active && model.sensor_expired() {
-            model.latch();
+            model.latch(false);
         }
         model.sensor_fresh_prev = model.sensor_fresh();
         if let (Some(expected), Some(p)) = (expected, pending) {
@@ -468,10 +480,10 @@ fn run_sequence(
         let moved = target != last_target;
         let others_hold = robot_fresh && model.sensor_fresh() && !model.latched && model.active;
         let all_hold = model.enabled() && others_hold;
-        // A controlled stop begins when the enabling is the only condition lost while moving.
+        // A controlled stop begins when a condition is lost while moving, unless the latch holds.
         if stop.is_none()
-            && others_hold
-            && !model.enabled()
+            && !all_hold
+            && model.may_brake()
             && let Some((linear, angular)) = last_velocity
         {
             let before = |k: usize| before_velocity.map(|b| if k == 0 { b.0 } else { b.1 });
@@ -494,8 +506,9 @@ fn run_sequence(
         }
         let (linear, angular) = step_velocity(&rig.model, &last_target, &target);
         match stop.as_mut() {
-            // The stop goes on only while every other condition holds (a new press included).
-            Some(st) if others_hold && moved => {
+            // The stop goes on, stale data or a data-fault latch included, to rest; a new press
+            // does not end it.
+            Some(st) if model.may_brake() && moved => {
                 st.cycles += 1;
                 coverage.stop_cycles += 1;
                 coverage.re_pressed_cycles += u32::from(model.enabled());
@@ -506,7 +519,7 @@ fn run_sequence(
             Some(_) => {
                 prop_assert!(
                     !moved,
-                    "step {}: moved after a condition other than the enabling failed during a stop: {:?}",
+                    "step {}: moved after a holding latch during a stop: {:?}",
                     index,
                     model
                 );
@@ -585,6 +598,28 @@ fn a_lapse_and_a_release_mid_motion_are_controlled_stops_a_new_press_waits_for_r
     assert_eq!(coverage.stops, 2, "{coverage:?}");
     assert!(coverage.stop_cycles > 30, "{coverage:?}");
     assert!(coverage.re_pressed_cycles > 0, "{coverage:?}");
+}
+
+/// A calibration move: a robot gap (12 ms, beyond the hold gap) mid-motion, then, after motion
+/// took up again, an unhealthy sample (a latch on a data fault): both brake to rest as
+/// controlled stops; a re-arm during the second is refused.
+#[test]
+fn a_robot_gap_and_a_data_fault_latch_mid_motion_are_controlled_stops() {
+    let fresh = |c: Cmd| (c, RobotEvent::Normal, SensorEvent::Fresh);
+    let mut steps = vec![fresh(Cmd::Nothing); 200];
+    steps[1] = fresh(Cmd::Acquire(1));
+    steps[2] = fresh(Cmd::StartCalibration);
+    steps[60] = (Cmd::Nothing, RobotEvent::Skip(2), SensorEvent::Fresh);
+    steps[150] = (
+        Cmd::Nothing,
+        RobotEvent::Normal,
+        SensorEvent::Status(0x8002_0000),
+    );
+    steps[153] = fresh(Cmd::Reset);
+    let coverage = run_sequence(20, &steps).unwrap();
+    eprintln!("{coverage:?}");
+    assert_eq!(coverage.stops, 2, "{coverage:?}");
+    assert!(coverage.stop_cycles > 20, "{coverage:?}");
 }
 
 proptest! {

@@ -86,8 +86,9 @@ pub enum StopCause {
 }
 
 impl StopCause {
-    /// A stop for failed robot or sensor data (not for what the data shows): the arm moving at
-    /// the latch brakes to rest with the controlled stop instead of holding at once.
+    /// A stop for failed robot or sensor data (not for what the data shows, nor for the cell's
+    /// own overrun): the arm moving at the latch brakes to rest with the controlled stop instead
+    /// of holding at once.
     pub fn is_data_fault(&self) -> bool {
         matches!(
             self,
@@ -95,7 +96,6 @@ impl StopCause {
                 | StopCause::SensorStatus { .. }
                 | StopCause::SensorNonFinite
                 | StopCause::RobotGap { .. }
-                | StopCause::Overrun { .. }
                 | StopCause::SensorRestart { .. }
                 | StopCause::SensorLoss { .. }
         )

@@ -8,10 +8,10 @@
 //!  Disconnected ─first state─▶ Idle ─command─▶ Calibrating / Verifying / Guiding / Unloading
 //!     any ─latch─▶ Stopped(cause) / Faulted(cause) ─ResetStop (re-arm)─▶ Idle
 //! ```
-//! A latch on a data fault (robot gap, stale, lost, unhealthy or restarted sensor data, an
-//! overrun) while the arm moves brakes it to rest with the controlled stop; any other latch
-//! (force, torque, contact, unload deviation, kinematics, a requested stop) and every fault
-//! hold the arm at once.
+//! A latch on a data fault (robot gap, stale, lost, unhealthy or restarted sensor data) while
+//! the arm moves brakes it to rest with the controlled stop; any other latch (force, torque,
+//! contact, unload deviation, kinematics, overrun, a requested stop) and every fault hold the arm
+//! at once.
 //! Commands change modes in [`super::commands`]; every end of a sequence goes through
 //! [`Controller::leave`].
 
