@@ -108,7 +108,7 @@ pub fn render(
     counter(
         &mut out,
         "featherlift_robot_late_holds_total",
-        "Robot states later than the hold gap: the cell held for that cycle.",
+        "Robot states later than the hold gap: the cell began (or went on with) a controlled stop.",
         c.robot_late_holds,
     );
     counter(

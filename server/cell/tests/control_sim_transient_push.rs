@@ -106,7 +106,7 @@ struct Latch {
 
 /// Runs one cycle with the enabling kept alive (unless released) and returns the snapshot.
 fn cycle(rig: &mut SimRig, n: usize, enabled: bool) -> featherlift_cell::control::CellSnapshot {
-    if enabled && n % 25 == 0 {
+    if enabled && n.is_multiple_of(25) {
         let _ = rig
             .handle
             .submit(CellCommand::EnablingHeartbeat { holder_id: HOLDER });
@@ -216,7 +216,7 @@ fn a_45_n_collision_during_every_transient_latches_fmax_within_3_cycles() {
                 latch.peak_before_n < force_max_n,
                 "{transient:?}: {latch:?}"
             );
-            if !latch.cycles.is_some_and(|c| c <= LATCH_CYCLES) {
+            if latch.cycles.is_none_or(|c| c > LATCH_CYCLES) {
                 failures.push(format!("{transient:?} {direction:?}: {latch:?}"));
             }
         }

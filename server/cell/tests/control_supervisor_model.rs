@@ -9,11 +9,11 @@
 //! - the arm moves only when every condition of the model holds, and moves when they all do,
 //!   except for a controlled stop (HG-6 category 1): when a condition is lost while the arm
 //!   moves (the enabling, fresh robot or sensor data, a latch on a data fault: a robot gap,
-//!   stale or unhealthy samples), it may go on moving only as a stop: each channel's (TCP speed,
+//!   stale or unhealthy samples, or a requested stop), it may go on moving only as a stop: each channel's (TCP speed,
 //!   rotation rate) speed rises at most by what the acceleration under way adds while it ramps
 //!   out at the jerk limit (`a0²/2j` within `a0/j`), then never rises, and the arm is at rest
 //!   within `a0/j + (v + a0²/2j)/a + a/j` plus a few cycles; a new press of the enabling during
-//!   the stop does not end it, a re-arm is refused during it; a requested stop holds at once;
+//!   the stop does not end it, a re-arm is refused during it; a requested stop brakes to rest too;
 //!   after the stop, no motion until every condition holds again, and then from rest;
 //! - the cell shows a protective stop exactly when the model has latched one: latches clear only
 //!   through an accepted reset, never by themselves;
@@ -93,9 +93,6 @@ struct Model {
     now_ns: u64,
     enabling: Option<(u64, u64)>,
     latched: bool,
-    /// The latch holds the arm at once (a requested stop); a data-fault latch lets a controlled
-    /// stop brake to rest.
-    latch_holds: bool,
     active: bool,
     newest_sample_ns: Option<u64>,
     sensor_fresh_prev: bool,
@@ -122,19 +119,12 @@ impl Model {
         self.newest_sample_ns
             .is_none_or(|t| self.now_ns.saturating_sub(t) > 20 * MS)
     }
-    fn latch(&mut self, holds: bool) {
-        if !self.latched {
-            self.latch_holds = holds;
-        }
+    fn latch(&mut self) {
         self.latched = true;
         self.active = false;
         self.enabling = None;
     }
     /// Whether `cmd` must be accepted now; updates the model as the rule says.
-    /// A controlled stop may brake the arm: no latch that holds at once.
-    fn may_brake(&self) -> bool {
-        !(self.latched && self.latch_holds)
-    }
     /// Whether `cmd` must be accepted now (`braking`: a controlled stop is under way); updates
     /// the model as the rule says.
     fn command(&mut self, cmd: Cmd, robot_fresh_now: bool, braking: bool) -> Option<bool> {
@@ -163,7 +153,7 @@ impl Model {
                 ok
             }
             Cmd::Stop => {
-                self.latch(true);
+                self.latch();
                 true
             }
             Cmd::Reset => {
@@ -381,7 +371,7 @@ fn run_sequence(
             rig.cell.cycle();
             model.now_ns += 8 * MS;
             if model.active && model.now_ns - model.last_state_ns > 20 * MS {
-                model.latch(false);
+                model.latch();
             }
             let expected = model.command(c, false, stop.is_some());
             if let (Some(expected), Some(p)) = (expected, pending) {
@@ -441,13 +431,13 @@ fn run_sequence(
         let expected = model.command(c, robot_fresh, stop.is_some());
         model.expire();
         if unhealthy {
-            model.latch(false);
+            model.latch();
         }
         if model.active && gap_ns > 20 * MS {
-            model.latch(false);
+            model.latch();
         }
         if model.active && model.sensor_expired() {
-            model.latch(false);
+            model.latch();
         }
         model.sensor_fresh_prev = model.sensor_fresh();
         if let (Some(expected), Some(p)) = (expected, pending) {
@@ -480,10 +470,10 @@ fn run_sequence(
         let moved = target != last_target;
         let others_hold = robot_fresh && model.sensor_fresh() && !model.latched && model.active;
         let all_hold = model.enabled() && others_hold;
-        // A controlled stop begins when a condition is lost while moving, unless the latch holds.
+        // A controlled stop begins when a condition is lost while moving: every latch of this
+        // model (data faults, a requested stop) brakes to rest.
         if stop.is_none()
             && !all_hold
-            && model.may_brake()
             && let Some((linear, angular)) = last_velocity
         {
             let before = |k: usize| before_velocity.map(|b| if k == 0 { b.0 } else { b.1 });
@@ -508,7 +498,7 @@ fn run_sequence(
         match stop.as_mut() {
             // The stop goes on, stale data or a data-fault latch included, to rest; a new press
             // does not end it.
-            Some(st) if model.may_brake() && moved => {
+            Some(st) if moved => {
                 st.cycles += 1;
                 coverage.stop_cycles += 1;
                 coverage.re_pressed_cycles += u32::from(model.enabled());
@@ -516,15 +506,8 @@ fn run_sequence(
                 st.angular
                     .check(angular.norm(), st.cycles, "rotation rate")?;
             }
-            Some(_) => {
-                prop_assert!(
-                    !moved,
-                    "step {}: moved after a holding latch during a stop: {:?}",
-                    index,
-                    model
-                );
-                stop = None;
-            }
+            // At rest (or a refused braking step): the stop is over.
+            Some(_) => stop = None,
             None => {
                 prop_assert_eq!(
                     moved,

@@ -87,12 +87,14 @@ pub enum StopCause {
 
 impl StopCause {
     /// A stop for failed robot or sensor data (not for what the data shows, nor for the cell's
-    /// own overrun): the arm moving at the latch brakes to rest with the controlled stop instead
-    /// of holding at once.
-    pub fn is_data_fault(&self) -> bool {
+    /// own overrun), or one requested (by the operator, or the server: a lost lease, a failed
+    /// store): the arm moving at the latch brakes to rest with the controlled stop (stop
+    /// category 1) instead of holding at once.
+    pub fn brakes_to_rest(&self) -> bool {
         matches!(
             self,
-            StopCause::SensorStale { .. }
+            StopCause::Requested
+                | StopCause::SensorStale { .. }
                 | StopCause::SensorStatus { .. }
                 | StopCause::SensorNonFinite
                 | StopCause::RobotGap { .. }

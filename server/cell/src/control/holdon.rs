@@ -102,7 +102,7 @@ impl HeldCycles {
     /// (base frame, at the tool); zero when no held cycle's deviation lasts or the sample is
     /// older than the cycles kept.
     pub(crate) fn acceleration(&self, age_s: f64, cycle_s: f64, lag_s: f64) -> Twist {
-        if !self.active() || !(age_s.is_finite() && age_s >= 0.0) {
+        if !(self.active() && age_s.is_finite() && age_s >= 0.0) {
             return Twist::ZERO;
         }
         let index = (age_s / cycle_s).floor();

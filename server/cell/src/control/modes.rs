@@ -8,10 +8,10 @@
 //!  Disconnected ─first state─▶ Idle ─command─▶ Calibrating / Verifying / Guiding / Unloading
 //!     any ─latch─▶ Stopped(cause) / Faulted(cause) ─ResetStop (re-arm)─▶ Idle
 //! ```
-//! A latch on a data fault (robot gap, stale, lost, unhealthy or restarted sensor data) while
-//! the arm moves brakes it to rest with the controlled stop; any other latch (force, torque,
-//! contact, unload deviation, kinematics, overrun, a requested stop) and every fault hold the arm
-//! at once.
+//! A latch on a data fault (robot gap, stale, lost, unhealthy or restarted sensor data) or a
+//! requested one (the operator's, or the server's on a lost lease) while the arm moves brakes it
+//! to rest with the controlled stop; any other latch (force, torque, contact, unload deviation,
+//! kinematics, overrun) and every fault hold the arm at once.
 //! Commands change modes in [`super::commands`]; every end of a sequence goes through
 //! [`Controller::leave`].
 
@@ -87,7 +87,7 @@ impl Controller {
         self.leave(Mode::Stopped(cause), ExitCause::ProtectiveStop { cause });
         self.last_stop = Some(cause);
         self.counters.protective_stops += 1;
-        if cause.is_data_fault() && (self.braking.is_some() || !self.twist.is_zero()) {
+        if cause.brakes_to_rest() && (self.braking.is_some() || !self.twist.is_zero()) {
             // Stop category 1: the arm brakes to rest along the jerk-limited stop
             // ([`super::braking`]); the latch holds from then on.
             super::motion::begin_stop(self, super::braking::StopTrigger::Data);

@@ -14,7 +14,7 @@
 //! braked or refused is reported in the snapshot ([`LimitHit`]).
 //!
 //! When a motion condition is lost while the arm moves (the enabling, fresh robot or sensor
-//! data, or a latch on a data fault) the stage does not hold at once: it runs a controlled stop
+//! data, or a latch on a data fault or by request) the stage does not hold at once: it runs a controlled stop
 //! ([`super::braking`]) whose every step goes through the same step checks. A step the checks
 //! refuse begins that stop too; a braking step the checks refuse holds at once (a boundary wins
 //! over the jolt), as does a latch that must hold (force, torque, contact) or a fault. A stop in
@@ -87,10 +87,11 @@ fn stop_on_condition_loss(c: &Controller) -> bool {
 }
 
 /// No latch that holds at once: the mode is a sequence, Idle (a sequence ended by command while
-/// the arm still moves, e.g. `StopGuiding`) or a protective stop for a data fault.
+/// the arm still moves, e.g. `StopGuiding`) or a protective stop that brakes to rest (a data
+/// fault, a requested stop).
 fn may_brake(c: &Controller) -> bool {
     match c.mode {
-        Mode::Stopped(cause) => cause.is_data_fault(),
+        Mode::Stopped(cause) => cause.brakes_to_rest(),
         Mode::Faulted(_) | Mode::Disconnected => false,
         _ => true,
     }
