@@ -8,12 +8,12 @@
 //! Invariants checked after every cycle:
 //! - the arm moves only when every condition of the model holds, and moves when they all do,
 //!   except for a controlled stop (HG-6 category 1): when a condition is lost while the arm
-//!   moves (the enabling, fresh robot or sensor data, a latch on a data fault: a robot gap,
-//!   stale or unhealthy samples, or a requested stop), it may go on moving only as a stop: each channel's (TCP speed,
+//!   moves (the enabling, fresh robot data: a gap beyond 2 cycles, or fresh sensor data), it may go on moving only as a stop: each channel's (TCP speed,
 //!   rotation rate) speed rises at most by what the acceleration under way adds while it ramps
 //!   out at the jerk limit (`a0²/2j` within `a0/j`), then never rises, and the arm is at rest
 //!   within `a0/j + (v + a0²/2j)/a + a/j` plus a few cycles; a new press of the enabling during
-//!   the stop does not end it, a re-arm is refused during it; a requested stop brakes to rest too;
+//!   the stop does not end it; a latch (a requested stop, a robot gap past 20 ms, an unhealthy or
+//!   expired sample) holds at once;
 //!   after the stop, no motion until every condition holds again, and then from rest;
 //! - the cell shows a protective stop exactly when the model has latched one: latches clear only
 //!   through an accepted reset, never by themselves;
@@ -125,9 +125,8 @@ impl Model {
         self.enabling = None;
     }
     /// Whether `cmd` must be accepted now; updates the model as the rule says.
-    /// Whether `cmd` must be accepted now (`braking`: a controlled stop is under way); updates
-    /// the model as the rule says.
-    fn command(&mut self, cmd: Cmd, robot_fresh_now: bool, braking: bool) -> Option<bool> {
+    /// Whether `cmd` must be accepted now; updates the model as the rule says.
+    fn command(&mut self, cmd: Cmd, robot_fresh_now: bool) -> Option<bool> {
         self.expire();
         let accepted = match cmd {
             Cmd::Nothing => return None,
@@ -157,8 +156,7 @@ impl Model {
                 true
             }
             Cmd::Reset => {
-                // A controlled stop completes to rest before a re-arm.
-                let ok = self.latched && robot_fresh_now && self.sensor_fresh_prev && !braking;
+                let ok = self.latched && robot_fresh_now && self.sensor_fresh_prev;
                 if ok {
                     self.latched = false;
                 }
@@ -373,7 +371,7 @@ fn run_sequence(
             if model.active && model.now_ns - model.last_state_ns > 20 * MS {
                 model.latch();
             }
-            let expected = model.command(c, false, stop.is_some());
+            let expected = model.command(c, false);
             if let (Some(expected), Some(p)) = (expected, pending) {
                 let got = p.try_answer().expect("answered in the same cycle");
                 prop_assert_eq!(
@@ -428,7 +426,7 @@ fn run_sequence(
         }
         rig.cell.cycle();
         // Commands are answered after the samples are read, before the cycle's checks.
-        let expected = model.command(c, robot_fresh, stop.is_some());
+        let expected = model.command(c, robot_fresh);
         model.expire();
         if unhealthy {
             model.latch();
@@ -470,10 +468,10 @@ fn run_sequence(
         let moved = target != last_target;
         let others_hold = robot_fresh && model.sensor_fresh() && !model.latched && model.active;
         let all_hold = model.enabled() && others_hold;
-        // A controlled stop begins when a condition is lost while moving: every latch of this
-        // model (data faults, a requested stop) brakes to rest.
+        // A controlled stop begins when a condition is lost while moving and nothing is latched.
         if stop.is_none()
             && !all_hold
+            && !model.latched
             && let Some((linear, angular)) = last_velocity
         {
             let before = |k: usize| before_velocity.map(|b| if k == 0 { b.0 } else { b.1 });
@@ -496,9 +494,8 @@ fn run_sequence(
         }
         let (linear, angular) = step_velocity(&rig.model, &last_target, &target);
         match stop.as_mut() {
-            // The stop goes on, stale data or a data-fault latch included, to rest; a new press
-            // does not end it.
-            Some(st) if moved => {
+            // The stop goes on to rest, stale data included; a new press does not end it.
+            Some(st) if !model.latched && moved => {
                 st.cycles += 1;
                 coverage.stop_cycles += 1;
                 coverage.re_pressed_cycles += u32::from(model.enabled());
@@ -506,8 +503,16 @@ fn run_sequence(
                 st.angular
                     .check(angular.norm(), st.cycles, "rotation rate")?;
             }
-            // At rest (or a refused braking step): the stop is over.
-            Some(_) => stop = None,
+            // At rest, a refused braking step or a latch: the stop is over.
+            Some(_) => {
+                prop_assert!(
+                    !moved,
+                    "step {}: moved after a latch during a stop: {:?}",
+                    index,
+                    model
+                );
+                stop = None;
+            }
             None => {
                 prop_assert_eq!(
                     moved,
@@ -584,21 +589,18 @@ fn a_lapse_and_a_release_mid_motion_are_controlled_stops_a_new_press_waits_for_r
 }
 
 /// A calibration move: a robot gap (12 ms, beyond the hold gap) mid-motion, then, after motion
-/// took up again, an unhealthy sample (a latch on a data fault): both brake to rest as
-/// controlled stops; a re-arm during the second is refused.
+/// took up again, no sensor samples for three cycles (stale): both brake to rest as controlled
+/// stops, and motion takes up again from rest once the data is fresh.
 #[test]
-fn a_robot_gap_and_a_data_fault_latch_mid_motion_are_controlled_stops() {
+fn a_robot_gap_and_stale_samples_mid_motion_are_controlled_stops() {
     let fresh = |c: Cmd| (c, RobotEvent::Normal, SensorEvent::Fresh);
     let mut steps = vec![fresh(Cmd::Nothing); 200];
     steps[1] = fresh(Cmd::Acquire(1));
     steps[2] = fresh(Cmd::StartCalibration);
     steps[60] = (Cmd::Nothing, RobotEvent::Skip(2), SensorEvent::Fresh);
-    steps[150] = (
-        Cmd::Nothing,
-        RobotEvent::Normal,
-        SensorEvent::Status(0x8002_0000),
-    );
-    steps[153] = fresh(Cmd::Reset);
+    for step in &mut steps[125..128] {
+        *step = (Cmd::Nothing, RobotEvent::Normal, SensorEvent::Nothing);
+    }
     let coverage = run_sequence(20, &steps).unwrap();
     eprintln!("{coverage:?}");
     assert_eq!(coverage.stops, 2, "{coverage:?}");

@@ -1,7 +1,6 @@
 //! The controlled stop (stop category 1, HG-6) when a motion condition ends while the arm moves:
 //! the enabling (released or lapsed), or the data (a robot state beyond the hold gap, a stale
-//! sample, a data-fault latch, a refused step), or a requested protective stop (the operator's,
-//! or the server's on a lost lease). The commanded twist ramps to zero within the
+//! sample, a refused step). The commanded twist ramps to zero within the
 //! acceleration and jerk limits instead of jumping to zero in one cycle (which a 140 kg load
 //! reads as a large external force).
 //!
@@ -27,10 +26,10 @@
 //! A stop in progress always completes to standstill (HG-6: a stop cannot be interrupted): a
 //! fresh press of the enabling during the stop is accepted, but motion starts again only from
 //! rest, after the stop has ended. A sequence ended by command during the stop (Idle, e.g.
-//! `StopGuiding`) does not interrupt it either, nor do stale data or a data-fault or requested latch (the
-//! stop needs neither the wrench nor an on-time state: it steps on from the target the robot
-//! holds at each state that comes). A latch that must hold (force, torque, contact, a fault:
-//! [`super::modes`]) or a braking step the checks refuse ends the stop with the instant hold.
+//! `StopGuiding`) does not interrupt it either, nor does stale data (the stop needs neither the
+//! wrench nor an on-time state: it steps on from the target the robot holds at each state that
+//! comes). A latched stop or fault, or a braking step the checks refuse, ends the stop with the
+//! instant hold.
 
 use featherlift_core::Twist;
 use featherlift_core::follow::{ChannelLimits, TwistLimiter};
@@ -99,8 +98,8 @@ impl BrakeChannel {
 pub(crate) enum StopTrigger {
     /// The enabling ended (released or lapsed), every other condition held.
     Enabling,
-    /// Robot or sensor data failed (a state beyond the hold gap, a stale sample, a data-fault
-    /// latch, a step the checks refused), or a protective stop was requested.
+    /// Robot or sensor data failed (a state beyond the hold gap, a stale sample) or a step the
+    /// checks refused.
     Data,
 }
 

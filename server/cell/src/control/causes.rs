@@ -85,25 +85,6 @@ pub enum StopCause {
     },
 }
 
-impl StopCause {
-    /// A stop for failed robot or sensor data (not for what the data shows, nor for the cell's
-    /// own overrun), or one requested (by the operator, or the server: a lost lease, a failed
-    /// store): the arm moving at the latch brakes to rest with the controlled stop (stop
-    /// category 1) instead of holding at once.
-    pub fn brakes_to_rest(&self) -> bool {
-        matches!(
-            self,
-            StopCause::Requested
-                | StopCause::SensorStale { .. }
-                | StopCause::SensorStatus { .. }
-                | StopCause::SensorNonFinite
-                | StopCause::RobotGap { .. }
-                | StopCause::SensorRestart { .. }
-                | StopCause::SensorLoss { .. }
-        )
-    }
-}
-
 /// Why the cell is in Fault (latched; needs the link back and a re-arm).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum FaultCause {

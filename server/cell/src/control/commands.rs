@@ -131,12 +131,6 @@ impl Controller {
             Mode::Stopped(_) | Mode::Faulted(_) => {}
             _ => return Err(Refused::NothingLatched),
         }
-        if let Some(stop) = self.braking {
-            // A controlled stop after a data fault completes to rest before a re-arm.
-            return Err(Refused::NotAtStandstill {
-                speed_m_per_s: stop.twist().linear.norm(),
-            });
-        }
         if self.robot.is_none() || !self.robot_fresh {
             return Err(Refused::DataNotFresh { what: "robot" });
         }

@@ -295,8 +295,8 @@ impl Controller {
     }
 
     /// Standstill now: zero twist, the target stays where it is (ends a controlled stop too).
-    /// A step in commanded velocity: only where the arm must not move on (a latched force,
-    /// torque or contact limit, a fault, a refused step) or once a controlled stop is at rest.
+    /// A step in commanded velocity: only where the arm must not move on (a latched stop or
+    /// fault, a refused braking step) or once a controlled stop is at rest.
     pub(crate) fn hold(&mut self) {
         self.limiter.reset();
         self.braking = None;

@@ -8,12 +8,8 @@
 //!  Disconnected ─first state─▶ Idle ─command─▶ Calibrating / Verifying / Guiding / Unloading
 //!     any ─latch─▶ Stopped(cause) / Faulted(cause) ─ResetStop (re-arm)─▶ Idle
 //! ```
-//! A latch on a data fault (robot gap, stale, lost, unhealthy or restarted sensor data) or a
-//! requested one (the operator's, or the server's on a lost lease) while the arm moves brakes it
-//! to rest with the controlled stop; any other latch (force, torque, contact, unload deviation,
-//! kinematics, overrun) and every fault hold the arm at once.
-//! Commands change modes in [`super::commands`]; every end of a sequence goes through
-//! [`Controller::leave`].
+//! A latch holds the arm at once (a controlled stop under way ends there); a loss of fresh
+//! robot or sensor data before it brakes with the controlled stop ([`super::motion`]).
 
 use super::controller::{Controller, Target};
 use super::events::{ExitCause, ModeExit, SequenceMode};
@@ -87,13 +83,7 @@ impl Controller {
         self.leave(Mode::Stopped(cause), ExitCause::ProtectiveStop { cause });
         self.last_stop = Some(cause);
         self.counters.protective_stops += 1;
-        if cause.brakes_to_rest() && (self.braking.is_some() || !self.twist.is_zero()) {
-            // Stop category 1: the arm brakes to rest along the jerk-limited stop
-            // ([`super::braking`]); the latch holds from then on.
-            super::motion::begin_stop(self, super::braking::StopTrigger::Data);
-        } else {
-            self.hold();
-        }
+        self.hold();
         self.enabling.revoke();
     }
 

@@ -13,12 +13,11 @@
 //! the boundary; the step checks are the backstop (a refused step holds at once). The limit that
 //! braked or refused is reported in the snapshot ([`LimitHit`]).
 //!
-//! When a motion condition is lost while the arm moves (the enabling, fresh robot or sensor
-//! data, or a latch on a data fault or by request) the stage does not hold at once: it runs a controlled stop
-//! ([`super::braking`]) whose every step goes through the same step checks. A step the checks
-//! refuse begins that stop too; a braking step the checks refuse holds at once (a boundary wins
-//! over the jolt), as does a latch that must hold (force, torque, contact) or a fault. A stop in
-//! progress completes to standstill before any new motion.
+//! When a motion condition is lost while the arm moves (the enabling, or fresh robot or sensor
+//! data) the stage does not hold at once: it runs a controlled stop ([`super::braking`]) whose
+//! every step goes through the same step checks. A step the checks refuse begins that stop too;
+//! a braking step the checks refuse holds at once (a boundary wins over the jolt), as does a
+//! latched stop or fault. A stop in progress completes to standstill before any new motion.
 
 use super::braking::{ControlledStop, StopTrigger};
 use super::config::{BoxInBase, SpaceLimits};
@@ -80,25 +79,23 @@ pub(crate) fn apply(c: &mut Controller, desired: Desired) -> bool {
     moved
 }
 
-/// True when a controlled stop must begin: a motion condition is lost, no holding latch
-/// forbids braking, and the last cycle commanded motion.
+/// True when a controlled stop must begin: a motion condition is lost, nothing is latched, and
+/// the last cycle commanded motion.
 fn stop_on_condition_loss(c: &Controller) -> bool {
     !c.conditions().all_hold() && may_brake(c) && !c.twist.is_zero()
 }
 
-/// No latch that holds at once: the mode is a sequence, Idle (a sequence ended by command while
-/// the arm still moves, e.g. `StopGuiding`) or a protective stop that brakes to rest (a data
-/// fault, a requested stop).
+/// No latch or fault: the mode is a sequence, or Idle (a sequence ended by command while the
+/// arm still moves, e.g. `StopGuiding`, does not turn the stop into an instant halt).
 fn may_brake(c: &Controller) -> bool {
-    match c.mode {
-        Mode::Stopped(cause) => cause.brakes_to_rest(),
-        Mode::Faulted(_) | Mode::Disconnected => false,
-        _ => true,
-    }
+    !matches!(
+        c.mode,
+        Mode::Stopped(_) | Mode::Faulted(_) | Mode::Disconnected
+    )
 }
 
 /// Begins a controlled stop from the limiter's present motion (unless one is under way).
-pub(crate) fn begin_stop(c: &mut Controller, trigger: StopTrigger) {
+fn begin_stop(c: &mut Controller, trigger: StopTrigger) {
     if c.braking.is_some() {
         return;
     }
@@ -110,7 +107,7 @@ pub(crate) fn begin_stop(c: &mut Controller, trigger: StopTrigger) {
 }
 
 /// One cycle of the controlled stop: the braking twist through the step checks, or the instant
-/// hold when a holding latch or fault came, a step is refused, or the arm is at rest.
+/// hold when a stop or fault latched, a step is refused, or the arm is at rest.
 fn brake(c: &mut Controller, target: &Target) -> bool {
     if !may_brake(c) {
         c.hold();

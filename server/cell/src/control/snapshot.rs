@@ -248,12 +248,11 @@ pub struct Counters {
     pub sensor_restarts: u64,
     /// Controlled stops begun because the enabling ended (released or lapsed) while the arm moved.
     pub enabling_stops: u64,
-    /// Of those, stops that ended at standstill (the others ended in an instant hold: a holding
-    /// latch, a fault or a refused braking step during the stop).
+    /// Of those, stops that ended at standstill (the others ended in an instant hold: a latch,
+    /// a fault or a refused braking step during the stop).
     pub enabling_stops_completed: u64,
     /// Controlled stops begun because robot or sensor data failed while the arm moved (a state
-    /// beyond the hold gap, a stale sample, a data-fault latch, a refused step) or a protective
-    /// stop was requested.
+    /// beyond the hold gap, a stale sample) or a step was refused.
     pub data_stops: u64,
     /// Of those, stops that ended at standstill (the others ended in an instant hold).
     pub data_stops_completed: u64,
