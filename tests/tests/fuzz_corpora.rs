@@ -2,6 +2,8 @@
 //! fuzz targets run (`fuzz/checks/`), as an ordinary test on stable Rust: a corpus entry that
 //! breaks a parser's property fails here, without nightly or libFuzzer.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use std::path::{Path, PathBuf};
 
 #[path = "../../fuzz/checks/api_bodies.rs"]

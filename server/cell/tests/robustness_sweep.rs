@@ -422,7 +422,8 @@ fn the_protective_functions_hold_over_the_grid_of_plants() {
 fn plant_parameters_out_of_range_are_refused_naming_the_field() {
     use featherlift_cell::sim::{SimCell, SimError};
     let base = SimConfig::new(kr300(), None, None, 0.5);
-    let cases: Vec<(&str, Box<dyn Fn(&mut SimConfig)>)> = vec![
+    type Adjust = Box<dyn Fn(&mut SimConfig)>;
+    let cases: Vec<(&str, Adjust)> = vec![
         (
             "servo.lag_s",
             Box::new(|c| c.servo = ServoPlant::first_order(f64::NAN)),
