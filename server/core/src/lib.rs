@@ -28,6 +28,7 @@ pub mod external;
 pub mod filter;
 pub mod follow;
 pub mod frames;
+pub mod geometry;
 pub mod gravity;
 pub mod inertial;
 pub mod kinematics;

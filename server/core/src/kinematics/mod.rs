@@ -74,4 +74,10 @@ pub trait Kinematics {
 
     /// True when every joint is inside its limits.
     fn within_limits(&self, joints: &JointPositions) -> bool;
+
+    /// The points the arm's link capsules run between, base frame, m: shoulder, elbow, wrist
+    /// centre, flange. None: the arm has no link model (its links are not checked).
+    fn chain_points(&self, _joints: &JointPositions) -> Option<[nalgebra::Vector3<f64>; 4]> {
+        None
+    }
 }

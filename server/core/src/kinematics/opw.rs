@@ -276,4 +276,15 @@ impl Kinematics for RobotModel {
             .zip(joints)
             .all(|(j, q)| q.is_finite() && *q >= j.min_rad && *q <= j.max_rad)
     }
+
+    fn chain_points(&self, joints: &JointPositions) -> Option<[Vector3<f64>; 4]> {
+        let c = self.chain_frames(joints);
+        let p = &c.axis_points;
+        Some([
+            p[1].coords,
+            p[2].coords,
+            p[3].coords,
+            c.base_from_flange.translation.vector,
+        ])
+    }
 }
