@@ -64,6 +64,10 @@ impl TestServer {
                 "FEATHERLIFT_SIM_PAYLOAD".into(),
                 abs("config/loads/cabin_panel_100kg.toml"),
             ),
+            (
+                "FEATHERLIFT_CELL_OBSTACLES".into(),
+                abs("config/cell/obstacles.toml"),
+            ),
         ];
         vars.extend(extra.iter().map(|(k, v)| (k.to_string(), v.to_string())));
         let (config, _) = Config::from_toml_with_env(&text, &config_path, vars)

@@ -12,7 +12,8 @@
 use crate::config::{Config, RobotDriver, SensorDriver};
 use featherlift_cell::control::MAX_KEEP_OUT_VOLUMES;
 use featherlift_cell::control::{
-    BoxInBase, CellConfig, CellHandle, SpaceLimits, SupervisionLimits, TimingLimits, spawn_cell,
+    BoxInBase, CellConfig, CellHandle, CollisionSettings, SpaceLimits, SupervisionLimits,
+    TimingLimits, spawn_cell,
 };
 use featherlift_cell::driver::{CellClock, RobotLink, WrenchSensor};
 use featherlift_cell::drivers::MonotonicClock;
@@ -22,6 +23,7 @@ use featherlift_cell::sim::{
     LoadSpec, MountedLoad, Pacing, SimCell, SimConfig, SimControl, StructureConfig, load_load_spec,
     load_robot_model,
 };
+use featherlift_core::geometry::{CollisionScene, Margins};
 use featherlift_core::kinematics::RobotModel;
 use featherlift_core::rotation_from_abc_deg;
 use nalgebra::{Isometry3, Translation3, Unit, Vector3};
@@ -72,6 +74,12 @@ pub struct CellHost {
     pub enabling_timeout: std::time::Duration,
     /// The protocol emulators the simulated cell runs behind (`[sim] over_the_wire`).
     pub emulators: Option<Arc<crate::emulated::Emulators>>,
+    /// The collision model the cell checks every step against.
+    pub collision: CollisionSettings,
+    /// The rule for poses the cell drives to by itself (the planner applies it too).
+    pub admissibility: featherlift_core::geometry::AdmissibilityRule,
+    /// The tool frame on the flange.
+    pub flange_from_tool: Isometry3<f64>,
 }
 
 /// What the simulated cell was built with, for the technician's acts (`/api/sim/...`).
@@ -194,7 +202,11 @@ pub fn start(config: &Config) -> Result<CellHost, CellSetupError> {
                 ));
         }
     };
-    let cell_config = cell_config(config, model.clone(), flange_from_sensor, down_in_base);
+    let mut cell_config = cell_config(config, model.clone(), flange_from_sensor, down_in_base);
+    cell_config.collision = collision_settings(config, sim_world.as_ref())?;
+    let collision = cell_config.collision.clone();
+    let admissibility = cell_config.space.admissibility(collision.margins);
+    let flange_from_tool = cell_config.flange_from_sensor * cell_config.sensor_from_tool;
     let enabling_timeout =
         std::time::Duration::try_from_secs_f64(cell_config.timing.enabling_timeout_ms / 1e3)
             .unwrap_or_default();
@@ -210,6 +222,48 @@ pub fn start(config: &Config) -> Result<CellHost, CellSetupError> {
         sim_world,
         enabling_timeout,
         emulators,
+        collision,
+        admissibility,
+        flange_from_tool,
+    })
+}
+
+/// The obstacles of `[cell] obstacles` and, in simulation, the structure; the margins.
+fn collision_settings(
+    config: &Config,
+    sim_world: Option<&SimWorld>,
+) -> Result<CollisionSettings, CellSetupError> {
+    let c = &config.cell;
+    let mut obstacles = match &c.obstacles_file {
+        Some(path) => crate::config::obstacles::load(path).map_err(|e| CellSetupError::File {
+            what: format!("obstacle file {}", path.display()),
+            message: e.to_string(),
+        })?,
+        None => Vec::new(),
+    };
+    if let Some(structure) = sim_world.and_then(|w| w.structure.as_ref()) {
+        obstacles.push(structure.obstacle());
+    }
+    let scene = CollisionScene::new(
+        obstacles,
+        c.link_radii_mm.map(|r| r / 1000.0),
+        c.approach_tilt_max_deg,
+    )
+    .map_err(|e| CellSetupError::File {
+        what: format!(
+            "obstacles ({})",
+            c.obstacles_file
+                .as_ref()
+                .map_or("none".into(), |p| p.display().to_string())
+        ),
+        message: e.to_string(),
+    })?;
+    Ok(CollisionSettings {
+        scene: Arc::new(scene),
+        margins: Margins {
+            clearance_m: c.clearance_margin_mm / 1000.0,
+            approach_m: c.approach_margin_mm / 1000.0,
+        },
     })
 }
 
@@ -301,6 +355,7 @@ fn cell_config(
             sensor_stop_age_ms: c.sensor_stop_age_ms,
             ..TimingLimits::default()
         },
+        collision: CollisionSettings::default(),
         realtime_priority: (c.realtime_priority > 0).then_some(c.realtime_priority),
         lock_memory: c.lock_memory,
         recording_capacity: c.recording_capacity,

@@ -121,6 +121,15 @@ pub fn table() -> Vec<(RouteDoc, MethodRouter<AppState>)> {
         ),
         r!(
             get,
+            "/api/collision",
+            "The collision model: obstacles (base frame), carried boxes (tool frame), link capsules and margins, mm and degrees",
+            ANY,
+            None,
+            None,
+            crate::api::collision::shapes
+        ),
+        r!(
+            get,
             "/api/state",
             "The state snapshot (same as a telemetry frame)",
             ANY,

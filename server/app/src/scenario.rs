@@ -104,6 +104,10 @@ pub fn scenario_config(
             "FEATHERLIFT_SIM_FIXTURE".into(),
             abs("config/loads/fixture_frame.toml"),
         ),
+        (
+            "FEATHERLIFT_CELL_OBSTACLES".into(),
+            abs("config/cell/obstacles.toml"),
+        ),
     ];
     for (key, value) in name.sim_overrides() {
         let value = if key == "FEATHERLIFT_SIM_PAYLOAD" {

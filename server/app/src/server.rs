@@ -226,8 +226,10 @@ fn seeded_spec(
     let c = (tool_from_load * Point3::from(load.com_in_load_m)).coords * 1000.0;
     let r = tool_from_load.rotation.to_rotation_matrix();
     let i = r.matrix() * load.inertia_about_com_kg_m2 * r.matrix().transpose();
-    // The extent of the (possibly turned) box along the tool axes.
+    // The extent of the (possibly turned) box along the tool axes; the box spans the load
+    // frame's z from 0 to its extent, centred in x and y.
     let e = r.matrix().abs() * load.envelope_m * 1000.0;
+    let centre = tool_from_load * Point3::new(0.0, 0.0, 0.5 * load.envelope_m.z) * 1000.0;
     LoadSpec {
         name: load.name.clone(),
         kind,
@@ -243,6 +245,7 @@ fn seeded_spec(
             i[(1, 2)],
         ]),
         envelope_mm: Some([e.x, e.y, e.z]),
+        envelope_centre_in_tool_mm: Some([centre.x, centre.y, centre.z]),
     }
 }
 
@@ -279,7 +282,8 @@ async fn seed_loads(store: &Store, cell: &CellHost, config: &Config) -> Result<(
         let (id, spec) = match existing.iter().find(|l| l.spec.name == load.name) {
             Some(l)
                 if l.spec.description == SEEDED_DESCRIPTION
-                    && l.spec.inertia_about_com_kg_m2.is_none() =>
+                    && (l.spec.inertia_about_com_kg_m2.is_none()
+                        || l.spec.envelope_centre_in_tool_mm.is_none()) =>
             {
                 let (id, s) = (l.id, seeded.clone());
                 store
@@ -304,7 +308,8 @@ async fn seed_loads(store: &Store, cell: &CellHost, config: &Config) -> Result<(
         let entries: Vec<&LoadSpec> = specs.iter().collect();
         let inertia =
             crate::api::library::declared_inertia_in_sensor(&entries, &sensor_from_tool.rotation);
-        declare_seeded(cell, mounted, inertia).await;
+        let carried = crate::api::collision::carried_shapes(&entries);
+        declare_seeded(cell, mounted, inertia, carried).await;
     }
     Ok(())
 }
@@ -315,11 +320,15 @@ async fn declare_seeded(
     cell: &CellHost,
     mounted: (Option<u32>, Option<u32>),
     inertia: Option<nalgebra::Matrix3<f64>>,
+    carried: featherlift_core::geometry::CarriedShapes,
 ) {
     let mut cmds = vec![CellCommand::SetLoads {
         fixture: mounted.0,
         payload: mounted.1,
     }];
+    if !carried.is_empty() {
+        cmds.push(CellCommand::SetCarriedShapes(carried));
+    }
     if let Some(i) = inertia {
         cmds.push(CellCommand::SetLoadInertia {
             inertia_at_com_in_sensor: i,

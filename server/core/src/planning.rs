@@ -3,13 +3,18 @@
 //! From a start pose, candidate poses tilt the flange by 30-60 degrees about axes perpendicular to
 //! its Z axis, at several azimuths, pivoting about a chosen point (e.g. the load's centre, so the
 //! part stays where it is). Each candidate is solved by inverse kinematics near the start and kept
-//! when it is reachable within joint limits. A pose set is scored by the A-optimality of the
+//! when it is admissible (see below). A pose set is scored by the A-optimality of the
 //! calibration regression ([`PoseSetScore::cost`]: the summed parameter variance per unit noise,
 //! lower is better) together with its condition number and direction spread; the planner picks
 //! poses greedily, each one the candidate that most reduces that cost ([`CalibrationPlanner::next_best`]).
-//! It knows nothing of obstacles: the operator reviews the proposed poses before the arm moves.
+//! With [`CalibrationPlanner::admitting`], a candidate is kept only when the cell's
+//! admissibility rule ([`crate::geometry::AdmissibilityRule`]: joint margin, clearance of the
+//! carried boxes and arm links to every obstacle, singularity distance) passes, the same rule the
+//! cell applies before it drives there; without it, only the joint limits. The operator reviews
+//! the proposed poses before the arm moves.
 
 use crate::calibration::{CalibrationSample, DirectionSpread, checks_public as checks};
+use crate::geometry::{AdmissibilityRule, PoseContext};
 use crate::{JointPositions, Kinematics, Wrench};
 use nalgebra::{DMatrix, Isometry3, Matrix3, Translation3, Unit, UnitQuaternion, Vector3};
 
@@ -77,7 +82,7 @@ pub enum PlanningError {
     },
     /// Not enough candidates are reachable.
     #[error(
-        "only {reachable} of the candidate poses are reachable within joint limits, {wanted} wanted"
+        "only {reachable} of the candidate poses are reachable and admissible (joint margin, clearance, singularity), {wanted} wanted"
     )]
     NotEnoughReachable {
         /// Poses wanted.
@@ -151,6 +156,7 @@ pub struct CalibrationPlanner<'a, K: Kinematics> {
     flange_from_sensor: Isometry3<f64>,
     down_in_base: Unit<Vector3<f64>>,
     settings: PlannerSettings,
+    admissibility: Option<(AdmissibilityRule, PoseContext<'a>)>,
 }
 
 impl<'a, K: Kinematics> CalibrationPlanner<'a, K> {
@@ -196,7 +202,22 @@ impl<'a, K: Kinematics> CalibrationPlanner<'a, K> {
             flange_from_sensor,
             down_in_base,
             settings,
+            admissibility: None,
         })
+    }
+
+    /// Keeps only candidates that `rule` admits for what `context` carries.
+    pub fn admitting(mut self, rule: AdmissibilityRule, context: PoseContext<'a>) -> Self {
+        self.admissibility = Some((rule, context));
+        self
+    }
+
+    /// True when the planner may propose `joints`.
+    fn admissible(&self, joints: &JointPositions) -> bool {
+        match &self.admissibility {
+            Some((rule, context)) => rule.check(self.kinematics, joints, context).is_ok(),
+            None => self.kinematics.within_limits(joints),
+        }
     }
 
     fn pose(&self, joints: JointPositions) -> PlannedPose {
@@ -209,7 +230,8 @@ impl<'a, K: Kinematics> CalibrationPlanner<'a, K> {
         }
     }
 
-    /// Every reachable candidate around `start` (the start pose itself first).
+    /// Every admissible candidate around `start` (the start pose itself first, admissible or
+    /// not: it is where the arm stands).
     pub fn candidates(&self, start: &JointPositions) -> Result<Vec<PlannedPose>, PlanningError> {
         if !start.iter().all(|j| j.is_finite()) {
             return Err(PlanningError::NonFinite {
@@ -236,7 +258,7 @@ impl<'a, K: Kinematics> CalibrationPlanner<'a, K> {
                     * Isometry3::from_parts(pivot.inverse(), UnitQuaternion::identity());
                 let target = start_pose.base_from_flange * flange_motion;
                 if let Ok(joints) = self.kinematics.inverse(&target, start)
-                    && self.kinematics.within_limits(&joints)
+                    && self.admissible(&joints)
                 {
                     out.push(self.pose(joints));
                 }

@@ -37,6 +37,11 @@ pub struct LoadSpec {
     /// Bounding box extent along the tool axes x, y, z, mm (each 0 < e ≤ 5000), for drawing.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub envelope_mm: Option<[f64; 3]>,
+    /// Centre of that box in the tool frame, mm (each |c| <= 5000). None: the box is taken
+    /// centred on the centre of mass. The cell's collision check keeps the box clear of the
+    /// cell's obstacles.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub envelope_centre_in_tool_mm: Option<[f64; 3]>,
 }
 
 /// A library entry.

@@ -11,6 +11,7 @@ use crate::telemetry::frame::{ServerView, cell_stage, telemetry_frame};
 use axum::Json;
 use axum::extract::State;
 use featherlift_cell::control::{CalibrationStage, CellCommand, MAX_CALIBRATION_POSES};
+use featherlift_core::geometry::PoseContext;
 use featherlift_core::planning::{CalibrationPlanner, PlannerSettings};
 use featherlift_protocol::ErrorCode;
 use featherlift_protocol::auth::Role;
@@ -71,10 +72,22 @@ pub async fn start(
             state.cell.flange_from_sensor,
             state.cell.down_in_base,
         );
+        let carried = super::collision::mounted_shapes(&state).await?;
+        let (scene, rule, flange_from_tool) = (
+            state.cell.collision.scene.clone(),
+            state.cell.admissibility,
+            state.cell.flange_from_tool,
+        );
         tokio::task::spawn_blocking(move || {
+            let context = PoseContext {
+                scene: &scene,
+                carried: &carried,
+                flange_from_tool,
+            };
             let planner =
                 CalibrationPlanner::new(&*model, flange_from_sensor, down, planner_settings())
-                    .map_err(|e| e.to_string())?;
+                    .map_err(|e| e.to_string())?
+                    .admitting(rule, context);
             planner
                 .propose(&start, count)
                 .map(|p| p.into_iter().map(|p| p.joints).collect::<Vec<_>>())

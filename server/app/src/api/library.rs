@@ -377,6 +377,18 @@ pub async fn mount(
     let accepted = state
         .command(&actor(&auth), "loads_mount", cmd, detail.to_string())
         .await?;
+    let carried = super::collision::carried_shapes(&entries);
+    if !carried.is_empty() {
+        let detail = serde_json::json!({ "boxes": carried.iter().map(|b| b.name.as_str()).collect::<Vec<_>>() });
+        state
+            .command(
+                &actor(&auth),
+                "loads_shapes",
+                CellCommand::SetCarriedShapes(carried),
+                detail.to_string(),
+            )
+            .await?;
+    }
     let Some(inertia) = inertia else {
         return Ok(Json(accepted));
     };

@@ -2,6 +2,7 @@
 
 pub mod assembly;
 pub mod calibration;
+pub mod collision;
 pub mod control;
 pub mod enabling;
 pub mod error;

@@ -9,6 +9,7 @@
 //! started by `scripts/run.sh` or `cargo run`).
 
 pub mod env;
+pub mod obstacles;
 mod reader;
 mod sections;
 
@@ -215,6 +216,18 @@ pub struct CellSection {
     pub robot_stop_gap_ms: f64,
     /// A force/torque sample older than this is a protective stop, ms (as above).
     pub sensor_stop_age_ms: f64,
+    /// The obstacle file (None: no obstacles besides the simulated structure); read and checked
+    /// when the cell starts ([`obstacles::load`]).
+    pub obstacles_file: Option<PathBuf>,
+    /// Every carried box and arm link keeps this clearance from every obstacle, mm.
+    pub clearance_margin_mm: f64,
+    /// The payload's margin to a mounting face in the approach mode, mm (negative: that much
+    /// contact compliance allowed).
+    pub approach_margin_mm: f64,
+    /// The approach mode holds while the insertion axis is within this of the face's normal, deg.
+    pub approach_tilt_max_deg: f64,
+    /// Radii of the arm's link capsules (shoulder-elbow, elbow-wrist, wrist-flange), mm.
+    pub link_radii_mm: [f64; 3],
 }
 
 /// `[store]`.

@@ -165,8 +165,19 @@ pub(super) fn cell(mut s: Section) -> Result<CellSection, ConfigError> {
         servo_lag_ms: s.float("servo_lag_ms", 12.0, 1.0, 200.0)?,
         robot_stop_gap_ms: s.float("robot_stop_gap_ms", 20.0, 8.0, 250.0)?,
         sensor_stop_age_ms: s.float("sensor_stop_age_ms", 20.0, 2.0, 250.0)?,
+        obstacles_file: optional_path(&mut s, "obstacles")?,
+        clearance_margin_mm: s.float("clearance_margin_mm", 50.0, 0.0, 500.0)?,
+        approach_margin_mm: s.float("approach_margin_mm", -10.0, -50.0, 500.0)?,
+        approach_tilt_max_deg: s.float("approach_tilt_max_deg", 5.0, 0.0, 30.0)?,
+        link_radii_mm: s.vec3("link_radii_mm", [250.0, 200.0, 150.0], 0.0, 1000.0)?,
     };
     s.finish()?;
+    if config.approach_margin_mm > config.clearance_margin_mm {
+        return Err(ConfigError::Combination(format!(
+            "cell.approach_margin_mm ({}) must not exceed cell.clearance_margin_mm ({})",
+            config.approach_margin_mm, config.clearance_margin_mm
+        )));
+    }
     let g = config.gravity_direction_in_base;
     if (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt() < 0.5 {
         return Err(ConfigError::Invalid {

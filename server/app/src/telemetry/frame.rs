@@ -414,6 +414,19 @@ pub fn limit_cause(l: &LimitHit) -> Cause {
             "unreachable",
             "no inverse-kinematics solution near the last command".to_owned(),
         ),
+        LimitHit::Collision {
+            shape,
+            obstacle,
+            distance_m,
+            margin_m,
+        } => (
+            "collision",
+            format!(
+                "{shape} would be {:.1} mm from {obstacle} (clearance margin {:.1} mm)",
+                distance_m * 1000.0,
+                margin_m * 1000.0
+            ),
+        ),
     };
     Cause {
         code: code.to_owned(),

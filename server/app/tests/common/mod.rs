@@ -65,6 +65,12 @@ pub fn config(dir: &Path, extra: &[(&str, &str)]) -> Config {
                 .display()
                 .to_string(),
         ),
+        (
+            "FEATHERLIFT_CELL_OBSTACLES".into(),
+            root.join("config/cell/obstacles.toml")
+                .display()
+                .to_string(),
+        ),
         ("FEATHERLIFT_TELEMETRY_MAX_CLIENTS".into(), "400".into()),
     ];
     for (k, v) in extra {

@@ -107,6 +107,10 @@ pub enum CellCommand {
     },
     /// The operator confirms the part is fastened to the structure (needed before unload).
     ConfirmFastened,
+    /// The collision boxes of the mounted fixture and payload, tool frame (refused while moving,
+    /// or when they would already be closer than the margin to an obstacle); cleared by
+    /// `SetLoads`.
+    SetCarriedShapes(featherlift_core::geometry::CarriedShapes),
     /// The rotational inertia of the mounted fixture + payload about their combined centre of
     /// mass, sensor axes, kg·m² (e.g. from the load library's box dimensions with
     /// `featherlift_core::inertial::RigidBodyInertia::solid_box`). Used with the calibrated mass

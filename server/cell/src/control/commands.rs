@@ -89,6 +89,7 @@ impl Controller {
             F::Retare => self.retare(),
             F::SetThresholds(thresholds) => self.set_thresholds(thresholds),
             F::SetLoads { fixture, payload } => self.set_loads(MountedLoads { fixture, payload }),
+            F::SetCarriedShapes(shapes) => self.set_carried_shapes(shapes),
             F::SetLoadInertia {
                 inertia_at_com_in_sensor,
             } => {
@@ -208,19 +209,7 @@ impl Controller {
             _ => {}
         }
         for index in 0..plan.count {
-            if !self.within_joint_margin(&plan.joints[index]) {
-                return Err(Refused::PoseOutsideLimits { index });
-            }
-            let jacobian = self.kinematics.jacobian(&plan.joints[index]);
-            let condition = super::motion::condition_number(&jacobian);
-            let hold_condition = self.space.singularity_hold_condition;
-            if condition.is_nan() || condition >= hold_condition {
-                return Err(Refused::PoseNearSingularity {
-                    index,
-                    condition,
-                    hold_condition,
-                });
-            }
+            self.admissible(&plan.joints[index], index)?;
         }
         self.calibration_failure = None;
         self.book.pending = None;
@@ -234,14 +223,6 @@ impl Controller {
             payload: None,
         };
         self.book.fixture.is_some_and(|f| f.loads == fixture_only)
-    }
-
-    fn within_joint_margin(&self, q: &featherlift_core::JointPositions) -> bool {
-        let s = &self.space;
-        (0..6).all(|i| {
-            q[i] >= s.joint_min_rad[i] + s.joint_margin_rad
-                && q[i] <= s.joint_max_rad[i] - s.joint_margin_rad
-        })
     }
 
     fn decide_calibration(&mut self, accept: bool) -> Result<(), Refused> {
@@ -360,6 +341,7 @@ impl Controller {
             _ => return Err(self.wrong_mode("set_loads", "Idle (or unload complete)")),
         }
         self.book.set_mounted(loads);
+        self.carried = featherlift_core::geometry::CarriedShapes::EMPTY;
         self.fastened = false;
         self.load_inertia_at_com_in_sensor = nalgebra::Matrix3::zeros();
         Ok(())

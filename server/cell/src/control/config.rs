@@ -5,6 +5,7 @@
 //! that an engineer may change at run time travel later as `CellCommand::SetThresholds`.
 
 use featherlift_core::Thresholds;
+use featherlift_core::geometry::{AdmissibilityRule, CollisionScene, Margins};
 use featherlift_core::kinematics::RobotModel;
 use featherlift_core::{JointPositions, Kinematics};
 use nalgebra::{Isometry3, Vector3};
@@ -86,6 +87,39 @@ impl SpaceLimits {
         self.keep_out[self.keep_out_count] = zone;
         self.keep_out_count += 1;
         true
+    }
+}
+
+impl SpaceLimits {
+    /// The admissibility rule of automatic motion with these limits and `margins` (the planner
+    /// and the cell's calibration start use the same one).
+    pub fn admissibility(&self, margins: Margins) -> AdmissibilityRule {
+        AdmissibilityRule {
+            joint_min_rad: self.joint_min_rad,
+            joint_max_rad: self.joint_max_rad,
+            joint_margin_rad: self.joint_margin_rad,
+            singularity_hold_condition: self.singularity_hold_condition,
+            margins,
+        }
+    }
+}
+
+/// The collision model: the cell's obstacles (built once) and the clearance margins. The
+/// carried boxes arrive later with `CellCommand::SetCarriedShapes`.
+#[derive(Debug, Clone)]
+pub struct CollisionSettings {
+    /// Obstacles and arm link capsules.
+    pub scene: Arc<CollisionScene>,
+    /// Clearance margins.
+    pub margins: Margins,
+}
+
+impl Default for CollisionSettings {
+    fn default() -> Self {
+        Self {
+            scene: Arc::new(CollisionScene::empty()),
+            margins: Margins::default(),
+        }
     }
 }
 
@@ -223,6 +257,8 @@ pub struct CellConfig {
     pub space: SpaceLimits,
     /// Unload, calibration, drift and standstill rules.
     pub supervision: SupervisionLimits,
+    /// Obstacles and clearance margins of every commanded step.
+    pub collision: CollisionSettings,
     /// Watchdog timings.
     pub timing: TimingLimits,
     /// Try to run the thread with SCHED_FIFO at this priority (1..=99); None: normal scheduling.
@@ -256,6 +292,7 @@ impl CellConfig {
             thresholds: Thresholds::default(),
             space,
             supervision: SupervisionLimits::default(),
+            collision: CollisionSettings::default(),
             timing: TimingLimits::default(),
             realtime_priority: Some(80),
             lock_memory: true,
@@ -274,6 +311,7 @@ impl fmt::Debug for CellConfig {
             .field("thresholds", &self.thresholds)
             .field("space", &self.space)
             .field("supervision", &self.supervision)
+            .field("collision", &self.collision)
             .field("timing", &self.timing)
             .field("realtime_priority", &self.realtime_priority)
             .field("lock_memory", &self.lock_memory)

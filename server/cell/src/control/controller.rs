@@ -82,6 +82,9 @@ pub(crate) struct Controller {
     pub(crate) down_in_base: Unit<Vector3<f64>>,
     pub(crate) thresholds: Thresholds,
     pub(crate) space: SpaceLimits,
+    pub(crate) collision: super::config::CollisionSettings,
+    /// The boxes the arm carries now (declared with `SetCarriedShapes`, cleared by `SetLoads`).
+    pub(crate) carried: featherlift_core::geometry::CarriedShapes,
     pub(crate) supervision: SupervisionLimits,
     pub(crate) freshness: Freshness,
     pub(crate) cycle_s: f64,
@@ -191,6 +194,8 @@ impl Controller {
             down_in_base,
             thresholds: config.thresholds,
             space: config.space,
+            collision: config.collision.clone(),
+            carried: featherlift_core::geometry::CarriedShapes::EMPTY,
             supervision: config.supervision,
             freshness: Freshness::new(&config.timing, cycle_ns),
             cycle_s,

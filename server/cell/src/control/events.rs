@@ -113,4 +113,15 @@ pub enum LimitHit {
     },
     /// No inverse-kinematics solution near the last command.
     Unreachable,
+    /// A carried box or arm link would end closer than its margin to an obstacle.
+    Collision {
+        /// The carried box or arm link.
+        shape: featherlift_core::geometry::ShapeName,
+        /// The obstacle.
+        obstacle: featherlift_core::geometry::ShapeName,
+        /// The step's signed distance, m (negative: overlap).
+        distance_m: f64,
+        /// The margin of the pair, m.
+        margin_m: f64,
+    },
 }

@@ -61,6 +61,7 @@ pub(crate) enum FixedCommand {
         payload: Option<LoadId>,
     },
     ConfirmFastened,
+    SetCarriedShapes(featherlift_core::geometry::CarriedShapes),
     SetLoadInertia {
         inertia_at_com_in_sensor: nalgebra::Matrix3<f64>,
     },
@@ -120,6 +121,7 @@ pub(crate) fn validate(cmd: CellCommand) -> Result<FixedCommand, Refused> {
         }
         C::SetLoads { fixture, payload } => F::SetLoads { fixture, payload },
         C::ConfirmFastened => F::ConfirmFastened,
+        C::SetCarriedShapes(shapes) => F::SetCarriedShapes(shapes),
         C::SetLoadInertia {
             inertia_at_com_in_sensor: i,
         } => {

@@ -16,6 +16,7 @@ mod book;
 mod braking;
 mod causes;
 pub mod cell_loop;
+mod collision;
 mod commands;
 pub mod config;
 mod controller;
@@ -43,7 +44,8 @@ pub use api::{
 };
 pub use cell_loop::{CellLoop, CycleOutcome};
 pub use config::{
-    BoxInBase, CellConfig, MAX_KEEP_OUT_VOLUMES, SpaceLimits, SupervisionLimits, TimingLimits,
+    BoxInBase, CellConfig, CollisionSettings, MAX_KEEP_OUT_VOLUMES, SpaceLimits, SupervisionLimits,
+    TimingLimits,
 };
 pub use events::{ExitCause, LimitHit, ModeExit, SequenceMode};
 pub use featherlift_core::Thresholds;

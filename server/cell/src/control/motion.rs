@@ -4,7 +4,8 @@
 //!  desired twist ─▶ gate: every condition holds (+ calibration gate for guiding)? else Hold
 //!     ─▶ singularity slow-down ─▶ workspace / keep-out / joint-limit braking ─▶ accel + jerk limiter
 //!     ─▶ integrate the tool pose over one cycle ─▶ IK near the last command
-//!     ─▶ checks: box, keep-out, joint limits with margin, joint speed, singularity hold
+//!     ─▶ checks: box, keep-out, joint limits with margin, joint speed, clearance of the
+//!        carried boxes and arm links to every obstacle ([`super::collision`]), singularity hold
 //!     ─▶ commit the new target, or Hold
 //! ```
 //! A limit blocks only motion that goes further into it: moving away is always allowed. Braking
@@ -366,6 +367,7 @@ fn check_step(
             });
         }
     }
+    super::collision::check_step(c, target, next_tool, &joints)?;
     let kappa_next = condition_number(&c.kinematics.jacobian(&joints));
     let towards_singularity = kappa_next.is_nan() || kappa_next >= kappa_now;
     if kappa_next >= space.singularity_hold_condition && towards_singularity {

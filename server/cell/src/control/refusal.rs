@@ -105,6 +105,16 @@ pub enum Refused {
         condition: f64,
         hold_condition: f64,
     },
+    /// A calibration pose, or the declared carried boxes where the arm stands, would be closer
+    /// than the margin to an obstacle.
+    Collision {
+        /// The calibration pose (None: the declaration at the present pose).
+        index: Option<usize>,
+        shape: featherlift_core::geometry::ShapeName,
+        obstacle: featherlift_core::geometry::ShapeName,
+        distance_m: f64,
+        margin_m: f64,
+    },
     /// `command` needs one of `allowed`, the cell is in `mode`.
     WrongMode {
         command: &'static str,
@@ -175,7 +185,8 @@ impl Refused {
             | Self::InvalidPoseCount { .. }
             | Self::NonFinitePose { .. }
             | Self::PoseOutsideLimits { .. }
-            | Self::PoseNearSingularity { .. } => C::InvalidArgument,
+            | Self::PoseNearSingularity { .. }
+            | Self::Collision { .. } => C::InvalidArgument,
             Self::WrongMode { .. } | Self::NothingLatched | Self::StageOrder { .. } => C::WrongMode,
             Self::StopLatched { .. } | Self::FaultLatched { .. } => C::StopLatched,
             Self::NotEnabled => C::NotEnabled,
@@ -221,6 +232,17 @@ impl Refused {
                 "calibration pose {index} is at a singularity (Jacobian condition {condition:.0}, \
                  hold at {hold_condition:.0}; e.g. A5 near 0): the arm cannot reach it, plan another pose"
             ),
+            Self::Collision { index, shape, obstacle, distance_m, margin_m } => {
+                let at = match index {
+                    Some(i) => format!("at calibration pose {i}"),
+                    None => "where the arm stands".into(),
+                };
+                format!(
+                    "{at}, {shape} would be {:.1} mm from {obstacle} (clearance margin {:.1} mm)",
+                    distance_m * 1000.0,
+                    margin_m * 1000.0
+                )
+            }
             Self::WrongMode { command, allowed, mode } => {
                 format!("{command} is allowed only in {allowed}; the cell is in {mode:?}")
             }

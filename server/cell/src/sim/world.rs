@@ -6,11 +6,32 @@
 //!
 //! Input each sensor sample: the payload pose now and one sample ago. Output: the wrench on the
 //! part (base frame, torque about the base origin), split into contact and fastening.
+//!
+//! The collision model sees the same structure: [`StructureConfig::obstacle`] is the box behind
+//! its mounting face (face extent, contact depth) that the cell keeps carried shapes away from.
 
 use super::config::StructureConfig;
 use super::load::LoadSpec;
 use featherlift_core::Wrench;
+use featherlift_core::geometry::ObstacleBox;
 use nalgebra::{Isometry3, Point3, Vector2, Vector3};
+
+/// The structure's name in the collision model.
+pub const STRUCTURE_OBSTACLE_NAME: &str = "structure";
+
+impl StructureConfig {
+    /// The structure as a collision box: the face's extent, from the face down to the contact
+    /// depth, its +z face the mounting face.
+    pub fn obstacle(&self) -> ObstacleBox {
+        let half_depth = 0.5 * self.thickness_m;
+        ObstacleBox {
+            name: STRUCTURE_OBSTACLE_NAME.into(),
+            base_from_box: self.base_from_face * Isometry3::translation(0.0, 0.0, -half_depth),
+            half_extents_m: Vector3::new(self.half_extent_m.x, self.half_extent_m.y, half_depth),
+            mounting_face: true,
+        }
+    }
+}
 
 /// Forces of the structure on the part in one sample.
 #[derive(Debug, Clone, Copy, Default)]

@@ -8,7 +8,11 @@ use parry3d_f64::query;
 use parry3d_f64::shape::{Cuboid, Segment};
 
 /// The arm's link capsules, between the chain points shoulder, elbow, wrist centre, flange.
-pub const LINK_NAMES: [&str; 3] = ["arm link A2-A3", "arm link A3-wrist", "arm link wrist-flange"];
+pub const LINK_NAMES: [&str; 3] = [
+    "arm link A2-A3",
+    "arm link A3-wrist",
+    "arm link wrist-flange",
+];
 
 /// The approach mode of this step: the part is guided by hand with its insertion axis here.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -50,13 +50,15 @@ fn the_gap_under_a_level_panel_is_its_height_above_the_face() {
 fn a_tilted_panel_corner_is_nearer_than_its_tool_origin() {
     let scene = CollisionScene::new(vec![structure()], [0.0; 3], 5.0).unwrap();
     // Tilted 30 degrees about the tool's x axis: one edge dips ~0.375 m.
-    let tilted = tool_above(0.45)
-        * Isometry3::rotation(Vector3::x() * 30f64.to_radians());
+    let tilted = tool_above(0.45) * Isometry3::rotation(Vector3::x() * 30f64.to_radians());
     let worst = scene
         .worst(&panel(), &tilted, None, &Margins::default(), None)
         .unwrap();
     assert!(worst.violates(), "{worst:?}");
-    assert!(worst.distance_m < 0.0, "the edge is inside the structure: {worst:?}");
+    assert!(
+        worst.distance_m < 0.0,
+        "the edge is inside the structure: {worst:?}"
+    );
     // The tool origin itself is 0.45 m above the face.
     assert!(tilted.translation.z > 0.4);
 }
@@ -65,7 +67,12 @@ fn a_tilted_panel_corner_is_nearer_than_its_tool_origin() {
 fn overlap_depth_grows_as_the_panel_sinks() {
     let scene = CollisionScene::new(vec![structure()], [0.0; 3], 5.0).unwrap();
     let m = Margins::default();
-    let d = |h: f64| scene.worst(&panel(), &tool_above(h), None, &m, None).unwrap().distance_m;
+    let d = |h: f64| {
+        scene
+            .worst(&panel(), &tool_above(h), None, &m, None)
+            .unwrap()
+            .distance_m
+    };
     assert!((d(0.14) + 0.01).abs() < 1e-9, "{}", d(0.14));
     assert!(d(0.13) < d(0.14));
 }
@@ -81,9 +88,24 @@ fn the_approach_margin_applies_only_to_the_payload_along_the_face_normal() {
         axis_in_base: Vector3::x(),
     };
     let at = tool_above(0.17); // 20 mm gap
-    assert!(scene.worst(&panel(), &at, None, &m, None).unwrap().violates());
-    assert!(!scene.worst(&panel(), &at, None, &m, Some(&down)).unwrap().violates());
-    assert!(scene.worst(&panel(), &at, None, &m, Some(&sideways)).unwrap().violates());
+    assert!(
+        scene
+            .worst(&panel(), &at, None, &m, None)
+            .unwrap()
+            .violates()
+    );
+    assert!(
+        !scene
+            .worst(&panel(), &at, None, &m, Some(&down))
+            .unwrap()
+            .violates()
+    );
+    assert!(
+        scene
+            .worst(&panel(), &at, None, &m, Some(&sideways))
+            .unwrap()
+            .violates()
+    );
     let mut fixture = CarriedShapes::EMPTY;
     fixture
         .push(CarriedBox {
@@ -93,7 +115,12 @@ fn the_approach_margin_applies_only_to_the_payload_along_the_face_normal() {
             half_extents_m: Vector3::new(0.3, 0.3, 0.01),
         })
         .unwrap();
-    assert!(scene.worst(&fixture, &at, None, &m, Some(&down)).unwrap().violates());
+    assert!(
+        scene
+            .worst(&fixture, &at, None, &m, Some(&down))
+            .unwrap()
+            .violates()
+    );
 }
 
 #[test]
@@ -106,7 +133,13 @@ fn link_capsules_keep_their_radius_from_obstacles() {
         Vector3::new(1.0, 0.0, 1.2),
     ];
     let worst = scene
-        .worst(&CarriedShapes::EMPTY, &tool_above(2.0), Some(&points), &Margins::default(), None)
+        .worst(
+            &CarriedShapes::EMPTY,
+            &tool_above(2.0),
+            Some(&points),
+            &Margins::default(),
+            None,
+        )
         .unwrap();
     assert_eq!(worst.shape.as_str(), LINK_NAMES[0]);
     assert!((worst.distance_m - 0.3).abs() < 1e-9, "{worst:?}");
@@ -136,7 +169,13 @@ fn a_query_allocates_nothing() {
     let points = [Vector3::new(0.0, 0.0, 0.7); 4];
     let info = allocation_counter::measure(|| {
         for h in [0.45, 0.14, 0.0] {
-            let w = scene.worst(&carried, &tool_above(h), Some(&points), &Margins::default(), None);
+            let w = scene.worst(
+                &carried,
+                &tool_above(h),
+                Some(&points),
+                &Margins::default(),
+                None,
+            );
             std::hint::black_box(w);
         }
     });
