@@ -80,6 +80,8 @@ pub struct CellHost {
     pub admissibility: featherlift_core::geometry::AdmissibilityRule,
     /// The tool frame on the flange.
     pub flange_from_tool: Isometry3<f64>,
+    /// Where the fixture and payload stages end (`[cell] park_joints_deg`), rad.
+    pub park_joints_rad: Option<featherlift_core::JointPositions>,
 }
 
 /// What the simulated cell was built with, for the technician's acts (`/api/sim/...`).
@@ -207,6 +209,8 @@ pub fn start(config: &Config) -> Result<CellHost, CellSetupError> {
     let collision = cell_config.collision.clone();
     let admissibility = cell_config.space.admissibility(collision.margins);
     let flange_from_tool = cell_config.flange_from_sensor * cell_config.sensor_from_tool;
+    let park_joints_rad =
+        park_joints(config, &model, &collision, &admissibility, flange_from_tool)?;
     let enabling_timeout =
         std::time::Duration::try_from_secs_f64(cell_config.timing.enabling_timeout_ms / 1e3)
             .unwrap_or_default();
@@ -225,7 +229,36 @@ pub fn start(config: &Config) -> Result<CellHost, CellSetupError> {
         collision,
         admissibility,
         flange_from_tool,
+        park_joints_rad,
     })
+}
+
+/// `[cell] park_joints_deg`, admitted by the rule of automatic motion with nothing carried
+/// (joint limits with margin, singularity distance, arm links clear of the obstacles).
+fn park_joints(
+    config: &Config,
+    model: &RobotModel,
+    collision: &CollisionSettings,
+    rule: &featherlift_core::geometry::AdmissibilityRule,
+    flange_from_tool: Isometry3<f64>,
+) -> Result<Option<featherlift_core::JointPositions>, CellSetupError> {
+    let Some(deg) = config.cell.park_joints_deg else {
+        return Ok(None);
+    };
+    let q = deg.map(f64::to_radians);
+    let context = featherlift_core::geometry::PoseContext {
+        scene: &collision.scene,
+        carried: &featherlift_core::geometry::CarriedShapes::EMPTY,
+        flange_from_tool,
+    };
+    rule.check(model, &q, &context).map_err(|why| {
+        CellSetupError::Cell(format!(
+            "config key cell.park_joints_deg = {deg:?} is not allowed: {why}; expected joints \
+             inside the robot model's limits minus cell.joint_margin_deg, below \
+             cell.singularity_hold_condition and clear of the obstacles"
+        ))
+    })?;
+    Ok(Some(q))
 }
 
 /// The obstacles of `[cell] obstacles` and, in simulation, the structure; the margins.

@@ -322,13 +322,13 @@ async fn declare_seeded(
     inertia: Option<nalgebra::Matrix3<f64>>,
     carried: featherlift_core::geometry::CarriedShapes,
 ) {
-    let mut cmds = vec![CellCommand::SetLoads {
-        fixture: mounted.0,
-        payload: mounted.1,
-    }];
-    if !carried.is_empty() {
-        cmds.push(CellCommand::SetCarriedShapes(carried));
-    }
+    let mut cmds = vec![
+        CellCommand::SetCarriedShapes(carried),
+        CellCommand::SetLoads {
+            fixture: mounted.0,
+            payload: mounted.1,
+        },
+    ];
     if let Some(i) = inertia {
         cmds.push(CellCommand::SetLoadInertia {
             inertia_at_com_in_sensor: i,

@@ -55,16 +55,17 @@ pub async fn start(
                 "the offset stage uses 1 pose, not {n}"
             )));
         }
-        (_, None) => DEFAULT_POSES,
-        (_, Some(n)) if (3..=MAX_CALIBRATION_POSES as u32).contains(&n) => n as usize,
+        (_, None) => DEFAULT_POSES.min(MAX_CALIBRATION_POSES - 1),
+        (_, Some(n)) if (3..MAX_CALIBRATION_POSES as u32).contains(&n) => n as usize,
         (_, Some(n)) => {
             return Err(ApiError::invalid(format!(
-                "pose_count {n} is outside 3..={MAX_CALIBRATION_POSES}"
+                "pose_count {n} is outside 3..={} (the park pose ends the stage)",
+                MAX_CALIBRATION_POSES - 1
             )));
         }
     };
     let stage = cell_stage(body.stage);
-    let poses = if stage == CalibrationStage::Offset {
+    let mut poses = if stage == CalibrationStage::Offset {
         vec![start]
     } else {
         let (model, flange_from_sensor, down) = (
@@ -102,6 +103,15 @@ pub async fn start(
             )
         })?
     };
+    // The fixture and payload stages end at the park pose, where the next load is mounted.
+    if let Some(park) = state.cell.park_joints_rad
+        && stage != CalibrationStage::Offset
+        && poses
+            .last()
+            .is_none_or(|q| q.iter().zip(&park).any(|(a, b)| (a - b).abs() > 1e-6))
+    {
+        poses.push(park);
+    }
     *lock(&state.pending_calibration) = None;
     let detail = serde_json::json!({ "stage": body.stage, "poses": poses.len() }).to_string();
     Ok(Json(

@@ -374,21 +374,21 @@ pub async fn mount(
     if let Some(i) = &inertia {
         detail["inertia_at_com_in_sensor_kg_m2"] = serde_json::json!(tensor_rows(i));
     }
+    // The boxes first: a refusal (a box inside an obstacle where the arm stands) changes
+    // nothing, not even the declaration.
+    let carried = super::collision::carried_shapes(&entries);
+    let boxes: Vec<&str> = carried.iter().map(|b| b.name.as_str()).collect();
+    state
+        .command(
+            &actor(&auth),
+            "loads_shapes",
+            CellCommand::SetCarriedShapes(carried),
+            serde_json::json!({ "boxes": boxes }).to_string(),
+        )
+        .await?;
     let accepted = state
         .command(&actor(&auth), "loads_mount", cmd, detail.to_string())
         .await?;
-    let carried = super::collision::carried_shapes(&entries);
-    if !carried.is_empty() {
-        let detail = serde_json::json!({ "boxes": carried.iter().map(|b| b.name.as_str()).collect::<Vec<_>>() });
-        state
-            .command(
-                &actor(&auth),
-                "loads_shapes",
-                CellCommand::SetCarriedShapes(carried),
-                detail.to_string(),
-            )
-            .await?;
-    }
     let Some(inertia) = inertia else {
         return Ok(Json(accepted));
     };

@@ -228,6 +228,11 @@ pub struct CellSection {
     pub approach_tilt_max_deg: f64,
     /// Radii of the arm's link capsules (shoulder-elbow, elbow-wrist, wrist-flange), mm.
     pub link_radii_mm: [f64; 3],
+    /// Where the fixture and payload calibration stages end (mounting or removing the next load
+    /// is safe there), A1..A6 deg in the model convention; checked at start against the joint
+    /// limits with margin, the singularity threshold and the obstacles. None: a stage ends at its
+    /// last measured pose.
+    pub park_joints_deg: Option<[f64; 6]>,
 }
 
 /// `[store]`.

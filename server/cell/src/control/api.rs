@@ -108,8 +108,8 @@ pub enum CellCommand {
     /// The operator confirms the part is fastened to the structure (needed before unload).
     ConfirmFastened,
     /// The collision boxes of the mounted fixture and payload, tool frame (refused while moving,
-    /// or when they would already be closer than the margin to an obstacle); cleared by
-    /// `SetLoads`.
+    /// or when one would overlap an obstacle where the arm stands). They stay until declared
+    /// again: the server sends them before each `SetLoads`.
     SetCarriedShapes(featherlift_core::geometry::CarriedShapes),
     /// The rotational inertia of the mounted fixture + payload about their combined centre of
     /// mass, sensor axes, kg·m² (e.g. from the load library's box dimensions with

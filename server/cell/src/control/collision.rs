@@ -15,7 +15,7 @@ use super::controller::{Controller, Target};
 use super::events::LimitHit;
 use super::modes::Mode;
 use super::refusal::Refused;
-use super::snapshot::GuidingSubMode;
+use super::snapshot::{GuidingSubMode, UnloadPhase};
 use featherlift_core::JointPositions;
 use featherlift_core::geometry::{Approach, CarriedRole, CarriedShapes, Inadmissible, PoseContext};
 use nalgebra::Isometry3;
@@ -115,13 +115,16 @@ impl Controller {
             })
     }
 
-    /// Declares the carried boxes (Idle, stopped or disconnected only). Refused when one would
-    /// overlap an obstacle where the arm stands (deeper than the approach margin allows).
+    /// Declares the carried boxes (where loads may be declared; they stay until declared again).
+    /// Refused, changing nothing, when one would overlap an obstacle where the arm stands
+    /// (deeper than the approach margin allows).
     pub(crate) fn set_carried_shapes(&mut self, shapes: CarriedShapes) -> Result<(), Refused> {
-        if self.mode.is_active() {
+        let unload_complete =
+            matches!(self.mode, Mode::Unloading(run) if run.phase == UnloadPhase::Complete);
+        if self.mode.is_active() && !unload_complete {
             return Err(self.wrong_mode(
                 "set_carried_shapes",
-                "Idle, ProtectiveStop, Fault or Disconnected",
+                "Idle (or unload complete), ProtectiveStop, Fault or Disconnected",
             ));
         }
         if let Some(target) = self.target {

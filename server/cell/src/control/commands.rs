@@ -341,7 +341,6 @@ impl Controller {
             _ => return Err(self.wrong_mode("set_loads", "Idle (or unload complete)")),
         }
         self.book.set_mounted(loads);
-        self.carried = featherlift_core::geometry::CarriedShapes::EMPTY;
         self.fastened = false;
         self.load_inertia_at_com_in_sensor = nalgebra::Matrix3::zeros();
         Ok(())

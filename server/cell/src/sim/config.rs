@@ -261,8 +261,10 @@ impl StructureConfig {
             Translation3::new(0.0, 0.0, load.mating_face_m + standoff_m),
             UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI),
         );
+        // The face reaches 50 mm beyond the part's envelope on each side (a larger plate would
+        // reach over the robot's base: the collision model keeps the arm's links clear of it).
         let half_extent_m =
-            Vector2::new(load.envelope_m.x, load.envelope_m.y) * 0.6 + Vector2::new(0.05, 0.05);
+            Vector2::new(load.envelope_m.x, load.envelope_m.y) * 0.5 + Vector2::new(0.05, 0.05);
         let face_from_load = load_from_face.inverse();
         let pins = load
             .pin_holes
