@@ -102,7 +102,11 @@ fn assert_close(got: &Matrix3<f64>, want: &Matrix3<f64>, what: &str) {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn mounting_declares_the_combined_inertia_and_bad_inertia_is_refused() {
-    let (running, _dir) = common::start("loads-inertia", &[]).await;
+    // The structure 600 mm below the panel: the on-board unit's 450 mm box declared below
+    // reaches 420 mm further than the panel, into the structure at the default 150 mm (the
+    // collision check refuses that declaration).
+    let (running, _dir) =
+        common::start("loads-inertia", &[("FEATHERLIFT_SIM_STANDOFF_MM", "600")]).await;
     let url = running.url();
     let mut op = Api::login(&url, "operator", "operator-demo").await;
     let eng = Api::login(&url, "engineer", "engineer-demo").await;
