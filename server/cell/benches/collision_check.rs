@@ -26,7 +26,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let structure = sim.structure.as_ref().ok_or("no structure")?.obstacle();
     let floor = ObstacleBox {
         name: "floor".into(),
-        base_from_box: Isometry3::translation(0.0, 0.0, -0.25),
+        base_from_box: Isometry3::translation(0.0, 0.0, -0.75),
         half_extents_m: Vector3::new(6.0, 6.0, 0.25),
         mounting_face: false,
     };
