@@ -22,7 +22,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let robot = load_robot_model(dir.join("robots/kr300_r2500_ultra.toml"))?;
     let fixture = load_load_spec(dir.join("loads/fixture_frame.toml"))?;
     let panel = load_load_spec(dir.join("loads/cabin_panel_100kg.toml"))?;
-    let sim = SimConfig::new(robot.clone(), Some(fixture.clone()), Some(panel.clone()), 0.15);
+    let sim = SimConfig::new(
+        robot.clone(),
+        Some(fixture.clone()),
+        Some(panel.clone()),
+        0.15,
+    );
     let structure = sim.structure.as_ref().ok_or("no structure")?.obstacle();
     let floor = ObstacleBox {
         name: "floor".into(),
@@ -88,6 +93,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         at(0.99),
         samples[samples.len() - 1]
     );
-    println!("  nearest pair over the sweep: {:.1} mm", worst_seen * 1000.0);
+    println!(
+        "  nearest pair over the sweep: {:.1} mm",
+        worst_seen * 1000.0
+    );
     Ok(())
 }

@@ -221,8 +221,8 @@ pub struct CellSection {
     pub obstacles_file: Option<PathBuf>,
     /// Every carried box and arm link keeps this clearance from every obstacle, mm.
     pub clearance_margin_mm: f64,
-    /// The payload's margin to a mounting face in the approach mode, mm (negative: that much
-    /// contact compliance allowed).
+    /// The carried boxes' margin to a mounting face in the approach mode, mm (negative: that
+    /// much contact compliance allowed).
     pub approach_margin_mm: f64,
     /// The approach mode holds while the insertion axis is within this of the face's normal, deg.
     pub approach_tilt_max_deg: f64,

@@ -5,7 +5,7 @@
 //!  margin and closer than now?  ─▶ refuse (LimitHit::Collision naming the pair and distance)
 //! ```
 //! Moving away from an obstacle is always allowed, as for the other limits. The approach mode
-//! (the payload's margin to a mounting face reduced to the approach margin) holds while the part
+//! (the carried boxes' margin to a mounting face reduced to the approach margin) holds while the part
 //! is hand-guided or unloaded with its insertion axis along the face's inward normal: the
 //! insertion sub-mode's axis, otherwise the payload box's +z (the load frame's axis through the
 //! part towards its mating face). Automatic motion (calibration) never uses it. Nothing here

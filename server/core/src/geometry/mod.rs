@@ -13,9 +13,9 @@
 //! [`scene`]'s conversion at the boundary, everything else is nalgebra.
 //!
 //! The margin is the same for every pair ([`Margins::clearance_m`], default 50 mm), except in
-//! the approach mode: the payload and an obstacle with a mounting face, while the cell guides
-//! the part by hand with its insertion axis along the face's inward normal
-//! ([`Approach`]), use [`Margins::approach_m`] (contact allowed by default).
+//! the approach mode ([`Approach`]: the insertion axis along a mounting face's inward normal):
+//! the carried boxes and that obstacle use [`Margins::approach_m`] (the part seats on the face,
+//! the fixture behind it moves along the same axis). Arm links keep the full margin.
 
 mod admissible;
 mod names;
@@ -111,7 +111,7 @@ pub struct ObstacleBox {
 pub struct Margins {
     /// Every pair keeps at least this clearance, m (default 0.05).
     pub clearance_m: f64,
-    /// The payload and a mounting face in the approach mode, m (default 0: contact allowed).
+    /// Carried boxes and a mounting face in the approach mode, m (default 0: contact allowed).
     pub approach_m: f64,
 }
 

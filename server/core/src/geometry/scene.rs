@@ -1,7 +1,7 @@
 //! The obstacle scene and its clearance queries (parry3d-f64 at the boundary, no allocation per
 //! query).
 
-use super::{CarriedRole, CarriedShapes, GeometryError, Margins, ObstacleBox, ShapeName};
+use super::{CarriedShapes, GeometryError, Margins, ObstacleBox, ShapeName};
 use nalgebra::{Isometry3, Vector3};
 use parry3d_f64::math::{Pose, Rot3, Vec3};
 use parry3d_f64::query;
@@ -166,7 +166,7 @@ impl CollisionScene {
             for (index, b) in carried.iter().enumerate() {
                 let pair = Pair::Carried { index, obstacle };
                 let distance_m = self.carried_distance(b, &tool, o);
-                let margin_m = self.margin(margins, approach, b.role, o);
+                let margin_m = self.margin(margins, approach, o);
                 keep(Clearance {
                     shape: b.name,
                     obstacle: o.name,
@@ -213,19 +213,11 @@ impl CollisionScene {
         }
     }
 
-    fn margin(
-        &self,
-        margins: &Margins,
-        approach: Option<&Approach>,
-        role: CarriedRole,
-        o: &Obstacle,
-    ) -> f64 {
+    fn margin(&self, margins: &Margins, approach: Option<&Approach>, o: &Obstacle) -> f64 {
         let inward = -(o.spec.base_from_box.rotation * Vector3::z());
         match approach {
             Some(a)
-                if role == CarriedRole::Payload
-                    && o.spec.mounting_face
-                    && a.axis_in_base.dot(&inward) >= self.approach_cos_max =>
+                if o.spec.mounting_face && a.axis_in_base.dot(&inward) >= self.approach_cos_max =>
             {
                 margins.approach_m
             }

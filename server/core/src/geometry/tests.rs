@@ -78,7 +78,7 @@ fn overlap_depth_grows_as_the_panel_sinks() {
 }
 
 #[test]
-fn the_approach_margin_applies_only_to_the_payload_along_the_face_normal() {
+fn the_approach_margin_applies_only_along_the_face_normal_and_only_to_a_mounting_face() {
     let scene = CollisionScene::new(vec![structure()], [0.0; 3], 5.0).unwrap();
     let m = Margins::default();
     let down = Approach {
@@ -111,16 +111,22 @@ fn the_approach_margin_applies_only_to_the_payload_along_the_face_normal() {
         .push(CarriedBox {
             name: ShapeName::new("fixture"),
             role: CarriedRole::Fixture,
-            tool_from_box: Isometry3::translation(0.0, 0.0, 0.16),
+            tool_from_box: Isometry3::translation(0.0, 0.0, 0.14),
             half_extents_m: Vector3::new(0.3, 0.3, 0.01),
         })
         .unwrap();
-    assert!(
-        scene
-            .worst(&fixture, &at, None, &m, Some(&down))
-            .unwrap()
-            .violates()
-    );
+    // The fixture (20 mm from the face) moves along the same axis behind the part: the same
+    // margin.
+    let no_approach = scene.worst(&fixture, &at, None, &m, None).unwrap();
+    assert!(no_approach.violates(), "{no_approach:?}");
+    let fixture_clearance = scene.worst(&fixture, &at, None, &m, Some(&down)).unwrap();
+    assert!(!fixture_clearance.violates(), "{fixture_clearance:?}");
+    // Any other obstacle keeps the full margin.
+    let mut plain = structure();
+    plain.mounting_face = false;
+    let scene = CollisionScene::new(vec![plain], [0.0; 3], 5.0).unwrap();
+    let plain_clearance = scene.worst(&panel(), &at, None, &m, Some(&down)).unwrap();
+    assert!(plain_clearance.violates(), "{plain_clearance:?}");
 }
 
 #[test]
