@@ -323,7 +323,7 @@ async fn declare_seeded(
     carried: featherlift_core::geometry::CarriedShapes,
 ) {
     let mut cmds = vec![
-        CellCommand::SetCarriedShapes(carried),
+        CellCommand::SetCarriedShapes(Box::new(carried)),
         CellCommand::SetLoads {
             fixture: mounted.0,
             payload: mounted.1,

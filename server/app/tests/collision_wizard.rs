@@ -151,7 +151,7 @@ async fn the_wizard_order_ends_the_fixture_stage_at_the_park_pose_and_the_panel_
         "{collision}"
     );
     let model = featherlift_cell::sim::load_robot_model(
-        &common::root().join("config/robots/kr300_r2500_ultra.toml"),
+        common::root().join("config/robots/kr300_r2500_ultra.toml"),
     )
     .unwrap();
     let flange_from_sensor = Isometry3::translation(0.0, 0.0, 0.0559);

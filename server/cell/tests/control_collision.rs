@@ -96,7 +96,7 @@ fn declared(rig: &mut ScriptedRig, shapes: CarriedShapes) {
         },
     )
     .unwrap();
-    send(rig, CellCommand::SetCarriedShapes(shapes)).unwrap();
+    send(rig, CellCommand::SetCarriedShapes(Box::new(shapes))).unwrap();
     send(rig, CellCommand::AcquireEnable { holder_id: 1 }).unwrap();
 }
 
@@ -237,7 +237,7 @@ fn declaring_a_panel_inside_an_obstacle_is_refused_naming_it() {
         };
     });
     run(&mut rig, 3);
-    let refusal = send(&mut rig, CellCommand::SetCarriedShapes(panel())).unwrap_err();
+    let refusal = send(&mut rig, CellCommand::SetCarriedShapes(Box::new(panel()))).unwrap_err();
     assert_eq!(refusal.code, RefusalCode::InvalidArgument);
     assert!(
         refusal.message.contains("where the arm stands")

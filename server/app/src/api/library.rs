@@ -382,7 +382,7 @@ pub async fn mount(
         .command(
             &actor(&auth),
             "loads_shapes",
-            CellCommand::SetCarriedShapes(carried),
+            CellCommand::SetCarriedShapes(Box::new(carried)),
             serde_json::json!({ "boxes": boxes }).to_string(),
         )
         .await?;

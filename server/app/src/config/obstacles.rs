@@ -3,7 +3,7 @@
 //!
 //! ```toml
 //! [[obstacle]]
-//! name = "floor"                    # 1..=48 characters, unique
+//! name = "floor"                    # 1..=32 characters, unique
 //! centre_mm = [0.0, 0.0, -250.0]    # box centre, base frame, each within +-20000
 //! size_mm = [10000.0, 10000.0, 500.0]   # full extent along the box's axes, each 1..=40000
 //! abc_deg = [0.0, 0.0, 0.0]         # optional, KUKA A/B/C, each within +-360
@@ -82,16 +82,16 @@ fn one(t: &Table, file: &str, at: &str) -> Result<ObstacleBox, ConfigError> {
     }
     let key = |k: &str| format!("{at}.{k}");
     let name = match t.get("name") {
-        Some(Value::String(s)) if !s.trim().is_empty() && s.len() <= 48 => s.clone(),
+        Some(Value::String(s)) if !s.trim().is_empty() && s.len() <= 32 => s.clone(),
         Some(v) => {
             return Err(invalid(
                 file,
                 &key("name"),
                 v,
-                "a text of 1..=48 characters",
+                "a text of 1..=32 characters",
             ));
         }
-        None => return Err(missing(file, &key("name"), "a text of 1..=48 characters")),
+        None => return Err(missing(file, &key("name"), "a text of 1..=32 characters")),
     };
     let centre = numbers(t, file, &key("centre_mm"), -20_000.0, 20_000.0)?
         .ok_or_else(|| missing(file, &key("centre_mm"), "[x, y, z], each within +-20000"))?;

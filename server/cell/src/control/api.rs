@@ -110,7 +110,8 @@ pub enum CellCommand {
     /// The collision boxes of the mounted fixture and payload, tool frame (refused while moving,
     /// or when one would overlap an obstacle where the arm stands). They stay until declared
     /// again: the server sends them before each `SetLoads`.
-    SetCarriedShapes(featherlift_core::geometry::CarriedShapes),
+    /// (Boxed: it is large; `submit` copies it into the fixed form off the cell thread.)
+    SetCarriedShapes(Box<featherlift_core::geometry::CarriedShapes>),
     /// The rotational inertia of the mounted fixture + payload about their combined centre of
     /// mass, sensor axes, kg·m² (e.g. from the load library's box dimensions with
     /// `featherlift_core::inertial::RigidBodyInertia::solid_box`). Used with the calibrated mass

@@ -121,7 +121,7 @@ pub(crate) fn validate(cmd: CellCommand) -> Result<FixedCommand, Refused> {
         }
         C::SetLoads { fixture, payload } => F::SetLoads { fixture, payload },
         C::ConfirmFastened => F::ConfirmFastened,
-        C::SetCarriedShapes(shapes) => F::SetCarriedShapes(shapes),
+        C::SetCarriedShapes(shapes) => F::SetCarriedShapes(*shapes),
         C::SetLoadInertia {
             inertia_at_com_in_sensor: i,
         } => {

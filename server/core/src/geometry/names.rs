@@ -3,9 +3,9 @@
 use std::fmt;
 
 /// Bytes a [`ShapeName`] keeps; longer names are cut at a character boundary.
-const CAPACITY: usize = 48;
+const CAPACITY: usize = 32;
 
-/// A shape's name, at most 48 bytes of UTF-8.
+/// A shape's name, at most 32 bytes of UTF-8.
 #[derive(Clone, Copy, PartialEq, Eq)]
 pub struct ShapeName {
     bytes: [u8; CAPACITY],
@@ -13,7 +13,7 @@ pub struct ShapeName {
 }
 
 impl ShapeName {
-    /// The name, cut to 48 bytes at a character boundary.
+    /// The name, cut to 32 bytes at a character boundary.
     pub fn new(name: &str) -> Self {
         let mut end = name.len().min(CAPACITY);
         while !name.is_char_boundary(end) {

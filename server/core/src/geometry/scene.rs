@@ -176,12 +176,12 @@ impl CollisionScene {
                 });
             }
             let Some(points) = chain_points else { continue };
-            for index in 0..3 {
+            for (index, name) in LINK_NAMES.iter().enumerate() {
                 if self.link_radii_m[index] <= 0.0 {
                     continue;
                 }
                 keep(Clearance {
-                    shape: ShapeName::new(LINK_NAMES[index]),
+                    shape: ShapeName::new(name),
                     obstacle: o.name,
                     distance_m: self.link_distance(index, points, o),
                     margin_m: margins.clearance_m,

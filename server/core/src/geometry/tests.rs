@@ -192,5 +192,5 @@ fn a_query_allocates_nothing() {
 fn names_are_cut_at_a_character_boundary() {
     let long = "é".repeat(40);
     let n = ShapeName::new(&long);
-    assert_eq!(n.as_str().len(), 48);
+    assert_eq!(n.as_str().len(), 32);
 }
