@@ -127,6 +127,11 @@ async fn the_wizard_order_ends_the_fixture_stage_at_the_park_pose_and_the_panel_
     })
     .await;
     let (fixture, payload) = library_ids(&op).await;
+    // Hands-on work only at verified standstill (the server refuses it before).
+    wait_for(&op, "standstill", Duration::from_secs(10), |s| {
+        s["supervisor"]["standstill"] == true
+    })
+    .await;
     let (status, body) = op.post("/api/sim/payload/remove", None).await;
     assert_eq!(status, 200, "take the part off: {body}");
     put_mounted(&op, json!({"fixture": fixture, "payload": null})).await;
