@@ -11,6 +11,7 @@ use crate::telemetry::frame::{ServerView, cell_stage, telemetry_frame};
 use axum::Json;
 use axum::extract::State;
 use featherlift_cell::control::{CalibrationStage, CellCommand, MAX_CALIBRATION_POSES};
+use featherlift_core::geometry::PoseContext;
 use featherlift_core::planning::{CalibrationPlanner, PlannerSettings};
 use featherlift_protocol::ErrorCode;
 use featherlift_protocol::auth::Role;
@@ -54,16 +55,17 @@ pub async fn start(
                 "the offset stage uses 1 pose, not {n}"
             )));
         }
-        (_, None) => DEFAULT_POSES,
-        (_, Some(n)) if (3..=MAX_CALIBRATION_POSES as u32).contains(&n) => n as usize,
+        (_, None) => DEFAULT_POSES.min(MAX_CALIBRATION_POSES - 1),
+        (_, Some(n)) if (3..MAX_CALIBRATION_POSES as u32).contains(&n) => n as usize,
         (_, Some(n)) => {
             return Err(ApiError::invalid(format!(
-                "pose_count {n} is outside 3..={MAX_CALIBRATION_POSES}"
+                "pose_count {n} is outside 3..={} (the park pose ends the stage)",
+                MAX_CALIBRATION_POSES - 1
             )));
         }
     };
     let stage = cell_stage(body.stage);
-    let poses = if stage == CalibrationStage::Offset {
+    let mut poses = if stage == CalibrationStage::Offset {
         vec![start]
     } else {
         let (model, flange_from_sensor, down) = (
@@ -71,10 +73,22 @@ pub async fn start(
             state.cell.flange_from_sensor,
             state.cell.down_in_base,
         );
+        let carried = super::collision::mounted_shapes(&state).await?;
+        let (scene, rule, flange_from_tool) = (
+            state.cell.collision.scene.clone(),
+            state.cell.admissibility,
+            state.cell.flange_from_tool,
+        );
         tokio::task::spawn_blocking(move || {
+            let context = PoseContext {
+                scene: &scene,
+                carried: &carried,
+                flange_from_tool,
+            };
             let planner =
                 CalibrationPlanner::new(&*model, flange_from_sensor, down, planner_settings())
-                    .map_err(|e| e.to_string())?;
+                    .map_err(|e| e.to_string())?
+                    .admitting(rule, context);
             planner
                 .propose(&start, count)
                 .map(|p| p.into_iter().map(|p| p.joints).collect::<Vec<_>>())
@@ -89,6 +103,15 @@ pub async fn start(
             )
         })?
     };
+    // The fixture and payload stages end at the park pose, where the next load is mounted.
+    if let Some(park) = state.cell.park_joints_rad
+        && stage != CalibrationStage::Offset
+        && poses
+            .last()
+            .is_none_or(|q| q.iter().zip(&park).any(|(a, b)| (a - b).abs() > 1e-6))
+    {
+        poses.push(park);
+    }
     *lock(&state.pending_calibration) = None;
     let detail = serde_json::json!({ "stage": body.stage, "poses": poses.len() }).to_string();
     Ok(Json(
