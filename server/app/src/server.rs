@@ -15,7 +15,7 @@ use crate::store::{Store, audit, records};
 use axum::Router;
 use axum::extract::DefaultBodyLimit;
 use axum::extract::ws::Utf8Bytes;
-use featherlift_cell::control::CellCommand;
+use featherlift_cell::control::{CellCommand, DeclaredLoad};
 use featherlift_protocol::auth::{DemoAccount, Role};
 use featherlift_protocol::loads::{LoadKind, LoadSpec};
 use nalgebra::{Isometry3, Point3, Translation3, Vector3};
@@ -295,8 +295,8 @@ async fn seed_loads(store: &Store, cell: &CellHost, config: &Config) -> Result<(
             }
         };
         match spec.kind {
-            LoadKind::Fixture => mounted.0 = Some(id),
-            LoadKind::Payload => mounted.1 = Some(id),
+            LoadKind::Fixture => mounted.0 = Some(declared(id, &spec)),
+            LoadKind::Payload => mounted.1 = Some(declared(id, &spec)),
         }
         specs.push(spec);
     }
@@ -309,11 +309,18 @@ async fn seed_loads(store: &Store, cell: &CellHost, config: &Config) -> Result<(
     Ok(())
 }
 
+fn declared(id: u32, spec: &LoadSpec) -> DeclaredLoad {
+    DeclaredLoad {
+        id,
+        mass_kg: spec.mass_kg,
+    }
+}
+
 /// Sends `SetLoads` and (if any entry declares it) `SetLoadInertia` for the seeded loads; a
 /// refusal is logged (the operator can mount again from the HMI).
 async fn declare_seeded(
     cell: &CellHost,
-    mounted: (Option<u32>, Option<u32>),
+    mounted: (Option<DeclaredLoad>, Option<DeclaredLoad>),
     inertia: Option<nalgebra::Matrix3<f64>>,
 ) {
     let mut cmds = vec![CellCommand::SetLoads {

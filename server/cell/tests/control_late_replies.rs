@@ -9,7 +9,7 @@
 mod control_support;
 
 use control_support::ScriptedRig;
-use featherlift_cell::control::{CalibrationStage, CellCommand, CellMode};
+use featherlift_cell::control::{CalibrationStage, CellCommand, CellMode, DeclaredLoad};
 use featherlift_cell::driver::RobotCommand;
 use featherlift_core::{JointPositions, Wrench};
 use nalgebra::Vector3;
@@ -39,7 +39,10 @@ fn after_a_late_reply_the_robot_moves_one_step_not_a_catch_up() {
     cycle(&mut rig, None);
     let setup = [
         CellCommand::SetLoads {
-            fixture: Some(1),
+            fixture: Some(DeclaredLoad {
+                id: 1,
+                mass_kg: 18.0,
+            }),
             payload: None,
         },
         CellCommand::AcquireEnable { holder_id: HOLDER },

@@ -10,7 +10,7 @@ mod control_support;
 
 use control_support::ScriptedRig;
 use featherlift_cell::control::{
-    CalibrationStage, CellCommand, CellMode, ExitCause, SequenceMode, StopCause,
+    CalibrationStage, CellCommand, CellMode, DeclaredLoad, ExitCause, SequenceMode, StopCause,
 };
 use featherlift_core::{JointPositions, Kinematics, Wrench};
 use nalgebra::{Translation3, Vector3};
@@ -62,7 +62,10 @@ fn consecutive_late_cycles_latch_a_protective_stop_in_motion_only() {
     send(
         &mut rig,
         CellCommand::SetLoads {
-            fixture: Some(1),
+            fixture: Some(DeclaredLoad {
+                id: 1,
+                mass_kg: 18.0,
+            }),
             payload: None,
         },
     );

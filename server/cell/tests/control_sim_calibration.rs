@@ -6,7 +6,7 @@
 
 mod control_support;
 
-use control_support::{HOLDER, SimRig, calibrated_rig, run_calibration};
+use control_support::{HOLDER, SimRig, calibrated_rig, declared, run_calibration};
 use featherlift_cell::control::{CalibrationStage, CellCommand, CellMode, RefusalCode};
 use featherlift_cell::sim::LoadSlot;
 
@@ -58,7 +58,7 @@ fn guiding_is_refused_until_the_mounted_loads_are_calibrated_and_verified() {
     rig.sim.unmount(LoadSlot::Payload);
     rig.run(5);
     rig.send(CellCommand::SetLoads {
-        fixture: Some(1),
+        fixture: declared(&rig.config.fixture, 1),
         payload: None,
     })
     .unwrap();
@@ -84,7 +84,7 @@ fn guiding_is_refused_until_the_mounted_loads_are_calibrated_and_verified() {
     rig.send(CellCommand::StopGuiding).unwrap();
     // Other loads declared: the calibration no longer belongs to them.
     rig.send(CellCommand::SetLoads {
-        fixture: Some(9),
+        fixture: declared(&rig.config.fixture, 9),
         payload: None,
     })
     .unwrap();

@@ -7,7 +7,9 @@
 
 mod control_support;
 
-use control_support::{HOLDER, SimRig, calibrate, declare_inertia, tool_origin_in_payload};
+use control_support::{
+    HOLDER, SimRig, calibrate, declare_inertia, declared, tool_origin_in_payload,
+};
 use featherlift_cell::control::{CellCommand, CellMode, GuidingSubMode, RefusalCode, UnloadPhase};
 use featherlift_cell::sim::HandAction;
 use featherlift_core::STANDARD_GRAVITY_M_PER_S2;
@@ -39,8 +41,8 @@ fn the_panel_is_seated_fastened_and_its_weight_handed_to_the_structure() {
         RefusalCode::WrongMode
     );
     rig.send(CellCommand::SetLoads {
-        fixture: Some(1),
-        payload: Some(2),
+        fixture: declared(&rig.config.fixture, 1),
+        payload: declared(&rig.config.payload, 2),
     })
     .unwrap();
     assert_eq!(

@@ -9,12 +9,15 @@ mod control_support;
 
 use control_support::ScriptedRig;
 use featherlift_cell::control::{
-    BoxInBase, CalibrationStage, CellCommand, CellConfig, CellMode, ExitCause, LimitHit,
-    RefusalCode, SequenceMode,
+    BoxInBase, CalibrationStage, CellCommand, CellConfig, CellMode, DeclaredLoad, ExitCause,
+    LimitHit, RefusalCode, SequenceMode,
 };
 use featherlift_cell::driver::RobotCommand;
-use featherlift_core::{JointPositions, Kinematics, Wrench};
+use featherlift_core::{JointPositions, Kinematics};
 use nalgebra::{Translation3, Vector3};
+
+/// The fixture the scripted sensor carries (and the cell is told of).
+const FIXTURE_KG: f64 = 18.0;
 
 const START: JointPositions = [0.0, -1.3963, 1.7453, 0.0, 1.2217, 0.0];
 
@@ -28,7 +31,7 @@ fn run(rig: &mut ScriptedRig, n: usize) -> Vec<JointPositions> {
                 .submit(CellCommand::EnablingHeartbeat { holder_id: 1 });
         }
         let now = rig.next_state_ns();
-        let reading = Wrench::new(Vector3::new(0.0, 0.0, -180.0), Vector3::zeros());
+        let reading = rig.load_reading(FIXTURE_KG);
         rig.sensor.lock().unwrap().push(now, 0, reading, 0);
         rig.cell.cycle();
         if let Some(RobotCommand::JointTarget(q)) = rig.robot.lock().unwrap().last_command {
@@ -57,7 +60,10 @@ fn moving_towards(
     send(
         &mut rig,
         CellCommand::SetLoads {
-            fixture: Some(1),
+            fixture: Some(DeclaredLoad {
+                id: 1,
+                mass_kg: FIXTURE_KG,
+            }),
             payload: None,
         },
     );
@@ -169,7 +175,10 @@ fn a_calibration_pose_beyond_the_joint_limits_with_margin_is_refused() {
     send(
         &mut rig,
         CellCommand::SetLoads {
-            fixture: Some(1),
+            fixture: Some(DeclaredLoad {
+                id: 1,
+                mass_kg: FIXTURE_KG,
+            }),
             payload: None,
         },
     );
@@ -201,7 +210,10 @@ fn a_calibration_pose_in_the_singularity_hold_band_is_refused_at_start() {
     send(
         &mut rig,
         CellCommand::SetLoads {
-            fixture: Some(1),
+            fixture: Some(DeclaredLoad {
+                id: 1,
+                mass_kg: FIXTURE_KG,
+            }),
             payload: None,
         },
     );
@@ -237,7 +249,10 @@ fn near_the_wrist_singularity_the_arm_slows_down_then_holds_and_the_pose_times_o
     send(
         &mut rig,
         CellCommand::SetLoads {
-            fixture: Some(1),
+            fixture: Some(DeclaredLoad {
+                id: 1,
+                mass_kg: FIXTURE_KG,
+            }),
             payload: None,
         },
     );

@@ -24,7 +24,9 @@
 mod control_support;
 
 use control_support::ScriptedRig;
-use featherlift_cell::control::{CalibrationStage, CellCommand, CellMode, CellSnapshot};
+use featherlift_cell::control::{
+    CalibrationStage, CellCommand, CellMode, CellSnapshot, DeclaredLoad,
+};
 use featherlift_cell::driver::RobotCommand;
 use featherlift_core::{JointPositions, Kinematics, Wrench};
 use nalgebra::Vector3;
@@ -319,7 +321,10 @@ fn run_sequence(
         let pending = (i == 0).then(|| {
             handle
                 .submit(CellCommand::SetLoads {
-                    fixture: Some(1),
+                    fixture: Some(DeclaredLoad {
+                        id: 1,
+                        mass_kg: 18.0,
+                    }),
                     payload: None,
                 })
                 .unwrap()

@@ -41,15 +41,15 @@ fn calibrate_fixture_and_payload(rig: &WireRig) {
     let payload = rig.config.payload.clone().expect("payload configured");
     rig.sim.unmount(LoadSlot::Payload);
     rig.send(CellCommand::SetLoads {
-        fixture: Some(1),
+        fixture: support::control_support::declared(&rig.config.fixture, 1),
         payload: None,
     })
     .unwrap();
     let fixture_fit = calibrate_stage(rig, CalibrationStage::Fixture, 3);
     accept(rig);
     rig.send(CellCommand::SetLoads {
-        fixture: Some(1),
-        payload: Some(2),
+        fixture: support::control_support::declared(&rig.config.fixture, 1),
+        payload: support::control_support::declared(&rig.config.payload, 2),
     })
     .unwrap();
     rig.sim.mount(LoadSlot::Payload, payload.clone());

@@ -15,7 +15,7 @@ use crate::telemetry::frame::{cell_locks, wire_locks};
 use axum::Json;
 use axum::extract::{Path, State};
 use axum::http::StatusCode;
-use featherlift_cell::control::CellCommand;
+use featherlift_cell::control::{CellCommand, DeclaredLoad};
 use featherlift_core::Thresholds;
 use featherlift_core::inertial::RigidBodyInertia;
 use featherlift_protocol::ErrorCode;
@@ -366,9 +366,16 @@ pub async fn mount(
         .map(|l| &l.spec)
         .collect();
     let inertia = declared_inertia_in_sensor(&entries, &sensor_from_tool_rotation(&state.config));
+    let declared = |id: Option<u32>| {
+        let spec = loads.iter().find(|l| Some(l.id) == id)?;
+        Some(DeclaredLoad {
+            id: spec.id,
+            mass_kg: spec.spec.mass_kg,
+        })
+    };
     let cmd = CellCommand::SetLoads {
-        fixture: body.fixture,
-        payload: body.payload,
+        fixture: declared(body.fixture),
+        payload: declared(body.payload),
     };
     let mut detail = serde_json::json!({ "fixture": body.fixture, "payload": body.payload });
     if let Some(i) = &inertia {

@@ -137,6 +137,15 @@ pub fn stop_cause(c: &StopCause) -> Cause {
             "contact_limit",
             format!("contact force {force_n:.1} N during unload above {limit_n} N"),
         ),
+        StopCause::CalibrationCollision {
+            deviation_n,
+            limit_n,
+        } => (
+            "calibration_collision",
+            format!(
+                "while calibrating, the force left the declared loads' gravity by {deviation_n:.1} N (limit {limit_n:.1} N): the load touched something"
+            ),
+        ),
         StopCause::SensorStale { age_ms } => match age_ms {
             Some(a) => (
                 "sensor_stale",

@@ -98,12 +98,13 @@ pub enum CellCommand {
     Retare,
     /// Replace the thresholds (refused while moving).
     SetThresholds(Thresholds),
-    /// Declare which fixture and payload are mounted (refused while moving).
+    /// Declare which fixture and payload are mounted, with their declared masses (refused while
+    /// moving). The masses are what the load plausibility check weighs the reading against.
     SetLoads {
         /// The fixture, if any.
-        fixture: Option<LoadId>,
+        fixture: Option<DeclaredLoad>,
         /// The payload, if any.
-        payload: Option<LoadId>,
+        payload: Option<DeclaredLoad>,
     },
     /// The operator confirms the part is fastened to the structure (needed before unload).
     ConfirmFastened,
@@ -115,6 +116,15 @@ pub enum CellCommand {
         /// Inertia about the centre of mass, sensor axes, kg·m² (symmetric, finite).
         inertia_at_com_in_sensor: nalgebra::Matrix3<f64>,
     },
+}
+
+/// A load as the operator declares it: its library id and its declared mass.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DeclaredLoad {
+    /// The load library's id.
+    pub id: LoadId,
+    /// The declared mass, kg (finite, in (0, 1000]).
+    pub mass_kg: f64,
 }
 
 /// A successful answer: the mode right after the command took effect.

@@ -31,6 +31,14 @@ pub enum StopCause {
         /// The limit, N.
         limit_n: f64,
     },
+    /// While calibrating, the reading left the declared loads' gravity at this pose by more
+    /// than the load tolerance plus Fmax: the load touched something.
+    CalibrationCollision {
+        /// The force beyond the declared loads' gravity, N.
+        deviation_n: f64,
+        /// The limit (load tolerance + Fmax), N.
+        limit_n: f64,
+    },
     /// No fresh force/torque sample for too long.
     SensorStale {
         /// Age of the newest sample, ms (None: no sample ever).

@@ -7,6 +7,7 @@
 use super::api::{CommandAck, FixedCommand, PosePlan};
 use super::controller::{Controller, Mode};
 use super::events::ExitCause;
+use super::plausibility::DeclaredMass;
 use super::refusal::Refused;
 use super::sequences::{CalibrationRun, VerificationRun};
 use super::snapshot::{
@@ -56,6 +57,7 @@ impl Controller {
             F::StartVerification => {
                 self.idle_and_fresh("start_verification")?;
                 self.book.fits_valid(&self.thresholds)?;
+                self.check_load_plausibility()?;
                 self.mode = Mode::Verifying(VerificationRun {
                     sum_in_tool: Wrench::ZERO,
                     count: 0,
@@ -88,7 +90,16 @@ impl Controller {
             F::AbortUnload => self.abort_unload(),
             F::Retare => self.retare(),
             F::SetThresholds(thresholds) => self.set_thresholds(thresholds),
-            F::SetLoads { fixture, payload } => self.set_loads(MountedLoads { fixture, payload }),
+            F::SetLoads { fixture, payload } => self.set_loads(
+                MountedLoads {
+                    fixture: fixture.map(|l| l.id),
+                    payload: payload.map(|l| l.id),
+                },
+                DeclaredMass {
+                    fixture_kg: fixture.map_or(0.0, |l| l.mass_kg),
+                    payload_kg: payload.map_or(0.0, |l| l.mass_kg),
+                },
+            ),
             F::SetLoadInertia {
                 inertia_at_com_in_sensor,
             } => {
@@ -222,6 +233,8 @@ impl Controller {
                 });
             }
         }
+        self.check_load_plausibility()?;
+        self.calibration_guard = self.new_calibration_guard();
         self.calibration_failure = None;
         self.book.pending = None;
         self.mode = Mode::Calibrating(CalibrationRun::new(stage, plan, self.now_ns));
@@ -282,6 +295,9 @@ impl Controller {
             return Err(Refused::Fastened);
         }
         self.book.gate(&self.thresholds)?;
+        if self.mode == Mode::Idle {
+            self.check_load_plausibility()?;
+        }
         let mut locks = self.thresholds.locks;
         if let GuidingSubMode::Locks(extra) = sub_mode {
             locks = combine_locks(locks, extra);
@@ -348,7 +364,7 @@ impl Controller {
         Ok(())
     }
 
-    fn set_loads(&mut self, loads: MountedLoads) -> Result<(), Refused> {
+    fn set_loads(&mut self, loads: MountedLoads, mass: DeclaredMass) -> Result<(), Refused> {
         match self.mode {
             Mode::Idle | Mode::Disconnected | Mode::Stopped(_) | Mode::Faulted(_) => {}
             Mode::Unloading(run) if run.phase == UnloadPhase::Complete => self.leave(
@@ -360,6 +376,7 @@ impl Controller {
             _ => return Err(self.wrong_mode("set_loads", "Idle (or unload complete)")),
         }
         self.book.set_mounted(loads);
+        self.declared_mass = mass;
         self.fastened = false;
         self.load_inertia_at_com_in_sensor = nalgebra::Matrix3::zeros();
         Ok(())

@@ -181,6 +181,11 @@ pub struct SupervisionLimits {
     /// abandoned with `ExitCause::PoseTimeout` (a pose the limits hold the arm back from never
     /// freezes the run).
     pub calibration_pose_timeout_s: f64,
+    /// Load plausibility before any calibration gave the sensor's zero: the largest offset force
+    /// the uncalibrated sensor may read, N. The raw reading's force is weighed against the
+    /// declared loads with this added to the tolerance (it catches an undeclared part, not a
+    /// few kilograms; the calibrated check after the first stage does).
+    pub uncalibrated_offset_bound_n: f64,
 }
 
 impl Default for SupervisionLimits {
@@ -200,6 +205,7 @@ impl Default for SupervisionLimits {
             calibration_settle_s: 0.6,
             averaging_s: 0.5,
             calibration_pose_timeout_s: 30.0,
+            uncalibrated_offset_bound_n: 100.0,
         }
     }
 }

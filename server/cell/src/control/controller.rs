@@ -27,6 +27,7 @@ use super::estimation::{CommandedMotion, MotionHistory};
 use super::events::{LimitHit, ModeExit};
 use super::fitting::{self, CalibrationRecord, FitWorker};
 pub(crate) use super::modes::Mode;
+use super::plausibility::{CalibrationGuard, DeclaredMass};
 use super::sensor_stream::LossWindow;
 use super::servo::ServoModel;
 use super::snapshot::{
@@ -105,6 +106,10 @@ pub(crate) struct Controller {
     pub(crate) sensor_fresh: bool,
     pub(crate) estimates: Estimates,
     pub(crate) book: CalibrationBook,
+    /// The declared masses of the mounted loads ([`super::plausibility`]).
+    pub(crate) declared_mass: DeclaredMass,
+    /// The collision monitor of the calibration stage in progress ([`super::plausibility`]).
+    pub(crate) calibration_guard: Option<CalibrationGuard>,
     pub(crate) twist: Twist,
     /// The controlled stop in progress after the enabling ended mid-motion ([`super::braking`]).
     pub(crate) braking: Option<ControlledStop>,
@@ -162,6 +167,13 @@ impl Controller {
                 reason: format!("{pose_timeout_s} s is not a finite positive time"),
             });
         }
+        let bound_n = config.supervision.uncalibrated_offset_bound_n;
+        if !(bound_n >= 0.0 && bound_n.is_finite()) {
+            return Err(SpawnError::InvalidConfig {
+                field: "supervision.uncalibrated_offset_bound_n",
+                reason: format!("{bound_n} N is not a finite force >= 0"),
+            });
+        }
         let lag_s = config.supervision.servo_lag_s;
         if !(lag_s > 0.0 && lag_s < 1.0) {
             return Err(SpawnError::InvalidConfig {
@@ -216,6 +228,8 @@ impl Controller {
             sensor_fresh: false,
             estimates: Estimates::default(),
             book: CalibrationBook::default(),
+            declared_mass: DeclaredMass::default(),
+            calibration_guard: None,
             twist: Twist::ZERO,
             braking: None,
             within_limits: true,

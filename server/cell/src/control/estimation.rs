@@ -169,10 +169,14 @@ impl Controller {
         jolt.is_finite().then_some(jolt)
     }
 
+    /// Fmax/Mmax on the external wrench wherever the mounted loads' model is valid (while
+    /// calibrating too: a re-calibration under a valid model); while calibrating, also the
+    /// collision monitor on the reading ([`super::plausibility`]), which needs no model.
     pub(crate) fn check_force_limits(&mut self) {
+        self.check_calibration_collision();
         let guarded = matches!(
             self.mode,
-            Mode::Idle | Mode::Guiding { .. } | Mode::Verifying(_)
+            Mode::Idle | Mode::Guiding { .. } | Mode::Verifying(_) | Mode::Calibrating(_)
         );
         let Some(external) = self
             .estimates

@@ -9,10 +9,14 @@
 //!                                        └─▶ Err(Refused) to the caller, nothing queued
 //! ```
 
+use super::api::DeclaredLoad;
 use super::api::{CellCommand, MAX_CALIBRATION_POSES};
 use super::refusal::Refused;
-use super::snapshot::{CalibrationStage, GuidingSubMode, LoadId};
+use super::snapshot::{CalibrationStage, GuidingSubMode};
 use featherlift_core::{JointPositions, Thresholds};
+
+/// The largest mass a declared load may have, kg.
+const MAX_LOAD_MASS_KG: f64 = 1000.0;
 
 /// The fixed-size form of a calibration plan, as the cell thread stores it (no allocation).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -57,8 +61,8 @@ pub(crate) enum FixedCommand {
     Retare,
     SetThresholds(Thresholds),
     SetLoads {
-        fixture: Option<LoadId>,
-        payload: Option<LoadId>,
+        fixture: Option<DeclaredLoad>,
+        payload: Option<DeclaredLoad>,
     },
     ConfirmFastened,
     SetLoadInertia {
@@ -118,7 +122,20 @@ pub(crate) fn validate(cmd: CellCommand) -> Result<FixedCommand, Refused> {
             t.validate().map_err(Refused::InvalidThresholds)?;
             F::SetThresholds(t)
         }
-        C::SetLoads { fixture, payload } => F::SetLoads { fixture, payload },
+        C::SetLoads { fixture, payload } => {
+            for (slot, load) in [("fixture", fixture), ("payload", payload)] {
+                if let Some(l) = load
+                    && !(l.mass_kg.is_finite() && l.mass_kg > 0.0 && l.mass_kg <= MAX_LOAD_MASS_KG)
+                {
+                    return Err(Refused::InvalidLoadMass {
+                        slot,
+                        mass_kg: l.mass_kg,
+                        max_kg: MAX_LOAD_MASS_KG,
+                    });
+                }
+            }
+            F::SetLoads { fixture, payload }
+        }
         C::ConfirmFastened => F::ConfirmFastened,
         C::SetLoadInertia {
             inertia_at_com_in_sensor: i,

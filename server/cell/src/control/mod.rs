@@ -25,6 +25,7 @@ mod fitting;
 mod fixed_command;
 mod modes;
 mod motion;
+mod plausibility;
 pub mod refusal;
 mod sensor_stream;
 mod sequences;
@@ -38,8 +39,8 @@ mod unloading;
 mod view;
 
 pub use api::{
-    CellCommand, CellHandle, CommandAck, MAX_CALIBRATION_POSES, PendingAnswer, SpawnError,
-    spawn_cell,
+    CellCommand, CellHandle, CommandAck, DeclaredLoad, MAX_CALIBRATION_POSES, PendingAnswer,
+    SpawnError, spawn_cell,
 };
 pub use cell_loop::{CellLoop, CycleOutcome};
 pub use config::{

@@ -34,6 +34,8 @@ pub enum RefusalCode {
     NotFastened,
     /// No fresh, healthy data from the robot or the sensor.
     DataNotFresh,
+    /// The measured weight at rest does not match the declared loads.
+    LoadMismatch,
     /// The command queue is full.
     Busy,
     /// The cell thread did not answer in time.
@@ -58,6 +60,7 @@ impl RefusalCode {
             Self::NothingPending => "nothing_pending",
             Self::NotFastened => "not_fastened",
             Self::DataNotFresh => "data_not_fresh",
+            Self::LoadMismatch => "load_mismatch",
             Self::Busy => "busy",
             Self::NoAnswer => "no_answer",
             Self::CellStopped => "cell_stopped",
@@ -85,6 +88,19 @@ pub enum Refused {
     InvalidSpeedScale { value: f64 },
     /// Insertion axis zero or not finite.
     InvalidInsertionAxis,
+    /// A declared load mass is not finite or outside (0, max].
+    InvalidLoadMass {
+        slot: &'static str,
+        mass_kg: f64,
+        max_kg: f64,
+    },
+    /// The weight measured at rest (reading − calibrated offset) differs from the declared
+    /// loads' by more than the tolerance.
+    LoadMismatch {
+        declared_kg: f64,
+        measured_kg: f64,
+        tolerance_kg: f64,
+    },
     /// Unload duration outside 5..=600 s.
     InvalidUnloadDuration { value_s: f64 },
     /// Thresholds failed validation.
@@ -170,6 +186,7 @@ impl Refused {
             Self::InvalidSpeedScale { .. }
             | Self::InvalidInertia
             | Self::InvalidInsertionAxis
+            | Self::InvalidLoadMass { .. }
             | Self::InvalidUnloadDuration { .. }
             | Self::InvalidThresholds(_)
             | Self::InvalidPoseCount { .. }
@@ -192,6 +209,7 @@ impl Refused {
             Self::NotFastened => C::NotFastened,
             Self::Fastened => C::WrongMode,
             Self::DataNotFresh { .. } => C::DataNotFresh,
+            Self::LoadMismatch { .. } => C::LoadMismatch,
             Self::Busy => C::Busy,
             Self::NoAnswer { .. } => C::NoAnswer,
             Self::CellStopped => C::CellStopped,
@@ -206,6 +224,14 @@ impl Refused {
                 "the inertia tensor must be finite, symmetric, with a non-negative diagonal".into()
             }
             Self::InvalidInsertionAxis => "the insertion axis must be a finite, non-zero vector".into(),
+            Self::InvalidLoadMass { slot, mass_kg, max_kg } => {
+                format!("the declared {slot} mass {mass_kg} kg is outside 0 < mass <= {max_kg} kg")
+            }
+            Self::LoadMismatch { declared_kg, measured_kg, tolerance_kg } => format!(
+                "the sensor weighs {measured_kg:.1} kg at rest but the declared loads weigh \
+                 {declared_kg:.1} kg (tolerance {tolerance_kg:.1} kg): declare what is mounted \
+                 (fixture and part) or take off what is not declared"
+            ),
             Self::InvalidUnloadDuration { value_s } => {
                 format!("unload duration {value_s} s is outside 5..=600 s")
             }

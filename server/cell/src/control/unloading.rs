@@ -45,6 +45,7 @@ impl Controller {
             return Err(Refused::NotFastened);
         }
         self.book.gate(&self.thresholds)?;
+        self.check_load_plausibility()?;
         let weight_n = self
             .book
             .payload_weight_n()

@@ -18,6 +18,18 @@ use featherlift_cell::sim::{
     SimCell, SimConfig, SimControl, SimParts, load_load_spec, load_robot_model,
 };
 use featherlift_core::kinematics::RobotModel;
+
+/// The declaration of a simulated load: library id `id`, the load's own mass.
+pub fn declared(
+    load: &Option<featherlift_cell::sim::MountedLoad>,
+    id: u32,
+) -> Option<featherlift_cell::control::DeclaredLoad> {
+    load.as_ref()
+        .map(|l| featherlift_cell::control::DeclaredLoad {
+            id,
+            mass_kg: l.load.mass_kg,
+        })
+}
 use featherlift_core::{JointPositions, Wrench};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
@@ -292,6 +304,9 @@ pub struct ScriptedRig {
     pub robot: Arc<Mutex<RobotScript>>,
     pub sensor: Arc<Mutex<SensorScript>>,
     pub model: Arc<RobotModel>,
+    /// The sensor frame in the flange frame and gravity's direction, as the cell is configured.
+    pub flange_from_sensor: nalgebra::Isometry3<f64>,
+    pub down_in_base: nalgebra::Vector3<f64>,
 }
 
 impl ScriptedRig {
@@ -302,6 +317,10 @@ impl ScriptedRig {
         config.lock_memory = false;
         config.timing.robot_wait_ms = 8;
         adjust(&mut config);
+        let (flange_from_sensor, down_in_base) = (
+            config.flange_from_sensor,
+            config.gravity_direction_in_base.normalize(),
+        );
         let robot = Arc::new(Mutex::new(RobotScript {
             cycle_ns: 4_000_000,
             joints: start,
@@ -324,7 +343,22 @@ impl ScriptedRig {
             robot,
             sensor,
             model,
+            flange_from_sensor,
+            down_in_base,
         }
+    }
+
+    /// What the sensor reads at the scripted joints carrying `mass_kg` (its gravity force alone,
+    /// a zero offset).
+    pub fn load_reading(&self, mass_kg: f64) -> Wrench {
+        use featherlift_core::Kinematics;
+        let joints = self.robot.lock().expect("script lock").joints;
+        let base_from_sensor = self.model.base_from_flange(&joints) * self.flange_from_sensor;
+        let down_in_sensor = base_from_sensor.rotation.inverse() * self.down_in_base;
+        Wrench::new(
+            down_in_sensor * mass_kg * featherlift_core::STANDARD_GRAVITY_M_PER_S2,
+            nalgebra::Vector3::zeros(),
+        )
     }
 
     /// The time the next state will carry, ns (if no gap is scripted).
@@ -417,7 +451,7 @@ pub fn calibrate(mut rig: SimRig) -> SimRig {
     rig.sim.unmount(LoadSlot::Payload);
     rig.run(5);
     rig.send(CellCommand::SetLoads {
-        fixture: Some(1),
+        fixture: declared(&rig.config.fixture, 1),
         payload: None,
     })
     .expect("loads");
@@ -427,8 +461,8 @@ pub fn calibrate(mut rig: SimRig) -> SimRig {
     // Declare the payload before hanging it on: with the fixture-only model active, its weight
     // would read as a push far above Fmax (and trip the stop, as it should).
     rig.send(CellCommand::SetLoads {
-        fixture: Some(1),
-        payload: Some(2),
+        fixture: declared(&rig.config.fixture, 1),
+        payload: declared(&rig.config.payload, 2),
     })
     .expect("loads");
     rig.sim.mount(LoadSlot::Payload, payload);

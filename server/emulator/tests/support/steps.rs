@@ -5,7 +5,7 @@
 //! thread runs by itself in real time and the test thread waits on snapshots.
 
 use super::WireRig;
-use super::control_support::{self, HOLDER};
+use super::control_support::{self, HOLDER, declared};
 use featherlift_cell::control::{
     CalibrationPhase, CalibrationStage, CalibrationSummary, CellCommand, CellMode, GuidingSubMode,
 };
@@ -103,7 +103,7 @@ pub fn try_verify(rig: &WireRig) -> bool {
 pub fn calibrated_fixture(rig: &WireRig) -> CalibrationSummary {
     rig.sim.unmount(LoadSlot::Payload);
     rig.send(CellCommand::SetLoads {
-        fixture: Some(1),
+        fixture: declared(&rig.config.fixture, 1),
         payload: None,
     })
     .expect("loads");

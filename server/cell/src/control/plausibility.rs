@@ -1,0 +1,159 @@
+//! Load plausibility: does the sensor carry what the operator declared?
+//!
+//! - Before any motion (calibration starts, verification, guiding, unload), at rest: the measured
+//!   weight `|force(reading − offset)|` against the declared loads' weight (fixture + part, from
+//!   `SetLoads`). A difference beyond the tolerance, `max(5 % of the declared weight, Fmin)`,
+//!   refuses with `load_mismatch`, naming both masses.
+//! - While calibrating, every cycle: the reading's force against the declared loads' gravity at
+//!   this pose, `offset + m·g·down_in_sensor`. A deviation beyond the tolerance plus Fmax latches
+//!   [`StopCause::CalibrationCollision`].
+//!
+//! The offset is the sensor's calibrated zero: the one of the mounted loads' model, else that of
+//! the accepted fixture fit (the payload stage), else that of the offset stage (bare sensor).
+//! Before any calibration there is none ("declared" is then the library masses alone, nothing
+//! measured): the raw reading is weighed with the tolerance widened by
+//! `supervision.uncalibrated_offset_bound_n` (an undeclared 100 kg panel is refused, a few
+//! kilograms are not), and a calibration stage takes its zero from its first reading and the
+//! declared loads (so the monitor still catches a contact, and a mass error shows as soon as the
+//! pose turns the load).
+//!
+//! Only force is used: the loads' gravity force in the sensor frame depends on their mass and the
+//! pose alone, not on the centre of mass (which is unknown before the fit).
+
+use super::controller::{Controller, Mode};
+use super::refusal::Refused;
+use super::snapshot::{MountedLoads, StopCause};
+use featherlift_core::STANDARD_GRAVITY_M_PER_S2 as G;
+use nalgebra::Vector3;
+
+/// Share of the declared weight allowed as a mismatch (with Fmin as the floor).
+const MASS_TOLERANCE_FRACTION: f64 = 0.05;
+
+/// The declared masses of the mounted loads, kg (0 for an empty slot).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub(crate) struct DeclaredMass {
+    pub(crate) fixture_kg: f64,
+    pub(crate) payload_kg: f64,
+}
+
+impl DeclaredMass {
+    pub(crate) fn weight_n(&self) -> f64 {
+        (self.fixture_kg + self.payload_kg) * G
+    }
+}
+
+/// The collision monitor of one calibration stage: the zero and the expected weight it uses.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct CalibrationGuard {
+    pub(crate) offset_force_in_sensor: Vector3<f64>,
+    pub(crate) weight_n: f64,
+    pub(crate) limit_n: f64,
+}
+
+impl Controller {
+    /// The tolerance on the declared weight, N.
+    fn weight_tolerance_n(&self) -> f64 {
+        (MASS_TOLERANCE_FRACTION * self.declared_mass.weight_n()).max(self.thresholds.force_min_n)
+    }
+
+    /// The sensor's calibrated zero force for the mounted loads, if any calibration gives one.
+    fn calibrated_offset_force(&self) -> Option<Vector3<f64>> {
+        if let Some(model) = self.book.model(&self.down_in_base, &self.sensor_from_tool) {
+            return Some(model.offset_in_sensor.force);
+        }
+        let fixture_only = MountedLoads {
+            fixture: self.book.mounted.fixture,
+            payload: None,
+        };
+        let fixture = self.book.fixture.filter(|f| {
+            self.book.mounted.fixture.is_some() && f.loads == fixture_only && f.summary.valid
+        });
+        let bare = self
+            .book
+            .offset
+            .filter(|o| o.loads == MountedLoads::default());
+        fixture.or(bare).map(|s| s.offset_in_sensor.force)
+    }
+
+    /// The gravity direction in the sensor frame at the measured pose.
+    fn down_in_sensor(&self) -> Option<Vector3<f64>> {
+        let tool = self.measured_tool?;
+        let base_from_sensor = tool.rotation * self.sensor_from_tool.inverse().rotation;
+        Some(base_from_sensor.inverse() * self.down_in_base.into_inner())
+    }
+
+    /// The load plausibility check before a motion starts: at rest, the measured weight against
+    /// the declared loads (see the module doc for the uncalibrated sensor).
+    pub(crate) fn check_load_plausibility(&self) -> Result<(), Refused> {
+        let (offset, offset_bound_n) = match self.calibrated_offset_force() {
+            Some(offset) => (offset, 0.0),
+            None => (
+                Vector3::zeros(),
+                self.supervision.uncalibrated_offset_bound_n,
+            ),
+        };
+        if self.standstill_since_ns.is_none() {
+            return Err(Refused::NotAtStandstill {
+                speed_m_per_s: self.twist.linear.norm(),
+            });
+        }
+        let sample =
+            self.sensor
+                .newest
+                .filter(|_| self.sensor_fresh)
+                .ok_or(Refused::DataNotFresh {
+                    what: "force/torque sensor",
+                })?;
+        let measured_n = (sample.wrench_in_sensor.force - offset).norm();
+        let declared_n = self.declared_mass.weight_n();
+        let tolerance_n = self.weight_tolerance_n() + offset_bound_n;
+        if (measured_n - declared_n).abs() > tolerance_n {
+            return Err(Refused::LoadMismatch {
+                declared_kg: declared_n / G,
+                measured_kg: measured_n / G,
+                tolerance_kg: tolerance_n / G,
+            });
+        }
+        Ok(())
+    }
+
+    /// The collision monitor's zero and limits for a calibration stage starting now (after
+    /// [`Self::check_load_plausibility`] passed).
+    pub(crate) fn new_calibration_guard(&self) -> Option<CalibrationGuard> {
+        let weight_n = self.declared_mass.weight_n();
+        let offset = match self.calibrated_offset_force() {
+            Some(offset) => offset,
+            None => {
+                let sample = self.sensor.newest.filter(|_| self.sensor_fresh)?;
+                sample.wrench_in_sensor.force - self.down_in_sensor()? * weight_n
+            }
+        };
+        Some(CalibrationGuard {
+            offset_force_in_sensor: offset,
+            weight_n,
+            limit_n: self.weight_tolerance_n() + self.thresholds.force_max_n,
+        })
+    }
+
+    /// While calibrating: latches [`StopCause::CalibrationCollision`] when the fresh reading
+    /// leaves the declared loads' gravity at this pose by more than the guard's limit.
+    pub(crate) fn check_calibration_collision(&mut self) {
+        let (Mode::Calibrating(_), Some(guard)) = (&self.mode, self.calibration_guard) else {
+            return;
+        };
+        let (Some(sample), Some(down)) = (
+            self.sensor.newest.filter(|_| self.sensor_fresh),
+            self.down_in_sensor(),
+        ) else {
+            return;
+        };
+        let expected = guard.offset_force_in_sensor + down * guard.weight_n;
+        let deviation_n = (sample.wrench_in_sensor.force - expected).norm();
+        if deviation_n > guard.limit_n {
+            self.latch(StopCause::CalibrationCollision {
+                deviation_n,
+                limit_n: guard.limit_n,
+            });
+        }
+    }
+}
