@@ -33,7 +33,8 @@ pub struct RobotState {
     pub joints_rad: JointPositions,
     /// Joint setpoints the controller is interpolating to (RSI ASPos), if reported.
     pub setpoint_joints_rad: Option<JointPositions>,
-    /// Measured flange pose in the robot base frame (RSI RIst), if reported.
+    /// Measured flange pose in the robot base frame, the model's Z-out flange frame (RSI `RIst`,
+    /// converted from `$TOOL` in `$BASE` and KUKA's X-out `$FLANGE`), if reported.
     pub base_from_flange: Option<Isometry3<f64>>,
     /// The robot's count of late replies (RSI Delay D), if reported.
     pub late_reply_count: Option<u64>,

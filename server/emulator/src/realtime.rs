@@ -80,6 +80,10 @@ impl<P: RobotPlant + ?Sized> RobotPlant for RealtimePlant<P> {
     fn pose(&self, axes_deg: &[f64; 6]) -> Option<KukaFrame> {
         self.inner.pose(axes_deg)
     }
+
+    fn axes_of(&self, pose: &KukaFrame, near_deg: &[f64; 6]) -> Option<[f64; 6]> {
+        self.inner.axes_of(pose, near_deg)
+    }
 }
 
 /// The emulated transducer, on a real-time thread.

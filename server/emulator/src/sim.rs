@@ -22,7 +22,6 @@ use featherlift_cell::drivers::rsi::AxisMapping;
 use featherlift_cell::sim::{
     Pacing, SimCell, SimConfig, SimControl, SimError, SimLink, SimSensor, SimTruth,
 };
-use featherlift_core::Kinematics;
 use featherlift_core::Wrench;
 use featherlift_core::frames::KukaFrame;
 use std::collections::VecDeque;
@@ -122,10 +121,15 @@ impl RobotPlant for SimRobot {
     }
 
     fn pose(&self, axes_deg: &[f64; 6]) -> Option<KukaFrame> {
-        let joints = self.mapping.model_rad_from_kuka_deg(axes_deg);
-        Some(KukaFrame::from_isometry(
-            &self.link.model().base_from_flange(&joints),
+        Some(crate::kuka::plant::kuka_pose(
+            self.link.model(),
+            &self.mapping,
+            axes_deg,
         ))
+    }
+
+    fn axes_of(&self, pose: &KukaFrame, near_deg: &[f64; 6]) -> Option<[f64; 6]> {
+        crate::kuka::plant::kuka_axes(self.link.model(), &self.mapping, pose, near_deg)
     }
 }
 

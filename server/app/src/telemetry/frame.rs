@@ -146,6 +146,16 @@ pub fn stop_cause(c: &StopCause) -> Cause {
                 "while calibrating, the force left the declared loads' gravity by {deviation_n:.1} N (limit {limit_n:.1} N): the load touched something"
             ),
         ),
+        StopCause::KinematicMismatch {
+            position_mm,
+            rotation_deg,
+        } => (
+            "kinematic_mismatch",
+            format!(
+                "the robot reports its flange {position_mm:.2} mm / {rotation_deg:.2} deg from the model's forward kinematics: {}",
+                featherlift_cell::control::likely_pose_mismatch_cause(*position_mm, *rotation_deg)
+            ),
+        ),
         StopCause::SensorStale { age_ms } => match age_ms {
             Some(a) => (
                 "sensor_stale",
@@ -218,12 +228,27 @@ pub fn stop_cause(c: &StopCause) -> Cause {
 }
 
 fn fault_cause(c: &FaultCause) -> Cause {
+    if let FaultCause::JointOutsideLimits {
+        axis,
+        value_deg,
+        min_deg,
+        max_deg,
+    } = c
+    {
+        return Cause {
+            code: "joint_outside_limits".to_owned(),
+            message: format!(
+                "the robot reports A{axis} at {value_deg:.2} deg, outside the model's range {min_deg:.1}..{max_deg:.1} deg: check the robot model and the axis mapping"
+            ),
+            by: None,
+        };
+    }
     let (code, message) = match c {
         FaultCause::RobotLinkLost => ("robot_link_lost", "the robot link closed or failed"),
         FaultCause::SensorLinkLost => ("sensor_link_lost", "the sensor link closed"),
         FaultCause::InvalidRobotState => (
             "invalid_robot_state",
-            "the robot reported a non-finite or out-of-model joint position",
+            "the robot reported a non-finite joint position",
         ),
         #[allow(unreachable_patterns)]
         _ => ("other", "fault"),

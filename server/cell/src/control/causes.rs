@@ -39,6 +39,13 @@ pub enum StopCause {
         /// The limit (load tolerance + Fmax), N.
         limit_n: f64,
     },
+    /// The controller's reported flange pose left the model's forward kinematics of its joints.
+    KinematicMismatch {
+        /// Distance of the origins, mm.
+        position_mm: f64,
+        /// Angle between the orientations, degrees.
+        rotation_deg: f64,
+    },
     /// No fresh force/torque sample for too long.
     SensorStale {
         /// Age of the newest sample, ms (None: no sample ever).
@@ -100,6 +107,18 @@ pub enum FaultCause {
     RobotLinkLost,
     /// The sensor link closed.
     SensorLinkLost,
-    /// The robot reported a non-finite or out-of-model joint position.
+    /// The robot reported a non-finite joint position.
     InvalidRobotState,
+    /// The robot reported a joint outside the model's limits: a state the model calls
+    /// impossible (wrong model, axis mapping or zero offsets).
+    JointOutsideLimits {
+        /// 1-based axis.
+        axis: usize,
+        /// The reported value, degrees (model convention).
+        value_deg: f64,
+        /// The model's range, degrees.
+        min_deg: f64,
+        /// The model's range, degrees.
+        max_deg: f64,
+    },
 }

@@ -39,6 +39,7 @@ impl Controller {
             F::ResetStop => self.reset_stop(),
             F::AcquireEnable { holder_id } => {
                 self.not_latched()?;
+                self.pose_agrees()?;
                 self.enabling
                     .acquire(holder_id, self.now_ns)
                     .map_err(enabling_refusal)
@@ -150,6 +151,7 @@ impl Controller {
                 what: "force/torque sensor",
             });
         }
+        self.pose_agrees()?;
         self.activate();
         self.deadband.reset();
         self.lowpass.reset();

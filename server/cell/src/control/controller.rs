@@ -114,6 +114,8 @@ pub(crate) struct Controller {
     /// The controlled stop in progress after the enabling ended mid-motion ([`super::braking`]).
     pub(crate) braking: Option<ControlledStop>,
     pub(crate) within_limits: bool,
+    /// The reported flange pose's disagreement with the model this cycle ([`super::crosscheck`]).
+    pub(crate) pose_mismatch: Option<super::crosscheck::PoseMismatch>,
     pub(crate) fastened: bool,
     pub(crate) motion_history: MotionHistory,
     /// The jolt of a cycle the robot held after a late reply ([`super::stall`]).
@@ -233,6 +235,7 @@ impl Controller {
             twist: Twist::ZERO,
             braking: None,
             within_limits: true,
+            pose_mismatch: None,
             fastened: false,
             motion_history: MotionHistory::default(),
             servo: ServoModel::default(),
@@ -279,6 +282,9 @@ impl Controller {
         self.robot_gap_stop = stop;
         if !state.joints_rad.iter().all(|q| q.is_finite()) {
             self.fault(FaultCause::InvalidRobotState);
+            return;
+        }
+        if !self.cross_check(state) {
             return;
         }
         if let (Some(prev), Some(gap)) = (self.robot, gap_ns) {

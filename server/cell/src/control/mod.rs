@@ -19,6 +19,7 @@ pub mod cell_loop;
 mod commands;
 pub mod config;
 mod controller;
+mod crosscheck;
 mod estimation;
 mod events;
 mod fitting;
@@ -46,6 +47,7 @@ pub use cell_loop::{CellLoop, CycleOutcome};
 pub use config::{
     BoxInBase, CellConfig, MAX_KEEP_OUT_VOLUMES, SpaceLimits, SupervisionLimits, TimingLimits,
 };
+pub use crosscheck::likely_cause as likely_pose_mismatch_cause;
 pub use events::{ExitCause, LimitHit, ModeExit, SequenceMode};
 pub use featherlift_core::Thresholds;
 pub use featherlift_core::follow::{AxisLocks, LockFrame};

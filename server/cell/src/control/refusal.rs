@@ -36,6 +36,8 @@ pub enum RefusalCode {
     DataNotFresh,
     /// The measured weight at rest does not match the declared loads.
     LoadMismatch,
+    /// The robot's reported pose disagrees with the model.
+    KinematicMismatch,
     /// The command queue is full.
     Busy,
     /// The cell thread did not answer in time.
@@ -61,6 +63,7 @@ impl RefusalCode {
             Self::NotFastened => "not_fastened",
             Self::DataNotFresh => "data_not_fresh",
             Self::LoadMismatch => "load_mismatch",
+            Self::KinematicMismatch => "kinematic_mismatch",
             Self::Busy => "busy",
             Self::NoAnswer => "no_answer",
             Self::CellStopped => "cell_stopped",
@@ -170,6 +173,12 @@ pub enum Refused {
     NoPayloadWeight,
     /// Data not fresh.
     DataNotFresh { what: &'static str },
+    /// The reported flange pose disagrees with the model's forward kinematics.
+    KinematicMismatch {
+        position_mm: f64,
+        rotation_deg: f64,
+        likely_cause: &'static str,
+    },
     /// Queue full.
     Busy,
     /// No answer within the timeout.
@@ -210,6 +219,7 @@ impl Refused {
             Self::Fastened => C::WrongMode,
             Self::DataNotFresh { .. } => C::DataNotFresh,
             Self::LoadMismatch { .. } => C::LoadMismatch,
+            Self::KinematicMismatch { .. } => C::KinematicMismatch,
             Self::Busy => C::Busy,
             Self::NoAnswer { .. } => C::NoAnswer,
             Self::CellStopped => C::CellStopped,
@@ -231,6 +241,11 @@ impl Refused {
                 "the sensor weighs {measured_kg:.1} kg at rest but the declared loads weigh \
                  {declared_kg:.1} kg (tolerance {tolerance_kg:.1} kg): declare what is mounted \
                  (fixture and part) or take off what is not declared"
+            ),
+            Self::KinematicMismatch { position_mm, rotation_deg, likely_cause } => format!(
+                "the robot reports its flange {position_mm:.2} mm / {rotation_deg:.2} deg from the \
+                 model's forward kinematics of its joints (allowed 1 mm / 0.1 deg); likely cause: \
+                 {likely_cause}"
             ),
             Self::InvalidUnloadDuration { value_s } => {
                 format!("unload duration {value_s} s is outside 5..=600 s")

@@ -199,6 +199,8 @@ pub struct RobotScript {
     /// The next this many replies arrive late: the robot drops them (HOLDON: it keeps the
     /// last on-time target) and counts each in `late_reply_count`.
     pub late_replies: u32,
+    /// The flange pose the robot reports (RSI RIst, converted to the model's frame), if any.
+    pub reported_pose: Option<nalgebra::Isometry3<f64>>,
 }
 
 /// A robot link following a [`RobotScript`].
@@ -224,7 +226,7 @@ impl RobotLink for ScriptedLink {
             timestamp_ns: s.now_ns,
             joints_rad: s.joints,
             setpoint_joints_rad: None,
-            base_from_flange: None,
+            base_from_flange: s.reported_pose,
             late_reply_count: s.late_reply_count,
         })
     }

@@ -7,6 +7,7 @@
 use nalgebra::{Isometry3, Matrix6};
 
 pub mod jacobian;
+pub mod kuka_flange;
 pub mod model;
 pub mod opw;
 
@@ -58,7 +59,9 @@ pub enum KinematicsError {
 
 /// What the calibration planner, the cell and the HMI need of an arm.
 pub trait Kinematics {
-    /// The flange pose in the robot base frame for the given joints.
+    /// The flange pose in the robot base frame for the given joints: the model's flange frame,
+    /// Z out of the flange face (`flange_z_out`, ROS-I `tool0`), not KUKA's X-out `$FLANGE`
+    /// (see [`kuka_flange`]).
     fn base_from_flange(&self, joints: &JointPositions) -> Isometry3<f64>;
 
     /// The joints that put the flange at `base_from_flange`, choosing the solution nearest

@@ -203,7 +203,14 @@ impl Controller {
         self.total = applied;
         let commanded: [f64; 6] = match self.config.correction_space {
             CorrectionSpace::Joint => std::array::from_fn(|i| self.setpoint_deg[i] + applied[i]),
-            CorrectionSpace::Cartesian => self.setpoint_deg,
+            // The corrected RSol, reached through the axes (an unreachable one holds them).
+            CorrectionSpace::Cartesian => self
+                .setpoint_pose
+                .and_then(|sol| {
+                    let target = corrected_pose(&sol, &applied);
+                    self.plant.axes_of(&target, &self.measured_deg)
+                })
+                .unwrap_or(self.measured_deg),
         };
         let measured = self.plant.step(&commanded, dt_s);
         self.measured_deg = measured;
@@ -218,13 +225,8 @@ impl Controller {
 
     fn frame(&self) -> RobFrame {
         let measured = self.measured_deg;
-        let (measured_pose, setpoint_pose) = match self.config.correction_space {
-            CorrectionSpace::Joint => (self.plant.pose(&measured), self.setpoint_pose),
-            CorrectionSpace::Cartesian => {
-                let sol = self.setpoint_pose.unwrap_or_default();
-                (Some(corrected_pose(&sol, &self.total)), Some(sol))
-            }
-        };
+        // RIst is the pose of the measured axes, RSol the programmed one, in either space.
+        let (measured_pose, setpoint_pose) = (self.plant.pose(&measured), self.setpoint_pose);
         let delay = match self.config.late_counting {
             LateCounting::Consecutive => self.late_consecutive,
             LateCounting::Cumulative => self.late_total,

@@ -116,6 +116,10 @@ impl RobotPlant for RecordingPlant {
     fn pose(&self, axes_deg: &[f64; 6]) -> Option<KukaFrame> {
         self.inner.pose(axes_deg)
     }
+
+    fn axes_of(&self, pose: &KukaFrame, near_deg: &[f64; 6]) -> Option<[f64; 6]> {
+        self.inner.axes_of(pose, near_deg)
+    }
 }
 
 /// A cell thread on the real drivers against both emulators of one simulated cell.

@@ -7,12 +7,18 @@
 //!   increment would keep moving the arm).
 //!
 //! Joint corrections are degrees through the [`AxisMapping`]. Cartesian corrections (mm, degrees)
-//! are the flange pose of the target (forward kinematics) relative to the latched pose, in the
-//! robot base frame: translation difference, and the base-frame rotation `R_target · R_zero⁻¹` as
-//! A/B/C. This assumes the KRL runs with `$TOOL` = flange and `$BASE` = robot root, and POSCORR
-//! `RefCorrSys` = Base; verify on hardware before relying on Cartesian mode.
+//! are in the frame the controller reports `RSol` in ([`WireFrames`]: the configured `$TOOL`
+//! from KUKA's X-out `$FLANGE`, in `$BASE`): the target's pose there (forward kinematics of the
+//! model, Z-out flange, converted) relative to the latched zero, as a translation difference and
+//! the rotation `R_target · R_zero⁻¹` in A/B/C (POSCORR `RefCorrSys` = Base). The zero is latched
+//! in the same terms, from the forward kinematics of the first packet's axes (`ASPos` or
+//! `AIPos`), and only when the controller's own `RSol` (or `RIst`) agrees with it within
+//! 1 mm / 0.1°: otherwise the frames disagree (model, `$TOOL`, `$BASE`, or the flange
+//! convention) and the session refuses to start rather than command a jump.
 
-use super::types::{AxisMapping, CorrectionMode, CorrectionSpace, RobFrame, ZeroReference};
+use super::types::{
+    AxisMapping, CorrectionMode, CorrectionSpace, RobFrame, WireFrames, ZeroReference,
+};
 use featherlift_core::frames::abc_deg_from_rotation;
 use featherlift_core::{JointPositions, Kinematics};
 use nalgebra::Isometry3;
@@ -29,7 +35,7 @@ enum Reference {
         zero_deg: [f64; 6],
         previous_deg: [f64; 6],
     },
-    /// Flange poses in the base frame, SI.
+    /// Poses as the controller reports them ([`WireFrames`]), SI.
     Pose {
         zero: Isometry3<f64>,
         previous: Isometry3<f64>,
@@ -37,7 +43,7 @@ enum Reference {
 }
 
 /// Why a target could not become a correction.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum CorrectionError {
     /// The target holds a NaN or infinity.
     #[error("joint target {index} is not finite")]
@@ -48,7 +54,31 @@ pub enum CorrectionError {
     /// No packet has been latched yet.
     #[error("no zero latched yet")]
     NotLatched,
+    /// The first packet lacks a position the correction space needs.
+    #[error("the first <Rob> lacks {what} (add it to the ETHERNET config's SEND)")]
+    Missing {
+        /// What is missing.
+        what: &'static str,
+    },
+    /// The controller's reported pose and the model's forward kinematics of its axes disagree.
+    #[error(
+        "the controller reports a pose {position_mm:.1} mm / {rotation_deg:.2} deg from the model's \
+         forward kinematics of its axes (allowed {FRAME_TOLERANCE_MM} mm / {FRAME_TOLERANCE_DEG} deg): \
+         Cartesian corrections would jump; check the robot model, `kuka_tool`/`kuka_base` against \
+         $TOOL/$BASE, and that RIst/RSol are in KUKA's X-out $FLANGE convention"
+    )]
+    FrameMismatch {
+        /// Distance of the origins, mm.
+        position_mm: f64,
+        /// Angle between the orientations, degrees.
+        rotation_deg: f64,
+    },
 }
+
+/// The reported and the modelled pose must agree within this, mm.
+pub const FRAME_TOLERANCE_MM: f64 = 1.0;
+/// The reported and the modelled pose must agree within this, degrees.
+pub const FRAME_TOLERANCE_DEG: f64 = 0.1;
 
 /// Correction state of one RSI session.
 pub(crate) struct Corrector {
@@ -57,6 +87,7 @@ pub(crate) struct Corrector {
     zero_reference: ZeroReference,
     mapping: AxisMapping,
     kinematics: Option<SharedKinematics>,
+    frames: WireFrames,
     reference: Option<Reference>,
     last_sent: [f64; 6],
 }
@@ -79,6 +110,7 @@ impl Corrector {
         zero_reference: ZeroReference,
         mapping: AxisMapping,
         kinematics: Option<SharedKinematics>,
+        frames: WireFrames,
     ) -> Self {
         Self {
             mode,
@@ -86,46 +118,62 @@ impl Corrector {
             zero_reference,
             mapping,
             kinematics,
+            frames,
             reference: None,
             last_sent: [0.0; 6],
         }
     }
 
-    /// Latches the zero from the first usable packet; later calls do nothing.
-    /// Returns false when the packet lacks what the correction space needs.
-    pub(crate) fn latch(&mut self, frame: &RobFrame) -> bool {
+    /// Latches the zero from the first usable packet; later calls do nothing. Refuses a packet
+    /// that lacks what the correction space needs, or whose reported pose disagrees with the
+    /// model (Cartesian).
+    pub(crate) fn latch(&mut self, frame: &RobFrame) -> Result<(), CorrectionError> {
         if self.reference.is_some() {
-            return true;
+            return Ok(());
         }
         let prefer_setpoint = self.zero_reference == ZeroReference::Setpoint;
-        self.reference = match self.space {
-            CorrectionSpace::Joint => {
-                let axes = if prefer_setpoint {
-                    frame.setpoint_axes_deg.or(frame.measured_axes_deg)
-                } else {
-                    frame.measured_axes_deg
-                };
-                axes.map(|a| Reference::Axes {
-                    zero_deg: a,
-                    previous_deg: a,
-                })
-            }
-            CorrectionSpace::Cartesian => {
-                let pose = if prefer_setpoint {
-                    frame.setpoint_pose.or(frame.measured_pose)
-                } else {
-                    frame.measured_pose
-                };
-                pose.map(|p| {
-                    let iso = p.to_isometry();
-                    Reference::Pose {
-                        zero: iso,
-                        previous: iso,
-                    }
-                })
-            }
+        let (axes, reported) = if prefer_setpoint && frame.setpoint_axes_deg.is_some() {
+            (
+                frame.setpoint_axes_deg,
+                frame.setpoint_pose.or(frame.measured_pose),
+            )
+        } else {
+            (frame.measured_axes_deg, frame.measured_pose)
         };
-        self.reference.is_some()
+        let axes = axes.ok_or(CorrectionError::Missing { what: "AIPos" })?;
+        self.reference = Some(match self.space {
+            CorrectionSpace::Joint => Reference::Axes {
+                zero_deg: axes,
+                previous_deg: axes,
+            },
+            CorrectionSpace::Cartesian => {
+                let reported = reported.ok_or(CorrectionError::Missing {
+                    what: "RIst/RSol needed for Cartesian corrections",
+                })?;
+                let kinematics = self
+                    .kinematics
+                    .as_ref()
+                    .ok_or(CorrectionError::NotLatched)?;
+                let joints = self.mapping.model_rad_from_kuka_deg(&axes);
+                let zero = self.frames.reported(&kinematics.base_from_flange(&joints));
+                let (position_mm, rotation_deg) =
+                    featherlift_core::kinematics::kuka_flange::pose_distance_mm_deg(
+                        &zero,
+                        &reported.to_isometry(),
+                    );
+                if !(position_mm <= FRAME_TOLERANCE_MM && rotation_deg <= FRAME_TOLERANCE_DEG) {
+                    return Err(CorrectionError::FrameMismatch {
+                        position_mm,
+                        rotation_deg,
+                    });
+                }
+                Reference::Pose {
+                    zero,
+                    previous: zero,
+                }
+            }
+        });
+        Ok(())
     }
 
     /// The correction that holds the arm where it is commanded now.
@@ -166,7 +214,7 @@ impl Corrector {
                     .kinematics
                     .as_ref()
                     .ok_or(CorrectionError::NotLatched)?;
-                let pose = kinematics.base_from_flange(target);
+                let pose = self.frames.reported(&kinematics.base_from_flange(target));
                 let base = if mode == CorrectionMode::Absolute {
                     *zero
                 } else {

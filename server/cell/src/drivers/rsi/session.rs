@@ -159,6 +159,7 @@ impl RsiDriver {
             config.zero_reference,
             config.axis_mapping,
             kinematics,
+            config.wire_frames(),
         );
         Ok(Self {
             robot_ip: config.robot_address,
@@ -279,10 +280,10 @@ impl RsiDriver {
         if !self.fresh_ipoc(frame.ipoc) {
             return Ok(None);
         }
-        if !self.corrector.latch(&frame) {
+        if let Err(e) = self.corrector.latch(&frame) {
             self.counters.malformed += 1;
             return Err(LinkError::Malformed {
-                reason: "first <Rob> lacks RIst/RSol needed for Cartesian corrections".to_owned(),
+                reason: e.to_string(),
             });
         }
         self.last_ipoc = Some(frame.ipoc);
@@ -304,7 +305,9 @@ impl RsiDriver {
             setpoint_joints_rad: frame
                 .setpoint_axes_deg
                 .map(|a| mapping.model_rad_from_kuka_deg(&a)),
-            base_from_flange: frame.measured_pose.map(|p| p.to_isometry()),
+            base_from_flange: frame
+                .measured_pose
+                .map(|p| self.config.wire_frames().flange_z_out(&p.to_isometry())),
             late_reply_count: frame.delay,
         }))
     }

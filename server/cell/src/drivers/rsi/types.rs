@@ -5,6 +5,8 @@
 //! converts them to SI (radians, metres) with [`AxisMapping`] and `featherlift_core::frames`.
 
 use featherlift_core::frames::KukaFrame;
+use featherlift_core::kinematics::kuka_flange;
+use nalgebra::Isometry3;
 use serde::Deserialize;
 use std::net::{IpAddr, SocketAddr};
 
@@ -161,6 +163,14 @@ pub struct RsiConfig {
     /// driver warns outside cycle ± 500 µs).
     #[serde(default = "default_inter_arrival_tolerance_us")]
     pub inter_arrival_tolerance_us: u64,
+    /// The controller's `$TOOL` while RSI runs (mm, deg; default `$NULLFRAME`): `RIst`/`RSol`
+    /// are this frame's pose.
+    #[serde(default)]
+    pub kuka_tool: KukaFrame,
+    /// The controller's `$BASE` while RSI runs, in the robot root (mm, deg; default
+    /// `$NULLFRAME`): `RIst`/`RSol` are given in this frame.
+    #[serde(default)]
+    pub kuka_base: KukaFrame,
 }
 
 fn default_reply_decimals() -> usize {
@@ -185,6 +195,16 @@ impl RsiConfig {
             axis_mapping: AxisMapping::default(),
             reply_decimals: default_reply_decimals(),
             inter_arrival_tolerance_us: default_inter_arrival_tolerance_us(),
+            kuka_tool: KukaFrame::default(),
+            kuka_base: KukaFrame::default(),
+        }
+    }
+
+    /// The frames `RIst`/`RSol` are reported in.
+    pub fn wire_frames(&self) -> WireFrames {
+        WireFrames {
+            root_from_base: self.kuka_base.to_isometry(),
+            kuka_flange_from_tool: self.kuka_tool.to_isometry(),
         }
     }
 
@@ -197,14 +217,40 @@ impl RsiConfig {
     }
 }
 
+/// How the controller reports a Cartesian pose: the `$TOOL` pose (from KUKA's X-out `$FLANGE`)
+/// in `$BASE` (in the robot root).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WireFrames {
+    /// `$BASE` in the robot root.
+    pub root_from_base: Isometry3<f64>,
+    /// `$TOOL` in KUKA's `$FLANGE` (X out of the flange face).
+    pub kuka_flange_from_tool: Isometry3<f64>,
+}
+
+impl WireFrames {
+    /// What `RIst` reads for the model's flange pose (Z out) `root_from_flange_z_out`.
+    pub fn reported(&self, root_from_flange_z_out: &Isometry3<f64>) -> Isometry3<f64> {
+        self.root_from_base.inverse()
+            * kuka_flange::base_from_kuka_flange(root_from_flange_z_out)
+            * self.kuka_flange_from_tool
+    }
+
+    /// The model's flange pose (Z out, robot root) of a reported `RIst`/`RSol` pose.
+    pub fn flange_z_out(&self, reported: &Isometry3<f64>) -> Isometry3<f64> {
+        kuka_flange::base_from_flange_z_out(
+            &(self.root_from_base * reported * self.kuka_flange_from_tool.inverse()),
+        )
+    }
+}
+
 /// One decoded `<Rob>` datagram, KUKA units. Fields the robot did not send are `None`.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct RobFrame {
     /// The interpolation cycle stamp, echoed verbatim in the reply.
     pub ipoc: u64,
-    /// `RIst`: measured flange pose, mm/deg.
+    /// `RIst`: measured `$TOOL` pose in `$BASE` (KUKA's X-out `$FLANGE` for `$NULLFRAME`), mm/deg.
     pub measured_pose: Option<KukaFrame>,
-    /// `RSol`: setpoint (programmed) pose, mm/deg.
+    /// `RSol`: setpoint (programmed) pose, in the same frames as `RIst`, mm/deg.
     pub setpoint_pose: Option<KukaFrame>,
     /// `AIPos`: measured axes A1..A6, degrees.
     pub measured_axes_deg: Option<[f64; 6]>,
