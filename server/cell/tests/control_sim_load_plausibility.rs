@@ -115,7 +115,11 @@ fn a_declared_panel_that_is_not_on_the_fixture_is_refused_against_the_calibrated
 
 #[test]
 fn a_collision_during_a_calibration_stage_latches_within_3_cycles() {
-    let mut rig = SimRig::new(None, 0.8, false, 23);
+    let mut rig = SimRig::with_rate(None, 0.8, false, 23, 2000.0);
+    rig = SimRig::from_sim(rig.config.clone(), 23, |c| {
+        control_support::fast_settings(c);
+        c.supervision.calibration_collision_monitor = true;
+    });
     rig.run(5);
     rig.send(CellCommand::SetLoads {
         fixture: declared(&rig.config.fixture, 1),

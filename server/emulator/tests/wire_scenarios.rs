@@ -166,7 +166,11 @@ fn the_part_follows_the_push_and_stops_after_let_go(rig: &WireRig) {
             "drift after let-go"
         );
     }
-    assert!(matches!(rig.snapshot().mode, CellMode::HandGuiding { .. }));
+    assert!(
+        matches!(rig.snapshot().mode, CellMode::HandGuiding { .. }),
+        "{:?}",
+        rig.snapshot().mode
+    );
 }
 
 fn a_push_above_fmax_latches_until_reset_and_reset_does_not_resume(rig: &WireRig) {

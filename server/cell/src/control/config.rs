@@ -186,6 +186,9 @@ pub struct SupervisionLimits {
     /// declared loads with this added to the tolerance (it catches an undeclared part, not a
     /// few kilograms; the calibrated check after the first stage does).
     pub uncalibrated_offset_bound_n: f64,
+    /// Watch the reading against the declared loads' gravity while calibrating
+    /// ([`super::plausibility`]); off by default until it is proven over the wire.
+    pub calibration_collision_monitor: bool,
 }
 
 impl Default for SupervisionLimits {
@@ -206,6 +209,7 @@ impl Default for SupervisionLimits {
             averaging_s: 0.5,
             calibration_pose_timeout_s: 30.0,
             uncalibrated_offset_bound_n: 100.0,
+            calibration_collision_monitor: false,
         }
     }
 }

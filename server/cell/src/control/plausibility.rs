@@ -8,6 +8,11 @@
 //!   this pose, `offset + m·g·down_in_sensor`. A deviation beyond the tolerance plus Fmax latches
 //!   [`StopCause::CalibrationCollision`].
 //!
+//! The collision monitor is off by default (`supervision.calibration_collision_monitor`): on the
+//! simulated cell it holds a stage's reading within a few newtons of the declared gravity and
+//! latches a 120 N contact within 3 cycles, but over the wire (the emulators, after 100 ms host
+//! stalls) it reads deviations of 40–240 N during ordinary stages, not yet explained.
+//!
 //! The offset is the sensor's calibrated zero: the one of the mounted loads' model, else that of
 //! the accepted fixture fit (the payload stage), else that of the offset stage (bare sensor).
 //! Before any calibration there is none ("declared" is then the library masses alone, nothing
@@ -25,6 +30,15 @@ use super::refusal::Refused;
 use super::snapshot::{MountedLoads, StopCause};
 use featherlift_core::STANDARD_GRAVITY_M_PER_S2 as G;
 use nalgebra::Vector3;
+
+/// Cycles the collision monitor stays quiet after the robot link held or lagged: a held cycle
+/// stops the load abruptly and its inertia jolts the sensor for a few cycles (`super::stall`);
+/// a longer gap latches `RobotGap` by itself.
+const QUIET_CYCLES_AFTER_HOLD: u64 = 10;
+
+/// Consecutive cycles beyond the limit that latch: a contact persists, the jolt of a late or held
+/// robot cycle decays within them (the bound: latched within 3 cycles).
+const COLLISION_CYCLES: u32 = 3;
 
 /// Share of the declared weight allowed as a mismatch (with Fmin as the floor).
 const MASS_TOLERANCE_FRACTION: f64 = 0.05;
@@ -48,6 +62,10 @@ pub(crate) struct CalibrationGuard {
     pub(crate) offset_force_in_sensor: Vector3<f64>,
     pub(crate) weight_n: f64,
     pub(crate) limit_n: f64,
+    /// The monitor is quiet until this time (after a held or late robot cycle), ns.
+    pub(crate) quiet_until_ns: u64,
+    /// Consecutive cycles beyond the limit so far.
+    pub(crate) beyond_cycles: u32,
 }
 
 impl Controller {
@@ -121,6 +139,9 @@ impl Controller {
     /// [`Self::check_load_plausibility`] passed).
     pub(crate) fn new_calibration_guard(&self) -> Option<CalibrationGuard> {
         let weight_n = self.declared_mass.weight_n();
+        if !self.supervision.calibration_collision_monitor {
+            return None;
+        }
         let offset = match self.calibrated_offset_force() {
             Some(offset) => offset,
             None => {
@@ -132,28 +153,50 @@ impl Controller {
             offset_force_in_sensor: offset,
             weight_n,
             limit_n: self.weight_tolerance_n() + self.thresholds.force_max_n,
+            quiet_until_ns: 0,
+            beyond_cycles: 0,
         })
     }
 
     /// While calibrating: latches [`StopCause::CalibrationCollision`] when the fresh reading
-    /// leaves the declared loads' gravity at this pose by more than the guard's limit.
+    /// leaves the declared loads' gravity at this pose by more than the guard's limit (quiet for
+    /// a few cycles after the robot link held or lagged).
     pub(crate) fn check_calibration_collision(&mut self) {
-        let (Mode::Calibrating(_), Some(guard)) = (&self.mode, self.calibration_guard) else {
+        let (Mode::Calibrating(_), Some(mut guard)) = (&self.mode, self.calibration_guard) else {
             return;
         };
+        if !self.robot_fresh || self.applied.held_cycles() > 0 {
+            let cycle_ns = (self.cycle_s * 1e9) as u64;
+            guard.quiet_until_ns = self.now_ns + QUIET_CYCLES_AFTER_HOLD * cycle_ns;
+        }
+        guard.beyond_cycles = self.collision_cycles(&guard);
+        self.calibration_guard = Some(guard);
+    }
+
+    /// The guard's count of consecutive cycles beyond its limit after this cycle; latches at
+    /// [`COLLISION_CYCLES`].
+    fn collision_cycles(&mut self, guard: &CalibrationGuard) -> u32 {
+        if self.now_ns < guard.quiet_until_ns {
+            return 0;
+        }
         let (Some(sample), Some(down)) = (
             self.sensor.newest.filter(|_| self.sensor_fresh),
             self.down_in_sensor(),
         ) else {
-            return;
+            return 0;
         };
         let expected = guard.offset_force_in_sensor + down * guard.weight_n;
         let deviation_n = (sample.wrench_in_sensor.force - expected).norm();
-        if deviation_n > guard.limit_n {
+        if deviation_n <= guard.limit_n {
+            return 0;
+        }
+        let beyond = guard.beyond_cycles + 1;
+        if beyond >= COLLISION_CYCLES {
             self.latch(StopCause::CalibrationCollision {
                 deviation_n,
                 limit_n: guard.limit_n,
             });
         }
+        beyond
     }
 }
