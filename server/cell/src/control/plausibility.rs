@@ -10,8 +10,9 @@
 //!
 //! The collision monitor is off by default (`supervision.calibration_collision_monitor`): on the
 //! simulated cell it holds a stage's reading within a few newtons of the declared gravity and
-//! latches a 120 N contact within 3 cycles, but over the wire (the emulators, after 100 ms host
-//! stalls) it reads deviations of 40–240 N during ordinary stages, not yet explained.
+//! latches a 120 N contact within 3 cycles; over the wire (the emulators) it held through both
+//! wire scenarios' stages on a quiet host, but on a loaded one, after 100 ms host stalls, it read
+//! deviations of 40–240 N lasting more than 3 cycles during ordinary stages, not yet explained.
 //!
 //! The offset is the sensor's calibrated zero: the one of the mounted loads' model, else that of
 //! the accepted fixture fit (the payload stage), else that of the offset stage (bare sensor).
