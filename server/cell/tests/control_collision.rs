@@ -91,7 +91,10 @@ fn declared(rig: &mut ScriptedRig, shapes: CarriedShapes) {
     send(
         rig,
         CellCommand::SetLoads {
-            fixture: Some(1),
+            fixture: Some(featherlift_cell::control::DeclaredLoad {
+                id: 1,
+                mass_kg: 18.0,
+            }),
             payload: None,
         },
     )

@@ -28,6 +28,7 @@ use super::events::{LimitHit, ModeExit};
 use super::fitting::{self, CalibrationRecord, FitWorker};
 use super::holdon::HeldCycles;
 pub(crate) use super::modes::Mode;
+use super::plausibility::{CalibrationGuard, DeclaredMass};
 use super::sensor_stream::LossWindow;
 use super::servo::ServoModel;
 use super::snapshot::{
@@ -112,10 +113,16 @@ pub(crate) struct Controller {
     pub(crate) sensor_fresh: bool,
     pub(crate) estimates: Estimates,
     pub(crate) book: CalibrationBook,
+    /// The declared masses of the mounted loads ([`super::plausibility`]).
+    pub(crate) declared_mass: DeclaredMass,
+    /// The collision monitor of the calibration stage in progress ([`super::plausibility`]).
+    pub(crate) calibration_guard: Option<CalibrationGuard>,
     pub(crate) twist: Twist,
     /// The controlled stop in progress after the enabling ended mid-motion ([`super::braking`]).
     pub(crate) braking: Option<ControlledStop>,
     pub(crate) within_limits: bool,
+    /// The reported flange pose's disagreement with the model this cycle ([`super::crosscheck`]).
+    pub(crate) pose_mismatch: Option<super::crosscheck::PoseMismatch>,
     pub(crate) fastened: bool,
     pub(crate) motion_history: MotionHistory,
     /// The load's motion off the command after cycles the robot held ([`super::holdon`]).
@@ -167,6 +174,13 @@ impl Controller {
             return Err(SpawnError::InvalidConfig {
                 field: "supervision.calibration_pose_timeout_s",
                 reason: format!("{pose_timeout_s} s is not a finite positive time"),
+            });
+        }
+        let bound_n = config.supervision.uncalibrated_offset_bound_n;
+        if !(bound_n >= 0.0 && bound_n.is_finite()) {
+            return Err(SpawnError::InvalidConfig {
+                field: "supervision.uncalibrated_offset_bound_n",
+                reason: format!("{bound_n} N is not a finite force >= 0"),
             });
         }
         let lag_s = config.supervision.servo_lag_s;
@@ -225,9 +239,12 @@ impl Controller {
             sensor_fresh: false,
             estimates: Estimates::default(),
             book: CalibrationBook::default(),
+            declared_mass: DeclaredMass::default(),
+            calibration_guard: None,
             twist: Twist::ZERO,
             braking: None,
             within_limits: true,
+            pose_mismatch: None,
             fastened: false,
             motion_history: MotionHistory::default(),
             servo: ServoModel::default(),
@@ -274,6 +291,9 @@ impl Controller {
         self.robot_gap_stop = stop;
         if !state.joints_rad.iter().all(|q| q.is_finite()) {
             self.fault(FaultCause::InvalidRobotState);
+            return;
+        }
+        if !self.cross_check(state) {
             return;
         }
         if let (Some(prev), Some(gap)) = (self.robot, gap_ns) {

@@ -20,6 +20,7 @@ mod collision;
 mod commands;
 pub mod config;
 mod controller;
+mod crosscheck;
 mod estimation;
 mod events;
 mod fitting;
@@ -27,6 +28,7 @@ mod fixed_command;
 mod holdon;
 mod modes;
 mod motion;
+mod plausibility;
 pub mod refusal;
 mod sensor_stream;
 mod sequences;
@@ -39,14 +41,15 @@ mod unloading;
 mod view;
 
 pub use api::{
-    CellCommand, CellHandle, CommandAck, MAX_CALIBRATION_POSES, PendingAnswer, SpawnError,
-    spawn_cell,
+    CellCommand, CellHandle, CommandAck, DeclaredLoad, MAX_CALIBRATION_POSES, PendingAnswer,
+    SpawnError, spawn_cell,
 };
 pub use cell_loop::{CellLoop, CycleOutcome};
 pub use config::{
     BoxInBase, CellConfig, CollisionSettings, MAX_KEEP_OUT_VOLUMES, SpaceLimits, SupervisionLimits,
     TimingLimits,
 };
+pub use crosscheck::likely_cause as likely_pose_mismatch_cause;
 pub use events::{ExitCause, LimitHit, ModeExit, SequenceMode};
 pub use featherlift_core::Thresholds;
 pub use featherlift_core::follow::{AxisLocks, LockFrame};

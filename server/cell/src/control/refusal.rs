@@ -34,6 +34,10 @@ pub enum RefusalCode {
     NotFastened,
     /// No fresh, healthy data from the robot or the sensor.
     DataNotFresh,
+    /// The measured weight at rest does not match the declared loads.
+    LoadMismatch,
+    /// The robot's reported pose disagrees with the model.
+    KinematicMismatch,
     /// The command queue is full.
     Busy,
     /// The cell thread did not answer in time.
@@ -58,6 +62,8 @@ impl RefusalCode {
             Self::NothingPending => "nothing_pending",
             Self::NotFastened => "not_fastened",
             Self::DataNotFresh => "data_not_fresh",
+            Self::LoadMismatch => "load_mismatch",
+            Self::KinematicMismatch => "kinematic_mismatch",
             Self::Busy => "busy",
             Self::NoAnswer => "no_answer",
             Self::CellStopped => "cell_stopped",
@@ -85,6 +91,19 @@ pub enum Refused {
     InvalidSpeedScale { value: f64 },
     /// Insertion axis zero or not finite.
     InvalidInsertionAxis,
+    /// A declared load mass is not finite or outside (0, max].
+    InvalidLoadMass {
+        slot: &'static str,
+        mass_kg: f64,
+        max_kg: f64,
+    },
+    /// The weight measured at rest (reading − calibrated offset) differs from the declared
+    /// loads' by more than the tolerance.
+    LoadMismatch {
+        declared_kg: f64,
+        measured_kg: f64,
+        tolerance_kg: f64,
+    },
     /// Unload duration outside 5..=600 s.
     InvalidUnloadDuration { value_s: f64 },
     /// Thresholds failed validation.
@@ -164,6 +183,12 @@ pub enum Refused {
     NoPayloadWeight,
     /// Data not fresh.
     DataNotFresh { what: &'static str },
+    /// The reported flange pose disagrees with the model's forward kinematics.
+    KinematicMismatch {
+        position_mm: f64,
+        rotation_deg: f64,
+        likely_cause: &'static str,
+    },
     /// Queue full.
     Busy,
     /// No answer within the timeout.
@@ -180,6 +205,7 @@ impl Refused {
             Self::InvalidSpeedScale { .. }
             | Self::InvalidInertia
             | Self::InvalidInsertionAxis
+            | Self::InvalidLoadMass { .. }
             | Self::InvalidUnloadDuration { .. }
             | Self::InvalidThresholds(_)
             | Self::InvalidPoseCount { .. }
@@ -203,6 +229,8 @@ impl Refused {
             Self::NotFastened => C::NotFastened,
             Self::Fastened => C::WrongMode,
             Self::DataNotFresh { .. } => C::DataNotFresh,
+            Self::LoadMismatch { .. } => C::LoadMismatch,
+            Self::KinematicMismatch { .. } => C::KinematicMismatch,
             Self::Busy => C::Busy,
             Self::NoAnswer { .. } => C::NoAnswer,
             Self::CellStopped => C::CellStopped,
@@ -217,6 +245,19 @@ impl Refused {
                 "the inertia tensor must be finite, symmetric, with a non-negative diagonal".into()
             }
             Self::InvalidInsertionAxis => "the insertion axis must be a finite, non-zero vector".into(),
+            Self::InvalidLoadMass { slot, mass_kg, max_kg } => {
+                format!("the declared {slot} mass {mass_kg} kg is outside 0 < mass <= {max_kg} kg")
+            }
+            Self::LoadMismatch { declared_kg, measured_kg, tolerance_kg } => format!(
+                "the sensor weighs {measured_kg:.1} kg at rest but the declared loads weigh \
+                 {declared_kg:.1} kg (tolerance {tolerance_kg:.1} kg): declare what is mounted \
+                 (fixture and part) or take off what is not declared"
+            ),
+            Self::KinematicMismatch { position_mm, rotation_deg, likely_cause } => format!(
+                "the robot reports its flange {position_mm:.2} mm / {rotation_deg:.2} deg from the \
+                 model's forward kinematics of its joints (allowed 1 mm / 0.1 deg); likely cause: \
+                 {likely_cause}"
+            ),
             Self::InvalidUnloadDuration { value_s } => {
                 format!("unload duration {value_s} s is outside 5..=600 s")
             }
