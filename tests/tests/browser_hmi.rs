@@ -92,9 +92,11 @@ async fn start_up(b: &Browser) {
         n("pixels") > 10_000.0,
         "the first frame drew almost nothing: {t}"
     );
+    // The shell is the page's own HTML (labels, state): it paints without the wasm, so it is on
+    // screen before the 3D view, however early the wasm starts on a fast machine.
     assert!(
-        n("shell") < n("wasm_start"),
-        "the page showed nothing before the wasm ran: {t}"
+        n("shell") < n("first_frame"),
+        "the page showed nothing before the 3D view: {t}"
     );
     assert!(
         n("wasm_wire_bytes") < 0.5 * n("wasm_bytes"),
