@@ -16,7 +16,7 @@ pub struct UnloadSummary {
     pub final_structure_support_n: f64,
     /// `|final - weight| / weight`.
     pub final_error_fraction: f64,
-    /// The largest rate of change of the structure's support between two samples, N/s, on the
+    /// The largest rate of change of the structure's support over spans of at least 50 ms, N/s, on the
     /// cell's clock (the support and the cycle count come from the same cell snapshot; the
     /// frame's wall time is stamped later by the web side and its jitter would show as rate).
     pub max_support_rate_n_per_s: f64,
@@ -25,6 +25,12 @@ pub struct UnloadSummary {
     /// The largest change between two consecutive samples, N.
     pub max_support_step_n: f64,
 }
+
+/// The shortest span of the cell's clock a support rate is taken over, s: three telemetry frames
+/// at 60 Hz. Over a single frame the cell's 4 ms clock steps alone make the interval 16 or 20 ms
+/// (±12 %), and the contact's own ripple of a few newtons reads as a rate several times the
+/// ramp's; a jump (the part let go at once) shows over this span as well, and in the step.
+const RATE_SPAN_S: f64 = 0.05;
 
 impl UnloadSummary {
     /// From the samples of an unload of `part_weight_n` over `duration_s`; None when the
@@ -36,13 +42,15 @@ impl UnloadSummary {
             .filter_map(|s| s.structure_support_n.map(|n| (s.cell_time_s, n)))
             .collect();
         let &(_, last) = during.last()?;
-        let (mut max_rate, mut max_step) = (0.0f64, 0.0f64);
-        for pair in during.windows(2) {
-            let [(t0, n0), (t1, n1)] = [pair[0], pair[1]];
-            let step = (n1 - n0).abs();
-            max_step = max_step.max(step);
-            if t1 > t0 {
-                max_rate = max_rate.max(step / (t1 - t0));
+        let max_step = during
+            .windows(2)
+            .map(|pair| (pair[1].1 - pair[0].1).abs())
+            .fold(0.0f64, f64::max);
+        let mut max_rate = 0.0f64;
+        for (i, &(t0, n0)) in during.iter().enumerate() {
+            // The rate over the first span of at least RATE_SPAN_S from each sample.
+            if let Some(&(t1, n1)) = during[i + 1..].iter().find(|(t, _)| t - t0 >= RATE_SPAN_S) {
+                max_rate = max_rate.max((n1 - n0).abs() / (t1 - t0));
             }
         }
         Some(UnloadSummary {
@@ -222,6 +230,30 @@ mod tests {
             "{}",
             s.max_support_rate_n_per_s
         );
+    }
+
+    #[test]
+    fn a_frame_of_contact_ripple_is_no_jump_and_a_let_go_is() {
+        // A 75 N/s ramp at 60 Hz on the cell's 4 ms clock; one frame carries 3.7 N instead of
+        // 1.25 N (a frame rate of 230 N/s), then the ramp goes on.
+        let ramp: Vec<Sample> = (0..=360)
+            .map(|i| {
+                let t = (f64::from(i) / 60.0 / 0.004).round() * 0.004;
+                let ripple = if i >= 100 { 2.45 } else { 0.0 };
+                let mut s = sample(t, "unloading", 75.0 * t + ripple);
+                s.cell_time_s = t;
+                s
+            })
+            .collect();
+        let s = UnloadSummary::from_samples(&ramp, 450.0, 6.0).expect("unload");
+        assert!(s.max_support_rate_n_per_s < 3.0 * 75.0, "{s:?}");
+        // The part let go at once: 200 N in one frame.
+        let mut jump = ramp.clone();
+        for s in &mut jump[200..] {
+            s.structure_support_n = s.structure_support_n.map(|n| n + 200.0);
+        }
+        let s = UnloadSummary::from_samples(&jump, 450.0, 6.0).expect("unload");
+        assert!(s.max_support_rate_n_per_s > 3.0 * 75.0, "{s:?}");
     }
 
     #[test]
