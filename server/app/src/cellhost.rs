@@ -161,7 +161,14 @@ pub fn start(config: &Config) -> Result<CellHost, CellSetupError> {
                     sim_config,
                     config.sim.seed,
                     model.clone(),
-                    (config.cell.realtime_priority > 0).then_some(config.cell.realtime_priority),
+                    if config.sim.lockstep {
+                        crate::emulated::DeviceTiming::Lockstep
+                    } else {
+                        crate::emulated::DeviceTiming::WallClock {
+                            realtime_priority: (config.cell.realtime_priority > 0)
+                                .then_some(config.cell.realtime_priority),
+                        }
+                    },
                 )
                 .map_err(CellSetupError::Cell)?;
                 emulators = Some(Arc::new(devices));

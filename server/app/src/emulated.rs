@@ -9,14 +9,15 @@
 //!                              └─ SimControl ─▶ the server (/api/sim)
 //! ```
 //! The emulators run on their own threads for as long as the [`Emulators`] value lives (the
-//! cell host keeps it). They stand in for real-time devices: with a real-time priority
-//! configured for the cell (`[cell] realtime_priority`), their threads take the same SCHED_FIFO
-//! priority where the system allows it (both sleep to their deadlines). The scenarios over the
-//! wire set priority 20 (`scenario::over_the_wire_overrides`): on normal scheduling the Net F/T
-//! thread, woken 2 ms late, sent the newest sample from earlier in the robot's cycle than the
-//! inertial compensation assumes, and one cycle read 5.2-5.5 N·m against Mmax (4 panel runs in
-//! 6). A configuration that sets `[sim] over_the_wire` itself keeps its own priority (0, normal
-//! scheduling, in `config/default.toml`).
+//! cell host keeps it). They keep time one of two ways ([`DeviceTiming`], `[sim] lockstep`):
+//! - on the wall clock, as real devices: the controller's 4 ms deadlines and the box's 7 kHz
+//!   schedule, their threads at the cell's SCHED_FIFO priority where the system allows it
+//!   (`[cell] realtime_priority`). On normal scheduling a box thread woken 2 ms late sends, with
+//!   a state, a sample from earlier in the robot's cycle than the inertial compensation assumes,
+//!   and a late reply makes the controller hold a cycle: how the product behaves on a busy host.
+//! - in lockstep with the cell on one virtual clock (`featherlift_emulator::lockstep`), paced in
+//!   real time: every state comes with exactly the samples of the cycle it reports, and only an
+//!   injected fault makes a reply late. The tests over the wire run this way.
 
 use featherlift_cell::driver::{CellClock, RobotLink, WrenchSensor};
 use featherlift_cell::drivers::MonotonicClock;
@@ -24,6 +25,7 @@ use featherlift_cell::drivers::netft::{CountsSource, NetFtConfig, NetFtSensor};
 use featherlift_cell::drivers::rsi::{AxisMapping, RsiConfig, RsiDriver};
 use featherlift_cell::sim::{SimConfig, SimControl};
 use featherlift_emulator::kuka::{KukaEmulator, KukaEmulatorConfig};
+use featherlift_emulator::lockstep::Lockstep;
 use featherlift_emulator::netft::{NetFtEmulator, NetFtEmulatorConfig};
 use featherlift_emulator::realtime::{RealtimeOnce, RealtimePlant, RealtimeSource};
 use featherlift_emulator::sim::sim_backends;
@@ -85,17 +87,35 @@ fn log_realtime(device: &'static str, setup: &featherlift_cell::control::thread:
     }
 }
 
+/// How the emulated devices keep time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum DeviceTiming {
+    /// On the wall clock, as real devices: the controller's 4 ms deadlines, the box's 7 kHz
+    /// schedule; the device threads take this SCHED_FIFO priority where allowed.
+    WallClock {
+        /// SCHED_FIFO priority of the device threads (none: normal scheduling).
+        realtime_priority: Option<u8>,
+    },
+    /// In lockstep with the cell on one virtual clock, paced in real time
+    /// (`featherlift_emulator::lockstep`): the host's scheduling cannot make a reply late or a
+    /// sample stale.
+    Lockstep,
+}
+
 /// Starts both emulators on free loopback ports with `sim` behind them and connects the real
-/// drivers to them; the emulators' device threads take `realtime_priority` (SCHED_FIFO) where
-/// allowed.
+/// drivers to them, the devices keeping time as `timing` says.
 pub fn start(
     sim: SimConfig,
     seed: u64,
     kinematics: Arc<dyn featherlift_core::Kinematics + Send + Sync>,
-    realtime_priority: Option<u8>,
+    timing: DeviceTiming,
 ) -> Result<EmulatedCell, String> {
     let mapping = AxisMapping::from_model(&sim.robot);
     let (arm, wrench, control) = sim_backends(sim, seed).map_err(|e| e.to_string())?;
+    let (lockstep, realtime_priority) = match timing {
+        DeviceTiming::WallClock { realtime_priority } => (None, realtime_priority),
+        DeviceTiming::Lockstep => (Some(Lockstep::new(1.0)), None),
+    };
     let arm = RealtimePlant::new(
         Box::new(arm),
         RealtimeOnce::new(realtime_priority, "kuka", log_realtime),
@@ -104,7 +124,10 @@ pub fn start(
         Box::new(wrench),
         RealtimeOnce::new(realtime_priority, "netft", log_realtime),
     );
-    let clock: Arc<dyn CellClock> = Arc::new(MonotonicClock::new());
+    let clock: Arc<dyn CellClock> = match &lockstep {
+        Some(l) => l.clock(),
+        None => Arc::new(MonotonicClock::new()),
+    };
     let mut rsi = RsiConfig::new(([127, 0, 0, 1], 0).into(), 4);
     rsi.axis_mapping = mapping;
     let driver = RsiDriver::bind(rsi, clock.clone(), Some(kinematics))
@@ -113,8 +136,11 @@ pub fn start(
         rate_hz: SENSOR_RATE_HZ,
         ..NetFtEmulatorConfig::default()
     };
-    let netft = NetFtEmulator::spawn(box_config, Box::new(wrench))
-        .map_err(|e| format!("Net F/T emulator: {e}"))?;
+    let netft = match &lockstep {
+        Some(l) => NetFtEmulator::spawn_in_lockstep(box_config, Box::new(wrench), Arc::clone(l)),
+        None => NetFtEmulator::spawn(box_config, Box::new(wrench)),
+    }
+    .map_err(|e| format!("Net F/T emulator: {e}"))?;
     let mut ft = NetFtConfig::new(netft.rdt_addr());
     ft.local_address = ([127, 0, 0, 1], 0).into();
     ft.rate_hz = SENSOR_RATE_HZ;
@@ -126,10 +152,13 @@ pub fn start(
     let target = driver
         .local_addr()
         .map_err(|e| format!("RSI driver: {e}"))?;
-    let kuka = Arc::new(
-        KukaEmulator::spawn(KukaEmulatorConfig::wide_axis_window(target), Box::new(arm))
-            .map_err(|e| format!("KUKA emulator: {e}"))?,
-    );
+    let kuka_config = KukaEmulatorConfig::wide_axis_window(target);
+    let kuka = match lockstep {
+        Some(l) => KukaEmulator::spawn_in_lockstep(kuka_config, Box::new(arm), l),
+        None => KukaEmulator::spawn(kuka_config, Box::new(arm)),
+    }
+    .map_err(|e| format!("KUKA emulator: {e}"))?;
+    let kuka = Arc::new(kuka);
     watch_session(&kuka);
     let stats = crate::metrics::DriverStats {
         rsi: driver.stats_reader(),

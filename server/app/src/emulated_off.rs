@@ -19,12 +19,24 @@ pub type EmulatedCell = (
     crate::metrics::DriverStats,
 );
 
+/// How the emulated devices would keep time, as in the harness build.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum DeviceTiming {
+    /// On the wall clock.
+    WallClock {
+        /// SCHED_FIFO priority of the device threads.
+        realtime_priority: Option<u8>,
+    },
+    /// In lockstep with the cell.
+    Lockstep,
+}
+
 /// Refuses: this build has no emulators.
 pub fn start(
     _sim: SimConfig,
     _seed: u64,
     _kinematics: Arc<dyn featherlift_core::Kinematics + Send + Sync>,
-    _realtime_priority: Option<u8>,
+    _timing: DeviceTiming,
 ) -> Result<EmulatedCell, String> {
     Err(
         "sim.over_the_wire = true needs the protocol emulators, and this server was built \

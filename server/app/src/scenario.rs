@@ -127,24 +127,14 @@ pub fn scenario_config(
 }
 
 /// The configuration overrides of a scenario over the wire: the simulated cell behind the KUKA
-/// RSI and Net F/T emulators on loopback, driven by the real drivers.
-///
-/// Contract: the data rules' protective stops (robot gap `robot_stop_gap_ms`, sensor age
-/// `sensor_stop_age_ms`) are 250 ms here instead of the product's 20 ms, because the emulators
-/// share the machine with the server and a scheduling stall of their threads is not a robot's
-/// gap. The 20 ms values are proved over the same drivers by the fault matrix
-/// (`cargo test -p featherlift-emulator --test fault_matrix`: `fault_rsi_loss_burst`,
-/// `fault_rsi_delay`, `fault_rsi_robot_stops_sending` for the robot gap, `fault_ft_loss` and
-/// `fault_ft_stall` for the sensor age). Every other threshold, the standstill rules (two
-/// cycles) among them, is the product's. The cell thread runs at SCHED_FIFO 20, as on the real
-/// cell (`config/kuka-rsi.toml`), and so do the emulated devices' threads, which stand in for
-/// real-time hardware.
+/// RSI and Net F/T emulators on loopback, driven by the real drivers, the devices in lockstep
+/// with the cell on one virtual clock paced in real time (`[sim] lockstep`). Every threshold is
+/// the product's, the data rules' 20 ms among them: in lockstep a stall of the host delays the
+/// whole cell instead of reading as a robot gap or a stale sample. Normal scheduling.
 pub fn over_the_wire_overrides() -> Vec<(String, String)> {
     [
         ("FEATHERLIFT_SIM_OVER_THE_WIRE", "true"),
-        ("FEATHERLIFT_CELL_ROBOT_STOP_GAP_MS", "250"),
-        ("FEATHERLIFT_CELL_SENSOR_STOP_AGE_MS", "250"),
-        ("FEATHERLIFT_CELL_REALTIME_PRIORITY", "20"),
+        ("FEATHERLIFT_SIM_LOCKSTEP", "true"),
     ]
     .map(|(k, v)| (k.to_owned(), v.to_owned()))
     .to_vec()

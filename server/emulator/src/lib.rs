@@ -15,6 +15,7 @@
 
 pub mod faults;
 pub mod kuka;
+pub mod lockstep;
 pub mod netft;
 pub mod realtime;
 pub mod sim;

@@ -112,4 +112,9 @@ impl<S: WrenchSource + ?Sized> WrenchSource for RealtimeSource<S> {
         self.realtime.raise();
         self.inner.wrench_in_sensor(t_s)
     }
+
+    fn next_reading(&mut self) -> Option<Wrench> {
+        self.realtime.raise();
+        self.inner.next_reading()
+    }
 }

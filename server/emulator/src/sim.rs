@@ -12,6 +12,8 @@
 //! as the reply arrives; the box sends each sample when the wall clock reaches its time in that
 //! cycle (the newest sample the cell reads with a state is then from the end of the cycle, as
 //! from a real box, not from wherever the two emulators' free-running clocks have drifted).
+//! In lockstep ([`crate::lockstep`]) the box sends every reading of a cycle as soon as the
+//! cycle is stepped ([`WrenchSource::next_reading`]), and the controller's next `<Rob>` follows.
 //! The simulation runs as fast as possible ([`Pacing::AsFastAsPossible`]); the emulated
 //! controller's cycle is the clock. Keep the [`SimControl`] to move the virtual hand.
 
@@ -134,6 +136,19 @@ impl RobotPlant for SimRobot {
 }
 
 impl WrenchSource for SimWrench {
+    fn next_reading(&mut self) -> Option<Wrench> {
+        let queue = &mut self.queue;
+        let _ = self.sensor.poll(&mut |s| {
+            if queue.len() == queue.capacity() {
+                queue.pop_front();
+            }
+            queue.push_back((s.timestamp_ns, s.wrench_in_sensor));
+        });
+        let (_, reading) = self.queue.pop_front()?;
+        self.last = reading;
+        Some(reading)
+    }
+
     fn wrench_in_sensor(&mut self, _t_s: f64) -> Wrench {
         // Take every sample the simulation produced since the last record. A new cycle's samples
         // restart the clock: its first sample is due now, the rest as the wall clock reaches

@@ -16,6 +16,9 @@ pub const MAX_ENABLING_LAPSES: u32 = 2;
 /// Commands a run may send again after `no_answer` or `data_not_fresh`, each cause.
 pub const MAX_RESENDS: u32 = 5;
 
+/// The robot's cycle, s (RSI IPO_FAST; the simulated cell's tick).
+const CYCLE_S: f64 = 0.004;
+
 /// Holds for late robot states a run may have (each stops the cell's motion for a cycle).
 pub const MAX_LATE_HOLDS: u64 = 5;
 
@@ -146,10 +149,13 @@ pub async fn experiment(
         )
     });
     eprint!("{}", report.summary());
+    let cell_s = snapshot.counters.cycles as f64 * CYCLE_S;
+    let wall_s = wall.elapsed().as_secs_f64();
     eprintln!(
-        "{}: wall time {:.1} s (server start to stop)",
+        "{}: simulated {cell_s:.1} s of cell time in {wall_s:.1} s wall (ratio {:.2}; server \
+         start to stop)",
         name.slug(),
-        wall.elapsed().as_secs_f64()
+        cell_s / wall_s
     );
 
     // The technician's patience is bounded: lapses, resends and late holds are counted.
@@ -198,7 +204,7 @@ pub async fn experiment(
         "fastened on its pins, off the arm: {truth:?}"
     );
 
-    // Section 1: the unload hands exactly the part's weight to the structure, without a jump.
+    // Paper §1: the unload hands exactly the part's weight to the structure, without a jump.
     let part_weight_n = name.mass_kg() * STANDARD_GRAVITY_M_PER_S2;
     let unload = report
         .unload

@@ -160,6 +160,10 @@ pub struct SimSection {
     /// Run the simulated cell behind the protocol emulators on loopback (KUKA RSI at 4 ms, ATI
     /// Net F/T at 7 kHz) and drive it with the real drivers: the same bytes as the real cell.
     pub over_the_wire: bool,
+    /// Over the wire: the emulated devices step in lockstep with the cell on one virtual clock,
+    /// paced in real time, so the host's scheduling cannot make a reply late or a sample stale
+    /// (false: on the wall clock, as real devices).
+    pub lockstep: bool,
     /// The arm's joints at start, degrees (model convention; checked against the robot
     /// model's limits when the cell starts).
     pub start_joints_deg: [f64; 6],

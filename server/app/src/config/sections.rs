@@ -123,6 +123,7 @@ pub(super) fn sim(mut s: Section) -> Result<SimSection, ConfigError> {
         standoff_mm: s.float("standoff_mm", 150.0, 0.0, 2000.0)?,
         realtime: s.boolean("realtime", true)?,
         over_the_wire: s.boolean("over_the_wire", false)?,
+        lockstep: s.boolean("lockstep", false)?,
         start_joints_deg: s
             .optional_numbers("start_joints_deg", -360.0, 360.0)?
             .unwrap_or(DEFAULT_INITIAL_JOINTS_RAD.map(f64::to_degrees)),

@@ -14,5 +14,5 @@ pub mod netft;
 pub mod published;
 pub mod rsi;
 
-pub use clock::MonotonicClock;
+pub use clock::{MonotonicClock, VirtualClock};
 pub use histogram::{LatencyHistogram, LatencySummary};

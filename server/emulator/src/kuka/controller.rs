@@ -17,6 +17,7 @@ use super::config::{KukaEmulatorConfig, LateCounting};
 use super::plant::RobotPlant;
 use super::stats::{BreakOff, KukaStats};
 use crate::faults::{FaultRng, PacketFate};
+use crate::lockstep::Lockstep;
 use featherlift_cell::drivers::rsi::codec::{RobStyle, SenLayout, decode_sen, encode_rob};
 use featherlift_cell::drivers::rsi::{CorrectionMode, CorrectionSpace, RobFrame};
 use featherlift_core::frames::KukaFrame;
@@ -25,6 +26,8 @@ use std::net::UdpSocket;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
+
+mod lockstep_cycles;
 
 /// State shared between the controller thread and its handle.
 #[derive(Debug, Default)]
@@ -65,6 +68,9 @@ pub(crate) struct Controller {
     send_buf: Vec<u8>,
     reorder_buf: Option<Vec<u8>>,
     recv_buf: Vec<u8>,
+    /// Steps the cycles with the cell on one virtual clock ([`crate::lockstep`]) instead of the
+    /// wall clock's deadlines.
+    lockstep: Option<Arc<Lockstep>>,
 }
 
 fn clamp6(v: &[f64; 6], lo: &[f64; 6], hi: &[f64; 6]) -> ([f64; 6], bool) {
@@ -78,6 +84,7 @@ impl Controller {
         socket: UdpSocket,
         plant: Box<dyn RobotPlant>,
         shared: Arc<Shared>,
+        lockstep: Option<Arc<Lockstep>>,
     ) -> Self {
         let setpoint_deg = plant.setpoint_axes_deg();
         let setpoint_pose = plant.pose(&setpoint_deg);
@@ -100,48 +107,35 @@ impl Controller {
             send_buf: vec![0u8; 4096],
             reorder_buf: None,
             recv_buf: vec![0u8; 65_536],
+            lockstep,
         }
     }
 
     /// Runs until break-off, stop, `max_cycles` or shutdown.
     pub(crate) fn run(mut self) {
-        let outcome = self.cycles();
+        let outcome = match self.lockstep.clone() {
+            Some(lockstep) => self.cycles_in_lockstep(&lockstep),
+            None => self.cycles(),
+        };
         self.shared.update(|s| s.outcome = Some(outcome));
     }
 
     fn cycles(&mut self) -> BreakOff {
+        if let Some(outcome) = self.open() {
+            return outcome;
+        }
         let cycle = Duration::from_millis(self.config.cycle_ms);
-        if let Err(e) = self.socket.set_nonblocking(true) {
-            return BreakOff::Socket {
-                reason: e.to_string(),
-            };
-        }
-        if self.config.empty_first_frame
-            && let Err(e) = self
-                .socket
-                .send_to(b"<Rob Type=\"KUKA\"></Rob>", self.config.target)
-        {
-            return BreakOff::Socket {
-                reason: e.to_string(),
-            };
-        }
         let mut next = Instant::now();
         let mut count = 0u64;
         loop {
-            if self.shared.shutdown.load(Ordering::Relaxed) {
-                return BreakOff::Shutdown;
-            }
-            if self.config.max_cycles.is_some_and(|m| count >= m) {
-                return BreakOff::Finished;
+            if let Some(outcome) = self.before_cycle(count) {
+                return outcome;
             }
             count += 1;
-            if let Some(faults) = self.shared.faults.lock().ok().and_then(|mut f| f.take()) {
-                self.config.faults = faults;
-            }
             let cycle_start = next;
             next += cycle;
             let sent_at = match self.send_cycle(cycle_start) {
-                Ok(t) => t,
+                Ok((t, _)) => t,
                 Err(e) => {
                     return BreakOff::Socket {
                         reason: e.to_string(),
@@ -167,6 +161,37 @@ impl Controller {
                 next = now;
             }
         }
+    }
+
+    /// Readies the socket and sends the empty first frame if configured; `Some` if it broke.
+    fn open(&mut self) -> Option<BreakOff> {
+        let opened = self.socket.set_nonblocking(true).and_then(|()| {
+            if self.config.empty_first_frame {
+                self.socket
+                    .send_to(b"<Rob Type=\"KUKA\"></Rob>", self.config.target)
+                    .map(|_| ())
+            } else {
+                Ok(())
+            }
+        });
+        opened.err().map(|e| BreakOff::Socket {
+            reason: e.to_string(),
+        })
+    }
+
+    /// Before cycle `count + 1`: shutdown or the last cycle end the session; new fault knobs
+    /// take effect.
+    fn before_cycle(&mut self, count: u64) -> Option<BreakOff> {
+        if self.shared.shutdown.load(Ordering::Relaxed) {
+            return Some(BreakOff::Shutdown);
+        }
+        if self.config.max_cycles.is_some_and(|m| count >= m) {
+            return Some(BreakOff::Finished);
+        }
+        if let Some(faults) = self.shared.faults.lock().ok().and_then(|mut f| f.take()) {
+            self.config.faults = faults;
+        }
+        None
     }
 
     /// Integrates the held correction, monitors, clamps and moves the plant.
@@ -242,8 +267,9 @@ impl Controller {
         }
     }
 
-    /// Encodes and sends this cycle's `<Rob>` through the fault knobs; returns when it was sent.
-    fn send_cycle(&mut self, cycle_start: Instant) -> io::Result<Instant> {
+    /// Encodes and sends this cycle's `<Rob>` through the fault knobs; returns when it was sent
+    /// and whether it went out now with this cycle's IPOC (not lost, held back or stale).
+    pub(super) fn send_cycle(&mut self, cycle_start: Instant) -> io::Result<(Instant, bool)> {
         let faults = self.config.faults;
         let mut frame = self.frame();
         // A stale IPOC is older than every fresh one sent so far (none on the first cycle).
@@ -307,7 +333,7 @@ impl Controller {
             s.reordered += u64::from(held_back);
             s.stale_sent += u64::from(stale && fate != PacketFate::Lose);
         });
-        Ok(sent_at)
+        Ok((sent_at, fate != PacketFate::Lose && !held_back && !stale))
     }
 
     /// Waits until `deadline` for the reply to this cycle and moves the plant over the cycle
@@ -327,49 +353,10 @@ impl Controller {
             if !crate::wait::readable(&self.socket, remaining)? {
                 break;
             }
-            let len = match self.socket.recv_from(&mut self.recv_buf) {
-                Ok((len, _)) => len,
-                Err(e) if e.kind() == io::ErrorKind::WouldBlock => continue,
-                // ICMP port unreachable: nobody listens yet; that cycle is simply late.
-                Err(e) if e.kind() == io::ErrorKind::ConnectionRefused => continue,
-                Err(e) => return Err(e),
-            };
-            let received_at = Instant::now();
-            let layout = SenLayout {
-                tags: &self.config.tags,
-                space: self.config.correction_space,
-                decimals: 0,
-            };
-            let reply = match decode_sen(&self.recv_buf[..len], &layout) {
-                Ok(r) => r,
-                Err(_) => {
-                    self.shared.update(|s| s.malformed_replies += 1);
-                    continue;
-                }
-            };
-            if answered || reply.ipoc != self.ipoc {
-                let repeated = answered && reply.ipoc == self.ipoc;
-                let to_stale = self.last_stale_ipoc == Some(reply.ipoc);
-                self.shared.update(|s| {
-                    s.stale_replies += 1;
-                    s.repeated_replies += u64::from(repeated);
-                    s.replies_to_stale_ipoc += u64::from(to_stale);
-                });
-                continue;
-            }
-            answered = true;
-            if let Some(c) = reply.correction {
-                self.held = c;
-            }
-            let latency = received_at.duration_since(sent_at).as_nanos() as u64;
-            let stop = reply.stop == Some(true);
-            self.shared.update(|s| {
-                s.replies_on_time += 1;
-                s.latency.record(latency);
-                s.last_correction = self.held;
-            });
-            if stop {
-                return Ok(Some(BreakOff::Stopped));
+            match self.take_reply(answered, sent_at)? {
+                None => continue,
+                Some(true) => return Ok(Some(BreakOff::Stopped)),
+                Some(false) => answered = true,
             }
             if let Err(outcome) = self.apply_correction(dt_s) {
                 return Ok(Some(outcome));
@@ -378,18 +365,69 @@ impl Controller {
         if !answered && let Err(outcome) = self.apply_correction(dt_s) {
             return Ok(Some(outcome));
         }
-        if answered {
-            self.late_consecutive = 0;
-        } else {
-            self.late_consecutive += 1;
-            self.late_total += 1;
-            let consecutive = self.late_consecutive;
-            self.shared.update(|s| {
-                s.late += 1;
-                s.max_late_consecutive = s.max_late_consecutive.max(consecutive);
-            });
-        }
+        self.count_late(!answered);
         Ok(None)
+    }
+
+    /// Receives one datagram: `Some(stop)` when it is the first reply to this cycle's IPOC (its
+    /// correction is then held), `None` for anything else (counted) or nothing.
+    pub(super) fn take_reply(
+        &mut self,
+        answered: bool,
+        sent_at: Instant,
+    ) -> io::Result<Option<bool>> {
+        let len = match self.socket.recv_from(&mut self.recv_buf) {
+            Ok((len, _)) => len,
+            Err(e) if e.kind() == io::ErrorKind::WouldBlock => return Ok(None),
+            // ICMP port unreachable: nobody listens yet; that cycle is simply late.
+            Err(e) if e.kind() == io::ErrorKind::ConnectionRefused => return Ok(None),
+            Err(e) => return Err(e),
+        };
+        let received_at = Instant::now();
+        let layout = SenLayout {
+            tags: &self.config.tags,
+            space: self.config.correction_space,
+            decimals: 0,
+        };
+        let Ok(reply) = decode_sen(&self.recv_buf[..len], &layout) else {
+            self.shared.update(|s| s.malformed_replies += 1);
+            return Ok(None);
+        };
+        if answered || reply.ipoc != self.ipoc {
+            let repeated = answered && reply.ipoc == self.ipoc;
+            let to_stale = self.last_stale_ipoc == Some(reply.ipoc);
+            self.shared.update(|s| {
+                s.stale_replies += 1;
+                s.repeated_replies += u64::from(repeated);
+                s.replies_to_stale_ipoc += u64::from(to_stale);
+            });
+            return Ok(None);
+        }
+        if let Some(c) = reply.correction {
+            self.held = c;
+        }
+        let latency = received_at.duration_since(sent_at).as_nanos() as u64;
+        self.shared.update(|s| {
+            s.replies_on_time += 1;
+            s.latency.record(latency);
+            s.last_correction = self.held;
+        });
+        Ok(Some(reply.stop == Some(true)))
+    }
+
+    /// Counts this cycle's reply as on time or late.
+    pub(super) fn count_late(&mut self, late: bool) {
+        if !late {
+            self.late_consecutive = 0;
+            return;
+        }
+        self.late_consecutive += 1;
+        self.late_total += 1;
+        let consecutive = self.late_consecutive;
+        self.shared.update(|s| {
+            s.late += 1;
+            s.max_late_consecutive = s.max_late_consecutive.max(consecutive);
+        });
     }
 
     /// Counts a cycle that ended `late` past its deadline (see [`KukaStats::overruns`]).

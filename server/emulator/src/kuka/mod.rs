@@ -11,6 +11,7 @@ pub use config::{KukaEmulatorConfig, LateCounting, RsiFaults};
 pub use plant::{RobotPlant, ServoPlant};
 pub use stats::{BreakOff, KukaStats, OVERRUN_NS};
 
+use crate::lockstep::Lockstep;
 use controller::{Controller, Shared};
 use std::net::{SocketAddr, UdpSocket};
 use std::sync::Arc;
@@ -29,10 +30,28 @@ pub struct KukaEmulator {
 impl KukaEmulator {
     /// Binds the controller's socket and starts sending to `config.target`.
     pub fn spawn(config: KukaEmulatorConfig, plant: Box<dyn RobotPlant>) -> std::io::Result<Self> {
+        Self::start(config, plant, None)
+    }
+
+    /// As [`KukaEmulator::spawn`], its cycles in lockstep with the cell on `lockstep`'s clock
+    /// (see [`crate::lockstep`]); `plant` steps one cycle per `<Rob>`.
+    pub fn spawn_in_lockstep(
+        config: KukaEmulatorConfig,
+        plant: Box<dyn RobotPlant>,
+        lockstep: Arc<Lockstep>,
+    ) -> std::io::Result<Self> {
+        Self::start(config, plant, Some(lockstep))
+    }
+
+    fn start(
+        config: KukaEmulatorConfig,
+        plant: Box<dyn RobotPlant>,
+        lockstep: Option<Arc<Lockstep>>,
+    ) -> std::io::Result<Self> {
         let socket = UdpSocket::bind(config.bind)?;
         let local_addr = socket.local_addr()?;
         let shared = Arc::new(Shared::default());
-        let controller = Controller::new(config, socket, plant, Arc::clone(&shared));
+        let controller = Controller::new(config, socket, plant, Arc::clone(&shared), lockstep);
         let thread = std::thread::Builder::new()
             .name("kuka-emulator".to_owned())
             .spawn(move || controller.run())?;

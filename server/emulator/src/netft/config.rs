@@ -9,6 +9,13 @@ use std::net::SocketAddr;
 pub trait WrenchSource: Send {
     /// The load now.
     fn wrench_in_sensor(&mut self, t_s: f64) -> Wrench;
+
+    /// In lockstep ([`crate::lockstep`]): the oldest reading the source produced and the box has
+    /// not sent yet; `None` when every one was sent. A source without its own clock produces
+    /// none (the box then sends nothing in lockstep beyond a stream's first record).
+    fn next_reading(&mut self) -> Option<Wrench> {
+        None
+    }
 }
 
 /// A constant load.

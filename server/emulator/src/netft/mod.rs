@@ -9,6 +9,7 @@ pub use config::{ConstantWrench, NetFtEmulatorConfig, SensorFaults, WrenchSource
 pub use rdt::NetFtEmulatorStats;
 pub use side::netftapi2_xml;
 
+use crate::lockstep::Lockstep;
 use rdt::{RdtServer, RuntimeFaults, Shared};
 use std::net::{SocketAddr, TcpListener, UdpSocket};
 use std::sync::Arc;
@@ -37,6 +38,24 @@ impl NetFtEmulator {
         config: NetFtEmulatorConfig,
         source: Box<dyn WrenchSource>,
     ) -> std::io::Result<Self> {
+        Self::start(config, source, None)
+    }
+
+    /// As [`NetFtEmulator::spawn`], the RDT stream in lockstep with the controller on
+    /// `lockstep` (see [`crate::lockstep`]): `source`'s readings go out as each plant step ends.
+    pub fn spawn_in_lockstep(
+        config: NetFtEmulatorConfig,
+        source: Box<dyn WrenchSource>,
+        lockstep: Arc<Lockstep>,
+    ) -> std::io::Result<Self> {
+        Self::start(config, source, Some(lockstep))
+    }
+
+    fn start(
+        config: NetFtEmulatorConfig,
+        source: Box<dyn WrenchSource>,
+        lockstep: Option<Arc<Lockstep>>,
+    ) -> std::io::Result<Self> {
         let socket = UdpSocket::bind(config.rdt_bind)?;
         let rdt_addr = socket.local_addr()?;
         let shared = Arc::new(Shared::default());
@@ -60,7 +79,7 @@ impl NetFtEmulator {
                 side::accept_loop(listener, stop, |s| side::serve_http(s, &c));
             })?);
         }
-        let server = RdtServer::new(config, socket, source, Arc::clone(&shared));
+        let server = RdtServer::new(config, socket, source, Arc::clone(&shared), lockstep);
         threads.push(spawn_named("netft-rdt", move || {
             let _ = server.run();
         })?);

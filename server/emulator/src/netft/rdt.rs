@@ -10,6 +10,7 @@
 //! or a counter restart while the stream runs; each takes effect at the next datagram.
 
 use super::config::{NetFtEmulatorConfig, SensorFaults, WrenchSource};
+use crate::lockstep::Lockstep;
 use crate::faults::{FaultRng, PacketFate};
 use featherlift_cell::drivers::netft::RdtRecord;
 use featherlift_cell::drivers::netft::StatusWord;
@@ -23,6 +24,8 @@ use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
+
+mod lockstep_stream;
 
 /// Counters of the emulated box.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -101,6 +104,13 @@ pub(crate) struct RdtServer {
     datagram: Vec<u8>,
     n_per_unit: f64,
     nm_per_unit: f64,
+    /// Streams the source's readings as the controller steps ([`crate::lockstep`]) instead of
+    /// on the wall clock's deadlines.
+    lockstep: Option<Arc<Lockstep>>,
+    /// The last reading sent in lockstep (what a bias or a new stream's first record takes).
+    last_reading: Option<Wrench>,
+    /// A load to send before the source's next reading (a new stream's first record).
+    first_load: Option<Wrench>,
 }
 
 impl RdtServer {
@@ -109,8 +119,12 @@ impl RdtServer {
         socket: UdpSocket,
         source: Box<dyn WrenchSource>,
         shared: Arc<Shared>,
+        lockstep: Option<Arc<Lockstep>>,
     ) -> Self {
         Self {
+            lockstep,
+            last_reading: None,
+            first_load: None,
             rng: FaultRng::new(config.faults.packets.seed),
             n_per_unit: newtons_per_force_unit(config.force_unit).unwrap_or(1.0),
             nm_per_unit: newton_metres_per_torque_unit(config.torque_unit).unwrap_or(1.0),
@@ -135,6 +149,9 @@ impl RdtServer {
 
     pub(crate) fn run(mut self) -> io::Result<()> {
         self.socket.set_nonblocking(true)?;
+        if let Some(lockstep) = self.lockstep.clone() {
+            return self.run_in_lockstep(&lockstep);
+        }
         let period = Duration::from_secs_f64(1.0 / f64::from(self.config.rate_hz.clamp(1, 7912)));
         while !self.shared.shutdown.load(Ordering::Relaxed) {
             let wait = match &self.stream {
@@ -231,13 +248,30 @@ impl RdtServer {
     }
 
     fn raw_load(&mut self) -> Wrench {
+        if let Some(reading) = self.last_reading {
+            return reading;
+        }
         let t = self.origin.elapsed().as_secs_f64();
         self.source.wrench_in_sensor(t)
     }
 
-    /// One record of the current load.
-    fn record(&mut self, rdt_sequence: u32) -> (RdtRecord, bool) {
-        let mut load = self.raw_load() - self.bias;
+    /// The load of the next record: the current one, or in lockstep the next reading (none:
+    /// every reading was sent).
+    fn next_load(&mut self) -> Option<Wrench> {
+        if self.lockstep.is_none() {
+            return Some(self.raw_load());
+        }
+        if let Some(load) = self.first_load.take() {
+            return Some(load);
+        }
+        let reading = self.source.next_reading()?;
+        self.last_reading = Some(reading);
+        Some(reading)
+    }
+
+    /// One record of `load`.
+    fn record(&mut self, rdt_sequence: u32, load: Wrench) -> (RdtRecord, bool) {
+        let mut load = load - self.bias;
         let [fn_, tn] = self.config.noise;
         if fn_ > 0.0 || tn > 0.0 {
             let noise: [f64; 6] =
@@ -326,23 +360,26 @@ impl RdtServer {
         Ok(())
     }
 
-    fn build_datagram(&mut self, n: usize) {
+    pub(super) fn build_datagram(&mut self, n: usize) {
         self.datagram.clear();
         let mut saturated_count = 0;
         for _ in 0..n {
+            if self.stream.as_ref().is_none_or(|s| s.remaining == Some(0)) {
+                break;
+            }
+            let Some(load) = self.next_load() else {
+                break;
+            };
             let Some(s) = self.stream.as_mut() else {
                 return;
             };
-            if s.remaining == Some(0) {
-                break;
-            }
             s.rdt_sequence = s.rdt_sequence.wrapping_add(1);
             s.produced += 1;
             if let Some(r) = s.remaining.as_mut() {
                 *r -= 1;
             }
             let seq = s.rdt_sequence;
-            let (record, saturated) = self.record(seq);
+            let (record, saturated) = self.record(seq, load);
             let mut bytes = [0u8; RECORD_BYTES];
             encode_record(&record, &mut bytes);
             self.datagram.extend_from_slice(&bytes);

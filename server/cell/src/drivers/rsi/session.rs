@@ -5,7 +5,9 @@
 //! delivered as fresh), a datagram that does not decode is counted and reported as
 //! [`LinkError::Malformed`]. A fresh one is measured (inter-arrival against the cycle, IPOC step,
 //! the robot's `Delay`), converted to SI and delivered. `send_command` answers it at once to its
-//! source address and port with the same IPOC, and records the reply latency.
+//! source address and port with the same IPOC, and records the reply latency (wall clock).
+//! States are stamped on the cell clock, and the wait for one ends when the cell clock passes
+//! its timeout: the real clock on a cell, a virtual one in lockstep with emulated devices.
 //!
 //! After warm-up nothing here allocates: the receive and reply buffers and the latency histogram
 //! are allocated in [`RsiDriver::bind`].
@@ -20,6 +22,9 @@ use crate::drivers::published::{LatencyBuckets, StatsReader, StatsWriter, stats_
 use std::net::{IpAddr, SocketAddr};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
+
+/// The longest a wait for a state lasts in wall time, whatever the cell clock says.
+pub const WALL_GUARD: Duration = Duration::from_secs(1);
 
 /// Why the RSI driver could not start.
 #[derive(Debug, thiserror::Error)]
@@ -49,7 +54,9 @@ pub enum RsiError {
 struct Pending {
     ipoc: u64,
     from: SocketAddr,
-    received_ns: u64,
+    /// When it arrived, on the wall clock: the reply latency is the host's, whatever clock the
+    /// cell runs on.
+    received_at: Instant,
 }
 
 /// The KUKA RSI driver: a UDP server answering every `<Rob>` with a `<Sen>`.
@@ -315,7 +322,7 @@ impl RsiDriver {
         self.pending = Some(Pending {
             ipoc: frame.ipoc,
             from,
-            received_ns: now_ns,
+            received_at: Instant::now(),
         });
         self.counters.states_delivered += 1;
         let mapping = &self.config.axis_mapping;
@@ -355,32 +362,34 @@ impl RobotLink for RsiDriver {
 }
 
 impl RsiDriver {
+    /// Waits for the next fresh state until `timeout` has passed on the cell clock, or at most
+    /// [`WALL_GUARD`] of wall time when the clock is a virtual one that the robot's side moves
+    /// (a robot that stopped sending then shows as a gap, not as a wait without end).
     fn receive_state(&mut self, timeout: Duration) -> Result<RobotState, LinkError> {
-        let start = Instant::now();
+        let timeout_ns = u64::try_from(timeout.as_nanos()).unwrap_or(u64::MAX);
+        let (start_ns, wall_start) = (self.clock.now_ns(), Instant::now());
+        let wall_guard = timeout.max(WALL_GUARD);
         loop {
-            let remaining = timeout.saturating_sub(start.elapsed());
-            if remaining.is_zero() {
+            let waited_ns = self.clock.now_ns().saturating_sub(start_ns);
+            let wall_waited = wall_start.elapsed();
+            let remaining_ns = timeout_ns.saturating_sub(waited_ns);
+            if remaining_ns == 0 || wall_waited >= wall_guard {
+                let wall_ns = u64::try_from(wall_waited.as_nanos()).unwrap_or(u64::MAX);
                 return Err(LinkError::Timeout {
-                    waited_ms: start.elapsed().as_millis() as u64,
+                    waited_ms: waited_ns.max(wall_ns) / 1_000_000,
                 });
             }
+            let slice = Duration::from_nanos(remaining_ns).min(wall_guard - wall_waited);
             let received = self
                 .transport
-                .receive(remaining)
+                .receive(slice)
                 .map_err(|e| LinkError::Closed {
                     reason: format!("RSI socket receive failed: {e}"),
                 })?;
-            match received {
-                Received::TimedOut => {
-                    return Err(LinkError::Timeout {
-                        waited_ms: start.elapsed().as_millis() as u64,
-                    });
-                }
-                Received::Datagram { len, from } => {
-                    if let Some(state) = self.handle(len, from)? {
-                        return Ok(state);
-                    }
-                }
+            if let Received::Datagram { len, from } = received
+                && let Some(state) = self.handle(len, from)?
+            {
+                return Ok(state);
             }
         }
     }
@@ -420,7 +429,7 @@ impl RsiDriver {
             });
         }
         self.corrector.sent(correction);
-        let latency_ns = self.clock.now_ns().saturating_sub(pending.received_ns);
+        let latency_ns = u64::try_from(pending.received_at.elapsed().as_nanos()).unwrap_or(u64::MAX);
         self.latency.record(latency_ns);
         self.latency_buckets.record(latency_ns);
         self.counters.replies_sent += 1;
