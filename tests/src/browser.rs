@@ -28,8 +28,8 @@ pub fn require_bundle() -> PathBuf {
 /// Screenshots taken so far by all browsers of this test binary.
 static SHOT_COUNT: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
 
-/// Chromium's flags for WebGL2 in a headless container (see wasm-toolchain.md §5): software
-/// rendering through SwiftShader. Never `--disable-software-rasterizer`: it turns WebGL2 off.
+/// Chromium's flags for WebGL2 in a headless container: software rendering through
+/// SwiftShader. Never `--disable-software-rasterizer`: it turns WebGL2 off.
 const CHROME_ARGS: &[&str] = &[
     "--headless=new",
     "--no-sandbox",

@@ -1,7 +1,7 @@
 //! Frame pacing of the 3D view: a frame budget so that drawing can never starve the page.
 //!
 //! WebGL calls return before the GPU has drawn; when the GPU side is slow (SwiftShader on a
-//! loaded CPU: about 1 s per frame was seen), the *next* frame's calls block the page's main
+//! loaded CPU: a frame can take about 1 s), the *next* frame's calls block the page's main
 //! thread until the previous frame is done. A page that draws on every animation frame then
 //! spends nearly all of its main thread inside WebGL, and everything else that runs there waits:
 //! the lease and hold-to-run heartbeats, fetch answers, telemetry, input. So the 3D view is
@@ -102,8 +102,8 @@ impl FramePacer {
 }
 
 /// Drawing-buffer pixels a software rasteriser (SwiftShader: no GPU) is given before the 3D
-/// view is scaled below its CSS size times the device pixel ratio: 360 000, about what the fixed
-/// software scale of 0.75 gave the 860 × 560 view of a 1600 × 1000 window, where each frame
+/// view is scaled below its CSS size times the device pixel ratio: 360 000, about what a scale
+/// of 0.75 gives the 860 × 560 view of a 1600 × 1000 window, where each frame
 /// already blocks the page's main thread for 100-300 ms on a loaded 2-core machine (and a block
 /// over the enabling's 300 ms validity lapses a held hold-to-run).
 pub const SOFTWARE_PIXEL_BUDGET: f64 = 360_000.0;
@@ -115,8 +115,8 @@ pub const SOFTWARE_MAX_SCALE_FLOOR: f64 = 0.75;
 /// pixel ratio) for a view of `css_width × css_height` at `device_pixel_ratio`. A GPU always
 /// gets 1. A software rasteriser's cost grows with the pixel count, so a large view is capped
 /// to [`SOFTWARE_PIXEL_BUDGET`] (never below [`SOFTWARE_MAX_SCALE_FLOOR`]), and a small one is
-/// drawn at its full resolution: upscaling an already small drawing buffer is what made the
-/// arm's edges blocky.
+/// drawn at its full resolution: upscaling an already small drawing buffer makes the arm's
+/// edges blocky.
 pub fn max_resolution_scale(
     software: bool,
     css_width: f64,

@@ -523,7 +523,8 @@ pub fn docs() -> Vec<RouteDoc> {
     table().into_iter().map(|(doc, _)| doc).collect()
 }
 
-/// `GET /api/robot`: the robot description the cell's kinematics use (added for the HMI).
+/// `GET /api/robot`: the robot description the cell's kinematics use (the HMI draws the arm
+/// from it).
 async fn robot_model(
     axum::extract::State(state): axum::extract::State<AppState>,
     _auth: crate::api::extract::Auth,

@@ -128,7 +128,7 @@ fn starts_motion(cmd: &CellCommand) -> bool {
 /// takes it at its next cycle (4 ms), but on a loaded machine that can come later than the
 /// handle's own wait of a few cycles, and a queued command still takes effect when the cell gets
 /// to it: answering `no_answer` early would report as refused a stop, or a threshold change,
-/// that then happens anyway (seen as a 503 from `/api/stop` and `PUT /api/settings` under load).
+/// that then happens anyway (a 503 from `/api/stop` or `PUT /api/settings` under load).
 pub const CELL_ANSWER_DEADLINE: Duration = Duration::from_secs(2);
 
 /// How often a queued command's answer is looked for.

@@ -144,7 +144,7 @@ async fn parallel_logins_of_unknown_users_keep_memory_bounded() {
     );
     assert!(checked >= 4 && busy > 0, "{checked} checked, {busy} busy");
     // Two hashers' buffers of about 19 MiB each (one already in use before), plus slack;
-    // unbounded hashing took 600 MiB.
+    // hashing every login at once would take about 600 MiB.
     assert!(
         peak_kib < rss_before_kib + 64 * 1024,
         "peak RSS {peak_kib} KiB from {rss_before_kib} KiB"

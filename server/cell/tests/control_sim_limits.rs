@@ -146,8 +146,8 @@ fn descending_into_a_joint_limit_brakes_and_holds_and_moving_away_is_allowed(rig
         s.mode
     );
     assert!(s.commanded_twist_in_base.is_zero());
-    // The operator's stop is recorded too.
-    // (So far only the calibration's and the verification's ends are recorded.)
+    // The operator's stop is recorded too; before it, the last recorded end is the
+    // verification's.
     assert_eq!(
         s.last_exit.map(|e| (e.from, e.cause)),
         Some((SequenceMode::Verifying, ExitCause::Completed))

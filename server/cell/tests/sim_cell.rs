@@ -51,7 +51,8 @@ fn description_files_give_the_documented_model() {
         "unverified values must be listed"
     );
     let frames = model.chain_frames(&[0.0; 6]);
-    // protocols.md §3.1: wrist centre (2.500, 0, 0.634), flange (2.740, 0, 0.634) at q = 0.
+    // At q = 0 the wrist centre is at (a1 + a2 + d4, 0, d1 + a3) = (2.500, 0, 0.634), the
+    // flange d6 beyond it at (2.740, 0, 0.634).
     assert!((frames.axis_points[3] - Point3::new(2.5, 0.0, 0.634)).norm() < 1e-12);
     let flange = frames.base_from_flange.translation.vector;
     assert!((flange - Vector3::new(2.74, 0.0, 0.634)).norm() < 1e-12);

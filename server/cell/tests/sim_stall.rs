@@ -7,7 +7,7 @@
 //!   decays with the servo's first-order lag (`e^(-T/tau)` after one cycle);
 //! - the cell: the 100 kg panel pressed gently onto the pins (as in `control_sim_unload`), one
 //!   reply late while it moves down at 3 mm/s; the jolt of the 118 kg load (`m v / tau`) is not a
-//!   push and must not latch Fmax (without `control::stall` it latched at 37 N); the cell reads
+//!   push and must not latch Fmax (without `control::stall` it reads as 37 N); the cell reads
 //!   no more than before it (printed: `-- --nocapture`).
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
@@ -28,7 +28,7 @@ fn a_late_command_is_dropped_counted_and_the_axes_coast_down_with_the_servo_lag(
     let mut parts = SimCell::new(config, 5).unwrap();
     // rad/s on A1, reached at 0.01 rad/s²: slow enough that the stall's deceleration (v/τ,
     // 0.8 rad/s²) stays within the axis's acceleration limit (1.6), which would otherwise cap it
-    // (at 0.2 rad/s the axis slowed by only 3 % in the held cycle).
+    // (at 0.2 rad/s the axis slows by only 3 % in the held cycle).
     let speed = 0.01;
     let mut state = parts.link.wait_state(Duration::from_millis(10)).unwrap();
     let mut target = state.joints_rad;

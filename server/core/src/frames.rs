@@ -115,8 +115,7 @@ mod tests {
 
     #[test]
     fn order_is_z_then_new_y_then_newest_x() {
-        // A = 90° turns X to Y; then B = 90° about the new Y (old Y after A, which is -X... )
-        // Hand-computed: Rz(90)·Ry(90) maps the tool Z axis to world +Y·? Check column by column.
+        // R = Rz(90)·Ry(90): A = 90° about Z first, then B = 90° about the new Y.
         let r = rotation_from_abc_deg(90.0, 90.0, 0.0).to_rotation_matrix();
         // Ry(90) maps z to x; Rz(90) maps x to y: tool Z points along world +Y.
         let z_tool_in_world = r * Vector3::z();
@@ -127,8 +126,8 @@ mod tests {
 
     #[test]
     fn known_flange_down_pose() {
-        // A common KUKA pose: A=0, B=90, C=0 points the tool Z axis along world +X... and
-        // A=0, B=0, C=180 points the tool Z axis straight down.
+        // A common KUKA pose: A=0, B=90, C=0 points the tool Z axis along world +X, and
+        // A=0, B=0, C=180 points it straight down.
         let r = rotation_from_abc_deg(0.0, 0.0, 180.0);
         assert!((r * Vector3::z() + Vector3::z()).norm() < 1e-12);
     }

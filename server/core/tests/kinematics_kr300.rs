@@ -1,5 +1,6 @@
-//! Kinematics tests against hand-computed poses (the URDF-derived table of protocols.md §3.1),
-//! round trips, finite differences and limits, on the KR 300 R2500 ultra model.
+//! Kinematics tests against poses computed by hand from the description's URDF-derived geometry
+//! (`config/robots/kr300_r2500_ultra.toml`), round trips, finite differences and limits, on the
+//! KR 300 R2500 ultra model.
 
 mod common;
 

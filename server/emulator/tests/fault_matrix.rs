@@ -22,8 +22,8 @@
 //! "Latched" rows prove, on what the emulated controller applied to the arm, that nothing moved
 //! beyond the braking distance after the onset and nothing at all after the latch, and that the
 //! latch holds without reset while the hand keeps pushing. "Discarded" rows follow the reaction
-//! table (safety-and-security.md §2.4, FT-2: duplicates and out-of-order records are dropped,
-//! not latched): the part keeps following the push only, at the S-curve speed, and stops after
+//! table (`docs/requirements.md`, FT-2: duplicates and out-of-order records are dropped, not
+//! latched): the part keeps following the push only, at the S-curve speed, and stops after
 //! let-go.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]

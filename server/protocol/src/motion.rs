@@ -86,8 +86,8 @@ mod float_round_trip_tests {
 
     /// A number that decodes must re-encode to the same number (no silent loss between client
     /// and server): serde_json's default float parser can land one ulp off on long mantissas
-    /// (found by the api_bodies fuzzer: `4111111111111250` re-encodes as `4111111111111250.0`,
-    /// which the default parser reads as 4111111111111249.5).
+    /// (`4111111111111250` re-encodes as `4111111111111250.0`, which the default parser reads
+    /// as 4111111111111249.5).
     #[test]
     fn a_decoded_number_re_encodes_to_itself() {
         for text in [

@@ -9,16 +9,17 @@
 //! stop once the contact cancels the push; the contact force grows by stiffness × speed in
 //! that time. At 4.5 mm/s it passes Fmax. And a part a few thousandths of a degree off the
 //! face's attitude touches at one corner first: on the 1500 mm panel that corner is 1.05 m
-//! from the tool, so 4.8 N there is Mmax (5 N·m). At 0.65 mm/s the corner's force rose 4.3 N
-//! in the ~35 ms the arm needed to stop (a torque_limit stop, 4.84 N·m, seen once in five
-//! runs); the last [`FACE_APPROACH_MM`] are therefore made at [`FACE_SPEED_SCALE`], about
-//! 0.1 mm/s, where that overshoot stays near 1 N·m.
+//! from the tool, so 4.8 N there is Mmax (5 N·m). At 0.65 mm/s the corner's force rises 4.3 N
+//! in the ~35 ms the arm needs to stop, to 4.84 N·m against Mmax's 5 N·m: close enough that a
+//! seating at that speed can end in a torque_limit stop. The last [`FACE_APPROACH_MM`] are
+//! therefore made at [`FACE_SPEED_SCALE`], about 0.1 mm/s, where that overshoot stays near
+//! 1 N·m.
 //!
 //! Data flow per look: telemetry pose ─▶ distance to the seated pose along the normal
 //! ([`Plan::seated_tool_mm`]) and sideways ─▶ wanted speed from [`speed_for_gap`] ─▶ inverse
 //! S-curve + learnt bias ─▶ [`Hand::push_towards`] ─▶ until the technician sees the part on its
-//! pins and touching the face, flush ([`FLUSH_MM`]) or resting against it. (Earlier the runner
-//! let go 0.3 mm short of the face, out of contact, and the part was fastened in the air.)
+//! pins and touching the face, flush ([`FLUSH_MM`]) or resting against it, never short of the
+//! face out of contact (a part let go 0.3 mm short would be fastened in the air).
 
 use crate::ScenarioError;
 use crate::approach::Plan;

@@ -1,8 +1,8 @@
 //! The lease heartbeat's own thread: `static/lease-worker.js`, a dedicated worker.
 //!
 //! The worker sends `POST /api/lease/heartbeat` every 100 ms while this page holds the lease,
-//! whatever the main thread is doing (a long WebGL frame or shader compile no longer lets the
-//! lease lapse). The main thread tells it the lease ([`set_lease`], called by
+//! whatever the main thread is doing (a long WebGL frame or shader compile cannot let the lease
+//! lapse). The main thread tells it the lease ([`set_lease`], called by
 //! [`super::api::set_lease_id`]) and confirms the hold-to-run every 100 ms ([`confirm_enabling`]);
 //! the worker asks for enabling only while the last confirmation is younger than
 //! [`ENABLING_VALID_MS`], so a frozen page still stops the arm. The worker sends `press: true`

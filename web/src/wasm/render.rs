@@ -34,7 +34,7 @@ pub struct Renderer {
 /// The smallest resolution scale on a GPU.
 const MIN_SCALE: f64 = 0.35;
 /// The smallest resolution scale on a software rasteriser: there every pixel is upscaled
-/// without multisampling, and at 35 % the edges of the arm and the loads were blocks of three
+/// without multisampling, and at 35 % the edges of the arm and the loads are blocks of three
 /// screen pixels. A frame at half resolution costs about twice as much, which the frame budget
 /// turns into a lower frame rate, never into a busier page (the heartbeats run on a worker).
 const SOFTWARE_MIN_SCALE: f64 = 0.5;
@@ -204,9 +204,9 @@ impl Renderer {
     /// Compiles every shader program the scene can need, by drawing one invisible (zero-size)
     /// instance of each batch. three-d compiles a program the first time it draws with it, and
     /// the browser then blocks the page's main thread until the compile is done: seconds with
-    /// SwiftShader on a loaded machine, which starved the lease heartbeat when the arm, force
-    /// arrow and spheres first appeared after sign-in. Called once, right after the first frame,
-    /// while the sign-in form is up.
+    /// SwiftShader on a loaded machine, enough to starve the lease heartbeat if the compiles
+    /// waited for the arm, force arrow and spheres to appear after sign-in. Called once, right
+    /// after the first frame, while the sign-in form is up.
     pub fn warm_up(&mut self) {
         let invisible = Instances {
             transformations: vec![Mat4::new(

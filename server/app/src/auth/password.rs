@@ -1,6 +1,6 @@
 //! Argon2id password hashes (PHC strings, the crate's default parameters) computed in memory
 //! the caller keeps: a hasher thread reuses one buffer for every hash instead of allocating
-//! about 19 MiB each time (which the allocator kept, hash after hash).
+//! about 19 MiB each time (which the allocator would keep, hash after hash).
 
 use argon2::password_hash::{Output, ParamsString, PasswordHash, SaltString};
 use argon2::{Algorithm, Argon2, Block, Params, Version};

@@ -11,8 +11,8 @@
 //!  ─▶ the commanded target is moved back onto what the robot holds when they differ, so the
 //!     next command is one limited step from the robot, not from the cell's integrator
 //! ```
-//! Without this, after n late replies the next on-time reply made the arm catch up n steps in
-//! one cycle (2 mm in 4 ms = 0.5 m/s with a 0.25 m/s limit).
+//! Without this, after n late replies the next on-time reply would make the arm catch up n steps
+//! in one cycle (2 mm in 4 ms = 0.5 m/s with a 0.25 m/s limit).
 //!
 //! The reply to the state `elapsed` robot cycles ago was on time iff the late count rose by at
 //! most the `elapsed - 1` cycles that got no reply at all (states lost on the way). This holds

@@ -14,7 +14,7 @@
 //!   the speed may still rise by at most `a0²/2j` during the first `a0/j` (2.5 mm/s and 20 ms
 //!   from 0.1 m/s²). Dropping it at once instead makes the estimate of a 140 kg load jump by
 //!   `0.8 m a0` (the compensation's delay does not match the arm's response): with the ringing
-//!   of guiding at 15 N (±0.2 m/s²) that read 33 N and tripped Fmax;
+//!   of guiding at 15 N (±0.2 m/s²) that reads as 33 N and trips Fmax;
 //! - from then on the speed never increases: the deceleration rises to the acceleration limit
 //!   and falls again as `sqrt(2 j v)`, reaching zero together with the speed, never reversing;
 //! - the part of the acceleration across the motion is dropped at the start (each channel keeps

@@ -10,8 +10,8 @@
 //!
 //! The collision monitor is off by default (`supervision.calibration_collision_monitor`): on the
 //! simulated cell it holds a stage's reading within a few newtons of the declared gravity and
-//! latches a 120 N contact within 3 cycles; over the wire (the emulators) it held through both
-//! wire scenarios' stages on a quiet host, but on a loaded one, after 100 ms host stalls, it read
+//! latches a 120 N contact within 3 cycles; over the wire (the emulators) it holds through both
+//! wire scenarios' stages on a quiet host, but on a loaded one, after 100 ms host stalls, it reads
 //! deviations of 40–240 N lasting more than 3 cycles during ordinary stages, not yet explained.
 //!
 //! The offset is the sensor's calibrated zero: the one of the mounted loads' model, else that of
@@ -38,7 +38,8 @@ use nalgebra::Vector3;
 const QUIET_CYCLES_AFTER_HOLD: u64 = 10;
 
 /// Consecutive cycles beyond the limit that latch: a contact persists, the jolt of a late or held
-/// robot cycle decays within them (the bound: latched within 3 cycles).
+/// robot cycle decays within them (a contact during a calibration stage latches within 3
+/// cycles).
 const COLLISION_CYCLES: u32 = 3;
 
 /// Share of the declared weight allowed as a mismatch (with Fmin as the floor).

@@ -13,8 +13,8 @@
 //! ```
 //!
 //! At a steady deceleration the sample sees `ρ·(T/τ)/(1 − ρ)` of it (0.84 at T = 4 ms, τ =
-//! 12 ms): compensating the commanded deceleration in full read 118 kg at 0.5 m/s² as 9 N less
-//! push, and the servo's tail after the command reached rest (up to 0.2 m/s² for 20 ms) as a
+//! 12 ms): compensating the commanded deceleration in full reads 118 kg at 0.5 m/s² as 9 N less
+//! push, and the servo's tail after the command reaches rest (up to 0.2 m/s² for 20 ms) as a
 //! push of up to 20 N, on top of a hand near Fmax. The time constant is
 //! `SupervisionLimits::servo_lag_s` (as for [`super::stall`]).
 

@@ -10,7 +10,7 @@
 //!   (or the RSI session has broken off), and the latch stays without reset while the hand keeps
 //!   pushing;
 //! - [`assert_guiding_unaffected`]: the fault is one the reaction table says to discard (FT-2,
-//!   safety-and-security.md §2.4): the part keeps following the push only (direction and
+//!   `docs/requirements.md`): the part keeps following the push only (direction and
 //!   S-curve speed) with no hold for a late robot state, stops after let-go and does not drift.
 //!
 //! A set-up or a window is done again only on independent evidence of a host stall (the
