@@ -7,13 +7,14 @@
 //! (200 ms enabling, 2 cycles / 20 ms freshness, latches), predicts every answer and the latch.
 //! Invariants checked after every cycle:
 //! - the arm moves only when every condition of the model holds, and moves when they all do,
-//!   except for a controlled stop (HG-6 category 1): when the enabling is the only condition
-//!   lost while the arm moves, it may go on moving only as a stop: each channel's (TCP speed,
+//!   except for a controlled stop (HG-6 category 1): when a condition is lost while the arm
+//!   moves (the enabling, fresh robot data: a gap beyond 2 cycles, or fresh sensor data), it may go on moving only as a stop: each channel's (TCP speed,
 //!   rotation rate) speed rises at most by what the acceleration under way adds while it ramps
 //!   out at the jerk limit (`a0²/2j` within `a0/j`), then never rises, and the arm is at rest
 //!   within `a0/j + (v + a0²/2j)/a + a/j` plus a few cycles; a new press of the enabling during
-//!   the stop does not end it; any other lost condition holds at once; after the stop, no motion
-//!   until every condition holds again, and then from rest;
+//!   the stop does not end it; a latch (a requested stop, a robot gap past 20 ms, an unhealthy or
+//!   expired sample) holds at once;
+//!   after the stop, no motion until every condition holds again, and then from rest;
 //! - the cell shows a protective stop exactly when the model has latched one: latches clear only
 //!   through an accepted reset, never by themselves;
 //! - each command is accepted or refused exactly as the model says;
@@ -125,6 +126,7 @@ impl Model {
         self.active = false;
         self.enabling = None;
     }
+    /// Whether `cmd` must be accepted now; updates the model as the rule says.
     /// Whether `cmd` must be accepted now; updates the model as the rule says.
     fn command(&mut self, cmd: Cmd, robot_fresh_now: bool) -> Option<bool> {
         self.expire();
@@ -392,9 +394,7 @@ fn run_sequence(
                 "step {} (timeout)",
                 index
             );
-            last_velocity = None;
-            before_velocity = None;
-            stop = None;
+            // No state, no command: a stop under way goes on at the next state.
             continue;
         }
         let gap_ns = state_ns - model.last_state_ns;
@@ -473,10 +473,10 @@ fn run_sequence(
         let moved = target != last_target;
         let others_hold = robot_fresh && model.sensor_fresh() && !model.latched && model.active;
         let all_hold = model.enabled() && others_hold;
-        // A controlled stop begins when the enabling is the only condition lost while moving.
+        // A controlled stop begins when a condition is lost while moving and nothing is latched.
         if stop.is_none()
-            && others_hold
-            && !model.enabled()
+            && !all_hold
+            && !model.latched
             && let Some((linear, angular)) = last_velocity
         {
             let before = |k: usize| before_velocity.map(|b| if k == 0 { b.0 } else { b.1 });
@@ -499,8 +499,8 @@ fn run_sequence(
         }
         let (linear, angular) = step_velocity(&rig.model, &last_target, &target);
         match stop.as_mut() {
-            // The stop goes on only while every other condition holds (a new press included).
-            Some(st) if others_hold && moved => {
+            // The stop goes on to rest, stale data included; a new press does not end it.
+            Some(st) if !model.latched && moved => {
                 st.cycles += 1;
                 coverage.stop_cycles += 1;
                 coverage.re_pressed_cycles += u32::from(model.enabled());
@@ -508,10 +508,11 @@ fn run_sequence(
                 st.angular
                     .check(angular.norm(), st.cycles, "rotation rate")?;
             }
+            // At rest, a refused braking step or a latch: the stop is over.
             Some(_) => {
                 prop_assert!(
                     !moved,
-                    "step {}: moved after a condition other than the enabling failed during a stop: {:?}",
+                    "step {}: moved after a latch during a stop: {:?}",
                     index,
                     model
                 );
@@ -590,6 +591,25 @@ fn a_lapse_and_a_release_mid_motion_are_controlled_stops_a_new_press_waits_for_r
     assert_eq!(coverage.stops, 2, "{coverage:?}");
     assert!(coverage.stop_cycles > 30, "{coverage:?}");
     assert!(coverage.re_pressed_cycles > 0, "{coverage:?}");
+}
+
+/// A calibration move: a robot gap (12 ms, beyond the hold gap) mid-motion, then, after motion
+/// took up again, no sensor samples for three cycles (stale): both brake to rest as controlled
+/// stops, and motion takes up again from rest once the data is fresh.
+#[test]
+fn a_robot_gap_and_stale_samples_mid_motion_are_controlled_stops() {
+    let fresh = |c: Cmd| (c, RobotEvent::Normal, SensorEvent::Fresh);
+    let mut steps = vec![fresh(Cmd::Nothing); 200];
+    steps[1] = fresh(Cmd::Acquire(1));
+    steps[2] = fresh(Cmd::StartCalibration);
+    steps[60] = (Cmd::Nothing, RobotEvent::Skip(2), SensorEvent::Fresh);
+    for step in &mut steps[125..128] {
+        *step = (Cmd::Nothing, RobotEvent::Normal, SensorEvent::Nothing);
+    }
+    let coverage = run_sequence(20, &steps).unwrap();
+    eprintln!("{coverage:?}");
+    assert_eq!(coverage.stops, 2, "{coverage:?}");
+    assert!(coverage.stop_cycles > 20, "{coverage:?}");
 }
 
 proptest! {

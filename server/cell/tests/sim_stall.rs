@@ -7,8 +7,12 @@
 //!   decays with the servo's first-order lag (`e^(-T/tau)` after one cycle);
 //! - the cell: the 100 kg panel pressed gently onto the pins (as in `control_sim_unload`), one
 //!   reply late while it moves down at 3 mm/s; the jolt of the 118 kg load (`m v / tau`) is not a
-//!   push and must not latch Fmax (without `control::stall` it reads as 37 N); the cell reads
-//!   no more than before it (printed: `-- --nocapture`).
+//!   push and must not latch Fmax (with no feed-forward of the held cycle it reads as 37 N).
+//!   The cell reads from the next state's late-reply count that the robot held, steps on from
+//!   the held target, and feeds the executed reference forward through the servo model
+//!   (`control::holdon`: from the commanded twist, never fitted to the measured wrench); it reads
+//!   no more than before it (printed: `-- --nocapture`). A collision during that cycle shows in
+//!   full (`control_sim_transient_push`).
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
@@ -26,7 +30,7 @@ fn a_late_command_is_dropped_counted_and_the_axes_coast_down_with_the_servo_lag(
     let config = SimConfig::new(control_support::kr300(), None, None, 0.6);
     let (cycle_s, lag_s) = (config.cycle.as_secs_f64(), config.servo.ramp_lag_s());
     let mut parts = SimCell::new(config, 5).unwrap();
-    // rad/s on A1, reached at 0.01 rad/s²: slow enough that the stall's deceleration (v/τ,
+    // rad/s on A1, reached at 0.01 rad/s²: slow enough that the held cycle's deceleration (v/τ,
     // 0.8 rad/s²) stays within the axis's acceleration limit (1.6), which would otherwise cap it
     // (at 0.2 rad/s the axis slows by only 3 % in the held cycle).
     let speed = 0.01;
@@ -108,15 +112,15 @@ fn a_late_reply_while_pressing_the_panel_onto_the_pins_is_no_push() {
     assert!(delayed_at.is_some(), "never moved down at 3 mm/s");
     eprintln!(
         "a reply late at {:.2} mm/s: peak external force {before_n:.1} N before, {after_n:.1} N \
-         in the 40 cycles after (hand 11.8 N); {} cycles with the jolt taken out, {} target \
-         rebases",
+         in the 40 cycles after (hand 11.8 N); {} cycles with a held cycle's feed-forward, {} \
+         target rebases",
         -delayed_at.unwrap() * 1e3,
-        s.counters.stall_jolt_cycles,
+        s.counters.held_cycle_feedforward_cycles,
         s.counters.late_reply_rebases
     );
     assert!(
-        s.counters.stall_jolt_cycles > 0,
-        "the jolt was never modelled"
+        s.counters.held_cycle_feedforward_cycles > 0,
+        "the held cycle was never fed forward"
     );
     assert!(
         after_n < before_n + 3.0,

@@ -82,7 +82,8 @@ pub struct StopCycles {
     pub late_holds: Vec<u64>,
     /// Our replies the robot missed (it held the target) before the cycle's state.
     pub late_replies: Vec<u64>,
-    /// 1 when the cycle's wrench had a held cycle's jolt taken out (`control::stall`).
+    /// 1 when the cycle's inertial feed-forward included the robot's held cycles
+    /// (`control::holdon`: from the executed reference and the servo model).
     pub jolt: Vec<u64>,
 }
 

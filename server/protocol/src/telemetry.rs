@@ -205,7 +205,7 @@ pub struct CellCounters {
     pub sensor_lost: u64,
     /// Robot state gaps.
     pub robot_gaps: u64,
-    /// Robot states later than the hold gap: the cell held for that cycle.
+    /// Robot states later than the hold gap: the cell began (or went on with) a controlled stop.
     #[serde(default)]
     pub robot_late_holds: u64,
     /// Protective stops latched.

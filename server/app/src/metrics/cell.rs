@@ -60,7 +60,7 @@ impl Collector for CellCollector {
             ("featherlift_robot_gaps", "Robot state gaps", c.robot_gaps),
             (
                 "featherlift_robot_late_holds",
-                "Robot states later than the hold gap: the cell held for that cycle",
+                "Robot states later than the hold gap: the cell began (or went on with) a controlled stop",
                 c.robot_late_holds,
             ),
             (

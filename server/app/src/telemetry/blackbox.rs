@@ -69,8 +69,10 @@ impl BlackBox {
                 k.late_reply_rebases
                     .saturating_sub(before.late_reply_rebases),
             );
-            out.jolt
-                .push(k.stall_jolt_cycles.saturating_sub(before.stall_jolt_cycles));
+            out.jolt.push(
+                k.held_cycle_feedforward_cycles
+                    .saturating_sub(before.held_cycle_feedforward_cycles),
+            );
             before = k;
         }
         Some(out)

@@ -45,6 +45,8 @@ pub(crate) struct AppliedModel {
     sequence_step: Option<u64>,
     /// Cycles the robot held since the previous state (the late-reply count's rise).
     held: u64,
+    /// Robot cycles since the previous state (from the sequence; 1 when unknown).
+    elapsed: u64,
 }
 
 impl AppliedModel {
@@ -55,6 +57,7 @@ impl AppliedModel {
 
     /// Updates the model with a new state; `measured` is its measured joints and tool pose.
     pub(crate) fn on_state(&mut self, state: &RobotState, measured: Target) {
+        self.elapsed = 1;
         let on_time = self.previous.and_then(|(prev_sequence, prev_delay)| {
             let step = state
                 .sequence
@@ -64,6 +67,7 @@ impl AppliedModel {
                 .sequence_step
                 .insert(self.sequence_step.map_or(step, |s| s.min(step)));
             let elapsed = step / cycle.max(1);
+            self.elapsed = elapsed.max(1);
             let (prev, now) = (prev_delay?, state.late_reply_count?);
             Some(now.saturating_sub(prev) < elapsed.max(1))
         });
@@ -85,6 +89,11 @@ impl AppliedModel {
     /// either way), during which its reference stood still.
     pub(crate) fn held_cycles(&self) -> u64 {
         self.held
+    }
+
+    /// The robot cycles since the previous state (1 when the sequence does not tell).
+    pub(crate) fn elapsed_cycles(&self) -> u64 {
+        self.elapsed.max(1)
     }
 
     /// The target the robot holds now, if known.

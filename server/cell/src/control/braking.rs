@@ -1,9 +1,11 @@
-//! The controlled stop (stop category 1, HG-6) when the hold-to-run enabling ends while the arm
-//! moves: the commanded twist ramps to zero within the acceleration and jerk limits instead of
-//! jumping to zero in one cycle (which a 140 kg load reads as a large external force).
+//! The controlled stop (stop category 1, HG-6) when a motion condition ends while the arm moves:
+//! the enabling (released or lapsed), or the data (a robot state beyond the hold gap, a stale
+//! sample, a refused step). The commanded twist ramps to zero within the
+//! acceleration and jerk limits instead of jumping to zero in one cycle (which a 140 kg load
+//! reads as a large external force).
 //!
 //! ```text
-//!  enabling lost, everything else holds, limiter moving ─▶ ControlledStop::from_limiter
+//!  a condition lost, no holding latch, limiter moving ─▶ ControlledStop::from_limiter
 //!     each cycle: step ─▶ braking twist ─▶ motion stage step checks ─▶ commit, or hold at once
 //!     speed 0 ─▶ hold (limiter reset), the stop is over
 //! ```
@@ -24,8 +26,10 @@
 //! A stop in progress always completes to standstill (HG-6: a stop cannot be interrupted): a
 //! fresh press of the enabling during the stop is accepted, but motion starts again only from
 //! rest, after the stop has ended. A sequence ended by command during the stop (Idle, e.g.
-//! `StopGuiding`) does not interrupt it either. Any other lost condition (stale robot or sensor
-//! data, a latched stop or fault) ends the stop with the instant hold.
+//! `StopGuiding`) does not interrupt it either, nor does stale data (the stop needs neither the
+//! wrench nor an on-time state: it steps on from the target the robot holds at each state that
+//! comes). A latched stop or fault, or a braking step the checks refuse, ends the stop with the
+//! instant hold.
 
 use featherlift_core::Twist;
 use featherlift_core::follow::{ChannelLimits, TwistLimiter};
@@ -89,6 +93,16 @@ impl BrakeChannel {
     }
 }
 
+/// What began a controlled stop.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum StopTrigger {
+    /// The enabling ended (released or lapsed), every other condition held.
+    Enabling,
+    /// Robot or sensor data failed (a state beyond the hold gap, a stale sample) or a step the
+    /// checks refused.
+    Data,
+}
+
 /// A controlled stop in progress (see the module doc).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct ControlledStop {
@@ -96,16 +110,18 @@ pub(crate) struct ControlledStop {
     angular: BrakeChannel,
     /// Cycles since the stop began.
     pub(crate) cycles: u32,
+    pub(crate) trigger: StopTrigger,
 }
 
 impl ControlledStop {
     /// A stop from the limiter's present twist and acceleration.
-    pub(crate) fn from_limiter(limiter: &TwistLimiter) -> Self {
+    pub(crate) fn from_limiter(limiter: &TwistLimiter, trigger: StopTrigger) -> Self {
         let (twist, accel) = (limiter.twist(), limiter.acceleration());
         Self {
             linear: BrakeChannel::new(&twist.linear, &accel.linear),
             angular: BrakeChannel::new(&twist.angular, &accel.angular),
             cycles: 0,
+            trigger,
         }
     }
 
@@ -176,7 +192,7 @@ mod tests {
     }
 
     fn run(limiter: &TwistLimiter) -> Run {
-        let mut stop = ControlledStop::from_limiter(limiter);
+        let mut stop = ControlledStop::from_limiter(limiter, StopTrigger::Enabling);
         let v0 = limiter.twist().linear.norm();
         let mut previous = v0;
         let mut r = Run {
@@ -264,7 +280,7 @@ mod tests {
             Twist::new(Vector3::new(0.1, 0.0, 0.0), Vector3::zeros()),
             1000,
         );
-        let mut stop = ControlledStop::from_limiter(&limiter);
+        let mut stop = ControlledStop::from_limiter(&limiter, StopTrigger::Enabling);
         let mut previous_decel = 0.0;
         while !stop.at_rest() {
             stop.step(&limiter, DT);

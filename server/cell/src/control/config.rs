@@ -204,7 +204,8 @@ pub struct SupervisionLimits {
     /// ±5 N limit cycle with a 64 kg load in simulation); 0.8 keeps it stable.
     pub inertial_compensation_fraction: f64,
     /// The robot's position servo, modelled as a first-order lag of this time constant, s: how
-    /// a cycle the robot held after a late reply jolts the load ([`super::stall`]). 12 ms is the
+    /// the load moves under a controlled stop and after cycles the robot held ([`super::servo`],
+    /// [`super::holdon`]). 12 ms is the
     /// simulated cell's; on a real arm, measure it from a step of the commanded position.
     pub servo_lag_s: f64,
     /// Calibration: time to settle at each pose before averaging, s.

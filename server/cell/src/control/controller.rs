@@ -26,6 +26,7 @@ use super::config::{CellConfig, SpaceLimits, SupervisionLimits};
 use super::estimation::{CommandedMotion, MotionHistory};
 use super::events::{LimitHit, ModeExit};
 use super::fitting::{self, CalibrationRecord, FitWorker};
+use super::holdon::HeldCycles;
 pub(crate) use super::modes::Mode;
 use super::plausibility::{CalibrationGuard, DeclaredMass};
 use super::sensor_stream::LossWindow;
@@ -34,7 +35,6 @@ use super::snapshot::{
     CellMode, CellSnapshot, Counters, CycleTiming, FaultCause, FixedText, RecordSample, StopCause,
     SupervisorStatus,
 };
-use super::stall::StallModel;
 use super::supervisor::{Conditions, EnablingGuard, Freshness};
 use crate::driver::{RobotCommand, RobotState, WrenchSample};
 use featherlift_core::filter::{DeadBand, DeadBandSettings, LowPass};
@@ -43,6 +43,10 @@ use featherlift_core::{JointPositions, Kinematics, Thresholds, Twist, Wrench};
 use nalgebra::{Isometry3, Unit, Vector3};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
+
+/// At most this many robot cycles between two states are run through the servo models (a
+/// longer gap is a robot-gap stop).
+const MAX_MODELLED_CYCLES: u64 = 16;
 
 /// The commanded pose: where the controller has told the robot to be.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -121,8 +125,8 @@ pub(crate) struct Controller {
     pub(crate) pose_mismatch: Option<super::crosscheck::PoseMismatch>,
     pub(crate) fastened: bool,
     pub(crate) motion_history: MotionHistory,
-    /// The jolt of a cycle the robot held after a late reply ([`super::stall`]).
-    pub(crate) stall: StallModel,
+    /// The load's motion off the command after cycles the robot held ([`super::holdon`]).
+    pub(crate) held: HeldCycles,
     /// The load's motion under a controlled stop, as the servo gives it ([`super::servo`]).
     pub(crate) servo: ServoModel,
     /// Rotational inertia of fixture + payload about their centre of mass, sensor axes.
@@ -244,7 +248,7 @@ impl Controller {
             fastened: false,
             motion_history: MotionHistory::default(),
             servo: ServoModel::default(),
-            stall: StallModel::default(),
+            held: HeldCycles::default(),
             load_inertia_at_com_in_sensor: nalgebra::Matrix3::zeros(),
             last_stop: None,
             last_exit: None,
@@ -316,12 +320,9 @@ impl Controller {
     }
 
     /// Standstill now: zero twist, the target stays where it is (ends a controlled stop too).
-    /// Dropping a moving command at once jolts the load: modelled ([`super::stall`]) unless a
-    /// controlled stop governs the motion ([`super::servo`] models its tail).
+    /// A step in commanded velocity: only where the arm must not move on (a latched stop or
+    /// fault, a refused braking step) or once a controlled stop is at rest.
     pub(crate) fn hold(&mut self) {
-        if self.braking.is_none() {
-            self.stall.on_command_drop(self.twist);
-        }
         self.limiter.reset();
         self.braking = None;
         self.twist = Twist::ZERO;
@@ -351,14 +352,18 @@ impl Controller {
                 None => self.limiter.acceleration(),
             },
         });
-        self.servo.on_cycle(
-            self.twist,
-            self.braking.is_some(),
-            self.cycle_s,
-            self.supervision.servo_lag_s,
-        );
         // `twist` is still the last cycle's command: the one the robot missed if it held.
-        self.stall.on_state(
+        let elapsed = self.applied.elapsed_cycles().min(MAX_MODELLED_CYCLES);
+        for _ in 0..elapsed {
+            self.servo.on_cycle(
+                self.twist,
+                self.braking.is_some(),
+                self.cycle_s,
+                self.supervision.servo_lag_s,
+            );
+        }
+        self.held.on_state(
+            elapsed,
             self.applied.held_cycles(),
             self.twist,
             self.cycle_s,

@@ -3,9 +3,12 @@
 //! commanded motion added back), its low-pass filter, and the Fmax/Mmax stop limits.
 //!
 //! ```text
-//!  newest fresh sample ─▶ − (offset + load gravity at this pose) + inertial term ─▶ tool frame
-//!     ─▶ force limits (latch) ─▶ low-pass ─▶ (guiding) dead band ─▶ follow law
+//!  newest fresh sample ─▶ − (offset + load gravity at this pose) + inertial feed-forward
+//!     ─▶ tool frame ─▶ force limits (latch) ─▶ low-pass ─▶ (guiding) dead band ─▶ follow law
 //! ```
+//! The inertial feed-forward is computed from the commanded motion (and what the robot executed
+//! of it, [`super::holdon`]) and the calibrated model only, never from the measured wrench: the
+//! limits see the measurement minus that feed-forward, nothing else.
 
 use super::controller::{Controller, Mode};
 use super::snapshot::StopCause;
@@ -57,19 +60,15 @@ impl Controller {
             self.lowpass.reset();
             return;
         };
-        let inertial = self.inertial_wrench_in_sensor(&model, &tool);
-        let external = |inertial: &Wrench| {
-            featherlift_core::external::external_wrench_in_sensor(
-                &model,
-                &tool,
-                &sample.wrench_in_sensor,
-                inertial,
-            )
-        };
-        let mut external_in_sensor = external(&inertial);
-        if let Some(jolt) = self.stall_jolt_in_sensor(&model, &tool, &external_in_sensor) {
-            external_in_sensor = external(&(inertial + jolt));
-        }
+        let age_s = self.now_ns.saturating_sub(sample.timestamp_ns) as f64 * 1e-9;
+        let inertial = self.inertial_wrench_in_sensor(&model, &tool)
+            + self.held_cycles_in_sensor(&model, &tool, age_s);
+        let external_in_sensor = featherlift_core::external::external_wrench_in_sensor(
+            &model,
+            &tool,
+            &sample.wrench_in_sensor,
+            &inertial,
+        );
         let external_in_tool = external_in_sensor.transformed(&self.sensor_from_tool.inverse());
         self.estimates.external_in_sensor = Some(external_in_sensor);
         self.estimates.external_in_tool = Some(external_in_tool);
@@ -135,38 +134,29 @@ impl Controller {
         body.inertial_wrench_in_sensor(&motion)
     }
 
-    /// The part of a held cycle's jolt ([`super::stall`]) to add to the inertial wrench: along
-    /// the jolt's own wrench direction, within its modelled range over the last three cycles, the
-    /// amount that leaves the smallest external wrench (force and torque weighed by Fmax and
-    /// Mmax). None while no jolt lasts.
-    fn stall_jolt_in_sensor(
+    /// The inertial wrench of the load's acceleration off the command after cycles the robot
+    /// held ([`super::holdon`]), at a sample `age_s` old: from the commanded twist, the robot's
+    /// late-reply count and the calibrated model, never from the measurement. Zero while no
+    /// held cycle's deviation lasts.
+    fn held_cycles_in_sensor(
         &mut self,
         model: &featherlift_core::CompensationModel,
         tool: &Isometry3<f64>,
-        external: &Wrench,
-    ) -> Option<Wrench> {
-        let (dropped, (lo, hi)) = self.stall.jolt()?;
-        // The inertial wrench of an acceleration of one dropped twist per second (no rotation
-        // rate: the jolt is a change of speed, linear in the acceleration).
-        let unit =
-            self.load_inertial_wrench_in_sensor(model, tool, &dropped, &nalgebra::Vector3::zeros());
-        let (wf, wm) = (
-            self.thresholds.force_max_n.recip().powi(2),
-            self.thresholds.torque_max_nm.recip().powi(2),
-        );
-        let dot =
-            |a: &Wrench, b: &Wrench| wf * a.force.dot(&b.force) + wm * a.torque.dot(&b.torque);
-        let size = dot(&unit, &unit);
-        if !(size.is_finite() && size > 0.0) {
-            return None;
+        age_s: f64,
+    ) -> Wrench {
+        if !self.held.active() {
+            return Wrench::ZERO;
         }
-        // external(c) = external + c · unit: the c in [lo, hi] closest to cancelling it.
-        let c = (-dot(external, &unit) / size).clamp(lo, hi);
-        if c != 0.0 {
-            self.counters.stall_jolt_cycles += 1;
+        let lag_s = self.supervision.servo_lag_s;
+        let accel = self.held.acceleration(age_s, self.cycle_s, lag_s);
+        // No rotation rate: the deviation is a change of speed, linear in the acceleration.
+        let d =
+            self.load_inertial_wrench_in_sensor(model, tool, &accel, &nalgebra::Vector3::zeros());
+        if !d.is_finite() {
+            return Wrench::ZERO;
         }
-        let jolt = unit * c;
-        jolt.is_finite().then_some(jolt)
+        self.counters.held_cycle_feedforward_cycles += 1;
+        d
     }
 
     /// Fmax/Mmax on the external wrench wherever the mounted loads' model is valid (while

@@ -8,8 +8,8 @@
 //!  Disconnected ─first state─▶ Idle ─command─▶ Calibrating / Verifying / Guiding / Unloading
 //!     any ─latch─▶ Stopped(cause) / Faulted(cause) ─ResetStop (re-arm)─▶ Idle
 //! ```
-//! Commands change modes in [`super::commands`]; every end of a sequence goes through
-//! [`Controller::leave`].
+//! A latch holds the arm at once (a controlled stop under way ends there); a loss of fresh
+//! robot or sensor data before it brakes with the controlled stop ([`super::motion`]).
 
 use super::controller::{Controller, Target};
 use super::events::{ExitCause, ModeExit, SequenceMode};

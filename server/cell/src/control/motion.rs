@@ -14,14 +14,15 @@
 //! the boundary; the step checks are the backstop (a refused step holds at once). The limit that
 //! braked or refused is reported in the snapshot ([`LimitHit`]).
 //!
-//! When the only lost condition is the enabling (released or lapsed) and the arm still moves, the
-//! stage does not hold at once: it runs a controlled stop ([`super::braking`]) whose every step
-//! goes through the same step checks; any other lost condition holds at once, as does a refused
-//! braking step. A stop in progress completes to standstill before any new motion.
+//! When a motion condition is lost while the arm moves (the enabling, or fresh robot or sensor
+//! data) the stage does not hold at once: it runs a controlled stop ([`super::braking`]) whose
+//! every step goes through the same step checks. A step the checks refuse begins that stop too;
+//! a braking step the checks refuse holds at once (a boundary wins over the jolt), as does a
+//! latched stop or fault. A stop in progress completes to standstill before any new motion.
 
-use super::braking::ControlledStop;
+use super::braking::{ControlledStop, StopTrigger};
 use super::config::{BoxInBase, SpaceLimits};
-use super::controller::{Controller, Target};
+use super::controller::{Controller, Mode, Target};
 use super::events::LimitHit;
 use super::sequences::Desired;
 use featherlift_core::{JointPositions, Twist};
@@ -39,7 +40,7 @@ pub(crate) fn apply(c: &mut Controller, desired: Desired) -> bool {
         c.hold();
         return false;
     };
-    if c.braking.is_some() || stop_on_enabling_loss(c) {
+    if c.braking.is_some() || stop_on_condition_loss(c) {
         return brake(c, &target);
     }
     let gate_ok = !desired.needs_gate || c.book.gate(&c.thresholds).is_ok();
@@ -63,52 +64,92 @@ pub(crate) fn apply(c: &mut Controller, desired: Desired) -> bool {
         c.joint_rate_rad_per_s = [0.0; 6];
         return false;
     }
-    commit(c, &target, &twist, kappa_now)
+    if commit(c, &target, &twist, kappa_now) {
+        return true;
+    }
+    // A refused step: brake from the motion under way through the same checks.
+    let refused = c.motion_limit;
+    if c.twist.is_zero() {
+        c.hold();
+        return false;
+    }
+    begin_stop(c, StopTrigger::Data);
+    let moved = brake(c, &target);
+    c.motion_limit = c.motion_limit.or(refused);
+    c.within_limits = false;
+    moved
 }
 
-/// True when a controlled stop must begin: the enabling is the only lost condition and the
-/// last cycle commanded motion.
-fn stop_on_enabling_loss(c: &Controller) -> bool {
-    !c.conditions().enabling && may_brake(c) && !c.twist.is_zero()
+/// True when a controlled stop must begin: a motion condition is lost, nothing is latched, and
+/// the last cycle commanded motion.
+fn stop_on_condition_loss(c: &Controller) -> bool {
+    !c.conditions().all_hold() && may_brake(c) && !c.twist.is_zero()
 }
 
-/// Every condition but the enabling holds: robot and sensor data fresh, no stop or fault latched
-/// (so the mode is a sequence, or Idle: a sequence ended by command, e.g. `StopGuiding`, while
-/// the arm still moves does not turn the stop into an instant halt).
+/// No latch or fault: the mode is a sequence, or Idle (a sequence ended by command while the
+/// arm still moves, e.g. `StopGuiding`, does not turn the stop into an instant halt).
 fn may_brake(c: &Controller) -> bool {
-    let k = c.conditions();
-    k.robot_fresh && k.sensor_fresh && k.no_latch
+    !matches!(
+        c.mode,
+        Mode::Stopped(_) | Mode::Faulted(_) | Mode::Disconnected
+    )
+}
+
+/// Begins a controlled stop from the limiter's present motion (unless one is under way).
+fn begin_stop(c: &mut Controller, trigger: StopTrigger) {
+    if c.braking.is_some() {
+        return;
+    }
+    match trigger {
+        StopTrigger::Enabling => c.counters.enabling_stops += 1,
+        StopTrigger::Data => c.counters.data_stops += 1,
+    }
+    c.braking = Some(ControlledStop::from_limiter(&c.limiter, trigger));
 }
 
 /// One cycle of the controlled stop: the braking twist through the step checks, or the instant
-/// hold when a condition other than the enabling fails, a step is refused, or the arm is at rest.
+/// hold when a stop or fault latched, a step is refused, or the arm is at rest.
 fn brake(c: &mut Controller, target: &Target) -> bool {
     if !may_brake(c) {
         c.hold();
         return false;
     }
-    let stop = match c.braking.as_mut() {
-        Some(stop) => stop,
-        None => {
-            c.counters.enabling_stops += 1;
-            c.braking.insert(ControlledStop::from_limiter(&c.limiter))
-        }
+    let k = c.conditions();
+    let data_ok = k.robot_fresh && k.sensor_fresh && k.no_latch;
+    begin_stop(
+        c,
+        if data_ok {
+            StopTrigger::Enabling
+        } else {
+            StopTrigger::Data
+        },
+    );
+    let Some(stop) = c.braking.as_mut() else {
+        c.hold();
+        return false;
     };
     let twist = stop.step(&c.limiter, c.cycle_s);
     // At rest, or too slow to move the target: the stop is over (as for the limiter's standstill).
     if stop.at_rest()
         || (twist.linear.norm() < STILL_LINEAR && twist.angular.norm() < STILL_ANGULAR)
     {
-        c.counters.enabling_stops_completed += 1;
+        match stop.trigger {
+            StopTrigger::Enabling => c.counters.enabling_stops_completed += 1,
+            StopTrigger::Data => c.counters.data_stops_completed += 1,
+        }
         c.hold();
         return false;
     }
     let kappa_now = condition_number(&c.kinematics.jacobian(&target.joints));
-    commit(c, target, &twist, kappa_now)
+    if commit(c, target, &twist, kappa_now) {
+        return true;
+    }
+    c.hold();
+    false
 }
 
 /// Integrates `twist` over one cycle and commits the step if the checks pass; otherwise records
-/// the limit and holds at once. True when the target moved.
+/// the limit (the caller holds or brakes). True when the target moved.
 fn commit(c: &mut Controller, target: &Target, twist: &Twist, kappa_now: f64) -> bool {
     let next_tool = integrate(&target.base_from_tool, twist, c.cycle_s);
     match check_step(c, target, &next_tool, kappa_now) {
@@ -126,7 +167,6 @@ fn commit(c: &mut Controller, target: &Target, twist: &Twist, kappa_now: f64) ->
             // The backstop: braking above should have stopped the arm before this point.
             c.within_limits = false;
             c.motion_limit = Some(hit);
-            c.hold();
             false
         }
     }

@@ -16,7 +16,7 @@
 //! 12 ms): compensating the commanded deceleration in full reads 118 kg at 0.5 m/s² as 9 N less
 //! push, and the servo's tail after the command reaches rest (up to 0.2 m/s² for 20 ms) as a
 //! push of up to 20 N, on top of a hand near Fmax. The time constant is
-//! `SupervisionLimits::servo_lag_s` (as for [`super::stall`]).
+//! `SupervisionLimits::servo_lag_s` (as for [`super::holdon`]).
 
 use featherlift_core::Twist;
 

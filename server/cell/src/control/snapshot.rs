@@ -229,7 +229,7 @@ pub struct Counters {
     /// Robot waits that timed out (RSI gaps).
     pub robot_gaps: u64,
     /// Robot states that came more than the hold gap (k cycles + 0.5 ms) after the one before:
-    /// the cell held (zero correction) for that cycle.
+    /// the cell began (or went on with) a controlled stop.
     pub robot_late_holds: u64,
     /// Recording samples dropped because the ring was full.
     pub recording_drops: u64,
@@ -242,16 +242,22 @@ pub struct Counters {
     /// Cycles whose commanded target was moved back onto what the robot applied (a late reply
     /// the robot dropped): the next step starts from the robot, never catching up.
     pub late_reply_rebases: u64,
-    /// Cycles whose external wrench had the jolt of a cycle the robot held taken out of it
-    /// (`control::stall`): the load's own deceleration, not a push.
-    pub stall_jolt_cycles: u64,
+    /// Cycles whose inertial feed-forward included the load's motion off the command after
+    /// cycles the robot held (a late or lost reply, HOLDON): computed from the executed reference
+    /// and the servo model (`control::holdon`), never from the measured wrench.
+    pub held_cycle_feedforward_cycles: u64,
     /// Force/torque sequence restarts detected (the counter jumped far back: the box rebooted).
     pub sensor_restarts: u64,
     /// Controlled stops begun because the enabling ended (released or lapsed) while the arm moved.
     pub enabling_stops: u64,
-    /// Of those, stops that ended at standstill (the others ended in an instant hold: a data,
-    /// latch, mode or step-check condition failed during the stop).
+    /// Of those, stops that ended at standstill (the others ended in an instant hold: a latch,
+    /// a fault or a refused braking step during the stop).
     pub enabling_stops_completed: u64,
+    /// Controlled stops begun because robot or sensor data failed while the arm moved (a state
+    /// beyond the hold gap, a stale sample) or a step was refused.
+    pub data_stops: u64,
+    /// Of those, stops that ended at standstill (the others ended in an instant hold).
+    pub data_stops_completed: u64,
 }
 
 /// Everything the server shows, copied out each cycle.
