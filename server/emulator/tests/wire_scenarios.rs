@@ -11,8 +11,9 @@
 //! - the panel is seated on the pins, fastened, and unload hands its weight to the structure
 //!   within 1 %; while it is pressed onto the pins one `<Rob>` is dropped on purpose, so the
 //!   robot holds its correction for a cycle (as after any late reply) and jolts the 118 kg load
-//!   by m·v/τ: the cell must not take that jolt for a push (without `control::stall` a late
-//!   reply during the press reads as 38-105 N at 1.7-10.6 mm/s and latches Fmax).
+//!   by m·v/τ: the cell must not take that jolt for a push (without the feed-forward of the
+//!   held cycle, `control::holdon`, a late reply during the press reads as 38-105 N at
+//!   1.7-10.6 mm/s and latches Fmax).
 //!
 //! What the robot did is checked on what the emulated controller applied to the arm.
 
