@@ -2,19 +2,13 @@
 # Runs every cargo-fuzz target in fuzz/ for a given time each, from its seed corpus.
 #
 #   bash scripts/fuzz.sh [SECONDS_PER_TARGET] [TARGET ...]     (default 30 s, all targets)
+#   bash scripts/fuzz.sh --tools                               (only install what it needs)
 #
 # Installs what it needs (the nightly toolchain, cargo-fuzz) when missing. New inputs the fuzzer
 # finds go to a scratch corpus, never into the seed corpus in the repository; a crash stops the
 # run with the failing target's name and leaves its reproducer in fuzz/artifacts/<target>/.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-
-seconds="${1:-30}"
-shift || true
-targets=("$@")
-if [ ${#targets[@]} -eq 0 ]; then
-    targets=(rob_parser sen_parser rdt_record api_bodies ws_messages)
-fi
 
 if ! rustup toolchain list | grep -q '^nightly'; then
     echo "== installing the nightly toolchain (cargo-fuzz needs it)"
@@ -23,6 +17,14 @@ fi
 if ! command -v cargo-fuzz >/dev/null; then
     echo "== installing cargo-fuzz"
     cargo install cargo-fuzz --locked
+fi
+[ "${1:-}" = --tools ] && exit 0
+
+seconds="${1:-30}"
+shift || true
+targets=("$@")
+if [ ${#targets[@]} -eq 0 ]; then
+    targets=(rob_parser sen_parser rdt_record api_bodies ws_messages)
 fi
 
 scratch="$(mktemp -d)"

@@ -1,8 +1,13 @@
 #!/usr/bin/env bash
 # Runs every test of the project, from a fresh machine: installs what is missing first
 # (wasm target, wasm-bindgen-cli, npm binaryen, Debian chromium + chromium-driver + a CJK font).
-#   format -> lints (the HMI and the pure crates it uses for wasm32 too) -> HMI bundle -> unit, system,
-#   wire and browser tests (cargo-nextest) -> doctests
+#   format -> HMI bundle -> test build -> unit, system, wire and browser tests (cargo-nextest)
+#   -> doctests; the lints (the workspace, and the HMI for wasm32) run beside the tests
+#
+# The tests mostly wait on the robot's cycle (the paper's experiments, the wire tests and the
+# browser tests are paced in real time), so the CPU-bound lints run at the same time, at the
+# lowest priority and in a target folder of their own (no wait on the tests' build lock); their
+# verdict is printed and counted at the end.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 source scripts/tools.sh
@@ -10,18 +15,39 @@ source scripts/tools.sh
 ensure_wasm_target
 log "format"
 cargo fmt --all -- --check
-log "lints"
-cargo clippy --workspace --all-targets -- -D warnings
-# The HMI's lint for wasm32 also checks the pure crates it uses (featherlift-core, -protocol)
-# for wasm32, and its bundle below compiles them there: they need no build of their own (a
-# separate wasm32 build of them costs about a minute from a cold cache).
-cargo clippy -p featherlift-web --target wasm32-unknown-unknown -- -D warnings
 ensure_chromium
 build_web
 ensure_nextest
+log "test build"
+cargo nextest run --workspace --no-run
+
+lint_dir="${CARGO_TARGET_DIR:-$ROOT/target}/lint"
+lint_log=$(mktemp)
+lints() {
+  # The HMI's lint for wasm32 also checks the pure crates it uses (featherlift-core, -protocol)
+  # for wasm32, and its bundle above compiled them there: they need no build of their own.
+  CARGO_TARGET_DIR="$lint_dir" nice -n 19 cargo clippy --workspace --all-targets -- -D warnings \
+    && CARGO_TARGET_DIR="$lint_dir" nice -n 19 \
+      cargo clippy -p featherlift-web --target wasm32-unknown-unknown -- -D warnings
+}
+log "lints, beside the tests (log: $lint_log)"
+lints >"$lint_log" 2>&1 &
+lint_pid=$!
+
+status=0
 log "tests"
 # Every test binary's tests side by side on the cores (cargo-nextest; .config/nextest.toml runs
 # the four paper experiments together first and gives the browser tests both cores to
 # themselves), then the doctests, which nextest does not run.
-cargo nextest run --workspace --no-fail-fast
-cargo test --workspace --doc
+cargo nextest run --workspace --no-fail-fast || status=$?
+cargo test --workspace --doc || status=$?
+
+lint_status=0
+wait "$lint_pid" || lint_status=$?
+log "lints: $([ "$lint_status" = 0 ] && echo clean || echo FAILED)"
+if [ "$lint_status" != 0 ]; then
+  grep -v '^ *\(Checking\|Compiling\|Blocking\)' "$lint_log" | tail -200
+  status=$lint_status
+fi
+rm -f "$lint_log"
+exit "$status"

@@ -60,6 +60,9 @@ use_sccache() {
     DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -q sccache >/dev/null || return 0
   fi
   export RUSTC_WRAPPER=sccache
+  # Kept up for the whole run (its default idle timeout of 10 min ends it during the tests and
+  # its statistics with it).
+  export SCCACHE_IDLE_TIMEOUT=0
   sccache --start-server >/dev/null 2>&1 || true
 }
 
