@@ -35,7 +35,7 @@ use featherlift_cell::drivers::netft::StatusWord;
 use featherlift_emulator::faults::PacketFaults;
 use featherlift_emulator::kuka::{BreakOff, RsiFaults};
 use featherlift_emulator::netft::SensorFaults;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 use support::matrix::{assert_guiding_unaffected, assert_latched_without_motion, guiding_rig};
 
 /// A robot-gap stop latched on time: past the 20 ms stop gap and well before 50 ms (the robot
@@ -70,7 +70,7 @@ fn packets(duplicate_percent: f64, reorder_percent: f64, seed: u64) -> PacketFau
 #[test]
 fn fault_rsi_loss_burst() {
     let rig = guiding_rig(101);
-    let onset = Instant::now();
+    let onset = rig.now();
     rig.kuka.lose_next(10);
     let report = assert_latched_without_motion(&rig, onset, robot_gap);
     let stats = rig.kuka.stats();
@@ -86,7 +86,7 @@ fn fault_rsi_loss_burst() {
 #[test]
 fn fault_rsi_delay() {
     let rig = guiding_rig(102);
-    let onset = Instant::now();
+    let onset = rig.now();
     rig.kuka.set_faults(RsiFaults {
         delay_us: 30_000,
         ..RsiFaults::default()
@@ -122,7 +122,7 @@ fn fault_rsi_duplicates() {
 fn fault_rsi_stale_ipoc() {
     let rig = guiding_rig(104);
     let answered = rig.kuka.stats().replies_on_time;
-    let onset = Instant::now();
+    let onset = rig.now();
     rig.kuka.set_faults(RsiFaults {
         stale_ipoc_percent: 100.0,
         ..RsiFaults::default()
@@ -152,12 +152,12 @@ fn fault_rsi_stale_ipoc() {
 #[test]
 fn fault_rsi_robot_stops_sending() {
     let rig = guiding_rig(105);
-    let onset = Instant::now();
+    let onset = rig.now();
     rig.kuka.lose_next(75);
     let report = assert_latched_without_motion(&rig, onset, robot_gap);
     // The stream is back (300 ms < Timeout = 400 ms): the cell answers again, holding.
     let resumed = rig.kuka.stats().replies_on_time;
-    let back = Instant::now();
+    let back = rig.now();
     rig.wait_enabled(Duration::from_millis(500), |_| false);
     let stats = rig.kuka.stats();
     eprintln!(
@@ -188,7 +188,7 @@ fn fault_rsi_robot_stops_sending() {
 #[test]
 fn fault_rsi_late_replies() {
     let rig = guiding_rig(112);
-    let onset = Instant::now();
+    let onset = rig.now();
     rig.kuka.set_faults(RsiFaults {
         delay_us: 3_000,
         jitter_us: 1_500,
@@ -225,7 +225,7 @@ fn fault_rsi_late_replies() {
 fn fault_ft_loss() {
     let rig = guiding_rig(106);
     let lost_before = rig.snapshot().counters.sensor_lost;
-    let onset = Instant::now();
+    let onset = rig.now();
     rig.netft.lose_next(40);
     let report = assert_latched_without_motion(&rig, onset, sensor_stale);
     let s = rig.snapshot();
@@ -243,7 +243,7 @@ fn fault_ft_loss() {
 #[test]
 fn fault_ft_loss_rate() {
     let rig = guiding_rig(113);
-    let onset = Instant::now();
+    let onset = rig.now();
     rig.netft.set_faults(SensorFaults {
         packets: PacketFaults {
             loss_percent: 10.0,
@@ -261,9 +261,9 @@ fn fault_ft_loss_rate() {
     };
     // Guiding goes on (fresh samples) until the window has seen the loss.
     assert!(rig.wait_enabled(Duration::from_secs(3), |s| is_loss(&s.mode)));
-    let latched_after = onset.elapsed();
+    let latched_after = rig.now() - onset;
     let report =
-        assert_latched_without_motion(&rig, Instant::now() - Duration::from_millis(10), is_loss);
+        assert_latched_without_motion(&rig, rig.now() - Duration::from_millis(10), is_loss);
     let s = rig.snapshot();
     eprintln!(
         "ft_loss_rate: after {latched_after:?}, {report:?}, {:?}",
@@ -281,7 +281,7 @@ fn fault_ft_loss_rate() {
 fn fault_ft_stall() {
     let rig = guiding_rig(107);
     let lost_before = rig.snapshot().counters.sensor_lost;
-    let onset = Instant::now();
+    let onset = rig.now();
     rig.netft.stall_for(Duration::from_millis(100));
     let report = assert_latched_without_motion(&rig, onset, sensor_stale);
     let s = rig.snapshot();
@@ -340,7 +340,7 @@ fn fault_ft_reordering() {
 #[test]
 fn fault_ft_saturation() {
     let rig = guiding_rig(110);
-    let onset = Instant::now();
+    let onset = rig.now();
     rig.netft.set_faults(SensorFaults {
         saturate: true,
         ..SensorFaults::default()
@@ -362,7 +362,7 @@ fn fault_ft_saturation() {
 #[test]
 fn fault_ft_sequence_restart() {
     let rig = guiding_rig(111);
-    let onset = Instant::now();
+    let onset = rig.now();
     rig.netft.restart_sequence();
     let report = assert_latched_without_motion(&rig, onset, |mode| {
         matches!(

@@ -91,16 +91,16 @@ fn calibrate_fixture_and_payload(rig: &WireRig) {
 /// real-time part).
 #[test]
 fn calibration_guiding_and_fmax_stop_over_the_wire() {
-    let started = Instant::now();
-    let rig = WireRig::start_tolerant(paper_cell(Some("onboard_unit_46kg.toml"), 0.6), 5);
+    let wall_started = Instant::now();
+    let rig = WireRig::start(paper_cell(Some("onboard_unit_46kg.toml"), 0.6), 5);
     calibrate_fixture_and_payload(&rig);
     declare_inertia(&rig);
-    eprintln!("calibrated after {:?}", started.elapsed());
+    eprintln!("calibrated after {:?} wall", wall_started.elapsed());
     the_part_follows_the_push_and_stops_after_let_go(&rig);
     a_push_above_fmax_latches_until_reset_and_reset_does_not_resume(&rig);
     eprintln!(
-        "whole scenario {:?}; longest emulator cycle {:?}, slowest simulated step {:?}",
-        started.elapsed(),
+        "whole scenario {:?} wall; longest emulator cycle {:?}, slowest simulated step {:?}",
+        wall_started.elapsed(),
         rig.longest_cycle(),
         rig.slowest_step()
     );
@@ -116,11 +116,11 @@ fn the_part_follows_the_push_and_stops_after_let_go(rig: &WireRig) {
     rig.wait_enabled(Duration::from_millis(1500), |_| false);
     // Steady state over 0.4 s, measured on the robot's reported pose.
     let p0 = rig.snapshot().base_from_tool.unwrap().translation.vector;
-    let t0 = Instant::now();
+    let t0 = rig.now();
     rig.wait_enabled(Duration::from_millis(400), |_| false);
     let s = rig.snapshot();
     let p1 = s.base_from_tool.unwrap().translation.vector;
-    let velocity = (p1 - p0) / t0.elapsed().as_secs_f64();
+    let velocity = (p1 - p0) / (rig.now() - t0).as_secs_f64();
     assert!(
         matches!(s.mode, CellMode::HandGuiding { .. }),
         "{:?} {:?}",
@@ -148,16 +148,16 @@ fn the_part_follows_the_push_and_stops_after_let_go(rig: &WireRig) {
         + t.linear_accel_max_m_per_s2 / t.linear_jerk_max_m_per_s3
         + t.deadband_fade_s
         + 0.1;
-    let let_go = Instant::now();
+    let let_go = rig.now();
     let stopped = rig.wait_enabled(Duration::from_secs(3), |s| {
         s.commanded_twist_in_base.is_zero()
     });
-    let stop_s = let_go.elapsed().as_secs_f64();
+    let stop_s = (rig.now() - let_go).as_secs_f64();
     assert!(
         stopped && stop_s <= stop_bound_s,
         "stopped after {stop_s} s, bound {stop_bound_s} s"
     );
-    let rest = Instant::now();
+    let rest = rig.now();
     rig.wait_enabled(Duration::from_millis(300), |_| false);
     let after = rig.applied_since(rest + Duration::from_millis(20));
     let held = after.last().unwrap().axes_deg;
@@ -188,11 +188,11 @@ fn a_push_above_fmax_latches_until_reset_and_reset_does_not_resume(rig: &WireRig
         s.supervisor
     );
     push(rig, Vector3::new(0.0, -45.0, 0.0), 0.5);
-    let spike = Instant::now();
+    let spike = rig.now();
     rig.wait_enabled(Duration::from_millis(500), |s| {
         matches!(s.mode, CellMode::ProtectiveStop { .. })
     });
-    let latched_after = spike.elapsed();
+    let latched_after = rig.now() - spike;
     let s = rig.snapshot();
     assert!(
         matches!(
@@ -207,7 +207,7 @@ fn a_push_above_fmax_latches_until_reset_and_reset_does_not_resume(rig: &WireRig
     eprintln!("Fmax stop latched {latched_after:?} after the spike");
     // The hand keeps pushing below Fmax: the stop stays latched and nothing moves.
     push(rig, Vector3::new(0.0, -15.0, 0.0), 10.0);
-    let latched = Instant::now();
+    let latched = rig.now();
     rig.wait_enabled(Duration::from_millis(600), |_| false);
     let s = rig.snapshot();
     assert!(
@@ -229,7 +229,7 @@ fn a_push_above_fmax_latches_until_reset_and_reset_does_not_resume(rig: &WireRig
     assert_eq!(rig.send(guide).unwrap_err().code, RefusalCode::StopLatched);
     // Reset is re-arm only: Idle, no enabling, nothing moves although the hand still pushes.
     rig.send(CellCommand::ResetStop).unwrap();
-    let reset = Instant::now();
+    let reset = rig.now();
     rig.wait_until(Duration::from_millis(500), |_| false);
     let s = rig.snapshot();
     assert_eq!(s.mode, CellMode::Idle);
@@ -259,7 +259,7 @@ fn a_push_above_fmax_latches_until_reset_and_reset_does_not_resume(rig: &WireRig
 /// fastened, and its weight handed to the structure.
 #[test]
 fn unload_hands_the_weight_to_the_structure_over_the_wire() {
-    let started = Instant::now();
+    let wall_started = Instant::now();
     let standoff_m = 0.03;
     let mut sim = paper_cell(Some("cabin_panel_100kg.toml"), standoff_m);
     // No lead-in chamfer on the simulated pins: 3 mm of clearance stands in for one (the
@@ -267,12 +267,12 @@ fn unload_hands_the_weight_to_the_structure_over_the_wire() {
     for pin in &mut sim.structure.as_mut().unwrap().pins {
         pin.radius_m -= 3e-3;
     }
-    let rig = WireRig::start_tolerant(sim, 21);
+    let rig = WireRig::start(sim, 21);
     rig.sim.set_structure_present(false).unwrap();
     calibrate_fixture_and_payload(&rig);
     rig.sim.set_structure_present(true).unwrap();
     declare_inertia(&rig);
-    eprintln!("calibrated after {:?}", started.elapsed());
+    eprintln!("calibrated after {:?} wall", wall_started.elapsed());
     seat_on_the_pins(&rig);
     rig.send(CellCommand::StopGuiding).unwrap();
     rig.sim.fasten().unwrap();
@@ -280,8 +280,8 @@ fn unload_hands_the_weight_to_the_structure_over_the_wire() {
     rig.send(CellCommand::ConfirmFastened).unwrap();
     unload_to_the_structure(&rig);
     eprintln!(
-        "unload complete after {:?}; longest emulator cycle {:?}, slowest simulated step {:?}",
-        started.elapsed(),
+        "unload complete after {:?} wall; longest emulator cycle {:?}, slowest simulated step {:?}",
+        wall_started.elapsed(),
         rig.longest_cycle(),
         rig.slowest_step()
     );
@@ -312,7 +312,7 @@ fn seat_on_the_pins(rig: &WireRig) {
         .unwrap();
     let sim = rig.sim.clone();
     let (late_before, lost_before) = (rig.kuka.stats().late, rig.kuka.stats().lost);
-    let press_started = Instant::now();
+    let press_started = rig.now();
     // The cell's recent history next to the simulation's truth, dumped if a stop latches.
     let mut trace = Trace::new(Duration::from_secs(2));
     let mut dropped_at: Option<Vector3<f64>> = None;
@@ -330,7 +330,7 @@ fn seat_on_the_pins(rig: &WireRig) {
     let stats = rig.kuka.stats();
     eprintln!(
         "pressed for {:?}; one <Rob> dropped at {dropped_at:?} m/s; {} late replies meanwhile, {} <Rob> lost",
-        press_started.elapsed(),
+        (rig.now() - press_started),
         stats.late - late_before,
         stats.lost - lost_before
     );

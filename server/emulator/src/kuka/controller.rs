@@ -73,6 +73,13 @@ pub(crate) struct Controller {
     lockstep: Option<Arc<Lockstep>>,
 }
 
+/// A cycle's `<Rob>`, encoded in the send buffer, with what the fault knobs drew for it.
+struct PreparedRob {
+    len: usize,
+    stale: bool,
+    delay: Duration,
+}
+
 fn clamp6(v: &[f64; 6], lo: &[f64; 6], hi: &[f64; 6]) -> ([f64; 6], bool) {
     let out: [f64; 6] = std::array::from_fn(|i| v[i].clamp(lo[i], hi[i]));
     (out, out != *v)
@@ -267,9 +274,22 @@ impl Controller {
         }
     }
 
-    /// Encodes and sends this cycle's `<Rob>` through the fault knobs; returns when it was sent
-    /// and whether it went out now with this cycle's IPOC (not lost, held back or stale).
-    pub(super) fn send_cycle(&mut self, cycle_start: Instant) -> io::Result<(Instant, bool)> {
+    /// Encodes and sends this cycle's `<Rob>` through the fault knobs, delayed from
+    /// `cycle_start` as they say; returns when it was sent and whether it went out now with
+    /// this cycle's IPOC (not lost, held back or stale).
+    fn send_cycle(&mut self, cycle_start: Instant) -> io::Result<(Instant, bool)> {
+        let prepared = self.prepare_cycle()?;
+        let send_at = cycle_start + prepared.delay;
+        if let Some(wait) = send_at.checked_duration_since(Instant::now()) {
+            std::thread::sleep(wait);
+        }
+        let sent = self.transmit_cycle(&prepared)?;
+        self.note_overrun(sent.0.saturating_duration_since(send_at));
+        Ok(sent)
+    }
+
+    /// Encodes this cycle's `<Rob>` (a stale IPOC if the knobs draw one) and draws its delay.
+    fn prepare_cycle(&mut self) -> io::Result<PreparedRob> {
         let faults = self.config.faults;
         let mut frame = self.frame();
         // A stale IPOC is older than every fresh one sent so far (none on the first cycle).
@@ -290,10 +310,16 @@ impl Controller {
             .map_err(|e| io::Error::new(io::ErrorKind::InvalidData, e))?;
         let jitter = faults.jitter_us as f64 * self.rng.symmetric();
         let delay_us = (faults.delay_us as f64 + jitter).max(0.0);
-        let send_at = cycle_start + Duration::from_micros(delay_us as u64);
-        if let Some(wait) = send_at.checked_duration_since(Instant::now()) {
-            std::thread::sleep(wait);
-        }
+        Ok(PreparedRob {
+            len,
+            stale,
+            delay: Duration::from_micros(delay_us as u64),
+        })
+    }
+
+    /// Sends the prepared `<Rob>` through the packet knobs (loss, duplicate, reorder, a loss
+    /// burst); returns when it was sent and whether it went out now with this cycle's IPOC.
+    fn transmit_cycle(&mut self, prepared: &PreparedRob) -> io::Result<(Instant, bool)> {
         let burst = self
             .shared
             .lose_next
@@ -302,10 +328,10 @@ impl Controller {
         let fate = if burst {
             PacketFate::Lose
         } else {
-            faults.packets.draw(&mut self.rng)
+            self.config.faults.packets.draw(&mut self.rng)
         };
         let target = self.config.target;
-        let datagram = &self.send_buf[..len];
+        let datagram = &self.send_buf[..prepared.len];
         let mut held_back = false;
         match fate {
             PacketFate::Lose => {}
@@ -322,10 +348,10 @@ impl Controller {
             }
         }
         let sent_at = Instant::now();
-        self.note_overrun(sent_at.saturating_duration_since(send_at));
         if !held_back && let Some(old) = self.reorder_buf.take() {
             self.socket.send_to(&old, target)?;
         }
+        let stale = prepared.stale;
         self.shared.update(|s| {
             s.sent += u64::from(fate != PacketFate::Lose && !held_back);
             s.lost += u64::from(fate == PacketFate::Lose);

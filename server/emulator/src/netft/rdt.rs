@@ -111,6 +111,8 @@ pub(crate) struct RdtServer {
     last_reading: Option<Wrench>,
     /// A load to send before the source's next reading (a new stream's first record).
     first_load: Option<Wrench>,
+    /// In lockstep: the stream is stalled until this cell time, ns.
+    stall_until_ns: Option<u64>,
 }
 
 impl RdtServer {
@@ -125,6 +127,7 @@ impl RdtServer {
             lockstep,
             last_reading: None,
             first_load: None,
+            stall_until_ns: None,
             rng: FaultRng::new(config.faults.packets.seed),
             n_per_unit: newtons_per_force_unit(config.force_unit).unwrap_or(1.0),
             nm_per_unit: newton_metres_per_torque_unit(config.torque_unit).unwrap_or(1.0),

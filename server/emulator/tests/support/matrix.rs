@@ -13,9 +13,8 @@
 //!   `docs/requirements.md`): the part keeps following the push only (direction and
 //!   S-curve speed) with no hold for a late robot state, stops after let-go and does not drift.
 //!
-//! A set-up or a window is done again only on independent evidence of a host stall (the
-//! emulated controller's own cycle overrun, [`retry_on_host_stall`]), at most twice, each retry
-//! printed with its evidence; any other failure fails the row.
+//! The devices run in lockstep with the cell (see `super`), so the host's scheduling cannot
+//! fail a row: nothing is done again, and every failure fails the row.
 
 use super::steps::{push_until_at_speed, start_guiding};
 use super::{Applied, SENSOR_RATE_HZ, WireRig, axes_diff_deg, distance_mm};
@@ -46,53 +45,6 @@ pub const PUSH_N: f64 = 20.0;
 /// two cycles at the push's S-curve speed, with margin, mm.
 pub const BRAKING_MM: f64 = 5.0;
 
-/// Retries a set-up or a window gets at most, each only on evidence of a host stall.
-pub const STALL_RETRIES: usize = 2;
-
-/// Evidence of a host stall: the emulated controller's own thread ended a cycle this much past
-/// its deadline (a whole 4 ms cycle missed). It is measured by the emulator, not by the product:
-/// nothing the cell sends or omits delays the controller's cycle.
-pub const STALL_EVIDENCE: Duration = Duration::from_millis(4);
-
-/// Runs `attempt`; when it fails, retries it (after `reset`) only if the emulated controller's
-/// thread overran its cycle by [`STALL_EVIDENCE`] or more meanwhile, at most [`STALL_RETRIES`]
-/// times, printing each retry with its evidence. A failure without that evidence is the
-/// product's and fails the test, naming `what` and the failure.
-pub fn retry_on_host_stall<T, E: std::fmt::Debug>(
-    rig: &WireRig,
-    what: &str,
-    mut attempt: impl FnMut(&WireRig) -> Result<T, E>,
-    mut reset: impl FnMut(&WireRig),
-) -> T {
-    let mut retries = 0;
-    loop {
-        rig.kuka.take_longest_overrun();
-        let (began, before) = (Instant::now(), rig.kuka.stats());
-        let failure = match attempt(rig) {
-            Ok(done) => return done,
-            Err(failure) => failure,
-        };
-        let overrun = rig.kuka.take_longest_overrun();
-        assert!(
-            overrun >= STALL_EVIDENCE && retries < STALL_RETRIES,
-            "{what} failed: {failure:?}; the emulated controller's longest overrun meanwhile \
-             was {:.1} ms (host-stall evidence needs {:.0} ms), {retries} retries taken; \
-             controller {}; cell counters {:?}",
-            overrun.as_secs_f64() * 1e3,
-            STALL_EVIDENCE.as_secs_f64() * 1e3,
-            controller_summary(rig, began, &before),
-            rig.snapshot().counters
-        );
-        retries += 1;
-        eprintln!(
-            "RETRY {retries} of {STALL_RETRIES}: {what} failed ({failure:?}) while the host \
-             stalled the emulated controller by {:.1} ms past its cycle",
-            overrun.as_secs_f64() * 1e3
-        );
-        reset(rig);
-    }
-}
-
 /// What the emulated controller saw since `since` (its counters then: `before`), for a
 /// failure message.
 fn controller_summary(rig: &WireRig, since: Instant, before: &KukaStats) -> String {
@@ -110,7 +62,7 @@ fn controller_summary(rig: &WireRig, since: Instant, before: &KukaStats) -> Stri
         k.late - before.late,
         k.overruns - before.overruns,
         longest.as_secs_f64() * 1e3,
-        rig.started.elapsed().as_secs_f64(),
+        (rig.now() - rig.started).as_secs_f64(),
         k.outcome
     )
 }
@@ -128,19 +80,16 @@ pub fn guiding_rig(seed: u64) -> WireRig {
         payload: None,
     })
     .expect("loads");
-    retry_on_host_stall(
-        &rig,
-        "the set-up (tare, verify, guide to speed)",
-        tare_and_guide,
-        |rig| {
-            rig.sim.let_go();
-            // Whichever applies: leave guiding, or re-arm after a latch (explicit reset).
-            let _ = rig.send(CellCommand::StopGuiding);
-            let _ = rig.send(CellCommand::ResetStop);
-            rig.wait_until(Duration::from_secs(2), |s| s.mode == CellMode::Idle);
-        },
-    );
-    eprintln!("rig: guiding at speed after {:?}", rig.started.elapsed());
+    let began = (rig.now(), rig.kuka.stats());
+    if let Err(mode) = tare_and_guide(&rig) {
+        panic!(
+            "the set-up (tare, verify, guide to speed) failed in {mode:?}; controller {}; cell \
+             counters {:?}",
+            controller_summary(&rig, began.0, &began.1),
+            rig.snapshot().counters
+        );
+    }
+    eprintln!("rig: guiding at speed after {:?}", (rig.now() - rig.started));
     rig
 }
 
@@ -219,12 +168,12 @@ pub fn assert_latched_without_motion(
             CellMode::ProtectiveStop { .. } | CellMode::Fault { .. }
         )
     });
-    let latched_at = Instant::now();
+    let latched_at = rig.now();
     let s = rig.snapshot();
     assert!(
         latched,
         "no latch {:?} after onset: {:?}",
-        onset.elapsed(),
+        (rig.now() - onset),
         s.mode
     );
     assert!(expected(&s.mode), "latched with {:?}", s.mode);
@@ -276,29 +225,13 @@ fn judge_motion(after_onset: &[Applied], latched_at: Instant) -> (f64, usize) {
 /// The fault runs for `window`: the part must keep following the push only, with no hold for
 /// a late robot state, then stop after let-go without drifting. Returns the measured speed, m/s.
 ///
-/// A late robot state makes the cell hold for a cycle (RT-3), which restarts the speed ramp. A
-/// window with such holds is measured again only on evidence that the host stalled the emulated
-/// controller meanwhile ([`retry_on_host_stall`]); the judged window has none.
+/// A late robot state would make the cell stop the motion (RT-3); in lockstep a discarded
+/// fault gives none, and the window asserts that.
 pub fn assert_guiding_unaffected(rig: &WireRig, window: Duration) -> f64 {
-    let measured = retry_on_host_stall(
-        rig,
-        "a window of guiding under a discarded fault",
-        |rig| {
-            let measured = measure_window(rig, window);
-            if measured.late_holds == 0 {
-                Ok(measured)
-            } else {
-                Err(format!(
-                    "{} holds for late robot states",
-                    measured.late_holds
-                ))
-            }
-        },
-        |rig| {
-            rig.wait_enabled(Duration::from_secs(1), |s| {
-                s.commanded_twist_in_base.linear.norm() >= 0.95 * push_speed_m_per_s()
-            });
-        },
+    let measured = measure_window(rig, window);
+    assert_eq!(
+        measured.late_holds, 0,
+        "holds for late robot states in a window of guiding under a discarded fault"
     );
     judge_window(rig, &measured)
 }
@@ -367,7 +300,7 @@ fn judge_window(rig: &WireRig, measured: &Window) -> f64 {
         s.commanded_twist_in_base.is_zero()
     });
     assert!(stopped, "still moving after let-go");
-    let rest = Instant::now();
+    let rest = rig.now();
     rig.wait_enabled(Duration::from_millis(300), |_| false);
     let after = rig.applied_since(rest + Duration::from_millis(10));
     let held = after.last().expect("commands after let-go").axes_deg;

@@ -7,8 +7,11 @@
 //!  cell thread (spawn_cell) ◀── NetFtSensor::connect ◀─────────────────────────────────────────┘ │
 //!                           ◀── RsiDriver::bind ◀────────────────────────────────────────────────┘
 //! ```
-//! Everything runs in real time on 127.0.0.1: the KUKA emulator's 4 ms cycle clocks the cell
-//! thread and steps the simulation. [`RecordingPlant`] logs every axis command the emulated
+//! Everything runs on 127.0.0.1, the emulated devices in lockstep with the cell on one virtual
+//! clock paced in real time (`featherlift_emulator::lockstep`): the KUKA emulator's 4 ms cycle
+//! clocks the cell thread and steps the simulation, and a stall of the host delays the whole
+//! cell instead of making a reply late or a sample stale. The rig's times ([`WireRig::now`],
+//! [`Applied::at`], snapshots through [`WireRig::clock_origin`]) are cell time. [`RecordingPlant`] logs every axis command the emulated
 //! controller applies to the arm (after HOLDON and AXISCORR), so a test can prove what the robot
 //! was actually made to do. The cell rigs' helpers (robot model, cell configuration, holder) come
 //! from the cell crate's `control_support`, shared through `#[path]`.
@@ -23,12 +26,12 @@ pub mod trace;
 
 use control_support::{HOLDER, cell_config_for, config_path, fast_settings, kr300};
 use featherlift_cell::control::{CellCommand, CellConfig, CellHandle, CellMode, CellSnapshot};
-use featherlift_cell::drivers::MonotonicClock;
 use featherlift_cell::drivers::netft::{CountsSource, NetFtConfig, NetFtSensor};
 use featherlift_cell::drivers::rsi::{AxisMapping, RsiConfig, RsiDriver};
 use featherlift_cell::sim::{SimConfig, SimControl, SimTruth, load_load_spec};
 use featherlift_core::frames::KukaFrame;
 use featherlift_emulator::kuka::{KukaEmulator, KukaEmulatorConfig, RobotPlant};
+use featherlift_emulator::lockstep::Lockstep;
 use featherlift_emulator::netft::{NetFtEmulator, NetFtEmulatorConfig};
 use featherlift_emulator::realtime::{RealtimeOnce, RealtimeSource};
 use featherlift_emulator::sim::{SimRobot, sim_backends};
@@ -44,7 +47,7 @@ pub const SENSOR_RATE_HZ: u32 = 1000;
 /// One axis command the emulated controller applied to the arm.
 #[derive(Debug, Clone, Copy)]
 pub struct Applied {
-    /// When it was applied.
+    /// When it was applied, cell time ([`RigClock::now`]).
     pub at: Instant,
     /// A1..A6, degrees.
     pub axes_deg: [f64; 6],
@@ -71,6 +74,9 @@ impl CommandLog {
     }
 }
 
+/// How much longer than its cell time a wait may last on the wall clock.
+const WALL_GRACE: Duration = Duration::from_secs(1);
+
 /// Real-time priority of the rig's threads (cell, emulated controller, emulated sensor) when
 /// the system allows SCHED_FIFO: the suite shares two cores with compilers in CI.
 pub const RT_PRIORITY: u8 = 20;
@@ -81,12 +87,28 @@ fn realtime_once(device: &'static str) -> RealtimeOnce {
     RealtimeOnce::new(Some(RT_PRIORITY), device, |_, _| {})
 }
 
+/// The rig's clock: cell time as an `Instant` (the wall instant of cell time 0 plus the
+/// lockstep clock), so that rig times compare and subtract like instants.
+#[derive(Debug, Clone)]
+pub struct RigClock {
+    origin: Instant,
+    lockstep: Arc<Lockstep>,
+}
+
+impl RigClock {
+    /// Cell time now.
+    pub fn now(&self) -> Instant {
+        self.origin + Duration::from_nanos(self.lockstep.now_ns())
+    }
+}
+
 /// The simulated arm, logging each command the controller applies before moving.
 pub struct RecordingPlant {
     inner: SimRobot,
     log: Sender<Applied>,
     realtime: RealtimeOnce,
     slowest_step_ns: Arc<AtomicU64>,
+    clock: RigClock,
 }
 
 impl RobotPlant for RecordingPlant {
@@ -97,9 +119,9 @@ impl RobotPlant for RecordingPlant {
     fn step(&mut self, commanded_axes_deg: &[f64; 6], dt_s: f64) -> [f64; 6] {
         self.realtime.raise();
         let flange = self.inner.pose(commanded_axes_deg).unwrap_or_default();
-        let at = Instant::now();
+        let (at, wall) = (self.clock.now(), Instant::now());
         let measured = self.inner.step(commanded_axes_deg, dt_s);
-        let step = at.elapsed();
+        let step = wall.elapsed();
         let _ = self.log.send(Applied {
             at,
             axes_deg: *commanded_axes_deg,
@@ -129,9 +151,11 @@ pub struct WireRig {
     pub kuka: KukaEmulator,
     pub netft: NetFtEmulator,
     pub log: CommandLog,
+    /// Cell time when the rig was up.
     pub started: Instant,
-    /// The origin of the drivers' clock: a snapshot's `timestamp_ns` after it is an `Instant`.
+    /// Cell time 0 as an `Instant`: a snapshot's `timestamp_ns` after it is cell time.
     pub clock_origin: Instant,
+    pub clock: RigClock,
     slowest_step_ns: Arc<AtomicU64>,
 }
 
@@ -153,27 +177,16 @@ impl WireRig {
         Self::start_with(sim, seed, fast_settings)
     }
 
-    /// As [`WireRig::start`], with the data rules' stop thresholds (robot gap, sensor age) at
-    /// 250 ms instead of the product's 20 ms, for the wire scenarios, which run for tens of
-    /// seconds beside other work on the machine and whose subject is not those rules.
-    ///
-    /// Contract: every other threshold (the standstill rules of two cycles among them) is the
-    /// product's, and the 20 ms values are proved on [`WireRig::start`] by the fault matrix
-    /// (`fault_rsi_loss_burst`, `fault_rsi_delay`, `fault_rsi_robot_stops_sending`,
-    /// `fault_ft_loss`, `fault_ft_stall`).
-    pub fn start_tolerant(sim: SimConfig, seed: u64) -> WireRig {
-        Self::start_with(sim, seed, |c| {
-            fast_settings(c);
-            c.timing.robot_stop_gap_ms = 250.0;
-            c.timing.sensor_stop_age_ms = 250.0;
-        })
-    }
-
     /// As [`WireRig::start`], with a chance to adjust the cell configuration.
     pub fn start_with(sim: SimConfig, seed: u64, adjust: impl FnOnce(&mut CellConfig)) -> WireRig {
         let (arm, ft, control) = sim_backends(sim.clone(), seed).expect("simulated cell");
-        let clock = Arc::new(MonotonicClock::new());
-        let clock_origin = clock.origin();
+        let lockstep = Lockstep::new(1.0);
+        let clock = lockstep.clock();
+        let rig_clock = RigClock {
+            origin: Instant::now(),
+            lockstep: Arc::clone(&lockstep),
+        };
+        let clock_origin = rig_clock.origin;
         let mut rsi = RsiConfig::new("127.0.0.1:0".parse().unwrap(), 4);
         rsi.axis_mapping = AxisMapping::from_model(&sim.robot);
         let driver = RsiDriver::bind(rsi, clock.clone(), None).expect("RSI driver binds");
@@ -182,7 +195,9 @@ impl WireRig {
             ..NetFtEmulatorConfig::default()
         };
         let source = RealtimeSource::new(Box::new(ft), realtime_once("netft"));
-        let netft = NetFtEmulator::spawn(box_config, Box::new(source)).expect("Net F/T emulator");
+        let netft =
+            NetFtEmulator::spawn_in_lockstep(box_config, Box::new(source), Arc::clone(&lockstep))
+                .expect("Net F/T emulator");
         let mut ft_config = NetFtConfig::new(netft.rdt_addr());
         ft_config.local_address = "127.0.0.1:0".parse().unwrap();
         ft_config.rate_hz = SENSOR_RATE_HZ;
@@ -204,10 +219,12 @@ impl WireRig {
             log: sender,
             realtime: realtime_once("kuka"),
             slowest_step_ns: slowest_step_ns.clone(),
+            clock: rig_clock.clone(),
         };
-        let kuka = KukaEmulator::spawn(
+        let kuka = KukaEmulator::spawn_in_lockstep(
             KukaEmulatorConfig::wide_axis_window(driver.local_addr().unwrap()),
             Box::new(plant),
+            lockstep,
         )
         .expect("KUKA emulator");
         let handle =
@@ -220,8 +237,9 @@ impl WireRig {
             kuka,
             netft,
             log,
-            started: Instant::now(),
+            started: rig_clock.now(),
             clock_origin,
+            clock: rig_clock,
             slowest_step_ns,
         };
         rig.wait_until(Duration::from_secs(3), |s| s.mode == CellMode::Idle);
@@ -260,28 +278,38 @@ impl WireRig {
     ) -> bool {
         // The test thread is the operator's hold-to-run: starved for 200 ms, the enabling lapses.
         let _ = featherlift_cell::control::thread::configure_realtime(Some(RT_PRIORITY), false);
-        let end = Instant::now() + timeout;
-        let mut last_beat: Option<Instant> = None;
+        // `timeout` is cell time; the wall guard ends the wait where cell time stops (the
+        // emulated controller broke the session off) or the host holds it back for long.
+        let (end, wall_end) = (self.now() + timeout, Instant::now() + timeout + WALL_GRACE);
+        let beat = Duration::from_millis(50);
+        let mut last_beat: Option<(Instant, Instant)> = None;
         loop {
             if let Some(holder_id) = holder
-                && last_beat.is_none_or(|t| t.elapsed() >= Duration::from_millis(50))
+                && last_beat.is_none_or(|(cell, wall)| {
+                    self.now() >= cell + beat || wall.elapsed() >= beat
+                })
             {
                 let _ = self
                     .handle
                     .submit(CellCommand::EnablingHeartbeat { holder_id });
-                last_beat = Some(Instant::now());
+                last_beat = Some((self.now(), Instant::now()));
             }
             if done(&self.snapshot()) {
                 return true;
             }
-            if Instant::now() >= end {
+            if self.now() >= end || Instant::now() >= wall_end {
                 return false;
             }
             std::thread::sleep(Duration::from_millis(2));
         }
     }
 
-    /// The applied commands from `since` on.
+    /// Cell time now.
+    pub fn now(&self) -> Instant {
+        self.clock.now()
+    }
+
+    /// The applied commands from `since` (cell time) on.
     pub fn applied_since(&self, since: Instant) -> Vec<Applied> {
         let log = self.log.all();
         log.iter().filter(|a| a.at >= since).copied().collect()

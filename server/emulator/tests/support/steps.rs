@@ -12,7 +12,7 @@ use featherlift_cell::control::{
 use featherlift_cell::sim::{HandAction, LoadSlot};
 use featherlift_core::JointPositions;
 use nalgebra::Vector3;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// The planner's `n` poses from where the arm is now, then back to the start.
 pub fn planned_poses(rig: &WireRig, n: usize) -> Vec<JointPositions> {
@@ -40,7 +40,7 @@ pub fn calibrate_stage(rig: &WireRig, stage: CalibrationStage, n: usize) -> Cali
         assert!(attempts < 10, "calibration does not start: {refusal:?}");
         rig.wait_enabled(Duration::from_millis(100), |_| false);
     }
-    let started = Instant::now();
+    let started = rig.now();
     // The snapshot of the cycle that took the command is published after the answer.
     rig.wait_until(Duration::from_millis(100), |s| {
         matches!(s.mode, CellMode::Calibrating { .. })
@@ -59,7 +59,7 @@ pub fn calibrate_stage(rig: &WireRig, stage: CalibrationStage, n: usize) -> Cali
             }
         ),
         "after {:?}: {:?}, stop {:?}, failure {:?}, supervisor {:?}, twist {:?}, progress {:?}, longest emulator cycle {:?}, slowest plant step {:?}, now {}",
-        started.elapsed(),
+        (rig.now() - started),
         s.mode,
         s.last_stop,
         s.calibration_failure,
@@ -68,9 +68,9 @@ pub fn calibrate_stage(rig: &WireRig, stage: CalibrationStage, n: usize) -> Cali
         s.calibration_progress,
         rig.longest_cycle(),
         rig.slowest_step(),
-        rig.started.elapsed().as_secs_f64()
+        (rig.now() - rig.started).as_secs_f64()
     );
-    eprintln!("{stage:?} stage on {n} poses: {:?}", started.elapsed());
+    eprintln!("{stage:?} stage on {n} poses: {:?}", (rig.now() - started));
     s.pending_calibration.expect("a pending fit")
 }
 

@@ -36,7 +36,7 @@ impl Trace {
 
     /// Takes `snapshot` (when it is a new cycle) and everything recorded since the last call.
     pub fn observe(&mut self, rig: &WireRig, snapshot: &CellSnapshot) {
-        let now = Instant::now();
+        let now = rig.now();
         if self
             .snapshots
             .back()

@@ -6,8 +6,9 @@
 //! - Cell time is the cycle count times the cycle; the wall clock only paces it (a stall of the
 //!   host delays the cycle and is never caught up in a burst).
 //! - The reply is awaited without a wall deadline. A cycle is late only when its `<Rob>` did
-//!   not go out fresh (an injected loss, reordering or stale IPOC): then no reply can come and
-//!   the plant moves at once with the held correction.
+//!   not go out fresh (an injected loss, reordering or stale IPOC) or went out at or past the
+//!   cycle's end (an injected delay, which is cell time): then no reply can come in time and the
+//!   plant moves at once with the held correction; a reply that comes later is stale.
 
 use super::Controller;
 use crate::kuka::stats::BreakOff;
@@ -39,14 +40,23 @@ impl Controller {
                 }
             }
             let cell_ns = count.saturating_mul(cycle_ns);
-            origin = pace(lockstep, origin, cell_ns);
             count += 1;
-            lockstep.advance_to(cell_ns);
-            let (sent_at, fresh) = match self.send_cycle(Instant::now()) {
+            let prepared = match self.prepare_cycle() {
+                Ok(p) => p,
+                Err(e) => return socket_broke(&e),
+            };
+            // An injected delay is cell time: the <Rob> goes out that much later on the clock.
+            let delay_ns = u64::try_from(prepared.delay.as_nanos()).unwrap_or(u64::MAX);
+            let send_ns = cell_ns.saturating_add(delay_ns);
+            origin = pace(lockstep, origin, send_ns);
+            lockstep.advance_to(send_ns);
+            let (sent_at, fresh) = match self.transmit_cycle(&prepared) {
                 Ok(sent) => sent,
                 Err(e) => return socket_broke(&e),
             };
-            match self.await_reply_in_lockstep(sent_at, fresh, cycle.as_secs_f64()) {
+            // Sent at or past its cycle's end, its reply cannot be on time.
+            let in_time = delay_ns < cycle_ns;
+            match self.await_reply_in_lockstep(sent_at, fresh && in_time, cycle.as_secs_f64()) {
                 Ok(Some(outcome)) => return outcome,
                 Ok(None) => {}
                 Err(e) => return socket_broke(&e),
@@ -59,16 +69,17 @@ impl Controller {
         }
     }
 
-    /// Waits for the reply to this cycle's `<Rob>` if it went out `fresh`, then moves the plant
-    /// with the held correction. `Some` ends the session.
+    /// Waits for the reply to this cycle's `<Rob>` if one can come in time (`expected`: sent
+    /// fresh before the cycle's end), then moves the plant with the held correction. `Some` ends
+    /// the session.
     fn await_reply_in_lockstep(
         &mut self,
         sent_at: Instant,
-        fresh: bool,
+        expected: bool,
         dt_s: f64,
     ) -> io::Result<Option<BreakOff>> {
         let mut answered = false;
-        while fresh && !answered {
+        while expected && !answered {
             if self.shared.shutdown.load(Ordering::Relaxed) {
                 return Ok(Some(BreakOff::Shutdown));
             }
