@@ -89,7 +89,10 @@ pub fn guiding_rig(seed: u64) -> WireRig {
             rig.snapshot().counters
         );
     }
-    eprintln!("rig: guiding at speed after {:?}", (rig.now() - rig.started));
+    eprintln!(
+        "rig: guiding at speed after {:?}",
+        (rig.now() - rig.started)
+    );
     rig
 }
 

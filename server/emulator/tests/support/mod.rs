@@ -285,9 +285,8 @@ impl WireRig {
         let mut last_beat: Option<(Instant, Instant)> = None;
         loop {
             if let Some(holder_id) = holder
-                && last_beat.is_none_or(|(cell, wall)| {
-                    self.now() >= cell + beat || wall.elapsed() >= beat
-                })
+                && last_beat
+                    .is_none_or(|(cell, wall)| self.now() >= cell + beat || wall.elapsed() >= beat)
             {
                 let _ = self
                     .handle
