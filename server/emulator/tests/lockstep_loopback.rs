@@ -12,7 +12,7 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code
 
-use featherlift_cell::driver::{CellClock, RobotCommand, RobotLink, RobotState, WrenchSensor};
+use featherlift_cell::driver::{RobotCommand, RobotLink, RobotState, WrenchSensor};
 use featherlift_cell::drivers::netft::{CountsSource, NetFtConfig, NetFtSensor};
 use featherlift_cell::drivers::rsi::{AxisMapping, RsiConfig, RsiDriver};
 use featherlift_cell::sim::{SimConfig, load_load_spec, load_robot_model};
