@@ -97,6 +97,7 @@ async fn scenario(args: ScenarioArgs) -> anyhow::Result<()> {
         .results
         .clone()
         .unwrap_or_else(|| PathBuf::from("results").join(name.slug()));
+    let mut pace = None;
     let report = match &args.url {
         Some(url) => featherlift::scenario::run_over_http(name, url, &results).await,
         None => {
@@ -108,7 +109,10 @@ async fn scenario(args: ScenarioArgs) -> anyhow::Result<()> {
             };
             let launched =
                 featherlift::scenario::launch(name, &args.config, &root, &results, &extra).await?;
+            let cell_ns = || launched.running.state.cell.handle.snapshot().timestamp_ns;
+            let (wall, cell_start_ns) = (std::time::Instant::now(), cell_ns());
             let outcome = launched.run(name).await;
+            pace = Some((cell_ns().saturating_sub(cell_start_ns), wall.elapsed()));
             launched.stop().await;
             outcome
         }
@@ -121,6 +125,13 @@ async fn scenario(args: ScenarioArgs) -> anyhow::Result<()> {
         )
     })?;
     print!("{}", report.summary());
+    if let Some((cell_ns, wall)) = pace {
+        println!(
+            "simulated {:.1} s of cell time in {:.1} s wall",
+            cell_ns as f64 * 1e-9,
+            wall.as_secs_f64()
+        );
+    }
     Ok(())
 }
 
