@@ -15,7 +15,8 @@
 //! database that stopped taking writes is noticed even while nothing needs recording, and one
 //! that takes writes again is healthy again without a restart, audited (`store_recovered`; see
 //! [`health`]: latched stops stay latched until reset and re-arm). The cell thread never
-//! touches the store. At open: WAL, synchronous=FULL, foreign keys, busy timeout,
+//! touches the store. At open: a database newer than this build is refused untouched
+//! ([`StoreError::NewerSchema`]), then WAL, synchronous=FULL, foreign keys, busy timeout,
 //! `PRAGMA integrity_check`, migrations, and a verification of the whole audit chain.
 
 pub mod audit;
@@ -64,6 +65,21 @@ pub enum StoreError {
         path: PathBuf,
         /// Why.
         message: String,
+    },
+    /// The database was written by a newer build: its schema version is beyond the newest this
+    /// build knows. Refused at open, before anything touches the file.
+    #[error(
+        "database {path} has schema version {found}, newer than version {known}, the newest this \
+         build knows: refusing to open it, nothing was changed; run the build that wrote it, or \
+         point store.path at a database of version {known} or older"
+    )]
+    NewerSchema {
+        /// The file.
+        path: PathBuf,
+        /// Its `PRAGMA user_version`.
+        found: i64,
+        /// The newest version this build migrates to.
+        known: i64,
     },
     /// An assembly session is open already (one at a time, enforced in the store).
     #[error("assembly session {id} is open; finish it first")]
@@ -144,9 +160,11 @@ impl Store {
         }
         owner_only(path)?;
         let mut writer = Connection::open(path)?;
+        // Before anything writes to the file (the journal mode is recorded in it).
+        schema::check_version(&writer, path)?;
         configure(&writer)?;
         integrity_check(&writer, path)?;
-        schema::migrate(&mut writer)?;
+        schema::migrate(&mut writer, path)?;
         audit::verify_chain(&writer)?;
         let reader = Connection::open_with_flags(
             path,

@@ -515,7 +515,7 @@ mod tests {
     #[test]
     fn a_calibration_accepted_in_an_open_session_is_in_force_for_its_record_and_logged() {
         let mut conn = Connection::open_in_memory().expect("in-memory store");
-        crate::store::schema::migrate(&mut conn).expect("schema");
+        crate::store::schema::migrate(&mut conn, std::path::Path::new(":memory:")).expect("schema");
         let id = insert_assembly(&conn, &record()).expect("insert");
         assert!(set_assembly_calibration(&conn, id, 2, "engineer").expect("update"));
         let stored = get_assembly(&conn, id).expect("read").expect("present");
@@ -540,7 +540,7 @@ mod tests {
     #[test]
     fn one_assembly_is_open_at_a_time_and_interrupted_ones_are_closed() {
         let mut conn = Connection::open_in_memory().expect("in-memory store");
-        crate::store::schema::migrate(&mut conn).expect("schema");
+        crate::store::schema::migrate(&mut conn, std::path::Path::new(":memory:")).expect("schema");
         let id = insert_assembly(&conn, &record()).expect("insert");
         assert!(matches!(
             insert_assembly(&conn, &record()),

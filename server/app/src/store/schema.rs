@@ -1,4 +1,6 @@
-//! The schema and its migrations, numbered by `PRAGMA user_version`.
+//! The schema and its migrations, numbered by `PRAGMA user_version` (the number of migrations
+//! applied). A database whose version is beyond the migrations this build knows was written by
+//! a newer build: it is refused before anything touches it.
 //!
 //! Append-only tables (audit, assembly events, calibration samples) refuse UPDATE and DELETE by
 //! trigger; an assembly record can only be changed while it is open (its finish is one update).
@@ -7,6 +9,7 @@
 
 use super::StoreError;
 use rusqlite::Connection;
+use std::path::Path;
 
 const MIGRATIONS: &[&str] = &[
     r#"
@@ -105,9 +108,30 @@ CREATE UNIQUE INDEX assembly_one_open ON assembly ((finished_unix_ms IS NULL)) W
 "#,
 ];
 
-/// Brings the schema to the newest version, one transaction per migration.
-pub fn migrate(conn: &mut Connection) -> Result<(), StoreError> {
-    let version: i64 = conn.pragma_query_value(None, "user_version", |r| r.get(0))?;
+/// The newest schema version this build knows (the number of migrations).
+pub fn known_version() -> i64 {
+    MIGRATIONS.len() as i64
+}
+
+/// The schema version of the database at `path` (`PRAGMA user_version`, a read); refuses one
+/// newer than [`known_version`].
+pub fn check_version(conn: &Connection, path: &Path) -> Result<i64, StoreError> {
+    let found: i64 = conn.pragma_query_value(None, "user_version", |r| r.get(0))?;
+    let known = known_version();
+    if found > known {
+        return Err(StoreError::NewerSchema {
+            path: path.to_owned(),
+            found,
+            known,
+        });
+    }
+    Ok(found)
+}
+
+/// Brings the schema to the newest version, one transaction per migration; refuses a database
+/// newer than this build ([`check_version`]) without changing it.
+pub fn migrate(conn: &mut Connection, path: &Path) -> Result<(), StoreError> {
+    let version = check_version(conn, path)?;
     for (index, sql) in MIGRATIONS.iter().enumerate().skip(version.max(0) as usize) {
         let tx = conn.transaction()?;
         tx.execute_batch(sql)?;
@@ -116,4 +140,66 @@ pub fn migrate(conn: &mut Connection) -> Result<(), StoreError> {
         tracing::info!(version = index + 1, "store schema migrated");
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::store::Store;
+
+    fn temp_db(name: &str) -> std::path::PathBuf {
+        let dir =
+            std::env::temp_dir().join(format!("featherlift-schema-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        dir.join("featherlift.db")
+    }
+
+    #[test]
+    fn a_database_newer_than_the_build_is_refused_and_left_unchanged() {
+        let path = temp_db("newer");
+        {
+            let mut conn = Connection::open(&path).unwrap();
+            conn.pragma_update(None, "journal_mode", "WAL").unwrap();
+            migrate(&mut conn, &path).unwrap();
+            conn.pragma_update(None, "user_version", known_version() + 1)
+                .unwrap();
+        }
+        let before = std::fs::read(&path).unwrap();
+        let err = Store::open(&path, 8).unwrap_err();
+        let StoreError::NewerSchema { found, known, .. } = &err else {
+            panic!("not NewerSchema: {err}");
+        };
+        assert_eq!((*found, *known), (known_version() + 1, known_version()));
+        let text = err.to_string();
+        assert!(
+            text.contains(&format!("schema version {}", known_version() + 1))
+                && text.contains(&format!("newer than version {}", known_version()))
+                && text.contains(&path.display().to_string()),
+            "{text}"
+        );
+        assert_eq!(std::fs::read(&path).unwrap(), before, "the file changed");
+        let conn = Connection::open(&path).unwrap();
+        let version: i64 = conn
+            .pragma_query_value(None, "user_version", |r| r.get(0))
+            .unwrap();
+        assert_eq!(version, known_version() + 1);
+    }
+
+    #[test]
+    fn a_database_of_this_build_or_older_opens() {
+        let path = temp_db("older");
+        {
+            let mut conn = Connection::open(&path).unwrap();
+            migrate(&mut conn, &path).unwrap();
+            conn.pragma_update(None, "user_version", known_version() - 1)
+                .unwrap();
+        }
+        let conn = Connection::open(&path).unwrap();
+        assert_eq!(
+            check_version(&conn, &path).unwrap(),
+            known_version() - 1,
+            "an older database is migrated, not refused"
+        );
+    }
 }
