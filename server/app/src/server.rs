@@ -82,6 +82,7 @@ pub struct Running {
     server: tokio::task::JoinHandle<()>,
     sampler: tokio::task::JoinHandle<()>,
     sweeper: tokio::task::JoinHandle<()>,
+    foreign_watch: Option<tokio::task::JoinHandle<()>>,
 }
 
 impl Running {
@@ -112,6 +113,9 @@ impl Running {
         let _ = self.stop.send(true);
         let _ = self.sampler.await;
         let _ = self.sweeper.await;
+        if let Some(watch) = self.foreign_watch {
+            let _ = watch.await;
+        }
         let _ = self
             .state
             .store
@@ -487,6 +491,12 @@ pub async fn start(config: Config) -> Result<Running, StartError> {
         stop_rx.clone(),
     ));
     let sweeper = tokio::spawn(sweep(state.clone(), stop_rx.clone()));
+    let foreign_watch = state.cell.drivers.as_ref().map(|stats| {
+        tokio::spawn(crate::metrics::watch_foreign_datagrams(
+            stats.rsi.clone(),
+            stop_rx.clone(),
+        ))
+    });
     let app = router(state.clone()).into_make_service_with_connect_info::<SocketAddr>();
     let mut server_stop = stop_rx;
     let server = tokio::spawn(async move {
@@ -508,6 +518,7 @@ pub async fn start(config: Config) -> Result<Running, StartError> {
         server,
         sampler,
         sweeper,
+        foreign_watch,
     })
 }
 

@@ -248,3 +248,36 @@ impl Collector for DriverCollector {
         encode_netft(&mut enc, &self.netft)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use prometheus_client::registry::Registry;
+
+    #[test]
+    fn foreign_datagrams_dropped_on_the_rsi_socket_are_exported_by_name() {
+        let mut rsi = RsiStats::default();
+        rsi.counters.foreign_dropped = 17;
+        rsi.counters.datagrams_received = 20;
+        let mut registry = Registry::default();
+        registry.register_collector(Box::new(DriverCollector {
+            rsi,
+            netft: NetFtCounters::default(),
+        }));
+        let mut text = String::new();
+        prometheus_client::encoding::text::encode(&mut text, &registry).expect("encodes");
+        let lines: Vec<&str> = text.lines().collect();
+        assert!(
+            lines.contains(&"featherlift_rsi_foreign_dropped_total 17"),
+            "{text}"
+        );
+        assert!(
+            lines.contains(&"# TYPE featherlift_rsi_foreign_dropped counter"),
+            "{text}"
+        );
+        assert!(
+            lines.contains(&"featherlift_rsi_datagrams_received_total 20"),
+            "{text}"
+        );
+    }
+}

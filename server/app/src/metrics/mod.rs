@@ -5,16 +5,19 @@
 //!
 //! Served as OpenMetrics text when the scraper asks for it (`Accept:
 //! application/openmetrics-text`, as Prometheus does), else as the Prometheus text format 0.0.4.
-//! Counters are named `*_total` in both.
+//! Counters are named `*_total` in both. Datagrams from a foreign address on the RSI socket are
+//! also logged, rate-limited, from the published counter ([`watch_foreign_datagrams`]).
 
 mod cell;
 mod drivers;
 mod encode;
 mod http;
 mod server;
+mod watch;
 
 pub use drivers::DriverStats;
 pub use http::{HttpMetrics, track_http};
+pub use watch::{FOREIGN_LOG_PERIOD, watch_foreign_datagrams};
 
 use crate::state::AppState;
 use prometheus_client::encoding::{prometheus_text, text as openmetrics_text};
