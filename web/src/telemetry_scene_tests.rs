@@ -85,6 +85,7 @@ fn frame() -> TelemetryFrame {
         fixture_calibration: None,
         payload_calibration: None,
         pending_calibration: None,
+        pending_calibration_id: None,
         calibration_failure: None,
         mounted: MountedLoads {
             fixture: Some(1),

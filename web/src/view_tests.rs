@@ -36,6 +36,7 @@ fn frame() -> TelemetryFrame {
         fixture_calibration: None,
         payload_calibration: None,
         pending_calibration: None,
+        pending_calibration_id: None,
         calibration_failure: None,
         mounted: MountedLoads::default(),
         residual_at_rest_in_tool: None,

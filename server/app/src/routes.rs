@@ -248,18 +248,18 @@ pub fn table() -> Vec<(RouteDoc, MethodRouter<AppState>)> {
         r!(
             post,
             "/api/calibration/accept",
-            "Accept the pending result",
+            "Accept the pending result, named by its id (another id: 409 stale_calibration)",
             "engineer",
-            None,
+            Some("CalibrationDecision"),
             Some("CommandAccepted"),
             calibration::accept
         ),
         r!(
             post,
             "/api/calibration/reject",
-            "Reject the pending result",
+            "Reject the pending result, named by its id (another id: 409 stale_calibration)",
             "engineer",
-            None,
+            Some("CalibrationDecision"),
             Some("CommandAccepted"),
             calibration::reject
         ),

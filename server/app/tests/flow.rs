@@ -53,7 +53,12 @@ async fn guide_with_the_virtual_hand_stop_and_re_arm() {
         s["pending_calibration"].is_object()
     })
     .await;
-    let (status, body) = op.post("/api/calibration/accept", None).await;
+    let (status, body) = op
+        .post(
+            "/api/calibration/accept",
+            Some(json!({"calibration_id": 1})),
+        )
+        .await;
     assert_eq!(status, 403, "operators do not accept calibrations: {body}");
     accept_calibration(&eng).await;
     let history = eng.get("/api/calibration/history").await;

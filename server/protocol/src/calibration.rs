@@ -3,7 +3,7 @@
 //!
 //! Stages run in order: `offset` (nothing mounted), `fixture`, `payload`. The cell visits the
 //! planned poses automatically while the operator holds the enabling; the result waits for a
-//! decision. Accepting needs an engineer.
+//! decision. Accepting needs an engineer, who names the result decided by its stored id.
 
 use serde::{Deserialize, Serialize};
 
@@ -59,6 +59,18 @@ pub struct CalibrationProgress {
     pub phase: Phase,
     /// Remaining distance to the pose, mm.
     pub distance_to_pose_mm: f64,
+}
+
+/// `POST /api/calibration/accept` and `POST /api/calibration/reject` (engineer): the result
+/// being decided. Only the result waiting for a decision may be decided: any other id (an older
+/// result, one already decided, one that never existed) is refused `409 stale_calibration`
+/// naming the id given and the id pending, and nothing changes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CalibrationDecision {
+    /// The stored id of the result ([`CalibrationResult::id`], also the telemetry frame's
+    /// `pending_calibration_id`).
+    pub calibration_id: i64,
 }
 
 /// Accept or reject.

@@ -86,6 +86,9 @@ codes! {
     UnsafeWhileMoving => "unsafe_while_moving",
     /// The request conflicts with the current state (e.g. a session already open).
     Conflict => "conflict",
+    /// A calibration decision named a result that is not the one waiting for a decision (older,
+    /// already decided, or unknown): nothing changed; read the pending result and decide that.
+    StaleCalibration => "stale_calibration",
     /// Only on the simulated cell.
     SimulationOnly => "simulation_only",
     /// The store could not make the record durable; nothing was acknowledged.

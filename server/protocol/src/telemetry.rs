@@ -265,6 +265,10 @@ pub struct TelemetryFrame {
     pub payload_calibration: Option<FitSummary>,
     /// A fit waiting for accept or reject.
     pub pending_calibration: Option<FitSummary>,
+    /// The stored id of the pending fit, to name in the decision (None while the fit is not
+    /// yet stored, a moment after it appears, and when no fit is pending).
+    #[serde(default)]
+    pub pending_calibration_id: Option<i64>,
     /// Why the last fit failed.
     pub calibration_failure: Option<String>,
     /// Mounted loads.

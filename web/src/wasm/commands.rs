@@ -11,7 +11,7 @@ use super::app::App;
 use super::dom;
 use super::session::{self, AppRc};
 use featherlift_protocol::auth::Role;
-use featherlift_protocol::calibration::CalibrationResult;
+use featherlift_protocol::calibration::{CalibrationDecision, CalibrationResult};
 use featherlift_protocol::loads::MountedLoads;
 use featherlift_protocol::motion::{GuidingStart, GuidingSubMode, VirtualHand};
 use featherlift_protocol::settings::{LockFrameWire, WireAxisLocks};
@@ -151,9 +151,7 @@ fn wire_calibration(app: &AppRc) {
     let a = app.clone();
     dom::on("cal-accept", "click", move |_: Event| {
         if may_command(&a.borrow()) {
-            session::run(&a, "cal", async {
-                api::command(path::CAL_ACCEPT, &serde_json::json!({})).await
-            });
+            decide_calibration(&a, path::CAL_ACCEPT);
         }
     });
     let a = app.clone();
@@ -167,10 +165,30 @@ fn wire_calibration(app: &AppRc) {
     let a = app.clone();
     dom::on("cal-redo", "click", move |_: Event| {
         if may_command(&a.borrow()) {
-            session::run(&a, "cal", async {
-                api::command(path::CAL_REJECT, &serde_json::json!({})).await
-            });
+            decide_calibration(&a, path::CAL_REJECT);
         }
+    });
+}
+
+/// Accepts or rejects (`path`) the pending fit shown, named by the stored id its telemetry
+/// frame carries: the server refuses any other (`stale_calibration`), so a decision never
+/// lands on a fit the engineer did not see.
+fn decide_calibration(app: &AppRc, path: &'static str) {
+    let id = app
+        .borrow()
+        .cell
+        .frame
+        .as_ref()
+        .and_then(|f| f.pending_calibration_id);
+    session::run(app, "cal", async move {
+        let Some(calibration_id) = id else {
+            return Err(api::ApiError {
+                status: 0,
+                code: "not_stored".into(),
+                message: "the fit is still being stored; decide again in a moment".into(),
+            });
+        };
+        api::command(path, &CalibrationDecision { calibration_id }).await
     });
 }
 

@@ -1,6 +1,7 @@
 //! Calibration: start a stage (poses planned here, visited by the cell), progress, result,
-//! accept or reject (engineer), history. Results are stored with their raw samples by the
-//! telemetry sampler the moment the cell finishes a fit (see `telemetry::sampler`).
+//! accept or reject (engineer, naming the pending result by its stored id), history. Results
+//! are stored with their raw samples by the telemetry sampler the moment the cell finishes a
+//! fit (see `telemetry::sampler`); from then on the telemetry frame names the pending id.
 
 use super::error::{ApiError, ApiResult};
 use super::extract::{ApiJson, Auth};
@@ -16,7 +17,8 @@ use featherlift_core::planning::{CalibrationPlanner, PlannerSettings};
 use featherlift_protocol::ErrorCode;
 use featherlift_protocol::auth::Role;
 use featherlift_protocol::calibration::{
-    CalibrationHistory, CalibrationProgress, CalibrationResult, CalibrationStart, Decision, Stage,
+    CalibrationDecision, CalibrationHistory, CalibrationProgress, CalibrationResult,
+    CalibrationStart, Decision, Stage,
 };
 use featherlift_protocol::motion::CommandAccepted;
 
@@ -167,9 +169,24 @@ pub async fn history(
     }))
 }
 
+/// The refusal of a decision on `given` while `pending` waits (409 `stale_calibration`).
+fn stale(given: i64, pending: Option<i64>) -> ApiError {
+    let waiting = match pending {
+        Some(id) => format!("calibration result {id} is the one waiting for a decision"),
+        None => "no stored calibration result is waiting for a decision".to_owned(),
+    };
+    ApiError::conflict(
+        ErrorCode::StaleCalibration,
+        format!("calibration result {given} is not pending: {waiting}; nothing was decided"),
+    )
+}
+
+/// Accepts or rejects the pending result, which the body must name: checked against the
+/// stored id of the fit the cell holds, then the cell decides, then the store records it.
 async fn decide(
     state: AppState,
     auth: Auth,
+    body: CalibrationDecision,
     decision: Decision,
 ) -> ApiResult<Json<CommandAccepted>> {
     let (verb, event, cmd) = match decision {
@@ -185,12 +202,11 @@ async fn decide(
         ),
     };
     auth.require(&[Role::Engineer], verb)?;
-    let Some(id) = *lock(&state.pending_calibration) else {
-        return Err(ApiError::conflict(
-            ErrorCode::Conflict,
-            "no stored calibration result is waiting for a decision",
-        ));
-    };
+    let id = body.calibration_id;
+    let pending = *lock(&state.pending_calibration);
+    if pending != Some(id) {
+        return Err(stale(id, pending));
+    }
     let accepted = state
         .command(
             &actor(&auth),
@@ -212,16 +228,27 @@ async fn decide(
             Ok(())
         })
         .await?;
-    *lock(&state.pending_calibration) = None;
+    let mut pending = lock(&state.pending_calibration);
+    if *pending == Some(id) {
+        *pending = None;
+    }
     Ok(Json(accepted))
 }
 
-/// `POST /api/calibration/accept` (engineer).
-pub async fn accept(State(state): State<AppState>, auth: Auth) -> ApiResult<Json<CommandAccepted>> {
-    decide(state, auth, Decision::Accepted).await
+/// `POST /api/calibration/accept` (engineer): `{"calibration_id": id}` of the pending result.
+pub async fn accept(
+    State(state): State<AppState>,
+    auth: Auth,
+    ApiJson(body): ApiJson<CalibrationDecision>,
+) -> ApiResult<Json<CommandAccepted>> {
+    decide(state, auth, body, Decision::Accepted).await
 }
 
-/// `POST /api/calibration/reject` (engineer).
-pub async fn reject(State(state): State<AppState>, auth: Auth) -> ApiResult<Json<CommandAccepted>> {
-    decide(state, auth, Decision::Rejected).await
+/// `POST /api/calibration/reject` (engineer): `{"calibration_id": id}` of the pending result.
+pub async fn reject(
+    State(state): State<AppState>,
+    auth: Auth,
+    ApiJson(body): ApiJson<CalibrationDecision>,
+) -> ApiResult<Json<CommandAccepted>> {
+    decide(state, auth, body, Decision::Rejected).await
 }

@@ -65,6 +65,12 @@ fn examples() -> Vec<(&'static str, Value)> {
             })),
         ),
         (
+            "CalibrationDecision",
+            v(serde_json::to_value(CalibrationDecision {
+                calibration_id: 7,
+            })),
+        ),
+        (
             "LoadSpec",
             json!({"name": "cabin panel 100 kg", "kind": "payload", "mass_kg": 100.0, "com_in_tool_mm": [0.0, 0.0, 95.0], "description": ""}),
         ),

@@ -339,6 +339,8 @@ pub struct ServerView {
     pub lease_holder: Option<String>,
     /// The open assembly session.
     pub open_assembly_id: Option<i64>,
+    /// The stored id of the calibration result waiting for a decision.
+    pub pending_calibration_id: Option<i64>,
     /// The simulated cell's ground truth (None on hardware).
     pub sim: Option<SimFlags>,
     /// Who asked for the last requested protective stop ("name (role)").
@@ -523,6 +525,7 @@ pub fn telemetry_frame(s: &CellSnapshot, view: &ServerView) -> TelemetryFrame {
         fixture_calibration: s.fixture_calibration.as_ref().map(fit_summary),
         payload_calibration: s.payload_calibration.as_ref().map(fit_summary),
         pending_calibration: s.pending_calibration.as_ref().map(fit_summary),
+        pending_calibration_id: s.pending_calibration.and(view.pending_calibration_id),
         calibration_failure: s.calibration_failure.map(|t| t.as_str().to_owned()),
         mounted: MountedLoads {
             fixture: s.mounted_loads.fixture,

@@ -30,6 +30,7 @@ pub fn current_frame(state: &AppState, frame: u64) -> TelemetryFrame {
         simulated: state.cell.sim.is_some(),
         lease_holder: state.lease.current().map(|l| l.username),
         open_assembly_id: lock(&state.assembly).as_ref().map(|a| a.id),
+        pending_calibration_id: *lock(&state.pending_calibration),
         sim: state.cell.sim.as_ref().map(|sim| sim_flags(&sim.truth())),
         stop_requested_by: lock(&state.stop_requested_by).clone(),
     };

@@ -237,22 +237,31 @@ pub async fn start_guiding_cell(
     (running, dir, op, eng)
 }
 
-/// The engineer accepts the pending fit. The sampler stores the fit with its raw samples a
-/// sample period later (more under load); until then there is nothing to accept, so this
-/// retries for up to 10 s.
+/// The stored id of the pending fit, as the telemetry frame names it. The sampler stores the
+/// fit with its raw samples a sample period after the cell finishes it (more under load): this
+/// waits up to 10 s for it.
+pub async fn pending_calibration_id(api: &Api) -> i64 {
+    let state = wait_for(
+        api,
+        "the stored pending fit",
+        Duration::from_secs(10),
+        |s| s["pending_calibration_id"].is_i64(),
+    )
+    .await;
+    state["pending_calibration_id"].as_i64().unwrap()
+}
+
+/// The engineer accepts the pending fit, naming its stored id.
 pub async fn accept_calibration(eng: &Api) -> Value {
-    let start = Instant::now();
-    loop {
-        let (status, body) = eng.post("/api/calibration/accept", None).await;
-        if status == 200 {
-            return body;
-        }
-        assert!(
-            start.elapsed() < Duration::from_secs(10),
-            "accept: {status} {body}"
-        );
-        tokio::time::sleep(Duration::from_millis(100)).await;
-    }
+    let id = pending_calibration_id(eng).await;
+    let (status, body) = eng
+        .post(
+            "/api/calibration/accept",
+            Some(json!({ "calibration_id": id })),
+        )
+        .await;
+    assert_eq!(status, 200, "accept calibration {id}: {body}");
+    body
 }
 
 /// Starts the fixture stage on 3 poses (the lease and the enabling held) and checks that the

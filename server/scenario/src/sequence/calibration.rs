@@ -3,8 +3,8 @@
 //! verified at rest.
 //!
 //! Data flow: `POST /api/calibration/start` ─▶ wait for the fit ─▶ `GET /api/calibration/result`
-//! (checked against the paper's rule) ─▶ the engineer's `POST /api/calibration/accept` ─▶ the
-//! step log and the report's calibrations.
+//! (checked against the paper's rule) ─▶ the engineer's `POST /api/calibration/accept` naming
+//! the result's id ─▶ the step log and the report's calibrations.
 
 use super::Run;
 use crate::ScenarioError;
@@ -82,7 +82,7 @@ impl Run<'_> {
                 sigma_n: result.sigma_n,
             });
         }
-        self.accept().await?;
+        self.accept(result.id).await?;
         self.step(format!(
             "{stage} calibration accepted: {:.2} kg, centre of mass {:?} mm, R {:.4}, sigma {:.3} N over {} poses",
             result.mass_kg, result.com_in_tool_mm.map(|c| (c * 10.0).round() / 10.0), result.r, result.sigma_n, result.pose_count
@@ -116,11 +116,17 @@ impl Run<'_> {
         }
     }
 
-    /// The engineer accepts the pending fit (the server stores it first: retry briefly).
-    async fn accept(&self) -> Result<(), ScenarioError> {
+    /// The engineer accepts the stored result `id`. The server marks it pending a moment after
+    /// it stores it: until then the id is refused as stale, so this retries briefly.
+    async fn accept(&self, id: i64) -> Result<(), ScenarioError> {
+        let body = json!({ "calibration_id": id });
         let mut tries = 0;
         loop {
-            match self.eng.post("/api/calibration/accept", None).await {
+            match self
+                .eng
+                .post("/api/calibration/accept", Some(body.clone()))
+                .await
+            {
                 Ok(_) => return Ok(()),
                 Err(ScenarioError::Api { status: 409, .. }) if tries < 20 => tries += 1,
                 Err(e) => return Err(e),
