@@ -211,6 +211,19 @@ impl Sessions {
         ids
     }
 
+    /// Ends every session of `username` but the one of token `keep` (the caller's own); returns
+    /// their ids.
+    pub fn revoke_user_except(&self, username: &str, keep: &str) -> Vec<u64> {
+        let mut map = self.map();
+        let ids: Vec<u64> = map
+            .iter()
+            .filter(|(token, s)| s.username == username && token.as_str() != keep)
+            .map(|(_, s)| s.id)
+            .collect();
+        map.retain(|token, s| s.username != username || token == keep);
+        ids
+    }
+
     /// Removes sessions past their lifetime and marks idle ones; returns how many are live.
     pub fn sweep(&self) -> usize {
         let now = Instant::now();
@@ -259,5 +272,17 @@ mod tests {
         let (token, _) = sessions.create("ann", Role::Operator, "127.0.0.1");
         assert_eq!(sessions.revoke_user("ann").len(), 2, "the idle one too");
         assert!(sessions.touch(&token).is_none());
+    }
+
+    #[test]
+    fn revoking_a_users_other_sessions_keeps_the_callers_and_other_users() {
+        let sessions = Sessions::new(Duration::from_secs(60), Duration::from_secs(60));
+        let (mine, me) = sessions.create("ann", Role::Operator, "127.0.0.1");
+        let (other, them) = sessions.create("ann", Role::Operator, "10.0.0.2");
+        let (bob, _) = sessions.create("bob", Role::Operator, "127.0.0.1");
+        assert_eq!(sessions.revoke_user_except("ann", &mine), vec![them.id]);
+        assert_eq!(sessions.touch(&mine).map(|s| s.id), Some(me.id));
+        assert!(sessions.touch(&other).is_none());
+        assert!(sessions.touch(&bob).is_some());
     }
 }

@@ -2,7 +2,9 @@
 //! The router and the OpenAPI document are both built from it.
 
 use crate::api::openapi::RouteDoc;
-use crate::api::{assembly, calibration, control, enabling, library, session, sim, status};
+use crate::api::{
+    assembly, calibration, control, enabling, library, password, session, sim, status,
+};
 use crate::state::AppState;
 use crate::telemetry::ws;
 use axum::routing::{MethodRouter, delete, get, post, put};
@@ -84,6 +86,15 @@ pub fn table() -> Vec<(RouteDoc, MethodRouter<AppState>)> {
             session::logout
         ),
         r!(
+            put,
+            "/api/session/password",
+            "Change your own password (current and new; a wrong current one: 403 bad_credentials); signs out your other sessions",
+            ANY,
+            Some("PasswordChange"),
+            None,
+            password::change
+        ),
+        r!(
             get,
             "/api/users",
             "List users",
@@ -109,6 +120,15 @@ pub fn table() -> Vec<(RouteDoc, MethodRouter<AppState>)> {
             None,
             None,
             session::disable_user
+        ),
+        r!(
+            post,
+            "/api/users/{username}/password",
+            "Set a user's password, enable the account again and sign out all its sessions",
+            "engineer",
+            Some("PasswordReset"),
+            None,
+            password::reset
         ),
         r!(
             get,

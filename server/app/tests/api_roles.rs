@@ -134,8 +134,10 @@ async fn every_route_and_role_matches_the_documented_permissions() {
             )
             .await;
             if roles.contains(&role) {
+                // A permitted role may still be refused 403 for what it sent (the example's
+                // current password is nobody's), never with the role refusal's code.
                 assert!(
-                    status != StatusCode::FORBIDDEN && status != StatusCode::UNAUTHORIZED,
+                    status != StatusCode::UNAUTHORIZED && answer["error"]["code"] != "forbidden",
                     "{role} {method} {path}: {status} {answer}"
                 );
             } else {

@@ -91,10 +91,30 @@ pub struct DemoAccounts {
 pub struct UserCreate {
     /// User name: 1..=64 characters of `[A-Za-z0-9._-]`.
     pub username: String,
-    /// Password: 10..=256 characters.
+    /// Password: 10..=256 characters, not the user name.
     pub password: String,
     /// Role.
     pub role: Role,
+}
+
+/// `PUT /api/session/password`: the signed-in user changes their own password. A wrong
+/// `current_password` is refused `403 bad_credentials` and counts as a failed sign-in.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PasswordChange {
+    /// The password in force now.
+    pub current_password: String,
+    /// The new password: 10..=256 characters, not the user name.
+    pub new_password: String,
+}
+
+/// `POST /api/users/{username}/password` (engineer): sets the user's password, enables the
+/// account again if it was disabled, and signs out every session of the user.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PasswordReset {
+    /// The new password: 10..=256 characters, not the user name.
+    pub new_password: String,
 }
 
 /// A user account as listed by `GET /api/users` (engineer).

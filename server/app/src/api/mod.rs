@@ -9,6 +9,7 @@ pub mod error;
 pub mod extract;
 pub mod library;
 pub mod openapi;
+pub mod password;
 pub mod session;
 pub mod sim;
 pub mod status;

@@ -89,6 +89,14 @@ fn examples() -> Vec<(&'static str, Value)> {
             json!({"username": "ann", "password": "a long passphrase", "role": "operator"}),
         ),
         (
+            "PasswordChange",
+            json!({"current_password": "the current passphrase", "new_password": "a new long passphrase"}),
+        ),
+        (
+            "PasswordReset",
+            json!({"new_password": "a new long passphrase"}),
+        ),
+        (
             "CommandAccepted",
             json!({"mode": {"kind": "idle"}, "audit_seq": 42}),
         ),

@@ -1,4 +1,5 @@
-//! Health, sign-in and sign-out, the current session, demo accounts, and user administration.
+//! Health, sign-in and sign-out, the current session, demo accounts, and user administration
+//! (passwords: [`super::password`]).
 
 use super::error::{ApiError, ApiResult};
 use super::extract::{ApiJson, Auth, source_of};
@@ -304,11 +305,7 @@ pub async fn create_user(
             body.username
         )));
     }
-    if !(10..=256).contains(&body.password.chars().count()) {
-        return Err(ApiError::invalid(
-            "the password must have 10..=256 characters",
-        ));
-    }
+    super::password::check_policy("password", &body.username, &body.password)?;
     let password = body.password.clone();
     let Some(job) = state
         .hasher

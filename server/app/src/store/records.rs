@@ -128,6 +128,20 @@ pub fn set_user_enabled(
     )? == 1)
 }
 
+/// Replaces the password hash of `username`, and with `enable` enables the account; false when
+/// there is no such user.
+pub fn set_user_password(
+    conn: &Connection,
+    username: &str,
+    hash: &str,
+    enable: bool,
+) -> Result<bool, StoreError> {
+    Ok(conn.execute(
+        "UPDATE users SET password_hash = ?2, enabled = (enabled OR ?3) WHERE username = ?1",
+        params![username, hash, enable],
+    )? == 1)
+}
+
 /// The newest stored settings, if any change was ever stored.
 pub fn latest_settings(conn: &Connection) -> Result<Option<Settings>, StoreError> {
     let text: Option<String> = conn
