@@ -12,7 +12,7 @@ use openmetrics_parser::{MetricNumber, OpenMetricsType, OpenMetricsValue};
 use std::time::{Duration, Instant};
 
 /// Names other code and docs read (sample names, Prometheus text).
-const KEPT_NAMES: [&str; 23] = [
+const KEPT_NAMES: [&str; 24] = [
     "featherlift_cycle_seconds_bucket",
     "featherlift_cycle_seconds_count",
     "featherlift_cycle_max_seconds",
@@ -36,6 +36,7 @@ const KEPT_NAMES: [&str; 23] = [
     "featherlift_store_writes_total",
     "featherlift_store_refused_total",
     "featherlift_store_healthy",
+    "featherlift_rsi_foreign_dropped_total",
 ];
 
 async fn scrape(client: &reqwest::Client, url: &str, openmetrics: bool) -> (String, String) {
