@@ -65,6 +65,12 @@ fn examples() -> Vec<(&'static str, Value)> {
             })),
         ),
         (
+            "CalibrationDecision",
+            v(serde_json::to_value(CalibrationDecision {
+                calibration_id: 7,
+            })),
+        ),
+        (
             "LoadSpec",
             json!({"name": "cabin panel 100 kg", "kind": "payload", "mass_kg": 100.0, "com_in_tool_mm": [0.0, 0.0, 95.0], "description": ""}),
         ),
@@ -81,6 +87,14 @@ fn examples() -> Vec<(&'static str, Value)> {
         (
             "UserCreate",
             json!({"username": "ann", "password": "a long passphrase", "role": "operator"}),
+        ),
+        (
+            "PasswordChange",
+            json!({"current_password": "the current passphrase", "new_password": "a new long passphrase"}),
+        ),
+        (
+            "PasswordReset",
+            json!({"new_password": "a new long passphrase"}),
         ),
         (
             "CommandAccepted",

@@ -128,6 +128,20 @@ pub fn set_user_enabled(
     )? == 1)
 }
 
+/// Replaces the password hash of `username`, and with `enable` enables the account; false when
+/// there is no such user.
+pub fn set_user_password(
+    conn: &Connection,
+    username: &str,
+    hash: &str,
+    enable: bool,
+) -> Result<bool, StoreError> {
+    Ok(conn.execute(
+        "UPDATE users SET password_hash = ?2, enabled = (enabled OR ?3) WHERE username = ?1",
+        params![username, hash, enable],
+    )? == 1)
+}
+
 /// The newest stored settings, if any change was ever stored.
 pub fn latest_settings(conn: &Connection) -> Result<Option<Settings>, StoreError> {
     let text: Option<String> = conn
@@ -515,7 +529,7 @@ mod tests {
     #[test]
     fn a_calibration_accepted_in_an_open_session_is_in_force_for_its_record_and_logged() {
         let mut conn = Connection::open_in_memory().expect("in-memory store");
-        crate::store::schema::migrate(&mut conn).expect("schema");
+        crate::store::schema::migrate(&mut conn, std::path::Path::new(":memory:")).expect("schema");
         let id = insert_assembly(&conn, &record()).expect("insert");
         assert!(set_assembly_calibration(&conn, id, 2, "engineer").expect("update"));
         let stored = get_assembly(&conn, id).expect("read").expect("present");
@@ -540,7 +554,7 @@ mod tests {
     #[test]
     fn one_assembly_is_open_at_a_time_and_interrupted_ones_are_closed() {
         let mut conn = Connection::open_in_memory().expect("in-memory store");
-        crate::store::schema::migrate(&mut conn).expect("schema");
+        crate::store::schema::migrate(&mut conn, std::path::Path::new(":memory:")).expect("schema");
         let id = insert_assembly(&conn, &record()).expect("insert");
         assert!(matches!(
             insert_assembly(&conn, &record()),
