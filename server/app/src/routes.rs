@@ -1,521 +1,233 @@
 //! The route table: every API route with its handler and its documentation, in one place.
-//! The router and the OpenAPI document are both built from it.
+//! The router and the OpenAPI document are both built from it, so a route is added here once,
+//! with the Rust types of its body and answers (see [`crate::api::openapi::RouteDoc`]).
 
-use crate::api::openapi::RouteDoc;
+use crate::api::openapi::{ANY, Body, RouteDoc, any_object, array_of, schema_ref};
 use crate::api::{assembly, calibration, control, enabling, library, session, sim, status};
 use crate::state::AppState;
+use crate::store::audit::AuditRow;
 use crate::telemetry::ws;
 use axum::routing::{MethodRouter, delete, get, post, put};
+use featherlift_core::kinematics::model::RobotModel;
+use featherlift_protocol::Health;
+use featherlift_protocol::assembly::*;
+use featherlift_protocol::auth::*;
+use featherlift_protocol::calibration::*;
+use featherlift_protocol::collision::CollisionModel;
+use featherlift_protocol::lease::{HeartbeatRequest, LeaseGrant, LeaseStatus};
+use featherlift_protocol::loads::*;
+use featherlift_protocol::motion::*;
+use featherlift_protocol::settings::{Settings, SettingsHistory};
+use featherlift_protocol::telemetry::{ClientMessage, SimActAck, SimStructure, TelemetryFrame};
 
-const ANY: &str = "any signed-in user";
-const OPERATOR_LEASE: &str = "operator holding the control lease (x-featherlift-lease)";
+const META: &str = "meta";
+const SESSION: &str = "session";
+const USERS: &str = "users";
+const CELL: &str = "cell";
+const SETTINGS: &str = "settings";
+const LOADS: &str = "loads";
+const CALIBRATION: &str = "calibration";
+const LEASE: &str = "lease";
+const MOTION: &str = "motion";
+const ASSEMBLY: &str = "assembly";
+const SIM: &str = "simulation";
+const OPEN_SESSION_OPERATOR: &str = "the operator of the open session";
+const METRICS_TYPES: &[&str] = &[
+    crate::metrics::PROMETHEUS_CONTENT_TYPE,
+    crate::metrics::OPENMETRICS_CONTENT_TYPE,
+];
 
-macro_rules! r {
-    ($m:ident, $path:literal, $summary:literal, $roles:expr, $req:expr, $resp:expr, $h:expr) => {
-        (
-            RouteDoc {
-                method: stringify!($m),
-                path: $path,
-                summary: $summary,
-                roles: $roles,
-                request: $req,
-                response: $resp,
-            },
-            $m($h),
-        )
+/// One route: `method "path", handler, .op(..)` and the rest of its [`RouteDoc`].
+macro_rules! route {
+    ($m:ident $path:literal, $h:expr, $($doc:tt)*) => {
+        (RouteDoc::new(stringify!($m), $path)$($doc)*, $m($h))
     };
 }
 
 /// Every API route.
+#[rustfmt::skip]
 pub fn table() -> Vec<(RouteDoc, MethodRouter<AppState>)> {
+    let settings = library::wire_settings(&featherlift_core::Thresholds::default());
     vec![
-        r!(
-            get,
-            "/api/health",
-            "Liveness, version, simulation flag, store health",
-            "anyone",
-            None,
-            Some("Health"),
-            session::health
-        ),
-        r!(
-            get,
-            "/api/openapi.json",
-            "This document",
-            "anyone",
-            None,
-            None,
-            openapi
-        ),
-        r!(
-            get,
-            "/api/demo-accounts",
-            "Demo accounts of the simulated cell (empty otherwise)",
-            "anyone",
-            None,
-            Some("DemoAccounts"),
-            session::demo_accounts
-        ),
-        r!(
-            post,
-            "/api/session",
-            "Sign in (sets the session cookie, returns a bearer token)",
-            "anyone",
-            Some("LoginRequest"),
-            Some("LoginResponse"),
-            session::login
-        ),
-        r!(
-            get,
-            "/api/session",
-            "The current session",
-            ANY,
-            None,
-            Some("SessionInfo"),
-            session::current
-        ),
-        r!(
-            delete,
-            "/api/session",
-            "Sign out (releases the lease if held)",
-            ANY,
-            None,
-            None,
-            session::logout
-        ),
-        r!(
-            get,
-            "/api/users",
-            "List users",
-            "engineer",
-            None,
-            Some("UserList"),
-            session::list_users
-        ),
-        r!(
-            post,
-            "/api/users",
-            "Create a user",
-            "engineer",
-            Some("UserCreate"),
-            None,
-            session::create_user
-        ),
-        r!(
-            delete,
-            "/api/users/{username}",
-            "Disable a user and revoke their sessions",
-            "engineer",
-            None,
-            None,
-            session::disable_user
-        ),
-        r!(
-            get,
-            "/api/robot",
-            "The robot model the cell runs (the HMI draws the arm from it)",
-            ANY,
-            None,
-            Some("RobotModel"),
-            robot_model
-        ),
-        r!(
-            get,
-            "/api/collision",
-            "The collision model: obstacles (base frame), carried boxes (tool frame), link capsules and margins, mm and degrees",
-            ANY,
-            None,
-            None,
-            crate::api::collision::shapes
-        ),
-        r!(
-            get,
-            "/api/state",
-            "The state snapshot (same as a telemetry frame)",
-            ANY,
-            None,
-            Some("TelemetryFrame"),
-            status::state_snapshot
-        ),
-        r!(
-            get,
-            "/api/telemetry",
-            "Telemetry WebSocket (upgrade; Origin checked)",
-            ANY,
-            None,
-            Some("TelemetryFrame"),
-            ws::upgrade
-        ),
-        r!(
-            get,
-            "/api/audit",
-            "The newest audit-trail rows",
-            "engineer, supervisor",
-            None,
-            Some("AuditRows"),
-            status::audit_trail
-        ),
-        r!(
-            get,
-            "/api/settings",
-            "Force-following settings",
-            ANY,
-            None,
-            Some("Settings"),
-            library::get_settings
-        ),
-        r!(
-            put,
-            "/api/settings",
-            "Replace the settings (validated; refused while moving)",
-            "engineer",
-            Some("Settings"),
-            Some("Settings"),
-            library::put_settings
-        ),
-        r!(
-            get,
-            "/api/settings/history",
-            "Settings changes, old and new",
-            ANY,
-            None,
-            Some("SettingsHistory"),
-            library::settings_history
-        ),
-        r!(
-            get,
-            "/api/loads",
-            "The loads library and what is mounted",
-            ANY,
-            None,
-            Some("LoadList"),
-            library::list_loads
-        ),
-        r!(
-            post,
-            "/api/loads",
-            "Add a fixture or payload",
-            "engineer",
-            Some("LoadSpec"),
-            Some("Load"),
-            library::create_load
-        ),
-        r!(
-            put,
-            "/api/loads/{id}",
-            "Replace a library entry",
-            "engineer",
-            Some("LoadSpec"),
-            Some("Load"),
-            library::update_load
-        ),
-        r!(
-            put,
-            "/api/loads/mounted",
-            "Declare the mounted fixture and payload",
-            OPERATOR_LEASE,
-            Some("MountedLoads"),
-            Some("CommandAccepted"),
-            library::mount
-        ),
-        r!(
-            post,
-            "/api/calibration/start",
-            "Start a calibration stage (offset, fixture, payload)",
-            OPERATOR_LEASE,
-            Some("CalibrationStart"),
-            Some("CommandAccepted"),
-            calibration::start
-        ),
-        r!(
-            get,
-            "/api/calibration/progress",
-            "Progress of the running stage",
-            ANY,
-            None,
-            Some("CalibrationProgress"),
-            calibration::progress
-        ),
-        r!(
-            get,
-            "/api/calibration/result",
-            "The newest result: R, sigma, residuals, parameters, verdict",
-            ANY,
-            None,
-            Some("CalibrationResult"),
-            calibration::result
-        ),
-        r!(
-            post,
-            "/api/calibration/accept",
-            "Accept the pending result",
-            "engineer",
-            None,
-            Some("CommandAccepted"),
-            calibration::accept
-        ),
-        r!(
-            post,
-            "/api/calibration/reject",
-            "Reject the pending result",
-            "engineer",
-            None,
-            Some("CommandAccepted"),
-            calibration::reject
-        ),
-        r!(
-            get,
-            "/api/calibration/history",
-            "Stored results with decisions",
-            ANY,
-            None,
-            Some("CalibrationHistory"),
-            calibration::history
-        ),
-        r!(
-            post,
-            "/api/calibration/verify",
-            "Check the accepted calibration at rest",
-            OPERATOR_LEASE,
-            None,
-            Some("CommandAccepted"),
-            control::verify
-        ),
-        r!(
-            get,
-            "/api/lease",
-            "Who holds the control lease",
-            ANY,
-            None,
-            Some("LeaseStatus"),
-            control::get_lease
-        ),
-        r!(
-            post,
-            "/api/lease",
-            "Acquire the control lease",
-            "operator",
-            None,
-            Some("LeaseGrant"),
-            control::acquire
-        ),
-        r!(
-            delete,
-            "/api/lease",
-            "Release the control lease",
-            OPERATOR_LEASE,
-            None,
-            None,
-            control::release
-        ),
-        r!(
-            post,
-            "/api/lease/heartbeat",
-            "Heartbeat (every <=100 ms); enabling=true keeps the hold-to-run alive, press=true on the first beat after each press takes it; a lapsed enabling answers 409 enabling_lapsed (release and press again)",
-            OPERATOR_LEASE,
-            Some("HeartbeatRequest"),
-            Some("LeaseStatus"),
-            enabling::heartbeat
-        ),
-        r!(
-            post,
-            "/api/guiding/start",
-            "Start hand guiding (sub-mode, axis locks, speed scale)",
-            OPERATOR_LEASE,
-            Some("GuidingStart"),
-            Some("CommandAccepted"),
-            control::guiding_start
-        ),
-        r!(
-            post,
-            "/api/guiding/stop",
-            "Stop hand guiding",
-            OPERATOR_LEASE,
-            None,
-            Some("CommandAccepted"),
-            control::guiding_stop
-        ),
-        r!(
-            post,
-            "/api/unload/start",
-            "Start gravity unload",
-            OPERATOR_LEASE,
-            Some("UnloadStart"),
-            Some("CommandAccepted"),
-            control::unload_start
-        ),
-        r!(
-            post,
-            "/api/unload/pause",
-            "Pause the unload",
-            OPERATOR_LEASE,
-            None,
-            Some("CommandAccepted"),
-            control::unload_pause
-        ),
-        r!(
-            post,
-            "/api/unload/resume",
-            "Resume the unload",
-            OPERATOR_LEASE,
-            None,
-            Some("CommandAccepted"),
-            control::unload_resume
-        ),
-        r!(
-            post,
-            "/api/unload/abort",
-            "Abort the unload (back to full support)",
-            OPERATOR_LEASE,
-            None,
-            Some("CommandAccepted"),
-            control::unload_abort
-        ),
-        r!(
-            post,
-            "/api/unload/fastened",
-            "Confirm the part is fastened to the structure",
-            OPERATOR_LEASE,
-            None,
-            Some("CommandAccepted"),
-            control::confirm_fastened
-        ),
-        r!(
-            post,
-            "/api/stop",
-            "Protective stop (always works)",
-            ANY,
-            Some("StopRequest"),
-            Some("CommandAccepted"),
-            control::protective_stop
-        ),
-        r!(
-            post,
-            "/api/reset",
-            "Reset a latched stop (re-arm only; nothing moves)",
-            OPERATOR_LEASE,
-            None,
-            Some("CommandAccepted"),
-            control::reset
-        ),
-        r!(
-            post,
-            "/api/retare",
-            "Re-tare at verified standstill",
-            OPERATOR_LEASE,
-            None,
-            Some("CommandAccepted"),
-            control::retare
-        ),
-        r!(
-            get,
-            "/api/assembly",
-            "Assembly records",
-            ANY,
-            None,
-            Some("AssemblyList"),
-            assembly::list
-        ),
-        r!(
-            post,
-            "/api/assembly/start",
-            "Open an assembly session",
-            "operator",
-            Some("AssemblyStart"),
-            Some("AssemblyAck"),
-            assembly::start
-        ),
-        r!(
-            get,
-            "/api/assembly/{id}",
-            "One assembly record with its events",
-            ANY,
-            None,
-            Some("AssemblyRecord"),
-            assembly::get
-        ),
-        r!(
-            post,
-            "/api/assembly/{id}/steps",
-            "Record a step",
-            "the operator of the open session",
-            Some("AssemblyStep"),
-            Some("AssemblyAck"),
-            assembly::step
-        ),
-        r!(
-            post,
-            "/api/assembly/{id}/finish",
-            "Finish the session",
-            "the operator of the open session",
-            Some("AssemblyFinish"),
-            Some("AssemblyAck"),
-            assembly::finish
-        ),
-        r!(
-            post,
-            "/api/sim/hand",
-            "Simulation only: the virtual hand (a wrench at a point for a duration)",
-            OPERATOR_LEASE,
-            Some("VirtualHand"),
-            None,
-            control::virtual_hand
-        ),
-        r!(
-            post,
-            "/api/sim/payload/remove",
-            "Simulation only: the technician takes the payload off the fixture (out of the cell)",
-            OPERATOR_LEASE,
-            None,
-            Some("SimActAck"),
-            sim::payload_remove
-        ),
-        r!(
-            post,
-            "/api/sim/payload/clamp",
-            "Simulation only: the technician clamps the configured payload on the fixture (declare it first)",
-            OPERATOR_LEASE,
-            None,
-            Some("SimActAck"),
-            sim::payload_clamp
-        ),
-        r!(
-            post,
-            "/api/sim/fasten",
-            "Simulation only: the technician fastens the part (refused unless seated on its pins)",
-            OPERATOR_LEASE,
-            None,
-            Some("SimActAck"),
-            sim::fasten
-        ),
-        r!(
-            post,
-            "/api/sim/clamps/open",
-            "Simulation only: the technician opens the fixture's clamps (refused unless fastened)",
-            OPERATOR_LEASE,
-            None,
-            Some("SimActAck"),
-            sim::clamps_open
-        ),
-        r!(
-            get,
-            "/api/sim/structure",
-            "Simulation only: the configured structure's face, pins and the payload's seated pose",
-            ANY,
-            None,
-            Some("SimStructure"),
-            sim::structure
-        ),
-        r!(
-            get,
-            "/metrics",
-            "Prometheus metrics",
-            "anyone",
-            None,
-            None,
-            status::metrics
-        ),
+        route!(get "/api/health", session::health,
+            .op("health", META, "Liveness, version, simulation flag, store health").ok::<Health>(200)),
+        route!(get "/api/openapi.json", openapi,
+            .op("openapi", META, "This document (OpenAPI 3.1)").answers(200, Body::Json(any_object))),
+        route!(get "/metrics", status::metrics,
+            .op("metrics", META, "Prometheus metrics (OpenMetrics when the Accept header asks for it)")
+            .answers(200, Body::Text(METRICS_TYPES))),
+        route!(get "/api/demo-accounts", session::demo_accounts,
+            .op("demo_accounts", SESSION, "Demo accounts of the simulated cell (empty otherwise)")
+            .ok::<DemoAccounts>(200)),
+        route!(post "/api/session", session::login,
+            .op("login", SESSION, "Sign in (sets the session cookie, returns a bearer token)")
+            .body(LoginRequest { username: "operator".into(), password: "operator-demo".into() })
+            .ok::<LoginResponse>(200).errors(&[401, 429, 503])),
+        route!(get "/api/session", session::current,
+            .op("current_session", SESSION, "The current session").roles(ANY).ok::<SessionInfo>(200)),
+        route!(delete "/api/session", session::logout,
+            .op("logout", SESSION, "Sign out (releases the lease if held)").roles(ANY)
+            .answers(204, Body::Empty).errors(&[503])),
+        route!(get "/api/users", session::list_users,
+            .op("list_users", USERS, "List users").roles("engineer").ok::<UserList>(200).errors(&[503])),
+        route!(post "/api/users", session::create_user,
+            .op("create_user", USERS, "Create a user").roles("engineer")
+            .body(UserCreate { username: "ann".into(), password: "a long passphrase".into(), role: Role::Operator })
+            .answers(201, Body::Empty).errors(&[409, 500, 503])),
+        route!(delete "/api/users/{username}", session::disable_user,
+            .op("disable_user", USERS, "Disable a user and revoke their sessions").roles("engineer")
+            .path_param::<String>("username", "The user name").answers(204, Body::Empty)
+            .errors(&[404, 409, 503])),
+        route!(get "/api/robot", robot_model,
+            .op("robot_model", CELL, "The robot model the cell runs (the HMI draws the arm from it)")
+            .roles(ANY).ok::<RobotModel>(200)),
+        route!(get "/api/collision", crate::api::collision::shapes,
+            .op("collision_model", CELL, "The collision model: obstacles (base frame), carried boxes (tool frame), link capsules and margins, mm and degrees")
+            .roles(ANY).ok::<CollisionModel>(200).errors(&[503])),
+        route!(get "/api/state", status::state_snapshot,
+            .op("state", CELL, "The state snapshot (same as a telemetry frame)").roles(ANY)
+            .ok::<TelemetryFrame>(200)),
+        route!(get "/api/telemetry", ws::upgrade,
+            .op("telemetry", CELL, "Telemetry WebSocket: the server sends a TelemetryFrame per text message at the client's rate; the client sends ClientMessage (Origin checked)")
+            .roles(ANY)
+            .answers(101, Body::WebSocket { server: schema_ref::<TelemetryFrame>, client: schema_ref::<ClientMessage> })
+            .errors(&[400, 403, 426, 503])),
+        route!(get "/api/audit", status::audit_trail,
+            .op("audit_trail", CELL, "The newest audit-trail rows, newest first").roles("engineer, supervisor")
+            .answers(200, Body::Json(array_of::<AuditRow>)).errors(&[503])),
+        route!(get "/api/settings", library::get_settings,
+            .op("get_settings", SETTINGS, "Force-following settings").roles(ANY).ok::<Settings>(200)),
+        route!(put "/api/settings", library::put_settings,
+            .op("put_settings", SETTINGS, "Replace the settings (validated; refused while moving)")
+            .roles("engineer").body(settings).ok::<Settings>(200).errors(&[409, 503])),
+        route!(get "/api/settings/history", library::settings_history,
+            .op("settings_history", SETTINGS, "Settings changes, old and new").roles(ANY)
+            .ok::<SettingsHistory>(200).errors(&[503])),
+        route!(get "/api/loads", library::list_loads,
+            .op("list_loads", LOADS, "The loads library and what is mounted").roles(ANY)
+            .ok::<LoadList>(200).errors(&[503])),
+        route!(post "/api/loads", library::create_load,
+            .op("create_load", LOADS, "Add a fixture or payload").roles("engineer").body(load_example())
+            .ok::<Load>(201).errors(&[409, 503])),
+        route!(put "/api/loads/{id}", library::update_load,
+            .op("update_load", LOADS, "Replace a library entry").roles("engineer")
+            .path_param::<u32>("id", "The library id").body(load_example()).ok::<Load>(200)
+            .errors(&[404, 409, 503])),
+        route!(put "/api/loads/mounted", library::mount,
+            .op("mount_loads", LOADS, "Declare the mounted fixture and payload").lease()
+            .body(MountedLoads { fixture: Some(1), payload: Some(2) }).ok::<CommandAccepted>(200)
+            .errors(&[404, 503])),
+        route!(post "/api/calibration/start", calibration::start,
+            .op("calibration_start", CALIBRATION, "Start a calibration stage (offset, fixture, payload)").lease()
+            .body(CalibrationStart { stage: Stage::Fixture, pose_count: Some(8) })
+            .ok::<CommandAccepted>(200).errors(&[503])),
+        route!(get "/api/calibration/progress", calibration::progress,
+            .op("calibration_progress", CALIBRATION, "Progress of the running stage (404 when none runs)")
+            .roles(ANY).ok::<CalibrationProgress>(200).errors(&[404])),
+        route!(get "/api/calibration/result", calibration::result,
+            .op("calibration_result", CALIBRATION, "The newest result: R, sigma, residuals, parameters, verdict (404 before the first)")
+            .roles(ANY).ok::<CalibrationResult>(200).errors(&[404, 503])),
+        route!(post "/api/calibration/accept", calibration::accept,
+            .op("calibration_accept", CALIBRATION, "Accept the pending result").roles("engineer")
+            .ok::<CommandAccepted>(200).errors(&[409, 503])),
+        route!(post "/api/calibration/reject", calibration::reject,
+            .op("calibration_reject", CALIBRATION, "Reject the pending result").roles("engineer")
+            .ok::<CommandAccepted>(200).errors(&[409, 503])),
+        route!(get "/api/calibration/history", calibration::history,
+            .op("calibration_history", CALIBRATION, "Stored results with decisions").roles(ANY)
+            .ok::<CalibrationHistory>(200).errors(&[503])),
+        route!(post "/api/calibration/verify", control::verify,
+            .op("calibration_verify", CALIBRATION, "Check the accepted calibration at rest").lease()
+            .ok::<CommandAccepted>(200).errors(&[503])),
+        route!(get "/api/lease", control::get_lease,
+            .op("get_lease", LEASE, "Who holds the control lease").roles(ANY).ok::<LeaseStatus>(200)),
+        route!(post "/api/lease", control::acquire,
+            .op("acquire_lease", LEASE, "Acquire the control lease").roles("operator")
+            .ok::<LeaseGrant>(200).errors(&[409, 503])),
+        route!(delete "/api/lease", control::release,
+            .op("release_lease", LEASE, "Release the control lease").lease().answers(204, Body::Empty)),
+        route!(post "/api/lease/heartbeat", enabling::heartbeat,
+            .op("heartbeat", LEASE, "Heartbeat (every <=100 ms); enabling=true keeps the hold-to-run alive, press=true on the first beat after each press takes it; a lapsed enabling answers 409 enabling_lapsed (release and press again)")
+            .lease().body(HeartbeatRequest::PRESS).ok::<LeaseStatus>(200).errors(&[503])),
+        route!(post "/api/guiding/start", control::guiding_start,
+            .op("guiding_start", MOTION, "Start hand guiding (sub-mode, axis locks, speed scale)").lease()
+            .body(GuidingStart { sub_mode: GuidingSubMode::Free, speed_scale: Some(0.5) })
+            .ok::<CommandAccepted>(200).errors(&[503])),
+        route!(post "/api/guiding/stop", control::guiding_stop,
+            .op("guiding_stop", MOTION, "Stop hand guiding").lease().ok::<CommandAccepted>(200).errors(&[503])),
+        route!(post "/api/unload/start", control::unload_start,
+            .op("unload_start", MOTION, "Start gravity unload").lease().body(UnloadStart { duration_s: 30.0 })
+            .ok::<CommandAccepted>(200).errors(&[503])),
+        route!(post "/api/unload/pause", control::unload_pause,
+            .op("unload_pause", MOTION, "Pause the unload").lease().ok::<CommandAccepted>(200).errors(&[503])),
+        route!(post "/api/unload/resume", control::unload_resume,
+            .op("unload_resume", MOTION, "Resume the unload").lease().ok::<CommandAccepted>(200).errors(&[503])),
+        route!(post "/api/unload/abort", control::unload_abort,
+            .op("unload_abort", MOTION, "Abort the unload (back to full support)").lease()
+            .ok::<CommandAccepted>(200).errors(&[503])),
+        route!(post "/api/unload/fastened", control::confirm_fastened,
+            .op("unload_fastened", MOTION, "Confirm the part is fastened to the structure").lease()
+            .ok::<CommandAccepted>(200).errors(&[503])),
+        route!(post "/api/stop", control::protective_stop,
+            .op("protective_stop", MOTION, "Protective stop (always works; the body may be left out)").roles(ANY)
+            .optional_body(StopRequest { reason: "part touched the harness".into() })
+            .ok::<CommandAccepted>(200).errors(&[503])),
+        route!(post "/api/reset", control::reset,
+            .op("reset", MOTION, "Reset a latched stop (re-arm only; nothing moves)").lease()
+            .ok::<CommandAccepted>(200).errors(&[503])),
+        route!(post "/api/retare", control::retare,
+            .op("retare", MOTION, "Re-tare at verified standstill").lease().ok::<CommandAccepted>(200).errors(&[503])),
+        route!(get "/api/assembly", assembly::list,
+            .op("list_assembly", ASSEMBLY, "Assembly records").roles(ANY).ok::<AssemblyList>(200).errors(&[503])),
+        route!(post "/api/assembly/start", assembly::start,
+            .op("assembly_start", ASSEMBLY, "Open an assembly session").roles("operator")
+            .body(AssemblyStart { structure_serial: "SAT-0042".into(), part_number: "PNL-1500".into(), part_serial: "SN-0007".into() })
+            .ok::<AssemblyAck>(200).errors(&[409, 503])),
+        route!(get "/api/assembly/{id}", assembly::get,
+            .op("get_assembly", ASSEMBLY, "One assembly record with its events").roles(ANY)
+            .path_param::<i64>("id", "The record id").ok::<AssemblyRecord>(200).errors(&[404, 503])),
+        route!(post "/api/assembly/{id}/steps", assembly::step,
+            .op("assembly_step", ASSEMBLY, "Record a step").roles(OPEN_SESSION_OPERATOR)
+            .path_param::<i64>("id", "The open record's id").body(AssemblyStep { text: "pins engaged".into() })
+            .ok::<AssemblyAck>(200).errors(&[409, 503])),
+        route!(post "/api/assembly/{id}/finish", assembly::finish,
+            .op("assembly_finish", ASSEMBLY, "Finish the session").roles(OPEN_SESSION_OPERATOR)
+            .path_param::<i64>("id", "The open record's id")
+            .body(AssemblyFinish { result: AssemblyResult::Completed, remarks: String::new() })
+            .ok::<AssemblyAck>(200).errors(&[409, 503])),
+        route!(post "/api/sim/hand", control::virtual_hand,
+            .op("sim_hand", SIM, "Simulation only: the virtual hand (a wrench at a point for a duration)").lease()
+            .body(VirtualHand { force_in_base_n: [20.0, 0.0, 0.0], torque_in_base_nm: [0.0; 3], point_in_load_mm: [0.0; 3], duration_ms: 1000 })
+            .ok::<VirtualHandAck>(200).errors(&[404, 503])),
+        route!(post "/api/sim/payload/remove", sim::payload_remove,
+            .op("sim_payload_remove", SIM, "Simulation only: the technician takes the payload off the fixture (out of the cell)")
+            .lease().ok::<SimActAck>(200).errors(&[404, 500, 503])),
+        route!(post "/api/sim/payload/clamp", sim::payload_clamp,
+            .op("sim_payload_clamp", SIM, "Simulation only: the technician clamps the configured payload on the fixture (declare it first)")
+            .lease().ok::<SimActAck>(200).errors(&[404, 500, 503])),
+        route!(post "/api/sim/fasten", sim::fasten,
+            .op("sim_fasten", SIM, "Simulation only: the technician fastens the part (refused unless seated on its pins)")
+            .lease().ok::<SimActAck>(200).errors(&[404, 500, 503])),
+        route!(post "/api/sim/clamps/open", sim::clamps_open,
+            .op("sim_clamps_open", SIM, "Simulation only: the technician opens the fixture's clamps (refused unless fastened)")
+            .lease().ok::<SimActAck>(200).errors(&[404, 500, 503])),
+        route!(get "/api/sim/structure", sim::structure,
+            .op("sim_structure", SIM, "Simulation only: the configured structure's face, pins and the payload's seated pose")
+            .roles(ANY).ok::<SimStructure>(200).errors(&[404])),
     ]
+}
+
+fn load_example() -> LoadSpec {
+    LoadSpec {
+        name: "cabin panel 100 kg".into(),
+        kind: LoadKind::Payload,
+        mass_kg: 100.0,
+        com_in_tool_mm: [0.0, 0.0, 95.0],
+        description: String::new(),
+        inertia_about_com_kg_m2: None,
+        envelope_mm: None,
+        envelope_centre_in_tool_mm: None,
+    }
 }
 
 /// The documentation of every route.
@@ -532,6 +244,7 @@ async fn robot_model(
     axum::Json((*state.cell.model).clone())
 }
 
+/// `GET /api/openapi.json`.
 async fn openapi() -> axum::Json<serde_json::Value> {
     axum::Json(crate::api::openapi::document(&docs()))
 }

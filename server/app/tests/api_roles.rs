@@ -54,9 +54,8 @@ fn allowed(roles: &str) -> Option<Vec<&'static str>> {
     })
 }
 
-fn body_for(doc: &featherlift::api::openapi::RouteDoc, document: &Value) -> Option<Value> {
-    doc.request
-        .map(|name| document["components"]["schemas"][name]["example"].clone())
+fn body_for(doc: &featherlift::api::openapi::RouteDoc) -> Option<Value> {
+    doc.request.as_ref().map(|request| request.example.clone())
 }
 
 fn concrete(path: &str) -> String {
@@ -101,7 +100,7 @@ async fn every_route_and_role_matches_the_documented_permissions() {
         );
         let method = doc.method.to_uppercase();
         let path = concrete(doc.path);
-        let body = body_for(&doc, &document);
+        let body = body_for(&doc);
         let (anon, _) = call(&state, &method, &path, None, None, body.clone()).await;
         assert_ne!(anon, StatusCode::NOT_FOUND, "{method} {path} is not routed");
         assert_ne!(

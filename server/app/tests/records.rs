@@ -260,7 +260,7 @@ async fn openapi_and_static_files_are_served() {
     let state = running.state.clone();
     let (status, doc, _) = call(&state, "GET", "/api/openapi.json", None, None).await;
     assert_eq!(status, 200);
-    assert_eq!(doc["openapi"], "3.0.3");
+    assert_eq!(doc["openapi"], "3.1.0");
     let documented: usize = doc["paths"]
         .as_object()
         .unwrap()

@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 
 /// `POST /api/assembly/start` (operator).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct AssemblyStart {
     /// Serial number of the structure (satellite) the part goes into, 1..=80 characters.
@@ -21,6 +22,7 @@ pub struct AssemblyStart {
 
 /// `POST /api/assembly/{id}/steps`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct AssemblyStep {
     /// What was done, 1..=500 characters.
@@ -29,6 +31,7 @@ pub struct AssemblyStep {
 
 /// The outcome of a session.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(rename_all = "snake_case")]
 pub enum AssemblyResult {
     /// Installed as planned.
@@ -39,6 +42,7 @@ pub enum AssemblyResult {
 
 /// `POST /api/assembly/{id}/finish`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct AssemblyFinish {
     /// The outcome.
@@ -50,6 +54,7 @@ pub struct AssemblyFinish {
 
 /// One event of a record (a step, a stop, a mode change).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct AssemblyEvent {
     /// When, Unix ms.
     pub at_unix_ms: u64,
@@ -63,6 +68,7 @@ pub struct AssemblyEvent {
 /// The cycles before a protective stop, one column per quantity, oldest first (the text of a
 /// `stop_cycles` event): what an engineer reads to see why the cell stopped.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct StopCycles {
     /// Robot sequence (IPOC) of each cycle.
     pub ipoc: Vec<u64>,
@@ -89,6 +95,7 @@ pub struct StopCycles {
 
 /// One point of the unload curve.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct UnloadPoint {
     /// Seconds since the unload started.
     pub t_s: f64,
@@ -100,6 +107,7 @@ pub struct UnloadPoint {
 
 /// A traceability record (`GET /api/assembly/{id}`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct AssemblyRecord {
     /// Record id.
     pub id: i64,
@@ -137,6 +145,7 @@ pub struct AssemblyRecord {
 
 /// A short entry of `GET /api/assembly`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct AssemblySummary {
     /// Record id.
     pub id: i64,
@@ -156,6 +165,7 @@ pub struct AssemblySummary {
 
 /// `GET /api/assembly`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct AssemblyList {
     /// Newest first.
     pub records: Vec<AssemblySummary>,
@@ -163,6 +173,7 @@ pub struct AssemblyList {
 
 /// Answer to start/step/finish: the record id and the audit sequence of its durable write.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct AssemblyAck {
     /// Record id.
     pub id: i64,

@@ -4,6 +4,7 @@ use serde::{Deserialize, Serialize};
 
 /// What a user may do (enforced by the server on every endpoint and WebSocket message).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(rename_all = "snake_case")]
 pub enum Role {
     /// Works at the cell: control lease, guiding, calibration runs, unload, assembly sessions.
@@ -37,6 +38,7 @@ impl Role {
 
 /// `POST /api/session`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct LoginRequest {
     /// User name.
@@ -47,6 +49,7 @@ pub struct LoginRequest {
 
 /// The signed-in session, `GET /api/session`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct SessionInfo {
     /// User name.
     pub username: String,
@@ -60,6 +63,7 @@ pub struct SessionInfo {
 
 /// Answer to a successful login. The token is also set as the `featherlift_session` cookie.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct LoginResponse {
     /// The session.
     pub session: SessionInfo,
@@ -69,6 +73,7 @@ pub struct LoginResponse {
 
 /// A demonstration account of the simulated cell, shown on the login page.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct DemoAccount {
     /// User name.
     pub username: String,
@@ -80,6 +85,7 @@ pub struct DemoAccount {
 
 /// `GET /api/demo-accounts`: empty unless the configuration seeds demo accounts.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct DemoAccounts {
     /// The accounts.
     pub accounts: Vec<DemoAccount>,
@@ -87,6 +93,7 @@ pub struct DemoAccounts {
 
 /// `POST /api/users` (engineer).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct UserCreate {
     /// User name: 1..=64 characters of `[A-Za-z0-9._-]`.
@@ -99,6 +106,7 @@ pub struct UserCreate {
 
 /// A user account as listed by `GET /api/users` (engineer).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct UserInfo {
     /// User name.
     pub username: String,
@@ -110,6 +118,7 @@ pub struct UserInfo {
 
 /// `GET /api/users`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct UserList {
     /// The accounts.
     pub users: Vec<UserInfo>,

@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 
 /// A calibration stage.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(rename_all = "snake_case")]
 pub enum Stage {
     /// Nothing mounted: the sensor offset F0.
@@ -21,6 +22,7 @@ pub enum Stage {
 
 /// `POST /api/calibration/start` (operator with lease).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct CalibrationStart {
     /// Which stage.
@@ -32,6 +34,7 @@ pub struct CalibrationStart {
 
 /// What the running stage is doing.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(rename_all = "snake_case")]
 pub enum Phase {
     /// Moving to the pose.
@@ -46,6 +49,7 @@ pub enum Phase {
 
 /// `GET /api/calibration/progress`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct CalibrationProgress {
     /// Which stage.
     pub stage: Stage,
@@ -63,6 +67,7 @@ pub struct CalibrationProgress {
 
 /// Accept or reject.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(rename_all = "snake_case")]
 pub enum Verdict {
     /// R ≥ R_min and sigma ≤ k·Fmin: may be accepted.
@@ -73,6 +78,7 @@ pub enum Verdict {
 
 /// What became of a result.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(rename_all = "snake_case")]
 pub enum Decision {
     /// Waiting.
@@ -85,6 +91,7 @@ pub enum Decision {
 
 /// A calibration result (`GET /api/calibration/result`, history entries).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct CalibrationResult {
     /// Stored id (0 while not yet stored).
     pub id: i64,
@@ -125,6 +132,7 @@ pub struct CalibrationResult {
 
 /// `GET /api/calibration/history`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct CalibrationHistory {
     /// Newest first.
     pub results: Vec<CalibrationResult>,

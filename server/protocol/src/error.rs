@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 
 /// An API refusal: `{ "error": { "code", "message" } }`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct ErrorBody {
     /// The error itself.
     pub error: ErrorDetail,
@@ -14,6 +15,7 @@ pub struct ErrorBody {
 
 /// A stable machine-readable code and a precise human-readable message.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct ErrorDetail {
     /// Stable code, snake_case, e.g. `lease_held_by_other` (see [`ErrorCode`]; the cell's own
     /// refusal codes such as `stop_latched` or `not_enabled` also appear here).
@@ -70,6 +72,9 @@ codes! {
     BodyTooLarge => "body_too_large",
     /// A number is NaN or infinite, or a value is out of its allowed range.
     InvalidValue => "invalid_value",
+    /// A path parameter does not parse as its type (e.g. a non-integer id); the message names
+    /// the parameter and the value.
+    InvalidPath => "invalid_path",
     /// No such object.
     NotFound => "not_found",
     /// Another session holds the control lease.
@@ -95,6 +100,8 @@ codes! {
     OriginNotAllowed => "origin_not_allowed",
     /// The request's Host is not one of the names the server answers to (`http.allowed_hosts`).
     HostNotAllowed => "host_not_allowed",
+    /// A request to the telemetry WebSocket route that is not a valid WebSocket upgrade.
+    UpgradeRequired => "upgrade_required",
     /// Something unexpected failed on the server (logged there).
     Internal => "internal",
 }

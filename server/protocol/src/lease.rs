@@ -24,6 +24,7 @@ pub const LEASE_HEADER: &str = "x-featherlift-lease";
 
 /// `GET /api/lease`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct LeaseStatus {
     /// The user who holds the lease, if any.
     pub holder: Option<String>,
@@ -37,6 +38,7 @@ pub struct LeaseStatus {
 
 /// `POST /api/lease` answer.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct LeaseGrant {
     /// The id to send in [`LEASE_HEADER`].
     pub lease_id: String,
@@ -47,6 +49,7 @@ pub struct LeaseGrant {
 /// `POST /api/lease/heartbeat`: `{"enabling": bool, "press": bool}` (`press` may be left out:
 /// false).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct HeartbeatRequest {
     /// True while the enabling button is held.

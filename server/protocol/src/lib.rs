@@ -21,6 +21,7 @@
 pub mod assembly;
 pub mod auth;
 pub mod calibration;
+pub mod collision;
 pub mod error;
 pub mod lease;
 pub mod loads;
@@ -35,6 +36,7 @@ pub type Mm3 = [f64; 3];
 
 /// A force in newtons and a torque in newton-metres, each `[x, y, z]`.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct WireWrench {
     /// Force, N.
@@ -45,6 +47,7 @@ pub struct WireWrench {
 
 /// A pose in the robot base frame: position in mm, orientation as KUKA A, B, C in degrees.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct WirePose {
     /// Position `[x, y, z]`, mm.
@@ -55,6 +58,7 @@ pub struct WirePose {
 
 /// `GET /api/health`.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct Health {
     /// Always `"ok"` when the server answers.
     pub status: String,

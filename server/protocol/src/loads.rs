@@ -5,6 +5,7 @@ use serde::{Deserialize, Serialize};
 
 /// Whether a load is the fixture on the sensor or the part held by it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(rename_all = "snake_case")]
 pub enum LoadKind {
     /// The assembly fixture bolted to the sensor.
@@ -15,6 +16,7 @@ pub enum LoadKind {
 
 /// A library entry as the engineer writes it (`POST /api/loads`, `PUT /api/loads/{id}`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct LoadSpec {
     /// Name, 1..=80 characters, unique.
@@ -56,6 +58,7 @@ pub struct Load {
 
 /// `GET /api/loads`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct LoadList {
     /// Every entry, by id.
     pub loads: Vec<Load>,
@@ -65,10 +68,47 @@ pub struct LoadList {
 
 /// `PUT /api/loads/mounted` (operator with lease; refused while moving).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct MountedLoads {
     /// The fixture's library id, if one is mounted.
     pub fixture: Option<u32>,
     /// The payload's library id, if one is mounted.
     pub payload: Option<u32>,
+}
+
+/// The schema of [`Load`]: the properties of [`LoadSpec`] plus `id`, in one object (a derived
+/// `allOf` would pair `id` with LoadSpec's closed object and admit no entry at all).
+#[cfg(feature = "openapi")]
+mod load_schema {
+    use super::{Load, LoadSpec};
+    use utoipa::openapi::schema::{Object, Schema};
+    use utoipa::openapi::{RefOr, schema::ObjectBuilder};
+    use utoipa::{PartialSchema, ToSchema};
+
+    impl PartialSchema for Load {
+        fn schema() -> RefOr<Schema> {
+            let mut object = match LoadSpec::schema() {
+                RefOr::T(Schema::Object(object)) => object,
+                _ => Object::new(),
+            };
+            object.description = Some("A library entry: its id and the entry.".to_owned());
+            let id = ObjectBuilder::new()
+                .schema_type(utoipa::openapi::Type::Integer)
+                .format(Some(utoipa::openapi::SchemaFormat::KnownFormat(
+                    utoipa::openapi::KnownFormat::Int32,
+                )))
+                .minimum(Some(0))
+                .description(Some("Library id."));
+            object.properties.insert("id".to_owned(), id.into());
+            object.required.insert(0, "id".to_owned());
+            RefOr::T(Schema::Object(object))
+        }
+    }
+
+    impl ToSchema for Load {
+        fn schemas(schemas: &mut Vec<(String, RefOr<Schema>)>) {
+            LoadSpec::schemas(schemas);
+        }
+    }
 }

@@ -6,6 +6,7 @@ use serde::{Deserialize, Serialize};
 
 /// How guiding maps the hand wrench to motion.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum GuidingSubMode {
     /// All six axes follow the hand.
@@ -28,6 +29,7 @@ pub enum GuidingSubMode {
 
 /// `POST /api/guiding/start`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct GuidingStart {
     /// The sub-mode.
@@ -39,6 +41,7 @@ pub struct GuidingStart {
 
 /// `POST /api/unload/start`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct UnloadStart {
     /// Ramp duration, s (5..=600).
@@ -47,6 +50,7 @@ pub struct UnloadStart {
 
 /// `POST /api/stop` (any signed-in user; always works).
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct StopRequest {
     /// Why (for the audit trail), ≤ 200 characters.
@@ -57,6 +61,7 @@ pub struct StopRequest {
 /// `POST /api/sim/hand` (simulation only, operator with lease): push the part with a wrench at
 /// a point for a while, as a technician's hands would. All zero lets go.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct VirtualHand {
     /// Force in the robot base frame, N (each |f| <= 2000).
@@ -73,10 +78,19 @@ pub struct VirtualHand {
 
 /// A successful command: the cell's mode right after it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct CommandAccepted {
     /// The cell's mode after the command, as in [`crate::telemetry::Mode`].
     pub mode: crate::telemetry::Mode,
     /// The audit-trail sequence number of the durable record of this command.
+    pub audit_seq: i64,
+}
+
+/// The answer to `POST /api/sim/hand`: the audit-trail sequence number of the act.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct VirtualHandAck {
+    /// The audit-trail sequence number of the durable record of the push.
     pub audit_seq: i64,
 }
 

@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 
 /// Which axes may not move (`true` = locked), in the tool or base frame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct WireAxisLocks {
     /// `"tool"` or `"base"`.
@@ -19,6 +20,7 @@ pub struct WireAxisLocks {
 
 /// The frame of [`WireAxisLocks`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(rename_all = "snake_case")]
 pub enum LockFrameWire {
     /// The tool's axes.
@@ -30,6 +32,7 @@ pub enum LockFrameWire {
 
 /// The force-following thresholds and limits. Every field is required on `PUT`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct Settings {
     /// Fmin: below this external force the arm does not translate, N.
@@ -94,6 +97,7 @@ impl Settings {
 
 /// One entry of `GET /api/settings/history`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct SettingsChange {
     /// Sequence number of the change.
     pub id: i64,
@@ -109,6 +113,7 @@ pub struct SettingsChange {
 
 /// `GET /api/settings/history`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct SettingsHistory {
     /// Newest first.
     pub changes: Vec<SettingsChange>,

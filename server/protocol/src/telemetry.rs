@@ -34,6 +34,7 @@ pub const MAX_CLIENT_MESSAGE_BYTES: usize = 1024;
 
 /// Client → server over the telemetry WebSocket.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct ClientMessage {
     /// Frames per second wanted, 1..=60.
@@ -42,6 +43,7 @@ pub struct ClientMessage {
 
 /// A cause of a stop or fault: stable code plus a message with the numbers.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct Cause {
     /// Stable snake_case code, e.g. `force_limit`, `requested`, `sensor_stale`.
     pub code: String,
@@ -54,6 +56,7 @@ pub struct Cause {
 
 /// Where gravity unload stands.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(rename_all = "snake_case")]
 pub enum UnloadPhase {
     /// The support target ramps down.
@@ -68,6 +71,7 @@ pub enum UnloadPhase {
 
 /// The cell's mode.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum Mode {
     /// No robot state yet.
@@ -126,6 +130,7 @@ impl Mode {
 
 /// A twist: linear mm/s and angular deg/s.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct WireTwist {
     /// Linear velocity, mm/s.
     pub linear_mm_per_s: [f64; 3],
@@ -135,6 +140,7 @@ pub struct WireTwist {
 
 /// Each condition motion depends on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct SupervisorFlags {
     /// The enabling hold-to-run is alive.
     pub enabling: bool,
@@ -156,6 +162,7 @@ pub struct SupervisorFlags {
 
 /// A fitted load (active or pending calibration).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct FitSummary {
     /// The stage.
     pub stage: Stage,
@@ -179,6 +186,7 @@ pub struct FitSummary {
 
 /// Unload progress.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct UnloadProgress {
     /// The payload's calibrated weight, N.
     pub weight_n: f64,
@@ -194,6 +202,7 @@ pub struct UnloadProgress {
 
 /// Counters since the cell started.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct CellCounters {
     /// Robot cycles answered.
     pub cycles: u64,
@@ -214,6 +223,7 @@ pub struct CellCounters {
 
 /// The live state: one WebSocket message, and the body of `GET /api/state`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct TelemetryFrame {
     /// The server's telemetry sample counter (one per sample of the cell, shared by all
     /// clients; a client that skipped frames sees a gap).
@@ -292,6 +302,7 @@ pub struct TelemetryFrame {
 /// What a technician sees at the simulated cell: ground truth of the simulation, not a
 /// measurement of the control system (only on the simulated cell).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct SimFlags {
     /// The payload is clamped on the fixture (carried by the arm).
     pub payload_on_arm: bool,
@@ -314,6 +325,7 @@ pub struct SimFlags {
 /// The answer to a technician's act on the simulated cell (`POST /api/sim/...`): the durable
 /// audit record and what the cell shows afterwards.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct SimActAck {
     /// The audit-trail sequence number of the act.
     pub audit_seq: i64,
@@ -323,6 +335,7 @@ pub struct SimActAck {
 
 /// A locating pin on the simulated mounting face.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct SimPin {
     /// Pin axis on the face (face frame x, y), mm.
     pub position_on_face_mm: [f64; 2],
@@ -335,6 +348,7 @@ pub struct SimPin {
 /// The simulated satellite structure as configured (`GET /api/sim/structure`): where its
 /// mounting face is and where the payload sits once on the pins.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct SimStructure {
     /// The face frame in the base frame: origin on the face, +z its outward normal.
     pub face_pose_in_base: WirePose,

@@ -3,12 +3,12 @@
 //! is durable.
 
 use super::error::{ApiError, ApiResult};
-use super::extract::{ApiJson, Auth};
+use super::extract::{ApiJson, ApiPath, Auth};
 use super::session::actor;
 use crate::state::{AppState, OpenAssembly, lock};
 use crate::store::{audit, records};
 use axum::Json;
-use axum::extract::{Path, State};
+use axum::extract::State;
 use featherlift_protocol::ErrorCode;
 use featherlift_protocol::assembly::{
     AssemblyAck, AssemblyFinish, AssemblyList, AssemblyRecord, AssemblyStart, AssemblyStep,
@@ -110,7 +110,7 @@ fn owned(state: &AppState, auth: &Auth, id: i64) -> ApiResult<OpenAssembly> {
 pub async fn step(
     State(state): State<AppState>,
     auth: Auth,
-    Path(id): Path<i64>,
+    ApiPath(id): ApiPath<i64>,
     ApiJson(body): ApiJson<AssemblyStep>,
 ) -> ApiResult<Json<AssemblyAck>> {
     owned(&state, &auth, id)?;
@@ -136,7 +136,7 @@ pub async fn step(
 pub async fn finish(
     State(state): State<AppState>,
     auth: Auth,
-    Path(id): Path<i64>,
+    ApiPath(id): ApiPath<i64>,
     ApiJson(body): ApiJson<AssemblyFinish>,
 ) -> ApiResult<Json<AssemblyAck>> {
     let open = owned(&state, &auth, id)?;
@@ -190,7 +190,7 @@ pub async fn list(State(state): State<AppState>, _auth: Auth) -> ApiResult<Json<
 pub async fn get(
     State(state): State<AppState>,
     _auth: Auth,
-    Path(id): Path<i64>,
+    ApiPath(id): ApiPath<i64>,
 ) -> ApiResult<Json<AssemblyRecord>> {
     state
         .store

@@ -14,9 +14,9 @@ use axum::Json;
 use axum::extract::State;
 use featherlift_core::abc_deg_from_rotation;
 use featherlift_core::geometry::{CarriedBox, CarriedRole, CarriedShapes, ShapeName};
+use featherlift_protocol::collision::{CarriedShape, CollisionModel, LinkShape, ObstacleShape};
 use featherlift_protocol::loads::{LoadKind, LoadSpec};
 use nalgebra::{Isometry3, Vector3};
-use serde_json::{Value, json};
 
 /// The boxes of `entries` (mounted fixture and payload); entries without an envelope, or with
 /// one the cell could not use, carry none.
@@ -53,45 +53,63 @@ pub async fn mounted_shapes(state: &AppState) -> ApiResult<CarriedShapes> {
     Ok(carried_shapes(&entries))
 }
 
-fn pose_json(pose: &Isometry3<f64>) -> (Value, Value) {
+fn pose_mm_deg(pose: &Isometry3<f64>) -> ([f64; 3], [f64; 3]) {
     let t = pose.translation.vector * 1000.0;
     let (a, b, c) = abc_deg_from_rotation(&pose.rotation);
-    (json!([t.x, t.y, t.z]), json!([a, b, c]))
+    ([t.x, t.y, t.z], [a, b, c])
 }
 
 /// `GET /api/collision`: obstacles (base frame), carried boxes (tool frame), link radii and
 /// margins, mm and degrees.
-pub async fn shapes(State(state): State<AppState>, _auth: Auth) -> ApiResult<Json<Value>> {
+pub async fn shapes(State(state): State<AppState>, _auth: Auth) -> ApiResult<Json<CollisionModel>> {
     let collision = &state.cell.collision;
-    let obstacles: Vec<Value> = collision
+    let obstacles = collision
         .scene
         .obstacles()
         .map(|o| {
-            let (centre, abc) = pose_json(&o.base_from_box);
+            let (centre_mm, abc_deg) = pose_mm_deg(&o.base_from_box);
             let s = o.half_extents_m * 2000.0;
-            json!({"name": o.name, "centre_mm": centre, "abc_deg": abc,
-                   "size_mm": [s.x, s.y, s.z], "mounting_face": o.mounting_face})
+            ObstacleShape {
+                name: o.name.clone(),
+                centre_mm,
+                abc_deg,
+                size_mm: [s.x, s.y, s.z],
+                mounting_face: o.mounting_face,
+            }
         })
         .collect();
-    let carried: Vec<Value> = mounted_shapes(&state)
+    let carried = mounted_shapes(&state)
         .await?
         .iter()
         .map(|b| {
-            let (centre, abc) = pose_json(&b.tool_from_box);
+            let (centre_in_tool_mm, abc_deg) = pose_mm_deg(&b.tool_from_box);
             let s = b.half_extents_m * 2000.0;
-            json!({"name": b.name.as_str(), "role": match b.role {
-                CarriedRole::Fixture => "fixture",
-                CarriedRole::Payload => "payload",
-            }, "centre_in_tool_mm": centre,
-                   "abc_deg": abc, "size_mm": [s.x, s.y, s.z]})
+            CarriedShape {
+                name: b.name.as_str().to_owned(),
+                role: match b.role {
+                    CarriedRole::Fixture => LoadKind::Fixture,
+                    CarriedRole::Payload => LoadKind::Payload,
+                },
+                centre_in_tool_mm,
+                abc_deg,
+                size_mm: [s.x, s.y, s.z],
+            }
         })
         .collect();
-    let r = collision.scene.link_radii_m().map(|r| r * 1000.0);
-    Ok(Json(json!({
-        "obstacles": obstacles,
-        "carried": carried,
-        "links": featherlift_core::geometry::LINK_NAMES.iter().zip(r).map(|(n, r)| json!({"name": n, "radius_mm": r})).collect::<Vec<_>>(),
-        "clearance_margin_mm": collision.margins.clearance_m * 1000.0,
-        "approach_margin_mm": collision.margins.approach_m * 1000.0,
-    })))
+    let radii_mm = collision.scene.link_radii_m().map(|r| r * 1000.0);
+    let links = featherlift_core::geometry::LINK_NAMES
+        .iter()
+        .zip(radii_mm)
+        .map(|(name, radius_mm)| LinkShape {
+            name: (*name).to_owned(),
+            radius_mm,
+        })
+        .collect();
+    Ok(Json(CollisionModel {
+        obstacles,
+        carried,
+        links,
+        clearance_margin_mm: collision.margins.clearance_m * 1000.0,
+        approach_margin_mm: collision.margins.approach_m * 1000.0,
+    }))
 }

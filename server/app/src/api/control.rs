@@ -15,6 +15,7 @@ use featherlift_protocol::auth::Role;
 use featherlift_protocol::lease::{LeaseGrant, LeaseStatus};
 use featherlift_protocol::motion::{
     CommandAccepted, GuidingStart, GuidingSubMode, StopRequest, UnloadStart, VirtualHand,
+    VirtualHandAck,
 };
 use nalgebra::Vector3;
 use std::time::Duration;
@@ -253,7 +254,7 @@ pub async fn virtual_hand(
     State(state): State<AppState>,
     auth: Auth,
     ApiJson(body): ApiJson<VirtualHand>,
-) -> ApiResult<Json<serde_json::Value>> {
+) -> ApiResult<Json<VirtualHandAck>> {
     let Some(sim) = state.cell.sim.clone() else {
         return Err(ApiError::new(
             StatusCode::NOT_FOUND,
@@ -292,5 +293,5 @@ pub async fn virtual_hand(
             detail,
         ))
         .await?;
-    Ok(Json(serde_json::json!({ "audit_seq": seq })))
+    Ok(Json(VirtualHandAck { audit_seq: seq }))
 }

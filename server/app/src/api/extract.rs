@@ -1,11 +1,12 @@
-//! Request extractors: the signed-in session ([`Auth`]), the lease header, and JSON bodies that
-//! refuse with the API's error format ([`ApiJson`]).
+//! Request extractors: the signed-in session ([`Auth`]), the lease header, typed path
+//! parameters ([`ApiPath`]) and JSON bodies ([`ApiJson`]), each refusing with the API's error
+//! format.
 
 use super::error::ApiError;
 use crate::auth::{SESSION_COOKIE, Session};
 use crate::state::AppState;
-use axum::extract::rejection::JsonRejection;
-use axum::extract::{ConnectInfo, FromRequest, FromRequestParts, Request};
+use axum::extract::rejection::{JsonRejection, PathRejection};
+use axum::extract::{ConnectInfo, FromRequest, FromRequestParts, RawPathParams, Request};
 use axum::http::StatusCode;
 use axum::http::request::Parts;
 use featherlift_protocol::ErrorCode;
@@ -132,4 +133,69 @@ fn json_rejection(rejection: JsonRejection) -> ApiError {
         StatusCode::BAD_REQUEST
     };
     ApiError::new(status, ErrorCode::MalformedBody, rejection.body_text())
+}
+
+/// Typed path parameters (`ApiPath(id): ApiPath<i64>`); a segment that does not parse as its
+/// type answers 400 `invalid_path` naming the parameter, the value and the type.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct ApiPath<T>(pub T);
+
+impl<T, S> FromRequestParts<S> for ApiPath<T>
+where
+    T: serde::de::DeserializeOwned + Send,
+    S: Send + Sync,
+{
+    type Rejection = ApiError;
+
+    async fn from_request_parts(parts: &mut Parts, state: &S) -> Result<Self, Self::Rejection> {
+        match axum::extract::Path::<T>::from_request_parts(parts, state).await {
+            Ok(axum::extract::Path(value)) => Ok(ApiPath(value)),
+            Err(rejection) => {
+                let raw = RawPathParams::from_request_parts(parts, state).await.ok();
+                Err(path_rejection(&rejection, raw.as_ref()))
+            }
+        }
+    }
+}
+
+fn path_rejection(rejection: &PathRejection, raw: Option<&RawPathParams>) -> ApiError {
+    use axum::extract::path::ErrorKind;
+    let PathRejection::FailedToDeserializePathParams(failed) = rejection else {
+        return ApiError::new(
+            StatusCode::INTERNAL_SERVER_ERROR,
+            ErrorCode::Internal,
+            rejection.body_text(),
+        );
+    };
+    let key_of = |value: &str| {
+        raw.and_then(|params| params.iter().find(|(_, v)| *v == value))
+            .map_or_else(|| "?".to_owned(), |(k, _)| k.to_owned())
+    };
+    let message = match failed.kind() {
+        ErrorKind::ParseErrorAtKey {
+            key,
+            value,
+            expected_type,
+        } => bad_segment(key, value, expected_type),
+        ErrorKind::ParseError {
+            value,
+            expected_type,
+        }
+        | ErrorKind::ParseErrorAtIndex {
+            value,
+            expected_type,
+            ..
+        } => bad_segment(&key_of(value), value, expected_type),
+        _ => failed.body_text(),
+    };
+    ApiError::new(StatusCode::BAD_REQUEST, ErrorCode::InvalidPath, message)
+}
+
+fn bad_segment(key: &str, value: &str, expected_type: &str) -> String {
+    let what = if expected_type.starts_with('i') || expected_type.starts_with('u') {
+        format!("an integer ({expected_type})")
+    } else {
+        expected_type.to_owned()
+    };
+    format!("path parameter {key} must be {what}; got {value:?}")
 }

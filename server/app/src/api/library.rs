@@ -7,13 +7,13 @@
 //! inertial torque of turning and braking the part.
 
 use super::error::{ApiError, ApiResult};
-use super::extract::{ApiJson, Auth};
+use super::extract::{ApiJson, ApiPath, Auth};
 use super::session::actor;
 use crate::state::{AppState, lock};
 use crate::store::{audit, records};
 use crate::telemetry::frame::{cell_locks, wire_locks};
 use axum::Json;
-use axum::extract::{Path, State};
+use axum::extract::State;
 use axum::http::StatusCode;
 use featherlift_cell::control::{CellCommand, DeclaredLoad};
 use featherlift_core::Thresholds;
@@ -312,7 +312,7 @@ pub async fn create_load(
 pub async fn update_load(
     State(state): State<AppState>,
     auth: Auth,
-    Path(id): Path<u32>,
+    ApiPath(id): ApiPath<u32>,
     ApiJson(spec): ApiJson<LoadSpec>,
 ) -> ApiResult<Json<Load>> {
     auth.require(&[Role::Engineer], "edit the loads library")?;

@@ -1,13 +1,13 @@
 //! Health, sign-in and sign-out, the current session, demo accounts, and user administration.
 
 use super::error::{ApiError, ApiResult};
-use super::extract::{ApiJson, Auth, source_of};
+use super::extract::{ApiJson, ApiPath, Auth, source_of};
 use crate::auth::limiter::MAX_KEY_USERNAME_CHARS;
 use crate::auth::{LimiterRefusal, SESSION_COOKIE, address_key, password, user_key};
 use crate::state::{Actor, AppState};
 use crate::store::records;
 use axum::Json;
-use axum::extract::{Path, Request, State};
+use axum::extract::{Request, State};
 use axum::http::{HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use featherlift_protocol::auth::{
@@ -366,7 +366,7 @@ pub async fn create_user(
 pub async fn disable_user(
     State(state): State<AppState>,
     auth: Auth,
-    Path(username): Path<String>,
+    ApiPath(username): ApiPath<String>,
 ) -> ApiResult<StatusCode> {
     auth.require(&[Role::Engineer], "disable users")?;
     if username == auth.session.username {

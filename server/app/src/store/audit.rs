@@ -91,7 +91,7 @@ pub fn append(tx: &Transaction<'_>, event: &AuditEvent) -> Result<i64, StoreErro
 }
 
 /// A stored audit row.
-#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, utoipa::ToSchema)]
 pub struct AuditRow {
     /// Sequence number.
     pub seq: i64,

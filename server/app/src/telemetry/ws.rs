@@ -67,7 +67,17 @@ pub async fn upgrade(State(state): State<AppState>, req: Request) -> Response {
     }
     let ws = match WebSocketUpgrade::from_request_parts(&mut parts, &state).await {
         Ok(ws) => ws,
-        Err(rejection) => return rejection.into_response(),
+        Err(rejection) => {
+            return ApiError::new(
+                rejection.status(),
+                ErrorCode::UpgradeRequired,
+                format!(
+                    "GET /api/telemetry is a WebSocket: {}",
+                    rejection.body_text()
+                ),
+            )
+            .into_response();
+        }
     };
     ws.max_message_size(MAX_CLIENT_MESSAGE_BYTES)
         .max_frame_size(MAX_CLIENT_MESSAGE_BYTES)

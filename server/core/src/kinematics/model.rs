@@ -21,6 +21,7 @@
 /// and 6 intersect in the wrist centre (spherical wrist); the flange is `flange_m` beyond it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct ArmGeometry {
     /// Height of the axis-2 (shoulder) axis above the base mounting face (d1), m.
     pub shoulder_height_m: f64,
@@ -40,6 +41,7 @@ pub struct ArmGeometry {
 /// One joint: limits, speed, acceleration and its sign/zero conventions.
 #[derive(Debug, Clone, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct JointSpec {
     /// The controller's name of the axis, e.g. "A1".
     pub name: String,
@@ -64,6 +66,7 @@ pub struct JointSpec {
 /// A six-axis arm, from a description file. Plain data; see the module doc for conventions.
 #[derive(Debug, Clone, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct RobotModel {
     /// Human-readable name, e.g. "KUKA KR 300 R2500 ultra".
     pub name: String,
