@@ -157,9 +157,6 @@ mod tests {
         let free = Lockstep::new(0.0);
         assert!(!free.paced());
         assert_eq!(free.wall_due(origin, 4_000_000), origin);
-        assert_eq!(
-            Lockstep::new(f64::NAN).wall_due(origin, 1_000_000_000),
-            origin + Duration::from_secs(1)
-        );
+        assert_eq!(Lockstep::new(f64::NAN).wall_due(origin, 1_000_000_000), origin + Duration::from_secs(1));
     }
 }

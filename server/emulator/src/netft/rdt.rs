@@ -10,8 +10,8 @@
 //! or a counter restart while the stream runs; each takes effect at the next datagram.
 
 use super::config::{NetFtEmulatorConfig, SensorFaults, WrenchSource};
-use crate::faults::{FaultRng, PacketFate};
 use crate::lockstep::Lockstep;
+use crate::faults::{FaultRng, PacketFate};
 use featherlift_cell::drivers::netft::RdtRecord;
 use featherlift_cell::drivers::netft::StatusWord;
 use featherlift_cell::drivers::netft::codec::{

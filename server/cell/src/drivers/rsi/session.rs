@@ -429,8 +429,7 @@ impl RsiDriver {
             });
         }
         self.corrector.sent(correction);
-        let latency_ns =
-            u64::try_from(pending.received_at.elapsed().as_nanos()).unwrap_or(u64::MAX);
+        let latency_ns = u64::try_from(pending.received_at.elapsed().as_nanos()).unwrap_or(u64::MAX);
         self.latency.record(latency_ns);
         self.latency_buckets.record(latency_ns);
         self.counters.replies_sent += 1;
