@@ -225,21 +225,39 @@ async fn every_answer_of_the_simulated_cell_matches_its_documented_schema() {
         .await;
     assert_eq!(status, 200, "{stopped}");
 
+    let tokens = [operator.as_str(), supervisor.as_str(), engineer.as_str()];
     let gets: Vec<_> = routes::docs()
         .into_iter()
         .filter(|r| r.method == "get")
         .collect();
     for route in &gets {
-        let token = match contract::caller(route.roles) {
-            None => None,
-            Some("engineer") => Some(engineer.as_str()),
-            Some("supervisor") => Some(supervisor.as_str()),
-            Some(_) => Some(operator.as_str()),
-        };
         let path = route.path.replace("{id}", &ack["id"].to_string());
+        let token = contract::token_for(route.roles, tokens);
         c.call("get", route.path, &path, token, None, None).await;
     }
     c.telemetry(&operator).await;
+    // Every other route once, with its documented example, as a role that may call it: whatever
+    // the cell answers (done, or refused in the state the earlier calls left) must be a
+    // documented status with its documented body.
+    let at_the_end = ["/api/session", "/api/lease"];
+    for route in routes::docs() {
+        if route.method == "get" || at_the_end.contains(&route.path) {
+            continue;
+        }
+        let id = if route.path.starts_with("/api/loads") {
+            &load["id"]
+        } else {
+            &ack["id"]
+        };
+        let path = route
+            .path
+            .replace("{id}", &id.to_string())
+            .replace("{username}", "ann");
+        let body = route.request.as_ref().map(|r| r.example.clone());
+        let token = contract::token_for(route.roles, tokens);
+        c.call(route.method, route.path, &path, token, Some(&lease), body)
+            .await;
+    }
     c.call(
         "get",
         "/api/assembly/{id}",
@@ -280,7 +298,7 @@ async fn every_answer_of_the_simulated_cell_matches_its_documented_schema() {
             route.path
         );
     }
-    println!("{} answers checked against the document", c.checked);
+    println!("{} answers checked, by status: {:?}", c.checked, c.statuses);
     assert!(
         c.failures.is_empty(),
         "{} failures:\n{}",

@@ -28,6 +28,17 @@ pub fn caller(roles: &str) -> Option<&'static str> {
     }
 }
 
+/// The token, of `[operator, supervisor, engineer]`, of a role that may call a route
+/// documented with `roles`; None for a public route.
+pub fn token_for<'a>(roles: &str, tokens: [&'a str; 3]) -> Option<&'a str> {
+    let [operator, supervisor, engineer] = tokens;
+    caller(roles).map(|role| match role {
+        "engineer" => engineer,
+        "supervisor" => supervisor,
+        _ => operator,
+    })
+}
+
 /// A client of a live server that checks every answer against the server's own document.
 pub struct Contract {
     url: String,
@@ -38,6 +49,8 @@ pub struct Contract {
     pub failures: Vec<String>,
     /// Answers checked.
     pub checked: usize,
+    /// How many answers had each status.
+    pub statuses: std::collections::BTreeMap<u16, usize>,
     called: HashSet<(String, String)>,
 }
 
@@ -59,6 +72,7 @@ impl Contract {
             doc,
             failures: Vec::new(),
             checked: 0,
+            statuses: Default::default(),
             called: HashSet::new(),
         }
     }
@@ -164,6 +178,7 @@ impl Contract {
         bytes: &[u8],
     ) -> Value {
         self.checked += 1;
+        *self.statuses.entry(status).or_default() += 1;
         let response = &self.doc["paths"][route][method]["responses"][status.to_string()];
         let text = String::from_utf8_lossy(bytes);
         if response.is_null() {
