@@ -15,14 +15,64 @@ mod common;
 #[path = "openapi/contract.rs"]
 mod contract;
 
-use contract::{Contract, standalone};
-use featherlift::api::openapi::document;
+use contract::{Callers, Contract, standalone};
+use featherlift::api::openapi::{RouteDoc, document};
 use featherlift::routes;
 use serde_json::{Value, json};
 use std::collections::HashSet;
 
 fn operation<'a>(doc: &'a Value, method: &str, path: &str) -> &'a Value {
     &doc["paths"][path][method]
+}
+
+/// Checks one route's operation in `doc` against its [`RouteDoc`].
+fn check_operation(doc: &Value, route: &RouteDoc) {
+    let name = format!("{} {}", route.method, route.path);
+    let op = operation(doc, route.method, route.path);
+    assert!(op.is_object(), "{name} missing");
+    assert_eq!(op["operationId"], route.operation_id, "{name}");
+    assert_eq!(op["tags"], json!([route.tag]), "{name}");
+    assert!(!route.tag.is_empty() && !route.summary.is_empty(), "{name}");
+    let responses = op["responses"].as_object().unwrap();
+    let mut documented: Vec<&String> = responses.keys().collect();
+    let mut declared: Vec<String> = route.statuses().iter().map(u16::to_string).collect();
+    documented.sort();
+    declared.sort();
+    assert_eq!(documented, declared.iter().collect::<Vec<_>>(), "{name}");
+    for status in &route.errors {
+        let content = &responses[&status.to_string()]["content"]["application/json"];
+        assert_eq!(
+            content["schema"]["$ref"], "#/components/schemas/ErrorBody",
+            "{name} {status}"
+        );
+    }
+    let params = op["parameters"].as_array().cloned().unwrap_or_default();
+    let declares = |place: &str, name: &str| {
+        params
+            .iter()
+            .any(|p| p["in"] == place && p["name"] == name && p["required"] == true)
+    };
+    for segment in route.path.split('/') {
+        if let Some(param) = segment.strip_prefix('{').and_then(|s| s.strip_suffix('}')) {
+            assert!(
+                declares("path", param),
+                "{name}: path parameter {param} undeclared"
+            );
+        }
+    }
+    assert_eq!(
+        declares("header", "x-featherlift-lease"),
+        route.lease,
+        "{name}: lease header"
+    );
+    if let Some(request) = &route.request {
+        let schema = &op["requestBody"]["content"]["application/json"]["schema"];
+        let errors = Contract::errors(doc, schema, &request.example);
+        assert!(
+            errors.is_empty(),
+            "{name}: its example does not fit its schema: {errors:?}"
+        );
+    }
 }
 
 #[test]
@@ -33,96 +83,43 @@ fn the_document_is_openapi_3_1_with_every_route_its_statuses_and_types() {
         .expect("an OpenAPI 3.1 document");
     let mut operation_ids = HashSet::new();
     for route in routes::docs() {
-        let name = format!("{} {}", route.method, route.path);
-        let op = operation(&doc, route.method, route.path);
-        assert!(op.is_object(), "{name} missing");
+        check_operation(&doc, &route);
         assert!(
             operation_ids.insert(route.operation_id),
-            "{name}: operationId repeated"
+            "{} repeated",
+            route.operation_id
         );
-        assert_eq!(op["operationId"], route.operation_id, "{name}");
-        assert_eq!(op["tags"], json!([route.tag]), "{name}");
-        assert!(!route.tag.is_empty() && !route.summary.is_empty(), "{name}");
-        let mut documented: Vec<String> = op["responses"]
-            .as_object()
-            .unwrap()
-            .keys()
-            .cloned()
-            .collect();
-        let mut declared: Vec<String> = route.statuses().iter().map(u16::to_string).collect();
-        documented.sort();
-        declared.sort();
-        assert_eq!(documented, declared, "{name}");
-        for status in &route.errors {
-            let schema =
-                &op["responses"][status.to_string()]["content"]["application/json"]["schema"];
-            assert_eq!(
-                schema["$ref"], "#/components/schemas/ErrorBody",
-                "{name} {status}"
-            );
-        }
-        let params = op["parameters"].as_array().cloned().unwrap_or_default();
-        let in_path: Vec<&str> = route
-            .path
-            .split('/')
-            .filter_map(|s| s.strip_prefix('{').and_then(|s| s.strip_suffix('}')))
-            .collect();
-        for segment in &in_path {
-            assert!(
-                params
-                    .iter()
-                    .any(|p| p["in"] == "path" && p["name"] == *segment && p["required"] == true),
-                "{name}: path parameter {segment} undeclared"
-            );
-        }
-        let lease = params.iter().any(|p| {
-            p["in"] == "header" && p["name"] == "x-featherlift-lease" && p["required"] == true
-        });
-        assert_eq!(lease, route.lease, "{name}: lease header");
-        if let Some(request) = &route.request {
-            let schema = &op["requestBody"]["content"]["application/json"]["schema"];
-            let errors = Contract::errors(&doc, schema, &request.example);
-            assert!(
-                errors.is_empty(),
-                "{name}: its example does not fit its schema: {errors:?}"
-            );
-        }
     }
-    let operations: usize = doc["paths"]
-        .as_object()
-        .unwrap()
-        .values()
-        .map(|p| p.as_object().unwrap().len())
-        .sum();
+    let paths = doc["paths"].as_object().unwrap();
+    let operations: usize = paths.values().map(|p| p.as_object().unwrap().len()).sum();
     assert_eq!(
         operations,
         routes::docs().len(),
-        "an operation that is not in the route table"
+        "an operation not in the route table"
     );
-    for (path, param) in [("/api/assembly/{id}", "id"), ("/api/loads/{id}", "id")] {
-        let method = if path.starts_with("/api/loads") {
-            "put"
-        } else {
-            "get"
-        };
+    for (method, path) in [("get", "/api/assembly/{id}"), ("put", "/api/loads/{id}")] {
         let params = operation(&doc, method, path)["parameters"]
             .as_array()
             .unwrap()
             .clone();
-        let p = params.iter().find(|p| p["name"] == param).unwrap();
-        assert_eq!(p["schema"]["type"], "integer", "{path}");
+        let id = params.iter().find(|p| p["name"] == "id").unwrap();
+        assert_eq!(id["schema"]["type"], "integer", "{path}");
     }
-    let audit = &operation(&doc, "get", "/api/audit")["responses"]["200"]["content"]["application/json"]
-        ["schema"];
-    assert_eq!(audit["type"], "array");
-    assert!(operation(&doc, "post", "/api/loads")["responses"]["201"].is_object());
-    assert!(operation(&doc, "post", "/api/users")["responses"]["201"].is_object());
-    assert!(operation(&doc, "delete", "/api/lease")["responses"]["204"].is_object());
-    assert!(operation(&doc, "post", "/api/session")["responses"]["429"].is_object());
-    let ws = &operation(&doc, "get", "/api/telemetry")["responses"];
-    assert!(ws["200"].is_null());
+    let answer = |method: &str, path: &str, status: &str| {
+        operation(&doc, method, path)["responses"][status].clone()
+    };
+    let audit = answer("get", "/api/audit", "200");
     assert_eq!(
-        ws["101"]["x-websocket-messages"]["server"]["$ref"],
+        audit["content"]["application/json"]["schema"]["type"],
+        "array"
+    );
+    assert!(answer("post", "/api/loads", "201").is_object());
+    assert!(answer("post", "/api/users", "201").is_object());
+    assert!(answer("delete", "/api/lease", "204").is_object());
+    assert!(answer("post", "/api/session", "429").is_object());
+    assert!(answer("get", "/api/telemetry", "200").is_null());
+    assert_eq!(
+        answer("get", "/api/telemetry", "101")["x-websocket-messages"]["server"]["$ref"],
         "#/components/schemas/TelemetryFrame"
     );
 }
@@ -153,150 +150,122 @@ fn every_component_schema_is_a_json_schema_with_content_and_every_ref_resolves()
     }
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn every_answer_of_the_simulated_cell_matches_its_documented_schema() {
-    let (running, _dir) = common::start("openapi-contract", &[]).await;
-    let mut c = Contract::start(&running.url()).await;
-    let operator = c.login("operator").await;
-    let supervisor = c.login("supervisor").await;
-    let engineer = c.login("engineer").await;
-
+/// The documented POST and PUT examples that leave records behind; answers the load's and the
+/// assembly record's ids.
+async fn post_examples(c: &mut Contract, who: &mut Callers) -> (Value, Value) {
     let (status, load) = c
-        .example("post", "/api/loads", "/api/loads", Some(&engineer), None)
+        .example("post /api/loads", "/api/loads", who.engineer())
         .await;
     assert_eq!(status, 201, "{load}");
-    let load_path = format!("/api/loads/{}", load["id"]);
-    c.example("put", "/api/loads/{id}", &load_path, Some(&engineer), None)
+    let path = format!("/api/loads/{}", load["id"]);
+    c.example("put /api/loads/{id}", &path, who.engineer())
         .await;
-    c.example(
-        "put",
-        "/api/settings",
-        "/api/settings",
-        Some(&engineer),
-        None,
-    )
-    .await;
+    c.example("put /api/settings", "/api/settings", who.engineer())
+        .await;
     let (status, _) = c
-        .example("post", "/api/users", "/api/users", Some(&engineer), None)
+        .example("post /api/users", "/api/users", who.engineer())
         .await;
     assert_eq!(status, 201);
     let (status, grant) = c
-        .call(
-            "post",
-            "/api/lease",
-            "/api/lease",
-            Some(&operator),
-            None,
-            None,
-        )
+        .call("post /api/lease", "/api/lease", who.operator(), None)
         .await;
     assert_eq!(status, 200, "{grant}");
-    let lease = grant["lease_id"].as_str().unwrap().to_owned();
+    who.lease = grant["lease_id"].as_str().unwrap().to_owned();
     c.example(
-        "post",
+        "post /api/lease/heartbeat",
         "/api/lease/heartbeat",
-        "/api/lease/heartbeat",
-        Some(&operator),
-        Some(&lease),
+        who.holder(),
     )
     .await;
     let (status, ack) = c
         .example(
-            "post",
+            "post /api/assembly/start",
             "/api/assembly/start",
-            "/api/assembly/start",
-            Some(&operator),
-            None,
+            who.operator(),
         )
         .await;
     assert_eq!(status, 200, "{ack}");
-    let record = format!("/api/assembly/{}", ack["id"]);
-    let steps = format!("{record}/steps");
-    c.example(
-        "post",
-        "/api/assembly/{id}/steps",
-        &steps,
-        Some(&operator),
-        None,
-    )
-    .await;
+    let steps = format!("/api/assembly/{}/steps", ack["id"]);
+    c.example("post /api/assembly/{id}/steps", &steps, who.operator())
+        .await;
     let (status, stopped) = c
-        .example("post", "/api/stop", "/api/stop", Some(&supervisor), None)
+        .example("post /api/stop", "/api/stop", who.supervisor())
         .await;
     assert_eq!(status, 200, "{stopped}");
+    (load["id"].clone(), ack["id"].clone())
+}
 
-    let tokens = [operator.as_str(), supervisor.as_str(), engineer.as_str()];
-    let gets: Vec<_> = routes::docs()
-        .into_iter()
-        .filter(|r| r.method == "get")
-        .collect();
-    for route in &gets {
-        let path = route.path.replace("{id}", &ack["id"].to_string());
-        let token = contract::token_for(route.roles, tokens);
-        c.call("get", route.path, &path, token, None, None).await;
-    }
-    c.telemetry(&operator).await;
-    // Every other route once, with its documented example, as a role that may call it: whatever
-    // the cell answers (done, or refused in the state the earlier calls left) must be a
-    // documented status with its documented body.
-    let at_the_end = ["/api/session", "/api/lease"];
+/// Every route but sign-out and the lease once, with its documented example, as a role that may
+/// call it: whatever the cell answers (done, or refused in the state the earlier calls left)
+/// must be a documented status with its documented body.
+async fn every_route(c: &mut Contract, who: &Callers, load_id: &Value, record_id: &Value) {
     for route in routes::docs() {
-        if route.method == "get" || at_the_end.contains(&route.path) {
+        if ["/api/session", "/api/lease"].contains(&route.path) {
             continue;
         }
         let id = if route.path.starts_with("/api/loads") {
-            &load["id"]
+            load_id
         } else {
-            &ack["id"]
+            record_id
         };
         let path = route
             .path
             .replace("{id}", &id.to_string())
             .replace("{username}", "ann");
         let body = route.request.as_ref().map(|r| r.example.clone());
-        let token = contract::token_for(route.roles, tokens);
-        c.call(route.method, route.path, &path, token, Some(&lease), body)
+        let operation = format!("{} {}", route.method, route.path);
+        c.call(&operation, &path, who.for_roles(route.roles), body)
             .await;
     }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn every_answer_of_the_simulated_cell_matches_its_documented_schema() {
+    let (running, _dir) = common::start("openapi-contract", &[]).await;
+    let mut c = Contract::start(&running.url()).await;
+    let mut who = Callers {
+        operator: c.login("operator").await,
+        supervisor: c.login("supervisor").await,
+        engineer: c.login("engineer").await,
+        lease: String::new(),
+    };
+    let (load_id, record_id) = post_examples(&mut c, &mut who).await;
+    let gets: Vec<RouteDoc> = routes::docs()
+        .into_iter()
+        .filter(|r| r.method == "get")
+        .collect();
+    for route in &gets {
+        let path = route.path.replace("{id}", &record_id.to_string());
+        c.call(
+            &format!("get {}", route.path),
+            &path,
+            who.for_roles(route.roles),
+            None,
+        )
+        .await;
+    }
+    c.telemetry(&who.operator).await;
     c.call(
-        "get",
-        "/api/assembly/{id}",
+        "get /api/assembly/{id}",
         "/api/assembly/abc",
-        Some(&operator),
-        None,
+        who.operator(),
         None,
     )
     .await;
+    every_route(&mut c, &who, &load_id, &record_id).await;
     let (status, _) = c
-        .call(
-            "delete",
-            "/api/lease",
-            "/api/lease",
-            Some(&operator),
-            Some(&lease),
-            None,
-        )
+        .call("delete /api/lease", "/api/lease", who.holder(), None)
         .await;
     assert_eq!(status, 204);
     let (status, _) = c
-        .call(
-            "delete",
-            "/api/session",
-            "/api/session",
-            Some(&engineer),
-            None,
-            None,
-        )
+        .call("delete /api/session", "/api/session", who.engineer(), None)
         .await;
     assert_eq!(status, 204);
-
-    let called = c.called();
     for route in &gets {
-        assert!(
-            called.contains(&("get".to_owned(), route.path.to_owned())),
-            "{} not called",
-            route.path
-        );
+        let called = c
+            .called()
+            .contains(&("get".to_owned(), route.path.to_owned()));
+        assert!(called, "{} not called", route.path);
     }
     println!("{} answers checked, by status: {:?}", c.checked, c.statuses);
     assert!(

@@ -28,15 +28,72 @@ pub fn caller(roles: &str) -> Option<&'static str> {
     }
 }
 
-/// The token, of `[operator, supervisor, engineer]`, of a role that may call a route
-/// documented with `roles`; None for a public route.
-pub fn token_for<'a>(roles: &str, tokens: [&'a str; 3]) -> Option<&'a str> {
-    let [operator, supervisor, engineer] = tokens;
-    caller(roles).map(|role| match role {
-        "engineer" => engineer,
-        "supervisor" => supervisor,
-        _ => operator,
-    })
+/// Who sends a request: a bearer token (None: no session) and the lease id (None: no lease
+/// header).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Caller<'a> {
+    /// The session's bearer token.
+    pub token: Option<&'a str>,
+    /// The control lease id.
+    pub lease: Option<&'a str>,
+}
+
+/// The signed-in demo roles and the operator's lease.
+#[derive(Debug, Clone, Default)]
+pub struct Callers {
+    /// The operator's token.
+    pub operator: String,
+    /// The supervisor's token.
+    pub supervisor: String,
+    /// The engineer's token.
+    pub engineer: String,
+    /// The operator's lease id, once taken.
+    pub lease: String,
+}
+
+impl Callers {
+    /// A caller that may call a route documented with `roles` (the operator with the lease).
+    pub fn for_roles(&self, roles: &str) -> Caller<'_> {
+        let token = caller(roles).map(|role| match role {
+            "engineer" => self.engineer.as_str(),
+            "supervisor" => self.supervisor.as_str(),
+            _ => self.operator.as_str(),
+        });
+        let lease = (!self.lease.is_empty()).then_some(self.lease.as_str());
+        Caller { token, lease }
+    }
+
+    /// The operator, without the lease header.
+    pub fn operator(&self) -> Caller<'_> {
+        Caller {
+            token: Some(&self.operator),
+            lease: None,
+        }
+    }
+
+    /// The operator with the lease header.
+    pub fn holder(&self) -> Caller<'_> {
+        Caller {
+            token: Some(&self.operator),
+            lease: Some(&self.lease),
+        }
+    }
+
+    /// The supervisor.
+    pub fn supervisor(&self) -> Caller<'_> {
+        Caller {
+            token: Some(&self.supervisor),
+            lease: None,
+        }
+    }
+
+    /// The engineer.
+    pub fn engineer(&self) -> Caller<'_> {
+        Caller {
+            token: Some(&self.engineer),
+            lease: None,
+        }
+    }
 }
 
 /// A client of a live server that checks every answer against the server's own document.
@@ -96,11 +153,9 @@ impl Contract {
         let body = json!({"username": user, "password": format!("{user}-demo")});
         let (status, answer) = self
             .call(
-                "post",
+                "post /api/session",
                 "/api/session",
-                "/api/session",
-                None,
-                None,
+                Caller::default(),
                 Some(body),
             )
             .await;
@@ -108,40 +163,34 @@ impl Contract {
         answer["token"].as_str().unwrap().to_owned()
     }
 
-    /// Sends the request example the document gives for `method route` to `path`.
-    pub async fn example(
-        &mut self,
-        method: &str,
-        route: &str,
-        path: &str,
-        token: Option<&str>,
-        lease: Option<&str>,
-    ) -> (u16, Value) {
+    /// Sends the request example the document gives for `operation` ("method /route") to
+    /// `path`.
+    pub async fn example(&mut self, operation: &str, path: &str, who: Caller<'_>) -> (u16, Value) {
+        let (method, route) = operation.split_once(' ').unwrap();
         let example =
             self.doc["paths"][route][method]["requestBody"]["content"]["application/json"]
                 ["example"]
                 .clone();
-        assert!(!example.is_null(), "{method} {route} documents no example");
-        self.call(method, route, path, token, lease, Some(example))
-            .await
+        assert!(!example.is_null(), "{operation} documents no example");
+        self.call(operation, path, who, Some(example)).await
     }
 
-    /// Sends one request to `path` (a concrete `route`) and checks the answer.
+    /// Sends `operation` ("method /route") to `path` (the route with its parameters filled in)
+    /// and checks the answer.
     pub async fn call(
         &mut self,
-        method: &str,
-        route: &str,
+        operation: &str,
         path: &str,
-        token: Option<&str>,
-        lease: Option<&str>,
+        who: Caller<'_>,
         body: Option<Value>,
     ) -> (u16, Value) {
+        let (method, route) = operation.split_once(' ').unwrap();
         let verb = reqwest::Method::from_bytes(method.to_uppercase().as_bytes()).unwrap();
         let mut request = self.client.request(verb, format!("{}{path}", self.url));
-        if let Some(token) = token {
+        if let Some(token) = who.token {
             request = request.bearer_auth(token);
         }
-        if let Some(lease) = lease {
+        if let Some(lease) = who.lease {
             request = request.header("x-featherlift-lease", lease);
         }
         if let Some(body) = &body {
