@@ -15,10 +15,11 @@
 use super::error::{ApiError, ApiResult};
 use super::extract::{ApiJson, Auth};
 use super::session::actor;
+use crate::api::extract::ApiPath;
 use crate::auth::{LimiterRefusal, address_key, password, user_key};
 use crate::state::AppState;
 use crate::store::{audit, records};
-use axum::extract::{Path, State};
+use axum::extract::State;
 use axum::http::StatusCode;
 use featherlift_protocol::ErrorCode;
 use featherlift_protocol::auth::{PasswordChange, PasswordReset, Role};
@@ -196,7 +197,7 @@ pub async fn change(
 pub async fn reset(
     State(state): State<AppState>,
     auth: Auth,
-    Path(username): Path<String>,
+    ApiPath(username): ApiPath<String>,
     ApiJson(body): ApiJson<PasswordReset>,
 ) -> ApiResult<StatusCode> {
     auth.require(&[Role::Engineer], "reset passwords")?;
