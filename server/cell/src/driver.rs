@@ -88,6 +88,12 @@ pub trait RobotLink: Send {
     fn send_command(&mut self, command: &RobotCommand) -> Result<(), LinkError>;
     /// The robot's nominal cycle (4 ms for RSI IPO_FAST, 12 ms for IPO).
     fn cycle(&self) -> Duration;
+
+    /// The cell clock the states are stamped with, now, ns, where the link has one (a gap is
+    /// then measured on it rather than on the wall clock; see [`CellClock`]).
+    fn clock_now_ns(&self) -> Option<u64> {
+        None
+    }
 }
 
 /// One force/torque sample as the sensor delivered it.

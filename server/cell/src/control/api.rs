@@ -208,6 +208,12 @@ impl PendingAnswer {
         }
     }
 
+    /// Waits for the answer at most `timeout` (wall clock): for a caller that knows the cell
+    /// runs on a clock of its own (in lockstep a busy host slows its cycles down).
+    pub fn wait_within(self, timeout: Duration) -> Result<CommandAck, Refusal> {
+        Self { timeout, ..self }.wait()
+    }
+
     /// The answer if it has arrived, without waiting.
     pub fn try_answer(&self) -> Option<Result<CommandAck, Refusal>> {
         self.answer

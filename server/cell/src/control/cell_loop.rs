@@ -121,7 +121,7 @@ impl CellLoop {
                 state
             }
             Err(LinkError::Timeout { waited_ms }) => {
-                let since_last_state = self.last_state_at.map(|t| t.elapsed());
+                let since_last_state = self.since_last_state();
                 self.controller.on_robot_gap(waited_ms, since_last_state);
                 self.answer_commands();
                 self.publish();
@@ -173,6 +173,17 @@ impl CellLoop {
             CycleOutcome::ShutDown
         } else {
             CycleOutcome::Answered
+        }
+    }
+
+    /// How long ago the last robot state came: on the link's cell clock where it has one (in
+    /// lockstep the wall clock runs on while the cell waits), else on the wall clock.
+    fn since_last_state(&self) -> Option<Duration> {
+        match (self.link.clock_now_ns(), self.controller.robot) {
+            (Some(now_ns), Some(last)) => Some(Duration::from_nanos(
+                now_ns.saturating_sub(last.timestamp_ns),
+            )),
+            _ => self.last_state_at.map(|t| t.elapsed()),
         }
     }
 

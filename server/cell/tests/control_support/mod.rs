@@ -419,10 +419,30 @@ pub fn run_calibration(
         .expect("enable");
     rig.send(CellCommand::StartCalibration { stage, poses })
         .expect("calibration starts");
-    let cycles = rig.run_enabled(HOLDER, 60_000, |s| {
+    let awaiting = |s: &featherlift_cell::control::CellSnapshot| {
+        matches!(
+            s.mode,
+            CellMode::Calibrating {
+                phase: CalibrationPhase::AwaitingDecision,
+                ..
+            }
+        )
+    };
+    let mut cycles = rig.run_enabled(HOLDER, 60_000, |s| {
         s.pending_calibration.is_some()
+            || awaiting(s)
             || matches!(s.mode, CellMode::Idle | CellMode::ProtectiveStop { .. })
     });
+    // The fit runs on the cell's worker thread: wait for it on the wall clock, then take it in
+    // one cycle, so the cycle it lands in (and every simulated cycle after) does not depend on
+    // how fast the host computed it.
+    for _ in 0..100 {
+        if rig.snapshot().pending_calibration.is_some() || !awaiting(&rig.snapshot()) {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+        cycles += rig.run_enabled(HOLDER, 1, |_| true);
+    }
     let s = rig.snapshot();
     assert!(
         matches!(

@@ -256,7 +256,8 @@ impl WireRig {
         &self,
         command: CellCommand,
     ) -> Result<featherlift_cell::control::CommandAck, featherlift_cell::control::Refusal> {
-        self.handle.command(command)
+        // In lockstep the cell answers at its next cycle, which a busy host delays on the wall.
+        self.handle.submit(command)?.wait_within(WALL_GRACE)
     }
 
     /// Polls the snapshot every 2 ms until `done` or `timeout`; true when `done` said so.

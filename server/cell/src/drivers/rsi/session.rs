@@ -26,6 +26,9 @@ use std::time::{Duration, Instant};
 /// The longest a wait for a state lasts in wall time, whatever the cell clock says.
 pub const WALL_GUARD: Duration = Duration::from_secs(1);
 
+/// The shortest wall-clock slice of a wait (the cell clock is looked at after each).
+const MIN_SLICE: Duration = Duration::from_millis(1);
+
 /// Why the RSI driver could not start.
 #[derive(Debug, thiserror::Error)]
 pub enum RsiError {
@@ -359,12 +362,18 @@ impl RobotLink for RsiDriver {
     fn cycle(&self) -> Duration {
         Duration::from_millis(self.config.cycle_ms)
     }
+
+    fn clock_now_ns(&self) -> Option<u64> {
+        Some(self.clock.now_ns())
+    }
 }
 
 impl RsiDriver {
-    /// Waits for the next fresh state until `timeout` has passed on the cell clock, or at most
-    /// [`WALL_GUARD`] of wall time when the clock is a virtual one that the robot's side moves
-    /// (a robot that stopped sending then shows as a gap, not as a wait without end).
+    /// Waits for the next fresh state until the cell clock has passed `timeout` (a virtual
+    /// clock moves in whole robot cycles: a wait of exactly the stop gap must still end past
+    /// it), or at most [`WALL_GUARD`] of wall time when the clock is a virtual one that the
+    /// robot's side moves (a robot that stopped sending then shows as a gap, not as a wait
+    /// without end).
     fn receive_state(&mut self, timeout: Duration) -> Result<RobotState, LinkError> {
         let timeout_ns = u64::try_from(timeout.as_nanos()).unwrap_or(u64::MAX);
         let (start_ns, wall_start) = (self.clock.now_ns(), Instant::now());
@@ -372,17 +381,21 @@ impl RsiDriver {
         loop {
             let waited_ns = self.clock.now_ns().saturating_sub(start_ns);
             let wall_waited = wall_start.elapsed();
-            let remaining_ns = timeout_ns.saturating_sub(waited_ns);
-            if remaining_ns == 0 || wall_waited >= wall_guard {
-                let wall_ns = u64::try_from(wall_waited.as_nanos()).unwrap_or(u64::MAX);
+            if waited_ns > timeout_ns {
                 return Err(LinkError::Timeout {
-                    waited_ms: waited_ns.max(wall_ns) / 1_000_000,
+                    waited_ms: waited_ns / 1_000_000,
                 });
             }
-            let slice = Duration::from_nanos(remaining_ns).min(wall_guard - wall_waited);
+            if wall_waited >= wall_guard {
+                let wall_ns = u64::try_from(wall_waited.as_nanos()).unwrap_or(u64::MAX);
+                return Err(LinkError::Timeout {
+                    waited_ms: wall_ns / 1_000_000,
+                });
+            }
+            let remaining = Duration::from_nanos(timeout_ns - waited_ns).max(MIN_SLICE);
             let received = self
                 .transport
-                .receive(slice)
+                .receive(remaining.min(wall_guard - wall_waited))
                 .map_err(|e| LinkError::Closed {
                     reason: format!("RSI socket receive failed: {e}"),
                 })?;
