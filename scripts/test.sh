@@ -2,12 +2,12 @@
 # Runs every test of the project, from a fresh machine: installs what is missing first
 # (wasm target, wasm-bindgen-cli, npm binaryen, Debian chromium + chromium-driver + a CJK font).
 #   format -> HMI bundle -> test build -> unit, system, wire and browser tests (cargo-nextest)
-#   -> doctests; the lints (the workspace, and the HMI for wasm32) run beside the tests
+#   -> doctests; the lints (the workspace, and the HMI for wasm32) run beside all of it
 #
 # The tests mostly wait on the robot's cycle (the paper's experiments, the wire tests and the
-# browser tests are paced in real time), so the CPU-bound lints run at the same time, at the
-# lowest priority and in a target folder of their own (no wait on the tests' build lock); their
-# verdict is printed and counted at the end.
+# browser tests are paced in real time), so the CPU-bound lints run from the start beside the
+# builds and the tests, at the lowest priority and in a target folder of their own (no wait on
+# the tests' build lock); their verdict is printed and counted at the end.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 source scripts/tools.sh
@@ -15,24 +15,24 @@ source scripts/tools.sh
 ensure_wasm_target
 log "format"
 cargo fmt --all -- --check
+lint_dir="${CARGO_TARGET_DIR:-$ROOT/target}/lint"
+lint_log=$(mktemp)
+lints() {
+  # The HMI's lint for wasm32 also checks the pure crates it uses (featherlift-core, -protocol)
+  # for wasm32, which the HMI bundle compiles there too: they need no lint of their own.
+  CARGO_TARGET_DIR="$lint_dir" nice -n 19 cargo clippy --workspace --all-targets -- -D warnings \
+    && CARGO_TARGET_DIR="$lint_dir" nice -n 19 \
+      cargo clippy -p featherlift-web --target wasm32-unknown-unknown -- -D warnings
+}
+log "lints, beside the builds and the tests (log: $lint_log)"
+lints >"$lint_log" 2>&1 &
+lint_pid=$!
+
 ensure_chromium
 build_web
 ensure_nextest
 log "test build"
 cargo nextest run --workspace --no-run
-
-lint_dir="${CARGO_TARGET_DIR:-$ROOT/target}/lint"
-lint_log=$(mktemp)
-lints() {
-  # The HMI's lint for wasm32 also checks the pure crates it uses (featherlift-core, -protocol)
-  # for wasm32, and its bundle above compiled them there: they need no build of their own.
-  CARGO_TARGET_DIR="$lint_dir" nice -n 19 cargo clippy --workspace --all-targets -- -D warnings \
-    && CARGO_TARGET_DIR="$lint_dir" nice -n 19 \
-      cargo clippy -p featherlift-web --target wasm32-unknown-unknown -- -D warnings
-}
-log "lints, beside the tests (log: $lint_log)"
-lints >"$lint_log" 2>&1 &
-lint_pid=$!
 
 status=0
 log "tests"
