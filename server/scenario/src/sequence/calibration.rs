@@ -116,22 +116,23 @@ impl Run<'_> {
         }
     }
 
-    /// The engineer accepts the stored result `id`. The server marks it pending a moment after
-    /// it stores it: until then the id is refused as stale, so this retries briefly.
+    /// The engineer accepts the stored result `id`, once the server names it pending (it marks
+    /// a result pending a moment after storing it, and the telemetry frame says when; the HMI
+    /// decides on the same id).
     async fn accept(&self, id: i64) -> Result<(), ScenarioError> {
-        let body = json!({ "calibration_id": id });
-        let mut tries = 0;
-        loop {
-            match self
-                .eng
-                .post("/api/calibration/accept", Some(body.clone()))
-                .await
-            {
-                Ok(_) => return Ok(()),
-                Err(ScenarioError::Api { status: 409, .. }) if tries < 20 => tries += 1,
-                Err(e) => return Err(e),
-            }
-            tokio::time::sleep(Duration::from_millis(100)).await;
-        }
+        self.op
+            .wait_for(
+                &format!("calibration {id} pending a decision"),
+                Duration::from_secs(5),
+                |f| f.pending_calibration_id == Some(id),
+            )
+            .await?;
+        self.eng
+            .post(
+                "/api/calibration/accept",
+                Some(json!({ "calibration_id": id })),
+            )
+            .await
+            .map(|_| ())
     }
 }
