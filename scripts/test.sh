@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Runs every test of the project, from a fresh machine: installs what is missing first
 # (wasm target, wasm-bindgen-cli, npm binaryen, Debian chromium + chromium-driver + a CJK font).
-#   format -> HMI bundle -> test build -> unit, system, wire and browser tests (cargo-nextest)
-#   -> doctests; the lints (the workspace, and the HMI for wasm32) run beside all of it
+#   format -> test build, with the HMI bundle beside it -> unit, system, wire and browser tests
+#   (cargo-nextest) -> doctests; the lints (the workspace, and the HMI for wasm32) run beside all
+#   of it
 #
 # The tests mostly wait on the robot's cycle (the paper's experiments, the wire tests and the
 # browser tests are paced in real time), so the CPU-bound lints run from the start beside the
@@ -29,10 +30,26 @@ lints >"$lint_log" 2>&1 &
 lint_pid=$!
 
 ensure_chromium
-build_web
+ensure_wasm_bindgen
+ensure_wasm_opt
 ensure_nextest
+# The HMI bundle (one crate, fat LTO on one core for most of its time) builds beside the test
+# build, in a target folder of its own (no wait on the test build's lock); the browser tests need
+# it, so the tests start once both are done.
+web_dir="${CARGO_TARGET_DIR:-$ROOT/target}/web"
+web_log=$(mktemp)
+log "HMI bundle, beside the test build (log: $web_log)"
+(CARGO_TARGET_DIR="$web_dir" build_web && log "HMI bundle built") >"$web_log" 2>&1 &
+web_pid=$!
 log "test build"
 cargo nextest run --workspace --no-run
+if ! wait "$web_pid"; then
+  tail -100 "$web_log"
+  log "HMI bundle: FAILED"
+  exit 1
+fi
+grep -a '==>' "$web_log" >&2 || true
+rm -f "$web_log"
 
 status=0
 log "tests"

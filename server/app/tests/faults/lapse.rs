@@ -9,8 +9,8 @@
 //!     ─▶ {"enabling": true, "press": true} (released and pressed again) ─▶ the arm follows
 //! ```
 
-use super::common::operator::{Heartbeat, calibrate_and_guide, mode};
 use super::{assert_moving, assert_target_still, heartbeat_stops_and_the_arm_stands_still};
+use crate::common::operator::{Heartbeat, calibrate_and_guide, mode};
 use serde_json::json;
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

@@ -1,0 +1,21 @@
+//! The server's API tests in one binary (one build and one link, not one per file), each against a
+//! server on the simulated cell. The fault tests and the over-the-wire test, which keep the
+//! robot's cycle on the wall clock, are binaries of their own so the test runner can schedule
+//! them apart (.config/nextest.toml).
+
+#[path = "../common/mod.rs"]
+mod common;
+
+mod api_roles;
+mod binary;
+mod calibration_decision;
+mod collision_wizard;
+mod crash;
+mod flow;
+mod headers;
+mod loads_inertia;
+mod metrics;
+mod openapi;
+mod passwords;
+mod records;
+mod signin;
