@@ -78,9 +78,13 @@ async fn crash_child() {
 async fn acknowledged_records_survive_kill_9() {
     let dir = crate::common::temp_dir("crash");
     let db = dir.join("crash.db");
+    // The helper's test name is its module path inside this test binary (the crate's own name
+    // is not part of it).
+    let (_, module) = module_path!().split_once("::").unwrap();
+    let helper = format!("{module}::crash_child");
     let mut child = Command::new(std::env::current_exe().unwrap())
         .args([
-            "crash_child",
+            helper.as_str(),
             "--exact",
             "--ignored",
             "--nocapture",
