@@ -27,15 +27,18 @@ if [ ${#targets[@]} -eq 0 ]; then
     targets=(rob_parser sen_parser rdt_record api_bodies ws_messages)
 fi
 
+# FEATHERLIFT_FUZZ_TARGET_DIR: the build folder (default fuzz/target).
+target_dir=()
+[ -n "${FEATHERLIFT_FUZZ_TARGET_DIR:-}" ] && target_dir=(--target-dir "$FEATHERLIFT_FUZZ_TARGET_DIR")
 scratch="$(mktemp -d)"
 trap 'rm -rf "$scratch"' EXIT
 cd fuzz
 echo "== building the fuzz targets"
-cargo +nightly fuzz build
+cargo +nightly fuzz build "${target_dir[@]}"
 for target in "${targets[@]}"; do
     mkdir -p "$scratch/$target"
     echo "== fuzzing $target for $seconds s"
-    if ! cargo +nightly fuzz run "$target" "$scratch/$target" "corpus/$target" -- \
+    if ! cargo +nightly fuzz run "${target_dir[@]}" "$target" "$scratch/$target" "corpus/$target" -- \
         -max_total_time="$seconds" -print_final_stats=1 >"$scratch/$target.log" 2>&1; then
         tail -40 "$scratch/$target.log"
         echo "fuzz target $target FAILED (reproducer in fuzz/artifacts/$target/)"

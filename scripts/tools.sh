@@ -48,24 +48,6 @@ ensure_nextest() {
   fi
 }
 
-# A compiler cache for builds from scratch (a clean clone, CI): Debian's sccache, its cache in
-# ~/.cache/sccache, so the dependencies compile once per machine rather than once per clone.
-# Only with CARGO_INCREMENTAL=0: sccache cannot cache incremental builds.
-use_sccache() {
-  [ "${CARGO_INCREMENTAL:-}" = 0 ] || return 0
-  if ! command -v sccache >/dev/null 2>&1; then
-    log "installing Debian's sccache (compiler cache)"
-    local sudo=""; [ "$(id -u)" = 0 ] || sudo="sudo"
-    $sudo apt-get update -q >/dev/null
-    DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -q sccache >/dev/null || return 0
-  fi
-  export RUSTC_WRAPPER=sccache
-  # Kept up for the whole run (its default idle timeout of 10 min ends it during the tests and
-  # its statistics with it).
-  export SCCACHE_IDLE_TIMEOUT=0
-  sccache --start-server >/dev/null 2>&1 || true
-}
-
 ensure_chromium() {
   # A CJK font too: the HMI switches to zh-CN, and screenshots must show the characters.
   if ! command -v chromium >/dev/null 2>&1 || ! command -v chromedriver >/dev/null 2>&1 \
