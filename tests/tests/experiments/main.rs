@@ -2,7 +2,11 @@
 //! (`acceptance`) and over the wire through the emulated devices (`acceptance_wire`). The test
 //! runner starts all four together, first (.config/nextest.toml).
 
-#![allow(clippy::unwrap_used, clippy::expect_used, reason = "test code: a failure fails the test")]
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    reason = "test code: a failure fails the test"
+)]
 
 #[path = "../support/experiment.rs"]
 mod support;

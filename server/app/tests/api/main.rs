@@ -3,7 +3,11 @@
 //! robot's cycle on the wall clock, are binaries of their own so the test runner can schedule
 //! them apart (.config/nextest.toml).
 
-#![allow(clippy::unwrap_used, clippy::expect_used, reason = "test code: a failure fails the test")]
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    reason = "test code: a failure fails the test"
+)]
 
 #[path = "../common/mod.rs"]
 mod common;

@@ -3,7 +3,11 @@
 //! emulated devices. The test runner schedules them apart from the CPU-bound tests
 //! (.config/nextest.toml).
 
-#![allow(clippy::unwrap_used, clippy::expect_used, reason = "test code: a failure fails the test")]
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    reason = "test code: a failure fails the test"
+)]
 
 #[path = "../common/mod.rs"]
 mod common;

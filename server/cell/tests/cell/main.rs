@@ -3,7 +3,11 @@
 //! codecs. The allocation-counting tests are binaries of their own, since the counting allocator
 //! is global to its process.
 
-#![allow(clippy::unwrap_used, clippy::expect_used, reason = "test code: a failure fails the test")]
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    reason = "test code: a failure fails the test"
+)]
 
 #[path = "../control_support/mod.rs"]
 mod control_support;

@@ -3,7 +3,11 @@
 //! refusals and properties. The allocation-counting test is a binary of its own, since the
 //! counting allocator is global to its process.
 
-#![allow(clippy::unwrap_used, clippy::expect_used, reason = "test code: a failure fails the test")]
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    reason = "test code: a failure fails the test"
+)]
 
 #[path = "../common/mod.rs"]
 mod common;

@@ -2,7 +2,11 @@
 //! KUKA RSI and ATI Net F/T emulators over real loopback sockets, the lockstep clock, the fault
 //! matrix and the guided scenarios over the wire, and the emulator's command line.
 
-#![allow(clippy::unwrap_used, clippy::expect_used, reason = "test code: a failure fails the test")]
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    reason = "test code: a failure fails the test"
+)]
 
 #[path = "../support/mod.rs"]
 mod support;
