@@ -33,11 +33,11 @@ target_dir=()
 scratch="$(mktemp -d)"
 trap 'rm -rf "$scratch"' EXIT
 cd fuzz
-echo "== building the fuzz targets"
+echo "== building the fuzz targets (at ${SECONDS} s)"
 cargo +nightly fuzz build "${target_dir[@]}"
 for target in "${targets[@]}"; do
     mkdir -p "$scratch/$target"
-    echo "== fuzzing $target for $seconds s"
+    echo "== fuzzing $target for $seconds s (at ${SECONDS} s)"
     if ! cargo +nightly fuzz run "${target_dir[@]}" "$target" "$scratch/$target" "corpus/$target" -- \
         -max_total_time="$seconds" -print_final_stats=1 >"$scratch/$target.log" 2>&1; then
         tail -40 "$scratch/$target.log"
@@ -46,4 +46,4 @@ for target in "${targets[@]}"; do
     fi
     grep -E 'stat::number_of_executed_units|Done [0-9]+ runs' "$scratch/$target.log" | tail -1
 done
-echo "fuzzing: ${#targets[@]} targets, $seconds s each, no crash"
+echo "fuzzing: ${#targets[@]} targets, $seconds s each, no crash (done at ${SECONDS} s)"

@@ -26,7 +26,7 @@ lints() {
       cargo clippy -p featherlift-web --target wasm32-unknown-unknown -- -D warnings
 }
 log "lints, beside the builds and the tests (log: $lint_log)"
-lints >"$lint_log" 2>&1 &
+(lints && log "lints finished") >"$lint_log" 2>&1 &
 lint_pid=$!
 
 ensure_chromium
@@ -61,6 +61,7 @@ cargo test --workspace --doc || status=$?
 
 lint_status=0
 wait "$lint_pid" || lint_status=$?
+grep -a '==> .*lints finished' "$lint_log" >&2 || true
 log "lints: $([ "$lint_status" = 0 ] && echo clean || echo FAILED)"
 if [ "$lint_status" != 0 ]; then
   grep -v '^ *\(Checking\|Compiling\|Blocking\)' "$lint_log" | tail -200
