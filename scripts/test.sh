@@ -16,7 +16,8 @@ source scripts/tools.sh
 ensure_wasm_target
 log "format"
 cargo fmt --all -- --check
-lint_dir="${CARGO_TARGET_DIR:-$ROOT/target}/lint"
+target_root="${CARGO_TARGET_DIR:-$ROOT/target}"
+lint_dir="$target_root/lint"
 lint_log=$(mktemp)
 lints() {
   # The HMI's lint for wasm32 also checks the pure crates it uses (featherlift-core, -protocol)
@@ -36,7 +37,7 @@ ensure_nextest
 # The HMI bundle (one crate, fat LTO on one core for most of its time) builds beside the test
 # build, in a target folder of its own (no wait on the test build's lock); the browser tests need
 # it, so the tests start once both are done.
-web_dir="${CARGO_TARGET_DIR:-$ROOT/target}/web"
+web_dir="$target_root/web"
 web_log=$(mktemp)
 log "HMI bundle, beside the test build (log: $web_log)"
 (CARGO_TARGET_DIR="$web_dir" build_web && log "HMI bundle built") >"$web_log" 2>&1 &

@@ -12,8 +12,6 @@
 //! `FEATHERLIFT_ACCEPTANCE_RESULTS=<dir>` each run's results folder (`report.html`,
 //! `record.json`) is `<dir>/<scenario>` and is kept.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use crate::support::experiment;
 use featherlift_scenario::ScenarioName;
 

@@ -8,8 +8,6 @@
 //! scheduling, both experiments at once. Each prints the cell time it simulated and the wall
 //! time it took. With `FEATHERLIFT_ACCEPTANCE_RESULTS=<dir>` the results folders are kept.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use crate::support::experiment;
 use featherlift::scenario::over_the_wire_overrides;
 use featherlift_scenario::ScenarioName;

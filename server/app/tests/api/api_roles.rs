@@ -2,12 +2,6 @@
 //! passes the role check; the OpenAPI document lists every route; refusals use the error
 //! format; bad bodies change nothing; 100 concurrent lease requests grant exactly one.
 
-#![allow(
-    clippy::unwrap_used,
-    clippy::expect_used,
-    reason = "test helpers: a failure should fail the test"
-)]
-
 use axum::body::Body;
 use axum::http::{Request, StatusCode};
 use featherlift::routes;

@@ -1,12 +1,6 @@
 //! The `featherlift` binary: a bad configuration value stops start-up naming key, value and
 //! what is allowed; SIGTERM commands standstill (a protective stop, audited) before it exits.
 
-#![allow(
-    clippy::unwrap_used,
-    clippy::expect_used,
-    reason = "test helpers: a failure should fail the test"
-)]
-
 use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
 

@@ -4,12 +4,6 @@
 //! fit, nothing is audited as decided); a body without the id is `400 malformed_body`; the
 //! pending id accepts, and accepting it again is stale.
 
-#![allow(
-    clippy::unwrap_used,
-    clippy::expect_used,
-    reason = "test helpers: a failure should fail the test"
-)]
-
 use crate::common::operator::{
     Api, GUIDING_CELL, Heartbeat, pending_calibration_id, start_fixture_calibration, wait_for,
 };

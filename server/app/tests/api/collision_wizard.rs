@@ -4,8 +4,6 @@
 //! clear of the structure, and the payload stage starts where the fixture stage ended. The
 //! collision model is served for drawing.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use crate::common::operator::{Api, Heartbeat, accept_calibration, mode, wait_for};
 use featherlift_core::Kinematics;
 use featherlift_core::geometry::{

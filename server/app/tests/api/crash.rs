@@ -5,12 +5,6 @@
 //! helper, which writes assembly records through the real `Store` and prints `ACK <n> <id> <seq>`
 //! after each acknowledged (committed) write.
 
-#![allow(
-    clippy::unwrap_used,
-    clippy::expect_used,
-    reason = "test helpers: a failure should fail the test"
-)]
-
 use featherlift::store::audit::{AuditEvent, append};
 use featherlift::store::{Store, check_file, records};
 use featherlift_protocol::assembly::AssemblyRecord;

@@ -2,12 +2,6 @@
 //! calibrate the fixture, verify, guide with the virtual hand and watch the pose move in
 //! telemetry, protective stop, reset, re-arm), and the WebSocket's refusals.
 
-#![allow(
-    clippy::unwrap_used,
-    clippy::expect_used,
-    reason = "test helpers: a failure should fail the test"
-)]
-
 use crate::common::operator::{Api, Heartbeat, accept_calibration, wait_for, ws_request};
 use futures_util::{SinkExt, StreamExt};
 use serde_json::{Value, json};

@@ -3,12 +3,6 @@
 //! the telemetry upgrade, the server's own origin and header-less clients pass, and every
 //! response carries the CSP, nosniff, frame and referrer headers.
 
-#![allow(
-    clippy::unwrap_used,
-    clippy::expect_used,
-    reason = "test helpers: a failure should fail the test"
-)]
-
 use serde_json::Value;
 
 async fn stop_with(

@@ -5,8 +5,6 @@
 //! parallel-axis sum of the load files' numbers), nothing is declared when no entry has inertia,
 //! and an entry with impossible inertia or envelope is refused with 400 and changes nothing.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use crate::common::operator::Api;
 use nalgebra::{Matrix3, Vector3};
 use serde_json::{Value, json};

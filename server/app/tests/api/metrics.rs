@@ -4,8 +4,6 @@
 //! Net F/T driver counters and the RSI reply-latency histogram, build info and HTTP metrics by
 //! route template, and every metric name the soak bench, the tests and the docs read.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use openmetrics_parser::{MetricNumber, OpenMetricsType, OpenMetricsValue};
 use std::time::{Duration, Instant};
 

@@ -4,12 +4,6 @@
 //! documented examples) validates against the schema the document gives for its status; a
 //! path id that is not an integer answers the JSON error shape.
 
-#![allow(
-    clippy::unwrap_used,
-    clippy::expect_used,
-    reason = "test helpers: a failure should fail the test"
-)]
-
 #[path = "../openapi/contract.rs"]
 mod contract;
 

@@ -5,12 +5,6 @@
 //! password (only an engineer; it signs out the user's sessions, releases their lease and
 //! enables a disabled account again). Both are audited without the passwords.
 
-#![allow(
-    clippy::unwrap_used,
-    clippy::expect_used,
-    reason = "test helpers: a failure should fail the test"
-)]
-
 use crate::common::operator::Api;
 use serde_json::{Value, json};
 

@@ -1,12 +1,6 @@
 //! Assembly records (start, steps, finish; only the opener writes; append-only), the lease
 //! lost on a missing heartbeat, the OpenAPI endpoint, and static hosting with the wasm MIME type.
 
-#![allow(
-    clippy::unwrap_used,
-    clippy::expect_used,
-    reason = "test helpers: a failure should fail the test"
-)]
-
 use axum::http::StatusCode;
 use featherlift::state::AppState;
 use serde_json::{Value, json};

@@ -5,12 +5,6 @@
 //! went idle may still STOP, demo accounts stay off on a reused store, and the first engineer's
 //! generated password and the database are owner-only files.
 
-#![allow(
-    clippy::unwrap_used,
-    clippy::expect_used,
-    reason = "test helpers: a failure should fail the test"
-)]
-
 use crate::common::spawned::{Spawned, audit_rows, command};
 use futures_util::StreamExt;
 use serde_json::{Value, json};

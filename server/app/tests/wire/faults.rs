@@ -29,12 +29,6 @@
 //! The last row runs the `featherlift` binary as a child process (`faults/kill9.rs`); it sits in
 //! this test binary so that it runs in parallel with the others.
 
-#![allow(
-    clippy::unwrap_used,
-    clippy::expect_used,
-    reason = "test helpers: a failure should fail the test"
-)]
-
 #[path = "../faults/kill9.rs"]
 mod kill9;
 #[path = "../faults/lapse.rs"]

@@ -3,8 +3,6 @@
 //! simulation behind them still answers the technician's acts (`SimControl`), and the state the
 //! server shows comes from the real drivers.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use crate::common::operator::{Api, mode, wait_for};
 use featherlift_cell::sim::LoadSlot;
 use std::time::{Duration, Instant};

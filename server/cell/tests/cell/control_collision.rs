@@ -3,8 +3,6 @@
 //! distance; calibration poses are admitted by the same rule the planner uses; a declaration
 //! that would put the panel inside an obstacle where the arm stands is refused.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use crate::control_support::ScriptedRig;
 use featherlift_cell::control::{
     CalibrationStage, CellCommand, CellConfig, CollisionSettings, LimitHit, RefusalCode,

@@ -2,8 +2,6 @@
 //! model's forward kinematics of the reported joints refuses to arm, naming the difference and
 //! its likely cause; joints outside the model's limits are a fault.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use crate::control_support::ScriptedRig;
 use featherlift_cell::control::{CellCommand, CellMode, FaultCause, RefusalCode};
 use featherlift_core::Kinematics;

@@ -4,8 +4,6 @@
 //! cell's own steps in a cycle: after a dropped reply the cell steps from what the robot holds,
 //! it does not catch up.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use crate::control_support::ScriptedRig;
 use featherlift_cell::control::{CalibrationStage, CellCommand, CellMode, DeclaredLoad};
 use featherlift_cell::driver::RobotCommand;

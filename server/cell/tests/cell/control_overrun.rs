@@ -4,8 +4,6 @@
 //! motion modes late cycles are only counted. The scripted robot clocks the cell; a sensor whose
 //! poll sleeps makes a cycle late (sleep is a lower bound, so "late" is certain).
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use crate::control_support::ScriptedRig;
 use featherlift_cell::control::{
     CalibrationStage, CellCommand, CellMode, DeclaredLoad, ExitCause, SequenceMode, StopCause,

@@ -3,8 +3,6 @@
 //! counts from 0 again) latches `SensorRestart` at once, even at rest, and after an explicit
 //! reset the new sequence is followed (nothing of it dropped as out of order).
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use crate::control_support::ScriptedRig;
 use featherlift_cell::control::{CellCommand, CellMode, StopCause};
 use featherlift_core::{JointPositions, Wrench};

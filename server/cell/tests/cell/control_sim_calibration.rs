@@ -2,8 +2,6 @@
 //! are visited automatically under the enabling, settled, averaged and fitted off-thread; the
 //! fits recover the simulated loads, and the verification at rest passes the gate.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use crate::control_support::{HOLDER, SimRig, calibrated_rig, declared, run_calibration};
 use featherlift_cell::control::{CalibrationStage, CellCommand, CellMode, RefusalCode};
 use featherlift_cell::sim::LoadSlot;

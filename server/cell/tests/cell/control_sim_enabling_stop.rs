@@ -14,8 +14,6 @@
 //! Prints the measured stop time, distance and peak external force of each stop:
 //! `cargo test -p featherlift-cell --test cell control_sim_enabling_stop:: -- --nocapture`
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use crate::control_support::{HOLDER, SimRig, external_n, panel_rig, push_at_tool, speed};
 use featherlift_cell::control::{CellCommand, CellMode, CellSnapshot, GuidingSubMode};
 use featherlift_core::Thresholds;

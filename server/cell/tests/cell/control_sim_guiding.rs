@@ -2,8 +2,6 @@
 //! speed, and stops when let go; a push above Fmax stops the arm at once and latches until an
 //! explicit re-arm (HG-3, HG-6, HG-7, FT-4).
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use crate::control_support::{
     HOLDER, SimRig, calibrated_rig, declare_inertia, tool_origin_in_payload,
 };

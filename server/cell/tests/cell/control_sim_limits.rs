@@ -10,8 +10,6 @@
 //!
 //! One calibrated cell for all of it (the calibration is the slow part of the suite).
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use crate::control_support::{HOLDER, SimRig, fast_settings, push_at_tool};
 use featherlift_cell::control::{
     CellCommand, CellMode, ExitCause, GuidingSubMode, LimitHit, RefusalCode, SequenceMode,

@@ -2,8 +2,6 @@
 //! before anything moves (with and without a calibrated sensor zero), and a collision during a
 //! calibration stage latches `CalibrationCollision` within 3 cycles.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use crate::control_support::{HOLDER, SimRig, declared, planned_poses, run_calibration};
 use featherlift_cell::control::{CalibrationStage, CellCommand, CellMode, RefusalCode, StopCause};
 use featherlift_cell::sim::{HandAction, LoadSlot};

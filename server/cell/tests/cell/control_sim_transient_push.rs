@@ -17,8 +17,6 @@
 //! Prints the cycles to the latch and the force latched: `cargo test -p featherlift-cell --test
 //! control_sim_transient_push -- --nocapture`
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use crate::control_support::{
     HOLDER, SimRig, external_n, fast_settings, panel_rig, push_at_tool, speed,
     tool_origin_in_payload,

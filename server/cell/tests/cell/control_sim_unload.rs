@@ -3,8 +3,6 @@
 //! the structure along the ramp: paused, resumed, completed within 1 % of the weight, then
 //! aborted back to full support.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use crate::control_support::{
     HOLDER, SimRig, calibrate, declare_inertia, declared, tool_origin_in_payload,
 };

@@ -3,8 +3,6 @@
 //! towards the allowed space is still allowed. Automatic motion towards a pose (calibration) on
 //! the scripted robot drives the TCP against each boundary.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use crate::control_support::ScriptedRig;
 use featherlift_cell::control::{
     BoxInBase, CalibrationStage, CellCommand, CellConfig, CellMode, DeclaredLoad, ExitCause,

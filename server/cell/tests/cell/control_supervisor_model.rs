@@ -20,8 +20,6 @@
 //! - each command is accepted or refused exactly as the model says;
 //! - every emitted step respects the TCP speed and acceleration limits.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use crate::control_support::ScriptedRig;
 use featherlift_cell::control::{
     CalibrationStage, CellCommand, CellMode, CellSnapshot, DeclaredLoad,

@@ -2,8 +2,6 @@
 //! reason) while the thread runs on its own, snapshots and the recording ring are readable from
 //! other threads, and `shutdown` commands standstill and stops the thread.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use crate::control_support::{cell_config_for, kr300};
 use featherlift_cell::control::thread::configure_realtime;
 use featherlift_cell::control::{CellCommand, CellMode, RefusalCode, spawn_cell};

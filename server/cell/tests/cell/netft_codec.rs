@@ -3,8 +3,6 @@
 //! netftapi2.xml page, checked field by field and decoded repeatedly; round trips; arbitrary
 //! bytes never panic.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)] // test helpers, as clippy.toml allows in tests
-
 use featherlift_cell::drivers::netft::StatusWord;
 use featherlift_cell::drivers::netft::calibration::{
     force_unit_code, parse_netftapi2, torque_unit_code,

@@ -22,8 +22,6 @@
 //! Prints one row per grid point and a worst-case/median summary:
 //! `cargo test -p featherlift-cell --test cell robustness_sweep:: -- --nocapture`.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use crate::control_support::{HOLDER, SimRig, calibrate, config_path, kr300, speed};
 use featherlift_cell::control::{CellCommand, CellMode, GuidingSubMode};
 use featherlift_cell::sim::{

@@ -5,8 +5,6 @@
 //! reported in the model's Z-out frame is refused at the first packet instead of commanding a
 //! 90 deg jump.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)] // test code
-
 use featherlift_cell::driver::{RobotCommand, RobotLink};
 use featherlift_cell::drivers::MonotonicClock;
 use featherlift_cell::drivers::rsi::codec::{RobStyle, SenLayout, decode_sen, encode_rob};

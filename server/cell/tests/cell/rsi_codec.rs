@@ -2,8 +2,6 @@
 //! public simulators (tests/fixtures/rsi), checked field by field, each parsed repeatedly; the
 //! encoder reproduces the golden replies byte for byte; round trips; arbitrary bytes never panic.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)] // test helpers, as clippy.toml allows in tests
-
 use featherlift_cell::drivers::rsi::codec::{
     RobStyle, RsiCodecError, SenLayout, decode_rob, decode_sen, encode_rob, encode_sen,
 };

@@ -2,8 +2,6 @@
 //! defaults are the documented ones, typos are refused, and an internally tagged
 //! `driver = "kuka-rsi"` / `"netft"` enum (the server's way to pick a driver) works with them.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)] // test code
-
 use featherlift_cell::driver::CellClock;
 use featherlift_cell::drivers::MonotonicClock;
 use featherlift_cell::drivers::netft::{BiasMode, CountsSource, NetFtConfig};

@@ -4,8 +4,6 @@
 //! into the model's Z-out flange frame, which then matches the model's forward kinematics of
 //! AIPos within 1 mm / 0.1°; read as if it were the Z-out frame, it is 90° off.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)] // test code
-
 use featherlift_cell::drivers::rsi::codec::decode_rob;
 use featherlift_cell::drivers::rsi::{AxisMapping, RsiConfig};
 use featherlift_cell::sim::load_robot_model;

@@ -2,11 +2,6 @@
 //! (offset + gravity + hand, computed here from the load files and forward kinematics), the
 //! driver-trait behaviour, determinism for a seed, and no allocation in a steady-state cycle.
 
-#![allow(
-    clippy::unwrap_used,
-    reason = "test helpers: a failed unwrap is a failed test"
-)]
-
 use featherlift_cell::driver::{
     CellClock, LinkError, RobotCommand, RobotLink, WrenchSample, WrenchSensor,
 };

@@ -3,12 +3,6 @@
 //! plus what the structure carries is the weight of fixture + panel. Fastening and gravity unload
 //! move the load path to the structure; friction and pins resist sideways motion.
 
-#![allow(
-    clippy::unwrap_used,
-    clippy::expect_used,
-    reason = "test helpers: a failed unwrap is a failed test"
-)]
-
 use featherlift_cell::driver::{RobotCommand, RobotLink, WrenchSample, WrenchSensor};
 use featherlift_cell::sim::{
     SimCell, SimConfig, SimControlError, SimParts, load_load_spec, load_robot_model,

@@ -16,8 +16,6 @@
 //! largest change of the commanded speed in one cycle): `cargo test -p featherlift-cell --test
 //! sim_gap_hold -- --nocapture`
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use crate::control_support::{
     HOLDER, SimRig, external_n, fast_settings, panel_rig, push_at_tool, speed,
 };

@@ -14,8 +14,6 @@
 //!   no more than before it (printed: `-- --nocapture`). A collision during that cycle shows in
 //!   full (`control_sim_transient_push`).
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use crate::control_support::{HOLDER, SimRig, calibrate, declare_inertia, tool_origin_in_payload};
 use featherlift_cell::control::CellMode;
 use featherlift_cell::driver::{RobotCommand, RobotLink};

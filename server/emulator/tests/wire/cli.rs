@@ -1,8 +1,6 @@
 //! The `featherlift-emulator` binary's command line: a bad real-time priority is refused at once,
 //! naming the range; `--help` documents it and every fault knob.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use std::process::Command;
 
 fn emulator(args: &[&str]) -> std::process::Output {

@@ -26,8 +26,6 @@
 //! latched): the part keeps following the push only, at the S-curve speed, and stops after
 //! let-go.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use crate::support::matrix::{
     assert_guiding_unaffected, assert_latched_without_motion, guiding_rig,
 };

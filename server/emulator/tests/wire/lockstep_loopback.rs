@@ -10,8 +10,6 @@
 //! And an injected fault is cell time: a `<Rob>` delayed by 30 ms arrives 34 ms of cell time
 //! after the one before it, and its reply counts as late.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)] // test code
-
 use featherlift_cell::driver::{RobotCommand, RobotLink, RobotState, WrenchSensor};
 use featherlift_cell::drivers::netft::{CountsSource, NetFtConfig, NetFtSensor};
 use featherlift_cell::drivers::rsi::{AxisMapping, RsiConfig, RsiDriver};

@@ -3,8 +3,6 @@
 //! the driver's counters match what the box injected, and a lost, duplicate, reordered or
 //! stalled sample is never delivered as fresh. Each test streams for a fraction of a second.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)] // test code
-
 use featherlift_cell::driver::{WrenchSample, WrenchSensor};
 use featherlift_cell::drivers::MonotonicClock;
 use featherlift_cell::drivers::netft::{

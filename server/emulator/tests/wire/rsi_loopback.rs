@@ -3,8 +3,6 @@
 //! is never delivered as a fresh state, and the controller-side semantics (HOLDON, clamping,
 //! AXISCORRMON, RSITimeout, Stop, relative mode) hold. Each test runs well under a second.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)] // test code
-
 use featherlift_cell::driver::{LinkError, RobotCommand, RobotLink, RobotState};
 use featherlift_cell::drivers::MonotonicClock;
 use featherlift_cell::drivers::rsi::{CorrectionMode, RsiConfig, RsiCounters, RsiDriver};

@@ -2,8 +2,6 @@
 //! the simulated arm's joints (through the KUKA axis mapping and 4-decimal `<Rob>` text) and the
 //! Net F/T driver reads the simulated fixture's weight (through RDT counts and READCALINFO).
 
-#![allow(clippy::unwrap_used, clippy::expect_used)] // test code
-
 use featherlift_cell::driver::{LinkError, RobotCommand, RobotLink, WrenchSensor};
 use featherlift_cell::drivers::MonotonicClock;
 use featherlift_cell::drivers::netft::{CountsSource, NetFtConfig, NetFtSensor};

@@ -17,8 +17,6 @@
 //!
 //! What the robot did is checked on what the emulated controller applied to the arm.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use crate::support::steps::{
     accept, calibrate_stage, declare_inertia, push, start_guiding, verify,
 };
