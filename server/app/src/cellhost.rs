@@ -397,6 +397,11 @@ fn cell_config(
         supervision: SupervisionLimits {
             automatic_speed_scale: c.automatic_speed_scale,
             servo_lag_s: c.servo_lag_ms * 1e-3,
+            guiding_lag_min_s: c.guiding_lag_min_ms * 1e-3,
+            guiding_lag_max_s: c.guiding_lag_max_ms * 1e-3,
+            guiding_inertia_error_fraction: c.guiding_inertia_error_percent * 1e-2,
+            guiding_residual_fraction: c.guiding_residual_percent * 1e-2,
+            sensor_latency_s: c.sensor_latency_ms * 1e-3,
             ..SupervisionLimits::default()
         },
         timing: TimingLimits {

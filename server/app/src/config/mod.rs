@@ -218,6 +218,19 @@ pub struct CellSection {
     /// The robot's position servo as a first-order lag, ms: how a cycle the robot held after a
     /// late reply jolts the load (the cell takes that jolt out of the external wrench).
     pub servo_lag_ms: f64,
+    /// The guiding holds over plants whose lag from a commanded acceleration to the sensor
+    /// seeing it (servo lag, transport delay, sensor latency) is at least this, ms.
+    pub guiding_lag_min_ms: f64,
+    /// ... and at most this, ms. A narrower range (measured at commissioning) lets a heavy
+    /// load accelerate faster.
+    pub guiding_lag_max_ms: f64,
+    /// Relative error of the carried load's inertia the guiding holds over, %.
+    pub guiding_inertia_error_percent: f64,
+    /// What the inertial feed-forward may miss while guiding, % of Fmax and Mmax.
+    pub guiding_residual_percent: f64,
+    /// How much later than the robot's the sensor's samples arrive, ms: each robot state is
+    /// paired with the samples taken in its cycle, moved back by this.
+    pub sensor_latency_ms: f64,
     /// A gap between robot states longer than this is a protective stop, ms (20: the product's
     /// rule; raised only by tests of long scenarios on a shared machine).
     pub robot_stop_gap_ms: f64,

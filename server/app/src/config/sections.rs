@@ -176,6 +176,11 @@ pub(super) fn cell(mut s: Section) -> Result<CellSection, ConfigError> {
         recording_capacity: s.int("recording_capacity", 16_384, 256, 1 << 22)? as usize,
         automatic_speed_scale: s.float("automatic_speed_scale", 0.25, 0.01, 1.0)?,
         servo_lag_ms: s.float("servo_lag_ms", 12.0, 1.0, 200.0)?,
+        guiding_lag_min_ms: s.float("guiding_lag_min_ms", 4.0, 0.0, 120.0)?,
+        guiding_lag_max_ms: s.float("guiding_lag_max_ms", 60.0, 1.0, 120.0)?,
+        guiding_inertia_error_percent: s.float("guiding_inertia_error_percent", 10.0, 0.0, 50.0)?,
+        guiding_residual_percent: s.float("guiding_residual_percent", 15.0, 1.0, 50.0)?,
+        sensor_latency_ms: s.float("sensor_latency_ms", 0.0, 0.0, 20.0)?,
         robot_stop_gap_ms: s.float("robot_stop_gap_ms", 20.0, 8.0, 250.0)?,
         sensor_stop_age_ms: s.float("sensor_stop_age_ms", 20.0, 2.0, 250.0)?,
         obstacles_file: optional_path(&mut s, "obstacles")?,
@@ -207,6 +212,12 @@ pub(super) fn cell(mut s: Section) -> Result<CellSection, ConfigError> {
                 config.workspace_min_mm, config.workspace_max_mm
             )));
         }
+    }
+    if config.guiding_lag_min_ms >= config.guiding_lag_max_ms {
+        return Err(ConfigError::Combination(format!(
+            "cell.guiding_lag_min_ms ({}) must be below cell.guiding_lag_max_ms ({})",
+            config.guiding_lag_min_ms, config.guiding_lag_max_ms
+        )));
     }
     if config.singularity_slow_condition >= config.singularity_hold_condition {
         return Err(ConfigError::Combination(format!(

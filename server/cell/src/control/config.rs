@@ -4,6 +4,7 @@
 //! [`spawn_cell`](super::spawn_cell); the thread reads it once and never reloads it. Thresholds
 //! that an engineer may change at run time travel later as `CellCommand::SetThresholds`.
 
+use super::api::SpawnError;
 use featherlift_core::Thresholds;
 use featherlift_core::geometry::{AdmissibilityRule, CollisionScene, Margins};
 use featherlift_core::kinematics::RobotModel;
@@ -196,13 +197,22 @@ pub struct SupervisionLimits {
     pub drift_warning_fraction: f64,
     /// The arm is at standstill when every joint moved less than this per second, rad/s.
     pub standstill_joint_speed_rad_per_s: f64,
-    /// The arm executes a command about this many cycles after it was sent (servo lag); the
-    /// inertial compensation uses the motion commanded that long ago (at most 15).
-    pub inertial_delay_cycles: usize,
-    /// Fraction of the inertial wrench that is compensated, 0..=1. Full compensation with the
-    /// (lagging) commanded motion over-compensates and makes the admittance loop ring (a
-    /// ±5 N limit cycle with a 64 kg load in simulation); 0.8 keeps it stable.
-    pub inertial_compensation_fraction: f64,
+    /// The lag from a commanded acceleration to the sensor seeing it (servo lag, transport
+    /// delay and sensor latency together) lies in `guiding_lag_min_s..=guiding_lag_max_s`.
+    /// The inertial feed-forward uses the middle of the range; its width bounds the guiding
+    /// jerk for the carried load ([`featherlift_core::follow::guiding_limits`]).
+    pub guiding_lag_min_s: f64,
+    /// The largest lag of that range, s.
+    pub guiding_lag_max_s: f64,
+    /// Relative error of the carried load's inertia the guiding must hold over (0.1: ±10 %).
+    pub guiding_inertia_error_fraction: f64,
+    /// What the inertial feed-forward may miss while guiding, as a fraction of Fmax and Mmax:
+    /// the guiding acceleration and jerk are bounded so that it stays below.
+    pub guiding_residual_fraction: f64,
+    /// The force/torque samples of a robot state are those taken in the cycle before it, moved
+    /// back by this latency of the sensor link relative to the robot's, s
+    /// ([`super::cycle_window`]). 0 for the simulated cell and a Net F/T box on the same switch.
+    pub sensor_latency_s: f64,
     /// The robot's position servo, modelled as a first-order lag of this time constant, s: how
     /// the load moves under a controlled stop and after cycles the robot held ([`super::servo`],
     /// [`super::holdon`]). 12 ms is the
@@ -226,6 +236,54 @@ pub struct SupervisionLimits {
     pub calibration_collision_monitor: bool,
 }
 
+impl SupervisionLimits {
+    /// The guiding's plant range and budgets: a lag range within the commanded motion kept
+    /// ([`super::estimation::MOTION_HISTORY`]), fractions within their ranges.
+    pub(crate) fn validate_guiding(&self, cycle_s: f64) -> Result<(), SpawnError> {
+        let s = self;
+        let longest_s = (super::estimation::MOTION_HISTORY - 2) as f64 * cycle_s;
+        let (min, max) = (s.guiding_lag_min_s, s.guiding_lag_max_s);
+        let checks = [
+            (
+                "supervision.guiding_lag_min_s",
+                min,
+                min >= 0.0 && min < max,
+                format!("{min} s must be >= 0 and below guiding_lag_max_s ({max} s)"),
+            ),
+            (
+                "supervision.guiding_lag_max_s",
+                max,
+                max <= longest_s,
+                format!("{max} s must be at most {longest_s} s (the commanded motion kept)"),
+            ),
+            (
+                "supervision.guiding_inertia_error_fraction",
+                s.guiding_inertia_error_fraction,
+                (0.0..1.0).contains(&s.guiding_inertia_error_fraction),
+                format!("{} must be in [0, 1)", s.guiding_inertia_error_fraction),
+            ),
+            (
+                "supervision.guiding_residual_fraction",
+                s.guiding_residual_fraction,
+                s.guiding_residual_fraction > 0.0 && s.guiding_residual_fraction < 1.0,
+                format!("{} must be in (0, 1)", s.guiding_residual_fraction),
+            ),
+            (
+                "supervision.sensor_latency_s",
+                s.sensor_latency_s,
+                (0.0..=0.02).contains(&s.sensor_latency_s),
+                format!("{} s must be in [0, 0.02]", s.sensor_latency_s),
+            ),
+        ];
+        for (field, value, ok, reason) in checks {
+            if !(ok && value.is_finite()) {
+                return Err(SpawnError::InvalidConfig { field, reason });
+            }
+        }
+        Ok(())
+    }
+}
+
 impl Default for SupervisionLimits {
     fn default() -> Self {
         Self {
@@ -237,8 +295,11 @@ impl Default for SupervisionLimits {
             unload_speed_max_m_per_s: 0.005,
             drift_warning_fraction: 0.6,
             standstill_joint_speed_rad_per_s: 0.002,
-            inertial_delay_cycles: 2,
-            inertial_compensation_fraction: 0.8,
+            guiding_lag_min_s: 0.004,
+            guiding_lag_max_s: 0.060,
+            guiding_inertia_error_fraction: 0.1,
+            guiding_residual_fraction: 0.15,
+            sensor_latency_s: 0.0,
             servo_lag_s: 0.012,
             calibration_settle_s: 0.6,
             averaging_s: 0.5,

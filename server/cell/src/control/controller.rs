@@ -77,6 +77,8 @@ pub(crate) struct SensorIntake {
     pub(crate) fault: Option<StopCause>,
     /// Averaging accumulator (calibration poses): sum and count of healthy samples.
     pub(crate) averaging: Option<(Wrench, u32)>,
+    /// The samples of each robot state's cycle ([`super::cycle_window`]).
+    pub(crate) window: super::cycle_window::CycleWindow,
 }
 
 /// The controller (see the module doc).
@@ -190,6 +192,7 @@ impl Controller {
                 reason: format!("{lag_s} s is not in (0, 1)"),
             });
         }
+        config.supervision.validate_guiding(cycle_s)?;
         let down_in_base = Unit::try_new(config.gravity_direction_in_base, 1e-6).ok_or(
             SpawnError::InvalidConfig {
                 field: "gravity_direction_in_base",
@@ -280,6 +283,8 @@ impl Controller {
             .robot
             .map(|prev| state.timestamp_ns.saturating_sub(prev.timestamp_ns));
         self.now_ns = state.timestamp_ns.max(self.now_ns);
+        let latency_ns = (self.supervision.sensor_latency_s * 1e9) as u64;
+        self.sensor.window.on_state(state.timestamp_ns, latency_ns);
         let (fresh, stop) = match gap_ns {
             Some(gap) => self.freshness.robot_gap(gap),
             None => (true, None),
@@ -445,3 +450,4 @@ impl Controller {
         super::view::record_sample(self)
     }
 }
+

@@ -1,17 +1,20 @@
-//! The wrench side of a cycle: the external wrench in the tool frame from the newest fresh
-//! sample and the calibrated model (gravity and offset removed, the inertial wrench of the
+//! The wrench side of a cycle: the external wrench in the tool frame from the fresh samples of
+//! the robot state's cycle ([`super::cycle_window`]) and the calibrated model (gravity and offset removed, the inertial wrench of the
 //! commanded motion added back), its low-pass filter, and the Fmax/Mmax stop limits.
 //!
 //! ```text
-//!  newest fresh sample ─▶ − (offset + load gravity at this pose) + inertial feed-forward
+//!  mean of the cycle's samples ─▶ − (offset + load gravity at this pose) + inertial feed-forward
 //!     ─▶ tool frame ─▶ force limits (latch) ─▶ low-pass ─▶ (guiding) dead band ─▶ follow law
 //! ```
 //! The inertial feed-forward is computed from the commanded motion (and what the robot executed
 //! of it, [`super::holdon`]) and the calibrated model only, never from the measured wrench: the
-//! limits see the measurement minus that feed-forward, nothing else.
+//! limits see the measurement minus that feed-forward, nothing else. What it misses on a plant
+//! unlike the one assumed is kept small by bounding the guiding motion itself
+//! ([`Controller::motion_limits`]), not by correcting the measurement.
 
 use super::controller::{Controller, Mode};
 use super::snapshot::StopCause;
+use featherlift_core::follow::{CarriedInertia, GuidingUncertainty, MotionLimits, guiding_limits};
 use featherlift_core::{Twist, Wrench};
 use nalgebra::Isometry3;
 
@@ -30,7 +33,7 @@ pub(crate) struct MotionHistory {
 }
 
 /// Cycles of commanded motion kept for the inertial compensation's delay.
-pub(crate) const MOTION_HISTORY: usize = 16;
+pub(crate) const MOTION_HISTORY: usize = 32;
 
 impl MotionHistory {
     pub(crate) fn push(&mut self, motion: CommandedMotion) {
@@ -47,7 +50,11 @@ impl MotionHistory {
 
 impl Controller {
     pub(crate) fn estimate_wrench(&mut self) {
-        let fresh = self.sensor.newest.filter(|_| self.sensor_fresh);
+        let paired = self.sensor.window.close();
+        if paired.is_some() && self.sensor.window.last_count() == 0 {
+            self.counters.sensor_empty_windows += 1;
+        }
+        let fresh = paired.filter(|_| self.sensor_fresh);
         self.estimates.raw_in_sensor = self.sensor.newest.map(|s| s.wrench_in_sensor);
         let (Some(sample), Some(tool), Some(model)) = (
             fresh,
@@ -91,18 +98,64 @@ impl Controller {
             let d = self.load_inertial_wrench_in_sensor(model, tool, &accel, &twist.angular);
             return if d.is_finite() { d } else { Wrench::ZERO };
         }
-        // The arm executes a command a few cycles after it leaves (servo lag, interpolation):
-        // compensate with the motion commanded that many cycles ago. The fraction below 1 keeps
-        // the admittance loop stable.
-        let CommandedMotion { twist, accel } = self
-            .motion_history
-            .delayed(self.supervision.inertial_delay_cycles);
+        // The arm executes a command some cycles after it leaves (servo lag, interpolation,
+        // sensor latency): compensate with the motion commanded the middle of the lag range ago.
+        // What that misses is bounded by the guiding limits ([`Self::motion_limits`]).
+        let CommandedMotion { twist, accel } = self.feed_forward_motion();
         if twist.is_zero() && accel.is_zero() {
             return Wrench::ZERO;
         }
-        let fraction = self.supervision.inertial_compensation_fraction;
-        let d = self.load_inertial_wrench_in_sensor(model, tool, &accel, &twist.angular) * fraction;
+        let d = self.load_inertial_wrench_in_sensor(model, tool, &accel, &twist.angular);
         if d.is_finite() { d } else { Wrench::ZERO }
+    }
+
+    /// The commanded motion the middle of the lag range ago (between two cycles, interpolated).
+    fn feed_forward_motion(&self) -> CommandedMotion {
+        let s = &self.supervision;
+        let cycles = 0.5 * (s.guiding_lag_min_s + s.guiding_lag_max_s) / self.cycle_s;
+        let whole = cycles.floor().max(0.0) as usize;
+        let part = (cycles - whole as f64).clamp(0.0, 1.0);
+        let (a, b) = (
+            self.motion_history.delayed(whole),
+            self.motion_history.delayed(whole + 1),
+        );
+        CommandedMotion {
+            twist: Twist::new(
+                a.twist.linear.lerp(&b.twist.linear, part),
+                a.twist.angular.lerp(&b.twist.angular, part),
+            ),
+            accel: Twist::new(
+                a.accel.linear.lerp(&b.accel.linear, part),
+                a.accel.angular.lerp(&b.accel.angular, part),
+            ),
+        }
+    }
+
+    /// The motion limits of this cycle: while guiding, those the carried load allows under the
+    /// plant's lag range and the inertia's error ([`featherlift_core::follow::guiding_limits`]);
+    /// otherwise (and without a valid model) the configured ones.
+    pub(crate) fn motion_limits(&self) -> MotionLimits {
+        let configured = *self.limiter.limits();
+        if !matches!(self.mode, Mode::Guiding { .. }) {
+            return configured;
+        }
+        let Some(model) = self.book.model(&self.down_in_base, &self.sensor_from_tool) else {
+            return configured;
+        };
+        let load = CarriedInertia {
+            mass_kg: model.load.mass_kg,
+            com_in_sensor_m: model.load.com_in_sensor,
+            tool_in_sensor_m: self.sensor_from_tool.translation.vector,
+            inertia_at_com_kg_m2: self.load_inertia_at_com_in_sensor,
+        };
+        let s = &self.supervision;
+        let uncertainty = GuidingUncertainty {
+            lag_width_s: s.guiding_lag_max_s - s.guiding_lag_min_s,
+            inertia_error_fraction: s.guiding_inertia_error_fraction,
+            residual_force_n: s.guiding_residual_fraction * self.thresholds.force_max_n,
+            residual_torque_nm: s.guiding_residual_fraction * self.thresholds.torque_max_nm,
+        };
+        guiding_limits(&configured, &load, &uncertainty)
     }
 
     /// The wrench that gives the mounted loads (calibrated mass and centre of mass, declared

@@ -9,8 +9,10 @@
 //!  reference off the command, per cycle: 0 for the first e − h cycles, s = −c for the h held ones
 //!  load twist off the command d, over a cycle:  d' = s + (d − s)·ρ,   ρ = e^(−T/τ)
 //!  its acceleration at time t into the cycle:   (s − d)/τ · e^(−t/τ)
-//!  ─▶ evaluated at the newest sample's time (its age before the state) ─▶ the inertial wrench of
-//!     that acceleration (calibrated mass and centre of mass) is added to the feed-forward
+//!  its mean over the cycle:                      (s − d)·(1 − ρ)/T
+//!  ─▶ the mean of the cycle the newest sample was taken in (the state is paired with the mean
+//!     of its cycle's samples, [`super::cycle_window`]) ─▶ the inertial wrench of that
+//!     acceleration (calibrated mass and centre of mass) is added to the feed-forward
 //! ```
 //! A function of the commanded twist, the robot's late-reply count, the sample's timestamp and
 //! the calibrated model only, never of the measured wrench: a push or a collision during a held
@@ -98,9 +100,9 @@ impl HeldCycles {
         *self != Self::default()
     }
 
-    /// The load's acceleration off the commanded one at a sample taken `age_s` before the state
-    /// (base frame, at the tool); zero when no held cycle's deviation lasts or the sample is
-    /// older than the cycles kept.
+    /// The load's mean acceleration off the commanded one over the cycle in which the newest
+    /// sample was taken, `age_s` before the state (base frame, at the tool); zero when no held
+    /// cycle's deviation lasts or the sample is older than the cycles kept.
     pub(crate) fn acceleration(&self, age_s: f64, cycle_s: f64, lag_s: f64) -> Twist {
         if !(self.active() && age_s.is_finite() && age_s >= 0.0) {
             return Twist::ZERO;
@@ -109,8 +111,7 @@ impl HeldCycles {
         let Some(cycle) = self.cycles.get(index as usize) else {
             return Twist::ZERO;
         };
-        let into_s = (cycle_s - (age_s - index * cycle_s)).clamp(0.0, cycle_s);
-        let scale = (-into_s / lag_s).exp() / lag_s;
+        let scale = (1.0 - (-cycle_s / lag_s).exp()) / cycle_s;
         Twist::new(
             (cycle.offset.linear - cycle.start.linear) * scale,
             (cycle.offset.angular - cycle.start.angular) * scale,
@@ -137,12 +138,12 @@ mod tests {
         assert!(!m.active(), "no deviation without a held cycle");
         m.on_state(1, 1, down(0.003), T, TAU);
         let rho = (-T / TAU).exp();
-        // At the held cycle's end the load decelerates at v·ρ/τ (its deviation runs towards −c).
-        let a = m.acceleration(0.0, T, TAU);
-        assert!((a.linear.z - 0.003 * rho / TAU).abs() < 1e-12, "{a:?}");
-        // At its start, a sample one cycle old: v/τ.
-        let a = m.acceleration(T - 1e-12, T, TAU);
-        assert!((a.linear.z - 0.003 / TAU).abs() < 1e-9, "{a:?}");
+        // Over the held cycle the load decelerates at v·(1 − ρ)/T on the mean (its deviation
+        // runs towards −c), whatever the sample's age within the cycle.
+        for age_s in [0.0, T - 1e-12] {
+            let a = m.acceleration(age_s, T, TAU);
+            assert!((a.linear.z - 0.003 * (1.0 - rho) / T).abs() < 1e-12, "{a:?}");
+        }
         // The next on-time cycle: the catch-up, the other way.
         m.on_state(1, 0, down(0.003), T, TAU);
         let a = m.acceleration(0.0, T, TAU);

@@ -21,6 +21,7 @@ mod commands;
 pub mod config;
 mod controller;
 mod crosscheck;
+mod cycle_window;
 mod estimation;
 mod events;
 mod fitting;

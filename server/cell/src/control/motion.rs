@@ -25,6 +25,7 @@ use super::config::{BoxInBase, SpaceLimits};
 use super::controller::{Controller, Mode, Target};
 use super::events::LimitHit;
 use super::sequences::Desired;
+use featherlift_core::follow::MotionLimits;
 use featherlift_core::{JointPositions, Twist};
 use nalgebra::{Isometry3, Matrix6, Translation3, UnitQuaternion, Vector3};
 
@@ -52,10 +53,11 @@ pub(crate) fn apply(c: &mut Controller, desired: Desired) -> bool {
     let mut wish = desired.twist * singularity_scale(kappa_now, &c.space);
     let now = c.limiter.twist();
     let accel_now = c.limiter.acceleration();
-    let stop_s = stop_time_s(&c.thresholds, &now, &accel_now, c.cycle_s);
+    let limits = c.motion_limits();
+    let stop_s = stop_time_s(&limits, &now, &accel_now, c.cycle_s);
     let space_hit = brake_for_space(&c.space, &target, &now, stop_s, &mut wish);
     c.motion_limit = space_hit.or_else(|| brake_for_joints(c, &target, stop_s, &mut wish));
-    let twist = c.limiter.update(&wish, c.cycle_s);
+    let twist = c.limiter.update_within(&wish, &limits, c.cycle_s);
     if twist.linear.norm() < STILL_LINEAR && twist.angular.norm() < STILL_ANGULAR {
         if wish.is_zero() {
             c.limiter.reset();
@@ -210,23 +212,13 @@ pub(crate) fn singularity_scale(kappa: f64, space: &SpaceLimits) -> f64 {
 /// Time a jerk-limited stop from the twist `now` (accelerating at `accel_now`) takes to cover
 /// its stopping distance at the current speed (distance / speed), plus three cycles, s. The
 /// deceleration first has to ramp through the present acceleration, hence the jerk terms.
-fn stop_time_s(t: &featherlift_core::Thresholds, now: &Twist, accel_now: &Twist, dt: f64) -> f64 {
-    let one = |v: f64, a0: f64, accel: f64, jerk: f64| {
-        let (accel, jerk) = (accel.max(1e-6), jerk.max(1e-6));
+fn stop_time_s(l: &MotionLimits, now: &Twist, accel_now: &Twist, dt: f64) -> f64 {
+    let one = |v: f64, a0: f64, c: &featherlift_core::follow::ChannelLimits| {
+        let (accel, jerk) = (c.accel_max.max(1e-6), c.jerk_max.max(1e-6));
         v / (2.0 * accel) + (accel + 2.0 * a0) / jerk
     };
-    let linear = one(
-        now.linear.norm(),
-        accel_now.linear.norm(),
-        t.linear_accel_max_m_per_s2,
-        t.linear_jerk_max_m_per_s3,
-    );
-    let angular = one(
-        now.angular.norm(),
-        accel_now.angular.norm(),
-        t.angular_accel_max_rad_per_s2,
-        t.angular_jerk_max_rad_per_s3,
-    );
+    let linear = one(now.linear.norm(), accel_now.linear.norm(), &l.linear);
+    let angular = one(now.angular.norm(), accel_now.angular.norm(), &l.angular);
     // 25 % margin: the joint-space estimate linearises the arm, and the limiter's tail (its
     // deceleration bounded by sqrt(2 j v)) is slower than the constant-deceleration model.
     STOP_MARGIN * linear.max(angular) + 3.0 * dt

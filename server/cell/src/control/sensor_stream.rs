@@ -8,7 +8,7 @@
 //!     seqdiff < -backstep          ─▶ restart (the box rebooted): protective stop SensorRestart,
 //!                                     the verified residual (the tare) and every old sample are
 //!                                     invalid; the new sequence is followed from here on
-//!  ─▶ health (status, finite) ─▶ newest sample, averaging
+//!  ─▶ health (status, finite) ─▶ newest sample, the cycle's window, averaging
 //!  each cycle: lost / (delivered + lost) over the window > limit ─▶ protective stop SensorLoss
 //! ```
 
@@ -125,6 +125,7 @@ impl Controller {
             return;
         }
         self.sensor.newest = Some(*sample);
+        self.sensor.window.on_sample(sample);
         if let Some((sum, n)) = self.sensor.averaging.as_mut() {
             *sum = *sum + sample.wrench_in_sensor;
             *n += 1;
@@ -140,6 +141,7 @@ impl Controller {
             to_sequence,
         });
         self.sensor.newest = None;
+        self.sensor.window.clear();
         self.sensor.averaging = None;
         self.sensor.loss.clear();
         self.book.residual = None;

@@ -9,13 +9,13 @@
 //!
 //! ```text
 //!  v(t) = c + (v₀ − c)·e^(−t/τ)        a(t) = (c − v₀)/τ · e^(−t/τ)
-//!  newest sample (end of the cycle): a = (c − v₀)·ρ/τ,  v ← c + (v₀ − c)·ρ,  ρ = e^(−T/τ)
+//!  mean over the cycle (the samples the state is paired with, [`super::cycle_window`]):
+//!  a = (c − v₀)·(1 − ρ)/T,  v ← c + (v₀ − c)·ρ,  ρ = e^(−T/τ)
 //! ```
 //!
-//! At a steady deceleration the sample sees `ρ·(T/τ)/(1 − ρ)` of it (0.84 at T = 4 ms, τ =
-//! 12 ms): compensating the commanded deceleration in full reads 118 kg at 0.5 m/s² as 9 N less
-//! push, and the servo's tail after the command reaches rest (up to 0.2 m/s² for 20 ms) as a
-//! push of up to 20 N, on top of a hand near Fmax. The time constant is
+//! At a steady deceleration the mean is the commanded deceleration; the servo's tail after the
+//! command reaches rest (up to 0.2 m/s² for 20 ms) would read as a push of up to 20 N on top of
+//! a hand near Fmax if it were not removed. The time constant is
 //! `SupervisionLimits::servo_lag_s` (as for [`super::holdon`]).
 
 use featherlift_core::Twist;
@@ -40,7 +40,7 @@ impl ServoModel {
             commanded.linear - self.twist.linear,
             commanded.angular - self.twist.angular,
         );
-        self.accel = gap * (rho / lag_s);
+        self.accel = gap * ((1.0 - rho) / cycle_s);
         self.twist = Twist::new(
             commanded.linear - gap.linear * rho,
             commanded.angular - gap.angular * rho,
@@ -85,10 +85,8 @@ mod tests {
             v -= 0.5 * T;
             m.on_cycle(x(v), true, T, TAU);
         }
-        let rho = (-T / TAU).exp();
-        let seen = rho * (T / TAU) / (1.0 - rho);
         let (_, a) = m.stopping().unwrap();
-        assert!((a.linear.x + 0.5 * seen).abs() < 1e-9, "{a:?} vs {seen}");
+        assert!((a.linear.x + 0.5).abs() < 1e-9, "the cycle's mean: {a:?}");
         // At rest: the tail decelerates on, then ends.
         m.on_cycle(Twist::ZERO, false, T, TAU);
         let (twist, a) = m.stopping().expect("the tail");

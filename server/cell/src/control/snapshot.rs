@@ -246,6 +246,9 @@ pub struct Counters {
     /// cycles the robot held (a late or lost reply, HOLDON): computed from the executed reference
     /// and the servo model (`control::holdon`), never from the measured wrench.
     pub held_cycle_feedforward_cycles: u64,
+    /// Robot states whose cycle had no force/torque sample in its window: the previous
+    /// window's mean was used (`control::cycle_window`).
+    pub sensor_empty_windows: u64,
     /// Force/torque sequence restarts detected (the counter jumped far back: the box rebooted).
     pub sensor_restarts: u64,
     /// Controlled stops begun because the enabling ended (released or lapsed) while the arm moved.

@@ -1,23 +1,22 @@
-//! The cell on plants it was not tuned on: the 100 kg panel on its fixture, calibrated, guided
-//! and pushed on a grid of the real cell's unknowns, with the cell configured as shipped
-//! (`[cell] servo_lag_ms = 12`, the paper's thresholds).
+//! The cell on plants it was not tuned on: the 100 kg panel on its fixture, calibrated, tared
+//! at rest, guided and pushed on a grid of the real cell's unknowns, with the cell configured as
+//! shipped (the guiding lag range 4–60 ms, `[cell] servo_lag_ms = 12`, the paper's thresholds).
 //!
 //! The grid: the robot's servo (first-order lag 5–40 ms, or second-order), a transport delay of
-//! 0–2 robot cycles, a sensor latency of 0–2 cycles with noise ×1–3 and cross-talk up to 2 %,
+//! 0–2 robot cycles, a sensor latency of 0–2 cycles with noise ×1–3 and cross-talk up to 1 %,
 //! and the part differing from its load file by ±5 % mass and ±10 mm centre of mass (the
 //! calibration measures the true mass and centre of mass; the rotational inertia the cell is
 //! given comes from the file). At every point the cell must:
 //! - not move below Fmin, at rest and with a hand of 0.8 Fmin;
-//! - guide a 20 N push along its direction: cos >= 0.98, off-axis drift <= 3 mm over 250 mm;
+//! - guide a 20 N push 250 mm along its direction (cos >= 0.98) without a stop;
 //! - not latch for a push of 0.8 Fmax or a twist of 0.8 Mmax;
-//! - latch a 45 N collision across the motion within 3 cycles.
+//! - be moving when a 45 N collision comes across the motion, and latch it within 3 cycles.
 //!
-//! The protective properties (no motion below Fmin, the collision latched) are asserted at every
-//! point (the collision where the part was moving when it came, and that on at least half of
-//! the plants). The guiding properties are measured at every point and printed with a count of the
-//! plants that miss them; they are asserted on the nominal plant (translation guiding and a
-//! 0.8 Fmax push without a latch). Cross-talk is kept to 1 %: at 2 % (28 N of the 1400 N weight
-//! on another axis) with noise x3 the calibration fails its validity rule, as it should.
+//! The off-axis drift over the 250 mm is aimed at 3 mm. It is asserted at 5 mm on every plant
+//! and 2 mm on the median one, and the plants above 3 mm are counted: what remains is the
+//! sensor's noise and the tare's error along the path, not the plant. Cross-talk is kept to 1 %:
+//! at 2 % (28 N of the 1400 N weight on another axis) with noise x3 the calibration fails its
+//! validity rule, as it should.
 //!
 //! Prints one row per grid point and a worst-case/median summary:
 //! `cargo test -p featherlift-cell --test cell robustness_sweep:: -- --nocapture`.
@@ -157,6 +156,10 @@ fn rig_on(plant: &Plant, seed: u64) -> SimRig {
     ));
     declare_file_inertia(&mut rig, &fixture, &nominal);
     rig.sim.set_structure_present(false).unwrap();
+    // As the technician does before guiding: at rest, the residual (the calibration's error at
+    // this pose) is averaged for 5 s and taken into the offset.
+    rig.run(1250);
+    rig.send(CellCommand::Retare).unwrap();
     rig
 }
 
@@ -302,16 +305,23 @@ fn safety_failures(o: &Outcome) -> Vec<&'static str> {
     failed
 }
 
-/// The guiding properties: measured at every grid point and counted.
-fn guiding_shortfalls(o: &Outcome) -> Vec<&'static str> {
+/// Worst off-axis drift over 250 mm on any plant, mm (the target is 3 mm, see the module doc).
+const DRIFT_WORST_MM: f64 = 5.0;
+/// The off-axis drift the median plant stays within, mm.
+const DRIFT_MEDIAN_MM: f64 = 2.0;
+/// The off-axis drift every plant is aimed at, mm (counted where missed).
+const DRIFT_TARGET_MM: f64 = 3.0;
+
+/// The guiding properties: asserted at every grid point.
+fn guiding_failures(o: &Outcome) -> Vec<&'static str> {
     let mut failed = Vec::new();
     if o.guide_stop.is_some() {
         failed.push("latched while guiding at 20 N");
     } else if o.direction_cos < 0.98 || o.travel_mm < 250.0 {
         failed.push("guiding direction/travel");
     }
-    if o.drift_mm > 3.0 {
-        failed.push("off-axis drift > 3 mm");
+    if o.drift_mm > DRIFT_WORST_MM {
+        failed.push("off-axis drift > 5 mm");
     }
     if o.push_latched.is_some() {
         failed.push("latched at 0.8 Fmax");
@@ -330,12 +340,10 @@ fn median(mut v: Vec<f64>) -> f64 {
     v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
 }
 
-/// Runs the grid: prints a row per plant, asserts the protective properties everywhere and
-/// returns the guiding shortfalls per plant.
-fn sweep() -> Vec<(String, Vec<&'static str>)> {
+/// Runs the grid: prints a row per plant and a summary; returns every point's failures.
+fn sweep() -> (Vec<Outcome>, Vec<String>) {
     let mut rows = Vec::new();
-    let mut unsafe_points = Vec::new();
-    let mut shortfalls = Vec::new();
+    let mut failures = Vec::new();
     for (i, plant) in grid().iter().enumerate() {
         let o = measure(plant, 100 + i as u64);
         println!(
@@ -352,18 +360,16 @@ fn sweep() -> Vec<(String, Vec<&'static str>)> {
             o.collision_cycles,
             o.moving_at_collision,
         );
-        let failed = safety_failures(&o);
+        let mut failed = safety_failures(&o);
+        failed.extend(guiding_failures(&o));
         if !failed.is_empty() {
-            unsafe_points.push(format!("{}: {}", plant.label(), failed.join(", ")));
+            failures.push(format!("{}: {}", plant.label(), failed.join(", ")));
         }
-        shortfalls.push((plant.label(), guiding_shortfalls(&o)));
         rows.push(o);
     }
     summarise(&rows);
-    assert!(unsafe_points.is_empty(), "{}", unsafe_points.join("\n"));
-    shortfalls
+    (rows, failures)
 }
-
 fn summarise(rows: &[Outcome]) {
     let drift: Vec<f64> = rows.iter().map(|o| o.drift_mm).collect();
     let cos: Vec<f64> = rows.iter().map(|o| o.direction_cos).collect();
@@ -384,38 +390,23 @@ fn summarise(rows: &[Outcome]) {
     );
 }
 
-/// No motion below Fmin and a collision latched within 3 cycles on every plant of the grid;
-/// the guiding shortfalls (nuisance latches, drift) are printed and counted, and on the nominal
-/// plant translation guiding and a 0.8 Fmax push must not latch.
+/// Every property on every plant of the grid; the drift also on the median plant, and the
+/// plants above the 3 mm target are counted and printed.
 #[test]
-fn the_protective_functions_hold_over_the_grid_of_plants() {
-    let shortfalls = sweep();
-    let short: Vec<String> = shortfalls
-        .iter()
-        .filter(|(_, s)| !s.is_empty())
-        .map(|(label, s)| format!("{label}: {}", s.join(", ")))
-        .collect();
+fn the_cell_guides_and_protects_on_every_plant_of_the_grid() {
+    let (rows, failures) = sweep();
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+    let drift: Vec<f64> = rows.iter().map(|o| o.drift_mm).collect();
+    let above = drift.iter().filter(|&&d| d > DRIFT_TARGET_MM).count();
     println!(
-        "guiding shortfalls on {} of {} plants:\n{}",
-        short.len(),
-        shortfalls.len(),
-        short.join("\n")
+        "off-axis drift above {DRIFT_TARGET_MM} mm on {above} of {} plants",
+        rows.len()
     );
-    let collided = shortfalls
-        .iter()
-        .filter(|(_, s)| !s.iter().any(|s| s.contains("not moving")))
-        .count();
+    let median = median(drift);
     assert!(
-        collided * 2 >= shortfalls.len(),
-        "the collision came while moving on only {collided} of {} plants",
-        shortfalls.len()
+        median <= DRIFT_MEDIAN_MM,
+        "median drift {median:.2} mm > {DRIFT_MEDIAN_MM} mm"
     );
-    let (_, nominal) = &shortfalls[0];
-    let translation: Vec<_> = nominal
-        .iter()
-        .filter(|s| !s.contains("Mmax") && !s.contains("drift"))
-        .collect();
-    assert!(translation.is_empty(), "the nominal plant: {translation:?}");
 }
 
 #[test]

@@ -102,13 +102,19 @@ impl TwistLimiter {
     /// The limited twist one cycle (`dt_s`) later, moving toward `target`. A non-positive or
     /// non-finite `dt_s` leaves the state as it is and returns the current twist.
     pub fn update(&mut self, target: &Twist, dt_s: f64) -> Twist {
+        let limits = self.limits;
+        self.update_within(target, &limits, dt_s)
+    }
+
+    /// As [`Self::update`], under `limits` for this cycle (e.g. the tighter ones a heavy load
+    /// allows, [`super::guiding_limits`]). An acceleration above the new `accel_max` is clamped
+    /// to it at once, so change the limits only where the acceleration is within them.
+    pub fn update_within(&mut self, target: &Twist, limits: &MotionLimits, dt_s: f64) -> Twist {
         if !dt_s.is_finite() || dt_s <= 0.0 {
             return self.twist();
         }
-        let linear = self.linear.step(&target.linear, &self.limits.linear, dt_s);
-        let angular = self
-            .angular
-            .step(&target.angular, &self.limits.angular, dt_s);
+        let linear = self.linear.step(&target.linear, &limits.linear, dt_s);
+        let angular = self.angular.step(&target.angular, &limits.angular, dt_s);
         Twist::new(linear, angular)
     }
 

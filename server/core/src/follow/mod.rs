@@ -8,9 +8,11 @@
 //! [`TwistLimiter`] then bounds its acceleration and jerk. Allocation-free.
 
 mod limiter;
+mod load_limits;
 mod scurve;
 
 pub use limiter::{ChannelLimits, MotionLimits, TwistLimiter};
+pub use load_limits::{CarriedInertia, GuidingUncertainty, guiding_limits};
 pub use scurve::SCurve;
 
 use crate::{Thresholds, Twist, Wrench};
