@@ -450,4 +450,3 @@ impl Controller {
         super::view::record_sample(self)
     }
 }
-

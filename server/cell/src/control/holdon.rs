@@ -142,7 +142,10 @@ mod tests {
         // runs towards −c), whatever the sample's age within the cycle.
         for age_s in [0.0, T - 1e-12] {
             let a = m.acceleration(age_s, T, TAU);
-            assert!((a.linear.z - 0.003 * (1.0 - rho) / T).abs() < 1e-12, "{a:?}");
+            assert!(
+                (a.linear.z - 0.003 * (1.0 - rho) / T).abs() < 1e-12,
+                "{a:?}"
+            );
         }
         // The next on-time cycle: the catch-up, the other way.
         m.on_state(1, 0, down(0.003), T, TAU);

@@ -224,6 +224,9 @@ fn stop_time_s(l: &MotionLimits, now: &Twist, accel_now: &Twist, dt: f64) -> f64
     STOP_MARGIN * linear.max(angular) + 3.0 * dt
 }
 
+/// At rest, motion towards a joint limit closer than this is not begun, rad (0.03°).
+const JOINT_REST_ZONE_RAD: f64 = 5e-4;
+
 /// Safety factor on the estimated stopping time.
 const STOP_MARGIN: f64 = 1.25;
 
@@ -294,17 +297,26 @@ fn brake_for_joints(
     let s = &c.space;
     for i in 0..6 {
         let rate = c.joint_rate_rad_per_s[i];
-        if rate == 0.0 {
-            continue;
-        }
-        let upper = rate > 0.0;
         let q = target.joints[i];
         let (lo, hi) = (
             s.joint_min_rad[i] + s.joint_margin_rad,
             s.joint_max_rad[i] - s.joint_margin_rad,
         );
+        // At rest a wider zone (hysteresis): a creep towards the limit ends in it, instead of
+        // pausing ever closer outside the moving zone.
+        let reach = if rate == 0.0 {
+            JOINT_REST_ZONE_RAD
+        } else {
+            rate.abs() * stop_s + 1e-4
+        };
+        let upper = match rate {
+            r if r != 0.0 => r > 0.0,
+            _ if hi - q <= reach => true,
+            _ if q - lo <= reach => false,
+            _ => continue,
+        };
         let room = if upper { hi - q } else { q - lo };
-        if room > rate.abs() * stop_s + 1e-4 {
+        if room > reach {
             continue;
         }
         let hit = LimitHit::JointLimit {

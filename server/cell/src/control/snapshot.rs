@@ -295,6 +295,9 @@ pub struct CellSnapshot {
     pub filtered_wrench_in_tool: Option<Wrench>,
     /// The commanded TCP twist after all limits, base frame.
     pub commanded_twist_in_base: Twist,
+    /// The speed, acceleration and jerk limits of this cycle: while guiding, those the carried
+    /// load allows (`featherlift_core::follow::guiding_limits`); otherwise the configured ones.
+    pub motion_limits: featherlift_core::follow::MotionLimits,
     /// Each motion condition.
     pub supervisor: SupervisorStatus,
     /// The holder of the enabling heartbeat, if any.

@@ -9,7 +9,7 @@ use featherlift_cell::control::{CellCommand, CellMode, GuidingSubMode, RefusalCo
 use featherlift_cell::driver::RobotCommand;
 use featherlift_cell::sim::HandAction;
 use featherlift_core::Thresholds;
-use featherlift_core::follow::FollowLaw;
+use featherlift_core::follow::{FollowLaw, MotionLimits};
 use nalgebra::Vector3;
 use std::time::Duration;
 
@@ -96,13 +96,15 @@ fn the_part_follows_the_push_at_the_s_curve_speed_and_stops_when_let_go(rig: &mu
         velocity.norm()
     );
     assert!((p1 - start).y > 0.1);
-    // Let go: the commanded twist decays within the acceleration and jerk limits, then holds.
+    // Let go: the commanded twist decays within the acceleration and jerk limits the carried
+    // load allows (at most the configured ones), then holds.
+    let limits = s.motion_limits.linear;
+    let configured = MotionLimits::from(&Thresholds::default()).linear;
+    assert!(limits.accel_max <= configured.accel_max && limits.jerk_max <= configured.jerk_max);
     rig.sim.let_go();
     let t = Thresholds::default();
-    let stop_bound_s = expected / t.linear_accel_max_m_per_s2
-        + t.linear_accel_max_m_per_s2 / t.linear_jerk_max_m_per_s3
-        + t.deadband_fade_s
-        + 0.05;
+    let stop_bound_s =
+        expected / limits.accel_max + limits.accel_max / limits.jerk_max + t.deadband_fade_s + 0.05;
     let cycles = rig.run_enabled(HOLDER, 1000, |s| s.commanded_twist_in_base.is_zero());
     assert!(
         (cycles as f64) * 0.004 <= stop_bound_s,

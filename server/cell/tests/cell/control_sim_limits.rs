@@ -72,7 +72,8 @@ fn descending_into_a_joint_limit_brakes_and_holds_and_moving_away_is_allowed(rig
             s.mode,
             s.last_exit
         );
-        peak_speed > 0.1 && v == 0.0
+        // Held where the joint limit brakes it (the last creep may pause short of it first).
+        peak_speed > 0.1 && v == 0.0 && s.motion_limit.is_some()
     });
     let s = rig.snapshot();
     let dz = s.base_from_tool.unwrap().translation.z - z0;
@@ -128,12 +129,22 @@ fn descending_into_a_joint_limit_brakes_and_holds_and_moving_away_is_allowed(rig
     assert!(s.commanded_joints_rad.unwrap()[1] < limit_rad - 0.01);
     assert!(matches!(s.mode, CellMode::HandGuiding { .. }));
     // Let go at speed: the 140 kg decelerate along the S-curve without an Fmax trip.
+    // It stops within the acceleration and jerk limits the load allows.
+    let (v0, l) = (
+        s.commanded_twist_in_base.linear.norm(),
+        s.motion_limits.linear,
+    );
+    let bound_s = v0 / l.accel_max + l.accel_max / l.jerk_max + t.deadband_fade_s + 0.05;
     rig.sim.let_go();
     let mut peak_force: f64 = 0.0;
-    rig.run_enabled(HOLDER, 300, |s| {
+    let cycles = rig.run_enabled(HOLDER, (bound_s / 0.004) as usize + 50, |s| {
         peak_force = peak_force.max(s.external_wrench_in_tool.unwrap().force.norm());
-        false
+        s.commanded_twist_in_base.is_zero()
     });
+    assert!(
+        cycles as f64 * 0.004 <= bound_s,
+        "stopped after {cycles} cycles, bound {bound_s} s"
+    );
     eprintln!("let go: peak external force {peak_force:.1} N while decelerating");
     let s = rig.snapshot();
     assert!(

@@ -52,12 +52,13 @@ fn the_panel_is_seated_fastened_and_its_weight_handed_to_the_structure() {
     crate::control_support::start_insertion_down(&mut rig);
     let point = tool_origin_in_payload(&rig);
     let at = rig.sim.truth().base_from_payload.unwrap() * Point3::from(point);
-    // First the long way down with a firm push that fades out about 3 cm above the face...
+    // First the long way down with a steady push (about 40 mm/s: the 140 kg coast about 2 cm
+    // after the push fades) that fades out a few cm above the face...
     let contact_at = at - Vector3::z() * standoff_m;
     let push = HandAction::PushTowards {
         point_in_load_m: point,
         target_in_base_m: contact_at,
-        force_n: 22.0,
+        force_n: 16.0,
         stop_within_m: 0.08,
     };
     rig.sim
