@@ -212,6 +212,11 @@ fn encode_netft(enc: &mut DescriptorEncoder, c: &NetFtCounters) -> std::fmt::Res
             "Receive errors other than nothing-yet",
             c.socket_errors,
         ),
+        (
+            "unstamped_datagrams",
+            "Datagrams without a kernel receive timestamp, stamped with the read's time",
+            c.unstamped_datagrams,
+        ),
     ] {
         counter(enc, &format!("featherlift_netft_{name}"), help, value)?;
     }

@@ -75,7 +75,11 @@ struct Outcome {
     /// The part was moving when the collision came (else the collision check proves less).
     moving_at_collision: bool,
     push_latched: Option<String>,
+    /// The largest external force read under the 0.8 Fmax push, N.
+    push_peak_n: f64,
     twist_latched: Option<String>,
+    /// The largest external torque read under the 0.8 Mmax twist, N·m.
+    twist_peak_nm: f64,
     collision_cycles: Option<usize>,
 }
 
@@ -279,13 +283,21 @@ fn measure(plant: &Plant, seed: u64) -> Outcome {
     let mut rig = rig_on(plant, seed);
     start_guiding(&mut rig, GuidingSubMode::TranslationOnly);
     hand(&rig, Vector3::y() * 0.8 * t.force_max_n, Vector3::zeros());
-    rig.run_enabled(HOLDER, 750, |_| false);
+    rig.run_enabled(HOLDER, 750, |s| {
+        let f = s.external_wrench_in_tool.map_or(0.0, |w| w.force.norm());
+        out.push_peak_n = out.push_peak_n.max(f);
+        false
+    });
     out.push_latched = latched(&rig);
 
     let mut rig = rig_on(plant, seed);
     start_guiding(&mut rig, GuidingSubMode::Free);
     hand(&rig, Vector3::zeros(), Vector3::z() * 0.8 * t.torque_max_nm);
-    rig.run_enabled(HOLDER, 750, |_| false);
+    rig.run_enabled(HOLDER, 750, |s| {
+        let m = s.external_wrench_in_tool.map_or(0.0, |w| w.torque.norm());
+        out.twist_peak_nm = out.twist_peak_nm.max(m);
+        false
+    });
     out.twist_latched = latched(&rig);
     out
 }
@@ -347,7 +359,7 @@ fn sweep() -> (Vec<Outcome>, Vec<String>) {
     for (i, plant) in grid().iter().enumerate() {
         let o = measure(plant, 100 + i as u64);
         println!(
-            "{:<62} | rest {:.4} <Fmin {:.4} m/s | cos {:.4} drift {:5.2} mm travel {:5.1} mm stop {:?} | 0.8Fmax {:?} 0.8Mmax {:?} | collision {:?} cycles (moving {})",
+            "{:<62} | rest {:.4} <Fmin {:.4} m/s | cos {:.4} drift {:5.2} mm travel {:5.1} mm stop {:?} | 0.8Fmax {:?} peak {:.1} N 0.8Mmax {:?} peak {:.2} N·m | collision {:?} cycles (moving {})",
             plant.label(),
             o.rest_speed_m_per_s,
             o.below_fmin_speed_m_per_s,
@@ -356,7 +368,9 @@ fn sweep() -> (Vec<Outcome>, Vec<String>) {
             o.travel_mm,
             o.guide_stop,
             o.push_latched,
+            o.push_peak_n,
             o.twist_latched,
+            o.twist_peak_nm,
             o.collision_cycles,
             o.moving_at_collision,
         );
@@ -370,24 +384,29 @@ fn sweep() -> (Vec<Outcome>, Vec<String>) {
     summarise(&rows);
     (rows, failures)
 }
+
+/// Prints the worst case and the median of each measure over the grid.
 fn summarise(rows: &[Outcome]) {
-    let drift: Vec<f64> = rows.iter().map(|o| o.drift_mm).collect();
-    let cos: Vec<f64> = rows.iter().map(|o| o.direction_cos).collect();
-    let latch: Vec<f64> = rows
-        .iter()
-        .filter_map(|o| o.collision_cycles.map(|c| c as f64))
-        .collect();
-    println!(
-        "{} plants: drift worst {:.2} mm median {:.2} mm; cos worst {:.4} median {:.4}; collision while moving on {} plants, latched worst {} median {} cycles",
-        rows.len(),
-        drift.iter().copied().fold(0.0, f64::max),
-        median(drift.clone()),
-        cos.iter().copied().fold(1.0, f64::min),
-        median(cos),
-        latch.len(),
-        latch.iter().copied().fold(0.0, f64::max),
-        median(latch),
-    );
+    type Measure = (&'static str, fn(&Outcome) -> Option<f64>, bool);
+    let measures: [Measure; 7] = [
+        ("speed at rest, m/s", |o| Some(o.rest_speed_m_per_s), true),
+        ("speed at 0.8 Fmin, m/s", |o| Some(o.below_fmin_speed_m_per_s), true),
+        ("guiding direction cos", |o| Some(o.direction_cos), false),
+        ("off-axis drift over 250 mm, mm", |o| Some(o.drift_mm), true),
+        ("peak force under a 24 N push, N", |o| Some(o.push_peak_n), true),
+        ("peak torque under a 4 N·m twist, N·m", |o| Some(o.twist_peak_nm), true),
+        ("collision latched after, cycles", |o| o.collision_cycles.map(|c| c as f64), true),
+    ];
+    println!("{} plants: measure | worst | median", rows.len());
+    for (name, get, high_is_worse) in measures {
+        let values: Vec<f64> = rows.iter().filter_map(get).collect();
+        let worst = if high_is_worse {
+            values.iter().copied().fold(f64::MIN, f64::max)
+        } else {
+            values.iter().copied().fold(f64::MAX, f64::min)
+        };
+        println!("| {name} | {worst:.4} | {:.4} |", median(values));
+    }
 }
 
 /// Every property on every plant of the grid; the drift also on the median plant, and the

@@ -139,11 +139,13 @@ fn the_part_follows_the_push_and_stops_after_let_go(rig: &WireRig) {
         velocity.norm()
     );
     assert!((p1 - start).y > 0.05, "moved {:?}", p1 - start);
-    // Let go: the commanded twist decays within the acceleration and jerk limits, then holds.
+    // Let go: the commanded twist decays within the acceleration and jerk limits the carried
+    // load allows, then holds.
+    let limits = rig.snapshot().motion_limits.linear;
     rig.sim.let_go();
     let t = Thresholds::default();
-    let stop_bound_s = expected / t.linear_accel_max_m_per_s2
-        + t.linear_accel_max_m_per_s2 / t.linear_jerk_max_m_per_s3
+    let stop_bound_s = expected / limits.accel_max
+        + limits.accel_max / limits.jerk_max
         + t.deadband_fade_s
         + 0.1;
     let let_go = rig.now();

@@ -10,6 +10,7 @@ pub mod calibration;
 pub mod codec;
 pub mod session;
 mod setup;
+mod stamp;
 pub mod types;
 
 pub use session::{NetFtError, NetFtSensor};

@@ -8,11 +8,14 @@
 //! the software bias if configured. `poll` then drains the socket without blocking: each record's
 //! `rdt_sequence` is compared with the last accepted one using wrapping arithmetic — a gap is
 //! counted as lost, a repeated or older record is counted and dropped (never delivered as fresh) —
-//! and the rest is scaled to N and N·m, biased, stamped on the cell clock and handed over.
+//! and the rest is scaled to N and N·m, biased, stamped with the kernel's receive time on the
+//! cell clock ([`super::stamp`]; records of a buffered datagram back-dated by their period) and
+//! handed over.
 //! Dropping the sensor sends the stop request.
 
 use super::codec::{RECORD_BYTES, RdtCommand, decode_datagram, encode_request};
 pub use super::setup::NetFtError;
+use super::stamp::StampedReceiver;
 use super::setup::{counts_per_unit, size_receive_buffer, socket_error, validate};
 use super::types::{BiasMode, CountsPerUnit, NetFtConfig, NetFtCounters, RdtRecord, StatusWord};
 use crate::driver::{CellClock, SensorError, WrenchSample, WrenchSensor};
@@ -41,6 +44,8 @@ pub struct NetFtSensor {
     stats_reader: StatsReader<NetFtCounters>,
     bias: Option<Wrench>,
     buffer: Box<[u8]>,
+    /// Kernel receive timestamps of the datagrams ([`super::stamp`]).
+    stamps: StampedReceiver,
     /// Length of a datagram received during start-up and not yet handed over.
     pending_len: Option<usize>,
     period_ns: u64,
@@ -72,6 +77,13 @@ impl NetFtSensor {
             ..NetFtCounters::default()
         };
         let (stats, stats_reader) = stats_channel(&counters);
+        let stamps = StampedReceiver::new(&socket);
+        if !stamps.enabled() {
+            tracing::warn!(
+                "the kernel refused SO_TIMESTAMPNS on the Net F/T socket: samples are stamped \
+                 when the cell reads them (counted as unstamped datagrams)"
+            );
+        }
         let mut sensor = Self {
             period_ns: 1_000_000_000 / u64::from(config.rate_hz),
             config,
@@ -83,6 +95,7 @@ impl NetFtSensor {
             stats_reader,
             bias: None,
             buffer: vec![0u8; RECORD_BYTES * MAX_RECORDS_PER_DATAGRAM].into_boxed_slice(),
+            stamps,
             pending_len: None,
             stopped: false,
         };
@@ -353,11 +366,19 @@ impl NetFtSensor {
             let now_ns = self.clock.now_ns();
             handed += self.process(len, now_ns, bias, sink);
         }
+        let read_ns = self.clock.now_ns();
+        let offset = StampedReceiver::offset_ns(read_ns);
         for _ in 0..MAX_DATAGRAMS_PER_POLL {
-            match self.socket.recv(&mut self.buffer) {
-                Ok(len) => {
-                    let now_ns = self.clock.now_ns();
-                    handed += self.process(len, now_ns, bias, sink);
+            match self.stamps.recv(&self.socket, &mut self.buffer, offset) {
+                Ok((len, stamp)) => {
+                    let arrived_ns = match stamp {
+                        Some(ns) => ns.min(self.clock.now_ns()),
+                        None => {
+                            self.counters.unstamped_datagrams += 1;
+                            self.clock.now_ns()
+                        }
+                    };
+                    handed += self.process(len, arrived_ns, bias, sink);
                 }
                 Err(e) if e.kind() == io::ErrorKind::WouldBlock => break,
                 Err(e) if e.kind() == io::ErrorKind::Interrupted => continue,

@@ -294,6 +294,9 @@ pub struct NetFtCounters {
     pub stream_restarts: u64,
     /// Receive errors other than "nothing yet".
     pub socket_errors: u64,
+    /// Datagrams without a kernel receive timestamp (SO_TIMESTAMPNS refused or missing):
+    /// their records are stamped with the time of the read instead.
+    pub unstamped_datagrams: u64,
     /// The socket's receive buffer as the kernel granted it (SO_RCVBUF read back; Linux
     /// reports twice the request, the half it keeps for bookkeeping included). None if it
     /// could not be read.
