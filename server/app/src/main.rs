@@ -3,9 +3,9 @@
 //! to open, and on Ctrl-C or SIGTERM commands standstill before it stops.
 //!
 //! `featherlift scenario <cabin-panel|onboard-unit> [--results DIR] [--url URL] [--config PATH]
-//! [--over-the-wire]`: runs one of the paper's experiments end to end on the simulated cell (in
-//! this process by default, `--over-the-wire` behind the KUKA RSI and Net F/T emulators with the
-//! real drivers; `--url` drives a separately started simulated server over HTTP, loopback only) and
+//! [--over-the-wire [--wall-clock]]`: runs one of the paper's experiments end to end on the
+//! simulated cell (in this process by default, `--over-the-wire` behind the KUKA RSI and Net F/T
+//! emulators with the real drivers, in lockstep or with `--wall-clock` on their own time; `--url` drives a separately started simulated server over HTTP, loopback only) and
 //! leaves `record.json` + `report.html` in DIR (default `results/<scenario>`). Exits 1 naming
 //! the failing step when the scenario fails.
 
@@ -66,6 +66,10 @@ struct ScenarioArgs {
     /// Run the in-process cell behind the KUKA RSI and Net F/T emulators, with the real drivers.
     #[arg(long)]
     over_the_wire: bool,
+    /// With --over-the-wire: the emulators keep their own time on the wall clock, as real
+    /// devices do (by default they step in lockstep with the cell on one virtual clock).
+    #[arg(long, requires = "over_the_wire")]
+    wall_clock: bool,
 }
 
 async fn shutdown_signal() {
@@ -102,10 +106,10 @@ async fn scenario(args: ScenarioArgs) -> anyhow::Result<()> {
         Some(url) => featherlift::scenario::run_over_http(name, url, &results).await,
         None => {
             let root = std::env::current_dir().context("current directory")?;
-            let extra = if args.over_the_wire {
-                featherlift::scenario::over_the_wire_overrides()
-            } else {
-                Vec::new()
+            let extra = match (args.over_the_wire, args.wall_clock) {
+                (true, true) => featherlift::scenario::wall_clock_overrides(),
+                (true, false) => featherlift::scenario::over_the_wire_overrides(),
+                _ => Vec::new(),
             };
             let launched =
                 featherlift::scenario::launch(name, &args.config, &root, &results, &extra).await?;

@@ -140,6 +140,17 @@ pub fn over_the_wire_overrides() -> Vec<(String, String)> {
     .to_vec()
 }
 
+/// The same on the wall clock: the emulated devices keep their own time, as real ones do, and
+/// the host's scheduling can make a reply late or a sample arrive late.
+pub fn wall_clock_overrides() -> Vec<(String, String)> {
+    [
+        ("FEATHERLIFT_SIM_OVER_THE_WIRE", "true"),
+        ("FEATHERLIFT_SIM_LOCKSTEP", "false"),
+    ]
+    .map(|(k, v)| (k.to_owned(), v.to_owned()))
+    .to_vec()
+}
+
 /// Starts this server in process on the simulated cell for scenario `name` (configuration
 /// `config_path`, data files under `root`); the report goes into `results_dir`.
 pub async fn launch(

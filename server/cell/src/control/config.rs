@@ -391,3 +391,50 @@ impl fmt::Debug for CellConfig {
             .finish_non_exhaustive()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_guiding_range_and_budgets_are_refused_out_of_range_naming_the_field() {
+        let cycle_s = 0.004;
+        assert!(
+            SupervisionLimits::default()
+                .validate_guiding(cycle_s)
+                .is_ok()
+        );
+        type Adjust = fn(&mut SupervisionLimits);
+        let cases: [(&str, Adjust); 6] = [
+            ("supervision.guiding_lag_min_s", |s| {
+                s.guiding_lag_min_s = -0.001
+            }),
+            ("supervision.guiding_lag_min_s", |s| {
+                s.guiding_lag_min_s = 0.07
+            }),
+            ("supervision.guiding_lag_max_s", |s| {
+                s.guiding_lag_max_s = 0.2
+            }),
+            ("supervision.guiding_inertia_error_fraction", |s| {
+                s.guiding_inertia_error_fraction = f64::NAN
+            }),
+            ("supervision.guiding_residual_fraction", |s| {
+                s.guiding_residual_fraction = 0.0
+            }),
+            ("supervision.sensor_latency_s", |s| {
+                s.sensor_latency_s = 0.05
+            }),
+        ];
+        for (field, adjust) in cases {
+            let mut s = SupervisionLimits::default();
+            adjust(&mut s);
+            match s.validate_guiding(cycle_s) {
+                Err(SpawnError::InvalidConfig { field: got, reason }) => {
+                    assert_eq!(got, field, "{reason}");
+                    assert!(!reason.is_empty());
+                }
+                other => panic!("{field}: {other:?}"),
+            }
+        }
+    }
+}

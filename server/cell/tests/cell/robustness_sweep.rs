@@ -390,12 +390,28 @@ fn summarise(rows: &[Outcome]) {
     type Measure = (&'static str, fn(&Outcome) -> Option<f64>, bool);
     let measures: [Measure; 7] = [
         ("speed at rest, m/s", |o| Some(o.rest_speed_m_per_s), true),
-        ("speed at 0.8 Fmin, m/s", |o| Some(o.below_fmin_speed_m_per_s), true),
+        (
+            "speed at 0.8 Fmin, m/s",
+            |o| Some(o.below_fmin_speed_m_per_s),
+            true,
+        ),
         ("guiding direction cos", |o| Some(o.direction_cos), false),
         ("off-axis drift over 250 mm, mm", |o| Some(o.drift_mm), true),
-        ("peak force under a 24 N push, N", |o| Some(o.push_peak_n), true),
-        ("peak torque under a 4 N·m twist, N·m", |o| Some(o.twist_peak_nm), true),
-        ("collision latched after, cycles", |o| o.collision_cycles.map(|c| c as f64), true),
+        (
+            "peak force under a 24 N push, N",
+            |o| Some(o.push_peak_n),
+            true,
+        ),
+        (
+            "peak torque under a 4 N·m twist, N·m",
+            |o| Some(o.twist_peak_nm),
+            true,
+        ),
+        (
+            "collision latched after, cycles",
+            |o| o.collision_cycles.map(|c| c as f64),
+            true,
+        ),
     ];
     println!("{} plants: measure | worst | median", rows.len());
     for (name, get, high_is_worse) in measures {

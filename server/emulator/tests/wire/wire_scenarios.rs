@@ -144,10 +144,8 @@ fn the_part_follows_the_push_and_stops_after_let_go(rig: &WireRig) {
     let limits = rig.snapshot().motion_limits.linear;
     rig.sim.let_go();
     let t = Thresholds::default();
-    let stop_bound_s = expected / limits.accel_max
-        + limits.accel_max / limits.jerk_max
-        + t.deadband_fade_s
-        + 0.1;
+    let stop_bound_s =
+        expected / limits.accel_max + limits.accel_max / limits.jerk_max + t.deadband_fade_s + 0.1;
     let let_go = rig.now();
     let stopped = rig.wait_enabled(Duration::from_secs(3), |s| {
         s.commanded_twist_in_base.is_zero()

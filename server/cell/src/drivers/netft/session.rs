@@ -15,8 +15,8 @@
 
 use super::codec::{RECORD_BYTES, RdtCommand, decode_datagram, encode_request};
 pub use super::setup::NetFtError;
-use super::stamp::StampedReceiver;
 use super::setup::{counts_per_unit, size_receive_buffer, socket_error, validate};
+use super::stamp::StampedReceiver;
 use super::types::{BiasMode, CountsPerUnit, NetFtConfig, NetFtCounters, RdtRecord, StatusWord};
 use crate::driver::{CellClock, SensorError, WrenchSample, WrenchSensor};
 use crate::drivers::published::{StatsReader, StatsWriter, stats_channel};

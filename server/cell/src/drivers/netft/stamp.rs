@@ -106,7 +106,10 @@ mod tests {
         assert_eq!(len, 3);
         let stamp = stamp.expect("a kernel stamp");
         // Stamped when it arrived, about 20 ms before the read (1 ms allowed for the clocks).
-        assert!(stamp + 1_000_000 >= sent && stamp < read - 10_000_000, "{sent} {stamp} {read}");
+        assert!(
+            stamp + 1_000_000 >= sent && stamp < read - 10_000_000,
+            "{sent} {stamp} {read}"
+        );
         let empty = receiver.recv(&rx, &mut buffer, offset).unwrap_err();
         assert_eq!(empty.kind(), io::ErrorKind::WouldBlock);
     }
