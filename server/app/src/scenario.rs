@@ -141,11 +141,14 @@ pub fn over_the_wire_overrides() -> Vec<(String, String)> {
 }
 
 /// The same on the wall clock: the emulated devices keep their own time, as real ones do, and
-/// the host's scheduling can make a reply late or a sample arrive late.
+/// the host's scheduling can make a reply late or a sample arrive late. The emulated box sends
+/// each robot cycle's samples over the cycle after it, so they reach the cell one cycle (4 ms)
+/// after they were taken: `[cell] sensor_latency_ms = 4`, as `config/emulator.toml` has it.
 pub fn wall_clock_overrides() -> Vec<(String, String)> {
     [
         ("FEATHERLIFT_SIM_OVER_THE_WIRE", "true"),
         ("FEATHERLIFT_SIM_LOCKSTEP", "false"),
+        ("FEATHERLIFT_CELL_SENSOR_LATENCY_MS", "4"),
     ]
     .map(|(k, v)| (k.to_owned(), v.to_owned()))
     .to_vec()
