@@ -228,8 +228,8 @@ pub struct CellSection {
     pub guiding_inertia_error_percent: f64,
     /// What the inertial feed-forward may miss while guiding, % of Fmax and Mmax.
     pub guiding_residual_percent: f64,
-    /// How much later than the robot's the sensor's samples arrive, ms: each robot state is
-    /// paired with the samples taken in its cycle, moved back by this.
+    /// How much later after they were taken the sensor's samples arrive than the robot's state,
+    /// ms: the samples received in a state's cycle count as taken this much earlier.
     pub sensor_latency_ms: f64,
     /// A gap between robot states longer than this is a protective stop, ms (20: the product's
     /// rule; raised only by tests of long scenarios on a shared machine).

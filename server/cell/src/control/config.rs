@@ -209,9 +209,10 @@ pub struct SupervisionLimits {
     /// What the inertial feed-forward may miss while guiding, as a fraction of Fmax and Mmax:
     /// the guiding acceleration and jerk are bounded so that it stays below.
     pub guiding_residual_fraction: f64,
-    /// The force/torque samples of a robot state are those taken in the cycle before it, moved
-    /// back by this latency of the sensor link relative to the robot's, s
-    /// ([`super::cycle_window`]). 0 for the simulated cell and a Net F/T box on the same switch.
+    /// The force/torque samples reach the cell this much later after they were taken than the
+    /// robot's state does, s: a state is paired with the samples received in its cycle, which
+    /// were taken this much earlier ([`super::cycle_window`]). 0 for the simulated cell and a
+    /// Net F/T box on the same switch as the controller.
     pub sensor_latency_s: f64,
     /// The robot's position servo, modelled as a first-order lag of this time constant, s: how
     /// the load moves under a controlled stop and after cycles the robot held ([`super::servo`],

@@ -283,8 +283,7 @@ impl Controller {
             .robot
             .map(|prev| state.timestamp_ns.saturating_sub(prev.timestamp_ns));
         self.now_ns = state.timestamp_ns.max(self.now_ns);
-        let latency_ns = (self.supervision.sensor_latency_s * 1e9) as u64;
-        self.sensor.window.on_state(state.timestamp_ns, latency_ns);
+        self.sensor.window.on_state(state.timestamp_ns);
         let (fresh, stop) = match gap_ns {
             Some(gap) => self.freshness.robot_gap(gap),
             None => (true, None),

@@ -1,8 +1,11 @@
 //! Pairing force/torque samples with the robot state of their time, not of their arrival.
 //!
 //! The sensor streams several samples per robot cycle (2–7 kHz against 250 Hz). Each robot state
-//! closes a window of sensor time: the samples taken in `(previous end, end]`, with `end` the
-//! state's receive time minus the configured sensor latency. The cell uses their mean.
+//! closes a window: the samples received in `(previous state, this state]`, by their receive
+//! time. The cell uses their mean. Samples that reach the cell a latency `L` after they were
+//! taken were taken `L` earlier: the window is the cycle that ended `L` before the state, and the
+//! models that need the samples' age add `L` (`SupervisionLimits::sensor_latency_s`). The cell
+//! cannot wait for samples still under way: the state is answered now.
 //!
 //! - **Why the mean, not the newest.** Within a cycle the arm's acceleration is not constant: the
 //!   robot ramps to each new target over the cycle and its servo follows, so the load's
@@ -57,10 +60,10 @@ pub(crate) struct CycleWindow {
 }
 
 impl CycleWindow {
-    /// A robot state received at `state_ns`: its window ends `latency_ns` before it. Samples
-    /// already held past the previous end and now inside this window move in.
-    pub(crate) fn on_state(&mut self, state_ns: u64, latency_ns: u64) {
-        let end = state_ns.saturating_sub(latency_ns);
+    /// A robot state received at `state_ns`: its window ends there. Samples already held past
+    /// the previous end and now inside this window move in.
+    pub(crate) fn on_state(&mut self, state_ns: u64) {
+        let end = state_ns;
         self.end_ns = Some(end);
         if self.next.newest.is_some_and(|s| s.timestamp_ns <= end) {
             let next = std::mem::take(&mut self.next);
@@ -117,7 +120,7 @@ mod tests {
     #[test]
     fn the_window_is_the_mean_of_the_samples_taken_before_the_state() {
         let mut w = CycleWindow::default();
-        w.on_state(4_000_000, 0);
+        w.on_state(4_000_000);
         for (i, fx) in [1.0, 2.0, 3.0, 6.0].into_iter().enumerate() {
             w.on_sample(&sample(i as u32, 1_000_000 * (i as u64 + 1), fx));
         }
@@ -127,7 +130,7 @@ mod tests {
         assert_eq!(mean.wrench_in_sensor.force.x, 3.0);
         assert_eq!((mean.sequence, mean.timestamp_ns), (3, 4_000_000));
         assert_eq!(w.last_count(), 4);
-        w.on_state(8_000_000, 0);
+        w.on_state(8_000_000);
         w.on_sample(&sample(5, 6_000_000, 200.0));
         let mean = w.close().unwrap();
         assert_eq!(mean.wrench_in_sensor.force.x, 150.0);
@@ -135,22 +138,13 @@ mod tests {
     }
 
     #[test]
-    fn the_configured_latency_moves_the_window_back() {
-        let mut w = CycleWindow::default();
-        w.on_state(4_000_000, 2_000_000);
-        w.on_sample(&sample(0, 1_500_000, 1.0));
-        w.on_sample(&sample(1, 3_000_000, 9.0));
-        assert_eq!(w.close().unwrap().wrench_in_sensor.force.x, 1.0);
-    }
-
-    #[test]
     fn an_empty_window_keeps_the_previous_mean_and_counts_zero() {
         let mut w = CycleWindow::default();
         assert!(w.close().is_none());
-        w.on_state(4_000_000, 0);
+        w.on_state(4_000_000);
         w.on_sample(&sample(0, 4_000_000, 5.0));
         assert!(w.close().is_some());
-        w.on_state(8_000_000, 0);
+        w.on_state(8_000_000);
         let kept = w.close().unwrap();
         assert_eq!((kept.wrench_in_sensor.force.x, w.last_count()), (5.0, 0));
         w.clear();

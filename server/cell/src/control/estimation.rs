@@ -67,7 +67,10 @@ impl Controller {
             self.lowpass.reset();
             return;
         };
-        let age_s = self.now_ns.saturating_sub(sample.timestamp_ns) as f64 * 1e-9;
+        // How long ago the window's newest sample was taken: received that long ago, taken the
+        // sensor link's latency before it ([`super::cycle_window`]).
+        let age_s = self.now_ns.saturating_sub(sample.timestamp_ns) as f64 * 1e-9
+            + self.supervision.sensor_latency_s;
         let inertial = self.inertial_wrench_in_sensor(&model, &tool)
             + self.held_cycles_in_sensor(&model, &tool, age_s);
         let external_in_sensor = featherlift_core::external::external_wrench_in_sensor(
