@@ -19,8 +19,31 @@ pub fn root() -> PathBuf {
         .unwrap()
 }
 
-/// A fresh temporary directory.
-pub fn temp_dir(name: &str) -> PathBuf {
+/// A fresh temporary directory, removed with everything in it when the test drops it.
+#[derive(Debug)]
+pub struct TestDir(PathBuf);
+
+impl std::ops::Deref for TestDir {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl AsRef<Path> for TestDir {
+    fn as_ref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for TestDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// A fresh temporary directory (see [`TestDir`]).
+pub fn temp_dir(name: &str) -> TestDir {
     static N: AtomicU32 = AtomicU32::new(0);
     let dir = std::env::temp_dir().join(format!(
         "featherlift-{name}-{}-{}",
@@ -29,7 +52,7 @@ pub fn temp_dir(name: &str) -> PathBuf {
     ));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
-    dir
+    TestDir(dir)
 }
 
 /// The default configuration with test overrides (absolute paths, port 0, a fresh store)
@@ -82,7 +105,7 @@ pub fn config(dir: &Path, extra: &[(&str, &str)]) -> Config {
 }
 
 /// Starts a server.
-pub async fn start(name: &str, extra: &[(&str, &str)]) -> (Running, PathBuf) {
+pub async fn start(name: &str, extra: &[(&str, &str)]) -> (Running, TestDir) {
     let dir = temp_dir(name);
     let running = featherlift::start(config(&dir, extra)).await.unwrap();
     (running, dir)

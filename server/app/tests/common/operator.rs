@@ -12,7 +12,6 @@
 
 use featherlift::Running;
 use serde_json::{Value, json};
-use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -227,7 +226,7 @@ pub fn mode(state: &Value) -> String {
 pub async fn start_guiding_cell(
     name: &str,
     lease_timeout_ms: &str,
-) -> (Running, PathBuf, Api, Api) {
+) -> (Running, super::TestDir, Api, Api) {
     let mut overrides = GUIDING_CELL.to_vec();
     overrides.push(("FEATHERLIFT_LEASE_TIMEOUT_MS", lease_timeout_ms));
     let (running, dir) = super::start(name, &overrides).await;
