@@ -84,6 +84,11 @@ impl Collector for CellCollector {
                 c.sensor_out_of_order,
             ),
             (
+                "featherlift_sensor_empty_windows",
+                "Robot states with no force/torque sample received in their cycle",
+                c.sensor_empty_windows,
+            ),
+            (
                 "featherlift_recording_drops",
                 "Recording samples dropped (ring full)",
                 c.recording_drops,

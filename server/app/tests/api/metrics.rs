@@ -8,7 +8,7 @@ use openmetrics_parser::{MetricNumber, OpenMetricsType, OpenMetricsValue};
 use std::time::{Duration, Instant};
 
 /// Names other code and docs read (sample names, Prometheus text).
-const KEPT_NAMES: [&str; 24] = [
+const KEPT_NAMES: [&str; 26] = [
     "featherlift_cycle_seconds_bucket",
     "featherlift_cycle_seconds_count",
     "featherlift_cycle_max_seconds",
@@ -20,6 +20,8 @@ const KEPT_NAMES: [&str; 24] = [
     "featherlift_sensor_samples_total",
     "featherlift_sensor_lost_total",
     "featherlift_sensor_out_of_order_total",
+    "featherlift_sensor_empty_windows_total",
+    "featherlift_netft_unstamped_datagrams_total",
     "featherlift_recording_drops_total",
     "featherlift_protective_stops_total",
     "featherlift_cell_commands_total",
