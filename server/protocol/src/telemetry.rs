@@ -217,6 +217,10 @@ pub struct CellCounters {
     /// Robot states later than the hold gap: the cell began (or went on with) a controlled stop.
     #[serde(default)]
     pub robot_late_holds: u64,
+    /// Times the robot held a cycle on a late reply of the cell (KUKA HOLDON) and the cell
+    /// stepped on from where the robot held.
+    #[serde(default)]
+    pub late_reply_rebases: u64,
     /// Protective stops latched.
     pub protective_stops: u64,
 }

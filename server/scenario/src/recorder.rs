@@ -35,8 +35,8 @@ pub struct Sample {
     /// The cell's clock, s (robot cycles × 4 ms; behind the wall clock on a loaded machine).
     pub cell_time_s: f64,
     /// The cell's counters: late cycles, robot gaps, stale and lost sensor samples, holds for
-    /// late robot states.
-    pub counters: [u64; 5],
+    /// late robot states, steps taken again from where the robot held a cycle.
+    pub counters: [u64; 6],
     /// Some contact point or pin touches (simulation ground truth).
     pub in_contact: Option<bool>,
     /// Every pin in its hole (simulation ground truth).
@@ -80,6 +80,7 @@ impl Sample {
                 frame.counters.sensor_stale,
                 frame.counters.sensor_lost,
                 frame.counters.robot_late_holds,
+                frame.counters.late_reply_rebases,
             ],
             in_contact: frame.sim.map(|s| s.in_contact),
             pins_engaged: frame.sim.map(|s| s.pins_engaged),

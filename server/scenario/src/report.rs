@@ -239,6 +239,7 @@ fn diagnostics(samples: &[Sample], enabling_lapses: u32) -> String {
         "stale sensor samples",
         "lost sensor samples",
         "holds for late robot states",
+        "steps taken again from where the robot held a late reply's cycle",
     ];
     let mut out = String::from(
         "<h2>Diagnostics</h2><table><tr><th>counter</th><th>at start</th><th>at end</th></tr>",

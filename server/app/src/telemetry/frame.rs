@@ -548,6 +548,7 @@ pub fn telemetry_frame(s: &CellSnapshot, view: &ServerView) -> TelemetryFrame {
             sensor_lost: s.counters.sensor_lost,
             robot_gaps: s.counters.robot_gaps,
             robot_late_holds: s.counters.robot_late_holds,
+            late_reply_rebases: s.counters.late_reply_rebases,
             protective_stops: s.counters.protective_stops,
         },
         cycle_last_us: s.timing.last_us,

@@ -183,7 +183,7 @@ mod tests {
             sensor_torque_nm: None,
             commanded_speed_mm_per_s: 0.0,
             cell_time_s: t_s,
-            counters: [0; 5],
+            counters: [0; 6],
             in_contact: None,
             pins_engaged: None,
             tool_position_mm: None,

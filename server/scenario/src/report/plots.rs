@@ -485,7 +485,7 @@ mod tests {
             sensor_torque_nm: Some([0.0; 3]),
             commanded_speed_mm_per_s: 0.0,
             cell_time_s: t_s,
-            counters: [0; 5],
+            counters: [0; 6],
             in_contact: None,
             pins_engaged: None,
             tool_position_mm: Some([1450.0, 0.0, 1100.0]),
