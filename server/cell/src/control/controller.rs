@@ -97,6 +97,8 @@ pub(crate) struct Controller {
     pub(crate) cycle_s: f64,
     pub(crate) follow: FollowLaw,
     pub(crate) limiter: TwistLimiter,
+    /// This cycle's motion limits ([`Controller::update_motion_limits`]).
+    pub(crate) motion_limits: MotionLimits,
     pub(crate) lowpass: LowPass,
     pub(crate) deadband: DeadBand,
     pub(crate) mode: Mode,
@@ -222,6 +224,7 @@ impl Controller {
             cycle_s,
             follow: FollowLaw::new(&config.thresholds),
             limiter: TwistLimiter::new(MotionLimits::from(&config.thresholds)),
+            motion_limits: MotionLimits::from(&config.thresholds),
             lowpass,
             deadband: DeadBand::new(DeadBandSettings::from(&config.thresholds)),
             mode: Mode::Disconnected,
@@ -380,6 +383,7 @@ impl Controller {
         self.poll_fit();
         self.follow_applied();
         let desired = super::sequences::desired_twist(self);
+        self.update_motion_limits();
         let moved = super::motion::apply(self, desired);
         self.track_standstill(moved);
         self.applied.sent(self.target);

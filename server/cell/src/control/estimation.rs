@@ -134,10 +134,15 @@ impl Controller {
         }
     }
 
-    /// The motion limits of this cycle: while guiding, those the carried load allows under the
-    /// plant's lag range and the inertia's error ([`featherlift_core::follow::guiding_limits`]);
-    /// otherwise (and without a valid model) the configured ones.
-    pub(crate) fn motion_limits(&self) -> MotionLimits {
+    /// Works out this cycle's motion limits once (the motion stage and the snapshot read them):
+    /// while guiding, those the carried load allows under the plant's lag range and the
+    /// inertia's error ([`featherlift_core::follow::guiding_limits`]); otherwise (and without a
+    /// valid model) the configured ones.
+    pub(crate) fn update_motion_limits(&mut self) {
+        self.motion_limits = self.load_motion_limits();
+    }
+
+    fn load_motion_limits(&self) -> MotionLimits {
         let configured = *self.limiter.limits();
         if !matches!(self.mode, Mode::Guiding { .. }) {
             return configured;

@@ -53,7 +53,7 @@ pub(crate) fn apply(c: &mut Controller, desired: Desired) -> bool {
     let mut wish = desired.twist * singularity_scale(kappa_now, &c.space);
     let now = c.limiter.twist();
     let accel_now = c.limiter.acceleration();
-    let limits = c.motion_limits();
+    let limits = c.motion_limits;
     let stop_s = stop_time_s(&limits, &now, &accel_now, c.cycle_s);
     let space_hit = brake_for_space(&c.space, &target, &now, stop_s, &mut wish);
     c.motion_limit = space_hit.or_else(|| brake_for_joints(c, &target, stop_s, &mut wish));

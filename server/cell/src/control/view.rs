@@ -86,7 +86,7 @@ pub(crate) fn snapshot(c: &Controller) -> CellSnapshot {
         external_wrench_in_tool: c.estimates.external_in_tool,
         filtered_wrench_in_tool: c.estimates.filtered_in_tool,
         commanded_twist_in_base: c.twist,
-        motion_limits: c.motion_limits(),
+        motion_limits: c.motion_limits,
         supervisor: c.supervisor_status(),
         enabling_holder: c.enabling.holder(),
         offset_calibration: mounted(&book.offset),
