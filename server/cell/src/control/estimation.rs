@@ -1,6 +1,7 @@
 //! The wrench side of a cycle: the external wrench in the tool frame from the fresh samples of
-//! the robot state's cycle ([`super::cycle_window`]) and the calibrated model (gravity and offset removed, the inertial wrench of the
-//! commanded motion added back), its low-pass filter, and the Fmax/Mmax stop limits.
+//! the robot state's cycle ([`super::cycle_window`]) and the calibrated model (gravity and
+//! offset removed, the inertial wrench of the commanded motion added back), its low-pass
+//! filter, and the Fmax/Mmax stop limits.
 //!
 //! ```text
 //!  mean of the cycle's samples ─▶ − (offset + load gravity at this pose) + inertial feed-forward
@@ -10,7 +11,7 @@
 //! of it, [`super::holdon`]) and the calibrated model only, never from the measured wrench: the
 //! limits see the measurement minus that feed-forward, nothing else. What it misses on a plant
 //! unlike the one assumed is kept small by bounding the guiding motion itself
-//! ([`Controller::motion_limits`]), not by correcting the measurement.
+//! ([`Controller::update_motion_limits`]), not by correcting the measurement.
 
 use super::controller::{Controller, Mode};
 use super::snapshot::StopCause;
@@ -103,7 +104,7 @@ impl Controller {
         }
         // The arm executes a command some cycles after it leaves (servo lag, interpolation,
         // sensor latency): compensate with the motion commanded the middle of the lag range ago.
-        // What that misses is bounded by the guiding limits ([`Self::motion_limits`]).
+        // What that misses is bounded by the guiding limits ([`Self::update_motion_limits`]).
         let CommandedMotion { twist, accel } = self.feed_forward_motion();
         if twist.is_zero() && accel.is_zero() {
             return Wrench::ZERO;
