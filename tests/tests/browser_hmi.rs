@@ -653,13 +653,23 @@ async fn seat(
             report = std::time::Instant::now();
             let s = handle.snapshot();
             eprintln!(
-                "seating {:.0} s: travel {now_mm:.1} mm, push {push_n} N, pins engaged {}, contact {:.1} N, measured {:?} N, mode {:?}",
+                "seating {:.0} s: travel {now_mm:.1} mm, push {push_n} N, pins engaged {}, contact {:.1} N, measured {:?} N, mode {:?}, held by {:?}, conditions {:?}, page lapses {}, commanded {:.1} mm/s, limits {:?}, sim stopped {} clamped {}, joints {:?} commanded {:?}; page: {}",
                 begun.elapsed().as_secs_f64(),
                 t.pins_engaged,
                 t.contact_on_part_in_base.force.norm(),
                 s.filtered_wrench_in_tool
                     .map(|w| (w.force.z * 10.0).round() / 10.0),
                 s.mode,
+                s.motion_limit,
+                s.supervisor,
+                lapses(op).await,
+                s.commanded_twist_in_base.linear.norm() * 1e3,
+                s.motion_limits.linear,
+                t.stopped,
+                t.clamped_targets,
+                s.joints_rad.map(|q| q.map(|v| (v.to_degrees() * 100.0).round() / 100.0)),
+                s.commanded_joints_rad.map(|q| q.map(|v| (v.to_degrees() * 100.0).round() / 100.0)),
+                op.js("return 'status ' + document.getElementById('statusbar').innerText.replace(/\\s+/g, ' ') + ' | notice ' + document.getElementById('notice').innerText + ' | hold held ' + document.getElementById('guide-hold').classList.contains('held') + ' | link ' + (document.body.dataset.link || '?');").await,
             );
         }
         if begun.elapsed() > timeout {
