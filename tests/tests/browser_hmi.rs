@@ -446,9 +446,11 @@ impl Hold<'_> {
     }
 }
 
-/// The enabling lapses the page has reported so far (`data-enabling-lapses`).
+/// The times the page has asked for a new press so far: the enabling lapses the server
+/// reported (`data-enabling-lapses`) and the holds the page let go by itself, its link or lease
+/// lost (`data-holds-cancelled`).
 async fn lapses(b: &Browser) -> u64 {
-    b.js("return Number(document.body.dataset.enablingLapses || 0);")
+    b.js("const d = document.body.dataset; return Number(d.enablingLapses || 0) + Number(d.holdsCancelled || 0);")
         .await
         .as_u64()
         .unwrap_or(0)
@@ -629,7 +631,7 @@ async fn seat(
         }
         if press_again_after_a_lapse(op, Hold::Space, &mut seen).await {
             eprintln!(
-                "seating {:.0} s: the enabling lapsed; space bar released and pressed again",
+                "seating {:.0} s: the enabling lapsed or the page let go of the hold; space bar released and pressed again",
                 begun.elapsed().as_secs_f64()
             );
         }

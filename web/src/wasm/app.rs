@@ -91,6 +91,9 @@ pub struct Cell {
     pub structure: Option<(Isometry3<f64>, Vector3<f64>)>,
     /// Lapses of a held enabling the server reported (each needs a release and a new press).
     pub enabling_lapses: u32,
+    /// Holds the page let go by itself while held (link or lease lost, STOP): each needs a
+    /// release and a new press.
+    pub holds_cancelled: u32,
     /// performance.now() of the last read of the simulated structure.
     pub structure_fetched_ms: Option<f64>,
     /// A read of the simulated structure is under way.
@@ -195,6 +198,7 @@ impl App {
                 support: Envelope::new(60.0, 300),
                 structure: None,
                 enabling_lapses: 0,
+                holds_cancelled: 0,
                 structure_fetched_ms: None,
                 structure_fetch_in_flight: false,
                 hand_force_in_base: None,
@@ -323,9 +327,16 @@ impl App {
 
     /// Releases every hold (link lost, focus lost, stop).
     pub fn cancel_holds(&mut self) {
-        self.cal_hold.cancel();
-        self.guide_hold.cancel();
-        self.unload_hold.cancel();
+        let cancelled = [
+            self.cal_hold.cancel(),
+            self.guide_hold.cancel(),
+            self.unload_hold.cancel(),
+        ];
+        if cancelled.iter().any(Option::is_some) {
+            // Counted on the page (`data-holds-cancelled`): tests and tooling see each one.
+            self.cell.holds_cancelled += 1;
+            dom::set_body_data("holdsCancelled", &self.cell.holds_cancelled.to_string());
+        }
         for id in ["cal-hold", "guide-hold", "unload-hold"] {
             if let Some(b) = dom::by_id(id) {
                 dom::set_class(&b, "held", false);
