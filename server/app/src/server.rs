@@ -43,6 +43,9 @@ pub enum StartError {
         /// Why.
         source: std::io::Error,
     },
+    /// HTTPS could not be set up.
+    #[error("https: {0}")]
+    Tls(#[from] tls::TlsError),
     /// Other.
     #[error("{0}")]
     Other(String),
@@ -86,9 +89,14 @@ pub struct Running {
 }
 
 impl Running {
-    /// `http://addr`.
+    /// `http://addr`, or `https://addr` when serving HTTPS.
     pub fn url(&self) -> String {
-        format!("http://{}", self.addr)
+        let scheme = if self.state.config.http.tls.is_some() {
+            "https"
+        } else {
+            "http"
+        };
+        format!("{scheme}://{}", self.addr)
     }
 
     /// Commands standstill (protective stop), stops the sampler (whose last pass audits the
@@ -149,6 +157,7 @@ impl Running {
 const LATCH_PUBLISH_DEADLINE: std::time::Duration = std::time::Duration::from_millis(200);
 
 pub mod guard;
+pub mod tls;
 
 /// The full router: the API from the route table, `/metrics`, and the static HMI, all behind
 /// the HTTP guard (Host, Origin, security headers; see [`guard`]).
@@ -484,6 +493,10 @@ pub async fn start(config: Config) -> Result<Running, StartError> {
         addr: state.config.http.listen,
         source,
     })?;
+    let tls = match &state.config.http.tls {
+        Some(files) => Some(tls::server_config(files)?),
+        None => None,
+    };
     let (stop, stop_rx) = watch::channel(false);
     let sampler = tokio::spawn(crate::telemetry::sampler::run(
         state.clone(),
@@ -497,19 +510,7 @@ pub async fn start(config: Config) -> Result<Running, StartError> {
             stop_rx.clone(),
         ))
     });
-    let app = router(state.clone()).into_make_service_with_connect_info::<SocketAddr>();
-    let mut server_stop = stop_rx;
-    let server = tokio::spawn(async move {
-        let shutdown = async move {
-            let _ = server_stop.wait_for(|s| *s).await;
-        };
-        if let Err(e) = axum::serve(listener, app)
-            .with_graceful_shutdown(shutdown)
-            .await
-        {
-            tracing::error!(error = %e, "http server failed");
-        }
-    });
+    let server = tokio::spawn(serve(listener, tls, router(state.clone()), stop_rx));
     Ok(Running {
         addr,
         state,
@@ -520,6 +521,32 @@ pub async fn start(config: Config) -> Result<Running, StartError> {
         sweeper,
         foreign_watch,
     })
+}
+
+/// Serves `app` on `listener`, over HTTPS with `tls`, until `stop` turns true.
+async fn serve(
+    listener: tokio::net::TcpListener,
+    tls: Option<Arc<rustls::ServerConfig>>,
+    app: Router,
+    mut stop: watch::Receiver<bool>,
+) {
+    let served = match tls {
+        Some(config) => tls::serve(listener, config, app, stop).await,
+        None => {
+            let shutdown = async move {
+                let _ = stop.wait_for(|s| *s).await;
+            };
+            axum::serve(
+                listener,
+                app.into_make_service_with_connect_info::<SocketAddr>(),
+            )
+            .with_graceful_shutdown(shutdown)
+            .await
+        }
+    };
+    if let Err(e) = served {
+        tracing::error!(error = %e, "http server failed");
+    }
 }
 
 /// How often expired sessions and idle limiter entries are dropped.

@@ -231,8 +231,9 @@ async fn signed_in(
         return Err(e);
     }
     let cookie = format!(
-        "{SESSION_COOKIE}={token}; HttpOnly; SameSite=Strict; Path=/; Max-Age={}",
-        state.config.auth.session_lifetime_s
+        "{SESSION_COOKIE}={token}; HttpOnly; SameSite=Strict; Path=/; Max-Age={}{}",
+        state.config.auth.session_lifetime_s,
+        cookie_secure(state)
     );
     let body = LoginResponse {
         session: session_info(state, &session),
@@ -243,6 +244,15 @@ async fn signed_in(
         response.headers_mut().insert(header::SET_COOKIE, value);
     }
     Ok(response)
+}
+
+/// `; Secure` over HTTPS (the browser then never sends the cookie over plain HTTP).
+fn cookie_secure(state: &AppState) -> &'static str {
+    if state.config.http.tls.is_some() {
+        "; Secure"
+    } else {
+        ""
+    }
 }
 
 /// `DELETE /api/session`: sign out (the lease, if held, is released and the arm stands still).
@@ -265,7 +275,10 @@ pub async fn logout(State(state): State<AppState>, auth: Auth) -> ApiResult<Resp
         ))
         .await?;
     let mut response = StatusCode::NO_CONTENT.into_response();
-    let cookie = format!("{SESSION_COOKIE}=; HttpOnly; SameSite=Strict; Path=/; Max-Age=0");
+    let cookie = format!(
+        "{SESSION_COOKIE}=; HttpOnly; SameSite=Strict; Path=/; Max-Age=0{}",
+        cookie_secure(&state)
+    );
     if let Ok(value) = HeaderValue::from_str(&cookie) {
         response.headers_mut().insert(header::SET_COOKIE, value);
     }

@@ -115,6 +115,18 @@ pub struct HttpConfig {
     pub allowed_hosts: Vec<String>,
     /// Largest accepted request body, bytes.
     pub max_body_bytes: usize,
+    /// HTTPS: the certificate chain and private key (`tls_cert_path`, `tls_key_path`); plain
+    /// HTTP when neither is set.
+    pub tls: Option<TlsFiles>,
+}
+
+/// The PEM files HTTPS is served with.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TlsFiles {
+    /// The certificate chain, leaf first (PEM `CERTIFICATE` blocks).
+    pub cert_path: PathBuf,
+    /// The private key (PEM PKCS#8, PKCS#1 or SEC1).
+    pub key_path: PathBuf,
 }
 
 /// Which robot link drives the cell.
@@ -381,6 +393,16 @@ impl Config {
                  is not \"sim\"): real cells have personal accounts only"
                     .into(),
             ));
+        }
+        if config.has_real_drivers()
+            && config.http.tls.is_none()
+            && !config.http.listen.ip().is_loopback()
+        {
+            return Err(ConfigError::Combination(format!(
+                "http.listen = \"{}\" serves a real cell beyond this computer over plain HTTP: set \
+                 http.tls_cert_path and http.tls_key_path (HTTPS), or listen on a loopback address",
+                config.http.listen
+            )));
         }
         Ok(config)
     }

@@ -13,9 +13,30 @@ pub(super) fn http(mut s: Section) -> Result<HttpConfig, ConfigError> {
         allowed_origins: s.strings("allowed_origins")?,
         allowed_hosts: s.strings("allowed_hosts")?,
         max_body_bytes: s.int("max_body_bytes", 64 * 1024, 1024, 16 * 1024 * 1024)? as usize,
+        tls: tls_files(&mut s)?,
     };
     s.finish()?;
     Ok(config)
+}
+
+/// `tls_cert_path` and `tls_key_path`: both (HTTPS) or neither (HTTP).
+fn tls_files(s: &mut Section) -> Result<Option<TlsFiles>, ConfigError> {
+    let cert = s.string("tls_cert_path", "")?;
+    let key = s.string("tls_key_path", "")?;
+    let missing = |name: &str, other: &str| ConfigError::Invalid {
+        key: format!("http.{name}"),
+        value: "(missing)".into(),
+        allowed: format!("a PEM file beside http.{other}: set both for HTTPS, or neither"),
+    };
+    match (cert.is_empty(), key.is_empty()) {
+        (true, true) => Ok(None),
+        (false, true) => Err(missing("tls_key_path", "tls_cert_path")),
+        (true, false) => Err(missing("tls_cert_path", "tls_key_path")),
+        (false, false) => Ok(Some(TlsFiles {
+            cert_path: cert.into(),
+            key_path: key.into(),
+        })),
+    }
 }
 
 pub(super) fn robot(mut s: Section) -> Result<RobotConfig, ConfigError> {

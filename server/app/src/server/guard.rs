@@ -5,8 +5,8 @@
 //!   `host_not_allowed`; this closes DNS rebinding, where a foreign name resolves to the cell.
 //!   The port is not compared. A request without any Host (only possible in-process) passes.
 //! - **Origin**: a state-changing request (any method but GET, HEAD, OPTIONS) whose `Origin` —
-//!   or, without one, whose `Referer`'s origin — is neither the server's own (`http://` or
-//!   `https://` plus the request's allowed Host) nor listed in `http.allowed_origins` is refused
+//!   or, without one, whose `Referer`'s origin — is neither the server's own (its scheme,
+//!   `https://` over TLS, plus the request's allowed Host) nor listed in `http.allowed_origins` is refused
 //!   with 403 `origin_not_allowed`; `Origin: null` is refused. A request with neither header
 //!   passes: browsers always send `Origin` on cross-origin state-changing requests (and on
 //!   same-origin `fetch`), so the missing header marks a non-browser client (the scenario
@@ -14,7 +14,8 @@
 //!   WebSocket's upgrade (a GET) checks its Origin itself.
 //! - **Response headers** on everything: a Content-Security-Policy that allows scripts from the
 //!   server only (no inline script; `'wasm-unsafe-eval'` for the HMI's module) and no framing,
-//!   `X-Content-Type-Options: nosniff`, `X-Frame-Options: DENY`, `Referrer-Policy: no-referrer`.
+//!   `X-Content-Type-Options: nosniff`, `X-Frame-Options: DENY`, `Referrer-Policy: no-referrer`;
+//!   over HTTPS also `Strict-Transport-Security` (a year).
 
 use crate::api::error::ApiError;
 use crate::config::HttpConfig;
@@ -71,11 +72,14 @@ pub fn origin_allowed(http: &HttpConfig, origin: &str, host: Option<&str>) -> bo
         return true;
     }
     let Some(host) = host else { return false };
-    ["http://", "https://"].iter().any(|scheme| {
-        origin
-            .strip_prefix(scheme)
-            .is_some_and(|authority| authority.eq_ignore_ascii_case(host))
-    })
+    let scheme = if http.tls.is_some() {
+        "https://"
+    } else {
+        "http://"
+    };
+    origin
+        .strip_prefix(scheme)
+        .is_some_and(|authority| authority.eq_ignore_ascii_case(host))
 }
 
 fn header_text(headers: &HeaderMap, name: header::HeaderName) -> Option<&str> {
@@ -168,6 +172,12 @@ pub async fn guard(State(state): State<AppState>, req: Request, next: Next) -> R
         header::REFERRER_POLICY,
         HeaderValue::from_static("no-referrer"),
     );
+    if state.config.http.tls.is_some() {
+        headers.insert(
+            header::STRICT_TRANSPORT_SECURITY,
+            HeaderValue::from_static("max-age=31536000"),
+        );
+    }
     response
 }
 
@@ -184,6 +194,7 @@ mod tests {
             allowed_origins: origins.iter().map(|s| s.to_string()).collect(),
             allowed_hosts: hosts.iter().map(|s| s.to_string()).collect(),
             max_body_bytes: 1024,
+            tls: None,
         }
     }
 

@@ -25,3 +25,4 @@ mod openapi;
 mod passwords;
 mod records;
 mod signin;
+mod tls;

@@ -356,9 +356,13 @@ pub fn ws_request(
     origin: Option<&str>,
 ) -> tokio_tungstenite::tungstenite::handshake::client::Request {
     use tokio_tungstenite::tungstenite::client::IntoClientRequest;
-    let mut req = format!("{}/api/telemetry", url.replace("http://", "ws://"))
-        .into_client_request()
-        .unwrap();
+    let mut req = format!(
+        "{}/api/telemetry",
+        url.replace("https://", "wss://")
+            .replace("http://", "ws://")
+    )
+    .into_client_request()
+    .unwrap();
     if let Some(t) = token {
         req.headers_mut()
             .insert("authorization", format!("Bearer {t}").parse().unwrap());
