@@ -155,7 +155,7 @@ pub fn table() -> Vec<(RouteDoc, MethodRouter<AppState>)> {
         route!(get "/api/lease", control::get_lease,
             .op("get_lease", LEASE, "Who holds the control lease").roles(ANY).ok::<LeaseStatus>(200)),
         route!(post "/api/lease", control::acquire,
-            .op("acquire_lease", LEASE, "Acquire the control lease").roles("operator")
+            .op("acquire_lease", LEASE, "Acquire the control lease (only at a cell-side station, [stations] allowed: else 403 station_not_allowed)").roles("operator")
             .ok::<LeaseGrant>(200).errors(&[409, 503])),
         route!(delete "/api/lease", control::release,
             .op("release_lease", LEASE, "Release the control lease").lease().answers(204, Body::Empty)),

@@ -101,6 +101,9 @@ codes! {
     /// The Origin (or Referer) of a state-changing request or a WebSocket upgrade is neither
     /// the server's own nor in `http.allowed_origins`.
     OriginNotAllowed => "origin_not_allowed",
+    /// Taking the control lease or pressing the enabling from an address that is not a
+    /// cell-side station (`[stations] allowed`); from there one may watch and send STOP.
+    StationNotAllowed => "station_not_allowed",
     /// The request's Host is not one of the names the server answers to (`http.allowed_hosts`).
     HostNotAllowed => "host_not_allowed",
     /// A request to the telemetry WebSocket route that is not a valid WebSocket upgrade.

@@ -76,9 +76,32 @@ pub async fn get_lease(State(state): State<AppState>, auth: Auth) -> Json<LeaseS
     Json(status(&state, auth.session.id))
 }
 
-/// `POST /api/lease` (operator): acquire.
+/// Refuses `action` unless the request comes from a cell-side station (`[stations] allowed`).
+/// An in-process request (no socket address) is the cell computer itself.
+pub fn require_station(state: &AppState, auth: &Auth, action: &str) -> ApiResult<()> {
+    let Ok(address) = auth.source.parse::<std::net::IpAddr>() else {
+        return Ok(());
+    };
+    let stations = &state.config.stations;
+    if stations.allows(address) {
+        return Ok(());
+    }
+    let listed: Vec<String> = stations.allowed.iter().map(|n| n.to_string()).collect();
+    Err(ApiError::new(
+        StatusCode::FORBIDDEN,
+        ErrorCode::StationNotAllowed,
+        format!(
+            "{action} only from a cell-side station: {address} is not in [stations] allowed ({}); \
+             from here you may watch and send STOP",
+            listed.join(", ")
+        ),
+    ))
+}
+
+/// `POST /api/lease` (operator, at a station): acquire.
 pub async fn acquire(State(state): State<AppState>, auth: Auth) -> ApiResult<Json<LeaseGrant>> {
     auth.require(OPERATOR, "hold the control lease")?;
+    require_station(&state, &auth, "the control lease is taken")?;
     let a = actor(&auth);
     match state.lease.acquire(auth.session.id, &auth.session.username) {
         Ok((lease, fresh)) => {

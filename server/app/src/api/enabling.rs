@@ -41,7 +41,10 @@ pub async fn heartbeat(
     state.lease.heartbeat(id, auth.lease_token.as_deref())?;
     let a = actor(&auth);
     match (body.enabling, body.press) {
-        (true, true) => press(&state, &a, id).await?,
+        (true, true) => {
+            super::control::require_station(&state, &auth, "the enabling is pressed")?;
+            press(&state, &a, id).await?
+        }
         (true, false) => keep(&state, &a, id).await?,
         (false, _) => release(&state, &a, id).await?,
     }

@@ -33,6 +33,7 @@ pub const SECTIONS: &[&str] = &[
     "auth",
     "lease",
     "telemetry",
+    "stations",
 ];
 
 /// Why the configuration was refused.
@@ -301,6 +302,24 @@ pub struct LeaseConfig {
     pub timeout_ms: u64,
 }
 
+/// `[stations]`: where motion may be commanded from.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StationsConfig {
+    /// The cell-side stations' addresses or networks: only a session from one of them may take
+    /// the control lease and press the enabling; any other may watch and send STOP. Default:
+    /// loopback (the cell computer's own screen).
+    pub allowed: Vec<ipnet::IpNet>,
+}
+
+impl StationsConfig {
+    /// True when `address` is one of the stations (an IPv4-mapped IPv6 address counts as its
+    /// IPv4 address).
+    pub fn allows(&self, address: std::net::IpAddr) -> bool {
+        let address = address.to_canonical();
+        self.allowed.iter().any(|net| net.contains(&address))
+    }
+}
+
 /// `[telemetry]`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TelemetryConfig {
@@ -333,6 +352,8 @@ pub struct Config {
     pub lease: LeaseConfig,
     /// `[telemetry]`.
     pub telemetry: TelemetryConfig,
+    /// `[stations]`.
+    pub stations: StationsConfig,
 }
 
 impl Config {
@@ -386,6 +407,7 @@ impl Config {
             auth: sections::auth(Section::take(&mut doc, "auth")?)?,
             lease: sections::lease(Section::take(&mut doc, "lease")?)?,
             telemetry: sections::telemetry(Section::take(&mut doc, "telemetry")?)?,
+            stations: sections::stations(Section::take(&mut doc, "stations")?)?,
         };
         if config.auth.demo_accounts && config.has_real_drivers() {
             return Err(ConfigError::Combination(

@@ -38,6 +38,11 @@ impl Section {
         format!("{}.{}", self.name, key)
     }
 
+    /// True when the section sets `key`.
+    pub fn has(&self, key: &str) -> bool {
+        self.table.contains_key(key)
+    }
+
     fn get(&mut self, key: &str) -> Option<Value> {
         self.used.insert(key.to_owned());
         self.table.get(key).cloned()

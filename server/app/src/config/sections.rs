@@ -306,3 +306,46 @@ pub(super) fn telemetry(mut s: Section) -> Result<TelemetryConfig, ConfigError> 
     s.finish()?;
     Ok(config)
 }
+
+/// The stations of the cell's own computer: loopback.
+const LOOPBACK_STATIONS: [&str; 2] = ["127.0.0.0/8", "::1/128"];
+
+pub(super) fn stations(mut s: Section) -> Result<StationsConfig, ConfigError> {
+    let set = s.has("allowed");
+    let listed = s.strings("allowed")?;
+    s.finish()?;
+    if !set {
+        return Ok(StationsConfig {
+            allowed: LOOPBACK_STATIONS
+                .iter()
+                .filter_map(|n| n.parse().ok())
+                .collect(),
+        });
+    }
+    if listed.is_empty() {
+        return Err(ConfigError::Invalid {
+            key: "stations.allowed".into(),
+            value: "[]".into(),
+            allowed: "at least one station; \"127.0.0.1\" is the cell computer's own screen".into(),
+        });
+    }
+    let allowed = listed
+        .iter()
+        .enumerate()
+        .map(|(i, text)| station(i, text))
+        .collect::<Result<_, _>>()?;
+    Ok(StationsConfig { allowed })
+}
+
+/// One `[stations] allowed` entry: an address (one host) or a network in CIDR notation.
+fn station(index: usize, text: &str) -> Result<ipnet::IpNet, ConfigError> {
+    let text = text.trim();
+    text.parse::<ipnet::IpNet>()
+        .or_else(|_| text.parse::<std::net::IpAddr>().map(ipnet::IpNet::from))
+        .map_err(|_| ConfigError::Invalid {
+            key: format!("stations.allowed[{index}]"),
+            value: format!("{text:?}"),
+            allowed: "an IP address or network, e.g. \"192.168.20.31\" or \"192.168.20.0/24\""
+                .into(),
+        })
+}

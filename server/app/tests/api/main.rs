@@ -25,4 +25,5 @@ mod openapi;
 mod passwords;
 mod records;
 mod signin;
+mod stations;
 mod tls;

@@ -207,7 +207,7 @@ pub fn refusal(status: u16) -> &'static str {
         }
         401 => "Refused: no valid session (unauthenticated).",
         403 => {
-            "Refused: the role may not do this (forbidden), or the Origin may not change anything (origin_not_allowed)."
+            "Refused: the role may not do this (forbidden), the Origin may not change anything (origin_not_allowed), or the lease and the enabling are taken only at a cell-side station (station_not_allowed)."
         }
         404 => "Refused: no such object (not_found), or a simulation-only route on real drivers.",
         409 => {
