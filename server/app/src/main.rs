@@ -72,25 +72,39 @@ struct ScenarioArgs {
     wall_clock: bool,
 }
 
-async fn shutdown_signal() {
-    let ctrl_c = tokio::signal::ctrl_c();
+/// The shutdown signals (SIGTERM, Ctrl-C), registered before the server announces itself: a
+/// signal that arrives right after "Featherlift is running" still gets the standstill first.
+struct ShutdownSignals {
     #[cfg(unix)]
-    {
-        let mut term =
-            match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
-                Ok(s) => s,
-                Err(_) => {
-                    let _ = ctrl_c.await;
-                    return;
-                }
-            };
-        tokio::select! {
-            _ = ctrl_c => {}
-            _ = term.recv() => {}
+    unix: Option<(tokio::signal::unix::Signal, tokio::signal::unix::Signal)>,
+}
+
+impl ShutdownSignals {
+    fn register() -> Self {
+        #[cfg(unix)]
+        {
+            use tokio::signal::unix::{SignalKind, signal};
+            let unix = signal(SignalKind::terminate())
+                .and_then(|term| Ok((term, signal(SignalKind::interrupt())?)))
+                .ok();
+            Self { unix }
         }
+        #[cfg(not(unix))]
+        Self {}
     }
-    #[cfg(not(unix))]
-    let _ = ctrl_c.await;
+
+    /// Waits for one of them.
+    async fn wait(self) {
+        #[cfg(unix)]
+        if let Some((mut term, mut interrupt)) = self.unix {
+            tokio::select! {
+                _ = term.recv() => {}
+                _ = interrupt.recv() => {}
+            }
+            return;
+        }
+        let _ = tokio::signal::ctrl_c().await;
+    }
 }
 
 /// Runs a scenario; prints the outcome; the error names the failing step.
@@ -159,6 +173,7 @@ async fn main() -> anyhow::Result<()> {
         tracing::info!(keys = ?overridden, "configuration overridden from the environment");
     }
     let simulated = config.is_simulated();
+    let signals = ShutdownSignals::register();
     let running = featherlift::start(config)
         .await
         .context("start-up failed")?;
@@ -171,7 +186,7 @@ async fn main() -> anyhow::Result<()> {
         println!("(set FEATHERLIFT_ADMIN_PASSWORD before the first start to choose it instead)");
     }
     tracing::info!(url = %running.url(), simulated, "Featherlift is running: open {}/", running.url());
-    shutdown_signal().await;
+    signals.wait().await;
     tracing::info!("shutting down: commanding standstill first");
     running.shutdown().await;
     tracing::info!("stopped");

@@ -4,6 +4,7 @@
 
 use super::error::ApiError;
 use crate::auth::{SESSION_COOKIE, Session};
+use crate::config::HttpConfig;
 use crate::state::AppState;
 use axum::extract::rejection::{JsonRejection, PathRejection};
 use axum::extract::{ConnectInfo, FromRequest, FromRequestParts, RawPathParams, Request};
@@ -11,7 +12,7 @@ use axum::http::StatusCode;
 use axum::http::request::Parts;
 use featherlift_protocol::ErrorCode;
 use featherlift_protocol::auth::Role;
-use std::net::SocketAddr;
+use std::net::{IpAddr, SocketAddr};
 
 /// The token of a request: the session cookie, else `Authorization: Bearer`.
 pub fn token_of(parts: &Parts) -> Option<String> {
@@ -34,13 +35,39 @@ pub fn token_of(parts: &Parts) -> Option<String> {
     auth.strip_prefix("Bearer ").map(|t| t.trim().to_owned())
 }
 
-/// The client's address (for the audit trail and the login limiter).
-pub fn source_of(parts: &Parts) -> String {
-    parts
+/// The client's address (for the audit trail, the login limiter and the stations): the
+/// connection's peer, or, when the peer is one of `http.trusted_proxies`, the rightmost
+/// `X-Forwarded-For` entry that is not itself a trusted proxy (each proxy appends the address it
+/// saw, so the entries left of it are the client's own claims). "local" for an in-process call.
+pub fn source_of(parts: &Parts, http: &HttpConfig) -> String {
+    let Some(peer) = parts
         .extensions
         .get::<ConnectInfo<SocketAddr>>()
-        .map(|c| c.0.ip().to_string())
-        .unwrap_or_else(|| "local".to_owned())
+        .map(|c| c.0.ip().to_canonical())
+    else {
+        return "local".to_owned();
+    };
+    if !http.trusts_proxy(peer) {
+        return peer.to_string();
+    }
+    let forwarded = parts
+        .headers
+        .get_all("x-forwarded-for")
+        .iter()
+        .filter_map(|v| v.to_str().ok())
+        .flat_map(|v| v.split(','))
+        .map(str::trim)
+        .collect::<Vec<_>>();
+    let mut client = peer;
+    for entry in forwarded.iter().rev() {
+        match entry.parse::<IpAddr>() {
+            Ok(address) if http.trusts_proxy(address.to_canonical()) => client = address,
+            Ok(address) => return address.to_canonical().to_string(),
+            // An entry that is no address: the chain cannot be followed past it.
+            Err(_) => break,
+        }
+    }
+    client.to_canonical().to_string()
 }
 
 /// A request from a signed-in session.
@@ -93,7 +120,7 @@ impl FromRequestParts<AppState> for Auth {
             session,
             token,
             lease_token,
-            source: source_of(parts),
+            source: source_of(parts, &state.config.http),
         })
     }
 }

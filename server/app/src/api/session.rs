@@ -52,7 +52,7 @@ impl axum::extract::FromRequestParts<AppState> for StopAuth {
                 session,
                 token,
                 lease_token: None,
-                source: source_of(parts),
+                source: source_of(parts, &state.config.http),
             },
             idle_expired,
         })
@@ -136,7 +136,7 @@ async fn check_password(
 /// while `auth.demo_accounts` is on.
 pub async fn login(State(state): State<AppState>, req: Request) -> ApiResult<Response> {
     let (parts, body) = req.into_parts();
-    let source = source_of(&parts);
+    let source = source_of(&parts, &state.config.http);
     let ApiJson(body) =
         <ApiJson<LoginRequest> as axum::extract::FromRequest<AppState>>::from_request(
             Request::from_parts(parts, body),

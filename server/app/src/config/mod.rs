@@ -119,6 +119,16 @@ pub struct HttpConfig {
     /// HTTPS: the certificate chain and private key (`tls_cert_path`, `tls_key_path`); plain
     /// HTTP when neither is set.
     pub tls: Option<TlsFiles>,
+    /// Reverse proxies (addresses or CIDR networks) whose `X-Forwarded-For` names the client;
+    /// from any other peer the header is ignored.
+    pub trusted_proxies: Vec<ipnet::IpNet>,
+}
+
+impl HttpConfig {
+    /// True when `peer` is one of `trusted_proxies`.
+    pub fn trusts_proxy(&self, peer: std::net::IpAddr) -> bool {
+        self.trusted_proxies.iter().any(|net| net.contains(&peer))
+    }
 }
 
 /// The PEM files HTTPS is served with.

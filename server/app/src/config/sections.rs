@@ -14,6 +14,7 @@ pub(super) fn http(mut s: Section) -> Result<HttpConfig, ConfigError> {
         allowed_hosts: s.strings("allowed_hosts")?,
         max_body_bytes: s.int("max_body_bytes", 64 * 1024, 1024, 16 * 1024 * 1024)? as usize,
         tls: tls_files(&mut s)?,
+        trusted_proxies: networks(&mut s, "http", "trusted_proxies")?,
     };
     s.finish()?;
     Ok(config)
@@ -312,7 +313,7 @@ const LOOPBACK_STATIONS: [&str; 2] = ["127.0.0.0/8", "::1/128"];
 
 pub(super) fn stations(mut s: Section) -> Result<StationsConfig, ConfigError> {
     let set = s.has("allowed");
-    let listed = s.strings("allowed")?;
+    let allowed = networks(&mut s, "stations", "allowed")?;
     s.finish()?;
     if !set {
         return Ok(StationsConfig {
@@ -322,28 +323,31 @@ pub(super) fn stations(mut s: Section) -> Result<StationsConfig, ConfigError> {
                 .collect(),
         });
     }
-    if listed.is_empty() {
+    if allowed.is_empty() {
         return Err(ConfigError::Invalid {
             key: "stations.allowed".into(),
             value: "[]".into(),
             allowed: "at least one station; \"127.0.0.1\" is the cell computer's own screen".into(),
         });
     }
-    let allowed = listed
-        .iter()
-        .enumerate()
-        .map(|(i, text)| station(i, text))
-        .collect::<Result<_, _>>()?;
     Ok(StationsConfig { allowed })
 }
 
-/// One `[stations] allowed` entry: an address (one host) or a network in CIDR notation.
-fn station(index: usize, text: &str) -> Result<ipnet::IpNet, ConfigError> {
+/// A list of addresses (one host each) or networks in CIDR notation.
+fn networks(s: &mut Section, section: &str, key: &str) -> Result<Vec<ipnet::IpNet>, ConfigError> {
+    s.strings(key)?
+        .iter()
+        .enumerate()
+        .map(|(i, text)| network(&format!("{section}.{key}[{i}]"), text))
+        .collect()
+}
+
+fn network(key: &str, text: &str) -> Result<ipnet::IpNet, ConfigError> {
     let text = text.trim();
     text.parse::<ipnet::IpNet>()
         .or_else(|_| text.parse::<std::net::IpAddr>().map(ipnet::IpNet::from))
         .map_err(|_| ConfigError::Invalid {
-            key: format!("stations.allowed[{index}]"),
+            key: key.to_owned(),
             value: format!("{text:?}"),
             allowed: "an IP address or network, e.g. \"192.168.20.31\" or \"192.168.20.0/24\""
                 .into(),

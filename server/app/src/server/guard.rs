@@ -195,6 +195,7 @@ mod tests {
             allowed_hosts: hosts.iter().map(|s| s.to_string()).collect(),
             max_body_bytes: 1024,
             tls: None,
+            trusted_proxies: Vec::new(),
         }
     }
 

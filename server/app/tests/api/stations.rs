@@ -114,3 +114,51 @@ fn stations_default_to_loopback_and_bad_lists_are_refused_naming_the_entry() {
     assert!(!config.stations.allows("10.1.2.4".parse().unwrap()));
     assert!(!config.stations.allows("127.0.0.1".parse().unwrap()));
 }
+
+/// Behind a trusted proxy (`[http] trusted_proxies`) the stations see the client the proxy
+/// names in `X-Forwarded-For`, the rightmost entry that is not a proxy itself; from any other
+/// peer the header is ignored, so a tablet cannot claim a station's address.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_trusted_proxy_names_the_client_and_nobody_else_can() {
+    let (server, _dir) = crate::common::start(
+        "proxies",
+        &[
+            ("FEATHERLIFT_HTTP_TRUSTED_PROXIES", "[\"127.0.0.1\"]"),
+            ("FEATHERLIFT_STATIONS_ALLOWED", "[\"192.0.2.7\"]"),
+        ],
+    )
+    .await;
+    let url = server.url();
+    let proxy = client_from([127, 0, 0, 1]);
+    let tablet = client_from([127, 0, 0, 2]);
+    let token = crate::common::login(&proxy, &url, "operator", "operator-demo").await;
+    let lease = |client: &reqwest::Client, forwarded: &'static str| {
+        client
+            .post(format!("{url}/api/lease"))
+            .bearer_auth(&token)
+            .header("x-forwarded-for", forwarded)
+            .send()
+    };
+    let refused_naming = |response: reqwest::Response, address: &'static str| async move {
+        let status = response.status().as_u16();
+        let body: Value = response.json().await.unwrap_or(Value::Null);
+        assert_eq!(status, 403, "{address}: {body}");
+        let message = body["error"]["message"].as_str().unwrap_or_default();
+        assert!(
+            message.contains(&format!("{address} is not")),
+            "{address}: {message}"
+        );
+    };
+    // The header from a peer that is not a trusted proxy is ignored: the peer is the client.
+    refused_naming(lease(&tablet, "192.0.2.7").await.unwrap(), "127.0.0.2").await;
+    // Through the proxy, a client's own claim left of the proxy's entry is ignored.
+    refused_naming(
+        lease(&proxy, "192.0.2.7, 198.51.100.1").await.unwrap(),
+        "198.51.100.1",
+    )
+    .await;
+    // The station, named by the proxy.
+    let granted = lease(&proxy, "192.0.2.7").await.unwrap();
+    assert_eq!(granted.status().as_u16(), 200);
+    server.shutdown().await;
+}
