@@ -68,6 +68,10 @@ impl TestServer {
                 "FEATHERLIFT_CELL_OBSTACLES".into(),
                 abs("config/cell/obstacles.toml"),
             ),
+            (
+                "FEATHERLIFT_SAFETY_BOUNDS".into(),
+                abs("config/safety-bounds.toml"),
+            ),
         ];
         vars.extend(extra.iter().map(|(k, v)| (k.to_string(), v.to_string())));
         let (config, _) = Config::from_toml_with_env(&text, &config_path, vars)

@@ -29,6 +29,7 @@ pub mod emulated;
 pub mod lease;
 pub mod metrics;
 pub mod routes;
+pub mod safety_bounds;
 #[cfg(feature = "harness")]
 pub mod scenario;
 pub mod server;

@@ -108,6 +108,10 @@ pub fn scenario_config(
             "FEATHERLIFT_CELL_OBSTACLES".into(),
             abs("config/cell/obstacles.toml"),
         ),
+        (
+            "FEATHERLIFT_SAFETY_BOUNDS".into(),
+            abs("config/safety-bounds.toml"),
+        ),
     ];
     for (key, value) in name.sim_overrides() {
         let value = if key == "FEATHERLIFT_SIM_PAYLOAD" {

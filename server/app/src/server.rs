@@ -43,6 +43,12 @@ pub enum StartError {
         /// Why.
         source: std::io::Error,
     },
+    /// The safety bounds file.
+    #[error("{0}")]
+    SafetyBounds(#[from] crate::safety_bounds::BoundsError),
+    /// The settings the cell would start with are outside the safety bounds.
+    #[error("the settings in force at start: {0}")]
+    OutsideBounds(#[from] crate::safety_bounds::OutsideBound),
     /// HTTPS could not be set up.
     #[error("https: {0}")]
     Tls(#[from] tls::TlsError),
@@ -446,6 +452,9 @@ pub async fn start(config: Config) -> Result<Running, StartError> {
     if let Some(s) = stored_settings.and_then(|s| crate::api::library::thresholds_of(&s).ok()) {
         thresholds = s;
     }
+    let safety_bounds = crate::safety_bounds::SafetyBounds::load(&config.safety.bounds)?;
+    safety_bounds.check(&crate::api::library::wire_settings(&thresholds))?;
+    tracing::info!(file = %config.safety.bounds.display(), bounds = safety_bounds.bounds.len(), "safety bounds of the settings read");
     let mut cell_config = config.clone();
     cell_config.thresholds = thresholds;
     let cell = tokio::task::spawn_blocking(move || cellhost::start(&cell_config))
@@ -476,6 +485,7 @@ pub async fn start(config: Config) -> Result<Running, StartError> {
         telemetry: frames_rx,
         metrics: Metrics::default(),
         thresholds: Mutex::new(thresholds),
+        safety_bounds,
         demo_accounts: demo,
         assembly: Mutex::new(None),
         stop_requested_by: Mutex::new(None),

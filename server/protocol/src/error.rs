@@ -104,6 +104,9 @@ codes! {
     /// Taking the control lease or pressing the enabling from an address that is not a
     /// cell-side station (`[stations] allowed`); from there one may watch and send STOP.
     StationNotAllowed => "station_not_allowed",
+    /// A setting outside its hard bound in `config/safety-bounds.toml` (the risk assessment's):
+    /// nothing changed; the message names the field, the value and the bound.
+    OutsideSafetyBounds => "outside_safety_bounds",
     /// The request's Host is not one of the names the server answers to (`http.allowed_hosts`).
     HostNotAllowed => "host_not_allowed",
     /// A request to the telemetry WebSocket route that is not a valid WebSocket upgrade.

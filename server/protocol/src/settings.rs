@@ -72,6 +72,26 @@ pub struct Settings {
 }
 
 impl Settings {
+    /// The names of [`Settings::numbers`], in the same order.
+    pub const NUMBER_NAMES: [&'static str; 16] = [
+        "force_min_n",
+        "force_max_n",
+        "torque_min_nm",
+        "torque_max_nm",
+        "fit_sigma_factor_k",
+        "fit_min_correlation",
+        "linear_speed_max_mm_per_s",
+        "angular_speed_max_deg_per_s",
+        "filter_cutoff_hz",
+        "deadband_hysteresis_n",
+        "deadband_hysteresis_nm",
+        "deadband_fade_s",
+        "linear_accel_max_mm_per_s2",
+        "linear_jerk_max_mm_per_s3",
+        "angular_accel_max_deg_per_s2",
+        "angular_jerk_max_deg_per_s3",
+    ];
+
     /// Every number, for a finiteness check.
     pub fn numbers(&self) -> [f64; 16] {
         [

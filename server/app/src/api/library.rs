@@ -95,7 +95,25 @@ pub async fn put_settings(
     ApiJson(body): ApiJson<Settings>,
 ) -> ApiResult<Json<Settings>> {
     auth.require(&[Role::Engineer], "change settings")?;
+    // The bounds first: a value beyond the risk assessment's bound is named as such.
+    state.safety_bounds.check(&body).map_err(|e| {
+        ApiError::new(
+            StatusCode::BAD_REQUEST,
+            ErrorCode::OutsideSafetyBounds,
+            e.to_string(),
+        )
+    })?;
     let new = thresholds_of(&body)?;
+    if let Some(lease) = state.lease.current() {
+        return Err(ApiError::conflict(
+            ErrorCode::Conflict,
+            format!(
+                "settings cannot change while {} holds the control lease; nothing changed: ask \
+                 them to release it first",
+                lease.username
+            ),
+        ));
+    }
     let mode = crate::telemetry::frame::wire_mode(&state.cell.handle.snapshot().mode);
     if mode.is_active() {
         return Err(ApiError::conflict(

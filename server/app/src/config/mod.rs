@@ -34,6 +34,7 @@ pub const SECTIONS: &[&str] = &[
     "lease",
     "telemetry",
     "stations",
+    "safety",
 ];
 
 /// Why the configuration was refused.
@@ -330,6 +331,13 @@ impl StationsConfig {
     }
 }
 
+/// `[safety]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SafetyConfig {
+    /// The hard bounds of the settings (`config/safety-bounds.toml`), read at start.
+    pub bounds: PathBuf,
+}
+
 /// `[telemetry]`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TelemetryConfig {
@@ -364,6 +372,8 @@ pub struct Config {
     pub telemetry: TelemetryConfig,
     /// `[stations]`.
     pub stations: StationsConfig,
+    /// `[safety]`.
+    pub safety: SafetyConfig,
 }
 
 impl Config {
@@ -418,6 +428,7 @@ impl Config {
             lease: sections::lease(Section::take(&mut doc, "lease")?)?,
             telemetry: sections::telemetry(Section::take(&mut doc, "telemetry")?)?,
             stations: sections::stations(Section::take(&mut doc, "stations")?)?,
+            safety: sections::safety(Section::take(&mut doc, "safety")?)?,
         };
         if config.auth.demo_accounts && config.has_real_drivers() {
             return Err(ConfigError::Combination(

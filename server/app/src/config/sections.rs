@@ -353,3 +353,9 @@ fn network(key: &str, text: &str) -> Result<ipnet::IpNet, ConfigError> {
                 .into(),
         })
 }
+
+pub(super) fn safety(mut s: Section) -> Result<SafetyConfig, ConfigError> {
+    let bounds = s.path("bounds", "config/safety-bounds.toml")?;
+    s.finish()?;
+    Ok(SafetyConfig { bounds })
+}

@@ -225,7 +225,11 @@ async fn bad_bodies_are_refused_and_change_nothing() {
             StatusCode::BAD_REQUEST,
             "invalid_value",
         ),
-        (fast.to_string(), StatusCode::BAD_REQUEST, "invalid_value"),
+        (
+            fast.to_string(),
+            StatusCode::BAD_REQUEST,
+            "outside_safety_bounds",
+        ),
         (
             format!("{{\"pad\": \"{}\"}}", "x".repeat(100_000)),
             StatusCode::PAYLOAD_TOO_LARGE,

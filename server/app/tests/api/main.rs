@@ -24,6 +24,7 @@ mod metrics;
 mod openapi;
 mod passwords;
 mod records;
+mod safety_bounds;
 mod signin;
 mod stations;
 mod tls;

@@ -95,6 +95,10 @@ pub fn config(dir: &Path, extra: &[(&str, &str)]) -> Config {
                 .display()
                 .to_string(),
         ),
+        (
+            "FEATHERLIFT_SAFETY_BOUNDS".into(),
+            root.join("config/safety-bounds.toml").display().to_string(),
+        ),
         ("FEATHERLIFT_TELEMETRY_MAX_CLIENTS".into(), "400".into()),
     ];
     for (k, v) in extra {
