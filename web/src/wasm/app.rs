@@ -91,8 +91,8 @@ pub struct Cell {
     pub structure: Option<(Isometry3<f64>, Vector3<f64>)>,
     /// Lapses of a held enabling the server reported (each needs a release and a new press).
     pub enabling_lapses: u32,
-    /// Holds the page let go by itself while held (link or lease lost, STOP): each needs a
-    /// release and a new press.
+    /// Holds the page let go by itself while held (link or lease lost, STOP, the window lost
+    /// focus or was hidden): each needs a release and a new press.
     pub holds_cancelled: u32,
     /// performance.now() of the last read of the simulated structure.
     pub structure_fetched_ms: Option<f64>,
@@ -325,6 +325,13 @@ impl App {
         self.cal_hold.is_held() || self.guide_hold.is_held() || self.unload_hold.is_held()
     }
 
+    /// Counts a hold the page let go by itself (`data-holds-cancelled`): tests and tooling see
+    /// each one; the technician releases and presses again.
+    pub fn count_hold_let_go(&mut self) {
+        self.cell.holds_cancelled += 1;
+        dom::set_body_data("holdsCancelled", &self.cell.holds_cancelled.to_string());
+    }
+
     /// Releases every hold (link lost, focus lost, stop).
     pub fn cancel_holds(&mut self) {
         let cancelled = [
@@ -333,9 +340,7 @@ impl App {
             self.unload_hold.cancel(),
         ];
         if cancelled.iter().any(Option::is_some) {
-            // Counted on the page (`data-holds-cancelled`): tests and tooling see each one.
-            self.cell.holds_cancelled += 1;
-            dom::set_body_data("holdsCancelled", &self.cell.holds_cancelled.to_string());
+            self.count_hold_let_go();
         }
         for id in ["cal-hold", "guide-hold", "unload-hold"] {
             if let Some(b) = dom::by_id(id) {

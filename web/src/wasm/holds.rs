@@ -146,8 +146,13 @@ fn release(app: &AppRc, step: Step, source: Option<HoldSource>) {
 }
 
 fn release_all(app: &AppRc, source: Option<HoldSource>) {
+    let held = app.borrow().enabling();
     for step in Step::ALL {
         release(app, step, source);
+    }
+    // No source: the page let go (blur, hidden): counted like a lapse.
+    if source.is_none() && held && !app.borrow().enabling() {
+        app.borrow_mut().count_hold_let_go();
     }
 }
 
