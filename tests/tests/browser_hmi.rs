@@ -306,8 +306,8 @@ async fn settings_error(b: &Browser, name: &str) -> String {
 
 /// An engineer edits the settings on a tablet: values shown rounded with their units and
 /// allowed ranges; "abc", "10,5" and an Fmax below Fmin refused in place, under the field that is
-/// wrong, and not saved; an Fmax above the paper's default marked; a good value saved. In English and
-/// in Chinese.
+/// wrong, and not saved; an Fmax above the paper's default marked; a good value proposed (with its
+/// checksum, not yet in force) and, confirmed at the station, saved. In English and in Chinese.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn engineer_settings_are_checked_in_place() {
     let _one = ONE_AT_A_TIME.lock().await;
@@ -370,12 +370,25 @@ async fn engineer_settings_are_checked_in_place() {
     assert_eq!(mark, "above the default (30 N)");
     eng.type_into("#set-force_max_n", "25").await;
     eng.click("#settings-save").await;
+    // Save proposes; at the cell computer (a station) the engineer confirms it.
     eng.wait_for(
-        "Saved",
-        "document.getElementById('settings-status').innerText === 'Saved'",
+        "the proposal and its checksum",
+        "!document.getElementById('settings-proposal').hidden && /^Proposed by engineer \\(checksum [0-9a-f]{12}\\)/.test(document.getElementById('settings-proposal-text').innerText)",
         SECS(10),
     )
     .await;
+    eng.shot("settings-proposed").await;
+    let in_force = server.running.state.thresholds.lock().unwrap().force_max_n;
+    assert_eq!(in_force, 30.0, "a proposal applied before its confirmation");
+    eng.click("#settings-confirm").await;
+    eng.wait_for(
+        "Saved",
+        "document.getElementById('settings-status').innerText === 'Saved' && document.getElementById('settings-proposal').hidden",
+        SECS(10),
+    )
+    .await;
+    let in_force = server.running.state.thresholds.lock().unwrap().force_max_n;
+    assert_eq!(in_force, 25.0, "the confirmed change is not in force");
     eng.shot("settings-saved").await;
 
     eng.click("#lang").await;

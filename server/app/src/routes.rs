@@ -4,7 +4,7 @@
 
 use crate::api::openapi::{ANY, Body, RouteDoc, any_object, array_of, schema_ref};
 use crate::api::{
-    assembly, calibration, control, enabling, library, password, session, sim, status,
+    assembly, calibration, control, enabling, library, password, session, settings, sim, status,
 };
 use crate::state::AppState;
 use crate::store::audit::AuditRow;
@@ -19,7 +19,9 @@ use featherlift_protocol::collision::CollisionModel;
 use featherlift_protocol::lease::{HeartbeatRequest, LeaseGrant, LeaseStatus};
 use featherlift_protocol::loads::*;
 use featherlift_protocol::motion::*;
-use featherlift_protocol::settings::{Settings, SettingsHistory};
+use featherlift_protocol::settings::{
+    ConfirmSettings, Settings, SettingsHistory, SettingsProposal,
+};
 use featherlift_protocol::telemetry::{ClientMessage, SimActAck, SimStructure, TelemetryFrame};
 
 const META: &str = "meta";
@@ -106,12 +108,22 @@ pub fn table() -> Vec<(RouteDoc, MethodRouter<AppState>)> {
         route!(get "/api/audit", status::audit_trail,
             .op("audit_trail", CELL, "The newest audit-trail rows, newest first").roles("engineer, supervisor")
             .answers(200, Body::Json(array_of::<AuditRow>)).errors(&[503])),
-        route!(get "/api/settings", library::get_settings,
-            .op("get_settings", SETTINGS, "Force-following settings").roles(ANY).ok::<Settings>(200)),
-        route!(put "/api/settings", library::put_settings,
-            .op("put_settings", SETTINGS, "Replace the settings (validated; refused while moving)")
-            .roles("engineer").body(settings).ok::<Settings>(200).errors(&[409, 503])),
-        route!(get "/api/settings/history", library::settings_history,
+        route!(get "/api/settings", settings::get_settings,
+            .op("get_settings", SETTINGS, "Force-following settings in force").roles(ANY).ok::<Settings>(200)),
+        route!(put "/api/settings", settings::put_settings,
+            .op("put_settings", SETTINGS, "Propose new settings (checked against the safety bounds and the physical rules; refused while moving or while the lease is held); they apply when confirmed")
+            .roles("engineer").body(settings).ok::<SettingsProposal>(202).errors(&[409, 503])),
+        route!(get "/api/settings/proposal", settings::get_proposal,
+            .op("get_settings_proposal", SETTINGS, "The settings change waiting for confirmation").roles(ANY)
+            .ok::<SettingsProposal>(200).errors(&[404])),
+        route!(post "/api/settings/confirm", settings::confirm_settings,
+            .op("confirm_settings", SETTINGS, "Confirm the waiting change by its id and checksum: a second engineer, or any engineer at a cell-side station; applies it")
+            .roles("engineer").body(ConfirmSettings { proposal_id: 1, checksum: "0".repeat(64) })
+            .ok::<Settings>(200).errors(&[409, 503])),
+        route!(delete "/api/settings/proposal", settings::withdraw_proposal,
+            .op("withdraw_settings_proposal", SETTINGS, "Withdraw the waiting change").roles("engineer")
+            .answers(204, Body::Empty).errors(&[404, 503])),
+        route!(get "/api/settings/history", settings::settings_history,
             .op("settings_history", SETTINGS, "Settings changes, old and new").roles(ANY)
             .ok::<SettingsHistory>(200).errors(&[503])),
         route!(get "/api/loads", library::list_loads,

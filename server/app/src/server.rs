@@ -486,6 +486,7 @@ pub async fn start(config: Config) -> Result<Running, StartError> {
         metrics: Metrics::default(),
         thresholds: Mutex::new(thresholds),
         safety_bounds,
+        settings_proposal: Mutex::new(None),
         demo_accounts: demo,
         assembly: Mutex::new(None),
         stop_requested_by: Mutex::new(None),

@@ -77,6 +77,8 @@ pub struct Shared {
     pub metrics: Metrics,
     /// The thresholds in force.
     pub thresholds: Mutex<Thresholds>,
+    /// The settings change waiting for its confirmation.
+    pub settings_proposal: Mutex<Option<featherlift_protocol::settings::SettingsProposal>>,
     /// The settings' hard bounds (`[safety] bounds`).
     pub safety_bounds: crate::safety_bounds::SafetyBounds,
     /// Demo accounts shown on the login page (simulation only).

@@ -94,6 +94,12 @@ codes! {
     /// A calibration decision named a result that is not the one waiting for a decision (older,
     /// already decided, or unknown): nothing changed; read the pending result and decide that.
     StaleCalibration => "stale_calibration",
+    /// A settings confirmation named a proposal that is not the one waiting (replaced,
+    /// withdrawn, applied, or never made), or another checksum: nothing changed.
+    StaleSettingsProposal => "stale_settings_proposal",
+    /// The engineer who proposed a settings change confirmed it away from a cell-side station:
+    /// a second engineer confirms it, or the proposer at a station.
+    SecondPersonRequired => "second_person_required",
     /// Only on the simulated cell.
     SimulationOnly => "simulation_only",
     /// The store could not make the record durable; nothing was acknowledged.

@@ -131,6 +131,35 @@ pub struct SettingsChange {
     pub new: Settings,
 }
 
+/// A settings change waiting for its confirmation: `PUT /api/settings` answers it (202), and it
+/// takes effect only when `POST /api/settings/confirm` names its id and checksum, sent by a
+/// second engineer, or by any engineer at a cell-side station.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct SettingsProposal {
+    /// The proposal's id (a newer proposal replaces an older one).
+    pub id: u64,
+    /// The settings proposed, in full.
+    pub settings: Settings,
+    /// SHA-256 of the proposed settings (their JSON), hex: what the confirmer confirms.
+    pub checksum: String,
+    /// The engineer who proposed it.
+    pub proposed_by: String,
+    /// When, Unix ms.
+    pub proposed_at_unix_ms: u64,
+}
+
+/// `POST /api/settings/confirm`: the proposal confirmed, named by its id and checksum.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
+pub struct ConfirmSettings {
+    /// [`SettingsProposal::id`].
+    pub proposal_id: u64,
+    /// [`SettingsProposal::checksum`].
+    pub checksum: String,
+}
+
 /// `GET /api/settings/history`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]

@@ -20,6 +20,8 @@ pub mod path {
     pub const HEALTH: &str = "/api/health";
     pub const ROBOT: &str = "/api/robot";
     pub const SETTINGS: &str = "/api/settings";
+    pub const SETTINGS_PROPOSAL: &str = "/api/settings/proposal";
+    pub const SETTINGS_CONFIRM: &str = "/api/settings/confirm";
     pub const LOADS: &str = "/api/loads";
     pub const LOADS_MOUNTED: &str = "/api/loads/mounted";
     pub const LEASE: &str = "/api/lease";
@@ -174,6 +176,11 @@ pub async fn put<B: Serialize, R: DeserializeOwned>(path: &str, body: &B) -> Res
         message: e.to_string(),
     })?;
     decode(&send("PUT", path, Some(body)).await?)
+}
+
+/// `DELETE path`, ignoring the answer's content.
+pub async fn delete(path: &str) -> Result<(), ApiError> {
+    send("DELETE", path, None).await.map(|_| ())
 }
 
 /// `POST path` with `body`, ignoring the answer's content.

@@ -94,6 +94,8 @@ pub struct Cell {
     /// Holds the page let go by itself while held (link or lease lost, STOP, the window lost
     /// focus or was hidden): each needs a release and a new press.
     pub holds_cancelled: u32,
+    /// The settings change waiting for confirmation, as last read.
+    pub settings_proposal: Option<featherlift_protocol::settings::SettingsProposal>,
     /// performance.now() of the last read of the simulated structure.
     pub structure_fetched_ms: Option<f64>,
     /// A read of the simulated structure is under way.
@@ -199,6 +201,7 @@ impl App {
                 structure: None,
                 enabling_lapses: 0,
                 holds_cancelled: 0,
+                settings_proposal: None,
                 structure_fetched_ms: None,
                 structure_fetch_in_flight: false,
                 hand_force_in_base: None,

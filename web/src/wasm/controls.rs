@@ -27,6 +27,10 @@ pub fn wire(app: &Rc<RefCell<App>>) {
             };
             app.card = name;
             app.show_card(name);
+            drop(app);
+            if name == "settings" {
+                super::settings::refresh_proposal(&a);
+            }
         });
     }
 }

@@ -2,7 +2,8 @@
 //! ranges, the defaults), checked as the engineer types and again on Save with the
 //! rules of [`crate::settings_form`]. A wrong value is refused in place, with its sentence under
 //! its own field, and nothing is sent; a value laxer than the default is marked. The server's
-//! own refusal, if any, is shown beside Save.
+//! own refusal, if any, is shown beside Save. Save proposes the change; it applies when a second
+//! engineer, or an engineer at a cell station, presses Confirm (the server decides who may).
 
 use super::api::{self, path};
 use super::app::App;
@@ -11,7 +12,7 @@ use super::dom;
 use super::session::AppRc;
 use crate::i18n::{T, tr, tr_args};
 use crate::settings_form::{self, FIELDS, Problem};
-use featherlift_protocol::settings::Settings;
+use featherlift_protocol::settings::{ConfirmSettings, Settings, SettingsProposal};
 use wasm_bindgen_futures::spawn_local;
 use web_sys::Event;
 
@@ -56,6 +57,76 @@ pub fn wire(app: &AppRc) {
     });
     let a = app.clone();
     dom::on("settings-save", "click", move |_: Event| save(&a));
+    let a = app.clone();
+    dom::on("settings-confirm", "click", move |_: Event| confirm(&a));
+    let a = app.clone();
+    dom::on("settings-withdraw", "click", move |_: Event| withdraw(&a));
+}
+
+/// Shows the change waiting for confirmation (or hides the row).
+fn show_proposal(app: &AppRc, proposal: Option<SettingsProposal>) {
+    let lang = app.borrow().lang;
+    if let Some(p) = &proposal {
+        let short = p.checksum.get(..12).unwrap_or(&p.checksum);
+        dom::set_text(
+            "settings-proposal-text",
+            &tr_args(lang, T::SetProposed, &[&p.proposed_by, short]),
+        );
+    }
+    dom::show("settings-proposal", proposal.is_some());
+    if proposal.is_some()
+        && let Some(row) = dom::by_id("settings-proposal")
+    {
+        row.scroll_into_view();
+    }
+    app.borrow_mut().cell.settings_proposal = proposal;
+}
+
+/// Reads the change waiting for confirmation, if any (when the card opens).
+pub fn refresh_proposal(app: &AppRc) {
+    let app = app.clone();
+    spawn_local(async move {
+        let proposal = api::get::<SettingsProposal>(path::SETTINGS_PROPOSAL)
+            .await
+            .ok();
+        show_proposal(&app, proposal);
+    });
+}
+
+fn confirm(app: &AppRc) {
+    let (lang, proposal) = {
+        let a = app.borrow();
+        (a.lang, a.cell.settings_proposal.clone())
+    };
+    let Some(p) = proposal else { return };
+    let body = ConfirmSettings {
+        proposal_id: p.id,
+        checksum: p.checksum,
+    };
+    let app = app.clone();
+    spawn_local(async move {
+        match api::post::<_, Settings>(path::SETTINGS_CONFIRM, &body).await {
+            Ok(saved) => {
+                app.borrow_mut().set_settings(saved);
+                show_proposal(&app, None);
+                dom::set_text("settings-status", tr(lang, T::Saved));
+                dom::set_class_id("settings-status", "bad", false);
+            }
+            Err(e) => {
+                dom::set_text("settings-status", &tr_args(lang, T::Refused, &[&e.message]));
+                dom::set_class_id("settings-status", "bad", true);
+            }
+        }
+    });
+}
+
+fn withdraw(app: &AppRc) {
+    let app = app.clone();
+    spawn_local(async move {
+        let _ = api::delete(path::SETTINGS_PROPOSAL).await;
+        show_proposal(&app, None);
+        dom::set_text("settings-status", "");
+    });
 }
 
 fn texts() -> Vec<String> {
@@ -131,11 +202,11 @@ fn save(app: &AppRc) {
     let app = app.clone();
     spawn_local(async move {
         let answer =
-            api::put::<_, Settings>(path::SETTINGS, &serde_json::Value::Object(body)).await;
+            api::put::<_, SettingsProposal>(path::SETTINGS, &serde_json::Value::Object(body)).await;
         match answer {
-            Ok(saved) => {
-                app.borrow_mut().set_settings(saved);
-                dom::set_text("settings-status", tr(lang, T::Saved));
+            Ok(proposal) => {
+                show_proposal(&app, Some(proposal));
+                dom::set_text("settings-status", "");
                 dom::set_class_id("settings-status", "bad", false);
             }
             Err(e) => {

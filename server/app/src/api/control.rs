@@ -76,16 +76,22 @@ pub async fn get_lease(State(state): State<AppState>, auth: Auth) -> Json<LeaseS
     Json(status(&state, auth.session.id))
 }
 
+/// True when the request comes from a cell-side station (`[stations] allowed`); an in-process
+/// request (no socket address) is the cell computer itself.
+pub fn at_station(state: &AppState, auth: &Auth) -> bool {
+    auth.source
+        .parse::<std::net::IpAddr>()
+        .map_or(true, |address| state.config.stations.allows(address))
+}
+
 /// Refuses `action` unless the request comes from a cell-side station (`[stations] allowed`).
 /// An in-process request (no socket address) is the cell computer itself.
 pub fn require_station(state: &AppState, auth: &Auth, action: &str) -> ApiResult<()> {
-    let Ok(address) = auth.source.parse::<std::net::IpAddr>() else {
-        return Ok(());
-    };
-    let stations = &state.config.stations;
-    if stations.allows(address) {
+    if at_station(state, auth) {
         return Ok(());
     }
+    let stations = &state.config.stations;
+    let address = &auth.source;
     let listed: Vec<String> = stations.allowed.iter().map(|n| n.to_string()).collect();
     Err(ApiError::new(
         StatusCode::FORBIDDEN,

@@ -9,7 +9,7 @@
 use super::error::{ApiError, ApiResult};
 use super::extract::{ApiJson, ApiPath, Auth};
 use super::session::actor;
-use crate::state::{AppState, lock};
+use crate::state::AppState;
 use crate::store::{audit, records};
 use crate::telemetry::frame::{cell_locks, wire_locks};
 use axum::Json;
@@ -22,7 +22,7 @@ use featherlift_protocol::ErrorCode;
 use featherlift_protocol::auth::Role;
 use featherlift_protocol::loads::{Load, LoadList, LoadSpec, MountedLoads};
 use featherlift_protocol::motion::CommandAccepted;
-use featherlift_protocol::settings::{Settings, SettingsHistory};
+use featherlift_protocol::settings::Settings;
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
 /// Thresholds (SI) → wire settings (mm, deg).
@@ -81,88 +81,6 @@ pub fn thresholds_of(s: &Settings) -> ApiResult<Thresholds> {
     };
     t.validate().map_err(|e| ApiError::invalid(e.to_string()))?;
     Ok(t)
-}
-
-/// `GET /api/settings`.
-pub async fn get_settings(State(state): State<AppState>, _auth: Auth) -> Json<Settings> {
-    Json(wire_settings(&lock(&state.thresholds)))
-}
-
-/// `PUT /api/settings` (engineer): refused while the arm is guided or moving.
-pub async fn put_settings(
-    State(state): State<AppState>,
-    auth: Auth,
-    ApiJson(body): ApiJson<Settings>,
-) -> ApiResult<Json<Settings>> {
-    auth.require(&[Role::Engineer], "change settings")?;
-    // The bounds first: a value beyond the risk assessment's bound is named as such.
-    state.safety_bounds.check(&body).map_err(|e| {
-        ApiError::new(
-            StatusCode::BAD_REQUEST,
-            ErrorCode::OutsideSafetyBounds,
-            e.to_string(),
-        )
-    })?;
-    let new = thresholds_of(&body)?;
-    if let Some(lease) = state.lease.current() {
-        return Err(ApiError::conflict(
-            ErrorCode::Conflict,
-            format!(
-                "settings cannot change while {} holds the control lease; nothing changed: ask \
-                 them to release it first",
-                lease.username
-            ),
-        ));
-    }
-    let mode = crate::telemetry::frame::wire_mode(&state.cell.handle.snapshot().mode);
-    if mode.is_active() {
-        return Err(ApiError::conflict(
-            ErrorCode::UnsafeWhileMoving,
-            format!("settings cannot change while the cell is {mode:?}; stop first"),
-        ));
-    }
-    let old = *lock(&state.thresholds);
-    state
-        .cell_command(CellCommand::SetThresholds(new))
-        .await
-        .map_err(ApiError::from)?;
-    let (old_w, new_w) = (wire_settings(&old), wire_settings(&new));
-    let detail = serde_json::json!({ "old": old_w, "new": new_w }).to_string();
-    let event = AppState::event(
-        &actor(&auth),
-        "settings",
-        "settings_change",
-        "ok".into(),
-        detail,
-    );
-    let user = auth.session.username.clone();
-    let stored = state
-        .store
-        .write(move |tx| {
-            records::insert_settings_change(tx, &user, &old_w, &new_w)?;
-            audit::append(tx, &event)
-        })
-        .await;
-    if let Err(e) = stored {
-        // Not durable: put the old thresholds back so what runs is what is recorded.
-        let _ = state.cell_command(CellCommand::SetThresholds(old)).await;
-        return Err(e.into());
-    }
-    *lock(&state.thresholds) = new;
-    Ok(Json(new_w))
-}
-
-/// `GET /api/settings/history`.
-pub async fn settings_history(
-    State(state): State<AppState>,
-    _auth: Auth,
-) -> ApiResult<Json<SettingsHistory>> {
-    Ok(Json(SettingsHistory {
-        changes: state
-            .store
-            .read(|c| records::settings_history(c, 200))
-            .await?,
-    }))
 }
 
 fn check_load(spec: &LoadSpec) -> ApiResult<()> {

@@ -11,5 +11,6 @@ pub mod library;
 pub mod openapi;
 pub mod password;
 pub mod session;
+pub mod settings;
 pub mod sim;
 pub mod status;

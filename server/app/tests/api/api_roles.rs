@@ -269,7 +269,7 @@ async fn bad_bodies_are_refused_and_change_nothing() {
     assert_eq!(history["changes"].as_array().unwrap().len(), 0);
     let mut good = before.clone();
     good["force_min_n"] = json!(12.0);
-    let (status, _) = call(
+    let (status, proposal) = call(
         &state,
         "PUT",
         "/api/settings",
@@ -278,7 +278,21 @@ async fn bad_bodies_are_refused_and_change_nothing() {
         Some(good),
     )
     .await;
-    assert_eq!(status, 200);
+    assert_eq!(status, 202, "{proposal}");
+    let confirm = json!({"proposal_id": proposal["id"], "checksum": proposal["checksum"]});
+    let (status, _) = call(
+        &state,
+        "POST",
+        "/api/settings/confirm",
+        Some(&engineer),
+        None,
+        Some(confirm),
+    )
+    .await;
+    assert_eq!(
+        status, 200,
+        "confirmed in process (the cell computer itself)"
+    );
     let (_, history) = call(
         &state,
         "GET",

@@ -25,6 +25,7 @@ mod openapi;
 mod passwords;
 mod records;
 mod safety_bounds;
+mod settings_confirm;
 mod signin;
 mod stations;
 mod tls;

@@ -1,7 +1,7 @@
 //! The settings' hard bounds (`config/safety-bounds.toml`): each shipped bound refuses the first
 //! value beyond it with 400 `outside_safety_bounds` naming the field, the value and the bound,
 //! and nothing changes (the settings in force and their history); a value on the bound is
-//! accepted; no change is applied while an operator holds the control lease; settings outside the
+//! proposed and, confirmed, applies; no change is applied while an operator holds the control lease; settings outside the
 //! bounds, or a bad bounds file, stop the start naming them.
 
 use crate::common::operator::Api;
@@ -69,8 +69,15 @@ async fn settings_beyond_the_safety_bounds_are_refused_and_change_nothing() {
     // On the bound: accepted.
     let mut s = before.clone();
     s["force_max_n"] = serde_json::json!(60.0);
-    let (status, body) = put(&eng, &s).await;
-    assert_eq!(status, 200, "Fmax on its bound refused: {body}");
+    let (status, proposal) = put(&eng, &s).await;
+    assert_eq!(status, 202, "Fmax on its bound refused: {proposal}");
+    let (status, body) = eng
+        .post(
+            "/api/settings/confirm",
+            Some(serde_json::json!({"proposal_id": proposal["id"], "checksum": proposal["checksum"]})),
+        )
+        .await;
+    assert_eq!(status, 200, "confirmed at the station: {body}");
 
     // Never while an operator holds the lease.
     let mut op = Api::login(&url, "operator", "operator-demo").await;
