@@ -380,10 +380,13 @@ async fn engineer_settings_are_checked_in_place() {
     eng.shot("settings-proposed").await;
     let in_force = server.running.state.thresholds.lock().unwrap().force_max_n;
     assert_eq!(in_force, 30.0, "a proposal applied before its confirmation");
+    let proposed = eng
+        .js("return document.getElementById('settings-proposal-text').innerText.match(/checksum ([0-9a-f]{8})/)[1];")
+        .await;
     eng.click("#settings-confirm").await;
     eng.wait_for(
-        "Saved",
-        "document.getElementById('settings-status').innerText === 'Saved' && document.getElementById('settings-proposal').hidden",
+        "Saved, and the status bar showing the confirmed settings' checksum",
+        &format!("document.getElementById('settings-status').innerText === 'Saved' && document.getElementById('settings-proposal').hidden && document.getElementById('settings-sum-v').innerText === {proposed}"),
         SECS(10),
     )
     .await;

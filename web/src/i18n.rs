@@ -180,6 +180,7 @@ texts! {
     SettingsHint => "Engineer only. The server checks every value.", "仅限工程师。服务器会校验每个数值。";
     Save => "Save", "保存";
     Saved => "Saved", "已保存";
+    SettingsSum => "Settings", "设置";
     SetProposed => "Proposed by {} (checksum {}): applies once a second engineer, or an engineer at a cell station, confirms it", "由 {} 提议（校验和 {}）：第二位工程师或在单元工位的工程师确认后生效";
     Confirm => "Confirm", "确认";
     Withdraw => "Withdraw", "撤回";

@@ -80,6 +80,7 @@ fn frame() -> TelemetryFrame {
         },
         supervisor: SupervisorFlags::default(),
         lease_holder: None,
+        settings_checksum: String::new(),
         calibration_progress: None,
         offset_calibration: None,
         fixture_calibration: None,

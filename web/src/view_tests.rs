@@ -31,6 +31,7 @@ fn frame() -> TelemetryFrame {
             ..SupervisorFlags::default()
         },
         lease_holder: None,
+        settings_checksum: String::new(),
         calibration_progress: None,
         offset_calibration: None,
         fixture_calibration: None,

@@ -131,6 +131,9 @@ pub struct AssemblyRecord {
     pub calibration_id: Option<i64>,
     /// The thresholds at start.
     pub settings: crate::settings::Settings,
+    /// Their checksum ([`crate::settings::Settings::checksum`]), as the HMI's status bar showed
+    /// it.
+    pub settings_checksum: String,
     /// Peak external force seen during the session, N.
     pub peak_force_n: f64,
     /// Peak external torque seen during the session, N·m.

@@ -92,6 +92,31 @@ impl Settings {
         "angular_jerk_max_deg_per_s3",
     ];
 
+    /// SHA-256 of the settings' JSON with every number rounded to 6 decimals, hex. The rounding
+    /// makes the checksum survive the server's unit conversions (a 30 °/s turn rate comes back
+    /// as 29.999999999999996 from radians), so the settings in force after a confirmation carry
+    /// the proposal's checksum.
+    pub fn checksum(&self) -> String {
+        use sha2::{Digest, Sha256};
+        fn rounded(v: serde_json::Value) -> serde_json::Value {
+            match v {
+                serde_json::Value::Object(map) => serde_json::Value::Object(
+                    map.into_iter().map(|(k, v)| (k, rounded(v))).collect(),
+                ),
+                serde_json::Value::Number(n) => n
+                    .as_f64()
+                    .map(|f| serde_json::json!((f * 1e6).round() / 1e6))
+                    .unwrap_or(serde_json::Value::Number(n)),
+                other => other,
+            }
+        }
+        let value = serde_json::to_value(self).map(rounded).unwrap_or_default();
+        Sha256::digest(value.to_string().as_bytes())
+            .iter()
+            .map(|b| format!("{b:02x}"))
+            .collect()
+    }
+
     /// Every number, for a finiteness check.
     pub fn numbers(&self) -> [f64; 16] {
         [

@@ -269,6 +269,9 @@ pub struct TelemetryFrame {
     pub supervisor: SupervisorFlags,
     /// Who holds the control lease.
     pub lease_holder: Option<String>,
+    /// SHA-256 of the settings in force (their JSON, as `GET /api/settings` answers), hex: the
+    /// same text a settings proposal and its confirmation carry.
+    pub settings_checksum: String,
     /// Running calibration stage.
     pub calibration_progress: Option<CalibrationProgress>,
     /// The accepted offset stage.

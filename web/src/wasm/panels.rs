@@ -123,6 +123,10 @@ fn status_bar(app: &App) {
         &stop,
         if view::latched(frame) { "bad" } else { "ok" },
     );
+    // The settings in force, by the first 8 hex digits of their checksum (the settings card and
+    // every assembly record show the same).
+    let sum = frame.settings_checksum.get(..8).unwrap_or("");
+    stat("settings-sum-v", sum, "");
 }
 
 fn cells(id: &str, values: &[String]) {

@@ -54,6 +54,7 @@ pub async fn start(
         result: None,
         remarks: String::new(),
         calibration_id: None,
+        settings_checksum: settings.checksum(),
         settings,
         peak_force_n: 0.0,
         peak_torque_nm: 0.0,

@@ -25,15 +25,10 @@ use featherlift_protocol::auth::Role;
 use featherlift_protocol::settings::{
     ConfirmSettings, Settings, SettingsHistory, SettingsProposal,
 };
-use sha2::{Digest, Sha256};
 
-/// SHA-256 of the settings' JSON, hex.
+/// The settings' checksum (see [`Settings::checksum`]).
 pub fn checksum(s: &Settings) -> String {
-    let text = serde_json::to_string(s).unwrap_or_default();
-    Sha256::digest(text.as_bytes())
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect()
+    s.checksum()
 }
 
 /// `GET /api/settings`.

@@ -458,6 +458,8 @@ pub fn get_assembly(conn: &Connection, id: i64) -> Result<Option<AssemblyRecord>
         result: result.map(|r| decode(&what, &r)).transpose()?,
         remarks,
         calibration_id,
+        settings_checksum: decode::<featherlift_protocol::settings::Settings>(&what, &settings)?
+            .checksum(),
         settings: decode(&what, &settings)?,
         peak_force_n,
         peak_torque_nm,
@@ -518,6 +520,7 @@ mod tests {
             remarks: String::new(),
             calibration_id: Some(1),
             settings: crate::api::library::wire_settings(&featherlift_core::Thresholds::default()),
+            settings_checksum: String::new(),
             peak_force_n: 0.0,
             peak_torque_nm: 0.0,
             unload_curve: Vec::new(),

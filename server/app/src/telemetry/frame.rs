@@ -337,6 +337,8 @@ pub struct ServerView {
     pub simulated: bool,
     /// Lease holder's user name.
     pub lease_holder: Option<String>,
+    /// SHA-256 of the settings in force, hex.
+    pub settings_checksum: String,
     /// The open assembly session.
     pub open_assembly_id: Option<i64>,
     /// The stored id of the calibration result waiting for a decision.
@@ -520,6 +522,7 @@ pub fn telemetry_frame(s: &CellSnapshot, view: &ServerView) -> TelemetryFrame {
             standstill: sv.standstill,
         },
         lease_holder: view.lease_holder.clone(),
+        settings_checksum: view.settings_checksum.clone(),
         calibration_progress: s.calibration_progress.as_ref().map(progress),
         offset_calibration: s.offset_calibration.as_ref().map(fit_summary),
         fixture_calibration: s.fixture_calibration.as_ref().map(fit_summary),

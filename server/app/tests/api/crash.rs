@@ -27,6 +27,7 @@ fn record(n: u64) -> AssemblyRecord {
         remarks: String::new(),
         calibration_id: None,
         settings: featherlift::api::library::wire_settings(&featherlift_core::Thresholds::default()),
+        settings_checksum: String::new(),
         peak_force_n: 0.0,
         peak_torque_nm: 0.0,
         unload_curve: Vec::new(),

@@ -149,6 +149,12 @@ async fn an_assembly_record_keeps_who_what_and_every_step() {
     assert_eq!(record["part_serial"], "SN-0007");
     assert_eq!(record["result"], "completed");
     assert_eq!(record["settings"]["force_min_n"], 10.0);
+    let (_, frame, _) = call(&state, "GET", "/api/state", Some(&bob), None).await;
+    assert_eq!(
+        record["settings_checksum"], frame["settings_checksum"],
+        "the record's settings checksum is not the one in force"
+    );
+    assert_eq!(record["settings_checksum"].as_str().map(str::len), Some(64));
     let kinds: Vec<&str> = record["events"]
         .as_array()
         .unwrap()

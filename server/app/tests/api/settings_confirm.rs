@@ -2,7 +2,8 @@
 //! an engineer away from the cell (127.0.0.2) proposes Fmax 40 N: the answer is 202 with the
 //! proposal's id and checksum, and nothing applies. The proposer cannot confirm it from there
 //! (403 `second_person_required`); a wrong id or checksum is `409 stale_settings_proposal`; a
-//! second engineer confirms it from anywhere, and it applies, recorded with both names. A
+//! second engineer confirms it from anywhere, and it applies, recorded with both names, the
+//! settings in force then carrying the proposal's checksum. A
 //! proposer at the station confirms their own. A withdrawn proposal is gone, and a confirmation
 //! while an operator holds the lease is refused.
 
@@ -127,6 +128,12 @@ async fn a_settings_change_applies_only_when_a_second_person_or_a_station_confir
     let (status, applied) = second.confirm(id, sum).await;
     assert_eq!(status, 200, "{applied}");
     assert_eq!(away.get("/api/settings").await["force_max_n"], 40.0);
+    // The settings in force carry the proposal's checksum (the status bar shows it).
+    assert_eq!(
+        away.get("/api/state").await["settings_checksum"],
+        *sum,
+        "the checksum in force is not the confirmed one"
+    );
     let history = away.get("/api/settings/history").await;
     assert_eq!(
         history["changes"][0]["username"], "engineer (confirmed by second)",
