@@ -436,8 +436,9 @@ async fn declare_seeded(
 /// Opens the store, seeds users, starts the cell, the sampler and the HTTP listener.
 pub async fn start(config: Config) -> Result<Running, StartError> {
     let path = config.store.path.clone();
+    let key_path = config.store.audit_key_path();
     let capacity = config.store.queue_capacity;
-    let store = tokio::task::spawn_blocking(move || Store::open(&path, capacity))
+    let store = tokio::task::spawn_blocking(move || Store::open(&path, &key_path, capacity))
         .await
         .map_err(|e| StartError::Other(e.to_string()))??;
     let (demo, generated) = seed_users(&store, &config).await?;

@@ -144,6 +144,10 @@ pub struct AssemblyRecord {
     pub events: Vec<AssemblyEvent>,
     /// Software version at start.
     pub software_version: String,
+    /// The audit trail's newest row when the record was finished (its own finish event);
+    /// `null` while open, and for records finished before the trail was keyed.
+    #[serde(default)]
+    pub audit_head: Option<crate::AuditHead>,
 }
 
 /// A short entry of `GET /api/assembly`.

@@ -73,6 +73,22 @@ pub struct Health {
     /// host's load can delay the robot's answers.
     #[serde(default)]
     pub cell_fifo_priority: Option<u8>,
+    /// The audit trail's newest row: its sequence number and MAC. A copy kept elsewhere (a
+    /// supervisor's log, an assembly record) shows a truncated or replaced trail: the trail
+    /// must still hold that row with that MAC. `null` before the first row.
+    #[serde(default)]
+    pub audit_head: Option<AuditHead>,
+}
+
+/// The newest row of the audit trail at some moment.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct AuditHead {
+    /// Its sequence number (the first row is 1).
+    pub seq: i64,
+    /// Its MAC (HMAC-SHA256 under the cell's audit key, over its fields and the previous
+    /// row's MAC), 64 hex digits.
+    pub hash: String,
 }
 
 /// True when every number is finite (used by both sides to check bodies).

@@ -61,6 +61,7 @@ pub async fn start(
         unload_curve: Vec::new(),
         events: Vec::new(),
         software_version: env!("CARGO_PKG_VERSION").into(),
+        audit_head: None,
     };
     let event = AppState::event(
         &actor(&auth),
@@ -162,15 +163,17 @@ pub async fn finish(
                 "finish",
                 &format!("{:?}", body.result).to_lowercase(),
             )?;
-            records::finish_assembly(
-                tx,
-                id,
-                body.result,
-                &body.remarks,
-                (open.peak_force_n, open.peak_torque_nm),
-                &open.unload_curve,
-            )?;
-            audit::append(tx, &event)
+            let seq = audit::append(tx, &event)?;
+            let head = tx.appended_head().expect("the audit row just appended");
+            let end = records::AssemblyEnd {
+                result: body.result,
+                remarks: &body.remarks,
+                peaks: (open.peak_force_n, open.peak_torque_nm),
+                unload_curve: &open.unload_curve,
+                audit_head: &head,
+            };
+            records::finish_assembly(tx, id, &end)?;
+            Ok(seq)
         })
         .await?;
     *lock(&state.assembly) = None;

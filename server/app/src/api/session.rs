@@ -67,6 +67,7 @@ pub async fn health(State(state): State<AppState>) -> Json<Health> {
         simulated: state.cell.sim.is_some(),
         store_ok: state.store.is_healthy(),
         cell_fifo_priority: state.cell.handle.realtime().and_then(|r| r.fifo_priority),
+        audit_head: state.store.audit_head(),
     })
 }
 

@@ -286,6 +286,18 @@ pub struct StoreConfig {
     pub path: PathBuf,
     /// Capacity of the writer's queue; a full queue is an integrity failure, never a drop.
     pub queue_capacity: usize,
+    /// The audit trail's key file (`audit_key_path`); `None`: `<path>.audit-key` beside the
+    /// database.
+    pub audit_key: Option<PathBuf>,
+}
+
+impl StoreConfig {
+    /// The audit trail's key file in use.
+    pub fn audit_key_path(&self) -> PathBuf {
+        self.audit_key
+            .clone()
+            .unwrap_or_else(|| crate::store::audit_key::default_path(&self.path))
+    }
 }
 
 /// `[auth]`.

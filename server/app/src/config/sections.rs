@@ -273,6 +273,7 @@ pub(super) fn store(mut s: Section) -> Result<StoreConfig, ConfigError> {
     let config = StoreConfig {
         path: s.path("path", "featherlift.db")?,
         queue_capacity: s.int("queue_capacity", 256, 8, 65_536)? as usize,
+        audit_key: optional_path(&mut s, "audit_key_path")?,
     };
     s.finish()?;
     Ok(config)

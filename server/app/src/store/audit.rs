@@ -1,12 +1,28 @@
-//! The audit trail: append-only, hash-chained (each row's hash covers its fields and the
-//! previous row's hash, so editing or removing a row breaks verification from there on).
+//! The audit trail: append-only and chained. Each row carries a MAC (HMAC-SHA256 under the
+//! cell's [`AuditKey`], kept outside the database) over its fields and the previous row's MAC,
+//! so editing, removing or inserting a row breaks verification from there on, and a trail
+//! rewritten without the key does not verify. The newest row's sequence number and MAC (the
+//! head, [`AuditHead`]) are exported on `/api/health` and in every finished assembly record:
+//! a trail cut back to an earlier row no longer holds the head a copy kept elsewhere names.
+//!
+//! Rows written before the trail was keyed carry a plain SHA-256 (`mac = 'sha256'`); they
+//! verify as such, and are covered by the first keyed row's MAC. No unkeyed row may follow a
+//! keyed one.
 
-use super::{StoreError, now_unix_ms};
-use rusqlite::{Connection, OptionalExtension, Transaction, params};
+use super::audit_key::AuditKey;
+use super::{StoreError, Tx, now_unix_ms};
+use featherlift_protocol::AuditHead;
+use hmac::{Hmac, Mac};
+use rusqlite::{Connection, OptionalExtension, params};
 use sha2::{Digest, Sha256};
 
 /// The hash before the first row.
 pub const GENESIS: &str = "0000000000000000000000000000000000000000000000000000000000000000";
+
+/// The `mac` column of a keyed row.
+pub const KEYED: &str = "hmac-sha256";
+/// The `mac` column of a row written before the trail was keyed.
+pub const LEGACY: &str = "sha256";
 
 /// One auditable event.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -43,51 +59,139 @@ impl AuditEvent {
     }
 }
 
-fn hash_parts(parts: [&str; 10]) -> String {
-    let mut h = Sha256::new();
-    for part in parts {
-        h.update(part.as_bytes());
-        h.update([0x1f]);
+fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// The MAC of a row's fields (`key`), or the plain SHA-256 of a legacy row (`None`).
+fn mac_parts(key: Option<&AuditKey>, parts: [&str; 10]) -> String {
+    match key {
+        Some(key) => {
+            let mut mac = <Hmac<Sha256> as Mac>::new_from_slice(key.bytes())
+                .expect("HMAC takes a key of any length");
+            for part in parts {
+                mac.update(part.as_bytes());
+                mac.update(&[0x1f]);
+            }
+            hex(&mac.finalize().into_bytes())
+        }
+        None => {
+            let mut h = Sha256::new();
+            for part in parts {
+                h.update(part.as_bytes());
+                h.update([0x1f]);
+            }
+            hex(&h.finalize())
+        }
     }
-    h.finalize().iter().map(|b| format!("{b:02x}")).collect()
 }
 
-fn hash_row(prev: &str, seq: i64, at: i64, e: &AuditEvent) -> String {
-    hash_parts([
-        prev,
-        &seq.to_string(),
-        &at.to_string(),
-        &e.username,
-        &e.role,
-        &e.source,
-        e.category,
-        &e.event,
-        &e.result,
-        &e.detail,
-    ])
+fn mac_row(key: &AuditKey, prev: &str, seq: i64, at: i64, e: &AuditEvent) -> String {
+    mac_parts(
+        Some(key),
+        [
+            prev,
+            &seq.to_string(),
+            &at.to_string(),
+            &e.username,
+            &e.role,
+            &e.source,
+            e.category,
+            &e.event,
+            &e.result,
+            &e.detail,
+        ],
+    )
 }
 
-/// Appends `event` in `tx`; returns its sequence number.
-pub fn append(tx: &Transaction<'_>, event: &AuditEvent) -> Result<i64, StoreError> {
-    let last: Option<(i64, String)> = tx
-        .query_row(
-            "SELECT seq, hash FROM audit ORDER BY seq DESC LIMIT 1",
-            [],
-            |r| Ok((r.get(0)?, r.get(1)?)),
-        )
-        .optional()?;
-    let (seq, prev) = match last {
-        Some((seq, hash)) => (seq + 1, hash),
+/// Appends `event` in `tx`, keyed with the store's key; returns its sequence number. The
+/// store publishes the new head once `tx` commits.
+pub fn append(tx: &Tx<'_>, event: &AuditEvent) -> Result<i64, StoreError> {
+    let (seq, prev) = match head(tx)? {
+        Some(h) => (h.seq + 1, h.hash),
         None => (1, GENESIS.to_owned()),
     };
     let at = now_unix_ms() as i64;
-    let hash = hash_row(&prev, seq, at, event);
+    let hash = mac_row(tx.key(), &prev, seq, at, event);
     tx.execute(
-        "INSERT INTO audit (seq, at_unix_ms, username, role, source, category, event, result, detail, prev_hash, hash)
-         VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11)",
-        params![seq, at, event.username, event.role, event.source, event.category, event.event, event.result, event.detail, prev, hash],
+        "INSERT INTO audit (seq, at_unix_ms, username, role, source, category, event, result, detail, prev_hash, hash, mac)
+         VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12)",
+        params![seq, at, event.username, event.role, event.source, event.category, event.event, event.result, event.detail, prev, hash, KEYED],
     )?;
+    tx.appended(AuditHead { seq, hash });
     Ok(seq)
+}
+
+/// The newest row's sequence number and MAC; `None` for an empty trail.
+pub fn head(conn: &Connection) -> Result<Option<AuditHead>, StoreError> {
+    Ok(conn
+        .query_row(
+            "SELECT seq, hash FROM audit ORDER BY seq DESC LIMIT 1",
+            [],
+            |r| {
+                Ok(AuditHead {
+                    seq: r.get(0)?,
+                    hash: r.get(1)?,
+                })
+            },
+        )
+        .optional()?)
+}
+
+/// True when the trail holds row `head.seq` with MAC `head.hash` (a head seen earlier, on
+/// `/api/health` or in a record, is still part of this trail).
+pub fn holds(conn: &Connection, head: &AuditHead) -> Result<bool, StoreError> {
+    Ok(conn
+        .query_row(
+            "SELECT 1 FROM audit WHERE seq = ?1 AND hash = ?2",
+            params![head.seq, head.hash],
+            |_| Ok(()),
+        )
+        .optional()?
+        .is_some())
+}
+
+/// Refuses a trail that lacks the audit row the newest finished assembly record names (rows
+/// cut from the end of the trail after that record was finished).
+pub fn check_records(conn: &Connection) -> Result<(), StoreError> {
+    let newest: Option<(i64, AuditHead)> = conn
+        .query_row(
+            "SELECT id, audit_seq, audit_hash FROM assembly WHERE audit_seq IS NOT NULL ORDER BY audit_seq DESC LIMIT 1",
+            [],
+            |r| {
+                Ok((
+                    r.get(0)?,
+                    AuditHead {
+                        seq: r.get(1)?,
+                        hash: r.get(2)?,
+                    },
+                ))
+            },
+        )
+        .optional()?;
+    match newest {
+        Some((id, head)) if !holds(conn, &head)? => Err(chain_error(
+            head.seq,
+            format!(
+                "assembly record {id} names audit row {} with MAC {}, which the trail does not \
+                 hold: rows were removed from its end",
+                head.seq, head.hash
+            ),
+        )),
+        _ => Ok(()),
+    }
+}
+
+/// True when the trail holds a keyed row (its key must then be at hand).
+pub fn has_keyed_rows(conn: &Connection) -> Result<bool, StoreError> {
+    Ok(conn
+        .query_row(
+            "SELECT 1 FROM audit WHERE mac = ?1 LIMIT 1",
+            [KEYED],
+            |_| Ok(()),
+        )
+        .optional()?
+        .is_some())
 }
 
 /// A stored audit row.
@@ -111,46 +215,51 @@ pub struct AuditRow {
     pub result: String,
     /// Detail.
     pub detail: String,
-    /// This row's hash.
+    /// This row's MAC.
     pub hash: String,
 }
 
-/// Checks every row's hash and link, oldest first.
-pub fn verify_chain(conn: &Connection) -> Result<(), StoreError> {
+fn chain_error(seq: i64, reason: impl Into<String>) -> StoreError {
+    StoreError::AuditChain {
+        seq,
+        reason: reason.into(),
+    }
+}
+
+/// Checks every row's MAC and link under `key`, oldest first; returns the head.
+pub fn verify_chain(conn: &Connection, key: &AuditKey) -> Result<Option<AuditHead>, StoreError> {
     let mut stmt = conn.prepare(
-        "SELECT seq, at_unix_ms, username, role, source, category, event, result, detail, prev_hash, hash FROM audit ORDER BY seq",
+        "SELECT seq, at_unix_ms, username, role, source, category, event, result, detail, prev_hash, hash, mac FROM audit ORDER BY seq",
     )?;
     let mut rows = stmt.query([])?;
     let mut prev = GENESIS.to_owned();
     let mut expected_seq = 1;
+    let mut keyed_seen = false;
     while let Some(r) = rows.next()? {
         let seq: i64 = r.get(0)?;
-        let fields: Vec<String> = (1..=8)
-            .map(|i| {
-                if i == 1 {
-                    r.get::<_, i64>(1).map(|v| v.to_string())
-                } else {
-                    r.get::<_, String>(i)
-                }
-            })
-            .collect::<Result<_, _>>()?;
-        let prev_hash: String = r.get(9)?;
-        let hash: String = r.get(10)?;
+        let at = r.get::<_, i64>(1)?.to_string();
+        let fields: Vec<String> = (2..=8).map(|i| r.get(i)).collect::<Result<_, _>>()?;
+        let (prev_hash, hash, mac): (String, String, String) = (r.get(9)?, r.get(10)?, r.get(11)?);
         if seq != expected_seq {
-            return Err(StoreError::AuditChain {
+            return Err(chain_error(
                 seq,
-                reason: format!("sequence gap: expected {expected_seq}"),
-            });
+                format!("sequence gap: expected {expected_seq}"),
+            ));
         }
         if prev_hash != prev {
-            return Err(StoreError::AuditChain {
-                seq,
-                reason: "previous-hash link does not match".into(),
-            });
+            return Err(chain_error(seq, "previous-MAC link does not match"));
         }
-        let computed = hash_parts([
-            &prev,
+        let row_key = match mac.as_str() {
+            KEYED => Some(key),
+            LEGACY if !keyed_seen => None,
+            LEGACY => return Err(chain_error(seq, "an unkeyed row after a keyed one")),
+            other => return Err(chain_error(seq, format!("unknown MAC scheme {other:?}"))),
+        };
+        keyed_seen |= row_key.is_some();
+        let parts = [
+            prev.as_str(),
             &seq.to_string(),
+            &at,
             &fields[0],
             &fields[1],
             &fields[2],
@@ -158,18 +267,21 @@ pub fn verify_chain(conn: &Connection) -> Result<(), StoreError> {
             &fields[4],
             &fields[5],
             &fields[6],
-            &fields[7],
-        ]);
-        if computed != hash {
-            return Err(StoreError::AuditChain {
+        ];
+        if mac_parts(row_key, parts) != hash {
+            return Err(chain_error(
                 seq,
-                reason: "row hash does not match its contents".into(),
-            });
+                "row MAC does not match its contents (the row was changed, or this is not the \
+                 trail's audit key)",
+            ));
         }
         prev = hash;
         expected_seq += 1;
     }
-    Ok(())
+    Ok((expected_seq > 1).then(|| AuditHead {
+        seq: expected_seq - 1,
+        hash: prev,
+    }))
 }
 
 /// The newest `limit` rows, newest first.
@@ -192,4 +304,107 @@ pub fn recent(conn: &Connection, limit: i64) -> Result<Vec<AuditRow>, StoreError
         })
     })?;
     Ok(rows.collect::<Result<_, _>>()?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn event(n: u32) -> AuditEvent {
+        AuditEvent::system("system", "test", format!("{{\"n\":{n}}}"))
+    }
+
+    fn store() -> Connection {
+        let mut conn = Connection::open_in_memory().expect("in-memory store");
+        crate::store::schema::migrate(&mut conn, std::path::Path::new(":memory:")).expect("schema");
+        conn
+    }
+
+    /// A row as a build before the keyed trail wrote it: plain SHA-256, `mac = 'sha256'`.
+    fn append_legacy(conn: &Connection, e: &AuditEvent) {
+        let (seq, prev) = match head(conn).unwrap() {
+            Some(h) => (h.seq + 1, h.hash),
+            None => (1, GENESIS.to_owned()),
+        };
+        let at = 1_000 + seq;
+        let parts = [
+            prev.as_str(),
+            &seq.to_string(),
+            &at.to_string(),
+            &e.username,
+            &e.role,
+            &e.source,
+            e.category,
+            &e.event,
+            &e.result,
+            &e.detail,
+        ];
+        let hash = mac_parts(None, parts);
+        conn.execute(
+            "INSERT INTO audit (seq, at_unix_ms, username, role, source, category, event, result, detail, prev_hash, hash, mac)
+             VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12)",
+            params![seq, at, e.username, e.role, e.source, e.category, e.event, e.result, e.detail, prev, hash, LEGACY],
+        )
+        .unwrap();
+    }
+
+    fn append_keyed(conn: &mut Connection, key: &AuditKey, e: &AuditEvent) -> AuditHead {
+        let tx = Tx::new(conn, key).unwrap();
+        append(&tx, e).unwrap();
+        tx.commit().unwrap().expect("a head")
+    }
+
+    #[test]
+    fn keyed_rows_verify_under_their_key_only_and_legacy_rows_only_before_them() {
+        let key = AuditKey::for_tests();
+        let mut conn = store();
+        append_legacy(&conn, &event(1));
+        append_legacy(&conn, &event(2));
+        assert!(!has_keyed_rows(&conn).unwrap());
+        append_keyed(&mut conn, &key, &event(3));
+        let last = append_keyed(&mut conn, &key, &event(4));
+        assert_eq!(last.seq, 4);
+        assert_eq!(verify_chain(&conn, &key).unwrap(), Some(last.clone()));
+        assert!(holds(&conn, &last).unwrap() && has_keyed_rows(&conn).unwrap());
+
+        let other = AuditKey::load_hex(&"11".repeat(32));
+        let err = verify_chain(&conn, &other).unwrap_err().to_string();
+        assert!(
+            err.contains("sequence 3") && err.contains("not the trail's audit key"),
+            "{err}"
+        );
+
+        append_legacy(&conn, &event(5));
+        let err = verify_chain(&conn, &key).unwrap_err().to_string();
+        assert!(
+            err.contains("sequence 5") && err.contains("an unkeyed row after a keyed one"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn a_changed_legacy_row_breaks_the_first_keyed_link() {
+        let key = AuditKey::for_tests();
+        let mut conn = store();
+        append_legacy(&conn, &event(1));
+        append_keyed(&mut conn, &key, &event(2));
+        // Rewrite row 1 and its plain hash consistently: row 1 verifies, row 2's link breaks.
+        conn.execute_batch("DROP TRIGGER audit_no_update").unwrap();
+        let forged = mac_parts(
+            None,
+            [
+                GENESIS, "1", "1001", "system", "system", "server", "system", "test", "ok", "{}",
+            ],
+        );
+        conn.execute(
+            "UPDATE audit SET detail = '{}', hash = ?1 WHERE seq = 1",
+            [&forged],
+        )
+        .unwrap();
+        let err = verify_chain(&conn, &key).unwrap_err().to_string();
+        assert!(
+            err.contains("sequence 2") && err.contains("previous-MAC link"),
+            "{err}"
+        );
+    }
 }

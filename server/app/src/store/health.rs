@@ -13,7 +13,9 @@
 //! latched until the lease holder resets it and re-arms (HG-7), nothing resumes by itself.
 
 use super::audit::{self, AuditEvent};
-use super::{StoreError, now_unix_ms};
+use super::audit_key::AuditKey;
+use super::{StoreError, Tx, now_unix_ms};
+use featherlift_protocol::AuditHead;
 use rusqlite::Connection;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Mutex, PoisonError};
@@ -105,11 +107,11 @@ fn recovered_event(f: &Failure) -> AuditEvent {
 
 /// Commits the probe row. While failed, the same transaction appends the `store_recovered`
 /// audit row, and once it committed the store is healthy again. A failure marks the store
-/// failed (logged once).
-pub(super) fn probe(conn: &mut Connection, health: &Health) {
+/// failed (logged once). Returns the audit head it appended, if any.
+pub(super) fn probe(conn: &mut Connection, key: &AuditKey, health: &Health) -> Option<AuditHead> {
     let failed = health.failure();
-    let result = (|| -> Result<(), StoreError> {
-        let tx = conn.transaction()?;
+    let result = (|| -> Result<Option<AuditHead>, StoreError> {
+        let tx = Tx::new(conn, key)?;
         tx.execute(
             "INSERT OR REPLACE INTO store_probe (id, at_unix_ms) VALUES (1, ?1)",
             [now_unix_ms() as i64],
@@ -117,16 +119,16 @@ pub(super) fn probe(conn: &mut Connection, health: &Health) {
         if let Some(f) = &failed {
             audit::append(&tx, &recovered_event(f))?;
         }
-        tx.commit()?;
-        Ok(())
+        tx.commit()
     })();
+    let head = result.as_ref().ok().cloned().flatten();
     match (result, failed) {
         (Err(e), _) => {
             if health.fail(format!("probe: {e}")) {
                 tracing::error!(error = %e, "the store stopped taking writes (probe failed): fail closed");
             }
         }
-        (Ok(()), Some(f)) => {
+        (Ok(_), Some(f)) => {
             if health.recover(&f) {
                 tracing::warn!(
                     cause = %f.cause,
@@ -134,8 +136,9 @@ pub(super) fn probe(conn: &mut Connection, health: &Health) {
                 );
             }
         }
-        (Ok(()), None) => {}
+        (Ok(_), None) => {}
     }
+    head
 }
 
 #[cfg(test)]

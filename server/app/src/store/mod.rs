@@ -1,5 +1,5 @@
 //! The embedded SQLite store: users, settings history, loads, calibrations with their raw
-//! samples, the hash-chained audit trail and the assembly records.
+//! samples, the keyed, chained audit trail and the assembly records.
 //!
 //! ```text
 //!   handlers ──Store::write(job)──▶ bounded queue ──▶ writer thread (the only writer):
@@ -17,15 +17,20 @@
 //! [`health`]: latched stops stay latched until reset and re-arm). The cell thread never
 //! touches the store. At open: a database newer than this build is refused untouched
 //! ([`StoreError::NewerSchema`]), then WAL, synchronous=FULL, foreign keys, busy timeout,
-//! `PRAGMA integrity_check`, migrations, and a verification of the whole audit chain.
+//! `PRAGMA integrity_check`, migrations, and a verification of the whole audit chain under its
+//! key ([`audit_key`]).
 
 pub mod audit;
+pub mod audit_key;
 pub mod health;
 pub mod records;
 mod schema;
 
+use audit_key::AuditKey;
+use featherlift_protocol::AuditHead;
 use health::Health;
 use rusqlite::{Connection, OpenFlags, Transaction};
+use std::cell::RefCell;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{self, Receiver, RecvTimeoutError, SyncSender, TrySendError};
@@ -104,9 +109,75 @@ pub enum StoreError {
         /// The decoder's message.
         message: String,
     },
+    /// The trail holds keyed rows and its key file is missing.
+    #[error(
+        "the audit trail of {db} is keyed and its key file {key} is missing: the trail cannot be \
+         verified; restore the key file (store.audit_key_path), nothing was changed"
+    )]
+    AuditKeyMissing {
+        /// The database.
+        db: PathBuf,
+        /// Where its key was looked for.
+        key: PathBuf,
+    },
 }
 
-type Job = Box<dyn FnOnce(&mut Connection) + Send>;
+/// One write transaction with the audit key: derefs to the SQLite transaction, and
+/// [`audit::append`] keys its rows with it and notes the new head, published on commit.
+#[allow(missing_debug_implementations)]
+pub struct Tx<'c> {
+    tx: Transaction<'c>,
+    key: &'c AuditKey,
+    head: RefCell<Option<AuditHead>>,
+}
+
+impl<'c> std::ops::Deref for Tx<'c> {
+    type Target = Transaction<'c>;
+    fn deref(&self) -> &Transaction<'c> {
+        &self.tx
+    }
+}
+
+impl<'c> Tx<'c> {
+    /// A transaction on `conn`, keyed with `key`.
+    pub fn new(conn: &'c mut Connection, key: &'c AuditKey) -> Result<Self, StoreError> {
+        Ok(Tx {
+            tx: conn.transaction()?,
+            key,
+            head: RefCell::new(None),
+        })
+    }
+
+    /// The audit key.
+    pub fn key(&self) -> &AuditKey {
+        self.key
+    }
+
+    /// Notes the audit row just appended as the head.
+    pub fn appended(&self, head: AuditHead) {
+        *self.head.borrow_mut() = Some(head);
+    }
+
+    /// The newest audit row this transaction appended, if any.
+    pub fn appended_head(&self) -> Option<AuditHead> {
+        self.head.borrow().clone()
+    }
+
+    /// Commits; returns the head this transaction appended, if any.
+    pub fn commit(self) -> Result<Option<AuditHead>, StoreError> {
+        let head = self.head.into_inner();
+        self.tx.commit()?;
+        Ok(head)
+    }
+}
+
+/// What the writer thread owns beside its connection.
+struct Writer {
+    key: AuditKey,
+    head: Arc<Mutex<Option<AuditHead>>>,
+}
+
+type Job = Box<dyn FnOnce(&mut Connection, &Writer) + Send>;
 
 /// The handle on the store. Cheap to clone.
 #[derive(Clone)]
@@ -117,6 +188,11 @@ pub struct Store {
     health: Arc<Health>,
     writes: Arc<AtomicU64>,
     refused: Arc<AtomicU64>,
+    head: Arc<Mutex<Option<AuditHead>>>,
+}
+
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
 }
 
 impl std::fmt::Debug for Store {
@@ -125,6 +201,19 @@ impl std::fmt::Debug for Store {
             .field("capacity", &self.capacity)
             .field("healthy", &self.is_healthy())
             .finish()
+    }
+}
+
+/// The key of the trail in `conn`: read from `key_path`, or created there when the trail holds
+/// no keyed row yet.
+fn audit_key(conn: &Connection, db: &Path, key_path: &Path) -> Result<AuditKey, StoreError> {
+    match AuditKey::load(key_path)? {
+        Some(key) => Ok(key),
+        None if audit::has_keyed_rows(conn)? => Err(StoreError::AuditKeyMissing {
+            db: db.to_owned(),
+            key: key_path.to_owned(),
+        }),
+        None => AuditKey::create(key_path),
     }
 }
 
@@ -153,8 +242,9 @@ fn integrity_check(conn: &Connection, path: &Path) -> Result<(), StoreError> {
 
 impl Store {
     /// Opens (or creates) the database at `path`, checks it, migrates it, verifies the audit
-    /// chain and starts the writer thread. Needs a tokio runtime for `write`/`read`.
-    pub fn open(path: &Path, queue_capacity: usize) -> Result<Store, StoreError> {
+    /// chain under the key at `key_path` (created when the trail holds no keyed row) and starts
+    /// the writer thread. Needs a tokio runtime for `write`/`read`.
+    pub fn open(path: &Path, key_path: &Path, queue_capacity: usize) -> Result<Store, StoreError> {
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             let _ = std::fs::create_dir_all(dir);
         }
@@ -165,7 +255,9 @@ impl Store {
         configure(&writer)?;
         integrity_check(&writer, path)?;
         schema::migrate(&mut writer, path)?;
-        audit::verify_chain(&writer)?;
+        let key = audit_key(&writer, path, key_path)?;
+        let head = Arc::new(Mutex::new(audit::verify_chain(&writer, &key)?));
+        audit::check_records(&writer)?;
         let reader = Connection::open_with_flags(
             path,
             OpenFlags::SQLITE_OPEN_READ_ONLY | OpenFlags::SQLITE_OPEN_NO_MUTEX,
@@ -174,9 +266,13 @@ impl Store {
         let (jobs, queue) = mpsc::sync_channel::<Job>(queue_capacity.max(1));
         let health = Arc::new(Health::new());
         let probe_health = health.clone();
+        let state = Writer {
+            key,
+            head: head.clone(),
+        };
         std::thread::Builder::new()
             .name("store-writer".into())
-            .spawn(move || run_writer(&mut writer, &queue, &probe_health))
+            .spawn(move || run_writer(&mut writer, &state, &queue, &probe_health))
             .map_err(|e| {
                 StoreError::Sqlite(rusqlite::Error::ToSqlConversionFailure(Box::new(e)))
             })?;
@@ -187,7 +283,13 @@ impl Store {
             health,
             writes: Arc::new(AtomicU64::new(0)),
             refused: Arc::new(AtomicU64::new(0)),
+            head,
         })
+    }
+
+    /// The audit trail's newest row, as of the last commit.
+    pub fn audit_head(&self) -> Option<AuditHead> {
+        lock(&self.head).clone()
     }
 
     /// Fault injection: from now on the writer's connection refuses every write with
@@ -196,7 +298,7 @@ impl Store {
     /// Returns once the writer has switched (jobs queued before it still commit).
     pub async fn inject_read_only(&self) -> Result<(), StoreError> {
         let (reply, answer) = oneshot::channel();
-        let job: Job = Box::new(move |conn: &mut Connection| {
+        let job: Job = Box::new(move |conn: &mut Connection, _: &Writer| {
             let _ = reply.send(conn.pragma_update(None, "query_only", true));
         });
         self.jobs.try_send(job).map_err(|_| StoreError::QueueFull {
@@ -209,7 +311,7 @@ impl Store {
     /// The store stays unhealthy until its next probe commits (within [`PROBE_INTERVAL`] or so).
     pub async fn inject_writable(&self) -> Result<(), StoreError> {
         let (reply, answer) = oneshot::channel();
-        let job: Job = Box::new(move |conn: &mut Connection| {
+        let job: Job = Box::new(move |conn: &mut Connection, _: &Writer| {
             let _ = reply.send(conn.pragma_update(None, "query_only", false));
         });
         self.jobs.try_send(job).map_err(|_| StoreError::QueueFull {
@@ -223,16 +325,18 @@ impl Store {
     pub async fn write<T, F>(&self, job: F) -> Result<T, StoreError>
     where
         T: Send + 'static,
-        F: FnOnce(&Transaction<'_>) -> Result<T, StoreError> + Send + 'static,
+        F: FnOnce(&Tx<'_>) -> Result<T, StoreError> + Send + 'static,
     {
         let (reply, answer) = oneshot::channel();
         let writes = self.writes.clone();
         let health = self.health.clone();
-        let boxed: Job = Box::new(move |conn: &mut Connection| {
+        let boxed: Job = Box::new(move |conn: &mut Connection, writer: &Writer| {
             let result = (|| {
-                let tx = conn.transaction()?;
+                let tx = Tx::new(conn, &writer.key)?;
                 let value = job(&tx)?;
-                tx.commit()?;
+                if let Some(head) = tx.commit()? {
+                    *lock(&writer.head) = Some(head);
+                }
                 Ok(value)
             })();
             match &result {
@@ -307,12 +411,12 @@ impl Store {
 /// The writer thread: runs the jobs; probes when idle for [`PROBE_INTERVAL`] and, while the
 /// store is unhealthy, also between jobs at least that often (so a busy store notices that it
 /// takes writes again).
-fn run_writer(conn: &mut Connection, queue: &Receiver<Job>, health: &Health) {
+fn run_writer(conn: &mut Connection, writer: &Writer, queue: &Receiver<Job>, health: &Health) {
     let mut last_probe = Instant::now();
     loop {
         match queue.recv_timeout(PROBE_INTERVAL) {
             Ok(job) => {
-                job(conn);
+                job(conn, writer);
                 if health.is_healthy() || last_probe.elapsed() < PROBE_INTERVAL {
                     continue;
                 }
@@ -320,7 +424,9 @@ fn run_writer(conn: &mut Connection, queue: &Receiver<Job>, health: &Health) {
             Err(RecvTimeoutError::Timeout) => {}
             Err(RecvTimeoutError::Disconnected) => break,
         }
-        health::probe(conn, health);
+        if let Some(head) = health::probe(conn, &writer.key, health) {
+            *lock(&writer.head) = Some(head);
+        }
         last_probe = Instant::now();
     }
 }
@@ -363,10 +469,16 @@ fn owner_only(path: &Path) -> Result<(), StoreError> {
     Ok(())
 }
 
-/// Runs the integrity check and the audit-chain verification on a database file (used after a
-/// crash, and by tests).
-pub fn check_file(path: &Path) -> Result<(), StoreError> {
+/// Runs the integrity check and the audit-chain verification under the key at `key_path` on a
+/// database file (used after a crash, and by tests); returns the trail's head.
+pub fn check_file(path: &Path, key_path: &Path) -> Result<Option<AuditHead>, StoreError> {
     let conn = Connection::open_with_flags(path, OpenFlags::SQLITE_OPEN_READ_ONLY)?;
     integrity_check(&conn, path)?;
-    audit::verify_chain(&conn)
+    let key = AuditKey::load(key_path)?.ok_or_else(|| StoreError::AuditKeyMissing {
+        db: path.to_owned(),
+        key: key_path.to_owned(),
+    })?;
+    let head = audit::verify_chain(&conn, &key)?;
+    audit::check_records(&conn)?;
+    Ok(head)
 }

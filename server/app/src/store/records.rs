@@ -1,7 +1,9 @@
 //! Typed reads and writes of the store's tables (called inside `Store::write` / `Store::read`
 //! jobs). JSON columns hold the protocol's own types, so what is stored is what was shown.
 
-use super::{StoreError, now_unix_ms};
+use super::audit::{self, AuditEvent};
+use super::{StoreError, Tx, now_unix_ms};
+use featherlift_protocol::AuditHead;
 use featherlift_protocol::assembly::{
     AssemblyEvent, AssemblyRecord, AssemblyResult, AssemblySummary, UnloadPoint,
 };
@@ -336,22 +338,24 @@ pub fn insert_assembly(conn: &Connection, record: &AssemblyRecord) -> Result<i64
 }
 
 /// Closes records left open by an earlier run (the server stopped while a session was open)
-/// as aborted, each with an event saying so; returns their ids.
-pub fn close_interrupted_assemblies(conn: &Connection) -> Result<Vec<i64>, StoreError> {
-    let ids: Vec<i64> = conn
+/// as aborted, each with an event and an audit row saying so; returns their ids.
+pub fn close_interrupted_assemblies(tx: &Tx<'_>) -> Result<Vec<i64>, StoreError> {
+    let ids: Vec<i64> = tx
         .prepare("SELECT id FROM assembly WHERE finished_unix_ms IS NULL")?
         .query_map([], |r| r.get(0))?
         .collect::<Result<_, _>>()?;
     for id in &ids {
-        insert_assembly_event(
-            conn,
-            *id,
-            "finish",
-            "closed as aborted at start-up: the server stopped while the session was open",
+        let text = "closed as aborted at start-up: the server stopped while the session was open";
+        insert_assembly_event(tx, *id, "finish", text)?;
+        let detail = serde_json::json!({ "id": id, "result": "aborted", "why": text });
+        audit::append(
+            tx,
+            &AuditEvent::system("assembly", "assembly_finish", detail.to_string()),
         )?;
-        conn.execute(
-            "UPDATE assembly SET finished_unix_ms = ?2, result = ?3 WHERE id = ?1",
-            params![id, now_unix_ms() as i64, encode(&AssemblyResult::Aborted)],
+        let head = tx.appended_head().expect("the audit row just appended");
+        tx.execute(
+            "UPDATE assembly SET finished_unix_ms = ?2, result = ?3, audit_seq = ?4, audit_hash = ?5 WHERE id = ?1",
+            params![id, now_unix_ms() as i64, encode(&AssemblyResult::Aborted), head.seq, head.hash],
         )?;
     }
     Ok(ids)
@@ -391,19 +395,33 @@ pub fn set_assembly_calibration(
     Ok(changed)
 }
 
-/// Closes an open record with its result and measurements; false when not open.
+/// How an assembly session ended.
+#[derive(Debug)]
+pub struct AssemblyEnd<'a> {
+    /// The outcome.
+    pub result: AssemblyResult,
+    /// The operator's remarks.
+    pub remarks: &'a str,
+    /// Peak external force and torque, N and N·m.
+    pub peaks: (f64, f64),
+    /// The unload curve.
+    pub unload_curve: &'a [UnloadPoint],
+    /// The audit trail's head after the finish event.
+    pub audit_head: &'a AuditHead,
+}
+
+/// Closes an open record with its result, measurements and the audit head; false when not open.
 pub fn finish_assembly(
     conn: &Connection,
     id: i64,
-    result: AssemblyResult,
-    remarks: &str,
-    peaks: (f64, f64),
-    unload_curve: &[UnloadPoint],
+    end: &AssemblyEnd<'_>,
 ) -> Result<bool, StoreError> {
     Ok(conn.execute(
-        "UPDATE assembly SET finished_unix_ms = ?2, result = ?3, remarks = ?4, peak_force_n = ?5, peak_torque_nm = ?6, unload_curve_json = ?7
+        "UPDATE assembly SET finished_unix_ms = ?2, result = ?3, remarks = ?4, peak_force_n = ?5, peak_torque_nm = ?6, unload_curve_json = ?7,
+                audit_seq = ?8, audit_hash = ?9
          WHERE id = ?1 AND finished_unix_ms IS NULL",
-        params![id, now_unix_ms() as i64, encode(&result), remarks, peaks.0, peaks.1, encode(&unload_curve)],
+        params![id, now_unix_ms() as i64, encode(&end.result), end.remarks, end.peaks.0, end.peaks.1, encode(&end.unload_curve),
+                end.audit_head.seq, end.audit_head.hash],
     )? == 1)
 }
 
@@ -412,7 +430,8 @@ pub fn get_assembly(conn: &Connection, id: i64) -> Result<Option<AssemblyRecord>
     let row = conn
         .query_row(
             "SELECT operator, structure_serial, part_number, part_serial, started_unix_ms, finished_unix_ms, result, remarks,
-                    calibration_id, settings_json, peak_force_n, peak_torque_nm, unload_curve_json, software_version
+                    calibration_id, settings_json, peak_force_n, peak_torque_nm, unload_curve_json, software_version,
+                    audit_seq, audit_hash
              FROM assembly WHERE id = ?1",
             [id],
             |r| {
@@ -421,6 +440,7 @@ pub fn get_assembly(conn: &Connection, id: i64) -> Result<Option<AssemblyRecord>
                     (r.get::<_, i64>(4)?, r.get::<_, Option<i64>>(5)?, r.get::<_, Option<String>>(6)?, r.get::<_, String>(7)?),
                     (r.get::<_, Option<i64>>(8)?, r.get::<_, String>(9)?, r.get::<_, f64>(10)?, r.get::<_, f64>(11)?),
                     (r.get::<_, String>(12)?, r.get::<_, String>(13)?),
+                    (r.get::<_, Option<i64>>(14)?, r.get::<_, Option<String>>(15)?),
                 ))
             },
         )
@@ -430,6 +450,7 @@ pub fn get_assembly(conn: &Connection, id: i64) -> Result<Option<AssemblyRecord>
         (started, finished, result, remarks),
         (calibration_id, settings, peak_force_n, peak_torque_nm),
         (curve, software_version),
+        (audit_seq, audit_hash),
     )) = row
     else {
         return Ok(None);
@@ -466,6 +487,9 @@ pub fn get_assembly(conn: &Connection, id: i64) -> Result<Option<AssemblyRecord>
         unload_curve: decode(&what, &curve)?,
         events,
         software_version,
+        audit_head: audit_seq
+            .zip(audit_hash)
+            .map(|(seq, hash)| AuditHead { seq, hash }),
     }))
 }
 
@@ -506,6 +530,7 @@ pub fn list_assemblies(conn: &Connection, limit: i64) -> Result<Vec<AssemblySumm
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::store::audit_key::AuditKey;
 
     fn record() -> AssemblyRecord {
         AssemblyRecord {
@@ -526,13 +551,20 @@ mod tests {
             unload_curve: Vec::new(),
             events: Vec::new(),
             software_version: "test".into(),
+            audit_head: None,
         }
+    }
+
+    fn keyed_tx<'c>(conn: &'c mut Connection, key: &'c AuditKey) -> Tx<'c> {
+        crate::store::schema::migrate(conn, std::path::Path::new(":memory:")).expect("schema");
+        Tx::new(conn, key).expect("a transaction")
     }
 
     #[test]
     fn a_calibration_accepted_in_an_open_session_is_in_force_for_its_record_and_logged() {
         let mut conn = Connection::open_in_memory().expect("in-memory store");
-        crate::store::schema::migrate(&mut conn, std::path::Path::new(":memory:")).expect("schema");
+        let key = AuditKey::for_tests();
+        let conn = keyed_tx(&mut conn, &key);
         let id = insert_assembly(&conn, &record()).expect("insert");
         assert!(set_assembly_calibration(&conn, id, 2, "engineer").expect("update"));
         let stored = get_assembly(&conn, id).expect("read").expect("present");
@@ -545,19 +577,33 @@ mod tests {
             last.text
         );
         // A finished record keeps the calibration it finished with.
-        assert!(
-            finish_assembly(&conn, id, AssemblyResult::Completed, "", (0.0, 0.0), &[])
-                .expect("finish")
-        );
+        let head = AuditHead {
+            seq: 7,
+            hash: "ab".repeat(32),
+        };
+        let end = AssemblyEnd {
+            result: AssemblyResult::Completed,
+            remarks: "",
+            peaks: (0.0, 0.0),
+            unload_curve: &[],
+            audit_head: &head,
+        };
+        assert!(finish_assembly(&conn, id, &end).expect("finish"));
         assert!(!set_assembly_calibration(&conn, id, 3, "engineer").expect("no-op"));
         let stored = get_assembly(&conn, id).expect("read").expect("present");
         assert_eq!(stored.calibration_id, Some(2));
+        assert_eq!(
+            stored.audit_head,
+            Some(head),
+            "the record keeps the audit head"
+        );
     }
 
     #[test]
     fn one_assembly_is_open_at_a_time_and_interrupted_ones_are_closed() {
         let mut conn = Connection::open_in_memory().expect("in-memory store");
-        crate::store::schema::migrate(&mut conn, std::path::Path::new(":memory:")).expect("schema");
+        let key = AuditKey::for_tests();
+        let conn = keyed_tx(&mut conn, &key);
         let id = insert_assembly(&conn, &record()).expect("insert");
         assert!(matches!(
             insert_assembly(&conn, &record()),
@@ -578,6 +624,11 @@ mod tests {
         );
         let closed = get_assembly(&conn, id).expect("read").expect("present");
         assert_eq!(closed.result, Some(AssemblyResult::Aborted));
+        assert_eq!(
+            closed.audit_head,
+            audit::head(&conn).expect("the head"),
+            "closed with the audit row saying so as its head"
+        );
         assert!(insert_assembly(&conn, &record()).is_ok());
     }
 }

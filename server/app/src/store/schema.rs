@@ -106,6 +106,11 @@ UPDATE assembly SET finished_unix_ms = started_unix_ms, result = '"aborted"',
     WHERE finished_unix_ms IS NULL;
 CREATE UNIQUE INDEX assembly_one_open ON assembly ((finished_unix_ms IS NULL)) WHERE finished_unix_ms IS NULL;
 "#,
+    r#"
+ALTER TABLE audit ADD COLUMN mac TEXT NOT NULL DEFAULT 'sha256';
+ALTER TABLE assembly ADD COLUMN audit_seq INTEGER;
+ALTER TABLE assembly ADD COLUMN audit_hash TEXT;
+"#,
 ];
 
 /// The newest schema version this build knows (the number of migrations).
@@ -166,7 +171,8 @@ mod tests {
                 .unwrap();
         }
         let before = std::fs::read(&path).unwrap();
-        let err = Store::open(&path, 8).unwrap_err();
+        let key = crate::store::audit_key::default_path(&path);
+        let err = Store::open(&path, &key, 8).unwrap_err();
         let StoreError::NewerSchema { found, known, .. } = &err else {
             panic!("not NewerSchema: {err}");
         };

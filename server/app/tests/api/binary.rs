@@ -60,7 +60,7 @@ fn sigterm_commands_standstill_before_exit() {
     let status = child.wait().unwrap();
     assert!(status.success(), "{status}");
     let db = dir.join("bin.db");
-    featherlift::store::check_file(&db).unwrap();
+    featherlift::store::check_file(&db, &featherlift::store::audit_key::default_path(&db)).unwrap();
     let conn = rusqlite::Connection::open(&db).unwrap();
     let events: Vec<String> = conn
         .prepare("SELECT event FROM audit ORDER BY seq")

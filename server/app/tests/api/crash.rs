@@ -6,6 +6,7 @@
 //! after each acknowledged (committed) write.
 
 use featherlift::store::audit::{AuditEvent, append};
+use featherlift::store::audit_key::default_path;
 use featherlift::store::{Store, check_file, records};
 use featherlift_protocol::assembly::AssemblyRecord;
 use std::io::{BufRead, BufReader, Write};
@@ -33,6 +34,7 @@ fn record(n: u64) -> AssemblyRecord {
         unload_curve: Vec::new(),
         events: Vec::new(),
         software_version: "test".into(),
+        audit_head: None,
     }
 }
 
@@ -40,26 +42,27 @@ fn record(n: u64) -> AssemblyRecord {
 #[ignore = "helper: the child process of acknowledged_records_survive_kill_9"]
 async fn crash_child() {
     let path = std::env::var(CHILD_ENV).expect("run by the parent test");
-    let store = Store::open(std::path::Path::new(&path), 64).unwrap();
+    let path = std::path::Path::new(&path);
+    let store = Store::open(path, &default_path(path), 64).unwrap();
     let mut out = std::io::stdout().lock();
     for n in 0.. {
         let (id, seq) = store
             .write(move |tx| {
                 let id = records::insert_assembly(tx, &record(n))?;
                 records::insert_assembly_event(tx, id, "step", &format!("step of {n}"))?;
-                // One session is open at a time: each is finished before the next opens.
-                records::finish_assembly(
-                    tx,
-                    id,
-                    featherlift_protocol::assembly::AssemblyResult::Completed,
-                    "",
-                    (0.0, 0.0),
-                    &[],
-                )?;
                 let seq = append(
                     tx,
-                    &AuditEvent::system("assembly", "assembly_start", format!("{{\"n\":{n}}}")),
+                    &AuditEvent::system("assembly", "assembly_finish", format!("{{\"n\":{n}}}")),
                 )?;
+                // One session is open at a time: each is finished before the next opens.
+                let end = records::AssemblyEnd {
+                    result: featherlift_protocol::assembly::AssemblyResult::Completed,
+                    remarks: "",
+                    peaks: (0.0, 0.0),
+                    unload_curve: &[],
+                    audit_head: &tx.appended_head().expect("appended"),
+                };
+                records::finish_assembly(tx, id, &end)?;
                 Ok((id, seq))
             })
             .await
@@ -118,8 +121,8 @@ async fn acknowledged_records_survive_kill_9() {
         "the child acknowledged only {} writes",
         acks.len()
     );
-    check_file(&db).expect("integrity check and audit chain after kill -9");
-    let store = Store::open(&db, 8).expect("the store reopens after kill -9");
+    check_file(&db, &default_path(&db)).expect("integrity check and audit chain after kill -9");
+    let store = Store::open(&db, &default_path(&db), 8).expect("the store reopens after kill -9");
     let rows = store
         .read(|c| records::list_assemblies(c, 1_000_000))
         .await

@@ -13,6 +13,7 @@
 mod common;
 
 mod api_roles;
+mod audit_chain;
 mod binary;
 mod calibration_decision;
 mod collision_wizard;

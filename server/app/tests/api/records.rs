@@ -191,13 +191,14 @@ async fn an_assembly_record_keeps_who_what_and_every_step() {
         "idle"
     );
     let path = running.state.config.store.path.clone();
+    let key = running.state.config.store.audit_key_path();
     running.shutdown().await;
     let refusals = rusqlite_check(&path);
     assert!(
         refusals.matches("append-only").count() == 2 && refusals.contains("cannot change"),
         "{refusals}"
     );
-    featherlift::store::check_file(&path).unwrap();
+    featherlift::store::check_file(&path, &key).unwrap();
 }
 
 fn rusqlite_check(path: &std::path::Path) -> String {

@@ -108,7 +108,8 @@ async fn killed_with_sigkill_while_guiding_comes_back_stopped() {
     child.0.kill().unwrap(); // SIGKILL: no shutdown path runs
     child.0.wait().unwrap();
     heartbeat.stop().await;
-    featherlift::store::check_file(&db).expect("integrity check and audit chain after kill -9");
+    featherlift::store::check_file(&db, &featherlift::store::audit_key::default_path(&db))
+        .expect("integrity check and audit chain after kill -9");
 
     let (child, url) = spawn_server(&db);
     let mut back = Api::login(&url, "operator", "operator-demo").await;
@@ -167,6 +168,6 @@ async fn killed_with_sigkill_while_guiding_comes_back_stopped() {
         .status();
     let mut child = child;
     assert!(child.0.wait().unwrap().success());
-    featherlift::store::check_file(&db).unwrap();
+    featherlift::store::check_file(&db, &featherlift::store::audit_key::default_path(&db)).unwrap();
     let _ = std::fs::remove_dir_all(&dir);
 }

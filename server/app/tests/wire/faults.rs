@@ -487,7 +487,9 @@ async fn a_store_failure_stops_a_sequence_without_any_command() {
 #[tokio::test]
 async fn an_idle_store_notices_it_turned_read_only() {
     let dir = crate::common::temp_dir("fault-probe");
-    let store = featherlift::store::Store::open(&dir.join("probe.db"), 8).unwrap();
+    let store =
+        featherlift::store::Store::open(&dir.join("probe.db"), &dir.join("probe.db.audit-key"), 8)
+            .unwrap();
     tokio::time::sleep(featherlift::store::PROBE_INTERVAL * 2).await;
     assert!(
         store.is_healthy(),
@@ -542,6 +544,6 @@ async fn an_idle_store_notices_it_turned_read_only() {
         .unwrap();
     assert_eq!(recovered, 1, "audited once");
     drop(store);
-    featherlift::store::check_file(&dir.join("probe.db")).unwrap();
+    featherlift::store::check_file(&dir.join("probe.db"), &dir.join("probe.db.audit-key")).unwrap();
     let _ = std::fs::remove_dir_all(&dir);
 }

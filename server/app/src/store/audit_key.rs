@@ -1,0 +1,146 @@
+//! The audit trail's key: 32 random bytes in a file of their own, outside the database (by
+//! default beside it, `<database>.audit-key`; on a real cell a root-owned folder the database's
+//! backups do not cover, `[store] audit_key_path`). Whoever can write the database but not read
+//! the key cannot rewrite the trail so that it verifies.
+//!
+//! The file holds the key as 64 hex digits and a newline, mode 0600. It is created on the first
+//! start with a database whose trail holds no keyed row; a database whose trail holds keyed
+//! rows and no key file is refused (its trail could not be verified).
+
+use super::StoreError;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// The key's length, bytes.
+pub const KEY_BYTES: usize = 32;
+
+/// The audit trail's HMAC-SHA256 key.
+#[derive(Clone, PartialEq, Eq)]
+pub struct AuditKey([u8; KEY_BYTES]);
+
+impl std::fmt::Debug for AuditKey {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("AuditKey(..)")
+    }
+}
+
+/// The default key file of the database at `db`: `<db>.audit-key` beside it.
+pub fn default_path(db: &Path) -> PathBuf {
+    let mut name = db
+        .file_name()
+        .map(|n| n.to_os_string())
+        .unwrap_or_else(|| "featherlift.db".into());
+    name.push(".audit-key");
+    db.with_file_name(name)
+}
+
+fn file_error(path: &Path, message: impl std::fmt::Display) -> StoreError {
+    StoreError::File {
+        path: path.to_owned(),
+        message: message.to_string(),
+    }
+}
+
+impl AuditKey {
+    /// The key's bytes.
+    pub fn bytes(&self) -> &[u8; KEY_BYTES] {
+        &self.0
+    }
+
+    /// A fixed key for unit tests of the store's functions.
+    #[cfg(test)]
+    pub fn for_tests() -> AuditKey {
+        AuditKey([7; KEY_BYTES])
+    }
+
+    /// A key from its 64 hex digits, for unit tests.
+    #[cfg(test)]
+    pub fn load_hex(hex: &str) -> AuditKey {
+        let mut key = [0u8; KEY_BYTES];
+        for (i, byte) in key.iter_mut().enumerate() {
+            *byte = u8::from_str_radix(&hex[2 * i..2 * i + 2], 16).expect("hex");
+        }
+        AuditKey(key)
+    }
+
+    /// Reads the key file at `path`; `None` when there is none.
+    pub fn load(path: &Path) -> Result<Option<AuditKey>, StoreError> {
+        let text = match std::fs::read_to_string(path) {
+            Ok(t) => t,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+            Err(e) => return Err(file_error(path, format!("cannot read the audit key: {e}"))),
+        };
+        let hex = text.trim();
+        let bad = || {
+            file_error(
+                path,
+                format!(
+                    "the audit key must be {} hex digits on one line; found {} characters",
+                    2 * KEY_BYTES,
+                    hex.chars().count()
+                ),
+            )
+        };
+        if hex.len() != 2 * KEY_BYTES || !hex.bytes().all(|b| b.is_ascii_hexdigit()) {
+            return Err(bad());
+        }
+        let mut key = [0u8; KEY_BYTES];
+        for (i, byte) in key.iter_mut().enumerate() {
+            *byte = u8::from_str_radix(&hex[2 * i..2 * i + 2], 16).map_err(|_| bad())?;
+        }
+        Ok(Some(AuditKey(key)))
+    }
+
+    /// Makes a new random key and writes it to `path` (mode 0600, which must not exist yet).
+    pub fn create(path: &Path) -> Result<AuditKey, StoreError> {
+        let mut key = [0u8; KEY_BYTES];
+        rand::fill(&mut key);
+        let hex: String = key.iter().map(|b| format!("{b:02x}")).collect();
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            let _ = std::fs::create_dir_all(dir);
+        }
+        let mut options = std::fs::OpenOptions::new();
+        options.write(true).create_new(true);
+        #[cfg(unix)]
+        std::os::unix::fs::OpenOptionsExt::mode(&mut options, 0o600);
+        let fail =
+            |e: std::io::Error| file_error(path, format!("cannot create the audit key: {e}"));
+        let mut file = options.open(path).map_err(fail)?;
+        writeln!(file, "{hex}").map_err(fail)?;
+        file.sync_all().map_err(fail)?;
+        tracing::info!(path = %path.display(), "created the audit trail's key (keep it outside the database's backups)");
+        Ok(AuditKey(key))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_created_key_reads_back_and_a_malformed_one_is_named() {
+        let dir = std::env::temp_dir().join(format!("featherlift-key-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let path = dir.join("audit.key");
+        assert_eq!(AuditKey::load(&path).unwrap(), None);
+        let key = AuditKey::create(&path).unwrap();
+        assert_eq!(AuditKey::load(&path).unwrap(), Some(key));
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            let mode = std::fs::metadata(&path).unwrap().permissions().mode();
+            assert_eq!(mode & 0o777, 0o600);
+        }
+        assert!(
+            AuditKey::create(&path).is_err(),
+            "an existing key is never replaced"
+        );
+        std::fs::write(&path, "abc\n").unwrap();
+        let err = AuditKey::load(&path).unwrap_err().to_string();
+        assert!(
+            err.contains("64 hex digits") && err.contains("found 3"),
+            "{err}"
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
