@@ -442,9 +442,7 @@ pub async fn start(config: Config) -> Result<Running, StartError> {
         .await
         .map_err(|e| StartError::Other(e.to_string()))??;
     let (demo, generated) = seed_users(&store, &config).await?;
-    let closed = store
-        .write(|tx| records::close_interrupted_assemblies(tx))
-        .await?;
+    let closed = store.write(records::close_interrupted_assemblies).await?;
     if !closed.is_empty() {
         tracing::warn!(ids = ?closed, "closed assembly records left open by the last run as aborted");
     }
@@ -506,7 +504,10 @@ pub async fn start(config: Config) -> Result<Running, StartError> {
         source,
     })?;
     let tls = match &state.config.http.tls {
-        Some(files) => Some(tls::server_config(files)?),
+        Some(files) => Some(tls::server_config(
+            files,
+            state.config.stations.wants_client_certificates(),
+        )?),
         None => None,
     };
     let (stop, stop_rx) = watch::channel(false);

@@ -163,8 +163,7 @@ pub async fn finish(
                 "finish",
                 &format!("{:?}", body.result).to_lowercase(),
             )?;
-            let seq = audit::append(tx, &event)?;
-            let head = tx.appended_head().expect("the audit row just appended");
+            let head = audit::append_head(tx, &event)?;
             let end = records::AssemblyEnd {
                 result: body.result,
                 remarks: &body.remarks,
@@ -173,7 +172,7 @@ pub async fn finish(
                 audit_head: &head,
             };
             records::finish_assembly(tx, id, &end)?;
-            Ok(seq)
+            Ok(head.seq)
         })
         .await?;
     *lock(&state.assembly) = None;

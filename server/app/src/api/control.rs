@@ -81,7 +81,12 @@ pub async fn get_lease(State(state): State<AppState>, auth: Auth) -> Json<LeaseS
 pub fn at_station(state: &AppState, auth: &Auth) -> bool {
     auth.source
         .parse::<std::net::IpAddr>()
-        .map_or(true, |address| state.config.stations.allows(address))
+        .map_or(true, |address| {
+            state
+                .config
+                .stations
+                .allows(address, auth.client_certificate_sha256.as_ref())
+        })
 }
 
 /// Refuses `action` unless the request comes from a cell-side station (`[stations] allowed`).
@@ -93,11 +98,19 @@ pub fn require_station(state: &AppState, auth: &Auth, action: &str) -> ApiResult
     let stations = &state.config.stations;
     let address = &auth.source;
     let listed: Vec<String> = stations.allowed.iter().map(|n| n.to_string()).collect();
+    let client = match &auth.client_certificate_sha256 {
+        Some(c) => {
+            let hex: String = c.iter().take(4).map(|b| format!("{b:02x}")).collect();
+            format!("{address} with certificate sha256:{hex}…")
+        }
+        None if stations.wants_client_certificates() => format!("{address} without a certificate"),
+        None => address.clone(),
+    };
     Err(ApiError::new(
         StatusCode::FORBIDDEN,
         ErrorCode::StationNotAllowed,
         format!(
-            "{action} only from a cell-side station: {address} is not in [stations] allowed ({}); \
+            "{action} only from a cell-side station: {client} is not in [stations] allowed ({}); \
              from here you may watch and send STOP",
             listed.join(", ")
         ),

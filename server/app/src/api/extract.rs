@@ -81,6 +81,24 @@ pub struct Auth {
     pub lease_token: Option<String>,
     /// The client address.
     pub source: String,
+    /// The SHA-256 of the client certificate the connection presented over HTTPS, if any.
+    pub client_certificate_sha256: Option<[u8; 32]>,
+}
+
+/// The client certificate of an HTTPS connection, as a request extension (set by the TLS
+/// acceptor on every request of the connection).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ClientCertificate {
+    /// The SHA-256 of the certificate (DER); `None` when the client sent none.
+    pub sha256: Option<[u8; 32]>,
+}
+
+/// The client certificate's fingerprint of the request in `parts`, if one was presented.
+pub fn client_certificate_of(parts: &Parts) -> Option<[u8; 32]> {
+    parts
+        .extensions
+        .get::<ClientCertificate>()
+        .and_then(|c| c.sha256)
 }
 
 impl Auth {
@@ -121,6 +139,7 @@ impl FromRequestParts<AppState> for Auth {
             token,
             lease_token,
             source: source_of(parts, &state.config.http),
+            client_certificate_sha256: client_certificate_of(parts),
         })
     }
 }

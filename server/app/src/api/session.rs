@@ -53,6 +53,7 @@ impl axum::extract::FromRequestParts<AppState> for StopAuth {
                 token,
                 lease_token: None,
                 source: source_of(parts, &state.config.http),
+                client_certificate_sha256: super::extract::client_certificate_of(parts),
             },
             idle_expired,
         })

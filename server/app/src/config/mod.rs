@@ -328,18 +328,51 @@ pub struct LeaseConfig {
 /// `[stations]`: where motion may be commanded from.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StationsConfig {
-    /// The cell-side stations' addresses or networks: only a session from one of them may take
-    /// the control lease and press the enabling; any other may watch and send STOP. Default:
-    /// loopback (the cell computer's own screen).
-    pub allowed: Vec<ipnet::IpNet>,
+    /// The cell-side stations: only a session from one of them may take the control lease and
+    /// press the enabling; any other may watch and send STOP. Default: loopback (the cell
+    /// computer's own screen).
+    pub allowed: Vec<Station>,
+}
+
+/// One cell-side station: an address or network, and optionally the SHA-256 fingerprint of
+/// the client certificate its browser must present over HTTPS.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Station {
+    /// The address or network.
+    pub network: ipnet::IpNet,
+    /// The SHA-256 of the client certificate (DER) the station presents, if one is required.
+    pub certificate_sha256: Option<[u8; 32]>,
+}
+
+impl std::fmt::Display for Station {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}", self.network)?;
+        if let Some(c) = &self.certificate_sha256 {
+            let hex: String = c.iter().take(4).map(|b| format!("{b:02x}")).collect();
+            write!(f, " with certificate sha256:{hex}…")?;
+        }
+        Ok(())
+    }
 }
 
 impl StationsConfig {
-    /// True when `address` is one of the stations (an IPv4-mapped IPv6 address counts as its
-    /// IPv4 address).
-    pub fn allows(&self, address: std::net::IpAddr) -> bool {
+    /// True when a client at `address` presenting the certificate with fingerprint
+    /// `certificate_sha256` (over HTTPS) is one of the stations (an IPv4-mapped IPv6 address
+    /// counts as its IPv4 address).
+    pub fn allows(&self, address: std::net::IpAddr, certificate_sha256: Option<&[u8; 32]>) -> bool {
         let address = address.to_canonical();
-        self.allowed.iter().any(|net| net.contains(&address))
+        self.allowed.iter().any(|station| {
+            station.network.contains(&address)
+                && station
+                    .certificate_sha256
+                    .as_ref()
+                    .is_none_or(|pinned| Some(pinned) == certificate_sha256)
+        })
+    }
+
+    /// True when a station is bound to a client certificate (HTTPS then asks for one).
+    pub fn wants_client_certificates(&self) -> bool {
+        self.allowed.iter().any(|s| s.certificate_sha256.is_some())
     }
 }
 
@@ -446,6 +479,13 @@ impl Config {
             return Err(ConfigError::Combination(
                 "auth.demo_accounts = true is refused with real drivers (robot.driver or sensor.driver \
                  is not \"sim\"): real cells have personal accounts only"
+                    .into(),
+            ));
+        }
+        if config.stations.wants_client_certificates() && config.http.tls.is_none() {
+            return Err(ConfigError::Combination(
+                "stations.allowed binds a station to a client certificate, which only HTTPS can \
+                 ask for: set http.tls_cert_path and http.tls_key_path"
                     .into(),
             ));
         }

@@ -314,13 +314,22 @@ const LOOPBACK_STATIONS: [&str; 2] = ["127.0.0.0/8", "::1/128"];
 
 pub(super) fn stations(mut s: Section) -> Result<StationsConfig, ConfigError> {
     let set = s.has("allowed");
-    let allowed = networks(&mut s, "stations", "allowed")?;
+    let allowed = s
+        .strings("allowed")?
+        .iter()
+        .enumerate()
+        .map(|(i, text)| station(&format!("stations.allowed[{i}]"), text))
+        .collect::<Result<Vec<_>, _>>()?;
     s.finish()?;
     if !set {
         return Ok(StationsConfig {
             allowed: LOOPBACK_STATIONS
                 .iter()
                 .filter_map(|n| n.parse().ok())
+                .map(|network| Station {
+                    network,
+                    certificate_sha256: None,
+                })
                 .collect(),
         });
     }
@@ -332,6 +341,54 @@ pub(super) fn stations(mut s: Section) -> Result<StationsConfig, ConfigError> {
         });
     }
     Ok(StationsConfig { allowed })
+}
+
+/// `"<address or network>"` or `"<address or network> sha256:<fingerprint>"` (the client
+/// certificate's SHA-256, 64 hex digits, colons allowed, as `openssl x509 -fingerprint
+/// -sha256` prints it).
+fn station(key: &str, text: &str) -> Result<Station, ConfigError> {
+    let mut words = text.split_whitespace();
+    let network = network(key, words.next().unwrap_or(""))?;
+    let certificate_sha256 = match (words.next(), words.next()) {
+        (None, _) => None,
+        (Some(word), None) => Some(fingerprint(key, word)?),
+        (Some(_), Some(_)) => {
+            return Err(ConfigError::Invalid {
+                key: key.to_owned(),
+                value: format!("{text:?}"),
+                allowed: STATION_FORMAT.into(),
+            });
+        }
+    };
+    Ok(Station {
+        network,
+        certificate_sha256,
+    })
+}
+
+const STATION_FORMAT: &str = "an address or network, optionally followed by the client \
+     certificate's fingerprint: \"192.168.20.31\" or \"192.168.20.31 sha256:AB:12:…\" (64 hex digits)";
+
+fn fingerprint(key: &str, word: &str) -> Result<[u8; 32], ConfigError> {
+    let bad = || ConfigError::Invalid {
+        key: key.to_owned(),
+        value: format!("{word:?}"),
+        allowed: STATION_FORMAT.into(),
+    };
+    let hex: String = word
+        .strip_prefix("sha256:")
+        .ok_or_else(bad)?
+        .chars()
+        .filter(|c| *c != ':')
+        .collect();
+    if hex.len() != 64 || !hex.bytes().all(|b| b.is_ascii_hexdigit()) {
+        return Err(bad());
+    }
+    let mut out = [0u8; 32];
+    for (i, byte) in out.iter_mut().enumerate() {
+        *byte = u8::from_str_radix(&hex[2 * i..2 * i + 2], 16).map_err(|_| bad())?;
+    }
+    Ok(out)
 }
 
 /// A list of addresses (one host each) or networks in CIDR notation.

@@ -4,18 +4,32 @@
 //!
 //! ```text
 //!  start ─▶ read both PEM files (refused at start, naming the file and why) ─▶ rustls config
-//!  every connection ─▶ TLS handshake (10 s at most) ─▶ the same router as plain HTTP
+//!  every connection ─▶ TLS handshake (10 s at most) ─▶ the same router as plain HTTP,
+//!                      each request carrying the client certificate's SHA-256, if one was sent
 //! ```
+//! When a station of `[stations] allowed` is bound to a client certificate, the handshake asks
+//! for one (never requires it: a supervisor's phone signs in without). A certificate sent is
+//! accepted whatever its issuer, once its holder proved the private key in the handshake; it
+//! counts only where its fingerprint is the one a station names (pinning, no CA).
 //! Over HTTPS the session cookie is `Secure` and every response carries HSTS
 //! ([`super::guard`]); a state-changing request's origin must then be `https://`.
 
+use crate::api::extract::ClientCertificate;
 use crate::config::TlsFiles;
 use axum::Router;
-use rustls::ServerConfig;
+use axum_server::accept::{Accept, DefaultAcceptor};
+use axum_server::tls_rustls::RustlsAcceptor;
+use rustls::client::danger::HandshakeSignatureValid;
+use rustls::crypto::{CryptoProvider, WebPkiSupportedAlgorithms};
 use rustls::pki_types::pem::PemObject;
-use rustls::pki_types::{CertificateDer, PrivateKeyDer};
+use rustls::pki_types::{CertificateDer, PrivateKeyDer, UnixTime};
+use rustls::server::danger::{ClientCertVerified, ClientCertVerifier};
+use rustls::{DigitallySignedStruct, DistinguishedName, ServerConfig, SignatureScheme};
+use sha2::{Digest, Sha256};
+use std::future::Future;
 use std::net::SocketAddr;
 use std::path::Path;
+use std::pin::Pin;
 use std::sync::Arc;
 use std::time::Duration;
 use tokio::sync::watch;
@@ -52,8 +66,64 @@ fn file_error(what: &'static str, path: &Path, reason: impl ToString) -> TlsErro
     }
 }
 
-/// The rustls server configuration of `files`.
-pub fn server_config(files: &TlsFiles) -> Result<Arc<ServerConfig>, TlsError> {
+/// Asks for a client certificate without requiring one, and accepts any whose holder proves
+/// its key: which certificate counts is decided by the stations' fingerprints.
+#[derive(Debug)]
+struct PinnedByStations {
+    algorithms: WebPkiSupportedAlgorithms,
+}
+
+impl ClientCertVerifier for PinnedByStations {
+    fn offer_client_auth(&self) -> bool {
+        true
+    }
+
+    fn client_auth_mandatory(&self) -> bool {
+        false
+    }
+
+    fn root_hint_subjects(&self) -> &[DistinguishedName] {
+        &[]
+    }
+
+    fn verify_client_cert(
+        &self,
+        _end_entity: &CertificateDer<'_>,
+        _intermediates: &[CertificateDer<'_>],
+        _now: UnixTime,
+    ) -> Result<ClientCertVerified, rustls::Error> {
+        Ok(ClientCertVerified::assertion())
+    }
+
+    fn verify_tls12_signature(
+        &self,
+        message: &[u8],
+        cert: &CertificateDer<'_>,
+        dss: &DigitallySignedStruct,
+    ) -> Result<HandshakeSignatureValid, rustls::Error> {
+        rustls::crypto::verify_tls12_signature(message, cert, dss, &self.algorithms)
+    }
+
+    fn verify_tls13_signature(
+        &self,
+        message: &[u8],
+        cert: &CertificateDer<'_>,
+        dss: &DigitallySignedStruct,
+    ) -> Result<HandshakeSignatureValid, rustls::Error> {
+        rustls::crypto::verify_tls13_signature(message, cert, dss, &self.algorithms)
+    }
+
+    fn supported_verify_schemes(&self) -> Vec<SignatureScheme> {
+        self.algorithms.supported_schemes()
+    }
+}
+
+/// The rustls server configuration of `files`; `client_certificates`: ask clients for a
+/// certificate (a station is bound to one).
+pub fn server_config(
+    files: &TlsFiles,
+    client_certificates: bool,
+) -> Result<Arc<ServerConfig>, TlsError> {
     const CERT: &str = "certificate chain (http.tls_cert_path)";
     const KEY: &str = "private key (http.tls_key_path)";
     let certs: Vec<CertificateDer<'static>> = CertificateDer::pem_file_iter(&files.cert_path)
@@ -73,15 +143,60 @@ pub fn server_config(files: &TlsFiles) -> Result<Arc<ServerConfig>, TlsError> {
     // provider deprecated because it has no post-quantum key exchange; X25519 and the NIST
     // curves remain, which the plant's tablets all speak.
     #[allow(deprecated)]
-    let provider = Arc::new(rustls::crypto::ring::default_provider());
-    let mut config = ServerConfig::builder_with_provider(provider)
+    let provider: Arc<CryptoProvider> = Arc::new(rustls::crypto::ring::default_provider());
+    let builder = ServerConfig::builder_with_provider(provider.clone())
         .with_safe_default_protocol_versions()
-        .map_err(|e| TlsError::Config(e.to_string()))?
-        .with_no_client_auth()
+        .map_err(|e| TlsError::Config(e.to_string()))?;
+    let builder = if client_certificates {
+        builder.with_client_cert_verifier(Arc::new(PinnedByStations {
+            algorithms: provider.signature_verification_algorithms,
+        }))
+    } else {
+        builder.with_no_client_auth()
+    };
+    let mut config = builder
         .with_single_cert(certs, key)
         .map_err(|e| TlsError::Config(e.to_string()))?;
     config.alpn_protocols = vec![b"http/1.1".to_vec()];
     Ok(Arc::new(config))
+}
+
+/// The rustls acceptor, then the client certificate's fingerprint on every request of the
+/// connection.
+#[derive(Clone)]
+struct WithClientCertificate(RustlsAcceptor<DefaultAcceptor>);
+
+type Accepted<I, S> = std::io::Result<(
+    tokio_rustls::server::TlsStream<I>,
+    tower_http::add_extension::AddExtension<S, ClientCertificate>,
+)>;
+
+impl<I, S> Accept<I, S> for WithClientCertificate
+where
+    I: tokio::io::AsyncRead + tokio::io::AsyncWrite + Unpin + Send + 'static,
+    S: Send + 'static,
+{
+    type Stream = tokio_rustls::server::TlsStream<I>;
+    type Service = tower_http::add_extension::AddExtension<S, ClientCertificate>;
+    type Future = Pin<Box<dyn Future<Output = Accepted<I, S>> + Send>>;
+
+    fn accept(&self, stream: I, service: S) -> Self::Future {
+        let handshake = self.0.accept(stream, service);
+        Box::pin(async move {
+            let (stream, service) = handshake.await?;
+            let sha256 = stream
+                .get_ref()
+                .1
+                .peer_certificates()
+                .and_then(|chain| chain.first())
+                .map(|cert| <[u8; 32]>::from(Sha256::digest(cert.as_ref())));
+            let extension = ClientCertificate { sha256 };
+            Ok((
+                stream,
+                tower_http::add_extension::AddExtension::new(service, extension),
+            ))
+        })
+    }
 }
 
 /// Serves `app` over HTTPS on `listener` until `stop` turns true.
@@ -98,10 +213,10 @@ pub async fn serve(
         let _ = stop.wait_for(|s| *s).await;
         shutdown.graceful_shutdown(Some(SHUTDOWN_GRACE));
     });
-    let acceptor = axum_server::tls_rustls::RustlsAcceptor::new(
-        axum_server::tls_rustls::RustlsConfig::from_config(config),
-    )
-    .handshake_timeout(HANDSHAKE_TIMEOUT);
+    let acceptor = WithClientCertificate(
+        RustlsAcceptor::new(axum_server::tls_rustls::RustlsConfig::from_config(config))
+            .handshake_timeout(HANDSHAKE_TIMEOUT),
+    );
     axum_server::from_tcp(listener)?
         .acceptor(acceptor)
         .handle(handle)

@@ -67,8 +67,10 @@ fn hex(bytes: &[u8]) -> String {
 fn mac_parts(key: Option<&AuditKey>, parts: [&str; 10]) -> String {
     match key {
         Some(key) => {
-            let mut mac = <Hmac<Sha256> as Mac>::new_from_slice(key.bytes())
-                .expect("HMAC takes a key of any length");
+            // HMAC takes a key of any length: new_from_slice never fails.
+            let Ok(mut mac) = <Hmac<Sha256> as Mac>::new_from_slice(key.bytes()) else {
+                unreachable!("HMAC-SHA256 refused a {}-byte key", key.bytes().len())
+            };
             for part in parts {
                 mac.update(part.as_bytes());
                 mac.update(&[0x1f]);
@@ -107,6 +109,11 @@ fn mac_row(key: &AuditKey, prev: &str, seq: i64, at: i64, e: &AuditEvent) -> Str
 /// Appends `event` in `tx`, keyed with the store's key; returns its sequence number. The
 /// store publishes the new head once `tx` commits.
 pub fn append(tx: &Tx<'_>, event: &AuditEvent) -> Result<i64, StoreError> {
+    Ok(append_head(tx, event)?.seq)
+}
+
+/// [`append`], returning the new row's sequence number and MAC.
+pub fn append_head(tx: &Tx<'_>, event: &AuditEvent) -> Result<AuditHead, StoreError> {
     let (seq, prev) = match head(tx)? {
         Some(h) => (h.seq + 1, h.hash),
         None => (1, GENESIS.to_owned()),
@@ -118,8 +125,9 @@ pub fn append(tx: &Tx<'_>, event: &AuditEvent) -> Result<i64, StoreError> {
          VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12)",
         params![seq, at, event.username, event.role, event.source, event.category, event.event, event.result, event.detail, prev, hash, KEYED],
     )?;
-    tx.appended(AuditHead { seq, hash });
-    Ok(seq)
+    let head = AuditHead { seq, hash };
+    tx.appended(head.clone());
+    Ok(head)
 }
 
 /// The newest row's sequence number and MAC; `None` for an empty trail.

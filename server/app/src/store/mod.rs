@@ -158,11 +158,6 @@ impl<'c> Tx<'c> {
         *self.head.borrow_mut() = Some(head);
     }
 
-    /// The newest audit row this transaction appended, if any.
-    pub fn appended_head(&self) -> Option<AuditHead> {
-        self.head.borrow().clone()
-    }
-
     /// Commits; returns the head this transaction appended, if any.
     pub fn commit(self) -> Result<Option<AuditHead>, StoreError> {
         let head = self.head.into_inner();

@@ -348,11 +348,10 @@ pub fn close_interrupted_assemblies(tx: &Tx<'_>) -> Result<Vec<i64>, StoreError>
         let text = "closed as aborted at start-up: the server stopped while the session was open";
         insert_assembly_event(tx, *id, "finish", text)?;
         let detail = serde_json::json!({ "id": id, "result": "aborted", "why": text });
-        audit::append(
+        let head = audit::append_head(
             tx,
             &AuditEvent::system("assembly", "assembly_finish", detail.to_string()),
         )?;
-        let head = tx.appended_head().expect("the audit row just appended");
         tx.execute(
             "UPDATE assembly SET finished_unix_ms = ?2, result = ?3, audit_seq = ?4, audit_hash = ?5 WHERE id = ?1",
             params![id, now_unix_ms() as i64, encode(&AssemblyResult::Aborted), head.seq, head.hash],

@@ -102,10 +102,10 @@ fn sql(db: &Path, batch: &str) {
 fn start_error(dir: &Path) -> String {
     let runtime = tokio::runtime::Handle::current();
     let config = crate::common::config(dir, &[]);
-    tokio::task::block_in_place(|| runtime.block_on(featherlift::start(config)))
-        .err()
-        .expect("the start is refused")
-        .to_string()
+    match tokio::task::block_in_place(|| runtime.block_on(featherlift::start(config))) {
+        Ok(_) => panic!("the start was not refused"),
+        Err(e) => e.to_string(),
+    }
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

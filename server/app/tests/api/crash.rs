@@ -5,7 +5,7 @@
 //! helper, which writes assembly records through the real `Store` and prints `ACK <n> <id> <seq>`
 //! after each acknowledged (committed) write.
 
-use featherlift::store::audit::{AuditEvent, append};
+use featherlift::store::audit::AuditEvent;
 use featherlift::store::audit_key::default_path;
 use featherlift::store::{Store, check_file, records};
 use featherlift_protocol::assembly::AssemblyRecord;
@@ -50,7 +50,7 @@ async fn crash_child() {
             .write(move |tx| {
                 let id = records::insert_assembly(tx, &record(n))?;
                 records::insert_assembly_event(tx, id, "step", &format!("step of {n}"))?;
-                let seq = append(
+                let head = featherlift::store::audit::append_head(
                     tx,
                     &AuditEvent::system("assembly", "assembly_finish", format!("{{\"n\":{n}}}")),
                 )?;
@@ -60,9 +60,10 @@ async fn crash_child() {
                     remarks: "",
                     peaks: (0.0, 0.0),
                     unload_curve: &[],
-                    audit_head: &tx.appended_head().expect("appended"),
+                    audit_head: &head,
                 };
                 records::finish_assembly(tx, id, &end)?;
+                let seq = head.seq;
                 Ok((id, seq))
             })
             .await

@@ -86,8 +86,16 @@ fn stations_default_to_loopback_and_bad_lists_are_refused_naming_the_entry() {
         .map(|n| n.to_string())
         .collect();
     assert_eq!(listed, ["127.0.0.0/8", "::1/128"]);
-    assert!(config.stations.allows("::ffff:127.0.0.1".parse().unwrap()));
-    assert!(!config.stations.allows("192.168.20.31".parse().unwrap()));
+    assert!(
+        config
+            .stations
+            .allows("::ffff:127.0.0.1".parse().unwrap(), None)
+    );
+    assert!(
+        !config
+            .stations
+            .allows("192.168.20.31".parse().unwrap(), None)
+    );
 
     let root = crate::common::root();
     let path = root.join("config/default.toml");
@@ -109,10 +117,14 @@ fn stations_default_to_loopback_and_bad_lists_are_refused_naming_the_entry() {
     let config = featherlift::config::Config::from_toml_with_env(&text, &path, vars)
         .unwrap()
         .0;
-    assert!(config.stations.allows("192.168.20.31".parse().unwrap()));
-    assert!(config.stations.allows("10.1.2.3".parse().unwrap()));
-    assert!(!config.stations.allows("10.1.2.4".parse().unwrap()));
-    assert!(!config.stations.allows("127.0.0.1".parse().unwrap()));
+    assert!(
+        config
+            .stations
+            .allows("192.168.20.31".parse().unwrap(), None)
+    );
+    assert!(config.stations.allows("10.1.2.3".parse().unwrap(), None));
+    assert!(!config.stations.allows("10.1.2.4".parse().unwrap(), None));
+    assert!(!config.stations.allows("127.0.0.1".parse().unwrap(), None));
 }
 
 /// Behind a trusted proxy (`[http] trusted_proxies`) the stations see the client the proxy

@@ -208,7 +208,7 @@ fn tls_files_are_checked_at_start_naming_the_key_or_file() {
         cert_path: dir.join("cert.pem"),
         key_path: dir.join("key.pem"),
     };
-    let e = featherlift::server::tls::server_config(&files)
+    let e = featherlift::server::tls::server_config(&files, false)
         .unwrap_err()
         .to_string();
     assert!(
@@ -219,7 +219,7 @@ fn tls_files_are_checked_at_start_naming_the_key_or_file() {
     write_certificate(&dir);
     let other = rcgen::generate_simple_self_signed(vec!["localhost".into()]).unwrap();
     std::fs::write(dir.join("key.pem"), other.signing_key.serialize_pem()).unwrap();
-    let e = featherlift::server::tls::server_config(&files)
+    let e = featherlift::server::tls::server_config(&files, false)
         .unwrap_err()
         .to_string();
     assert!(
@@ -252,4 +252,131 @@ fn a_real_cell_beyond_loopback_needs_tls() {
             .is_ok(),
         "the shipped real-cell config (loopback) is refused"
     );
+}
+
+/// A client certificate made for a station; returns (identity PEM: certificate and key,
+/// "sha256:…" fingerprint of its DER as `openssl x509 -fingerprint -sha256` prints it).
+fn station_certificate(name: &str) -> (String, String) {
+    use sha2::Digest;
+    let certified = rcgen::generate_simple_self_signed(vec![name.into()]).unwrap();
+    let digest = sha2::Sha256::digest(certified.cert.der().as_ref());
+    let hex: Vec<String> = digest.iter().map(|b| format!("{b:02X}")).collect();
+    let identity = format!(
+        "{}{}",
+        certified.cert.pem(),
+        certified.signing_key.serialize_pem()
+    );
+    (identity, format!("sha256:{}", hex.join(":")))
+}
+
+fn client_with(cert_pem: &str, identity: Option<&str>) -> reqwest::Client {
+    let root = reqwest::Certificate::from_pem(cert_pem.as_bytes()).unwrap();
+    let mut builder = reqwest::Client::builder()
+        .tls_built_in_root_certs(false)
+        .add_root_certificate(root);
+    if let Some(pem) = identity {
+        builder = builder.identity(reqwest::Identity::from_pem(pem.as_bytes()).unwrap());
+    }
+    builder.build().unwrap()
+}
+
+async fn take_lease(client: &reqwest::Client, url: &str, token: &str) -> (u16, serde_json::Value) {
+    let response = client
+        .post(format!("{url}/api/lease"))
+        .bearer_auth(token)
+        .send()
+        .await
+        .unwrap();
+    let status = response.status().as_u16();
+    (status, response.json().await.unwrap_or_default())
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_station_bound_to_a_client_certificate_takes_the_lease_only_with_it() {
+    let dir = crate::common::temp_dir("tls-station");
+    let cert = write_certificate(&dir);
+    let (station_identity, fingerprint) = station_certificate("cart-3");
+    let (other_identity, _) = station_certificate("cart-3");
+    let mut vars = tls_vars(&dir).to_vec();
+    vars.push((
+        "FEATHERLIFT_STATIONS_ALLOWED".into(),
+        format!("[\"127.0.0.1 {fingerprint}\"]"),
+    ));
+    let server = featherlift::start(crate::common::config(&dir, &pairs(&vars)))
+        .await
+        .unwrap();
+    let url = server.url();
+
+    // Same address, no certificate: signs in and may STOP, but takes no lease.
+    let bare = client_with(&cert, None);
+    let token = crate::common::login(&bare, &url, "operator", "operator-demo").await;
+    let (status, body) = take_lease(&bare, &url, &token).await;
+    assert_eq!(status, 403, "lease taken without the certificate: {body}");
+    assert_eq!(body["error"]["code"], "station_not_allowed", "{body}");
+    let message = body["error"]["message"].as_str().unwrap_or_default();
+    assert!(message.contains("without a certificate"), "{message}");
+    let stop = bare
+        .post(format!("{url}/api/stop"))
+        .bearer_auth(&token)
+        .json(&serde_json::json!({"reason": "certificate test"}))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(
+        stop.status().as_u16(),
+        200,
+        "STOP refused without a certificate"
+    );
+
+    // Another certificate (same name, another key): refused, naming its fingerprint's start.
+    let other = client_with(&cert, Some(&other_identity));
+    let token = crate::common::login(&other, &url, "operator", "operator-demo").await;
+    let (status, body) = take_lease(&other, &url, &token).await;
+    assert_eq!(status, 403, "lease taken with another certificate: {body}");
+    let message = body["error"]["message"].as_str().unwrap_or_default();
+    assert!(message.contains("with certificate sha256:"), "{message}");
+    assert!(
+        server.state.lease.current().is_none(),
+        "a refused lease was granted"
+    );
+
+    // The station's own certificate: the lease is granted.
+    let station = client_with(&cert, Some(&station_identity));
+    let token = crate::common::login(&station, &url, "operator", "operator-demo").await;
+    let (status, body) = take_lease(&station, &url, &token).await;
+    assert_eq!(status, 200, "the station's certificate refused: {body}");
+    assert!(server.state.lease.current().is_some());
+    server.shutdown().await;
+}
+
+#[test]
+fn a_certificate_bound_station_needs_https_and_a_well_formed_fingerprint() {
+    let root = crate::common::root();
+    let path = root.join("config/default.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let error = |allowed: &str| {
+        let vars = vec![(
+            "FEATHERLIFT_STATIONS_ALLOWED".to_owned(),
+            allowed.to_owned(),
+        )];
+        featherlift::config::Config::from_toml_with_env(&text, &path, vars)
+            .unwrap_err()
+            .to_string()
+    };
+    let e = error(&format!("[\"127.0.0.1 sha256:{}\"]", "ab".repeat(32)));
+    assert!(
+        e.contains("only HTTPS") && e.contains("http.tls_cert_path"),
+        "{e}"
+    );
+    for bad in [
+        "127.0.0.1 sha1:ab",
+        "127.0.0.1 sha256:abcd",
+        "127.0.0.1 sha256:ab cd",
+    ] {
+        let e = error(&format!("[\"{bad}\"]"));
+        assert!(
+            e.contains("stations.allowed[0]") && e.contains("64 hex digits"),
+            "{bad}: {e}"
+        );
+    }
 }
