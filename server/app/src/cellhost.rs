@@ -402,6 +402,7 @@ fn cell_config(
             guiding_inertia_error_fraction: c.guiding_inertia_error_percent * 1e-2,
             guiding_residual_fraction: c.guiding_residual_percent * 1e-2,
             sensor_latency_s: c.sensor_latency_ms * 1e-3,
+            calibration_collision_monitor: c.calibration_collision_monitor,
             ..SupervisionLimits::default()
         },
         timing: TimingLimits {

@@ -242,6 +242,9 @@ pub struct CellSection {
     /// The robot's position servo as a first-order lag, ms: how a cycle the robot held after a
     /// late reply jolts the load (the cell takes that jolt out of the external wrench).
     pub servo_lag_ms: f64,
+    /// Watch the reading against the declared loads' gravity while calibrating (a collision
+    /// during a calibration stage latches within 3 cycles).
+    pub calibration_collision_monitor: bool,
     /// The guiding holds over plants whose lag from a commanded acceleration to the sensor
     /// seeing it (servo lag, transport delay, sensor latency) is at least this, ms.
     pub guiding_lag_min_ms: f64,

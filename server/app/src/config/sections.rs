@@ -198,6 +198,7 @@ pub(super) fn cell(mut s: Section) -> Result<CellSection, ConfigError> {
         recording_capacity: s.int("recording_capacity", 16_384, 256, 1 << 22)? as usize,
         automatic_speed_scale: s.float("automatic_speed_scale", 0.25, 0.01, 1.0)?,
         servo_lag_ms: s.float("servo_lag_ms", 12.0, 1.0, 200.0)?,
+        calibration_collision_monitor: s.boolean("calibration_collision_monitor", true)?,
         guiding_lag_min_ms: s.float("guiding_lag_min_ms", 4.0, 0.0, 120.0)?,
         guiding_lag_max_ms: s.float("guiding_lag_max_ms", 60.0, 1.0, 120.0)?,
         guiding_inertia_error_percent: s.float("guiding_inertia_error_percent", 10.0, 0.0, 50.0)?,

@@ -233,7 +233,7 @@ pub struct SupervisionLimits {
     /// few kilograms; the calibrated check after the first stage does).
     pub uncalibrated_offset_bound_n: f64,
     /// Watch the reading against the declared loads' gravity while calibrating
-    /// ([`super::plausibility`]); off by default until it is proven over the wire.
+    /// ([`super::plausibility`]); on by default.
     pub calibration_collision_monitor: bool,
 }
 
@@ -306,7 +306,7 @@ impl Default for SupervisionLimits {
             averaging_s: 0.5,
             calibration_pose_timeout_s: 30.0,
             uncalibrated_offset_bound_n: 100.0,
-            calibration_collision_monitor: false,
+            calibration_collision_monitor: true,
         }
     }
 }

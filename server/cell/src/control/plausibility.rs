@@ -8,11 +8,13 @@
 //!   this pose, `offset + m·g·down_in_sensor`. A deviation beyond the tolerance plus Fmax latches
 //!   [`StopCause::CalibrationCollision`].
 //!
-//! The collision monitor is off by default (`supervision.calibration_collision_monitor`): on the
+//! The collision monitor is on by default (`[cell] calibration_collision_monitor`): on the
 //! simulated cell it holds a stage's reading within a few newtons of the declared gravity and
-//! latches a 120 N contact within 3 cycles; over the wire (the emulators) it holds through both
-//! wire scenarios' stages on a quiet host, but on a loaded one, after 100 ms host stalls, it reads
-//! deviations of 40–240 N lasting more than 3 cycles during ordinary stages, not yet explained.
+//! latches a 120 N contact within 3 cycles; over the wire (the emulators on the wall clock) it
+//! holds through both calibration stages of the panel experiment on a quiet host, with the
+//! whole process stopped for 100 ms every 2 s, and on a host loaded with six busy processes on
+//! two cores (where stale sensor data stops the stage first). Its deviation this cycle, its
+//! peak over the stage and its limit are in the snapshot's calibration progress.
 //!
 //! The offset is the sensor's calibrated zero: the one of the mounted loads' model, else that of
 //! the accepted fixture fit (the payload stage), else that of the offset stage (bare sensor).
@@ -33,8 +35,8 @@ use featherlift_core::STANDARD_GRAVITY_M_PER_S2 as G;
 use nalgebra::Vector3;
 
 /// Cycles the collision monitor stays quiet after the robot link held or lagged: a held cycle
-/// stops the load abruptly and its inertia jolts the sensor for a few cycles (`super::stall`);
-/// a longer gap latches `RobotGap` by itself.
+/// stops the load abruptly and its inertia jolts the sensor for a few cycles
+/// ([`super::holdon`]); a longer gap latches `RobotGap` by itself.
 const QUIET_CYCLES_AFTER_HOLD: u64 = 10;
 
 /// Consecutive cycles beyond the limit that latch: a contact persists, the jolt of a late or held
@@ -68,6 +70,10 @@ pub(crate) struct CalibrationGuard {
     pub(crate) quiet_until_ns: u64,
     /// Consecutive cycles beyond the limit so far.
     pub(crate) beyond_cycles: u32,
+    /// The deviation this cycle, N (0 while quiet).
+    pub(crate) deviation_n: f64,
+    /// The largest deviation this stage, N.
+    pub(crate) peak_n: f64,
 }
 
 impl Controller {
@@ -157,6 +163,8 @@ impl Controller {
             limit_n: self.weight_tolerance_n() + self.thresholds.force_max_n,
             quiet_until_ns: 0,
             beyond_cycles: 0,
+            deviation_n: 0.0,
+            peak_n: 0.0,
         })
     }
 
@@ -171,24 +179,27 @@ impl Controller {
             let cycle_ns = (self.cycle_s * 1e9) as u64;
             guard.quiet_until_ns = self.now_ns + QUIET_CYCLES_AFTER_HOLD * cycle_ns;
         }
+        guard.deviation_n = self.collision_deviation_n(&guard).unwrap_or(0.0);
+        guard.peak_n = guard.peak_n.max(guard.deviation_n);
         guard.beyond_cycles = self.collision_cycles(&guard);
         self.calibration_guard = Some(guard);
+    }
+
+    /// The reading's deviation from the declared loads' gravity at this pose, N; `None` while
+    /// quiet or without a fresh reading and pose.
+    fn collision_deviation_n(&self, guard: &CalibrationGuard) -> Option<f64> {
+        if self.now_ns < guard.quiet_until_ns {
+            return None;
+        }
+        let sample = self.sensor.newest.filter(|_| self.sensor_fresh)?;
+        let expected = guard.offset_force_in_sensor + self.down_in_sensor()? * guard.weight_n;
+        Some((sample.wrench_in_sensor.force - expected).norm())
     }
 
     /// The guard's count of consecutive cycles beyond its limit after this cycle; latches at
     /// [`COLLISION_CYCLES`].
     fn collision_cycles(&mut self, guard: &CalibrationGuard) -> u32 {
-        if self.now_ns < guard.quiet_until_ns {
-            return 0;
-        }
-        let (Some(sample), Some(down)) = (
-            self.sensor.newest.filter(|_| self.sensor_fresh),
-            self.down_in_sensor(),
-        ) else {
-            return 0;
-        };
-        let expected = guard.offset_force_in_sensor + down * guard.weight_n;
-        let deviation_n = (sample.wrench_in_sensor.force - expected).norm();
+        let deviation_n = guard.deviation_n;
         if deviation_n <= guard.limit_n {
             return 0;
         }

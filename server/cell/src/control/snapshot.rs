@@ -414,4 +414,8 @@ pub struct CalibrationProgress {
     pub phase: CalibrationPhase,
     /// Remaining distance to the current pose, m (moving phase).
     pub distance_to_pose_m: f64,
+    /// The collision monitor ([`super::plausibility`]): the reading's deviation from the
+    /// declared loads' gravity this cycle, the largest this stage (outside the quiet cycles
+    /// after a held robot cycle), and the limit, N; `None` while the monitor is off.
+    pub collision_deviation_n: Option<[f64; 3]>,
 }

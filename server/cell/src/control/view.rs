@@ -56,6 +56,9 @@ pub(crate) fn snapshot(c: &Controller) -> CellSnapshot {
             current_pose: run.index,
             phase: run.phase,
             distance_to_pose_m: run.distance_m,
+            collision_deviation_n: c
+                .calibration_guard
+                .map(|g| [g.deviation_n, g.peak_n, g.limit_n]),
         }),
         _ => None,
     };
