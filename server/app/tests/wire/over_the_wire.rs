@@ -52,3 +52,99 @@ async fn the_cell_runs_over_the_wire_and_the_simulation_answers_the_technician()
     }
     running.shutdown().await;
 }
+
+/// A contact during a calibration stage over the wire: the fixture stage under way (the real
+/// drivers and the emulators, the product's thresholds and the collision monitor as shipped),
+/// the fixture runs into 120 N sideways, and the cell latches `calibration_collision`. Counted
+/// from the cell's cycle just before the contact was requested, the latch comes within 5 cycles:
+/// 3 beyond the limit, at most 1 for the simulation to apply the request at its next step and
+/// at most 1 for the sample to cross the wire.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_collision_during_a_calibration_stage_latches_over_the_wire() {
+    use crate::common::operator::{GUIDING_CELL, Heartbeat, start_fixture_calibration};
+    use featherlift_cell::control::{CellMode, StopCause};
+    use featherlift_cell::sim::HandAction;
+    use nalgebra::Vector3;
+    let mut overrides = GUIDING_CELL.to_vec();
+    overrides.push(("FEATHERLIFT_SIM_OVER_THE_WIRE", "true"));
+    let (running, _dir) = crate::common::start("wire-calibration-collision", &overrides).await;
+    let mut op = Api::login(&running.url(), "operator", "operator-demo").await;
+    op.acquire_lease().await;
+    let heartbeat = Heartbeat::start(&op);
+    wait_for(&op, "the enabling", Duration::from_secs(5), |s| {
+        s["supervisor"]["enabling"] == true
+    })
+    .await;
+    start_fixture_calibration(&op).await;
+    let handle = running.state.cell.handle.clone();
+    let sim = running
+        .state
+        .cell
+        .sim
+        .clone()
+        .expect("a simulation control");
+    let start = Instant::now();
+    let before = loop {
+        let s = handle.snapshot();
+        let twist = &s.commanded_twist_in_base;
+        if twist.angular.norm() >= 0.02 || twist.linear.norm() >= 0.01 {
+            break s;
+        }
+        assert!(
+            !matches!(s.mode, CellMode::ProtectiveStop { .. })
+                && start.elapsed() < Duration::from_secs(20),
+            "the stage never got under way: mode {:?}, last exit {:?}, heartbeat answers {:?}",
+            s.mode,
+            s.last_exit,
+            heartbeat
+                .answers()
+                .iter()
+                .filter(|a| a.0 != 200)
+                .collect::<Vec<_>>()
+        );
+        tokio::time::sleep(Duration::from_millis(5)).await;
+    };
+    assert!(
+        matches!(before.mode, CellMode::Calibrating { .. }),
+        "{:?}",
+        before.mode
+    );
+    let contact = HandAction::Wrench {
+        point_in_load_m: Vector3::new(0.3, 0.0, 0.06),
+        force_in_base_n: Vector3::new(120.0, 0.0, 0.0),
+        torque_in_base_n_m: Vector3::zeros(),
+    };
+    sim.set_hand(contact, None).unwrap();
+    let start = Instant::now();
+    let exit = loop {
+        let s = handle.snapshot();
+        if let CellMode::ProtectiveStop { cause } = s.mode {
+            let exit = s.last_exit.expect("the stage's exit");
+            let StopCause::CalibrationCollision {
+                deviation_n,
+                limit_n,
+            } = cause
+            else {
+                panic!("latched {cause:?}, not calibration_collision");
+            };
+            eprintln!(
+                "latched {} cycles after the contact was requested: deviation {deviation_n:.1} N, limit {limit_n:.1} N",
+                exit.at_cycle - before.counters.cycles
+            );
+            break exit;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(5),
+            "no stop within 5 s of a 120 N contact: {:?}",
+            s.calibration_progress
+        );
+        tokio::time::sleep(Duration::from_millis(1)).await;
+    };
+    assert!(
+        exit.at_cycle - before.counters.cycles <= 5,
+        "latched {} cycles after the contact was requested",
+        exit.at_cycle - before.counters.cycles
+    );
+    heartbeat.stop().await;
+    running.shutdown().await;
+}
