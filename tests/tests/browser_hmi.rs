@@ -730,6 +730,13 @@ async fn calibration_stage(op: &mut Browser, eng: &mut Browser, stage: &str) {
     )
     .await;
     op.shot(&format!("calibration-{stage}-running")).await;
+    // The collision monitor watches the stage and says how close it is to its limit.
+    let monitor = op.text("#cal-monitor").await;
+    assert!(
+        monitor.starts_with("collision monitor:") && monitor.contains("N peak, stops above"),
+        "no collision monitor line while the {stage} stage runs: {monitor:?}"
+    );
+    eprintln!("{stage} stage: {monitor}");
     hold_until(op, Hold::Pointer("#cal-hold"), "the fit", "!document.getElementById('cal-fit').hidden && document.getElementById('cal-verdict').innerText.length > 0", SECS(180)).await;
     op.pointer_up().await;
     let verdict = op.text("#cal-verdict").await;

@@ -63,6 +63,23 @@ pub struct CalibrationProgress {
     pub phase: Phase,
     /// Remaining distance to the pose, mm.
     pub distance_to_pose_mm: f64,
+    /// The collision monitor of the stage (the reading against the declared loads' gravity);
+    /// `null` while it is off.
+    #[serde(default)]
+    pub collision_monitor: Option<CollisionMonitor>,
+}
+
+/// The calibration collision monitor's reading: how far the sensor's force is from the
+/// declared loads' gravity at the measured pose, N.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct CollisionMonitor {
+    /// This cycle's deviation, N (0 in the quiet cycles after a cycle the robot held).
+    pub deviation_n: f64,
+    /// The largest deviation of the stage so far, N.
+    pub peak_n: f64,
+    /// Beyond this for 3 cycles, the stage latches `calibration_collision`, N.
+    pub limit_n: f64,
 }
 
 /// `POST /api/calibration/accept` and `POST /api/calibration/reject` (engineer): the result

@@ -253,6 +253,7 @@ fn calibration(app: &App, frame: &TelemetryFrame, me: &Me<'_>) {
             0.0
         },
     );
+    monitor_line(lang, frame);
     fit_panel(app, frame);
     // Offered as soon as the part's fit is accepted (verification is what makes the
     // calibration valid for guiding), and while it runs.
@@ -289,6 +290,26 @@ fn calibration(app: &App, frame: &TelemetryFrame, me: &Me<'_>) {
         "cal",
         view::next_action(lang, Card::Calibration, frame, &pre, me),
     );
+}
+
+/// The calibration collision monitor while a stage runs: now, peak and limit.
+fn monitor_line(lang: Lang, frame: &TelemetryFrame) {
+    let monitor = frame
+        .calibration_progress
+        .as_ref()
+        .and_then(|p| p.collision_monitor);
+    dom::show("cal-monitor", monitor.is_some());
+    if let Some(m) = monitor {
+        let n = |v: f64| format!("{v:.0}");
+        dom::set_text(
+            "cal-monitor",
+            &tr_args(
+                lang,
+                T::CalMonitor,
+                &[&n(m.deviation_n), &n(m.peak_n), &n(m.limit_n)],
+            ),
+        );
+    }
 }
 
 fn mount_selects(app: &App, frame: &TelemetryFrame) {

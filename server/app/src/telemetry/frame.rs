@@ -325,6 +325,15 @@ fn progress(p: &CellProgress) -> CalibrationProgress {
         current_pose: p.current_pose as u32,
         phase: wire_phase(p.phase),
         distance_to_pose_mm: p.distance_to_pose_m * 1000.0,
+        collision_monitor: p
+            .collision_deviation_n
+            .map(|[deviation_n, peak_n, limit_n]| {
+                featherlift_protocol::calibration::CollisionMonitor {
+                    deviation_n,
+                    peak_n,
+                    limit_n,
+                }
+            }),
     }
 }
 

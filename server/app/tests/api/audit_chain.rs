@@ -99,6 +99,25 @@ fn sql(db: &Path, batch: &str) {
         .unwrap();
 }
 
+/// What the store holds: its schema version and every row of the audit trail and the assembly
+/// records (the file's bytes change when SQLite folds its write-ahead log in, the content not).
+fn contents(db: &Path) -> (i64, Vec<String>) {
+    let conn = rusqlite::Connection::open(db).unwrap();
+    let version = conn
+        .pragma_query_value(None, "user_version", |r| r.get(0))
+        .unwrap();
+    let mut rows = Vec::new();
+    for sql in [
+        "SELECT seq || '|' || at_unix_ms || '|' || event || '|' || detail || '|' || hash FROM audit ORDER BY seq",
+        "SELECT id || '|' || COALESCE(finished_unix_ms, '') || '|' || COALESCE(audit_hash, '') FROM assembly ORDER BY id",
+    ] {
+        let mut stmt = conn.prepare(sql).unwrap();
+        let found = stmt.query_map([], |r| r.get::<_, String>(0)).unwrap();
+        rows.extend(found.map(Result::unwrap));
+    }
+    (version, rows)
+}
+
 fn start_error(dir: &Path) -> String {
     let runtime = tokio::runtime::Handle::current();
     let config = crate::common::config(dir, &[]);
@@ -162,13 +181,13 @@ async fn a_trail_rewritten_without_its_key_or_missing_its_key_is_refused() {
     // Another key: the trail does not verify, and nothing is changed.
     let original = std::fs::read_to_string(&key).unwrap();
     std::fs::write(&key, format!("{}\n", "5a".repeat(32))).unwrap();
-    let before = std::fs::read(&db).unwrap();
+    let before = contents(&db);
     let err = start_error(&dir);
     assert!(
         err.contains("sequence 1") && err.contains("not the trail's audit key"),
         "{err}"
     );
-    assert_eq!(std::fs::read(&db).unwrap(), before, "the database changed");
+    assert_eq!(contents(&db), before, "the database changed");
 
     // The right key again, but a row edited in place (the append-only trigger dropped first).
     std::fs::write(&key, &original).unwrap();

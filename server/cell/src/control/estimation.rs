@@ -114,7 +114,7 @@ impl Controller {
     }
 
     /// The commanded motion the middle of the lag range ago (between two cycles, interpolated).
-    fn feed_forward_motion(&self) -> CommandedMotion {
+    pub(crate) fn feed_forward_motion(&self) -> CommandedMotion {
         let s = &self.supervision;
         let cycles = 0.5 * (s.guiding_lag_min_s + s.guiding_lag_max_s) / self.cycle_s;
         let whole = cycles.floor().max(0.0) as usize;
