@@ -148,3 +148,73 @@ async fn a_collision_during_a_calibration_stage_latches_over_the_wire() {
     heartbeat.stop().await;
     running.shutdown().await;
 }
+
+/// A wrong declaration over the wire: the 100 kg panel is clamped on, the operator declares the
+/// fixture alone and starts the fixture stage; the cell refuses with `load_mismatch` naming
+/// both masses, and the arm does not move.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_wrong_declaration_is_refused_over_the_wire_before_anything_moves() {
+    use crate::common::operator::{Heartbeat, tool_mm};
+    use serde_json::json;
+    let (running, _dir) = crate::common::start(
+        "wire-load-mismatch",
+        &[("FEATHERLIFT_SIM_OVER_THE_WIRE", "true")],
+    )
+    .await;
+    let mut op = Api::login(&running.url(), "operator", "operator-demo").await;
+    op.acquire_lease().await;
+    let heartbeat = Heartbeat::start(&op);
+    wait_for(
+        &op,
+        "the enabling at standstill",
+        Duration::from_secs(5),
+        |s| s["supervisor"]["enabling"] == true && s["supervisor"]["standstill"] == true,
+    )
+    .await;
+    let sim = running
+        .state
+        .cell
+        .sim
+        .clone()
+        .expect("a simulation control");
+    assert!(sim.truth().payload_on_arm, "the panel is not clamped on");
+    let loads = op.get("/api/loads").await;
+    let fixture = loads["loads"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|l| l["kind"] == "fixture")
+        .unwrap()["id"]
+        .clone();
+    let (status, body) = op
+        .send(
+            reqwest::Method::PUT,
+            "/api/loads/mounted",
+            Some(json!({"fixture": fixture, "payload": null})),
+        )
+        .await;
+    assert_eq!(status, 200, "declare the fixture alone: {body}");
+    let before = tool_mm(&op.state().await);
+    let (status, body) = op
+        .post(
+            "/api/calibration/start",
+            Some(json!({"stage": "fixture", "pose_count": 4})),
+        )
+        .await;
+    assert_eq!(body["error"]["code"], "load_mismatch", "{status}: {body}");
+    let message = body["error"]["message"].as_str().unwrap_or_default();
+    assert!(
+        message.contains("kg"),
+        "the refusal names no masses: {message}"
+    );
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    let after = op.state().await;
+    let moved = (0..3)
+        .map(|i| (tool_mm(&after)[i] - before[i]).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    assert!(moved < 0.05, "the arm moved {moved} mm after the refusal");
+    assert_eq!(mode(&after), "idle", "{after}");
+    heartbeat.stop().await;
+    running.shutdown().await;
+}
