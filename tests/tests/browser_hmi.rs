@@ -733,7 +733,7 @@ async fn calibration_stage(op: &mut Browser, eng: &mut Browser, stage: &str) {
     // The collision monitor watches the stage and says how close it is to its limit.
     let monitor = op.text("#cal-monitor").await;
     assert!(
-        monitor.starts_with("collision monitor:") && monitor.contains("N peak, stops above"),
+        monitor.starts_with("Collision monitor:") && monitor.contains("N peak, stops above"),
         "no collision monitor line while the {stage} stage runs: {monitor:?}"
     );
     eprintln!("{stage} stage: {monitor}");

@@ -120,7 +120,7 @@ texts! {
     CalStagePayload => "Fixture + part", "工装 + 零件";
     CalPlannedPoses => "Planned poses: {}", "计划位姿：{} 个";
     CalPoseDone => "pose {} of {}", "位姿 {} / {}";
-    CalMonitor => "collision monitor: {} N now, {} N peak, stops above {} N", "碰撞监测：当前 {} N，峰值 {} N，超过 {} N 即停止";
+    CalMonitor => "Collision monitor: {} N now, {} N peak, stops above {} N", "碰撞监测：当前 {} N，峰值 {} N，超过 {} N 即停止";
     HoldToRun => "HOLD TO RUN", "按住运行";
     HoldToRunHint => "Hold the button (or the space bar). Releasing stops the arm.", "按住按钮（或空格键）。松开即停止。";
     Running => "RUNNING", "运行中";
