@@ -45,7 +45,7 @@ pub fn verify_password(hash: &str, password: &str) -> bool {
 pub fn random_token() -> String {
     let mut bytes = [0u8; 32];
     rand::fill(&mut bytes);
-    bytes.iter().map(|b| format!("{b:02x}")).collect()
+    hex::encode(bytes)
 }
 
 /// A random password for the first engineer: 20 characters from an unambiguous alphabet.

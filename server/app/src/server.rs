@@ -194,14 +194,7 @@ pub fn router(state: AppState) -> Router {
 
 /// Where a generated first-engineer password is written: beside the database.
 pub fn admin_password_path(config: &Config) -> PathBuf {
-    let mut name = config
-        .store
-        .path
-        .file_name()
-        .map(|n| n.to_os_string())
-        .unwrap_or_else(|| "featherlift.db".into());
-    name.push(".admin-password");
-    config.store.path.with_file_name(name)
+    crate::store::beside(&config.store.path, ".admin-password")
 }
 
 /// Writes `password` to `path`, readable by the server's user only (0600), replacing a file

@@ -99,10 +99,10 @@ pub fn require_station(state: &AppState, auth: &Auth, action: &str) -> ApiResult
     let address = &auth.source;
     let listed: Vec<String> = stations.allowed.iter().map(|n| n.to_string()).collect();
     let client = match &auth.client_certificate_sha256 {
-        Some(c) => {
-            let hex: String = c.iter().take(4).map(|b| format!("{b:02x}")).collect();
-            format!("{address} with certificate sha256:{hex}…")
-        }
+        Some(c) => format!(
+            "{address} with certificate {}",
+            crate::config::short_fingerprint(c)
+        ),
         None if stations.wants_client_certificates() => format!("{address} without a certificate"),
         None => address.clone(),
     };

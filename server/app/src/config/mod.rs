@@ -347,12 +347,17 @@ pub struct Station {
     pub certificate_sha256: Option<[u8; 32]>,
 }
 
+/// A certificate fingerprint as a person reads it in a message: `sha256:` and its first 4
+/// bytes in hex.
+pub fn short_fingerprint(sha256: &[u8; 32]) -> String {
+    format!("sha256:{}…", hex::encode(&sha256[..4]))
+}
+
 impl std::fmt::Display for Station {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(f, "{}", self.network)?;
         if let Some(c) = &self.certificate_sha256 {
-            let hex: String = c.iter().take(4).map(|b| format!("{b:02x}")).collect();
-            write!(f, " with certificate sha256:{hex}…")?;
+            write!(f, " with certificate {}", short_fingerprint(c))?;
         }
         Ok(())
     }

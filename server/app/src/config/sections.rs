@@ -376,19 +376,14 @@ fn fingerprint(key: &str, word: &str) -> Result<[u8; 32], ConfigError> {
         value: format!("{word:?}"),
         allowed: STATION_FORMAT.into(),
     };
-    let hex: String = word
+    let digits: String = word
         .strip_prefix("sha256:")
         .ok_or_else(bad)?
         .chars()
         .filter(|c| *c != ':')
         .collect();
-    if hex.len() != 64 || !hex.bytes().all(|b| b.is_ascii_hexdigit()) {
-        return Err(bad());
-    }
     let mut out = [0u8; 32];
-    for (i, byte) in out.iter_mut().enumerate() {
-        *byte = u8::from_str_radix(&hex[2 * i..2 * i + 2], 16).map_err(|_| bad())?;
-    }
+    hex::decode_to_slice(digits, &mut out).map_err(|_| bad())?;
     Ok(out)
 }
 

@@ -59,8 +59,12 @@ impl AuditEvent {
     }
 }
 
-fn hex(bytes: &[u8]) -> String {
-    bytes.iter().map(|b| format!("{b:02x}")).collect()
+/// Feeds a row's fields to a MAC or a hash, each followed by a unit separator.
+fn feed<H: sha2::digest::Update>(h: &mut H, parts: &[&str; 10]) {
+    for part in parts {
+        h.update(part.as_bytes());
+        h.update(&[0x1f]);
+    }
 }
 
 /// The MAC of a row's fields (`key`), or the plain SHA-256 of a legacy row (`None`).
@@ -71,26 +75,21 @@ fn mac_parts(key: Option<&AuditKey>, parts: [&str; 10]) -> String {
             let Ok(mut mac) = <Hmac<Sha256> as Mac>::new_from_slice(key.bytes()) else {
                 unreachable!("HMAC-SHA256 refused a {}-byte key", key.bytes().len())
             };
-            for part in parts {
-                mac.update(part.as_bytes());
-                mac.update(&[0x1f]);
-            }
-            hex(&mac.finalize().into_bytes())
+            feed(&mut mac, &parts);
+            hex::encode(mac.finalize().into_bytes())
         }
         None => {
             let mut h = Sha256::new();
-            for part in parts {
-                h.update(part.as_bytes());
-                h.update([0x1f]);
-            }
-            hex(&h.finalize())
+            feed(&mut h, &parts);
+            hex::encode(h.finalize())
         }
     }
 }
 
-fn mac_row(key: &AuditKey, prev: &str, seq: i64, at: i64, e: &AuditEvent) -> String {
+/// The MAC of `e` as row `seq` after `prev` (`None`: a legacy row's plain SHA-256).
+fn mac_row(key: Option<&AuditKey>, prev: &str, seq: i64, at: i64, e: &AuditEvent) -> String {
     mac_parts(
-        Some(key),
+        key,
         [
             prev,
             &seq.to_string(),
@@ -119,7 +118,7 @@ pub fn append_head(tx: &Tx<'_>, event: &AuditEvent) -> Result<AuditHead, StoreEr
         None => (1, GENESIS.to_owned()),
     };
     let at = now_unix_ms() as i64;
-    let hash = mac_row(tx.key(), &prev, seq, at, event);
+    let hash = mac_row(Some(tx.key()), &prev, seq, at, event);
     tx.execute(
         "INSERT INTO audit (seq, at_unix_ms, username, role, source, category, event, result, detail, prev_hash, hash, mac)
          VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12)",
@@ -335,19 +334,7 @@ mod tests {
             None => (1, GENESIS.to_owned()),
         };
         let at = 1_000 + seq;
-        let parts = [
-            prev.as_str(),
-            &seq.to_string(),
-            &at.to_string(),
-            &e.username,
-            &e.role,
-            &e.source,
-            e.category,
-            &e.event,
-            &e.result,
-            &e.detail,
-        ];
-        let hash = mac_parts(None, parts);
+        let hash = mac_row(None, &prev, seq, at, e);
         conn.execute(
             "INSERT INTO audit (seq, at_unix_ms, username, role, source, category, event, result, detail, prev_hash, hash, mac)
              VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12)",

@@ -26,12 +26,7 @@ impl std::fmt::Debug for AuditKey {
 
 /// The default key file of the database at `db`: `<db>.audit-key` beside it.
 pub fn default_path(db: &Path) -> PathBuf {
-    let mut name = db
-        .file_name()
-        .map(|n| n.to_os_string())
-        .unwrap_or_else(|| "featherlift.db".into());
-    name.push(".audit-key");
-    db.with_file_name(name)
+    super::beside(db, ".audit-key")
 }
 
 fn file_error(path: &Path, message: impl std::fmt::Display) -> StoreError {
@@ -55,11 +50,9 @@ impl AuditKey {
 
     /// A key from its 64 hex digits, for unit tests.
     #[cfg(test)]
-    pub fn load_hex(hex: &str) -> AuditKey {
+    pub fn load_hex(text: &str) -> AuditKey {
         let mut key = [0u8; KEY_BYTES];
-        for (i, byte) in key.iter_mut().enumerate() {
-            *byte = u8::from_str_radix(&hex[2 * i..2 * i + 2], 16).expect("hex");
-        }
+        hex::decode_to_slice(text, &mut key).expect("64 hex digits");
         AuditKey(key)
     }
 
@@ -70,24 +63,18 @@ impl AuditKey {
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
             Err(e) => return Err(file_error(path, format!("cannot read the audit key: {e}"))),
         };
-        let hex = text.trim();
-        let bad = || {
+        let digits = text.trim();
+        let mut key = [0u8; KEY_BYTES];
+        hex::decode_to_slice(digits, &mut key).map_err(|_| {
             file_error(
                 path,
                 format!(
                     "the audit key must be {} hex digits on one line; found {} characters",
                     2 * KEY_BYTES,
-                    hex.chars().count()
+                    digits.chars().count()
                 ),
             )
-        };
-        if hex.len() != 2 * KEY_BYTES || !hex.bytes().all(|b| b.is_ascii_hexdigit()) {
-            return Err(bad());
-        }
-        let mut key = [0u8; KEY_BYTES];
-        for (i, byte) in key.iter_mut().enumerate() {
-            *byte = u8::from_str_radix(&hex[2 * i..2 * i + 2], 16).map_err(|_| bad())?;
-        }
+        })?;
         Ok(Some(AuditKey(key)))
     }
 
@@ -95,7 +82,7 @@ impl AuditKey {
     pub fn create(path: &Path) -> Result<AuditKey, StoreError> {
         let mut key = [0u8; KEY_BYTES];
         rand::fill(&mut key);
-        let hex: String = key.iter().map(|b| format!("{b:02x}")).collect();
+        let digits = hex::encode(key);
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             let _ = std::fs::create_dir_all(dir);
         }
@@ -106,7 +93,7 @@ impl AuditKey {
         let fail =
             |e: std::io::Error| file_error(path, format!("cannot create the audit key: {e}"));
         let mut file = options.open(path).map_err(fail)?;
-        writeln!(file, "{hex}").map_err(fail)?;
+        writeln!(file, "{digits}").map_err(fail)?;
         file.sync_all().map_err(fail)?;
         tracing::info!(path = %path.display(), "created the audit trail's key (keep it outside the database's backups)");
         Ok(AuditKey(key))

@@ -430,6 +430,17 @@ fn is_constraint(e: &rusqlite::Error) -> bool {
     matches!(e, rusqlite::Error::SqliteFailure(f, _) if f.code == rusqlite::ErrorCode::ConstraintViolation)
 }
 
+/// A file beside the database `db`, named after it with `suffix` appended
+/// (`featherlift.db` → `featherlift.db<suffix>`).
+pub fn beside(db: &Path, suffix: &str) -> PathBuf {
+    let mut name = db
+        .file_name()
+        .map(|n| n.to_os_string())
+        .unwrap_or_else(|| "featherlift.db".into());
+    name.push(suffix);
+    db.with_file_name(name)
+}
+
 /// Milliseconds since the Unix epoch, now.
 pub fn now_unix_ms() -> u64 {
     std::time::SystemTime::now()

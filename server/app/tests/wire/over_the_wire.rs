@@ -53,6 +53,30 @@ async fn the_cell_runs_over_the_wire_and_the_simulation_answers_the_technician()
     running.shutdown().await;
 }
 
+/// A server on the simulated cell behind the emulators (plus `extra` overrides), an operator
+/// signed in holding the lease, and the enabling pressed and held.
+async fn armed_over_the_wire(
+    name: &str,
+    extra: &[(&str, &str)],
+) -> (
+    featherlift::Running,
+    crate::common::TestDir,
+    Api,
+    crate::common::operator::Heartbeat,
+) {
+    let mut overrides = extra.to_vec();
+    overrides.push(("FEATHERLIFT_SIM_OVER_THE_WIRE", "true"));
+    let (running, dir) = crate::common::start(name, &overrides).await;
+    let mut op = Api::login(&running.url(), "operator", "operator-demo").await;
+    op.acquire_lease().await;
+    let heartbeat = crate::common::operator::Heartbeat::start(&op);
+    wait_for(&op, "the enabling", Duration::from_secs(5), |s| {
+        s["supervisor"]["enabling"] == true
+    })
+    .await;
+    (running, dir, op, heartbeat)
+}
+
 /// A contact during a calibration stage over the wire: the fixture stage under way (the real
 /// drivers and the emulators, the product's thresholds and the collision monitor as shipped),
 /// the fixture runs into 120 N sideways, and the cell latches `calibration_collision`. Counted
@@ -61,20 +85,12 @@ async fn the_cell_runs_over_the_wire_and_the_simulation_answers_the_technician()
 /// at most 1 for the sample to cross the wire.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_collision_during_a_calibration_stage_latches_over_the_wire() {
-    use crate::common::operator::{GUIDING_CELL, Heartbeat, start_fixture_calibration};
+    use crate::common::operator::{GUIDING_CELL, start_fixture_calibration};
     use featherlift_cell::control::{CellMode, StopCause};
     use featherlift_cell::sim::HandAction;
     use nalgebra::Vector3;
-    let mut overrides = GUIDING_CELL.to_vec();
-    overrides.push(("FEATHERLIFT_SIM_OVER_THE_WIRE", "true"));
-    let (running, _dir) = crate::common::start("wire-calibration-collision", &overrides).await;
-    let mut op = Api::login(&running.url(), "operator", "operator-demo").await;
-    op.acquire_lease().await;
-    let heartbeat = Heartbeat::start(&op);
-    wait_for(&op, "the enabling", Duration::from_secs(5), |s| {
-        s["supervisor"]["enabling"] == true
-    })
-    .await;
+    let (running, _dir, op, heartbeat) =
+        armed_over_the_wire("wire-calibration-collision", GUIDING_CELL).await;
     start_fixture_calibration(&op).await;
     let handle = running.state.cell.handle.clone();
     let sim = running
@@ -154,22 +170,12 @@ async fn a_collision_during_a_calibration_stage_latches_over_the_wire() {
 /// both masses, and the arm does not move.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_wrong_declaration_is_refused_over_the_wire_before_anything_moves() {
-    use crate::common::operator::{Heartbeat, tool_mm};
+    use crate::common::operator::tool_mm;
     use serde_json::json;
-    let (running, _dir) = crate::common::start(
-        "wire-load-mismatch",
-        &[("FEATHERLIFT_SIM_OVER_THE_WIRE", "true")],
-    )
-    .await;
-    let mut op = Api::login(&running.url(), "operator", "operator-demo").await;
-    op.acquire_lease().await;
-    let heartbeat = Heartbeat::start(&op);
-    wait_for(
-        &op,
-        "the enabling at standstill",
-        Duration::from_secs(5),
-        |s| s["supervisor"]["enabling"] == true && s["supervisor"]["standstill"] == true,
-    )
+    let (running, _dir, op, heartbeat) = armed_over_the_wire("wire-load-mismatch", &[]).await;
+    wait_for(&op, "standstill", Duration::from_secs(5), |s| {
+        s["supervisor"]["standstill"] == true
+    })
     .await;
     let sim = running
         .state

@@ -105,11 +105,15 @@ impl Controller {
         fixture.or(bare).map(|s| s.offset_in_sensor.force)
     }
 
+    /// The sensor's orientation in the base frame at the measured pose.
+    fn base_from_sensor(&self) -> Option<nalgebra::UnitQuaternion<f64>> {
+        let tool = self.measured_tool?;
+        Some(tool.rotation * self.sensor_from_tool.inverse().rotation)
+    }
+
     /// The gravity direction in the sensor frame at the measured pose.
     fn down_in_sensor(&self) -> Option<Vector3<f64>> {
-        let tool = self.measured_tool?;
-        let base_from_sensor = tool.rotation * self.sensor_from_tool.inverse().rotation;
-        Some(base_from_sensor.inverse() * self.down_in_base.into_inner())
+        Some(self.base_from_sensor()?.inverse() * self.down_in_base.into_inner())
     }
 
     /// The load plausibility check before a motion starts: at rest, the measured weight against
@@ -196,8 +200,10 @@ impl Controller {
             return None;
         }
         let sample = self.sensor.newest.filter(|_| self.sensor_fresh)?;
-        let expected = guard.offset_force_in_sensor + self.down_in_sensor()? * guard.weight_n
-            - self.commanded_acceleration_force_in_sensor(guard)?;
+        let sensor_from_base = self.base_from_sensor()?.inverse();
+        let down = sensor_from_base * self.down_in_base.into_inner();
+        let expected = guard.offset_force_in_sensor + down * guard.weight_n
+            - self.commanded_acceleration_force_in_sensor(guard, &sensor_from_base)?;
         Some((sample.wrench_in_sensor.force - expected).norm())
     }
 
@@ -208,11 +214,10 @@ impl Controller {
     fn commanded_acceleration_force_in_sensor(
         &self,
         guard: &CalibrationGuard,
+        sensor_from_base: &nalgebra::UnitQuaternion<f64>,
     ) -> Option<Vector3<f64>> {
-        let tool = self.measured_tool?;
-        let base_from_sensor = tool.rotation * self.sensor_from_tool.inverse().rotation;
         let accel_in_base = self.feed_forward_motion().accel.linear;
-        let force = base_from_sensor.inverse() * accel_in_base * (guard.weight_n / G);
+        let force = sensor_from_base * accel_in_base * (guard.weight_n / G);
         force.iter().all(|v| v.is_finite()).then_some(force)
     }
 
