@@ -26,11 +26,6 @@ use featherlift_protocol::settings::{
     ConfirmSettings, Settings, SettingsHistory, SettingsProposal,
 };
 
-/// The settings' checksum (see [`Settings::checksum`]).
-pub fn checksum(s: &Settings) -> String {
-    s.checksum()
-}
-
 /// `GET /api/settings`.
 pub async fn get_settings(State(state): State<AppState>, _auth: Auth) -> Json<Settings> {
     Json(wire_settings(&lock(&state.thresholds)))
@@ -81,7 +76,7 @@ pub async fn put_settings(
         let proposal = SettingsProposal {
             id: slot.as_ref().map_or(1, |p| p.id + 1),
             settings: body,
-            checksum: checksum(&body),
+            checksum: body.checksum(),
             proposed_by: auth.session.username.clone(),
             proposed_at_unix_ms: crate::store::now_unix_ms(),
         };

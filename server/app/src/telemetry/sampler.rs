@@ -29,9 +29,7 @@ pub fn current_frame(state: &AppState, frame: u64) -> TelemetryFrame {
         frame,
         simulated: state.cell.sim.is_some(),
         lease_holder: state.lease.current().map(|l| l.username),
-        settings_checksum: crate::api::settings::checksum(&crate::api::library::wire_settings(
-            &lock(&state.thresholds),
-        )),
+        settings_checksum: crate::api::library::wire_settings(&lock(&state.thresholds)).checksum(),
         open_assembly_id: lock(&state.assembly).as_ref().map(|a| a.id),
         pending_calibration_id: *lock(&state.pending_calibration),
         sim: state.cell.sim.as_ref().map(|sim| sim_flags(&sim.truth())),
