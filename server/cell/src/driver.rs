@@ -23,7 +23,7 @@ pub trait CellClock: Send + Sync {
 }
 
 /// What the robot reported at the start of a cycle.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct RobotState {
     /// The robot's own cycle counter (RSI IPOC; the simulated cell's tick). Echoed in the reply.
     pub sequence: u64,
@@ -41,7 +41,8 @@ pub struct RobotState {
 }
 
 /// The answer to one robot state.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(tag = "kind", content = "joints_rad", rename_all = "snake_case")]
 pub enum RobotCommand {
     /// Keep the arm where it is commanded now (zero increment / last absolute target).
     Hold,
@@ -97,7 +98,7 @@ pub trait RobotLink: Send {
 }
 
 /// One force/torque sample as the sensor delivered it.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct WrenchSample {
     /// The sensor's sequence number (RDT rdt_sequence), wrapping.
     pub sequence: u32,

@@ -8,7 +8,9 @@
 
 mod control_support;
 
-use control_support::{HOLDER, calibrated_rig, declare_inertia, tool_origin_in_payload};
+use control_support::{
+    HOLDER, SimRig, calibrate, declare_inertia, fast_settings, tool_origin_in_payload,
+};
 use featherlift_cell::control::{CellCommand, CellMode, GuidingSubMode};
 use featherlift_cell::sim::HandAction;
 use nalgebra::Vector3;
@@ -25,7 +27,20 @@ fn a_guiding_cycle_does_not_allocate_after_warm_up() {
         "the counting allocator is not active"
     );
 
-    let mut rig = calibrated_rig("onboard_unit_46kg.toml", 0.6, 17);
+    // With the controller's tape on, as the server records it.
+    let taped = |c: &mut featherlift_cell::control::CellConfig| {
+        fast_settings(c);
+        c.tape_capacity = 1 << 16;
+    };
+    let rig = SimRig::adjusted(
+        Some("onboard_unit_46kg.toml"),
+        0.6,
+        false,
+        17,
+        2000.0,
+        taped,
+    );
+    let mut rig = calibrate(rig);
     declare_inertia(&mut rig);
     rig.send(CellCommand::AcquireEnable { holder_id: HOLDER })
         .unwrap();
@@ -43,6 +58,8 @@ fn a_guiding_cycle_does_not_allocate_after_warm_up() {
         .set_hand(hand, Some(Duration::from_secs(5)))
         .unwrap();
     let mut drained = Vec::with_capacity(4096);
+    let mut tape = Vec::new();
+    rig.handle.drain_tape(&mut tape, usize::MAX);
     // Warm-up: every path of the guiding cycle has run.
     rig.run_enabled(HOLDER, 100, |_| false);
     let handle = rig.handle.clone();
@@ -64,6 +81,8 @@ fn a_guiding_cycle_does_not_allocate_after_warm_up() {
                 allocation_counter::opt_out(|| {
                     drained.clear();
                     handle.drain_recording(&mut drained, 4096);
+                    tape.clear();
+                    handle.drain_tape(&mut tape, usize::MAX);
                     pending = None;
                 });
             }

@@ -16,6 +16,7 @@ use super::config::CellConfig;
 use super::fitting::CalibrationRecord;
 use super::snapshot::RecordSample;
 use super::snapshot::{CalibrationStage, CellMode, CellSnapshot, GuidingSubMode, LoadId};
+use super::tape::{TapeIn, TapeRecord};
 use super::thread::RealtimeSetup;
 use crate::driver::{RobotLink, WrenchSensor};
 use featherlift_core::JointPositions;
@@ -124,7 +125,7 @@ pub enum CellCommand {
 }
 
 /// A load as the operator declares it: its library id and its declared mass.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct DeclaredLoad {
     /// The load library's id.
     pub id: LoadId,
@@ -181,6 +182,7 @@ pub struct CellHandle {
     pub(crate) commands: SyncSender<Envelope>,
     pub(crate) snapshots: Arc<Mutex<triple_buffer::Output<CellSnapshot>>>,
     pub(crate) recording: Arc<Mutex<Receiver<RecordSample>>>,
+    pub(crate) tape: Arc<Mutex<Option<TapeIn>>>,
     pub(crate) thread: Arc<Mutex<Option<JoinHandle<()>>>>,
     pub(crate) calibration: Arc<Mutex<Option<CalibrationRecord>>>,
     /// What the cell thread's real-time set-up achieved, once it has started.
@@ -301,6 +303,15 @@ impl CellHandle {
             }
         }
         moved
+    }
+
+    /// Moves up to `max` tape entries (oldest first) into `out`; returns how many (0 when the
+    /// cell records no tape: [`super::config::CellConfig::tape_capacity`]).
+    pub fn drain_tape(&self, out: &mut Vec<TapeRecord>, max: usize) -> usize {
+        match self.tape.lock() {
+            Ok(mut tape) => tape.as_mut().map_or(0, |t| t.drain(out, max)),
+            Err(_) => 0,
+        }
     }
 
     /// Commands standstill (the thread answers its current state with Hold, then stops the RSI

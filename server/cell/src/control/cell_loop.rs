@@ -16,6 +16,7 @@ use super::api::{COMMAND_QUEUE_CAPACITY, CellHandle, Envelope, Request, SpawnErr
 use super::config::CellConfig;
 use super::controller::Controller;
 use super::snapshot::{CellSnapshot, FaultCause, RecordSample};
+use super::tape::{CycleView, StepEntry, TapeEntry, TapeOut};
 use crate::driver::{LinkError, RobotCommand, RobotLink, WrenchSensor};
 use std::sync::mpsc::{Receiver, SyncSender, TrySendError};
 use std::sync::{Arc, Mutex};
@@ -58,6 +59,8 @@ pub struct CellLoop {
     commands: Receiver<Envelope>,
     snapshots: triple_buffer::Input<CellSnapshot>,
     recording: SyncSender<RecordSample>,
+    /// The controller's tape, when the cell records one.
+    tape: Option<TapeOut>,
     robot_wait: Duration,
     /// When the last robot state arrived (wall clock), for the true length of a gap.
     last_state_at: Option<Instant>,
@@ -86,12 +89,14 @@ impl CellLoop {
         let (snapshots, snapshot_out) = triple_buffer::triple_buffer(&controller.snapshot());
         let (recording, recording_rx) =
             std::sync::mpsc::sync_channel(config.recording_capacity.max(1));
+        let (tape, tape_in) = super::tape::tape(config.tape_capacity).unzip();
         let reply_timeout = (cycle * 8).max(Duration::from_millis(50))
             + Duration::from_millis(config.timing.robot_wait_ms);
         let handle = CellHandle {
             commands: command_tx,
             snapshots: Arc::new(Mutex::new(snapshot_out)),
             recording: Arc::new(Mutex::new(recording_rx)),
+            tape: Arc::new(Mutex::new(tape_in)),
             thread: Arc::new(Mutex::new(None)),
             calibration: controller.calibration_record(),
             realtime: Arc::new(std::sync::OnceLock::new()),
@@ -105,6 +110,7 @@ impl CellLoop {
             commands,
             snapshots,
             recording,
+            tape,
             robot_wait,
             last_state_at: None,
             shutting_down: false,
@@ -122,6 +128,11 @@ impl CellLoop {
             }
             Err(LinkError::Timeout { waited_ms }) => {
                 let since_last_state = self.since_last_state();
+                self.tape(TapeEntry::Gap {
+                    waited_ms,
+                    since_last_state_ns: since_last_state
+                        .map(|d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX)),
+                });
                 self.controller.on_robot_gap(waited_ms, since_last_state);
                 self.answer_commands();
                 self.publish();
@@ -132,11 +143,13 @@ impl CellLoop {
                 };
             }
             Err(LinkError::Malformed { .. }) | Err(LinkError::NothingToAnswer) => {
+                self.tape(TapeEntry::Malformed);
                 self.controller.on_malformed_state();
                 self.answer_commands();
                 return CycleOutcome::NoState;
             }
             Err(LinkError::Closed { .. }) => {
+                self.tape(TapeEntry::RobotLinkClosed);
                 self.controller.fault(FaultCause::RobotLinkLost);
                 self.answer_commands();
                 self.publish();
@@ -148,25 +161,41 @@ impl CellLoop {
             }
         };
         let started = Instant::now();
+        self.tape(TapeEntry::State(state));
         self.controller.begin_cycle(&state);
         let controller = &mut self.controller;
-        if self
-            .sensor
-            .poll(&mut |sample| controller.on_sample(sample))
-            .is_err()
-        {
+        let tape = &mut self.tape;
+        let polled = self.sensor.poll(&mut |sample| {
+            if let Some(tape) = tape.as_mut() {
+                tape.put(TapeEntry::Sample(*sample));
+            }
+            controller.on_sample(sample)
+        });
+        if polled.is_err() {
+            self.tape(TapeEntry::SensorLinkLost);
             self.controller.fault(FaultCause::SensorLinkLost);
         }
         self.answer_commands();
-        let command = if self.shutting_down {
-            RobotCommand::Hold
-        } else {
+        let stepped = !self.shutting_down;
+        let command = if stepped {
             self.controller.step()
+        } else {
+            RobotCommand::Hold
         };
-        if self.link.send_command(&command).is_err() {
+        let send_failed = self.link.send_command(&command).is_err();
+        if send_failed {
             self.controller.fault(FaultCause::RobotLinkLost);
         }
-        self.controller.end_cycle(started.elapsed());
+        let compute = started.elapsed();
+        self.controller.end_cycle(compute);
+        self.tape_step(StepEntry {
+            command,
+            stepped,
+            fit_taken: stepped && self.controller.fit_taken,
+            send_failed,
+            compute_ns: u64::try_from(compute.as_nanos()).unwrap_or(u64::MAX),
+            view: None,
+        });
         self.publish();
         self.record();
         if self.shutting_down {
@@ -206,11 +235,35 @@ impl CellLoop {
                 Request::Shutdown => self.shutting_down = true,
                 Request::Command(command) => {
                     let answer = self.controller.handle(command);
+                    if let Some(tape) = self.tape.as_mut() {
+                        tape.put_command(&command, answer.is_ok());
+                    }
                     // The caller may have given up waiting; its slot is then simply gone.
                     let _ = envelope.reply.try_send(answer);
                 }
             }
         }
+    }
+
+    fn tape(&mut self, entry: TapeEntry) {
+        if let Some(tape) = self.tape.as_mut() {
+            tape.put(entry);
+        }
+    }
+
+    fn tape_step(&mut self, mut step: StepEntry) {
+        let Some(tape) = self.tape.as_mut() else {
+            return;
+        };
+        let c = &self.controller;
+        step.view = Some(CycleView {
+            mode: c.mode(),
+            base_from_tool: c.measured_tool,
+            external_wrench_in_tool: c.estimates.external_in_tool,
+            commanded_twist_in_base: c.twist,
+        });
+        tape.put(TapeEntry::Step(step));
+        self.controller.counters.tape_lost = tape.lost_total;
     }
 
     fn publish(&mut self) {

@@ -340,6 +340,9 @@ pub struct CellConfig {
     pub lock_memory: bool,
     /// Capacity of the recording ring, samples (one per cycle).
     pub recording_capacity: usize,
+    /// Capacity of the controller's tape, entries (a state, its samples, its commands and its
+    /// step each take one); 0: no tape.
+    pub tape_capacity: usize,
 }
 
 impl CellConfig {
@@ -370,6 +373,7 @@ impl CellConfig {
             realtime_priority: Some(80),
             lock_memory: true,
             recording_capacity: 2500,
+            tape_capacity: 0,
         }
     }
 }
@@ -389,6 +393,7 @@ impl fmt::Debug for CellConfig {
             .field("realtime_priority", &self.realtime_priority)
             .field("lock_memory", &self.lock_memory)
             .field("recording_capacity", &self.recording_capacity)
+            .field("tape_capacity", &self.tape_capacity)
             .finish_non_exhaustive()
     }
 }

@@ -151,9 +151,36 @@ pub(crate) struct Controller {
     pub(crate) counters: Counters,
     pub(crate) timing: CycleTiming,
     pub(crate) fit: FitWorker,
+    /// When a finished fit is taken: as it comes (live), or at the recorded cycle (replay).
+    pub(crate) fit_gate: FitGate,
+    /// This step took a finished fit (for the tape).
+    pub(crate) fit_taken: bool,
     pub(crate) calibration_failure: Option<FixedText>,
     pub(crate) record: Arc<Mutex<Option<CalibrationRecord>>>,
 }
+
+impl std::fmt::Debug for Controller {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Controller")
+            .field("mode", &self.mode())
+            .finish_non_exhaustive()
+    }
+}
+
+/// When the controller takes a finished calibration fit (it runs on a worker thread).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum FitGate {
+    /// In the first step after it finished.
+    Live,
+    /// Only in a step where the recording took one, waiting for it there.
+    Replay {
+        /// This step takes one.
+        take: bool,
+    },
+}
+
+/// How long a replay waits for the worker's fit in a step where the recording took one.
+const FIT_REPLAY_WAIT: Duration = Duration::from_secs(30);
 
 impl Controller {
     pub(crate) fn new(config: &CellConfig, cycle: Duration) -> Result<Self, SpawnError> {
@@ -267,6 +294,8 @@ impl Controller {
             counters: Counters::default(),
             timing: CycleTiming::default(),
             fit,
+            fit_gate: FitGate::Live,
+            fit_taken: false,
             calibration_failure: None,
             record,
         })
@@ -394,7 +423,13 @@ impl Controller {
     }
 
     fn poll_fit(&mut self) {
-        if let Ok(outcome) = self.fit.outcomes.try_recv() {
+        let outcome = match self.fit_gate {
+            FitGate::Live => self.fit.outcomes.try_recv().ok(),
+            FitGate::Replay { take: false } => None,
+            FitGate::Replay { take: true } => self.fit.outcomes.recv_timeout(FIT_REPLAY_WAIT).ok(),
+        };
+        self.fit_taken = outcome.is_some();
+        if let Some(outcome) = outcome {
             super::sequences::fit_finished(self, outcome);
         }
     }

@@ -14,21 +14,27 @@ use super::api::{CellCommand, MAX_CALIBRATION_POSES};
 use super::refusal::Refused;
 use super::snapshot::{CalibrationStage, GuidingSubMode};
 use featherlift_core::{JointPositions, Thresholds};
+use serde::{Deserialize, Serialize};
 
 /// The largest mass a declared load may have, kg.
 const MAX_LOAD_MASS_KG: f64 = 1000.0;
 
 /// The fixed-size form of a calibration plan, as the cell thread stores it (no allocation).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) struct PosePlan {
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PosePlan {
+    /// The poses; the first `count` are the plan.
+    #[serde(with = "plan_joints")]
     pub(crate) joints: [JointPositions; MAX_CALIBRATION_POSES],
+    /// How many.
     pub(crate) count: usize,
 }
 
 /// [`CellCommand`] with its pose list in a fixed array (unboxed on purpose, see [`Request`]).
-#[allow(clippy::large_enum_variant)]
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) enum FixedCommand {
+/// The cell's tape records it as handled ([`super::tape`]).
+#[allow(clippy::large_enum_variant, missing_docs)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "command", rename_all = "snake_case")]
+pub enum FixedCommand {
     ProtectiveStop,
     ResetStop,
     AcquireEnable {
@@ -180,4 +186,32 @@ fn pose_plan(stage: CalibrationStage, poses: &[JointPositions]) -> Result<PosePl
         plan.joints[index] = *pose;
     }
     Ok(plan)
+}
+
+/// A plan's poses as a list of the planned ones (the unused slots are zeros in the fixed form).
+mod plan_joints {
+    use super::{JointPositions, MAX_CALIBRATION_POSES};
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    pub(super) fn serialize<S: Serializer>(
+        joints: &[JointPositions; MAX_CALIBRATION_POSES],
+        s: S,
+    ) -> Result<S::Ok, S::Error> {
+        joints.as_slice().serialize(s)
+    }
+
+    pub(super) fn deserialize<'de, D: Deserializer<'de>>(
+        d: D,
+    ) -> Result<[JointPositions; MAX_CALIBRATION_POSES], D::Error> {
+        let list = Vec::<JointPositions>::deserialize(d)?;
+        let mut joints = [[0.0; 6]; MAX_CALIBRATION_POSES];
+        if list.len() > MAX_CALIBRATION_POSES {
+            return Err(serde::de::Error::invalid_length(
+                list.len(),
+                &"at most 24 poses",
+            ));
+        }
+        joints[..list.len()].copy_from_slice(&list);
+        Ok(joints)
+    }
 }

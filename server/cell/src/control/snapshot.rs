@@ -11,7 +11,8 @@ use featherlift_core::{JointPositions, Twist, Wrench};
 use nalgebra::{Isometry3, Vector3};
 
 /// Calibration stages, in the order they are run (paper §2.1).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum CalibrationStage {
     /// Nothing mounted on the sensor: the bare offset F0.
     Offset,
@@ -22,7 +23,8 @@ pub enum CalibrationStage {
 }
 
 /// How hand guiding maps the hand wrench to motion.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum GuidingSubMode {
     /// All six axes follow the hand.
     Free,
@@ -233,6 +235,8 @@ pub struct Counters {
     pub robot_late_holds: u64,
     /// Recording samples dropped because the ring was full.
     pub recording_drops: u64,
+    /// Tape entries dropped because a tape ring was full (0 without a tape).
+    pub tape_lost: u64,
     /// Commands received.
     pub commands: u64,
     /// Commands refused.

@@ -16,6 +16,7 @@ mod control_collision;
 mod control_cross_check;
 mod control_late_replies;
 mod control_overrun;
+mod control_replay;
 mod control_sensor_stream;
 mod control_sim_calibration;
 mod control_sim_enabling_stop;

@@ -93,6 +93,26 @@ impl SimRig {
         seed: u64,
         sample_rate_hz: f64,
     ) -> SimRig {
+        Self::adjusted(
+            payload,
+            standoff_m,
+            noiseless,
+            seed,
+            sample_rate_hz,
+            fast_settings,
+        )
+    }
+
+    /// As [`SimRig::with_rate`], the cell configuration adjusted by `adjust` instead of
+    /// [`fast_settings`].
+    pub fn adjusted(
+        payload: Option<&str>,
+        standoff_m: f64,
+        noiseless: bool,
+        seed: u64,
+        sample_rate_hz: f64,
+        adjust: impl FnOnce(&mut CellConfig),
+    ) -> SimRig {
         let fixture =
             load_load_spec(config_path("loads/fixture_frame.toml")).expect("fixture loads");
         let payload = payload
@@ -104,7 +124,7 @@ impl SimRig {
         // The tests use 2 kHz instead of 7 kHz to keep the debug-build suite fast; every cycle
         // still gets eight fresh samples, as the freshness rules need.
         sim.sensor.sample_rate_hz = sample_rate_hz;
-        Self::from_sim(sim, seed, fast_settings)
+        Self::from_sim(sim, seed, adjust)
     }
 
     /// A rig from any simulated cell, with a chance to adjust the cell configuration.

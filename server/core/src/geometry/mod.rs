@@ -40,6 +40,7 @@ pub enum CarriedRole {
 
 /// A box the arm carries, fixed in the tool frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct CarriedBox {
     /// Its name in refusals (the load's name).
     pub name: ShapeName,
@@ -56,6 +57,7 @@ pub const MAX_CARRIED_BOXES: usize = 4;
 
 /// The boxes the arm carries now (fixed capacity: declaring loads never allocates).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct CarriedShapes {
     boxes: [Option<CarriedBox>; MAX_CARRIED_BOXES],
 }

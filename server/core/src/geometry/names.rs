@@ -50,3 +50,18 @@ impl Default for ShapeName {
         Self::new("")
     }
 }
+
+#[cfg(feature = "serde")]
+impl serde::Serialize for ShapeName {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.as_str())
+    }
+}
+
+#[cfg(feature = "serde")]
+impl<'de> serde::Deserialize<'de> for ShapeName {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let name = <std::borrow::Cow<'de, str>>::deserialize(d)?;
+        Ok(Self::new(&name))
+    }
+}
