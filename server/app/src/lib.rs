@@ -28,6 +28,8 @@ pub mod emulated;
 pub mod emulated;
 pub mod lease;
 pub mod metrics;
+pub mod recording;
+pub mod replay;
 pub mod routes;
 pub mod safety_bounds;
 #[cfg(feature = "harness")]

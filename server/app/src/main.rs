@@ -29,17 +29,52 @@ struct Cli {
         default_value = "config/default.toml"
     )]
     config: PathBuf,
-    #[cfg(feature = "harness")]
     #[command(subcommand)]
     command: Option<Command>,
 }
 
-#[cfg(feature = "harness")]
 #[derive(Debug, clap::Subcommand)]
 enum Command {
     /// Runs one of the paper's experiments end to end on the simulated cell and leaves
     /// record.json and report.html in the results folder; exits 1 naming the failing step.
+    #[cfg(feature = "harness")]
     Scenario(ScenarioArgs),
+    /// Feeds a recording (a run file, or a session's recording.mcap) through this build's
+    /// controller and reports where its decisions differ; exits 1 when any does. Run it from the
+    /// folder the server ran in (the configuration's paths are relative to it).
+    Replay(ReplayArgs),
+}
+
+/// `featherlift replay ...` arguments.
+#[derive(Debug, clap::Args)]
+struct ReplayArgs {
+    /// The MCAP file.
+    file: PathBuf,
+    /// Print the report as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Replays a recording; prints the report; fails when a decision differs.
+fn replay(args: &ReplayArgs) -> anyhow::Result<()> {
+    let report = featherlift::replay::replay_file(&args.file)
+        .with_context(|| format!("replay of {}", args.file.display()))?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        print!("{}", report.summary());
+    }
+    if report.differences > 0 || report.stopped.is_some() {
+        anyhow::bail!(
+            "{} decisions differ{}",
+            report.differences,
+            report
+                .stopped
+                .as_deref()
+                .map_or(String::new(), |s| format!("; {s}"))
+        );
+    }
+    Ok(())
 }
 
 /// `featherlift scenario ...` arguments.
@@ -162,9 +197,11 @@ async fn main() -> anyhow::Result<()> {
         )
         .init();
     let cli = Cli::parse();
-    #[cfg(feature = "harness")]
-    if let Some(Command::Scenario(args)) = cli.command {
-        return scenario(args).await;
+    match cli.command {
+        #[cfg(feature = "harness")]
+        Some(Command::Scenario(args)) => return scenario(args).await,
+        Some(Command::Replay(args)) => return replay(&args),
+        None => {}
     }
     let path = cli.config;
     let (config, overridden) =

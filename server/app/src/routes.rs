@@ -4,7 +4,8 @@
 
 use crate::api::openapi::{ANY, Body, RouteDoc, any_object, array_of, schema_ref};
 use crate::api::{
-    assembly, calibration, control, enabling, library, password, session, settings, sim, status,
+    assembly, calibration, control, enabling, library, password, recording, session, settings, sim,
+    status,
 };
 use crate::state::AppState;
 use crate::store::audit::AuditRow;
@@ -211,6 +212,14 @@ pub fn table() -> Vec<(RouteDoc, MethodRouter<AppState>)> {
         route!(get "/api/assembly/{id}", assembly::get,
             .op("get_assembly", ASSEMBLY, "One assembly record with its events").roles(ANY)
             .path_param::<i64>("id", "The record id").ok::<AssemblyRecord>(200).errors(&[404, 503])),
+        route!(get "/api/assembly/{id}/recording.mcap", recording::mcap,
+            .op("assembly_recording_mcap", ASSEMBLY, "The session's recording as MCAP: the run from its start up to the session's end (replays with `featherlift replay`)")
+            .roles("the operator who opened it, supervisor, engineer")
+            .path_param::<i64>("id", "The record id").answers(200, Body::Text(&["application/octet-stream"])).errors(&[403, 404, 503])),
+        route!(get "/api/assembly/{id}/recording.csv", recording::csv,
+            .op("assembly_recording_csv", ASSEMBLY, "The session's cycles as CSV (one row per robot cycle)")
+            .roles("the operator who opened it, supervisor, engineer")
+            .path_param::<i64>("id", "The record id").answers(200, Body::Text(&["text/csv"])).errors(&[403, 404, 503])),
         route!(post "/api/assembly/{id}/steps", assembly::step,
             .op("assembly_step", ASSEMBLY, "Record a step").roles(OPEN_SESSION_OPERATOR)
             .path_param::<i64>("id", "The open record's id").body(AssemblyStep { text: "pins engaged".into() })

@@ -89,6 +89,8 @@ pub struct Shared {
     pub pending_calibration: Mutex<Option<i64>>,
     /// Who asked for the last protective stop ("name (role)"), shown with a requested stop.
     pub stop_requested_by: Mutex<Option<String>>,
+    /// The run's recorder (None: `[store] recording = false`).
+    pub recorder: Option<crate::recording::Recorder>,
 }
 
 impl std::fmt::Debug for Shared {

@@ -119,4 +119,7 @@ codes! {
     UpgradeRequired => "upgrade_required",
     /// Something unexpected failed on the server (logged there).
     Internal => "internal",
+    /// The session's recording cannot be read: recording is off, or its file is gone or
+    /// unreadable.
+    RecordingUnavailable => "recording_unavailable",
 }

@@ -5,6 +5,7 @@
 use super::error::{ApiError, ApiResult};
 use super::extract::{ApiJson, ApiPath, Auth};
 use super::session::actor;
+use crate::recording::channels::SessionMark;
 use crate::state::{AppState, OpenAssembly, lock};
 use crate::store::{audit, records};
 use axum::Json;
@@ -79,6 +80,9 @@ pub async fn start(
             Ok((id, audit::append(tx, &event)?))
         })
         .await?;
+    if let Some(recorder) = &state.recorder {
+        recorder.mark(SessionMark::AssemblyOpen { assembly_id: id });
+    }
     let stops = state.cell.handle.snapshot().counters.protective_stops;
     *lock(&state.assembly) = Some(OpenAssembly {
         id,
@@ -176,6 +180,9 @@ pub async fn finish(
         })
         .await?;
     *lock(&state.assembly) = None;
+    if let Some(recorder) = &state.recorder {
+        recorder.mark(SessionMark::AssemblyFinished { assembly_id: id });
+    }
     Ok(Json(AssemblyAck { id, audit_seq: seq }))
 }
 

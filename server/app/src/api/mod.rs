@@ -10,6 +10,7 @@ pub mod extract;
 pub mod library;
 pub mod openapi;
 pub mod password;
+pub mod recording;
 pub mod session;
 pub mod settings;
 pub mod sim;

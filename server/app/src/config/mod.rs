@@ -292,6 +292,12 @@ pub struct StoreConfig {
     /// The audit trail's key file (`audit_key_path`); `None`: `<path>.audit-key` beside the
     /// database.
     pub audit_key: Option<PathBuf>,
+    /// Record the cell's session (`recording`): every cycle's inputs and decisions into an MCAP
+    /// file per run.
+    pub recording: bool,
+    /// Where the recordings go (`recordings_dir`); `None`: `<path>.recordings/` beside the
+    /// database.
+    pub recordings_dir: Option<PathBuf>,
 }
 
 impl StoreConfig {
@@ -300,6 +306,13 @@ impl StoreConfig {
         self.audit_key
             .clone()
             .unwrap_or_else(|| crate::store::audit_key::default_path(&self.path))
+    }
+
+    /// The recordings' folder in use.
+    pub fn recordings_dir(&self) -> PathBuf {
+        self.recordings_dir
+            .clone()
+            .unwrap_or_else(|| crate::store::beside(&self.path, ".recordings"))
     }
 }
 
@@ -427,6 +440,9 @@ pub struct Config {
     pub stations: StationsConfig,
     /// `[safety]`.
     pub safety: SafetyConfig,
+    /// The document this configuration was read from, environment overrides applied (a
+    /// recording keeps it, so that a replay builds the same cell).
+    pub document: Table,
 }
 
 impl Config {
@@ -450,7 +466,10 @@ impl Config {
             message: e.to_string(),
         })?;
         let overridden = env::apply(&mut doc, vars)?;
-        Ok((Self::from_table(doc)?, overridden))
+        let document = doc.clone();
+        let mut config = Self::from_table(doc)?;
+        config.document = document;
+        Ok((config, overridden))
     }
 
     /// True when either driver is real hardware.
@@ -482,6 +501,7 @@ impl Config {
             telemetry: sections::telemetry(Section::take(&mut doc, "telemetry")?)?,
             stations: sections::stations(Section::take(&mut doc, "stations")?)?,
             safety: sections::safety(Section::take(&mut doc, "safety")?)?,
+            document: Table::new(),
         };
         if config.auth.demo_accounts && config.has_real_drivers() {
             return Err(ConfigError::Combination(

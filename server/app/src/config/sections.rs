@@ -275,6 +275,8 @@ pub(super) fn store(mut s: Section) -> Result<StoreConfig, ConfigError> {
         path: s.path("path", "featherlift.db")?,
         queue_capacity: s.int("queue_capacity", 256, 8, 65_536)? as usize,
         audit_key: optional_path(&mut s, "audit_key_path")?,
+        recording: s.boolean("recording", true)?,
+        recordings_dir: optional_path(&mut s, "recordings_dir")?,
     };
     s.finish()?;
     Ok(config)

@@ -24,6 +24,7 @@ mod loads_inertia;
 mod metrics;
 mod openapi;
 mod passwords;
+mod recording;
 mod records;
 mod safety_bounds;
 mod settings_confirm;

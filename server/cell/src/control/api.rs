@@ -183,6 +183,8 @@ pub struct CellHandle {
     pub(crate) snapshots: Arc<Mutex<triple_buffer::Output<CellSnapshot>>>,
     pub(crate) recording: Arc<Mutex<Receiver<RecordSample>>>,
     pub(crate) tape: Arc<Mutex<Option<TapeIn>>>,
+    /// The robot's cycle.
+    pub(crate) cycle: Duration,
     pub(crate) thread: Arc<Mutex<Option<JoinHandle<()>>>>,
     pub(crate) calibration: Arc<Mutex<Option<CalibrationRecord>>>,
     /// What the cell thread's real-time set-up achieved, once it has started.
@@ -303,6 +305,11 @@ impl CellHandle {
             }
         }
         moved
+    }
+
+    /// The robot's cycle (what a replay's controller must be built with).
+    pub fn cycle(&self) -> Duration {
+        self.cycle
     }
 
     /// Moves up to `max` tape entries (oldest first) into `out`; returns how many (0 when the

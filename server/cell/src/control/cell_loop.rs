@@ -97,6 +97,7 @@ impl CellLoop {
             snapshots: Arc::new(Mutex::new(snapshot_out)),
             recording: Arc::new(Mutex::new(recording_rx)),
             tape: Arc::new(Mutex::new(tape_in)),
+            cycle,
             thread: Arc::new(Mutex::new(None)),
             calibration: controller.calibration_record(),
             realtime: Arc::new(std::sync::OnceLock::new()),

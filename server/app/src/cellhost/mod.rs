@@ -9,23 +9,18 @@
 //! The cell thread owns the drivers; the server keeps the handle (commands, snapshots,
 //! recording) and, in simulation, the virtual hand's control.
 
+mod setup;
+
+pub use setup::replay_cell_config;
+
 use crate::config::{Config, RobotDriver, SensorDriver};
-use featherlift_cell::control::MAX_KEEP_OUT_VOLUMES;
-use featherlift_cell::control::{
-    BoxInBase, CellConfig, CellHandle, CollisionSettings, SpaceLimits, SupervisionLimits,
-    TimingLimits, spawn_cell,
-};
+use featherlift_cell::control::{CellHandle, CollisionSettings, spawn_cell};
 use featherlift_cell::driver::{CellClock, RobotLink, WrenchSensor};
 use featherlift_cell::drivers::MonotonicClock;
 use featherlift_cell::drivers::netft::NetFtSensor;
 use featherlift_cell::drivers::rsi::RsiDriver;
-use featherlift_cell::sim::{
-    LoadSpec, MountedLoad, Pacing, SimCell, SimConfig, SimControl, StructureConfig, load_load_spec,
-    load_robot_model,
-};
-use featherlift_core::geometry::{CollisionScene, Margins};
+use featherlift_cell::sim::{LoadSpec, MountedLoad, SimCell, SimControl, StructureConfig};
 use featherlift_core::kinematics::RobotModel;
-use featherlift_core::rotation_from_abc_deg;
 use nalgebra::{Isometry3, Translation3, Unit, Vector3};
 use std::sync::Arc;
 
@@ -103,27 +98,10 @@ type Drivers = (
     Isometry3<f64>,
 );
 
-fn isometry(mm: [f64; 3], abc_deg: [f64; 3]) -> Isometry3<f64> {
-    let t = Translation3::new(mm[0] / 1000.0, mm[1] / 1000.0, mm[2] / 1000.0);
-    Isometry3::from_parts(t, rotation_from_abc_deg(abc_deg[0], abc_deg[1], abc_deg[2]))
-}
-
-fn load_file(path: &std::path::Path) -> Result<LoadSpec, CellSetupError> {
-    load_load_spec(path).map_err(|e| CellSetupError::File {
-        what: format!("load file {}", path.display()),
-        message: e.to_string(),
-    })
-}
-
 /// Starts the cell described by `config`.
 pub fn start(config: &Config) -> Result<CellHost, CellSetupError> {
-    let model = load_robot_model(&config.robot.model).map_err(|e| CellSetupError::File {
-        what: format!("robot model {}", config.robot.model.display()),
-        message: e.to_string(),
-    })?;
-    let model = Arc::new(model);
-    let g = config.cell.gravity_direction_in_base;
-    let down_in_base = Unit::new_normalize(Vector3::new(g[0], g[1], g[2]));
+    let model = setup::robot_model(config)?;
+    let down_in_base = setup::down_in_base(config);
     let mut initial_loads = Vec::new();
     let mut sim_world = None;
     let mut emulators = None;
@@ -133,28 +111,9 @@ pub fn start(config: &Config) -> Result<CellHost, CellSetupError> {
         &config.sensor,
     ) {
         (RobotDriver::Sim, SensorDriver::Sim) => {
-            let fixture = config.sim.fixture.as_deref().map(load_file).transpose()?;
-            let payload = config.sim.payload.as_deref().map(load_file).transpose()?;
-            initial_loads.extend(fixture.iter().cloned());
-            initial_loads.extend(payload.iter().cloned());
-            let mut sim_config = SimConfig::new(
-                (*model).clone(),
-                fixture,
-                payload,
-                config.sim.standoff_mm / 1000.0,
-            );
-            sim_config.pacing = if config.sim.realtime {
-                Pacing::Realtime
-            } else {
-                Pacing::AsFastAsPossible
-            };
-            sim_config.gravity_in_base_m_per_s2 =
-                down_in_base.into_inner() * featherlift_core::STANDARD_GRAVITY_M_PER_S2;
-            place_sim_world(config, &model, &mut sim_config)?;
-            sim_world = Some(SimWorld {
-                clamped_payload: sim_config.payload.clone(),
-                structure: sim_config.structure.clone(),
-            });
+            let (sim_config, world, loads) = setup::sim_setup(config, &model, down_in_base)?;
+            initial_loads = loads;
+            sim_world = Some(world);
             let flange_from_sensor = sim_config.flange_from_sensor;
             if config.sim.over_the_wire {
                 let (link, sensor, control, devices, stats) = crate::emulated::start(
@@ -210,7 +169,7 @@ pub fn start(config: &Config) -> Result<CellHost, CellSetupError> {
                 Box::new(link),
                 Box::new(sensor),
                 None,
-                isometry(c.flange_from_sensor_mm, c.flange_from_sensor_abc_deg),
+                setup::isometry(c.flange_from_sensor_mm, c.flange_from_sensor_abc_deg),
             )
         }
         _ => {
@@ -219,8 +178,13 @@ pub fn start(config: &Config) -> Result<CellHost, CellSetupError> {
                 ));
         }
     };
-    let mut cell_config = cell_config(config, model.clone(), flange_from_sensor, down_in_base);
-    cell_config.collision = collision_settings(config, sim_world.as_ref())?;
+    let cell_config = setup::cell_config(
+        config,
+        model.clone(),
+        flange_from_sensor,
+        down_in_base,
+        sim_world.as_ref(),
+    )?;
     let collision = cell_config.collision.clone();
     let admissibility = cell_config.space.admissibility(collision.margins);
     let flange_from_tool = cell_config.flange_from_sensor * cell_config.sensor_from_tool;
@@ -277,75 +241,6 @@ fn park_joints(
     Ok(Some(q))
 }
 
-/// The obstacles of `[cell] obstacles` and, in simulation, the structure; the margins.
-fn collision_settings(
-    config: &Config,
-    sim_world: Option<&SimWorld>,
-) -> Result<CollisionSettings, CellSetupError> {
-    let c = &config.cell;
-    let mut obstacles = match &c.obstacles_file {
-        Some(path) => crate::config::obstacles::load(path).map_err(|e| CellSetupError::File {
-            what: format!("obstacle file {}", path.display()),
-            message: e.to_string(),
-        })?,
-        None => Vec::new(),
-    };
-    if let Some(structure) = sim_world.and_then(|w| w.structure.as_ref()) {
-        obstacles.push(structure.obstacle());
-    }
-    let scene = CollisionScene::new(
-        obstacles,
-        c.link_radii_mm.map(|r| r / 1000.0),
-        c.approach_tilt_max_deg,
-    )
-    .map_err(|e| CellSetupError::File {
-        what: format!(
-            "obstacles ({})",
-            c.obstacles_file
-                .as_ref()
-                .map_or("none".into(), |p| p.display().to_string())
-        ),
-        message: e.to_string(),
-    })?;
-    Ok(CollisionSettings {
-        scene: Arc::new(scene),
-        margins: Margins {
-            clearance_m: c.clearance_margin_mm / 1000.0,
-            approach_m: c.approach_margin_mm / 1000.0,
-        },
-    })
-}
-
-/// `[sim] start_joints_deg` (checked against the model's limits) and the structure:
-/// `structure_face_*` when configured, else facing the payload `standoff_mm` below it.
-fn place_sim_world(
-    config: &Config,
-    model: &RobotModel,
-    sim_config: &mut SimConfig,
-) -> Result<(), CellSetupError> {
-    let joints_rad = config.sim.start_joints_deg.map(f64::to_radians);
-    for (i, (q, joint)) in joints_rad.iter().zip(&model.joints).enumerate() {
-        if !(joint.min_rad..=joint.max_rad).contains(q) {
-            return Err(CellSetupError::Cell(format!(
-                "sim.start_joints_deg: A{} = {:.2} deg is outside the robot's range {:.1}..={:.1} deg",
-                i + 1,
-                q.to_degrees(),
-                joint.min_rad.to_degrees(),
-                joint.max_rad.to_degrees()
-            )));
-        }
-    }
-    sim_config.initial_joints_rad = joints_rad;
-    sim_config.structure = match (&config.sim.structure_face, &sim_config.payload) {
-        (Some(face), Some(payload)) => {
-            let base_from_face = isometry(face.position_mm, face.abc_deg);
-            Some(structure_at(&payload.load, &base_from_face))
-        }
-        _ => sim_config.structure_below_payload(config.sim.standoff_mm / 1000.0),
-    };
-    Ok(())
-}
-
 /// A structure whose mounting face is `base_from_face`, with a pin under each of `load`'s holes
 /// (the part seated on the face with its frame's z along the face's inward normal).
 pub fn structure_at(load: &LoadSpec, base_from_face: &Isometry3<f64>) -> StructureConfig {
@@ -361,58 +256,4 @@ pub fn seated_face_from_load(load: &LoadSpec) -> Isometry3<f64> {
         nalgebra::UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI),
     );
     load_from_face.inverse()
-}
-
-fn cell_config(
-    config: &Config,
-    model: Arc<RobotModel>,
-    flange_from_sensor: Isometry3<f64>,
-    down: Unit<Vector3<f64>>,
-) -> CellConfig {
-    let c = &config.cell;
-    let mm = |v: [f64; 3]| Vector3::new(v[0], v[1], v[2]) / 1000.0;
-    let workspace = BoxInBase {
-        min_m: mm(c.workspace_min_mm),
-        max_m: mm(c.workspace_max_mm),
-    };
-    let space = SpaceLimits {
-        workspace,
-        keep_out: [workspace; MAX_KEEP_OUT_VOLUMES],
-        keep_out_count: 0,
-        joint_margin_rad: c.joint_margin_deg.to_radians(),
-        joint_min_rad: std::array::from_fn(|i| model.joints[i].min_rad),
-        joint_max_rad: std::array::from_fn(|i| model.joints[i].max_rad),
-        joint_speed_max_rad_per_s: std::array::from_fn(|i| model.joints[i].max_speed_rad_per_s),
-        singularity_slow_condition: c.singularity_slow_condition,
-        singularity_hold_condition: c.singularity_hold_condition,
-    };
-    CellConfig {
-        name: c.name.clone(),
-        kinematics: model,
-        flange_from_sensor,
-        sensor_from_tool: isometry(c.sensor_from_tool_mm, c.sensor_from_tool_abc_deg),
-        gravity_direction_in_base: down.into_inner(),
-        thresholds: config.thresholds,
-        space,
-        supervision: SupervisionLimits {
-            automatic_speed_scale: c.automatic_speed_scale,
-            servo_lag_s: c.servo_lag_ms * 1e-3,
-            guiding_lag_min_s: c.guiding_lag_min_ms * 1e-3,
-            guiding_lag_max_s: c.guiding_lag_max_ms * 1e-3,
-            guiding_inertia_error_fraction: c.guiding_inertia_error_percent * 1e-2,
-            guiding_residual_fraction: c.guiding_residual_percent * 1e-2,
-            sensor_latency_s: c.sensor_latency_ms * 1e-3,
-            calibration_collision_monitor: c.calibration_collision_monitor,
-            ..SupervisionLimits::default()
-        },
-        timing: TimingLimits {
-            robot_stop_gap_ms: c.robot_stop_gap_ms,
-            sensor_stop_age_ms: c.sensor_stop_age_ms,
-            ..TimingLimits::default()
-        },
-        collision: CollisionSettings::default(),
-        realtime_priority: (c.realtime_priority > 0).then_some(c.realtime_priority),
-        lock_memory: c.lock_memory,
-        recording_capacity: c.recording_capacity,
-    }
 }
