@@ -1,7 +1,8 @@
 //! The server's configuration: TOML file → environment overrides → validated types.
 //!
 //! ```text
-//!   config/default.toml ──parse──▶ toml::Table ──env::apply (FEATHERLIFT_<SECTION>_<KEY>)──▶
+//!   config/default.toml ──parse──▶ toml::Table ──env::apply (FEATHERLIFT_<SECTION>_<KEY>,
+//!   FEATHERLIFT_<SECTION>__<TABLE>__<KEY>)──▶
 //!   Section readers (typed getters, ranges, unknown keys refused) ──▶ Config
 //! ```
 //! A bad value stops start-up with a [`ConfigError`] that names the key, the value and what is
@@ -71,6 +72,16 @@ pub enum ConfigError {
     UnknownKey {
         /// `section.key`.
         key: String,
+    },
+    /// An environment override names a nested table its section does not have.
+    #[error("{variable} names the config table [{table}], which is unknown; known are {known}")]
+    UnknownTable {
+        /// The environment variable.
+        variable: String,
+        /// `section.table`.
+        table: String,
+        /// The tables known there.
+        known: String,
     },
     /// A section that does not exist.
     #[error("config section [{section}] is unknown; known are {}", SECTIONS.join(", "))]

@@ -205,3 +205,135 @@ fn the_sim_start_joints_and_structure_face_are_read_and_checked() {
         }
     }
 }
+
+fn parse_with(text: &str, vars: &[(&str, &str)]) -> Result<Config, ConfigError> {
+    let vars = vars.iter().map(|(a, b)| (a.to_string(), b.to_string()));
+    Config::from_toml_with_env(text, Path::new("test.toml"), vars).map(|(c, _)| c)
+}
+
+#[test]
+fn nested_tables_are_overridden_with_double_underscores() {
+    let config = load_file(
+        "kuka-rsi.toml",
+        &[
+            ("FEATHERLIFT_ROBOT__TAGS__STOP", "Halt"),
+            (
+                "FEATHERLIFT_ROBOT__AXIS_MAPPING__SIGN",
+                "[1, -1, 1, 1, 1, 1]",
+            ),
+            ("FEATHERLIFT_SENSOR__COUNTS__SOURCE", "http"),
+            ("FEATHERLIFT_HTTP__STATIC_DIR", "elsewhere"),
+            ("FEATHERLIFT_HTTP_ALLOWED_HOSTS", "[\"cell-1.plant.local\"]"),
+        ],
+    )
+    .unwrap();
+    let RobotDriver::KukaRsi(rsi) = &config.robot.driver else {
+        panic!("not RSI")
+    };
+    assert_eq!(rsi.tags.stop.as_deref(), Some("Halt"));
+    assert_eq!(rsi.tags.sen_type, "ImFree", "the file's other tags stay");
+    assert_eq!(rsi.axis_mapping.sign, [1.0, -1.0, 1.0, 1.0, 1.0, 1.0]);
+    let SensorDriver::NetFt(netft) = &config.sensor else {
+        panic!("not Net F/T")
+    };
+    assert_eq!(
+        netft.counts,
+        featherlift_cell::drivers::netft::CountsSource::Http { port: 80 }
+    );
+    assert_eq!(config.http.static_dir, PathBuf::from("elsewhere"));
+    assert_eq!(config.http.allowed_hosts, ["cell-1.plant.local"]);
+
+    // A known nested table the file does not set is made, and the log names the dotted key.
+    let (config, applied) = Config::from_toml_with_env(
+        "[robot]\ndriver = \"kuka-rsi\"\nlisten = \"127.0.0.1:59152\"\nrobot_address = \"127.0.0.1\"",
+        Path::new("test.toml"),
+        vec![("FEATHERLIFT_ROBOT__TAGS__STOP".into(), "Halt".into())],
+    )
+    .unwrap();
+    let RobotDriver::KukaRsi(rsi) = &config.robot.driver else {
+        panic!("not RSI")
+    };
+    assert_eq!(rsi.tags.stop.as_deref(), Some("Halt"));
+    assert_eq!(applied, ["robot.tags.stop"]);
+}
+
+#[test]
+fn an_unknown_nested_table_is_refused_naming_the_variable() {
+    let err = load_file(
+        "kuka-rsi.toml",
+        &[("FEATHERLIFT_ROBOT__TAGZ__STOP", "Halt")],
+    )
+    .unwrap_err();
+    assert!(
+        matches!(&err, ConfigError::UnknownTable { table, .. } if table == "robot.tagz"),
+        "{err:?}"
+    );
+    let message = err.to_string();
+    for needle in [
+        "FEATHERLIFT_ROBOT__TAGZ__STOP",
+        "[robot.tagz]",
+        "tags",
+        "axis_mapping",
+    ] {
+        assert!(message.contains(needle), "{message:?} lacks {needle:?}");
+    }
+    // A section without nested tables has none to name.
+    let message = load_file("default.toml", &[("FEATHERLIFT_HTTP__TLS__CERT", "x.pem")])
+        .unwrap_err()
+        .to_string();
+    assert!(
+        message.contains("FEATHERLIFT_HTTP__TLS__CERT") && message.contains("[http.tls]"),
+        "{message}"
+    );
+    // A nested level under a key that is not a table is refused naming the variable too.
+    let message = load_file("default.toml", &[("FEATHERLIFT_HTTP__LISTEN__PORT", "1")])
+        .unwrap_err()
+        .to_string();
+    assert!(
+        message.contains("http.listen (from FEATHERLIFT_HTTP__LISTEN__PORT)")
+            && message.contains("a table"),
+        "{message}"
+    );
+}
+
+#[test]
+fn a_nested_override_of_the_wrong_type_names_variable_key_and_allowed() {
+    let text = "[sensor]\ndriver = \"netft\"\naddress = \"127.0.0.1:49152\"\n\
+                [sensor.counts]\nsource = \"config\"\n\
+                counts_per_newton = 1000000.0\ncounts_per_newton_metre = 1000000.0\n\
+                [auth]\ndemo_accounts = false";
+    let err = parse_with(
+        text,
+        &[("FEATHERLIFT_SENSOR__COUNTS__COUNTS_PER_NEWTON", "lots")],
+    )
+    .unwrap_err();
+    let ConfigError::Invalid {
+        key,
+        value,
+        allowed,
+    } = &err
+    else {
+        panic!("{err:?}")
+    };
+    assert_eq!(
+        key,
+        "sensor.counts.counts_per_newton (from FEATHERLIFT_SENSOR__COUNTS__COUNTS_PER_NEWTON)"
+    );
+    assert_eq!(value, "\"lots\"");
+    assert_eq!(allowed, "a number");
+    let config = parse_with(
+        text,
+        &[("FEATHERLIFT_SENSOR__COUNTS__COUNTS_PER_NEWTON", "2500000")],
+    )
+    .unwrap();
+    let SensorDriver::NetFt(netft) = &config.sensor else {
+        panic!("not Net F/T")
+    };
+    assert_eq!(
+        netft.counts,
+        featherlift_cell::drivers::netft::CountsSource::Config {
+            counts_per_newton: 2_500_000.0,
+            counts_per_newton_metre: 1_000_000.0,
+        }
+    );
+}
