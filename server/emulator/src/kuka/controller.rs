@@ -16,11 +16,12 @@ use super::config::RsiFaults;
 use super::config::{KukaEmulatorConfig, LateCounting};
 use super::plant::RobotPlant;
 use super::stats::{BreakOff, KukaStats};
-use crate::faults::{FaultRng, PacketFate};
+use crate::faults::{FaultDraws, PacketFate, fault_rng};
 use crate::lockstep::Lockstep;
 use featherlift_cell::drivers::rsi::codec::{RobStyle, SenLayout, decode_sen, encode_rob};
 use featherlift_cell::drivers::rsi::{CorrectionMode, CorrectionSpace, RobFrame};
 use featherlift_core::frames::KukaFrame;
+use rand_chacha::ChaCha8Rng;
 use std::io;
 use std::net::UdpSocket;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -54,7 +55,7 @@ pub(crate) struct Controller {
     socket: UdpSocket,
     plant: Box<dyn RobotPlant>,
     shared: Arc<Shared>,
-    rng: FaultRng,
+    rng: ChaCha8Rng,
     setpoint_deg: [f64; 6],
     setpoint_pose: Option<KukaFrame>,
     measured_deg: [f64; 6],
@@ -96,7 +97,7 @@ impl Controller {
         let setpoint_deg = plant.setpoint_axes_deg();
         let setpoint_pose = plant.pose(&setpoint_deg);
         Self {
-            rng: FaultRng::new(config.faults.packets.seed),
+            rng: fault_rng(config.faults.packets.seed),
             ipoc: config.ipoc_start,
             last_fresh_ipoc: None,
             last_stale_ipoc: None,

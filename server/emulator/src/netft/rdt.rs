@@ -10,7 +10,7 @@
 //! or a counter restart while the stream runs; each takes effect at the next datagram.
 
 use super::config::{NetFtEmulatorConfig, SensorFaults, WrenchSource};
-use crate::faults::{FaultRng, PacketFate};
+use crate::faults::{FaultDraws, PacketFate, fault_rng};
 use crate::lockstep::Lockstep;
 use featherlift_cell::drivers::netft::RdtRecord;
 use featherlift_cell::drivers::netft::StatusWord;
@@ -19,6 +19,7 @@ use featherlift_cell::drivers::netft::codec::{
     newtons_per_force_unit,
 };
 use featherlift_core::Wrench;
+use rand_chacha::ChaCha8Rng;
 use std::io;
 use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -95,7 +96,7 @@ pub(crate) struct RdtServer {
     socket: UdpSocket,
     source: Box<dyn WrenchSource>,
     shared: Arc<Shared>,
-    rng: FaultRng,
+    rng: ChaCha8Rng,
     origin: Instant,
     ft_origin: Instant,
     bias: Wrench,
@@ -128,7 +129,7 @@ impl RdtServer {
             last_reading: None,
             first_load: None,
             stall_until_ns: None,
-            rng: FaultRng::new(config.faults.packets.seed),
+            rng: fault_rng(config.faults.packets.seed),
             n_per_unit: newtons_per_force_unit(config.force_unit).unwrap_or(1.0),
             nm_per_unit: newton_metres_per_torque_unit(config.torque_unit).unwrap_or(1.0),
             config,
