@@ -2,18 +2,23 @@
 //! wrench over time, the calibration fits' residuals per pose, the unload curve), the step log,
 //! and `record.json` (the assembly record, the calibrations and every telemetry sample).
 //!
-//! Data flow: run data ─▶ [`Report`] (numbers the tests check) ─▶ `svg::line_plot` /
-//! `svg::bar_plot` ─▶ `<results_dir>/report.html` + `record.json`.
+//! Data flow: run data ─▶ [`Report`] (numbers the tests check) ─▶ `plots` (plotters, SVG) ─▶
+//! `page` (maud, escaped HTML) ─▶ `<results_dir>/report.html` + `record.json`.
 
+mod chart;
 mod numbers;
+mod page;
+#[cfg(test)]
+mod page_tests;
 mod plots;
-mod svg;
+#[cfg(test)]
+mod tests;
 
 pub use numbers::{Durations, SeatingSummary, UnloadSummary};
 
 use crate::recorder::Sample;
 use crate::{Options, ScenarioError, ScenarioName};
-use featherlift_protocol::assembly::{AssemblyRecord, StopCycles};
+use featherlift_protocol::assembly::AssemblyRecord;
 use featherlift_protocol::calibration::CalibrationResult;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -204,7 +209,7 @@ pub fn write(
         enabling_lapses,
         resends,
     };
-    let html = html(name, &report, samples);
+    let html = page::page(name, &report, samples);
     save(&report.html_path, html.as_bytes())?;
     let json = serde_json::json!({ "report": &report, "samples": samples });
     save(&report.json_path, json.to_string().as_bytes())?;
@@ -225,262 +230,4 @@ fn save(path: &Path, bytes: &[u8]) -> Result<(), ScenarioError> {
         path: path.to_path_buf(),
         source,
     })
-}
-
-/// The run's health, for an engineer reading a failure: the cell's counters over the run and
-/// the telemetry's longest silence (a stalled machine shows there first).
-fn diagnostics(samples: &[Sample], enabling_lapses: u32) -> String {
-    let (Some(first), Some(last)) = (samples.first(), samples.last()) else {
-        return "<h2>Diagnostics</h2><p>No telemetry was recorded.</p>".into();
-    };
-    let names = [
-        "late cycles",
-        "robot gaps",
-        "stale sensor samples",
-        "lost sensor samples",
-        "holds for late robot states",
-        "steps taken again from where the robot held a late reply's cycle",
-    ];
-    let mut out = String::from(
-        "<h2>Diagnostics</h2><table><tr><th>counter</th><th>at start</th><th>at end</th></tr>",
-    );
-    for (i, name) in names.iter().enumerate() {
-        let _ = write!(
-            out,
-            "<tr><td>{name}</td><td>{}</td><td>{}</td></tr>",
-            first.counters[i], last.counters[i]
-        );
-    }
-    let (mut gap_s, mut gap_at, mut gaps) = (0.0f64, 0.0, 0usize);
-    for pair in samples.windows(2) {
-        let dt = pair[1].t_s - pair[0].t_s;
-        if dt > 0.1 {
-            gaps += 1;
-        }
-        if dt > gap_s {
-            (gap_s, gap_at) = (dt, pair[0].t_s);
-        }
-    }
-    let peak_raw = samples
-        .iter()
-        .filter(|s| s.mode == "hand_guiding")
-        .map(|s| norm(s.raw_external_force_n))
-        .fold(0.0, f64::max);
-    let wall_s = last.t_s - first.t_s;
-    let cell_s = last.cell_time_s - first.cell_time_s;
-    let _ = write!(
-        out,
-        "</table><p>Telemetry frames {n}; {gaps} silences over 100 ms, the longest {gap_ms:.0} ms at \
-         {gap_at:.1} s. Largest unfiltered external force while guiding {peak_raw:.1} N. The \
-         cell's clock advanced {cell_s:.1} s in {wall_s:.1} s of wall time ({pace:.0} %: the \
-         simulated cell falls behind real time on a loaded machine). The enabling lapsed \
-         {enabling_lapses} times (a heartbeat late on a loaded machine; each time released and \
-         pressed again, the cell stopping any motion under way).</p>",
-        n = samples.len(),
-        gap_ms = gap_s * 1000.0,
-        pace = if wall_s > 0.0 {
-            100.0 * cell_s / wall_s
-        } else {
-            100.0
-        },
-    );
-    out
-}
-
-/// Escapes text for HTML.
-pub fn escape(text: &str) -> String {
-    text.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-        .replace('"', "&quot;")
-}
-
-fn html(name: ScenarioName, report: &Report, samples: &[Sample]) -> String {
-    let mut out = String::new();
-    let r = &report.record;
-    let _ = write!(
-        out,
-        "<!doctype html><html lang=\"en\"><head><meta charset=\"utf-8\"><title>{title}</title>\
-         <style>body{{font:14px system-ui,sans-serif;margin:2em;max-width:1000px}}\
-         table{{border-collapse:collapse}}td,th{{border:1px solid #ccc;padding:2px 8px;text-align:left}}\
-         svg{{background:#fafafa;border:1px solid #ddd}}</style></head><body><h1>{title}</h1>\
-         <p>Assembly record {id}: operator {op}, structure {ss}, part {pn} / {ps}, result {res}, \
-         {cal}, software {ver}. Thresholds F {fmin}..{fmax} N, M {mmin}..{mmax} N·m.</p>\
-         <p>Peak external wrench while guiding {gf:.1} N, {gt:.2} N·m (telemetry, filtered). \
-         Over the whole session the record's peak is {pf:.1} N, {pt:.2} N·m: it includes the \
-         gravity unload, where the sensor sees the part's weight pass to the structure.</p>",
-        title = escape(name.title()),
-        id = r.id,
-        op = escape(&r.operator),
-        ss = escape(&r.structure_serial),
-        pn = escape(&r.part_number),
-        ps = escape(&r.part_serial),
-        res = r
-            .result
-            .and_then(|v| serde_json::to_value(v).ok())
-            .map_or_else(
-                || "open (not finished)".to_owned(),
-                |v| escape(v.as_str().unwrap_or("?"))
-            ),
-        cal = r.calibration_id.map_or_else(
-            || "no calibration in force at its start".to_owned(),
-            |c| format!("calibration {c} in force")
-        ),
-        ver = escape(&r.software_version),
-        pf = r.peak_force_n,
-        pt = r.peak_torque_nm,
-        gf = report.peak_guiding_force_n,
-        gt = report.peak_guiding_torque_nm,
-        fmin = r.settings.force_min_n,
-        fmax = r.settings.force_max_n,
-        mmin = r.settings.torque_min_nm,
-        mmax = r.settings.torque_max_nm,
-    );
-    if let Some(f) = &report.failure {
-        let _ = write!(
-            out,
-            "<p style=\"color:#b00;font-weight:bold\">The run FAILED: {}</p>",
-            escape(f)
-        );
-    }
-    let ctx = plots::Context::new(samples, r.settings);
-    out.push_str(
-        "<p>Every plot over time shares the run's time axis (s since the recording started); \
-         shaded: calibration (yellow), guiding (blue), unload (green), protective stop (red).</p>",
-    );
-    out.push_str("<h2>External wrench over time (tool frame, filtered)</h2>");
-    out.push_str(&plots::wrench_plots(&ctx, samples));
-    out.push_str("<h2>Sensor reading over time (sensor frame, as measured)</h2>");
-    out.push_str(&plots::sensor_plot(&ctx, samples));
-    out.push_str("<h2>Tool position and commanded speed over time (base frame)</h2>");
-    out.push_str(&plots::position_plot(&ctx, samples));
-    out.push_str("<h2>Seating on the locating pins and the face</h2>");
-    match &report.seating {
-        Some(s) => {
-            let at =
-                |t: Option<f64>| t.map_or_else(|| "never".to_owned(), |t| format!("at {t:.1} s"));
-            let _ = write!(
-                out,
-                "<p>From {:.1} s to {:.1} s ({:.1} s on the cell's clock), {}. Largest external \
-                 force {:.1} N filtered (commanded speed then {:.2} mm/s), {:.1} N unfiltered, \
-                 against Fmax {} N; largest external torque {:.2} N·m against Mmax {} N·m. First contact with the structure {}; every pin in its hole {}.</p>",
-                s.from_t_s,
-                s.to_t_s,
-                s.cell_s,
-                if s.completed {
-                    "ended seated"
-                } else {
-                    "<b>did not end seated</b>"
-                },
-                s.peak_force_n,
-                s.speed_at_peak_mm_per_s,
-                s.peak_raw_force_n,
-                r.settings.force_max_n,
-                s.peak_torque_nm,
-                r.settings.torque_max_nm,
-                at(s.first_contact_t_s),
-                at(s.pins_in_t_s),
-            );
-            out.push_str(&plots::seating_plots(&ctx, samples, s));
-        }
-        None => out.push_str("<p><b>The run ended before the seating.</b></p>"),
-    }
-    out.push_str("<h2>Calibration fits (paper §2.1)</h2><table><tr><th>stage</th><th>mass kg</th>\
-                  <th>centre of mass mm</th><th>R</th><th>σ N</th><th>σ N·m</th><th>poses</th></tr>");
-    for c in &report.calibrations {
-        let _ = write!(
-            out,
-            "<tr><td>{:?}</td><td>{:.3}</td><td>{:.1?}</td><td>{:.5}</td><td>{:.3}</td><td>{:.3}</td><td>{}</td></tr>",
-            c.stage, c.mass_kg, c.com_in_tool_mm, c.r, c.sigma_n, c.sigma_nm, c.pose_count
-        );
-    }
-    out.push_str("</table>");
-    if report.calibrations.is_empty() {
-        out.push_str("<p><b>No calibration was accepted in this run.</b></p>");
-    } else {
-        out.push_str(&plots::residual_plot(&ctx, &report.calibrations));
-    }
-    out.push_str("<h2>Gravity unload (support taken over by the structure)</h2>");
-    match plots::unload_plot(&r.unload_curve, samples) {
-        Some(svg) => {
-            if r.unload_curve.is_empty() {
-                out.push_str(
-                    "<p>The assembly record holds no unload curve; plotted from the telemetry.</p>",
-                );
-            }
-            out.push_str(&svg);
-        }
-        None => {
-            let _ = write!(
-                out,
-                "<p><b>No unload took place: the run ended before it ({}).</b></p>",
-                escape(report.failure.as_deref().unwrap_or("no unload was started"))
-            );
-        }
-    }
-    if let Some(u) = &report.unload {
-        let _ = write!(
-            out,
-            "<h3>Load path (simulation ground truth)</h3><p>At the end the structure carries \
-             {:.1} N of the part's {:.1} N ({:.3} % off). Largest rate of change of its support \
-             {:.0} N/s against the ramp's mean {:.0} N/s; largest step between frames {:.1} N.</p>",
-            u.final_structure_support_n,
-            u.part_weight_n,
-            u.final_error_fraction * 100.0,
-            u.max_support_rate_n_per_s,
-            u.mean_ramp_rate_n_per_s,
-            u.max_support_step_n
-        );
-        if let Some(svg) = plots::support_plot(samples) {
-            out.push_str(&svg);
-        }
-    }
-    out.push_str(&diagnostics(samples, report.enabling_lapses));
-    out.push_str(
-        "<h2>Steps</h2><p>t: s since the sequence started; the steps before the assembly \
-         session opened (the calibration) are in this log only.</p>\
-         <table><tr><th>t s</th><th>step</th><th>in the record</th></tr>",
-    );
-    for s in &report.steps {
-        let _ = write!(
-            out,
-            "<tr><td>{:.1}</td><td>{}</td><td>{}</td></tr>",
-            s.t_s,
-            escape(&s.text),
-            if s.recorded { "yes" } else { "no" }
-        );
-    }
-    out.push_str("</table><h2>Record events</h2><table><tr><th>kind</th><th>text</th></tr>");
-    let mut stops = Vec::new();
-    for e in &r.events {
-        let cycles = (e.kind == "stop_cycles")
-            .then(|| serde_json::from_str::<StopCycles>(&e.text).ok())
-            .flatten();
-        let text = match cycles {
-            Some(cycles) => {
-                stops.push(cycles);
-                format!(
-                    "the last {} cycles: plotted below",
-                    stops[stops.len() - 1].ipoc.len()
-                )
-            }
-            None => e.text.clone(),
-        };
-        let _ = write!(
-            out,
-            "<tr><td>{}</td><td>{}</td></tr>",
-            escape(&e.kind),
-            escape(&text)
-        );
-    }
-    out.push_str("</table>");
-    for cycles in &stops {
-        out.push_str(
-            "<h2>The cycles before the stop</h2><p>One point per robot cycle, from the cell's \
-             own recording (the plots above are the 60 Hz telemetry).</p>",
-        );
-        out.push_str(&plots::stop_cycles_plots(cycles, &r.settings));
-    }
-    out.push_str("</body></html>\n");
-    out
 }

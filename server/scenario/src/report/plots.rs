@@ -4,14 +4,15 @@
 //! as dashed lines on the wrench plots.
 //!
 //! Data flow: samples + record ─▶ [`Context`] (time range, phase bands, thresholds) ─▶
-//! `svg::Plot` per plot ─▶ HTML fragments for `report::html`.
+//! `chart::Plot` per plot ─▶ HTML fragments for `report::html`.
 
+use super::chart::{Band, Plot, Series};
 use super::numbers::SeatingSummary;
-use super::svg::{Band, Plot, Series};
 use crate::recorder::Sample;
 use featherlift_protocol::assembly::{StopCycles, UnloadPoint};
 use featherlift_protocol::calibration::{CalibrationResult, Stage};
 use featherlift_protocol::settings::Settings;
+use plotters::style::RGBColor;
 
 /// What every plot over time shares.
 pub struct Context {
@@ -23,13 +24,13 @@ pub struct Context {
     pub settings: Settings,
 }
 
-fn phase(mode: &str) -> Option<(&'static str, &'static str)> {
+fn phase(mode: &str) -> Option<(RGBColor, &'static str)> {
     match mode {
-        "calibrating" => Some(("#f6e3b4", "calibration")),
-        "verifying" => Some(("#f6e3b4", "verify")),
-        "hand_guiding" => Some(("#cfe3f7", "guiding")),
-        "unloading" => Some(("#d5efd5", "unload")),
-        "protective_stop" => Some(("#f5c6c6", "STOP")),
+        "calibrating" => Some((RGBColor(0xf6, 0xe3, 0xb4), "calibration")),
+        "verifying" => Some((RGBColor(0xf6, 0xe3, 0xb4), "verify")),
+        "hand_guiding" => Some((RGBColor(0xcf, 0xe3, 0xf7), "guiding")),
+        "unloading" => Some((RGBColor(0xd5, 0xef, 0xd5), "unload")),
+        "protective_stop" => Some((RGBColor(0xf5, 0xc6, 0xc6), "STOP")),
         _ => None,
     }
 }
@@ -160,7 +161,7 @@ pub fn position_plot(ctx: &Context, samples: &[Sample]) -> String {
 fn flag_bands(
     samples: &[Sample],
     flag: impl Fn(&Sample) -> bool,
-    colour: &'static str,
+    colour: RGBColor,
     label: &'static str,
 ) -> Vec<Band> {
     let mut bands: Vec<Band> = Vec::new();
@@ -201,13 +202,13 @@ pub fn seating_plots(ctx: &Context, samples: &[Sample], seating: &SeatingSummary
     let mut bands = flag_bands(
         &during,
         |s| s.pins_engaged == Some(true),
-        "#bfe6bf",
+        RGBColor(0xbf, 0xe6, 0xbf),
         "pins in",
     );
     bands.extend(flag_bands(
         &during,
         |s| s.in_contact == Some(true),
-        "#f3b3b3",
+        RGBColor(0xf3, 0xb3, 0xb3),
         "contact",
     ));
     let st = &ctx.settings;
@@ -397,7 +398,7 @@ pub fn stop_cycles_plots(cycles: &StopCycles, st: &Settings) -> String {
             })
             .collect()
     };
-    let flags = |flags: &[u64], colour: &'static str, label: &'static str| -> Vec<Band> {
+    let flags = |flags: &[u64], colour: RGBColor, label: &'static str| -> Vec<Band> {
         flagged(flags)
             .into_iter()
             .map(|(from, to)| Band {
@@ -409,9 +410,13 @@ pub fn stop_cycles_plots(cycles: &StopCycles, st: &Settings) -> String {
             .collect()
     };
     let bands: Vec<Band> = [
-        flags(&cycles.late_holds, "#f5b7b1", "late state"),
-        flags(&cycles.late_replies, "#fad7a0", "reply missed"),
-        flags(&cycles.jolt, "#d5d8dc", "jolt"),
+        flags(&cycles.late_holds, RGBColor(0xf5, 0xb7, 0xb1), "late state"),
+        flags(
+            &cycles.late_replies,
+            RGBColor(0xfa, 0xd7, 0xa0),
+            "reply missed",
+        ),
+        flags(&cycles.jolt, RGBColor(0xd5, 0xd8, 0xdc), "jolt"),
     ]
     .concat();
     let plot = |label, series, references: Vec<(String, f64)>| {
@@ -460,138 +465,13 @@ pub fn stop_cycles_plots(cycles: &StopCycles, st: &Settings) -> String {
             format!("at {} ms", at.join(", "))
         }
     };
-    let legend = format!(
-        "<p>Shaded: a late robot state held the arm (red: {}), the robot missed a reply \
-         (orange: {}), a held cycle's jolt was taken out (grey: {} cycles).</p>",
-        when(&cycles.late_holds),
-        when(&cycles.late_replies),
-        cycles.jolt.iter().sum::<u64>()
-    );
-    legend + &force + &torque + &speed
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn sample(t_s: f64, mode: &str) -> Sample {
-        Sample {
-            t_s,
-            mode: mode.into(),
-            external_force_n: None,
-            external_torque_nm: None,
-            raw_external_force_n: None,
-            sensor_force_n: Some([0.0, 0.0, -176.5]),
-            sensor_torque_nm: Some([0.0; 3]),
-            commanded_speed_mm_per_s: 0.0,
-            cell_time_s: t_s,
-            counters: [0; 6],
-            in_contact: None,
-            pins_engaged: None,
-            tool_position_mm: Some([1450.0, 0.0, 1100.0]),
-            tool_abc_deg: None,
-            unload_target_n: None,
-            unload_measured_n: None,
-            structure_support_n: None,
-            arm_support_n: None,
+    let legend = maud::html! {
+        p {
+            "Shaded: a late robot state held the arm (red: " (when(&cycles.late_holds))
+            "), the robot missed a reply (orange: " (when(&cycles.late_replies))
+            "), a held cycle's jolt was taken out (grey: " (cycles.jolt.iter().sum::<u64>())
+            " cycles)."
         }
-    }
-
-    fn settings() -> Settings {
-        crate::paper_settings()
-    }
-
-    /// A run that calibrates for 50 s (no external estimate yet), then guides until 100 s.
-    fn run() -> Vec<Sample> {
-        (0..=100)
-            .map(|i| {
-                let t = f64::from(i);
-                let mut s = sample(
-                    t,
-                    if t < 50.0 {
-                        "calibrating"
-                    } else {
-                        "hand_guiding"
-                    },
-                );
-                if t >= 50.0 {
-                    s.external_force_n = Some([0.0, 0.0, 12.0]);
-                    s.external_torque_nm = Some([0.0; 3]);
-                }
-                s
-            })
-            .collect()
-    }
-
-    #[test]
-    fn plots_over_time_share_the_run_axis_from_zero() {
-        let samples = run();
-        let ctx = Context::new(&samples, settings());
-        assert_eq!(ctx.x_range, (0.0, 100.0));
-        let labels: Vec<_> = ctx.bands.iter().map(|b| (b.label, b.from, b.to)).collect();
-        assert_eq!(
-            labels,
-            vec![("calibration", 0.0, 50.0), ("guiding", 50.0, 100.0)]
-        );
-        let wrench = wrench_plots(&ctx, &samples);
-        // The estimate starts half way along the axis (at 50 s), not at its left end.
-        let first_x: f64 = wrench
-            .split("<path d=\"M")
-            .nth(1)
-            .and_then(|rest| rest.split(',').next())
-            .and_then(|x| x.parse().ok())
-            .expect("a drawn series");
-        assert!(
-            (first_x - (64.0 + 0.5 * (900.0 - 64.0 - 24.0))).abs() < 0.1,
-            "{first_x}"
-        );
-        assert!(wrench.contains("Fmax 30 N") && wrench.contains("Mmax 5 N·m"));
-        // The sensor reading is there from the first frame.
-        let sensor = sensor_plot(&ctx, &samples);
-        assert!(sensor.contains("<path d=\"M64.0,"), "from t = 0");
-    }
-
-    #[test]
-    fn the_unload_plot_falls_back_on_telemetry_and_is_absent_without_an_unload() {
-        let samples = run();
-        assert!(unload_plot(&[], &samples).is_none());
-        assert!(support_plot(&samples).is_none());
-        let mut with_unload = samples.clone();
-        for (i, s) in with_unload.iter_mut().enumerate().skip(90) {
-            s.mode = "unloading".into();
-            s.unload_target_n = Some(981.0 - 98.1 * (i - 90) as f64);
-            s.unload_measured_n = Some(980.0 - 98.1 * (i - 90) as f64);
-            s.structure_support_n = Some(98.1 * (i - 90) as f64);
-            s.arm_support_n = Some(981.0 - 98.1 * (i - 90) as f64);
-        }
-        let svg = unload_plot(&[], &with_unload).expect("from the telemetry");
-        assert_eq!(svg.matches("<path d=\"M").count(), 2, "target and measured");
-        assert!(support_plot(&with_unload).is_some());
-    }
-
-    #[test]
-    fn the_cycles_before_a_stop_plot_the_limits_and_flag_the_late_cycles() {
-        let n = 250;
-        let mut c = StopCycles::default();
-        for i in 0..n {
-            c.ipoc.push(1000 + 4 * i as u64);
-            c.t_ms.push(-4.0 * (n - 1 - i) as f64);
-            c.external_force_n
-                .push(Some(if i == n - 2 { 32.3 } else { 18.0 }));
-            c.external_torque_nm.push(Some(3.0));
-            c.commanded_speed_mm_per_s.push(22.0);
-            c.sample_age_ms.push(Some(0.2));
-            c.samples.push(28);
-            c.late_holds.push(u64::from(i == 100));
-            c.late_replies.push(0);
-            c.jolt.push(0);
-        }
-        let html = stop_cycles_plots(&c, &settings());
-        assert_eq!(html.matches("<svg").count(), 3, "force, torque, speed");
-        assert!(html.contains("Fmax 30 N") && html.contains("Mmax 5 N·m"));
-        // One late state: its band on each plot; no missed reply, no jolt.
-        assert_eq!(html.matches("#f5b7b1").count(), 3);
-        assert!(!html.contains("#fad7a0") && !html.contains("#d5d8dc"));
-        assert!(html.contains("(red: at -596 ms)") && html.contains("(orange: none)"));
-    }
+    };
+    legend.into_string() + &force + &torque + &speed
 }
