@@ -139,13 +139,19 @@ impl<'a> Plot<'a> {
     }
 
     fn y_range(&self) -> (f64, f64) {
-        if let Some((lo, hi)) = self.y_clip {
-            return (lo, hi);
+        if let Some(clip) = self.clip() {
+            return clip;
         }
         let refs = self.references.iter().map(|r| r.1);
         let (lo, hi) = range(self.points().map(|p| p.1).chain(refs));
         let pad = 0.05 * (hi - lo);
         (lo - pad, hi + pad)
+    }
+
+    /// `y_clip` when it is a range (a clamp to an empty or unbounded one would panic).
+    fn clip(&self) -> Option<(f64, f64)> {
+        self.y_clip
+            .filter(|(lo, hi)| hi > lo && (hi - lo).is_finite())
     }
 
     fn points(&self) -> impl Iterator<Item = (f64, f64)> + '_ {
@@ -275,7 +281,7 @@ impl<'a> Plot<'a> {
         s: &Series<'_>,
     ) -> Drawn<DB> {
         let colour = COLOURS[i % COLOURS.len()];
-        let clip = |y: f64| self.y_clip.map_or(y, |(lo, hi)| y.clamp(lo, hi));
+        let clip = |y: f64| self.clip().map_or(y, |(lo, hi)| y.clamp(lo, hi));
         // Runs of finite points: a gap (None or not finite) lifts the pen.
         let mut runs: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
         for p in &s.points {

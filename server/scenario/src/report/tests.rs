@@ -228,6 +228,12 @@ fn a_clipped_plot_draws_large_values_at_its_edge_and_crowded_labels_apart() {
         .find(|e| e.name == "text" && e.text == "Fmax 30 N")
         .unwrap();
     assert_eq!(crowded.get("text-anchor"), "start");
+    // A clip that is no range is ignored (the data's range is shown), never a panic.
+    for clip in [(60.0, -60.0), (5.0, 5.0), (f64::NAN, 1.0)] {
+        p.y_clip = Some(clip);
+        let elements = parse(&p.render());
+        assert!(texts(&elements).contains(&"800"), "{clip:?}");
+    }
 }
 
 pub(super) fn sample(t_s: f64, mode: &str) -> Sample {
