@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Runs every test of the project, from a fresh machine: installs what is missing first
-# (wasm target, wasm-bindgen-cli, npm binaryen, Debian chromium + chromium-driver + a CJK font).
+# (wasm target, wasm-bindgen-cli, npm binaryen, Debian chromium + chromium-driver + a CJK font,
+# Python asyncua for the OPC UA test).
 #   format -> test build, with the HMI bundle beside it -> unit, system, wire and browser tests
 #   (cargo-nextest) -> doctests; the lints (the workspace, and the HMI for wasm32) run beside all
 #   of it
@@ -34,6 +35,7 @@ ensure_chromium
 ensure_wasm_bindgen
 ensure_wasm_opt
 ensure_nextest
+ensure_asyncua
 # The HMI bundle (one crate, fat LTO on one core for most of its time) builds beside the test
 # build, in a target folder of its own (no wait on the test build's lock); the browser tests need
 # it, so the tests start once both are done.

@@ -48,6 +48,18 @@ ensure_nextest() {
   fi
 }
 
+# The OPC UA test's client (server/app/tests/opcua/): Python asyncua in a venv of its own.
+ASYNCUA_VERSION=2.1.0
+ensure_asyncua() {
+  local venv="$TOOLS/opcua-venv"
+  if ! "$venv/bin/python" -c "import asyncua" >/dev/null 2>&1; then
+    log "installing Python asyncua $ASYNCUA_VERSION into $venv (the OPC UA test's client, once)"
+    rm -rf "$venv"
+    python3 -m venv "$venv"
+    "$venv/bin/pip" install --quiet --disable-pip-version-check "asyncua==$ASYNCUA_VERSION"
+  fi
+}
+
 ensure_chromium() {
   # A CJK font too: the HMI switches to zh-CN, and screenshots must show the characters.
   if ! command -v chromium >/dev/null 2>&1 || ! command -v chromedriver >/dev/null 2>&1 \

@@ -6,7 +6,8 @@
 //!
 //! ```text
 //!   main ─▶ config::Config::load ─▶ server::start ─▶ store, users, cellhost (cell thread),
-//!           telemetry sampler, router (routes::table) on a TCP listener ─▶ Running
+//!           telemetry sampler, router (routes::table) on a TCP listener, the read-only OPC UA
+//!           server when `[opcua] enabled` (opcua) ─▶ Running
 //! ```
 //! Tests (and the browser tests in `tests/`) call [`server::start`] with `http.listen =
 //! 127.0.0.1:0` and talk to [`server::Running::addr`], or drive [`server::router`] directly.
@@ -28,6 +29,7 @@ pub mod emulated;
 pub mod emulated;
 pub mod lease;
 pub mod metrics;
+pub mod opcua;
 pub mod routes;
 pub mod safety_bounds;
 #[cfg(feature = "harness")]

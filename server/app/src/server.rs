@@ -2,7 +2,7 @@
 //!
 //! [`start`] is what `main` and the tests call; it returns a [`Running`] with the bound address
 //! and a `shutdown` that commands standstill first (protective stop of the cell), then stops the
-//! listener, the sampler and the cell thread.
+//! listener, the sampler, the OPC UA server (when enabled) and the cell thread.
 
 use crate::auth::{HashPool, LoginLimiter, Sessions, hash_password, random_password};
 use crate::cellhost::{self, CellHost};
@@ -52,6 +52,9 @@ pub enum StartError {
     /// HTTPS could not be set up.
     #[error("https: {0}")]
     Tls(#[from] tls::TlsError),
+    /// The OPC UA server could not start.
+    #[error("{0}")]
+    Opcua(#[from] crate::opcua::OpcuaError),
     /// Other.
     #[error("{0}")]
     Other(String),
@@ -87,6 +90,9 @@ pub struct Running {
     pub state: AppState,
     /// Where this start wrote the first engineer's generated password (mode 0600), if it did.
     pub admin_password_file: Option<PathBuf>,
+    /// Where the OPC UA server listens, when `[opcua] enabled`.
+    pub opcua_addr: Option<SocketAddr>,
+    opcua: Option<crate::opcua::OpcuaServer>,
     stop: watch::Sender<bool>,
     server: tokio::task::JoinHandle<()>,
     sampler: tokio::task::JoinHandle<()>,
@@ -125,6 +131,9 @@ impl Running {
             event.result = format!("refused:{}", refusal.code.as_str());
         }
         let _ = self.stop.send(true);
+        if let Some(opcua) = self.opcua {
+            opcua.shutdown().await;
+        }
         let _ = self.sampler.await;
         let _ = self.sweeper.await;
         if let Some(watch) = self.foreign_watch {
@@ -504,6 +513,10 @@ pub async fn start(config: Config) -> Result<Running, StartError> {
         None => None,
     };
     let (stop, stop_rx) = watch::channel(false);
+    let opcua = match state.config.opcua.enabled {
+        true => Some(crate::opcua::start(&state, stop_rx.clone()).await?),
+        false => None,
+    };
     let sampler = tokio::spawn(crate::telemetry::sampler::run(
         state.clone(),
         frames_tx,
@@ -521,6 +534,8 @@ pub async fn start(config: Config) -> Result<Running, StartError> {
         addr,
         state,
         admin_password_file: generated,
+        opcua_addr: opcua.as_ref().map(|o| o.addr),
+        opcua,
         stop,
         server,
         sampler,

@@ -10,6 +10,7 @@
 
 pub mod env;
 pub mod obstacles;
+pub mod opcua;
 mod reader;
 mod sections;
 
@@ -35,6 +36,7 @@ pub const SECTIONS: &[&str] = &[
     "telemetry",
     "stations",
     "safety",
+    "opcua",
 ];
 
 /// Why the configuration was refused.
@@ -427,6 +429,8 @@ pub struct Config {
     pub stations: StationsConfig,
     /// `[safety]`.
     pub safety: SafetyConfig,
+    /// `[opcua]`.
+    pub opcua: opcua::OpcuaConfig,
 }
 
 impl Config {
@@ -482,6 +486,7 @@ impl Config {
             telemetry: sections::telemetry(Section::take(&mut doc, "telemetry")?)?,
             stations: sections::stations(Section::take(&mut doc, "stations")?)?,
             safety: sections::safety(Section::take(&mut doc, "safety")?)?,
+            opcua: opcua::opcua(Section::take(&mut doc, "opcua")?)?,
         };
         if config.auth.demo_accounts && config.has_real_drivers() {
             return Err(ConfigError::Combination(

@@ -205,3 +205,84 @@ fn the_sim_start_joints_and_structure_face_are_read_and_checked() {
         }
     }
 }
+
+#[test]
+fn opcua_is_off_by_default_and_beyond_loopback_needs_a_user_and_a_certificate() {
+    let config = load_file("default.toml", &[]).unwrap();
+    assert!(!config.opcua.enabled);
+    assert_eq!(config.opcua.listen, "127.0.0.1:4840".parse().unwrap());
+    assert_eq!(config.opcua.access, opcua::OpcuaAccess::AnonymousLoopback);
+    let on = load_file("default.toml", &[("FEATHERLIFT_OPCUA_ENABLED", "true")]).unwrap();
+    assert!(on.opcua.enabled);
+    let everywhere = [
+        ("FEATHERLIFT_OPCUA_ENABLED", "true"),
+        ("FEATHERLIFT_OPCUA_LISTEN", "0.0.0.0:4840"),
+    ];
+    let err = load_file("default.toml", &everywhere)
+        .unwrap_err()
+        .to_string();
+    for key in [
+        "opcua.listen",
+        "0.0.0.0:4840",
+        "opcua.user",
+        "opcua.password_path",
+        "opcua.cert_path",
+        "opcua.key_path",
+    ] {
+        assert!(err.contains(key), "{err} lacks {key}");
+    }
+    let half = [
+        ("FEATHERLIFT_OPCUA_USER", "scada"),
+        (
+            "FEATHERLIFT_OPCUA_CERT_PATH",
+            "/etc/featherlift/opcua/cert.der",
+        ),
+    ];
+    let err = load_file("default.toml", &half).unwrap_err().to_string();
+    assert!(
+        err.contains("missing: opcua.password_path, opcua.key_path"),
+        "{err}"
+    );
+    let secured = [
+        ("FEATHERLIFT_OPCUA_ENABLED", "true"),
+        ("FEATHERLIFT_OPCUA_LISTEN", "0.0.0.0:4840"),
+        ("FEATHERLIFT_OPCUA_USER", "scada"),
+        (
+            "FEATHERLIFT_OPCUA_PASSWORD_PATH",
+            "/etc/featherlift/opcua/password",
+        ),
+        (
+            "FEATHERLIFT_OPCUA_CERT_PATH",
+            "/etc/featherlift/opcua/cert.der",
+        ),
+        (
+            "FEATHERLIFT_OPCUA_KEY_PATH",
+            "/etc/featherlift/opcua/key.pem",
+        ),
+    ];
+    let config = load_file("default.toml", &secured).unwrap();
+    let opcua::OpcuaAccess::Secured(s) = &config.opcua.access else {
+        panic!("not secured: {:?}", config.opcua.access)
+    };
+    assert_eq!(s.user, "scada");
+    assert_eq!(s.key_path, Path::new("/etc/featherlift/opcua/key.pem"));
+    for (text, needles) in [
+        (
+            "[opcua]\nenabled = \"yes\"",
+            ["opcua.enabled", "yes", "true or false"],
+        ),
+        (
+            "[opcua]\nlisten = \"opc.tcp://x\"",
+            ["opcua.listen", "opc.tcp://x", "IP:port"],
+        ),
+        (
+            "[opcua]\npassword = \"inline\"",
+            ["opcua.password", "unknown", ""],
+        ),
+    ] {
+        let err = parse(text).unwrap_err().to_string();
+        for needle in needles {
+            assert!(err.contains(needle), "{text:?}: {err:?} lacks {needle:?}");
+        }
+    }
+}
