@@ -29,11 +29,7 @@ pub fn endpoint_url(addr: SocketAddr) -> String {
 
 /// The builder for a server on `addr` (already bound): identity, certificate store, endpoints.
 pub fn builder(config: &Config, addr: SocketAddr) -> Result<ServerBuilder, OpcuaError> {
-    let pki_dir = config
-        .opcua
-        .pki_dir
-        .clone()
-        .unwrap_or_else(|| crate::store::beside(&config.store.path, ".opcua-pki"));
+    let pki_dir = pki_dir(config);
     let host = match addr {
         SocketAddr::V4(a) => a.ip().to_string(),
         SocketAddr::V6(a) => format!("[{}]", a.ip()),
@@ -55,16 +51,44 @@ pub fn builder(config: &Config, addr: SocketAddr) -> Result<ServerBuilder, Opcua
         .host(host)
         .port(addr.port())
         .pki_dir(absolute(&pki_dir)?)
-        .create_sample_keypair(false)
         .trust_client_certs(false)
         .discovery_urls(vec![endpoint_url(addr)]);
     match &config.opcua.access {
-        OpcuaAccess::AnonymousLoopback => Ok(builder.add_endpoint(
+        // The application instance certificate the endpoint descriptions carry: self-signed,
+        // made in the PKI folder at the first start and kept there.
+        OpcuaAccess::AnonymousLoopback => Ok(builder.create_sample_keypair(true).add_endpoint(
             "none",
             ServerEndpoint::new_none("/", &[ANONYMOUS_USER_TOKEN_ID.to_owned()]),
         )),
         OpcuaAccess::Secured(secured) => secured_endpoints(builder, secured),
     }
+}
+
+/// The certificate store's folder: `[opcua] pki_dir`, or `<store.path>.opcua-pki`.
+pub fn pki_dir(config: &Config) -> PathBuf {
+    config
+        .opcua
+        .pki_dir
+        .clone()
+        .unwrap_or_else(|| crate::store::beside(&config.store.path, ".opcua-pki"))
+}
+
+/// Makes the self-signed key the library wrote (world-readable) readable by this user only.
+pub fn restrict_own_key(pki_dir: &Path) -> Result<(), OpcuaError> {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        let private = pki_dir.join("private");
+        for (path, mode) in [(private.join("private.pem"), 0o600), (private, 0o700)] {
+            match std::fs::set_permissions(&path, std::fs::Permissions::from_mode(mode)) {
+                Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                    return Err(OpcuaError::Other(format!("{}: {e}", path.display())));
+                }
+                _ => {}
+            }
+        }
+    }
+    Ok(())
 }
 
 /// The signed and encrypted endpoints for one user; the password, certificate and key are read

@@ -129,6 +129,7 @@ pub async fn start(
         .with_node_manager(simple_node_manager(namespace, "featherlift"))
         .build()
         .map_err(OpcuaError::Build)?;
+    endpoints::restrict_own_key(&endpoints::pki_dir(&state.config))?;
     let manager = handle
         .node_managers()
         .get_of_type::<SimpleNodeManager>()

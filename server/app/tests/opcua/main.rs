@@ -19,6 +19,7 @@
 mod common;
 
 mod refusals;
+mod secured;
 
 use common::operator::{Api, mode, wait_for};
 use serde_json::{Value, json};
@@ -39,8 +40,8 @@ fn venv_python() -> PathBuf {
     tools.join("opcua-venv/bin/python")
 }
 
-/// Runs `read_all.py` against `url`; its JSON.
-async fn read_all(url: &str) -> Value {
+/// Runs `read_all.py` with `args` (the URL first); what it printed and how it exited.
+async fn run_client(args: &[&str]) -> std::process::Output {
     let python = venv_python();
     assert!(
         python.exists(),
@@ -51,13 +52,18 @@ async fn read_all(url: &str) -> Value {
     let script = common::root().join("server/app/tests/opcua/read_all.py");
     let output = tokio::process::Command::new(&python)
         .arg(&script)
-        .arg(url)
+        .args(args)
         .kill_on_drop(true)
         .output();
-    let output = tokio::time::timeout(Duration::from_secs(60), output)
+    tokio::time::timeout(Duration::from_secs(60), output)
         .await
         .expect("read_all.py took over 60 s")
-        .unwrap();
+        .unwrap()
+}
+
+/// Runs `read_all.py` with `args` (the URL first); its JSON.
+async fn read_all(args: &[&str]) -> Value {
+    let output = run_client(args).await;
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(output.status.success(), "read_all.py failed: {stderr}");
     serde_json::from_slice(&output.stdout).unwrap_or_else(|e| {
@@ -86,7 +92,7 @@ const VARIABLES: [(&str, &str, Option<u64>); 12] = [
 
 /// Every variable is there with its type, read-only (AccessLevel and UserAccessLevel
 /// CurrentRead only) and described, and writing it is refused.
-fn assert_shape(read: &Value) {
+pub fn assert_shape(read: &Value) {
     let vars = read["variables"].as_object().unwrap();
     let names: Vec<&str> = VARIABLES.iter().map(|v| v.0).collect();
     let mut seen: Vec<&str> = vars.keys().map(String::as_str).collect();
@@ -194,7 +200,7 @@ fn assert_wrench_unknown(read: &Value) {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_client_reads_every_variable_as_the_api_reports_it_and_cannot_write() {
-    let (running, _dir) = common::start(
+    let (running, dir) = common::start(
         "opcua",
         &[
             ("FEATHERLIFT_OPCUA_ENABLED", "true"),
@@ -206,10 +212,15 @@ async fn a_client_reads_every_variable_as_the_api_reports_it_and_cannot_write() 
     let opcua = running.opcua_addr.expect("the OPC UA server's address");
     assert!(opcua.ip().is_loopback() && opcua.port() != 0, "{opcua}");
     let url = format!("opc.tcp://{opcua}/");
+    // The self-signed application instance key, made beside the database, is this user's only.
+    let key = dir.join("featherlift.db.opcua-pki/private/private.pem");
+    let key_mode =
+        std::os::unix::fs::PermissionsExt::mode(&std::fs::metadata(&key).unwrap().permissions());
+    assert_eq!(key_mode & 0o777, 0o600, "{}", key.display());
     let mut op = Api::login(&running.url(), "operator", "operator-demo").await;
     wait_for(&op, "idle", Duration::from_secs(30), |s| mode(s) == "idle").await;
 
-    let fresh = read_all(&url).await;
+    let fresh = read_all(&[&url]).await;
     let state = op.state().await;
     assert_shape(&fresh);
     assert_matches_state(&fresh, &state);
@@ -220,7 +231,7 @@ async fn a_client_reads_every_variable_as_the_api_reports_it_and_cannot_write() 
     assert_eq!(good(&fresh, "AssemblySessionId"), 0);
     assert_eq!(good(&fresh, "SettingsChecksum").as_str().unwrap().len(), 64);
     assert_wrench_unknown(&fresh);
-    eprintln!("OPC UA, fresh start: {}", fresh["variables"]);
+    eprintln!("OPC UA, fresh start: {fresh}");
 
     op.acquire_lease().await;
     let (status, opened) = op
@@ -239,7 +250,7 @@ async fn a_client_reads_every_variable_as_the_api_reports_it_and_cannot_write() 
     // The variables are refreshed at 10 Hz: a reading a few periods later shows the stop.
     tokio::time::sleep(Duration::from_millis(300)).await;
 
-    let later = read_all(&url).await;
+    let later = read_all(&[&url]).await;
     let state = op.state().await;
     assert_matches_state(&later, &state);
     assert_eq!(good(&later, "Mode"), "protective_stop");
@@ -248,7 +259,7 @@ async fn a_client_reads_every_variable_as_the_api_reports_it_and_cannot_write() 
     let id = good(&later, "AssemblySessionId").as_i64().unwrap();
     assert!(id >= 1, "the open session's id: {id}");
     assert_eq!(Some(id), state["open_assembly_id"].as_i64());
-    eprintln!("OPC UA, lease, assembly and stop: {}", later["variables"]);
+    eprintln!("OPC UA, lease, assembly and stop: {later}");
 
     running.shutdown().await;
     let closed = tokio::net::TcpStream::connect(opcua).await;

@@ -1,20 +1,22 @@
 """A real OPC UA client for the OPC UA test (server/app/tests/opcua/main.rs).
 
-usage: read_all.py opc.tcp://HOST:PORT/
+usage: read_all.py opc.tcp://HOST:PORT/ [--secure CLIENT_CERT CLIENT_KEY USER PASSWORD_FILE]
 
-Connects anonymously (security None), finds the namespace urn:featherlift:cell, browses
+Connects anonymously (security None), or with --secure over Basic256Sha256 SignAndEncrypt with
+that client certificate (its application URI urn:featherlift:test-client) and that user; finds the namespace urn:featherlift:cell, browses
 Objects/Featherlift, reads every variable (value, status, data type, rank, dimensions, access
 levels, description), then tries to write each one back with its own value, and prints one JSON
 object on stdout: {"namespace_index", "variables": {name: {...}}, "writes": {name: status}}.
 NaN is printed as null (JSON has no NaN).
 """
 
+import argparse
 import asyncio
 import json
 import math
-import sys
 
 from asyncua import Client, ua
+from asyncua.crypto.security_policies import SecurityPolicyBasic256Sha256
 
 NAMESPACE = "urn:featherlift:cell"
 
@@ -66,10 +68,27 @@ async def try_write(node, data_value):
     return "Good"
 
 
-async def main(url):
-    client = Client(url=url, timeout=10)
+async def connect(args):
+    client = Client(url=args.url, timeout=10)
     client.session_timeout = 30_000
-    async with client:
+    if args.secure:
+        cert, key, user, password_file = args.secure
+        client.application_uri = "urn:featherlift:test-client"
+        with open(password_file, encoding="utf-8") as f:
+            password = f.readline().rstrip("\n")
+        client.set_user(user)
+        client.set_password(password)
+        await client.set_security(
+            SecurityPolicyBasic256Sha256,
+            certificate=cert,
+            private_key=key,
+            mode=ua.MessageSecurityMode.SignAndEncrypt,
+        )
+    return client
+
+
+async def main(args):
+    async with await connect(args) as client:
         ns = await client.get_namespace_index(NAMESPACE)
         cell = await client.nodes.objects.get_child(f"{ns}:Featherlift")
         variables, writes = {}, {}
@@ -81,4 +100,7 @@ async def main(url):
 
 
 if __name__ == "__main__":
-    asyncio.run(main(sys.argv[1]))
+    parser = argparse.ArgumentParser()
+    parser.add_argument("url")
+    parser.add_argument("--secure", nargs=4, metavar=("CERT", "KEY", "USER", "PASSWORD_FILE"))
+    asyncio.run(main(parser.parse_args()))
