@@ -197,6 +197,46 @@ fn numbers<const N: usize>(values: Option<[f64; N]>) -> DataValue {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use featherlift_protocol::calibration::{Phase, Stage};
+    use featherlift_protocol::motion::GuidingSubMode;
+    use featherlift_protocol::telemetry::{Cause, UnloadPhase};
+
+    #[test]
+    fn every_mode_is_named_as_the_api_names_it() {
+        let cause = Cause {
+            code: "force_limit".into(),
+            message: String::new(),
+            by: None,
+        };
+        let modes = [
+            Mode::Disconnected,
+            Mode::Idle,
+            Mode::Calibrating {
+                stage: Stage::Fixture,
+                pose_index: 0,
+                pose_count: 3,
+                phase: Phase::Moving,
+            },
+            Mode::Verifying,
+            Mode::HandGuiding {
+                sub_mode: GuidingSubMode::Free,
+                speed_scale: 1.0,
+            },
+            Mode::Unloading {
+                phase: UnloadPhase::Ramping,
+            },
+            Mode::ProtectiveStop {
+                cause: cause.clone(),
+            },
+            Mode::Fault { cause },
+        ];
+        for mode in &modes {
+            let json = serde_json::to_value(mode).unwrap();
+            assert_eq!(json["kind"], mode_name(mode), "{json}");
+        }
+        assert_eq!(stop_cause(&modes[6]), "force_limit");
+        assert_eq!(stop_cause(&modes[1]), "");
+    }
 
     #[test]
     fn names_are_unique_and_arrays_have_their_length() {

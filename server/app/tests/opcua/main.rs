@@ -118,10 +118,12 @@ pub fn assert_shape(read: &Value) {
         assert_eq!(v["access_level"], 1, "{name} is CurrentRead only: {v}");
         assert_eq!(v["user_access_level"], 1, "{name} is CurrentRead only: {v}");
         assert!(!v["description"].as_str().unwrap().is_empty(), "{name}");
-        let write = read["writes"][name].as_str().unwrap();
-        assert!(
-            write == "BadNotWritable" || write == "BadUserAccessDenied",
-            "writing {name} is refused: {write}"
+        let ns = &read["namespace_index"];
+        assert_eq!(v["node_id"], format!("ns={ns};s=Featherlift.{name}"));
+        assert_eq!(v["minimum_sampling_interval_ms"], 100.0, "{name}: {v}");
+        assert_eq!(
+            read["writes"][name], "BadUserAccessDenied",
+            "writing {name} is refused"
         );
     }
 }
@@ -223,6 +225,11 @@ async fn a_client_reads_every_variable_as_the_api_reports_it_and_cannot_write() 
     let fresh = read_all(&[&url]).await;
     let state = op.state().await;
     assert_shape(&fresh);
+    assert_eq!(
+        fresh["endpoints"],
+        json!([{"security_policy": "None", "security_mode": "None", "user_tokens": ["Anonymous"]}]),
+        "on loopback: one endpoint, no security, anonymous"
+    );
     assert_matches_state(&fresh, &state);
     assert_eq!(good(&fresh, "Mode"), "idle");
     assert_eq!(good(&fresh, "StopCause"), "");

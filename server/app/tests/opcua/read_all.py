@@ -5,8 +5,9 @@ usage: read_all.py opc.tcp://HOST:PORT/ [--secure CLIENT_CERT CLIENT_KEY USER PA
 Connects anonymously (security None), or with --secure over Basic256Sha256 SignAndEncrypt with
 that client certificate (its application URI urn:featherlift:test-client) and that user; finds the namespace urn:featherlift:cell, browses
 Objects/Featherlift, reads every variable (value, status, data type, rank, dimensions, access
-levels, description), then tries to write each one back with its own value, and prints one JSON
-object on stdout: {"namespace_index", "variables": {name: {...}}, "writes": {name: status}}.
+levels, minimum sampling interval, description, node id), then tries to write each one back with its own value, and prints one JSON
+object on stdout: {"namespace_index", "variables": {name: {...}}, "writes": {name: status},
+"endpoints": [{"security_policy", "security_mode", "user_tokens"}]}.
 NaN is printed as null (JSON has no NaN).
 """
 
@@ -47,7 +48,10 @@ async def describe(node):
     data_type = await node.read_data_type_as_variant_type()
     access = await node.read_attribute(ua.AttributeIds.AccessLevel)
     user_access = await node.read_attribute(ua.AttributeIds.UserAccessLevel)
+    interval = await node.read_attribute(ua.AttributeIds.MinimumSamplingInterval)
     return {
+        "node_id": node.nodeid.to_string(),
+        "minimum_sampling_interval_ms": interval.Value.Value,
         "value": plain(data_value.Value.Value if data_value.Value else None),
         "status": data_value.StatusCode.name,
         "data_type": data_type.name,
@@ -96,7 +100,20 @@ async def main(args):
             name = (await node.read_browse_name()).Name
             variables[name], data_value = await describe(node)
             writes[name] = await try_write(node, data_value)
-        print(json.dumps({"namespace_index": ns, "variables": variables, "writes": writes}))
+        endpoints = [
+            {
+                "security_policy": e.SecurityPolicyUri.rsplit("#", 1)[-1],
+                "security_mode": e.SecurityMode.name.rstrip("_"),
+                "user_tokens": [t.TokenType.name for t in e.UserIdentityTokens],
+            }
+            for e in await client.get_endpoints()
+        ]
+        print(json.dumps({
+            "namespace_index": ns,
+            "variables": variables,
+            "writes": writes,
+            "endpoints": endpoints,
+        }))
 
 
 if __name__ == "__main__":

@@ -7,7 +7,7 @@ use opcua::crypto::{CertificateStore, X509Data};
 use std::path::Path;
 
 /// A self-signed RSA certificate (`.der`) and key (`.pem`) for `application_uri` on 127.0.0.1.
-fn certificate(name: &str, application_uri: &str, cert: &Path, key: &Path) {
+pub fn certificate(name: &str, application_uri: &str, cert: &Path, key: &Path) {
     let data = X509Data {
         key_size: 2048,
         common_name: name.into(),
@@ -113,6 +113,14 @@ async fn beyond_loopback_only_the_user_with_a_trusted_certificate_reads() {
     let read = crate::read_all(&strs(&secure("password"))).await;
     crate::assert_shape(&read);
     assert_eq!(read["variables"]["Mode"]["status"], "Good", "{read}");
+    let endpoint = |policy: &str| serde_json::json!({"security_policy": policy, "security_mode": "SignAndEncrypt", "user_tokens": ["UserName"]});
+    let mut endpoints = read["endpoints"].as_array().unwrap().clone();
+    endpoints.sort_by_key(|e| e["security_policy"].to_string());
+    assert_eq!(
+        endpoints,
+        [endpoint("Aes256_Sha256_RsaPss"), endpoint("Basic256Sha256")],
+        "signed and encrypted only, the user name only"
+    );
 
     let wrong = crate::run_client(&strs(&secure("wrong"))).await;
     refused(&wrong, "a wrong password", "BadIdentityTokenRejected");
