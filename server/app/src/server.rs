@@ -437,6 +437,7 @@ async fn declare_seeded(
 
 /// Opens the store, seeds users, starts the cell, the sampler and the HTTP listener.
 pub async fn start(config: Config) -> Result<Running, StartError> {
+    let opcua = crate::opcua::prepare(&config)?;
     let path = config.store.path.clone();
     let key_path = config.store.audit_key_path();
     let capacity = config.store.queue_capacity;
@@ -513,9 +514,9 @@ pub async fn start(config: Config) -> Result<Running, StartError> {
         None => None,
     };
     let (stop, stop_rx) = watch::channel(false);
-    let opcua = match state.config.opcua.enabled {
-        true => Some(crate::opcua::start(&state, stop_rx.clone()).await?),
-        false => None,
+    let opcua = match opcua {
+        Some(prepared) => Some(crate::opcua::start(&state, prepared, stop_rx.clone()).await?),
+        None => None,
     };
     let sampler = tokio::spawn(crate::telemetry::sampler::run(
         state.clone(),

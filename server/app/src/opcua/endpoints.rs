@@ -9,7 +9,7 @@
 
 use super::OpcuaError;
 use crate::config::Config;
-use crate::config::opcua::{OpcuaAccess, OpcuaSecured};
+use crate::config::opcua::OpcuaAccess;
 use ::opcua::crypto::CertificateStore;
 use ::opcua::server::{ANONYMOUS_USER_TOKEN_ID, ServerBuilder, ServerEndpoint, ServerUserToken};
 use ::opcua::types::{BuildInfo, DateTime};
@@ -27,8 +27,65 @@ pub fn endpoint_url(addr: SocketAddr) -> String {
     format!("opc.tcp://{addr}/")
 }
 
+/// Who may read, with the secured endpoints' files read and checked.
+pub enum Access {
+    /// Anonymous, over one endpoint without security (loopback only: see the config).
+    Anonymous,
+    /// The configured user over the signed and encrypted endpoints.
+    Secured {
+        /// The user name.
+        user: String,
+        /// Its password, from the password file.
+        password: String,
+        /// The server's certificate, absolute.
+        cert_path: PathBuf,
+        /// Its private key, absolute.
+        key_path: PathBuf,
+    },
+}
+
+impl std::fmt::Debug for Access {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Access::Anonymous => f.write_str("Anonymous"),
+            Access::Secured { user, .. } => write!(f, "Secured {{ user: {user:?}, .. }}"),
+        }
+    }
+}
+
+/// Reads `[opcua]`'s password file and checks its certificate and key, so a missing or
+/// unreadable file stops the start naming its key before anything else starts.
+pub fn read_access(config: &Config) -> Result<Access, OpcuaError> {
+    let OpcuaAccess::Secured(secured) = &config.opcua.access else {
+        return Ok(Access::Anonymous);
+    };
+    let password = read_password(&secured.password_path)?;
+    let cert_path = absolute(&secured.cert_path)?;
+    let key_path = absolute(&secured.key_path)?;
+    CertificateStore::read_cert(&cert_path).map_err(|message| OpcuaError::File {
+        key: "opcua.cert_path",
+        path: cert_path.clone(),
+        message: format!("{message} (an RSA certificate, .der or .pem)"),
+    })?;
+    CertificateStore::read_pkey(&key_path).map_err(|message| OpcuaError::File {
+        key: "opcua.key_path",
+        path: key_path.clone(),
+        message: format!("{message} (its RSA private key, PEM)"),
+    })?;
+    Ok(Access::Secured {
+        user: secured.user.clone(),
+        password,
+        cert_path,
+        key_path,
+    })
+}
+
 /// The builder for a server on `addr` (already bound): identity, certificate store, endpoints.
-pub fn builder(config: &Config, addr: SocketAddr) -> Result<ServerBuilder, OpcuaError> {
+pub fn builder(
+    config: &Config,
+    access: Access,
+    addr: SocketAddr,
+) -> Result<ServerBuilder, OpcuaError> {
     let pki_dir = pki_dir(config);
     let host = match addr {
         SocketAddr::V4(a) => a.ip().to_string(),
@@ -53,15 +110,20 @@ pub fn builder(config: &Config, addr: SocketAddr) -> Result<ServerBuilder, Opcua
         .pki_dir(absolute(&pki_dir)?)
         .trust_client_certs(false)
         .discovery_urls(vec![endpoint_url(addr)]);
-    match &config.opcua.access {
+    Ok(match access {
         // The application instance certificate the endpoint descriptions carry: self-signed,
         // made in the PKI folder at the first start and kept there.
-        OpcuaAccess::AnonymousLoopback => Ok(builder.create_sample_keypair(true).add_endpoint(
+        Access::Anonymous => builder.create_sample_keypair(true).add_endpoint(
             "none",
             ServerEndpoint::new_none("/", &[ANONYMOUS_USER_TOKEN_ID.to_owned()]),
-        )),
-        OpcuaAccess::Secured(secured) => secured_endpoints(builder, secured),
-    }
+        ),
+        Access::Secured {
+            user,
+            password,
+            cert_path,
+            key_path,
+        } => secured_endpoints(builder, user, password, cert_path, key_path),
+    })
 }
 
 /// The certificate store's folder: `[opcua] pki_dir`, or `<store.path>.opcua-pki`.
@@ -91,33 +153,19 @@ pub fn restrict_own_key(pki_dir: &Path) -> Result<(), OpcuaError> {
     Ok(())
 }
 
-/// The signed and encrypted endpoints for one user; the password, certificate and key are read
-/// now, so a missing or unreadable file stops the start naming it.
+/// The signed and encrypted endpoints for one user.
 fn secured_endpoints(
     builder: ServerBuilder,
-    secured: &OpcuaSecured,
-) -> Result<ServerBuilder, OpcuaError> {
-    let password = read_password(&secured.password_path)?;
-    let cert_path = absolute(&secured.cert_path)?;
-    let key_path = absolute(&secured.key_path)?;
-    CertificateStore::read_cert(&cert_path).map_err(|message| OpcuaError::File {
-        key: "opcua.cert_path",
-        path: cert_path.clone(),
-        message: format!("{message} (an RSA certificate, .der or .pem)"),
-    })?;
-    CertificateStore::read_pkey(&key_path).map_err(|message| OpcuaError::File {
-        key: "opcua.key_path",
-        path: key_path.clone(),
-        message: format!("{message} (its RSA private key, PEM)"),
-    })?;
+    user: String,
+    password: String,
+    cert_path: PathBuf,
+    key_path: PathBuf,
+) -> ServerBuilder {
     let tokens = [USER_TOKEN_ID.to_owned()];
-    Ok(builder
+    builder
         .certificate_path(cert_path)
         .private_key_path(key_path)
-        .add_user_token(
-            USER_TOKEN_ID,
-            ServerUserToken::user_pass(secured.user.clone(), password),
-        )
+        .add_user_token(USER_TOKEN_ID, ServerUserToken::user_pass(user, password))
         .add_endpoint(
             "basic256sha256_sign_encrypt",
             ServerEndpoint::new_basic256sha256_sign_encrypt("/", &tokens),
@@ -125,7 +173,7 @@ fn secured_endpoints(
         .add_endpoint(
             "aes256_sha256_rsapss_sign_encrypt",
             ServerEndpoint::new_aes256_sha256_rsapss_sign_encrypt("/", &tokens),
-        ))
+        )
 }
 
 /// The password: the file's first line, which must not be empty.

@@ -3,7 +3,8 @@
 //! [`NAMESPACE_URI`].
 //!
 //! ```text
-//!   server::start ─▶ opcua::start: bind [opcua] listen ─▶ endpoints::builder (security) ─▶
+//!   server::start ─▶ opcua::prepare (password, certificate, key read first) ─▶ store, cell, …
+//!     ─▶ opcua::start: bind [opcua] listen ─▶ endpoints::builder (security) ─▶
 //!     async-opcua server task (sessions, browse, read, subscriptions)
 //!   update task, every 100 ms: telemetry::sampler::current_frame (the cell's published
 //!     snapshot, the lease holder, the open assembly, the settings checksum) ─▶
@@ -19,6 +20,7 @@ pub mod variables;
 
 pub use endpoints::{APPLICATION_URI, endpoint_url};
 
+use crate::config::Config;
 use crate::state::AppState;
 use ::opcua::server::ServerHandle;
 use ::opcua::server::address_space::{AccessLevel, AddressSpace, ObjectBuilder, VariableBuilder};
@@ -108,10 +110,25 @@ impl OpcuaServer {
     }
 }
 
+/// What the server needs from files, read before anything else starts (see [`prepare`]).
+#[derive(Debug)]
+pub struct Prepared(endpoints::Access);
+
+/// When `[opcua] enabled`: reads the password file and checks the certificate and key of the
+/// secured endpoints, so a bad file stops the start naming its key before the store and the
+/// cell start. None when OPC UA is off.
+pub fn prepare(config: &Config) -> Result<Option<Prepared>, OpcuaError> {
+    if !config.opcua.enabled {
+        return Ok(None);
+    }
+    endpoints::read_access(config).map(|access| Some(Prepared(access)))
+}
+
 /// Binds `[opcua] listen`, builds the server with the `Featherlift` object and starts it and
 /// the update task (which ends when `stop` turns true).
 pub async fn start(
     state: &AppState,
+    prepared: Prepared,
     stop: watch::Receiver<bool>,
 ) -> Result<OpcuaServer, OpcuaError> {
     let listen = state.config.opcua.listen;
@@ -125,7 +142,7 @@ pub async fn start(
         namespace_uri: NAMESPACE_URI.to_owned(),
         ..Default::default()
     };
-    let (server, handle) = endpoints::builder(&state.config, addr)?
+    let (server, handle) = endpoints::builder(&state.config, prepared.0, addr)?
         .with_node_manager(simple_node_manager(namespace, "featherlift"))
         .build()
         .map_err(OpcuaError::Build)?;

@@ -73,5 +73,9 @@ async fn an_unreadable_password_certificate_or_key_stops_the_start_naming_its_ke
     ] {
         let err = start_error(&dir, password, cert, key).await;
         assert!(err.contains(named), "{named}: {err}");
+        assert!(
+            !dir.join("featherlift.db").exists(),
+            "refused before the store and the cell start"
+        );
     }
 }
