@@ -200,6 +200,56 @@ fn assert_wrench_unknown(read: &Value) {
     }
 }
 
+/// A fresh start: every variable with its type, one anonymous endpoint without security, the
+/// values of the state, idle, nothing held, open or calibrated.
+fn assert_fresh(fresh: &Value, state: &Value) {
+    assert_shape(fresh);
+    assert_eq!(
+        fresh["endpoints"],
+        json!([{"security_policy": "None", "security_mode": "None", "user_tokens": ["Anonymous"]}]),
+        "on loopback: one endpoint, no security, anonymous"
+    );
+    assert_matches_state(fresh, state);
+    assert_eq!(good(fresh, "Mode"), "idle");
+    assert_eq!(good(fresh, "StopCause"), "");
+    assert_eq!(good(fresh, "CalibrationValid"), false);
+    assert_eq!(good(fresh, "LeaseHolder"), "");
+    assert_eq!(good(fresh, "AssemblySessionId"), 0);
+    assert_eq!(good(fresh, "SettingsChecksum").as_str().unwrap().len(), 64);
+    assert_wrench_unknown(fresh);
+}
+
+/// The operator takes the lease, opens an assembly session and presses STOP.
+async fn lease_assembly_and_stop(op: &mut Api) {
+    op.acquire_lease().await;
+    let (status, opened) = op
+        .post(
+            "/api/assembly/start",
+            Some(json!({"structure_serial": "SAT-1", "part_number": "CP-100", "part_serial": "7"})),
+        )
+        .await;
+    assert_eq!(status, 200, "assembly: {opened}");
+    let (status, stopped) = op.post("/api/stop", None).await;
+    assert_eq!(status, 200, "stop: {stopped}");
+    wait_for(op, "the stop", Duration::from_secs(10), |s| {
+        mode(s) == "protective_stop"
+    })
+    .await;
+    // The variables are refreshed at 10 Hz: a reading a few periods later shows the stop.
+    tokio::time::sleep(Duration::from_millis(300)).await;
+}
+
+/// After [`lease_assembly_and_stop`]: the stop, its cause, the holder and the session's id.
+fn assert_after_stop(later: &Value, state: &Value) {
+    assert_matches_state(later, state);
+    assert_eq!(good(later, "Mode"), "protective_stop");
+    assert_eq!(good(later, "StopCause"), "requested");
+    assert_eq!(good(later, "LeaseHolder"), "operator");
+    let id = good(later, "AssemblySessionId").as_i64().unwrap();
+    assert!(id >= 1, "the open session's id: {id}");
+    assert_eq!(Some(id), state["open_assembly_id"].as_i64());
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_client_reads_every_variable_as_the_api_reports_it_and_cannot_write() {
     let (running, dir) = common::start(
@@ -223,49 +273,12 @@ async fn a_client_reads_every_variable_as_the_api_reports_it_and_cannot_write() 
     wait_for(&op, "idle", Duration::from_secs(30), |s| mode(s) == "idle").await;
 
     let fresh = read_all(&[&url]).await;
-    let state = op.state().await;
-    assert_shape(&fresh);
-    assert_eq!(
-        fresh["endpoints"],
-        json!([{"security_policy": "None", "security_mode": "None", "user_tokens": ["Anonymous"]}]),
-        "on loopback: one endpoint, no security, anonymous"
-    );
-    assert_matches_state(&fresh, &state);
-    assert_eq!(good(&fresh, "Mode"), "idle");
-    assert_eq!(good(&fresh, "StopCause"), "");
-    assert_eq!(good(&fresh, "CalibrationValid"), false);
-    assert_eq!(good(&fresh, "LeaseHolder"), "");
-    assert_eq!(good(&fresh, "AssemblySessionId"), 0);
-    assert_eq!(good(&fresh, "SettingsChecksum").as_str().unwrap().len(), 64);
-    assert_wrench_unknown(&fresh);
+    assert_fresh(&fresh, &op.state().await);
     eprintln!("OPC UA, fresh start: {fresh}");
 
-    op.acquire_lease().await;
-    let (status, opened) = op
-        .post(
-            "/api/assembly/start",
-            Some(json!({"structure_serial": "SAT-1", "part_number": "CP-100", "part_serial": "7"})),
-        )
-        .await;
-    assert_eq!(status, 200, "assembly: {opened}");
-    let (status, stopped) = op.post("/api/stop", None).await;
-    assert_eq!(status, 200, "stop: {stopped}");
-    wait_for(&op, "the stop", Duration::from_secs(10), |s| {
-        mode(s) == "protective_stop"
-    })
-    .await;
-    // The variables are refreshed at 10 Hz: a reading a few periods later shows the stop.
-    tokio::time::sleep(Duration::from_millis(300)).await;
-
+    lease_assembly_and_stop(&mut op).await;
     let later = read_all(&[&url]).await;
-    let state = op.state().await;
-    assert_matches_state(&later, &state);
-    assert_eq!(good(&later, "Mode"), "protective_stop");
-    assert_eq!(good(&later, "StopCause"), "requested");
-    assert_eq!(good(&later, "LeaseHolder"), "operator");
-    let id = good(&later, "AssemblySessionId").as_i64().unwrap();
-    assert!(id >= 1, "the open session's id: {id}");
-    assert_eq!(Some(id), state["open_assembly_id"].as_i64());
+    assert_after_stop(&later, &op.state().await);
     eprintln!("OPC UA, lease, assembly and stop: {later}");
 
     running.shutdown().await;

@@ -40,9 +40,9 @@ fn files_in(dir: &Path) -> Vec<std::path::PathBuf> {
         .unwrap_or_default()
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn beyond_loopback_only_the_user_with_a_trusted_certificate_reads() {
-    let dir = crate::common::temp_dir("opcua-secured");
+/// The server's and the client's certificates, the password (and a wrong one) in `dir`, and
+/// the configuration of the secured endpoints on every address with its PKI folder `dir/pki`.
+fn secured_config(dir: &Path) -> featherlift::config::Config {
     let path = |name: &str| dir.join(name).display().to_string();
     certificate(
         "featherlift",
@@ -50,17 +50,16 @@ async fn beyond_loopback_only_the_user_with_a_trusted_certificate_reads() {
         &dir.join("server.der"),
         &dir.join("server.pem"),
     );
-    let client = (path("client.der"), path("client.pem"));
     certificate(
         "test-client",
         "urn:featherlift:test-client",
-        Path::new(&client.0),
-        Path::new(&client.1),
+        &dir.join("client.der"),
+        &dir.join("client.pem"),
     );
     std::fs::write(dir.join("password"), "scada-reads-only\n").unwrap();
     std::fs::write(dir.join("wrong"), "not-the-password\n").unwrap();
-    let config = crate::common::config(
-        &dir,
+    crate::common::config(
+        dir,
         &[
             ("FEATHERLIFT_OPCUA_ENABLED", "true"),
             ("FEATHERLIFT_OPCUA_LISTEN", "0.0.0.0:0"),
@@ -70,8 +69,15 @@ async fn beyond_loopback_only_the_user_with_a_trusted_certificate_reads() {
             ("FEATHERLIFT_OPCUA_KEY_PATH", &path("server.pem")),
             ("FEATHERLIFT_OPCUA_PKI_DIR", &path("pki")),
         ],
-    );
-    let running = featherlift::start(config).await.unwrap();
+    )
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn beyond_loopback_only_the_user_with_a_trusted_certificate_reads() {
+    let dir = crate::common::temp_dir("opcua-secured");
+    let path = |name: &str| dir.join(name).display().to_string();
+    let client = (path("client.der"), path("client.pem"));
+    let running = featherlift::start(secured_config(&dir)).await.unwrap();
     let port = running.opcua_addr.unwrap().port();
     let url = format!("opc.tcp://127.0.0.1:{port}/");
     let secure = |password: &str| {
