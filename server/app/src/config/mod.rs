@@ -11,6 +11,7 @@
 
 pub mod env;
 pub mod obstacles;
+pub mod opcua;
 mod reader;
 mod sections;
 
@@ -36,6 +37,7 @@ pub const SECTIONS: &[&str] = &[
     "telemetry",
     "stations",
     "safety",
+    "opcua",
 ];
 
 /// Why the configuration was refused.
@@ -454,6 +456,8 @@ pub struct Config {
     /// The document this configuration was read from, environment overrides applied (a
     /// recording keeps it, so that a replay builds the same cell).
     pub document: Table,
+    /// `[opcua]`.
+    pub opcua: opcua::OpcuaConfig,
 }
 
 impl Config {
@@ -513,6 +517,7 @@ impl Config {
             stations: sections::stations(Section::take(&mut doc, "stations")?)?,
             safety: sections::safety(Section::take(&mut doc, "safety")?)?,
             document: Table::new(),
+            opcua: opcua::opcua(Section::take(&mut doc, "opcua")?)?,
         };
         if config.auth.demo_accounts && config.has_real_drivers() {
             return Err(ConfigError::Combination(

@@ -53,7 +53,8 @@ pub enum SessionMark {
     },
 }
 
-/// A decoded message.
+/// A decoded message (used once and dropped: not boxed for the rare marks).
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, PartialEq)]
 pub enum Decoded {
     /// A tape entry (with the recorded mode of a cycle, as the wire writes it).

@@ -33,8 +33,14 @@ async fn download(api: &Api, path: &str) -> (u16, String, Vec<u8>) {
     )
 }
 
+/// Messages per topic.
+type Counts = BTreeMap<String, usize>;
+
+/// Each channel's topic, schema encoding and message encoding.
+type Encodings = Vec<(String, String, String)>;
+
 /// Messages per topic, and each channel's schema and message encodings.
-fn read_with_mcap(bytes: &[u8]) -> (BTreeMap<String, usize>, Vec<(String, String, String)>) {
+fn read_with_mcap(bytes: &[u8]) -> (Counts, Encodings) {
     let mut counts = BTreeMap::new();
     let mut encodings = BTreeMap::new();
     for message in mcap::MessageStream::new(bytes).unwrap() {
