@@ -179,7 +179,16 @@ pub async fn launch(
         path: store_dir.clone(),
         source,
     })?;
-    let config = scenario_config(name, config_path, root, &store_dir, extra)?;
+    // The run's recording stays with the results (the caller's extras may move it).
+    let mut extra = extra.to_vec();
+    extra.insert(
+        0,
+        (
+            "FEATHERLIFT_STORE_RECORDINGS_DIR".into(),
+            recordings_dir(results_dir).display().to_string(),
+        ),
+    );
+    let config = scenario_config(name, config_path, root, &store_dir, &extra)?;
     let running = crate::start(config)
         .await
         .map_err(|e| LaunchError::Start(e.to_string()))?;
@@ -203,6 +212,11 @@ pub async fn launch(
         technician: SimTechnician::new(sim, payload),
         options,
     })
+}
+
+/// Where a launched scenario's recording goes: `recording/` in its results folder.
+pub fn recordings_dir(results_dir: &Path) -> PathBuf {
+    results_dir.join("recording")
 }
 
 /// Runs scenario `name` against the server at `url` (loopback only) over HTTP alone: the

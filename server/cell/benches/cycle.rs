@@ -27,7 +27,19 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
 }
 
 fn main() {
-    let rig = SimRig::with_rate(Some("onboard_unit_46kg.toml"), 0.6, false, 23, 7000.0);
+    // With the controller's tape on and drained every 20 ms, as the server's recorder does.
+    let taped = |c: &mut featherlift_cell::control::CellConfig| {
+        control_support::fast_settings(c);
+        c.tape_capacity = 4096;
+    };
+    let rig = SimRig::adjusted(
+        Some("onboard_unit_46kg.toml"),
+        0.6,
+        false,
+        23,
+        7000.0,
+        taped,
+    );
     let mut rig = calibrate(rig);
     declare_inertia(&mut rig);
     rig.send(CellCommand::AcquireEnable { holder_id: HOLDER })
@@ -46,6 +58,17 @@ fn main() {
             while !stop.load(Ordering::Relaxed) {
                 std::hint::black_box(handle.snapshot());
                 reads.fetch_add(1, Ordering::Relaxed);
+            }
+        })
+    };
+    let recorder = {
+        let (handle, stop) = (rig.handle.clone(), stop.clone());
+        std::thread::spawn(move || {
+            let mut tape = Vec::with_capacity(8192);
+            while !stop.load(Ordering::Relaxed) {
+                tape.clear();
+                handle.drain_tape(&mut tape, usize::MAX);
+                std::thread::sleep(Duration::from_millis(20));
             }
         })
     };
@@ -86,6 +109,7 @@ fn main() {
     let wall = started.elapsed();
     stop.store(true, Ordering::Relaxed);
     reader.join().unwrap();
+    recorder.join().unwrap();
     let s = rig.snapshot();
     assert!(
         matches!(s.mode, CellMode::HandGuiding { .. }),
@@ -95,7 +119,8 @@ fn main() {
     );
     times.sort_by(f64::total_cmp);
     println!(
-        "cell cycle compute time over {CYCLES} guiding cycles (46 kg unit, 7 kHz F/T, snapshot reader running):"
+        "cell cycle compute time over {CYCLES} guiding cycles (46 kg unit, 7 kHz F/T, snapshot reader running, tape on: {} entries lost):",
+        s.counters.tape_lost
     );
     println!(
         "  p50 {:.1} us   p99 {:.1} us   p99.9 {:.1} us   max {:.1} us",

@@ -140,7 +140,14 @@ pub async fn experiment(
         com_in_tool_mm(&launched, &fixture_truth),
         com_in_tool_mm(&launched, &payload_mounted),
     );
+    let run_file = launched
+        .running
+        .state
+        .recorder
+        .as_ref()
+        .map(|r| r.path().to_owned());
     launched.stop().await;
+    replay_the_recording(name, run_file, snapshot.counters.cycles);
     let report = outcome.unwrap_or_else(|e| {
         panic!(
             "{}: {e} (last stop {last_stop:?}; report in {})",
@@ -283,4 +290,29 @@ pub async fn experiment(
         let _ = std::fs::remove_dir_all(&results);
     }
     cell_fifo_priority
+}
+
+/// The experiment's recording is its golden trace: fed through a fresh controller built from
+/// the recording, every decision (the command to the robot each cycle, the mode, each command's
+/// acceptance) is the recorded one.
+fn replay_the_recording(name: ScenarioName, run_file: Option<PathBuf>, cycles: u64) {
+    let run_file = run_file.expect("the default configuration records the run");
+    let report = featherlift::replay::replay_file(&run_file).expect("the recording replays");
+    eprintln!(
+        "{}: replay of {} ({} bytes): {}",
+        name.slug(),
+        run_file.display(),
+        std::fs::metadata(&run_file).map_or(0, |m| m.len()),
+        report.summary()
+    );
+    assert!(report.complete, "the shutdown completes the run file");
+    assert!(report.stopped.is_none(), "{:?}", report.stopped);
+    assert_eq!(report.differences, 0, "{:?}", report.listed);
+    assert!(
+        report.cycles >= cycles,
+        "{} cycles replayed, {cycles} answered before the stop",
+        report.cycles
+    );
+    assert_eq!(report.fits, 2, "the fixture's and the payload's fits");
+    assert_eq!(report.sessions.len(), 1, "one assembly session");
 }

@@ -184,5 +184,10 @@ async fn a_guided_session_is_recorded_read_by_mcap_exported_as_csv_and_replays_t
         size as f64 / 1e6 / minutes,
         size as f64 / 1e6 / minutes * 60.0
     );
+    let mb_per_minute = size as f64 / 1e6 / minutes;
+    assert!(
+        (15.0..=25.0).contains(&mb_per_minute),
+        "the README says 21–24 MB per minute: {mb_per_minute:.1}"
+    );
     assert!(run_file.starts_with(&recordings) && recordings.starts_with(&*dir));
 }
