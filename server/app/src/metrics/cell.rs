@@ -94,6 +94,11 @@ impl Collector for CellCollector {
                 c.recording_drops,
             ),
             (
+                "featherlift_tape_lost",
+                "Entries of the controller's tape dropped before the recorder took them (ring full)",
+                c.tape_lost,
+            ),
+            (
                 "featherlift_protective_stops",
                 "Protective stops latched",
                 c.protective_stops,

@@ -18,6 +18,8 @@ pub struct ServerCollector {
     store_writes: u64,
     store_refused: u64,
     store_healthy: bool,
+    /// Recording: messages written, and 1 while it writes (0 when off or failed).
+    recording: (u64, bool),
 }
 
 impl ServerCollector {
@@ -36,6 +38,12 @@ impl ServerCollector {
             store_writes,
             store_refused,
             store_healthy: state.store.is_healthy(),
+            recording: state.recorder.as_ref().map_or((0, false), |r| {
+                (
+                    r.stats.messages.load(Ordering::Relaxed),
+                    !r.stats.failed.load(Ordering::Relaxed),
+                )
+            }),
         }
     }
 }
@@ -84,6 +92,11 @@ impl Collector for ServerCollector {
                 "Store writes refused (queue full or writer gone)",
                 self.store_refused,
             ),
+            (
+                "featherlift_recording_messages",
+                "Messages written to this run's recording",
+                self.recording.0,
+            ),
         ] {
             counter(&mut enc, name, help, value)?;
         }
@@ -92,6 +105,12 @@ impl Collector for ServerCollector {
             "featherlift_store_healthy",
             "1 while the store is healthy",
             i64::from(self.store_healthy),
+        )?;
+        gauge(
+            &mut enc,
+            "featherlift_recording_active",
+            "1 while the run is being recorded (0: recording off, or a write failed)",
+            i64::from(self.recording.1),
         )
     }
 }

@@ -41,6 +41,9 @@ fn allowed(roles: &str) -> Option<Vec<&'static str>> {
         "any signed-in user" => vec!["operator", "supervisor", "engineer"],
         "engineer" => vec!["engineer"],
         "engineer, supervisor" => vec!["engineer", "supervisor"],
+        "the operator who opened it, supervisor, engineer" => {
+            vec!["operator", "supervisor", "engineer"]
+        }
         r if r.starts_with("operator") || r.starts_with("the operator") => vec!["operator"],
         other => panic!("undocumented role text {other:?}"),
     })

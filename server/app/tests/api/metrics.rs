@@ -8,7 +8,7 @@ use openmetrics_parser::{MetricNumber, OpenMetricsType, OpenMetricsValue};
 use std::time::{Duration, Instant};
 
 /// Names other code and docs read (sample names, Prometheus text).
-const KEPT_NAMES: [&str; 26] = [
+const KEPT_NAMES: [&str; 29] = [
     "featherlift_cycle_seconds_bucket",
     "featherlift_cycle_seconds_count",
     "featherlift_cycle_max_seconds",
@@ -23,6 +23,9 @@ const KEPT_NAMES: [&str; 26] = [
     "featherlift_sensor_empty_windows_total",
     "featherlift_netft_unstamped_datagrams_total",
     "featherlift_recording_drops_total",
+    "featherlift_tape_lost_total",
+    "featherlift_recording_messages_total",
+    "featherlift_recording_active",
     "featherlift_protective_stops_total",
     "featherlift_cell_commands_total",
     "featherlift_cell_refusals_total",

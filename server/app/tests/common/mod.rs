@@ -5,6 +5,7 @@
 
 pub mod operator;
 pub mod spawned;
+pub mod wizard;
 
 use featherlift::Running;
 use featherlift::config::Config;

@@ -224,3 +224,19 @@ async fn a_wrong_declaration_is_refused_over_the_wire_before_anything_moves() {
     heartbeat.stop().await;
     running.shutdown().await;
 }
+
+/// The calibration wizard's order (take the part off, fixture stage, accept, clamp the part on
+/// at the park pose, payload stage) with the cell behind the emulators and the real drivers, in
+/// lockstep, at the product's thresholds.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_wizard_order_runs_over_the_wire_from_the_park_pose() {
+    crate::common::wizard::wizard_order(
+        "collision-wizard-wire",
+        &[
+            ("FEATHERLIFT_SIM_OVER_THE_WIRE", "true"),
+            ("FEATHERLIFT_SIM_LOCKSTEP", "true"),
+            ("FEATHERLIFT_CELL_AUTOMATIC_SPEED_SCALE", "1.0"),
+        ],
+    )
+    .await;
+}
