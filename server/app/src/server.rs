@@ -442,40 +442,6 @@ async fn declare_seeded(
     }
 }
 
-/// The run's recorder, when `[store] recording` is on: its file's metadata is what a replay
-/// builds the cell from (the configuration document, the thresholds the cell started with,
-/// the robot cycle).
-fn start_recorder(
-    config: &Config,
-    cell: &CellHost,
-    thresholds: &featherlift_core::Thresholds,
-) -> Result<Option<crate::recording::Recorder>, StartError> {
-    if !config.store.recording {
-        return Ok(None);
-    }
-    let metadata = std::collections::BTreeMap::from([
-        ("version".to_owned(), env!("CARGO_PKG_VERSION").to_owned()),
-        ("config_toml".to_owned(), config.document.to_string()),
-        (
-            "thresholds_at_start".to_owned(),
-            serde_json::to_string(thresholds).unwrap_or_default(),
-        ),
-        (
-            "cycle_ns".to_owned(),
-            cell.handle.cycle().as_nanos().to_string(),
-        ),
-        (
-            "started_unix_ms".to_owned(),
-            crate::store::now_unix_ms().to_string(),
-        ),
-    ]);
-    let dir = config.store.recordings_dir();
-    let recorder = crate::recording::Recorder::start(&dir, cell.handle.clone(), metadata)
-        .map_err(|e| StartError::Other(format!("store.recordings_dir: {e}")))?;
-    tracing::info!(file = %recorder.path().display(), "recording the cell's run");
-    Ok(Some(recorder))
-}
-
 /// Opens the store, seeds users, starts the cell, the sampler and the HTTP listener.
 pub async fn start(config: Config) -> Result<Running, StartError> {
     let opcua = crate::opcua::prepare(&config)?;
@@ -504,7 +470,8 @@ pub async fn start(config: Config) -> Result<Running, StartError> {
         .await
         .map_err(|e| StartError::Other(e.to_string()))??;
     seed_loads(&store, &cell, &config).await?;
-    let recorder = start_recorder(&config, &cell, &thresholds)?;
+    let recorder = crate::recording::start_for_run(&config, &cell.handle, &thresholds)
+        .map_err(|e| StartError::Other(format!("store.recordings_dir: {e}")))?;
     let event = AuditEvent::system(
         "system",
         "start",

@@ -61,6 +61,35 @@ pub struct Recorder {
     pub stats: Arc<RecorderStats>,
 }
 
+/// The run's recorder, when `[store] recording` is on: its file's metadata is what a replay
+/// builds the cell from (the configuration document, the thresholds the cell started with,
+/// the robot cycle).
+pub fn start_for_run(
+    config: &crate::config::Config,
+    handle: &CellHandle,
+    thresholds: &featherlift_core::Thresholds,
+) -> Result<Option<Recorder>, RecordingError> {
+    if !config.store.recording {
+        return Ok(None);
+    }
+    let metadata = BTreeMap::from([
+        ("version".to_owned(), env!("CARGO_PKG_VERSION").to_owned()),
+        ("config_toml".to_owned(), config.document.to_string()),
+        (
+            "thresholds_at_start".to_owned(),
+            serde_json::to_string(thresholds).unwrap_or_default(),
+        ),
+        ("cycle_ns".to_owned(), handle.cycle().as_nanos().to_string()),
+        (
+            "started_unix_ms".to_owned(),
+            crate::store::now_unix_ms().to_string(),
+        ),
+    ]);
+    let recorder = Recorder::start(&config.store.recordings_dir(), handle.clone(), metadata)?;
+    tracing::info!(file = %recorder.path().display(), "recording the cell's run");
+    Ok(Some(recorder))
+}
+
 /// The name of the run file started at `unix_ms`.
 pub fn run_file_name(unix_ms: u64) -> String {
     format!("run-{unix_ms:013}.mcap")
