@@ -936,7 +936,7 @@ async fn technician_workflow_in_headless_chromium() {
     .await;
     op.shot("re-armed").await;
 
-    // 5. A supervisor watches from elsewhere and cannot command.
+    // 5. A supervisor watches from elsewhere and is offered no command but STOP.
     let mut sup = Browser::open(1600, 1000, &shots).await;
     sign_in(&sup, &url, "supervisor", "supervisor-demo").await;
     let hidden = sup.js("return ['cal-hold','guide-hold','lease-take','unload-hold','cal-accept','hand','sim-fasten'].map(id => document.getElementById(id).offsetParent === null);").await;
@@ -945,11 +945,8 @@ async fn technician_workflow_in_headless_chromium() {
         serde_json::json!([true, true, true, true, true, true, true]),
         "a supervisor sees command controls"
     );
-    let refused = sup.js("return fetch('/api/guiding/start', {method: 'POST', headers: {'content-type': 'application/json'}, body: JSON.stringify({sub_mode: {kind: 'free'}})}).then(r => r.status);").await;
-    assert!(
-        matches!(refused.as_u64(), Some(401..=403)),
-        "the server let a supervisor command: {refused}"
-    );
+    // (That the server refuses a supervisor's command is the role matrix's to prove:
+    // `cargo nextest run -p featherlift --test api api_roles::`; this test only clicks.)
 
     // 6. Seat the part: the structure stands 30 mm beyond the part's mating face where the
     // part is now; push it on with the pad along the face normal, fasten, confirm, unload.

@@ -27,7 +27,8 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
 }
 
 fn main() {
-    // With the controller's tape on and drained every 20 ms, as the server's recorder does.
+    // With the controller's tape on, drained every 4 cycles (16 ms of robot time; the server's
+    // recorder drains every 20 ms of wall time, and this loop runs faster than real time).
     let taped = |c: &mut featherlift_cell::control::CellConfig| {
         control_support::fast_settings(c);
         c.tape_capacity = 4096;
@@ -61,17 +62,6 @@ fn main() {
             }
         })
     };
-    let recorder = {
-        let (handle, stop) = (rig.handle.clone(), stop.clone());
-        std::thread::spawn(move || {
-            let mut tape = Vec::with_capacity(8192);
-            while !stop.load(Ordering::Relaxed) {
-                tape.clear();
-                handle.drain_tape(&mut tape, usize::MAX);
-                std::thread::sleep(Duration::from_millis(20));
-            }
-        })
-    };
     // As the cell thread does: SCHED_FIFO and locked memory when the system allows it.
     let setup = featherlift_cell::control::thread::configure_realtime(Some(80), true);
     println!(
@@ -81,6 +71,10 @@ fn main() {
     let mut times = Vec::with_capacity(CYCLES);
     let started = Instant::now();
     let mut drained = Vec::with_capacity(8192);
+    let mut tape = Vec::with_capacity(8192);
+    // The calibration above ran with nobody draining the tape: its losses are not this loop's.
+    rig.handle.drain_tape(&mut tape, usize::MAX);
+    let lost_before = rig.snapshot().counters.tape_lost;
     for i in 0..CYCLES {
         if i % 1000 == 0 {
             // Push back and forth so the arm keeps moving inside its workspace.
@@ -105,11 +99,14 @@ fn main() {
             drained.clear();
             rig.handle.drain_recording(&mut drained, 8192);
         }
+        if i % 4 == 3 {
+            tape.clear();
+            rig.handle.drain_tape(&mut tape, usize::MAX);
+        }
     }
     let wall = started.elapsed();
     stop.store(true, Ordering::Relaxed);
     reader.join().unwrap();
-    recorder.join().unwrap();
     let s = rig.snapshot();
     assert!(
         matches!(s.mode, CellMode::HandGuiding { .. }),
@@ -120,7 +117,7 @@ fn main() {
     times.sort_by(f64::total_cmp);
     println!(
         "cell cycle compute time over {CYCLES} guiding cycles (46 kg unit, 7 kHz F/T, snapshot reader running, tape on: {} entries lost):",
-        s.counters.tape_lost
+        s.counters.tape_lost - lost_before
     );
     println!(
         "  p50 {:.1} us   p99 {:.1} us   p99.9 {:.1} us   max {:.1} us",
