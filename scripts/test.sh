@@ -36,6 +36,7 @@ ensure_wasm_bindgen
 ensure_wasm_opt
 ensure_nextest
 ensure_asyncua
+ensure_promtool
 # The HMI bundle (one crate, fat LTO on one core for most of its time) builds beside the test
 # build, in a target folder of its own (no wait on the test build's lock); the browser tests need
 # it, so the tests start once both are done.

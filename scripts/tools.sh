@@ -60,6 +60,22 @@ ensure_asyncua() {
   fi
 }
 
+ensure_promtool() {
+  # Prometheus's own checker of /metrics. Only the promtool binary is taken out of Debian's
+  # prometheus package (no server installed, no service started).
+  if [ ! -x "$TOOLS/bin/promtool" ]; then
+    log "installing promtool from Debian's prometheus package into $TOOLS (the metrics test, once)"
+    local work; work=$(mktemp -d)
+    local sudo=""; [ "$(id -u)" = 0 ] || sudo="sudo"
+    (cd "$work" && { apt-get download prometheus >/dev/null 2>&1 \
+        || { $sudo apt-get update -q >/dev/null && apt-get download prometheus >/dev/null; }; })
+    dpkg-deb -x "$work"/prometheus_*.deb "$work/x"
+    mkdir -p "$TOOLS/bin"
+    cp "$work/x/usr/bin/promtool" "$TOOLS/bin/promtool"
+    rm -rf "$work"
+  fi
+}
+
 ensure_chromium() {
   # A CJK font too: the HMI switches to zh-CN, and screenshots must show the characters.
   if ! command -v chromium >/dev/null 2>&1 || ! command -v chromedriver >/dev/null 2>&1 \

@@ -95,6 +95,59 @@ fn histogram(value: &OpenMetricsValue) -> (u64, f64, Vec<f64>) {
     }
 }
 
+/// `promtool`: `$TOOLS/bin/promtool`, `$TOOLS` as in `scripts/tools.sh`.
+fn promtool() -> std::path::PathBuf {
+    let tools = std::env::var_os("FEATHERLIFT_TOOLS_DIR")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| {
+            std::env::var_os("XDG_CACHE_HOME")
+                .map(std::path::PathBuf::from)
+                .unwrap_or_else(|| {
+                    std::path::PathBuf::from(std::env::var_os("HOME").unwrap()).join(".cache")
+                })
+                .join("featherlift-tools")
+        });
+    tools.join("bin/promtool")
+}
+
+/// Prometheus's own checker finds nothing to say about the exposition (no error, no lint).
+fn promtool_checks(text: &str) {
+    use std::io::Write;
+    let path = promtool();
+    assert!(
+        path.exists(),
+        "{} is missing: run scripts/test.sh once (it installs promtool)",
+        path.display()
+    );
+    let mut child = std::process::Command::new(&path)
+        .args(["check", "metrics"])
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(text.as_bytes())
+        .unwrap();
+    let out = child.wait_with_output().unwrap();
+    let said = format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    println!(
+        "promtool check metrics: exit {:?} {said:?}",
+        out.status.code()
+    );
+    assert!(
+        out.status.success() && said.trim().is_empty(),
+        "promtool check metrics: {said}"
+    );
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn metrics_parse_as_openmetrics_and_prometheus_text_on_the_emulated_cell() {
     let (running, _dir) =
@@ -157,6 +210,7 @@ async fn metrics_parse_as_openmetrics_and_prometheus_text_on_the_emulated_cell()
 
     let (content_type, text) = scrape(&client, &url, false).await;
     assert!(content_type.starts_with("text/plain; version=0.0.4"));
+    promtool_checks(&text);
     let scrape = prometheus_parse::Scrape::parse(text.lines().map(|l| Ok(l.to_owned())))
         .unwrap_or_else(|e| panic!("Prometheus text parser refused /metrics: {e}\n{text}"));
     for name in KEPT_NAMES
