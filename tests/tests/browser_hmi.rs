@@ -789,6 +789,7 @@ async fn select_loads(b: &Browser, fixture: bool, payload: bool) {
 /// watching: calibration (fixture, then part), hand guiding with the virtual hand, an Fmax trip
 /// and re-arm, seating and fastening, the gravity unload held to completion (the structure
 /// then carries the part) and watched live, the supervisor's stop reaching the operator's page.
+/// The operator works on a tablet (1024×768): the page fits it, STOP on screen, at each stage.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn technician_workflow_in_headless_chromium() {
     let _one = ONE_AT_A_TIME.lock().await;
@@ -815,7 +816,7 @@ async fn technician_workflow_in_headless_chromium() {
     let url = server.url.clone();
     let shots = shots_dir().join("workflow");
     let _ = std::fs::remove_dir_all(&shots);
-    let mut op = Browser::open(1600, 1000, &shots).await;
+    let mut op = Browser::open(1024, 768, &shots).await;
 
     // Page load → first 3D frame (performance.now() when the frame was read back).
     op.client.goto(&url).await.expect("open the HMI");
@@ -903,6 +904,7 @@ async fn technician_workflow_in_headless_chromium() {
         before[0], before[1], before[2]
     ), SECS(20)).await;
     op.shot("guiding-virtual-hand").await;
+    assert_fits(&op, "the tablet workflow, guiding").await;
     op.pointer_up().await;
     let after = tool_pose_mm(&op).await;
     eprintln!("tool moved from {before:?} to {after:?} mm");
@@ -1014,6 +1016,7 @@ async fn technician_workflow_in_headless_chromium() {
         normal[axis].abs()
     );
     op.shot("seated").await;
+    assert_fits(&op, "the tablet workflow, seated").await;
     let mode = op.text("#mode-v").await;
     assert!(
         !mode.contains("STOP"),
@@ -1094,6 +1097,7 @@ async fn technician_workflow_in_headless_chromium() {
     )
     .await;
     op.shot("unload-complete").await;
+    assert_fits(&op, "the tablet workflow, unload complete").await;
     sup.click(".tab[data-card=events]").await;
     sup.wait_for(
         "the operator's name",
