@@ -23,8 +23,9 @@ use nalgebra::Isometry3;
 use serde::{Deserialize, Serialize};
 use std::sync::mpsc::{Receiver, SyncSender, TrySendError};
 
-/// Capacity of the command ring beside a tape (commands per drain interval are few).
-pub const TAPE_COMMAND_CAPACITY: usize = 256;
+/// The command ring beside a tape holds a sixteenth of the tape's entries, at least this many
+/// (commands are few beside a cycle's state, samples and step).
+pub const TAPE_COMMAND_MIN_CAPACITY: usize = 64;
 
 /// One entry of the tape, in the order the cell loop applied it.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -133,7 +134,8 @@ pub(crate) fn tape(capacity: usize) -> Option<(TapeOut, TapeIn)> {
         return None;
     }
     let (entries_tx, entries) = std::sync::mpsc::sync_channel(capacity);
-    let (commands_tx, commands) = std::sync::mpsc::sync_channel(TAPE_COMMAND_CAPACITY);
+    let command_capacity = (capacity / 16).max(TAPE_COMMAND_MIN_CAPACITY);
+    let (commands_tx, commands) = std::sync::mpsc::sync_channel(command_capacity);
     let out = TapeOut {
         entries: entries_tx,
         commands: commands_tx,

@@ -10,50 +10,16 @@ use crate::control_support::{
 };
 use featherlift_cell::control::replay::{Replayed, Replayer};
 use featherlift_cell::control::tape::{TapeEntry, TapeRecord};
-use featherlift_cell::control::{CellCommand, CellConfig, CellHandle, CellMode, GuidingSubMode};
+use featherlift_cell::control::{CellCommand, CellConfig, CellMode, GuidingSubMode};
 use featherlift_cell::sim::{SimConfig, load_load_spec};
 use nalgebra::Vector3;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-const TAPE_CAPACITY: usize = 1 << 16;
-
-/// Drains the tape on a thread of its own while the test runs the cell, as the server does.
-struct TapeReader {
-    tape: Arc<Mutex<Vec<TapeRecord>>>,
-    done: Arc<AtomicBool>,
-    thread: Option<std::thread::JoinHandle<()>>,
-    handle: CellHandle,
-}
-
-impl TapeReader {
-    fn start(handle: CellHandle) -> Self {
-        let tape = Arc::new(Mutex::new(Vec::new()));
-        let done = Arc::new(AtomicBool::new(false));
-        let (t, d, h) = (tape.clone(), done.clone(), handle.clone());
-        let thread = std::thread::spawn(move || {
-            while !d.load(Ordering::Relaxed) {
-                h.drain_tape(&mut t.lock().unwrap(), usize::MAX);
-                std::thread::sleep(Duration::from_millis(5));
-            }
-        });
-        Self {
-            tape,
-            done,
-            thread: Some(thread),
-            handle,
-        }
-    }
-
-    fn finish(mut self) -> Vec<TapeRecord> {
-        self.done.store(true, Ordering::Relaxed);
-        self.thread.take().unwrap().join().unwrap();
-        let mut tape = std::mem::take(&mut *self.tape.lock().unwrap());
-        self.handle.drain_tape(&mut tape, usize::MAX);
-        tape
-    }
-}
+/// The whole session fits on the tape (about 118,000 entries), drained once at its end: the test
+/// runs the cell as fast as the simulation goes, far faster than a recorder's drain interval
+/// means anything, and what it proves is the replay, not the drain (the server's recording test
+/// drains as the server does).
+const TAPE_CAPACITY: usize = 1 << 18;
 
 fn panel_sim() -> SimConfig {
     let fixture = load_load_spec(config_path("loads/fixture_frame.toml")).unwrap();
@@ -74,7 +40,6 @@ fn record_session() -> (Vec<TapeRecord>, CellConfig, usize) {
     let mut config = cell_config_for(&sim);
     taped(&mut config);
     let rig = SimRig::from_sim(sim, 21, taped);
-    let reader = TapeReader::start(rig.handle.clone());
     let mut rig = calibrate(rig);
     declare_inertia(&mut rig);
     rig.sim.set_structure_present(false).unwrap();
@@ -97,11 +62,9 @@ fn record_session() -> (Vec<TapeRecord>, CellConfig, usize) {
     rig.run(20);
     let lost = rig.snapshot().counters.tape_lost;
     assert_eq!(lost, 0, "the tape dropped entries");
-    (
-        reader.finish(),
-        config,
-        rig.snapshot().counters.cycles as usize,
-    )
+    let mut tape = Vec::new();
+    rig.handle.drain_tape(&mut tape, usize::MAX);
+    (tape, config, rig.snapshot().counters.cycles as usize)
 }
 
 #[derive(Debug, Default)]
