@@ -11,7 +11,7 @@
 //! run it from the folder the server ran in.
 
 use crate::config::Config;
-use crate::recording::channels::{self, Decoded, SessionMark};
+use crate::recording::channels::{self, Decoded, SessionMark, json};
 use crate::recording::file::{self, RecordingError};
 use crate::telemetry::frame::wire_mode;
 use featherlift_cell::control::replay::{Replayed, Replayer};
@@ -194,10 +194,6 @@ fn compare(
         }
         _ => {}
     }
-}
-
-fn json<T: Serialize>(v: &T) -> Value {
-    serde_json::to_value(v).unwrap_or(Value::Null)
 }
 
 impl ReplayReport {

@@ -223,6 +223,7 @@ pub fn decode(topic: &str, data: &[u8]) -> Result<Option<Decoded>, serde_json::E
     }))
 }
 
-fn json<T: Serialize>(v: &T) -> Value {
+/// A value as JSON (`null` for one that cannot be: none of the recording's types).
+pub fn json<T: Serialize>(v: &T) -> Value {
     serde_json::to_value(v).unwrap_or(Value::Null)
 }

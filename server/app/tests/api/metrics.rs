@@ -97,17 +97,7 @@ fn histogram(value: &OpenMetricsValue) -> (u64, f64, Vec<f64>) {
 
 /// `promtool`: `$TOOLS/bin/promtool`, `$TOOLS` as in `scripts/tools.sh`.
 fn promtool() -> std::path::PathBuf {
-    let tools = std::env::var_os("FEATHERLIFT_TOOLS_DIR")
-        .map(std::path::PathBuf::from)
-        .unwrap_or_else(|| {
-            std::env::var_os("XDG_CACHE_HOME")
-                .map(std::path::PathBuf::from)
-                .unwrap_or_else(|| {
-                    std::path::PathBuf::from(std::env::var_os("HOME").unwrap()).join(".cache")
-                })
-                .join("featherlift-tools")
-        });
-    tools.join("bin/promtool")
+    crate::common::tools_dir().join("bin/promtool")
 }
 
 /// Prometheus's own checker finds nothing to say about the exposition (no error, no lint).

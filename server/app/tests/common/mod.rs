@@ -20,6 +20,19 @@ pub fn root() -> PathBuf {
         .unwrap()
 }
 
+/// The folder `scripts/tools.sh` installs the test tools into (`$FEATHERLIFT_TOOLS_DIR`, else
+/// `$XDG_CACHE_HOME/featherlift-tools`, else `~/.cache/featherlift-tools`).
+pub fn tools_dir() -> PathBuf {
+    std::env::var_os("FEATHERLIFT_TOOLS_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| {
+            std::env::var_os("XDG_CACHE_HOME")
+                .map(PathBuf::from)
+                .unwrap_or_else(|| PathBuf::from(std::env::var_os("HOME").unwrap()).join(".cache"))
+                .join("featherlift-tools")
+        })
+}
+
 /// A fresh temporary directory, removed with everything in it when the test drops it.
 #[derive(Debug)]
 pub struct TestDir(PathBuf);

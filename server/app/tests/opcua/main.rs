@@ -29,15 +29,7 @@ use std::time::Duration;
 /// The Python of the asyncua venv: `$TOOLS/opcua-venv/bin/python`, `$TOOLS` as in
 /// `scripts/tools.sh`.
 fn venv_python() -> PathBuf {
-    let tools = std::env::var_os("FEATHERLIFT_TOOLS_DIR")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| {
-            std::env::var_os("XDG_CACHE_HOME")
-                .map(PathBuf::from)
-                .unwrap_or_else(|| PathBuf::from(std::env::var_os("HOME").unwrap()).join(".cache"))
-                .join("featherlift-tools")
-        });
-    tools.join("opcua-venv/bin/python")
+    common::tools_dir().join("opcua-venv/bin/python")
 }
 
 /// Runs `read_all.py` with `args` (the URL first); what it printed and how it exited.

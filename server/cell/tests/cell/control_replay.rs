@@ -5,13 +5,11 @@
 //! with a lower Fmax the same tape must decide otherwise (so the comparison can fail).
 
 use crate::control_support::{
-    HOLDER, SimRig, calibrate, cell_config_for, config_path, declare_inertia, fast_settings, kr300,
-    push_at_tool,
+    HOLDER, SimRig, cell_config_for, fast_settings, panel_rig, push_at_tool,
 };
 use featherlift_cell::control::replay::{Replayed, Replayer};
 use featherlift_cell::control::tape::{TapeEntry, TapeRecord};
 use featherlift_cell::control::{CellCommand, CellConfig, CellMode, GuidingSubMode};
-use featherlift_cell::sim::{SimConfig, load_load_spec};
 use nalgebra::Vector3;
 use std::time::Duration;
 
@@ -21,14 +19,6 @@ use std::time::Duration;
 /// drains as the server does).
 const TAPE_CAPACITY: usize = 1 << 18;
 
-fn panel_sim() -> SimConfig {
-    let fixture = load_load_spec(config_path("loads/fixture_frame.toml")).unwrap();
-    let payload = load_load_spec(config_path("loads/cabin_panel_100kg.toml")).unwrap();
-    let mut sim = SimConfig::new(kr300(), Some(fixture), Some(payload), 2.0);
-    sim.sensor.sample_rate_hz = 2000.0;
-    sim
-}
-
 fn taped(c: &mut CellConfig) {
     fast_settings(c);
     c.tape_capacity = TAPE_CAPACITY;
@@ -36,13 +26,9 @@ fn taped(c: &mut CellConfig) {
 
 /// The session: calibrate, guide under a 25 N push, then a 90 N push above Fmax, re-arm.
 fn record_session() -> (Vec<TapeRecord>, CellConfig, usize) {
-    let sim = panel_sim();
-    let mut config = cell_config_for(&sim);
+    let mut rig = panel_rig(21, |_| {}, taped);
+    let mut config = cell_config_for(&rig.config);
     taped(&mut config);
-    let rig = SimRig::from_sim(sim, 21, taped);
-    let mut rig = calibrate(rig);
-    declare_inertia(&mut rig);
-    rig.sim.set_structure_present(false).unwrap();
     rig.send(CellCommand::AcquireEnable { holder_id: HOLDER })
         .unwrap();
     rig.send(CellCommand::StartGuiding {
@@ -142,14 +128,13 @@ fn a_recorded_session_replays_to_the_same_decisions_and_a_changed_fmax_does_not(
 
 #[test]
 fn a_tape_that_lost_entries_is_refused_where_it_lost_them() {
-    let sim = panel_sim();
-    let mut config = cell_config_for(&sim);
     let small = |c: &mut CellConfig| {
         fast_settings(c);
         c.tape_capacity = 64;
     };
+    let mut rig = SimRig::adjusted(Some("cabin_panel_100kg.toml"), 2.0, false, 3, 2000.0, small);
+    let mut config = cell_config_for(&rig.config);
     small(&mut config);
-    let mut rig = SimRig::from_sim(sim, 3, small);
     rig.run(50);
     let mut tape = Vec::new();
     rig.handle.drain_tape(&mut tape, usize::MAX);
