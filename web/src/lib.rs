@@ -5,7 +5,7 @@
 //! Two layers:
 //! - a **pure** layer, built and unit-tested natively (`cargo test -p featherlift-web`): the
 //!   string table ([`i18n`]) and the causes in it ([`causes`]), number formatting ([`format`]), the settings form's rules ([`settings_form`]), the decimating chart buffers
-//!   ([`plot`]), the 3D frame budget ([`pacing`]), the scene model ([`scene`], [`shapes`]) and the orbit camera ([`camera`]);
+//!   ([`plot`]), the 3D frame budget ([`pacing`]), the scene model ([`scene`], [`shapes`]), the seating readout ([`seating`]) and the orbit camera ([`camera`]);
 //! - a **browser** layer (`wasm` module, only on `wasm32`): DOM panels, the three-d renderer,
 //!   REST and WebSocket to the server. It turns telemetry into the pure layer's inputs and draws
 //!   what comes out.
@@ -18,6 +18,7 @@ pub mod i18n;
 pub mod pacing;
 pub mod plot;
 pub mod scene;
+pub mod seating;
 pub mod settings_form;
 pub mod shapes;
 pub mod telemetry_scene;

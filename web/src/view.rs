@@ -311,6 +311,15 @@ pub fn next_action(
             {
                 T::NextMountPart
             }
+            (Card::Calibration, _)
+                if stage_for(&frame.mounted) == Stage::Offset
+                    && frame.offset_calibration.as_ref().is_some_and(|f| f.valid) =>
+            {
+                T::NextMountFixture
+            }
+            (Card::Calibration, _) if stage_for(&frame.mounted) == Stage::Offset => {
+                T::NextRemoveFixture
+            }
             (Card::Calibration, _) => T::NextRunStage,
             (Card::Guiding, _) => T::NextGuide,
             (

@@ -261,3 +261,31 @@ fn the_declared_loads_pick_the_stage_and_a_fixture_must_come_first() {
     f.mounted.fixture = None;
     assert_eq!(calibration_preconditions(Lang::En, &f, &ME).len(), 3);
 }
+
+#[test]
+fn the_calibration_card_leads_from_the_bare_sensor_to_the_fixture() {
+    let mut f = frame();
+    f.lease_holder = Some("op".into());
+    let pre = calibration_preconditions(Lang::En, &f, &ME);
+    let next = next_action(Lang::En, Card::Calibration, &f, &pre, &ME);
+    assert!(
+        next.contains("take the part and the fixture off") && next.contains("stays still"),
+        "{next}"
+    );
+    f.offset_calibration = Some(featherlift_protocol::telemetry::FitSummary {
+        stage: Stage::Offset,
+        r: 1.0,
+        sigma_n: 0.0,
+        sigma_nm: 0.0,
+        mass_kg: 0.0,
+        com_in_tool_mm: [0.0; 3],
+        offset_in_sensor: featherlift_protocol::WireWrench {
+            force_n: [0.0; 3],
+            torque_nm: [0.0; 3],
+        },
+        valid: true,
+        pose_count: 1,
+    });
+    let next = next_action(Lang::En, Card::Calibration, &f, &pre, &ME);
+    assert!(next.contains("mount the fixture"), "{next}");
+}

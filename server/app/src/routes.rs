@@ -233,6 +233,12 @@ pub fn table() -> Vec<(RouteDoc, MethodRouter<AppState>)> {
             .op("sim_hand", SIM, "Simulation only: the virtual hand (a wrench at a point for a duration)").lease()
             .body(VirtualHand { force_in_base_n: [20.0, 0.0, 0.0], torque_in_base_nm: [0.0; 3], point_in_load_mm: [0.0; 3], duration_ms: 1000 })
             .ok::<VirtualHandAck>(200).errors(&[404, 503])),
+        route!(post "/api/sim/fixture/remove", sim::fixture_remove,
+            .op("sim_fixture_remove", SIM, "Simulation only: the technician takes the fixture off the sensor (refused while the part is clamped on it)")
+            .lease().ok::<SimActAck>(200).errors(&[404, 500, 503])),
+        route!(post "/api/sim/fixture/mount", sim::fixture_mount,
+            .op("sim_fixture_mount", SIM, "Simulation only: the technician mounts the configured fixture on the sensor (declare it first)")
+            .lease().ok::<SimActAck>(200).errors(&[404, 500, 503])),
         route!(post "/api/sim/payload/remove", sim::payload_remove,
             .op("sim_payload_remove", SIM, "Simulation only: the technician takes the payload off the fixture (out of the cell)")
             .lease().ok::<SimActAck>(200).errors(&[404, 500, 503])),

@@ -369,4 +369,9 @@ pub struct SimStructure {
     pub pins: Vec<SimPin>,
     /// The payload frame when the part is seated on the pins, base frame.
     pub payload_seated_pose_in_base: Option<WirePose>,
+    /// The payload frame in the tool frame while it is clamped on the fixture: where the
+    /// fixture grips the part (the fixture's clearance from a part on the structure is measured
+    /// from here).
+    #[serde(default)]
+    pub payload_in_tool: Option<WirePose>,
 }

@@ -42,6 +42,8 @@ pub mod path {
     pub const UNLOAD_ABORT: &str = "/api/unload/abort";
     pub const SIM_HAND: &str = "/api/sim/hand";
     pub const SIM_PAYLOAD_REMOVE: &str = "/api/sim/payload/remove";
+    pub const SIM_FIXTURE_REMOVE: &str = "/api/sim/fixture/remove";
+    pub const SIM_FIXTURE_MOUNT: &str = "/api/sim/fixture/mount";
     pub const SIM_PAYLOAD_CLAMP: &str = "/api/sim/payload/clamp";
     pub const SIM_FASTEN: &str = "/api/sim/fasten";
     pub const SIM_CLAMPS_OPEN: &str = "/api/sim/clamps/open";

@@ -89,6 +89,9 @@ pub struct Cell {
     /// Where the satellite structure is drawn: the simulated cell's (`GET /api/sim/structure`), else
     /// a stand-in fixed once the first pose with a part arrives.
     pub structure: Option<(Isometry3<f64>, Vector3<f64>)>,
+    /// The simulated structure as served (its pins and the part's seated pose, for the seating
+    /// readout).
+    pub sim_structure: Option<featherlift_protocol::telemetry::SimStructure>,
     /// Lapses of a held enabling the server reported (each needs a release and a new press).
     pub enabling_lapses: u32,
     /// Holds the page let go by itself while held (link or lease lost, STOP, the window lost
@@ -199,6 +202,7 @@ impl App {
                 residual: Envelope::new(20.0, 200),
                 support: Envelope::new(60.0, 300),
                 structure: None,
+                sim_structure: None,
                 enabling_lapses: 0,
                 holds_cancelled: 0,
                 settings_proposal: None,

@@ -72,6 +72,16 @@ pub fn wire(app: &AppRc) {
 fn wire_sim_acts(app: &AppRc) {
     for (id, p, what) in [
         (
+            "sim-fixture-remove",
+            path::SIM_FIXTURE_REMOVE,
+            "fixture taken off",
+        ),
+        (
+            "sim-fixture-mount",
+            path::SIM_FIXTURE_MOUNT,
+            "fixture mounted",
+        ),
+        (
             "sim-payload-remove",
             path::SIM_PAYLOAD_REMOVE,
             "part taken off",

@@ -17,8 +17,10 @@ mod holds;
 mod lease_worker;
 mod panels;
 mod render;
+mod seat_panel;
 mod session;
 mod settings;
+mod step_cards;
 
 use std::cell::RefCell;
 use std::rc::Rc;

@@ -7,9 +7,8 @@ use super::{charts, dom};
 use crate::format::{NO_VALUE, Unit, number, quantity, vector3};
 use crate::i18n::{Lang, T, tr, tr_args};
 use crate::view::{self, Card, Me, Precondition};
-use featherlift_core::follow::SCurve;
 use featherlift_protocol::calibration::Stage;
-use featherlift_protocol::telemetry::{Mode, TelemetryFrame, UnloadPhase};
+use featherlift_protocol::telemetry::{Mode, TelemetryFrame};
 
 /// Updates every panel from the app's state.
 pub fn update(app: &App) {
@@ -34,8 +33,8 @@ pub fn update(app: &App) {
             .is_some_and(|s| s.role == featherlift_protocol::auth::Role::Supervisor),
     };
     calibration(app, frame, &me);
-    guiding(app, frame, &me);
-    unload(app, frame, &me);
+    super::step_cards::guiding(app, frame, &me);
+    super::step_cards::unload(app, frame, &me);
     events(app, frame);
     dom::set_text("hand-status", app.status_of("hand"));
 }
@@ -158,7 +157,7 @@ fn readout(frame: &TelemetryFrame) {
     cells("joints-row", &joints);
 }
 
-fn preconditions(id: &str, pre: &[Precondition], lang: Lang) {
+pub(super) fn preconditions(id: &str, pre: &[Precondition], lang: Lang) {
     let mut html = String::new();
     for p in pre {
         let (class, flag) = if p.met {
@@ -176,7 +175,7 @@ fn preconditions(id: &str, pre: &[Precondition], lang: Lang) {
     dom::set_html(id, &html);
 }
 
-fn next(id: &str, app: &App, card_key: &str, text: String) {
+pub(super) fn next(id: &str, app: &App, card_key: &str, text: String) {
     let status = app.status_of(card_key);
     dom::set_text(id, if status.is_empty() { &text } else { status });
 }
@@ -436,199 +435,13 @@ fn fit_panel(app: &App, frame: &TelemetryFrame) {
     }
 }
 
-fn bar(id: &str, fraction: f64) {
+pub(super) fn bar(id: &str, fraction: f64) {
     if let Some(el) = dom::by_id(id) {
         let _ = el.style().set_property(
             "width",
             &format!("{:.1}%", (fraction.clamp(0.0, 1.0) * 100.0)),
         );
     }
-}
-
-fn guiding(app: &App, frame: &TelemetryFrame, me: &Me<'_>) {
-    let lang = app.lang;
-    let th = app.scene.thresholds;
-    let pre = view::guiding_preconditions(lang, frame, me, th.fmin_n);
-    preconditions("guide-pre", &pre, lang);
-    let tripped = view::latched(frame);
-    dom::show("guide-trip", tripped);
-    if tripped {
-        dom::set_text(
-            "guide-trip-reason",
-            &tr_args(
-                lang,
-                T::LimitTripped,
-                &[&view::stop_cause(lang, frame).unwrap_or_default()],
-            ),
-        );
-    }
-    // Ending the guiding at rest: not while the hold is held (releasing stops the arm first).
-    dom::show(
-        "guide-end",
-        matches!(frame.mode, Mode::HandGuiding { .. }) && !app.guide_hold.is_held(),
-    );
-    if let Some(b) = dom::by_id("guide-hold") {
-        dom::set_class(&b, "held", app.guide_hold.is_held());
-        let guiding = matches!(frame.mode, Mode::HandGuiding { .. }) && frame.supervisor.enabling;
-        b.set_inner_text(tr(lang, if guiding { T::Guiding } else { T::HoldToEnable }));
-    }
-    let settings = app.cell.settings.as_ref();
-    let v_max = settings
-        .map(|s| s.linear_speed_max_mm_per_s)
-        .unwrap_or(250.0);
-    let w_max = settings
-        .map(|s| s.angular_speed_max_deg_per_s)
-        .unwrap_or(30.0);
-    let force = SCurve {
-        x_min: th.fmin_n,
-        x_max: th.fmax_n,
-        y_max: v_max,
-    };
-    let torque = SCurve {
-        x_min: th.mmin_nm,
-        x_max: th.mmax_nm,
-        y_max: w_max,
-    };
-    let f_live = view::force_magnitude(
-        frame
-            .filtered_wrench_in_tool
-            .as_ref()
-            .or(frame.external_wrench_in_tool.as_ref()),
-    );
-    let m_live = view::torque_magnitude(
-        frame
-            .filtered_wrench_in_tool
-            .as_ref()
-            .or(frame.external_wrench_in_tool.as_ref()),
-    );
-    let pts = |c: &SCurve| {
-        (0..=80)
-            .map(|i| {
-                let x = c.x_max * 1.3 * f64::from(i) / 80.0;
-                (x, c.value(x))
-            })
-            .collect::<Vec<_>>()
-    };
-    charts::curve(
-        "scurve-force",
-        &pts(&force),
-        (th.fmin_n, th.fmax_n),
-        f_live,
-        f_live.map(|x| force.value(x)),
-        ("|F| N", "mm/s"),
-    );
-    charts::curve(
-        "scurve-torque",
-        &pts(&torque),
-        (th.mmin_nm, th.mmax_nm),
-        m_live,
-        m_live.map(|x| torque.value(x)),
-        ("|M| N·m", "°/s"),
-    );
-    next(
-        "guide-next",
-        app,
-        "guide",
-        view::next_action(lang, Card::Guiding, frame, &pre, me),
-    );
-}
-
-fn unload(app: &App, frame: &TelemetryFrame, me: &Me<'_>) {
-    let lang = app.lang;
-    let pre = view::unload_preconditions(lang, frame, me);
-    preconditions("unload-pre", &pre, lang);
-    if let Some(cb) = dom::by_id("unload-fastened")
-        .and_then(|e| wasm_bindgen::JsCast::dyn_into::<web_sys::HtmlInputElement>(e).ok())
-        && cb.checked() != frame.fastened
-        && !cb.matches(":focus").unwrap_or(false)
-    {
-        cb.set_checked(frame.fastened);
-    }
-    let phase = match frame.mode {
-        Mode::Unloading { phase } => Some(phase),
-        _ => None,
-    };
-    dom::show("unload-pause", phase == Some(UnloadPhase::Ramping));
-    dom::show("unload-resume", phase == Some(UnloadPhase::Paused));
-    dom::show(
-        "unload-abort",
-        matches!(phase, Some(UnloadPhase::Ramping | UnloadPhase::Paused)),
-    );
-    let ready = pre.iter().all(|p| p.met);
-    dom::show("unload-hold", phase != Some(UnloadPhase::Complete));
-    dom::set_enabled("unload-hold", ready || phase.is_some());
-    if let Some(b) = dom::by_id("unload-hold") {
-        dom::set_class(&b, "held", app.unload_hold.is_held());
-        let label = match phase {
-            Some(UnloadPhase::Aborting) => T::HoldToRestore,
-            Some(UnloadPhase::Ramping) if frame.supervisor.enabling => T::Unloading,
-            _ => T::HoldToUnload,
-        };
-        b.set_inner_text(tr(lang, label));
-    }
-    if let Some(u) = &frame.unload {
-        let fraction = if u.duration_s > 0.0 {
-            u.elapsed_s / u.duration_s
-        } else {
-            0.0
-        };
-        bar("unload-bar", fraction);
-        dom::set_text(
-            "unload-pct",
-            &format!("{:.0} %", fraction.clamp(0.0, 1.0) * 100.0),
-        );
-        dom::set_text("unload-force", &quantity(u.measured_support_n, Unit::N));
-        dom::set_text(
-            "unload-target",
-            &tr_args(
-                lang,
-                T::SupportTarget,
-                &[&quantity(Some(u.target_support_n), Unit::N)],
-            ),
-        );
-        charts::lines(
-            "unload-chart",
-            &app.cell.support,
-            ["#d98200", "#1f5fbf"],
-            &[(u.weight_n, "#5b6570"), (0.0, "#1f8f45")],
-        );
-        let complete = phase == Some(UnloadPhase::Complete);
-        dom::show("unload-record", complete);
-        if complete {
-            let rows = [
-                (
-                    tr(lang, T::WeightHandedOver),
-                    quantity(Some(u.weight_n), Unit::N),
-                ),
-                (
-                    tr(lang, T::FinalSupport),
-                    quantity(u.measured_support_n, Unit::N),
-                ),
-                (
-                    tr(lang, T::Duration),
-                    crate::format::duration_ms(Some(u.elapsed_s * 1e3)),
-                ),
-                (
-                    tr(lang, T::AssemblyId),
-                    frame
-                        .open_assembly_id
-                        .map(|id| format!("#{id}"))
-                        .unwrap_or_else(|| NO_VALUE.to_string()),
-                ),
-            ];
-            let html: String = rows
-                .iter()
-                .map(|(k, v)| format!("<tr><th>{}</th><td>{}</td></tr>", dom::esc(k), dom::esc(v)))
-                .collect();
-            dom::set_html("unload-record-t", &html);
-        }
-    }
-    next(
-        "unload-next",
-        app,
-        "unload",
-        view::next_action(lang, Card::Unload, frame, &pre, me),
-    );
 }
 
 fn events(app: &App, frame: &TelemetryFrame) {

@@ -176,6 +176,7 @@ async fn fetch_structure(app: &AppRc) {
             crate::telemetry_scene::structure_from_face(&s.face_pose_in_base, s.half_extent_mm)
     {
         a.cell.structure = Some(structure);
+        a.cell.sim_structure = Some(s);
     }
 }
 

@@ -1,5 +1,5 @@
-//! The technician's physical acts on the simulated cell, over HTTP: taking the payload off the
-//! fixture, clamping it on, fastening the seated part to the structure, opening the clamps; and
+//! The technician's physical acts on the simulated cell, over HTTP: taking the fixture off the
+//! sensor and mounting it, taking the payload off the fixture, clamping it on, fastening the seated part to the structure, opening the clamps; and
 //! where the simulated structure stands. Simulation only: on the real drivers every route
 //! answers 404 `simulation_only` (a person does these things at a real cell).
 //!
@@ -18,7 +18,7 @@ use crate::telemetry::frame::{sim_flags, wire_pose};
 use axum::Json;
 use axum::extract::State;
 use axum::http::StatusCode;
-use featherlift_cell::sim::{LoadSlot, SimControl, SimTruth};
+use featherlift_cell::sim::{LoadSlot, SimControl};
 use featherlift_protocol::ErrorCode;
 use featherlift_protocol::telemetry::{SimActAck, SimPin, SimStructure};
 use std::time::{Duration, Instant};
@@ -45,7 +45,7 @@ async fn act(
     event: &str,
     what: &str,
     request: impl FnOnce(&SimControl, &SimWorld) -> Result<(), ApiError>,
-    done: fn(&SimTruth) -> bool,
+    done: fn(&SimControl) -> bool,
 ) -> ApiResult<Json<SimActAck>> {
     let (sim, world) = simulation(state)?;
     leased(state, auth, what)?;
@@ -72,8 +72,7 @@ async fn act(
         return Err(e);
     }
     let start = Instant::now();
-    let mut truth = sim.truth();
-    while !done(&truth) {
+    while !done(&sim) {
         if start.elapsed() > SETTLE {
             return Err(ApiError::new(
                 StatusCode::INTERNAL_SERVER_ERROR,
@@ -85,9 +84,8 @@ async fn act(
             ));
         }
         tokio::time::sleep(Duration::from_millis(5)).await;
-        truth = sim.truth();
     }
-    let flags = sim_flags(&truth);
+    let flags = sim_flags(&sim.truth());
     let detail = serde_json::to_string(&flags).unwrap_or_default();
     let seq = state
         .audit(AppState::event(&a, "command", event, "ok".into(), detail))
@@ -119,7 +117,75 @@ pub async fn payload_remove(
             sim.unmount(LoadSlot::Payload);
             Ok(())
         },
-        |t| !t.payload_on_arm && t.base_from_payload.is_none(),
+        |s| {
+            let t = s.truth();
+            !t.payload_on_arm && t.base_from_payload.is_none()
+        },
+    )
+    .await
+}
+
+/// `POST /api/sim/fixture/remove` (holder): the fixture off the sensor (before the offset
+/// stage, which calibrates the sensor with nothing mounted). Refused while the part is clamped
+/// on it.
+pub async fn fixture_remove(
+    State(state): State<AppState>,
+    auth: Auth,
+) -> ApiResult<Json<SimActAck>> {
+    act(
+        &state,
+        &auth,
+        "sim_fixture_remove",
+        "take the fixture off",
+        |sim, _| {
+            if sim.truth().payload_on_arm {
+                return Err(ApiError::conflict(
+                    ErrorCode::Conflict,
+                    "the part is clamped on the fixture: take the part off first",
+                ));
+            }
+            if sim.loads()[LoadSlot::Fixture as usize].is_none() {
+                return Err(ApiError::conflict(
+                    ErrorCode::Conflict,
+                    "there is no fixture on the sensor",
+                ));
+            }
+            sim.unmount(LoadSlot::Fixture);
+            Ok(())
+        },
+        |s| s.loads()[LoadSlot::Fixture as usize].is_none(),
+    )
+    .await
+}
+
+/// `POST /api/sim/fixture/mount` (holder): the configured fixture mounted on the sensor
+/// (declare it first with `PUT /api/loads/mounted`, so the cell expects the weight).
+pub async fn fixture_mount(
+    State(state): State<AppState>,
+    auth: Auth,
+) -> ApiResult<Json<SimActAck>> {
+    act(
+        &state,
+        &auth,
+        "sim_fixture_mount",
+        "mount the fixture",
+        |sim, world| {
+            let Some(fixture) = world.fixture.clone() else {
+                return Err(ApiError::conflict(
+                    ErrorCode::Conflict,
+                    "the simulated cell has no fixture (sim.fixture is not set)",
+                ));
+            };
+            if sim.loads()[LoadSlot::Fixture as usize].is_some() {
+                return Err(ApiError::conflict(
+                    ErrorCode::Conflict,
+                    "the fixture is on the sensor already",
+                ));
+            }
+            sim.mount(LoadSlot::Fixture, fixture);
+            Ok(())
+        },
+        |s| s.loads()[LoadSlot::Fixture as usize].is_some(),
     )
     .await
 }
@@ -152,7 +218,7 @@ pub async fn payload_clamp(
             sim.mount(LoadSlot::Payload, payload);
             Ok(())
         },
-        |t| t.payload_on_arm,
+        |s| s.truth().payload_on_arm,
     )
     .await
 }
@@ -169,7 +235,7 @@ pub async fn fasten(State(state): State<AppState>, auth: Auth) -> ApiResult<Json
             sim.fasten()
                 .map_err(|e| ApiError::conflict(ErrorCode::Conflict, e.to_string()))
         },
-        |t| t.fastened,
+        |s| s.truth().fastened,
     )
     .await
 }
@@ -199,7 +265,7 @@ pub async fn clamps_open(State(state): State<AppState>, auth: Auth) -> ApiResult
             sim.release_payload();
             Ok(())
         },
-        |t| !t.payload_on_arm,
+        |s| !s.truth().payload_on_arm,
     )
     .await
 }
@@ -217,7 +283,12 @@ pub async fn structure(
     };
     let seated = world
         .clamped_payload
+        .as_ref()
         .map(|p| wire_pose(&(s.base_from_face * seated_face_from_load(&p.load))));
+    let payload_in_tool = world
+        .clamped_payload
+        .as_ref()
+        .map(|p| wire_pose(&(world.sensor_from_tool.inverse() * p.sensor_from_load)));
     Ok(Json(SimStructure {
         face_pose_in_base: wire_pose(&s.base_from_face),
         half_extent_mm: [s.half_extent_m.x * 1000.0, s.half_extent_m.y * 1000.0],
@@ -234,5 +305,6 @@ pub async fn structure(
             })
             .collect(),
         payload_seated_pose_in_base: seated,
+        payload_in_tool,
     }))
 }

@@ -84,8 +84,12 @@ pub struct CellHost {
 /// What the simulated cell was built with, for the technician's acts (`/api/sim/...`).
 #[derive(Debug, Clone)]
 pub struct SimWorld {
+    /// The fixture as it sits on the sensor (None: no fixture configured).
+    pub fixture: Option<MountedLoad>,
     /// The payload as it sits clamped on the fixture (None: no payload configured).
     pub clamped_payload: Option<MountedLoad>,
+    /// The tool frame in the sensor frame (`[cell] sensor_from_tool_*`).
+    pub sensor_from_tool: Isometry3<f64>,
     /// The satellite structure (None: no payload, so no structure).
     pub structure: Option<StructureConfig>,
 }

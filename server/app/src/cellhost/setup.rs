@@ -58,8 +58,11 @@ pub(super) fn sim_setup(
     sim_config.gravity_in_base_m_per_s2 =
         down_in_base.into_inner() * featherlift_core::STANDARD_GRAVITY_M_PER_S2;
     place_sim_world(config, model, &mut sim_config)?;
+    let c = &config.cell;
     let world = SimWorld {
+        fixture: sim_config.fixture.clone(),
         clamped_payload: sim_config.payload.clone(),
+        sensor_from_tool: isometry(c.sensor_from_tool_mm, c.sensor_from_tool_abc_deg),
         structure: sim_config.structure.clone(),
     };
     Ok((sim_config, world, loads))
