@@ -257,6 +257,58 @@ impl Browser {
             .unwrap_or_else(|e| panic!("type into {css}: {e}"));
     }
 
+    /// Presses `keys` on the element `css` (focused by WebDriver first), e.g. a range input's
+    /// Home, End and arrow keys from [`fantoccini::key::Key`].
+    pub async fn press_keys(&self, css: &str, keys: &[fantoccini::key::Key]) {
+        let el = self
+            .client
+            .find(Locator::Css(css))
+            .await
+            .unwrap_or_else(|e| panic!("no {css}: {e}"));
+        let text: String = keys.iter().map(|&k| char::from(k)).collect();
+        el.send_keys(&text)
+            .await
+            .unwrap_or_else(|e| panic!("keys on {css}: {e}"));
+    }
+
+    /// Moves the range input `css` to `value` with the keyboard, as a person does: Home (its
+    /// minimum), then the right arrow one step at a time. Answers the value the input shows.
+    pub async fn slide_to(&self, css: &str, value: f64) -> f64 {
+        use fantoccini::key::Key;
+        let range = self
+            .js(&format!(
+                "const e = document.querySelector('{css}'); return [Number(e.min), Number(e.max), Number(e.step || 1)];"
+            ))
+            .await;
+        let n = |i: usize| range[i].as_f64().unwrap_or(f64::NAN);
+        let (min, max, step) = (n(0), n(1), n(2));
+        let steps = ((value.clamp(min, max) - min) / step).round() as usize;
+        let mut keys = vec![Key::Home];
+        keys.extend(std::iter::repeat_n(Key::Right, steps));
+        self.press_keys(css, &keys).await;
+        self.js(&format!(
+            "return Number(document.querySelector('{css}').value);"
+        ))
+        .await
+        .as_f64()
+        .unwrap_or(f64::NAN)
+    }
+
+    /// Chooses the option `index` (0 = the first) of the `<select>` `css` by clicking it.
+    pub async fn choose_option(&self, css: &str, index: usize) {
+        let el = self
+            .client
+            .find(Locator::Css(css))
+            .await
+            .unwrap_or_else(|e| panic!("no {css}: {e}"));
+        el.click()
+            .await
+            .unwrap_or_else(|e| panic!("open {css}: {e}"));
+        el.select_by_index(index)
+            .await
+            .unwrap_or_else(|e| panic!("choose option {index} of {css}: {e}"));
+    }
+
     /// Presses the left button on the element `css` (at `dx`, `dy` from its centre) and keeps
     /// it pressed until [`Browser::pointer_up`].
     pub async fn pointer_down(&self, css: &str, dx: f64, dy: f64) {
