@@ -61,7 +61,7 @@ pub enum CalibrationPhase {
 pub enum UnloadPhase {
     /// The support target ramps down towards zero.
     Ramping,
-    /// The target is frozen where it was.
+    /// The target comes to rest where it was (its rate slewed to zero within half a second).
     Paused,
     /// Going back to full support after an abort.
     Aborting,
@@ -174,6 +174,11 @@ pub struct UnloadProgress {
     pub elapsed_s: f64,
     /// Total ramp time, s.
     pub duration_s: f64,
+    /// How much the payload force the ramp does not account for changed over the last 100 ms,
+    /// N (the sudden-change check latches a contact stop above Fmax).
+    pub force_change_n: f64,
+    /// The largest such change since the unload began, N.
+    pub force_change_peak_n: f64,
 }
 
 /// Number of cycle-time histogram buckets (see [`CycleTiming::bucket_upper_us`]).

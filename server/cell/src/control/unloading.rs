@@ -6,6 +6,15 @@
 //! 28°, without this); a contact across gravity or a support off the ramp latches a protective
 //! stop; abort ramps back up to full support.
 //!
+//! A collision is sudden; the hand-over is slow. Beside the absolute limits (80 N across
+//! gravity, the support 150 N off the ramp for 25 cycles), the payload force the ramp does not
+//! account for (measured force minus the commanded support along gravity) may change by at most
+//! Fmax within [`STEP_WINDOW_CYCLES`]: a larger change latches a contact stop from the first
+//! cycle it shows. The reference is the measurement itself a moment earlier plus the ramp's own
+//! commanded change; nothing is fitted, so a collision is never explained away. The ramp's
+//! tracking lag (a few N over the window, the steepest allowed ramp: 5 s for the panel) stays
+//! well inside it.
+//!
 //! ```text
 //!  command ─▶ UnloadRun (in Mode::Unloading) ─▶ each cycle: ramp target ─▶ measured support
 //!     and force across gravity ─▶ contact / tracking limits
@@ -24,6 +33,46 @@ use nalgebra::Vector3;
 /// Consecutive cycles the unload support may stay outside its tolerance before a stop.
 const UNLOAD_DEVIATION_CYCLES: u32 = 25;
 
+/// The window over which a sudden change of the unaccounted payload force is judged, cycles
+/// (100 ms at the robot's 4 ms cycle).
+pub(crate) const STEP_WINDOW_CYCLES: usize = 25;
+
+/// The payload force the ramp does not account for, over the last [`STEP_WINDOW_CYCLES`] fresh
+/// cycles (base frame, N): a fixed ring, no allocation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct RecentForces {
+    forces: [Vector3<f64>; STEP_WINDOW_CYCLES],
+    len: usize,
+    next: usize,
+}
+
+impl RecentForces {
+    pub(crate) const EMPTY: Self = Self {
+        forces: [Vector3::new(0.0, 0.0, 0.0); STEP_WINDOW_CYCLES],
+        len: 0,
+        next: 0,
+    };
+
+    /// Adds this cycle's force; returns how far it is from the oldest one kept, N (0 for the
+    /// first).
+    pub(crate) fn push(&mut self, force: Vector3<f64>) -> f64 {
+        let oldest = if self.len < STEP_WINDOW_CYCLES {
+            self.forces[0]
+        } else {
+            self.forces[self.next]
+        };
+        let change = if self.len == 0 {
+            0.0
+        } else {
+            (force - oldest).norm()
+        };
+        self.forces[self.next] = force;
+        self.next = (self.next + 1) % STEP_WINDOW_CYCLES;
+        self.len = (self.len + 1).min(STEP_WINDOW_CYCLES);
+        change
+    }
+}
+
 /// Gravity unload in progress.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct UnloadRun {
@@ -36,6 +85,39 @@ pub(crate) struct UnloadRun {
     /// The payload's force across gravity when the unload began (base frame), N: the arm yields
     /// to keep it there.
     pub(crate) across_start_in_base: Option<Vector3<f64>>,
+    /// The unaccounted payload force of the last cycles, for the sudden-change check.
+    pub(crate) recent: RecentForces,
+    /// The ramp clock's rate: 1 ramping, -1 aborting, 0 held; slewed between them.
+    pub(crate) clock_rate: f64,
+    /// The unaccounted force's change over the window this cycle, and its largest, N.
+    pub(crate) change_n: f64,
+    pub(crate) change_peak_n: f64,
+}
+
+/// Time the ramp's clock takes from still to full rate and back (pause, resume, abort), s: the
+/// support setpoint never changes its rate in a step, so the arm's tracking of it does not jolt
+/// the structure (and stays far inside the sudden-change check) on any of them.
+const CLOCK_SLEW_S: f64 = 1.0;
+
+impl UnloadRun {
+    /// Advances the ramp's clock by one cycle: forward while ramping, back while aborting, its
+    /// rate slewed (see [`CLOCK_SLEW_S`]); held at once while a condition of motion fails (the
+    /// arm stops then too).
+    fn advance_clock(&mut self, dt: f64, running: bool) {
+        if !running {
+            self.clock_rate = 0.0;
+            return;
+        }
+        let wanted = match self.phase {
+            UnloadPhase::Ramping => 1.0,
+            UnloadPhase::Aborting => -1.0,
+            UnloadPhase::Paused | UnloadPhase::Complete => 0.0,
+        };
+        let step = dt / CLOCK_SLEW_S;
+        self.clock_rate += (wanted - self.clock_rate).clamp(-step, step);
+        self.elapsed_s =
+            (self.elapsed_s + self.clock_rate * dt).clamp(0.0, self.profile.duration_s());
+    }
 }
 
 impl Controller {
@@ -63,6 +145,10 @@ impl Controller {
             target_n: weight_n,
             measured_n: None,
             across_start_in_base: None,
+            recent: RecentForces::EMPTY,
+            clock_rate: 0.0,
+            change_n: 0.0,
+            change_peak_n: 0.0,
         });
         Ok(())
     }
@@ -107,15 +193,7 @@ impl Controller {
 
 /// Advances the unload by one cycle and returns what it wants.
 pub(crate) fn unloading(c: &mut Controller, run: &mut UnloadRun) -> Desired {
-    let running = c.conditions().all_hold();
-    let dt = c.cycle_s;
-    match run.phase {
-        UnloadPhase::Ramping if running => {
-            run.elapsed_s = (run.elapsed_s + dt).min(run.profile.duration_s())
-        }
-        UnloadPhase::Aborting if running => run.elapsed_s = (run.elapsed_s - dt).max(0.0),
-        _ => {}
-    }
+    run.advance_clock(c.cycle_s, c.conditions().all_hold());
     run.target_n = run.profile.supported_force_n(run.elapsed_s);
     let Some((measured_n, across_in_base)) = measure_support(c) else {
         run.measured_n = None;
@@ -123,6 +201,17 @@ pub(crate) fn unloading(c: &mut Controller, run: &mut UnloadRun) -> Desired {
     };
     run.measured_n = Some(measured_n);
     let across_start = *run.across_start_in_base.get_or_insert(across_in_base);
+    let unaccounted = c.down_in_base.into_inner() * (measured_n - run.target_n) + across_in_base;
+    run.change_n = run.recent.push(unaccounted);
+    run.change_peak_n = run.change_peak_n.max(run.change_n);
+    let step_limit_n = c.thresholds.force_max_n;
+    if run.change_n > step_limit_n {
+        c.latch(StopCause::ContactLimit {
+            force_n: run.change_n,
+            limit_n: step_limit_n,
+        });
+        return Desired::STILL;
+    }
     if check_unload_limits(c, run, measured_n) {
         return Desired::STILL;
     }

@@ -69,6 +69,8 @@ pub(crate) fn snapshot(c: &Controller) -> CellSnapshot {
             measured_support_n: run.measured_n,
             elapsed_s: run.elapsed_s,
             duration_s: run.profile.duration_s(),
+            force_change_n: run.change_n,
+            force_change_peak_n: run.change_peak_n,
         }),
         _ => None,
     };

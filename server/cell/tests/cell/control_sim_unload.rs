@@ -7,21 +7,27 @@ use crate::control_support::{
     HOLDER, SimRig, calibrate, declare_inertia, declared, tool_origin_in_payload,
 };
 use featherlift_cell::control::{CellCommand, CellMode, GuidingSubMode, RefusalCode, UnloadPhase};
-use featherlift_cell::sim::HandAction;
+use featherlift_cell::sim::{FasteningConfig, HandAction};
 use featherlift_core::STANDARD_GRAVITY_M_PER_S2;
 use nalgebra::{Point3, Vector3};
 use std::time::Duration;
 
-#[test]
-fn the_panel_is_seated_fastened_and_its_weight_handed_to_the_structure() {
+/// The 100 kg panel calibrated, guided straight down onto the structure's locating pins (1.5 mm
+/// of clearance on each: the simulated pins have no lead-in chamfer), fastened with the joint
+/// `fastening` (the simulation's default without), and `ConfirmFastened` sent: ready to unload
+/// (an unload before the fastening is refused on the way). Also returns its weight, N.
+pub(crate) fn seated_and_fastened(seed: u64, fastening: Option<FasteningConfig>) -> (SimRig, f64) {
     let standoff_m = 0.6;
-    // The simulated pins have no lead-in chamfer: 1.5 mm of clearance stands in for one (the
-    // insertion axis locks lateral motion, so any misalignment would load the pins).
-    let mut sim = SimRig::new(Some("cabin_panel_100kg.toml"), standoff_m, false, 21).config;
-    for pin in &mut sim.structure.as_mut().unwrap().pins {
+    let mut sim = SimRig::new(Some("cabin_panel_100kg.toml"), standoff_m, false, seed).config;
+    let structure = sim.structure.as_mut().unwrap();
+    // The insertion axis locks lateral motion, so any misalignment would load the pins.
+    for pin in &mut structure.pins {
         pin.radius_m -= 1.5e-3;
     }
-    let rig = SimRig::from_sim(sim, 21, crate::control_support::fast_settings);
+    if let Some(fastening) = fastening {
+        structure.fastening = fastening;
+    }
+    let rig = SimRig::from_sim(sim, seed, crate::control_support::fast_settings);
     let mut rig = calibrate(rig);
     declare_inertia(&mut rig);
     let weight_n = rig.config.payload.as_ref().unwrap().load.mass_kg * STANDARD_GRAVITY_M_PER_S2;
@@ -102,6 +108,12 @@ fn the_panel_is_seated_fastened_and_its_weight_handed_to_the_structure() {
     rig.run(10);
     rig.send(CellCommand::ConfirmFastened).unwrap();
 
+    (rig, weight_n)
+}
+
+#[test]
+fn the_panel_is_seated_fastened_and_its_weight_handed_to_the_structure() {
+    let (mut rig, weight_n) = seated_and_fastened(21, None);
     // Ramp down; pause half way.
     rig.send(CellCommand::AcquireEnable { holder_id: HOLDER })
         .unwrap();
@@ -112,7 +124,14 @@ fn the_panel_is_seated_fastened_and_its_weight_handed_to_the_structure() {
             .is_some_and(|u| u.target_support_n < 0.5 * u.weight_n)
     });
     rig.send(CellCommand::PauseUnload).unwrap();
+    // The ramp's clock comes to rest within a second (250 cycles), then the target holds.
+    let pausing = rig.snapshot().unload.unwrap().target_support_n;
+    rig.run_enabled(HOLDER, 255, |_| false);
     let frozen = rig.snapshot().unload.unwrap().target_support_n;
+    assert!(
+        frozen < pausing && pausing - frozen < 0.2 * weight_n,
+        "the target went from {pausing} N to {frozen} N while the ramp came to rest"
+    );
     rig.run_enabled(HOLDER, 250, |_| false);
     let paused = rig.snapshot().unload.unwrap();
     assert_eq!(paused.target_support_n, frozen);

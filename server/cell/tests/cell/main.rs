@@ -25,6 +25,7 @@ mod control_sim_limits;
 mod control_sim_load_plausibility;
 mod control_sim_transient_push;
 mod control_sim_unload;
+mod control_sim_unload_collision;
 mod control_space_limits;
 mod control_supervisor_model;
 mod control_thread;
