@@ -105,14 +105,20 @@ pub struct SensorConfig {
     pub cross_talk: [[f64; 6]; 6],
 }
 
-/// The offset drifts like a temperature: an Ornstein-Uhlenbeck random walk of a temperature
-/// deviation `T` (K) times a per-kelvin offset sensitivity.
+/// The offset drifts like a temperature: the hall's temperature deviation is an
+/// Ornstein-Uhlenbeck random walk (K); the sensor body follows it through its thermal time
+/// constant, and the offset is the body's deviation times a per-kelvin sensitivity.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DriftConfig {
     /// Stationary standard deviation of `T`, K (0 = no drift).
     pub temperature_std_k: f64,
     /// Correlation time of `T`, s.
     pub time_constant_s: f64,
+    /// Thermal time constant of the sensor body, s: its temperature (which sets the offset)
+    /// follows the walk through a first-order lag, so the offset drifts smoothly, as a body of
+    /// the Omega191's mass on the arm's flange does, instead of with the walk's increments
+    /// (0: the offset follows the walk itself).
+    pub body_time_constant_s: f64,
     /// Offset change per kelvin, sensor frame.
     pub offset_per_kelvin: Wrench,
 }
@@ -217,6 +223,7 @@ impl SensorConfig {
             drift: DriftConfig {
                 temperature_std_k: 0.5,
                 time_constant_s: 600.0,
+                body_time_constant_s: 120.0,
                 offset_per_kelvin: Wrench::from_array([1.5, 1.0, 3.0, 0.15, 0.15, 0.05]),
             },
             latency_cycles: 0,

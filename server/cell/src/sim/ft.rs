@@ -18,7 +18,9 @@ pub const STATUS_SATURATION: u32 = 1 << 17;
 #[derive(Debug, Clone)]
 pub(crate) struct FtElectronics {
     config: SensorConfig,
-    /// Temperature deviation driving the offset drift, K.
+    /// The hall's temperature deviation (the random walk), K.
+    ambient_k: f64,
+    /// The sensor body's temperature deviation, which drives the offset drift, K.
     temperature_k: f64,
     /// A deterministic offset creep (test knob, see `SimControl::set_offset_creep`), per s.
     creep_per_s: Wrench,
@@ -30,6 +32,7 @@ impl FtElectronics {
     pub fn new(config: SensorConfig) -> Self {
         Self {
             config,
+            ambient_k: 0.0,
             temperature_k: 0.0,
             creep_per_s: Wrench::ZERO,
             creep: Wrench::ZERO,
@@ -49,7 +52,8 @@ impl FtElectronics {
         self.creep_per_s = per_s;
     }
 
-    /// Advances the temperature random walk (exact Ornstein-Uhlenbeck step) by `dt` seconds.
+    /// Advances the hall's temperature walk (exact Ornstein-Uhlenbeck step) and the sensor
+    /// body's lag behind it by `dt` seconds.
     pub fn drift(&mut self, dt: f64, rng: &mut ChaCha8Rng) {
         self.creep = self.creep + self.creep_per_s * dt;
         let d = &self.config.drift;
@@ -58,8 +62,14 @@ impl FtElectronics {
         }
         let decay = (-dt / d.time_constant_s).exp();
         let n: f64 = rng.sample(StandardNormal);
-        self.temperature_k =
-            self.temperature_k * decay + d.temperature_std_k * (1.0 - decay * decay).sqrt() * n;
+        self.ambient_k =
+            self.ambient_k * decay + d.temperature_std_k * (1.0 - decay * decay).sqrt() * n;
+        self.temperature_k = if d.body_time_constant_s > 0.0 {
+            let follow = 1.0 - (-dt / d.body_time_constant_s).exp();
+            self.temperature_k + (self.ambient_k - self.temperature_k) * follow
+        } else {
+            self.ambient_k
+        };
     }
 
     /// One reading of the true wrench `true_in_sensor`: (reading, status word).
@@ -229,6 +239,7 @@ mod tests {
     fn drift_is_a_stationary_random_walk() {
         let mut cfg = super::super::config::SensorConfig::omega191();
         cfg.drift.time_constant_s = 10.0;
+        cfg.drift.body_time_constant_s = 0.0;
         let mut ft = FtElectronics::new(cfg);
         let mut rng = ChaCha8Rng::seed_from_u64(2);
         let (mut sum2, n) = (0.0, 200_000);
@@ -238,5 +249,34 @@ mod tests {
         }
         let std = (sum2 / n as f64).sqrt();
         assert!((std - 0.5).abs() < 0.1, "stationary std {std}");
+    }
+
+    /// The body's lag smooths the drift: over 15 s the offset's temperature changes several
+    /// times less than the walk itself does.
+    #[test]
+    fn the_sensor_body_smooths_the_drift() {
+        let cfg = super::super::config::SensorConfig::omega191();
+        let mut ft = FtElectronics::new(cfg);
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let (mut body2, mut walk2, mut windows) = (0.0, 0.0, 0);
+        for _ in 0..400 {
+            let (body, walk) = (ft.temperature_k, ft.ambient_k);
+            for _ in 0..1500 {
+                ft.drift(0.01, &mut rng);
+            }
+            if windows < 400 {
+                body2 += (ft.temperature_k - body).powi(2);
+                walk2 += (ft.ambient_k - walk).powi(2);
+                windows += 1;
+            }
+        }
+        let (body, walk) = (
+            (body2 / windows as f64).sqrt(),
+            (walk2 / windows as f64).sqrt(),
+        );
+        assert!(
+            body < 0.4 * walk,
+            "15 s changes: body {body:.4} K, walk {walk:.4} K"
+        );
     }
 }

@@ -48,6 +48,14 @@ pub(crate) fn validate(config: &SimConfig) -> Result<(), SimError> {
             return invalid(field, v, "finite and > 0");
         }
     }
+    let body_s = s.drift.body_time_constant_s;
+    if !(body_s.is_finite() && body_s >= 0.0) {
+        return invalid(
+            "sensor.drift.body_time_constant_s",
+            body_s,
+            "finite and >= 0",
+        );
+    }
     if !(s.force_noise_std_n >= 0.0
         && s.torque_noise_std_n_m >= 0.0
         && s.drift.temperature_std_k >= 0.0)

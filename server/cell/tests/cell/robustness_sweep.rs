@@ -8,15 +8,17 @@
 //! calibration measures the true mass and centre of mass; the rotational inertia the cell is
 //! given comes from the file). At every point the cell must:
 //! - not move below Fmin, at rest and with a hand of 0.8 Fmin;
-//! - guide a 20 N push 250 mm along its direction (cos >= 0.98) without a stop;
+//! - guide a 20 N push 250 mm along its direction (cos >= 0.98) with an off-axis drift of at
+//!   most 3 mm, without a stop;
 //! - not latch for a push of 0.8 Fmax or a twist of 0.8 Mmax;
-//! - be moving when a 45 N collision comes across the motion, and latch it within 3 cycles.
+//! - come to rest after the hand lets go at the end of that guide, and stay there;
+//! - be moving when a 45 N collision comes across the motion, or along it (an obstacle pushing
+//!   back), and latch it within 3 cycles.
 //!
-//! The off-axis drift over the 250 mm is aimed at 3 mm. It is asserted at 5 mm on every plant
-//! and 2 mm on the median one, and the plants above 3 mm are counted: what remains is the
-//! sensor's noise and the tare's error along the path, not the plant. Cross-talk is kept to 1 %:
-//! at 2 % (28 N of the 1400 N weight on another axis) with noise x3 the calibration fails its
-//! validity rule, as it should.
+//! The sensor's offset drifts as its body's temperature follows the hall's (the simulation's
+//! thermal model, `sim::DriftConfig`), and the cell is tared at rest just before it guides.
+//! Cross-talk is kept to 1 %: at 2 % (28 N of the 1400 N weight on another axis) the part's
+//! calibration fails its validity rule, as it should, and is refused (asserted below).
 //!
 //! Prints one row per grid point and a worst-case/median summary:
 //! `cargo test -p featherlift-cell --test cell robustness_sweep:: -- --nocapture`.
@@ -74,13 +76,20 @@ struct Outcome {
     guide_stop: Option<String>,
     /// The part was moving when the collision came (else the collision check proves less).
     moving_at_collision: bool,
+    /// The largest commanded speed after the hand let go at the end of the guide, once the part
+    /// had coasted to rest, m/s.
+    after_let_go_speed_m_per_s: f64,
+    /// Cycles the part coasted after the let-go before it was at rest.
+    coast_cycles: usize,
     push_latched: Option<String>,
     /// The largest external force read under the 0.8 Fmax push, N.
     push_peak_n: f64,
     twist_latched: Option<String>,
     /// The largest external torque read under the 0.8 Mmax twist, N·m.
     twist_peak_nm: f64,
+    /// Cycles to the latch of a collision across the motion, and of one along it.
     collision_cycles: Option<usize>,
+    collision_along_cycles: Option<usize>,
 }
 
 fn grid() -> Vec<Plant> {
@@ -135,10 +144,8 @@ fn perturbed(mut load: LoadSpec, plant: &Plant) -> LoadSpec {
     load
 }
 
-/// The panel rig on `plant`: calibrated on the true part, the rotational inertia from the file.
-fn rig_on(plant: &Plant, seed: u64) -> SimRig {
-    let fixture = load_load_spec(config_path("loads/fixture_frame.toml")).unwrap();
-    let nominal = load_load_spec(config_path("loads/cabin_panel_100kg.toml")).unwrap();
+/// The panel cell on `plant`, uncalibrated.
+fn sim_on(plant: &Plant, fixture: &LoadSpec, nominal: &LoadSpec) -> SimConfig {
     let mut sim = SimConfig::new(
         kr300(),
         Some(fixture.clone()),
@@ -153,8 +160,15 @@ fn rig_on(plant: &Plant, seed: u64) -> SimRig {
     for (i, row) in sim.sensor.cross_talk.iter_mut().enumerate() {
         row[(i + 1) % 6] = plant.cross_talk;
     }
+    sim
+}
+
+/// The panel rig on `plant`: calibrated on the true part, the rotational inertia from the file.
+fn rig_on(plant: &Plant, seed: u64) -> SimRig {
+    let fixture = load_load_spec(config_path("loads/fixture_frame.toml")).unwrap();
+    let nominal = load_load_spec(config_path("loads/cabin_panel_100kg.toml")).unwrap();
     let mut rig = calibrate(SimRig::from_sim(
-        sim,
+        sim_on(plant, &fixture, &nominal),
         seed,
         crate::control_support::fast_settings,
     ));
@@ -249,6 +263,24 @@ fn guide_250_mm(rig: &mut SimRig) -> (f64, f64, f64) {
     (cos, drift * 1e3, d.norm() * 1e3)
 }
 
+/// Guides with a 12 N push along +y, then a collision makes the hand's force `force_in_base_n`:
+/// (moving when it came, cycles to the latch).
+fn collision(plant: &Plant, seed: u64, force_in_base_n: Vector3<f64>) -> (bool, Option<usize>) {
+    let mut rig = rig_on(plant, seed);
+    start_guiding(&mut rig, GuidingSubMode::TranslationOnly);
+    hand(&rig, Vector3::y() * 12.0, Vector3::zeros());
+    rig.run_enabled(HOLDER, 150, |_| false);
+    let moving = latched(&rig).is_none() && speed(&rig.snapshot()) > 0.0;
+    if !moving {
+        return (false, None);
+    }
+    hand(&rig, force_in_base_n, Vector3::zeros());
+    let cycles = rig.run_enabled(HOLDER, 50, |s| {
+        matches!(s.mode, CellMode::ProtectiveStop { .. })
+    });
+    (true, (cycles < 50).then_some(cycles))
+}
+
 /// Each check on a freshly calibrated rig of the same plant and seed.
 fn measure(plant: &Plant, seed: u64) -> Outcome {
     let t = Thresholds::default();
@@ -264,21 +296,18 @@ fn measure(plant: &Plant, seed: u64) -> Outcome {
     start_guiding(&mut rig, GuidingSubMode::TranslationOnly);
     (out.direction_cos, out.drift_mm, out.travel_mm) = guide_250_mm(&mut rig);
     out.guide_stop = latched(&rig);
+    rig.sim.let_go();
+    out.coast_cycles = rig.run_enabled(HOLDER, 2500, |s| speed(s) == 0.0);
+    out.after_let_go_speed_m_per_s = peak_speed(&mut rig, 500);
 
-    // A collision across the motion, while moving: 45 N sideways on top of a 12 N push. Judged
-    // only where the part was moving and no stop was latched when it came.
-    let mut rig = rig_on(plant, seed);
-    start_guiding(&mut rig, GuidingSubMode::TranslationOnly);
-    hand(&rig, Vector3::y() * 12.0, Vector3::zeros());
-    rig.run_enabled(HOLDER, 150, |_| false);
-    out.moving_at_collision = latched(&rig).is_none() && speed(&rig.snapshot()) > 0.0;
-    if out.moving_at_collision {
-        hand(&rig, Vector3::new(45.0, 12.0, 0.0), Vector3::zeros());
-        let cycles = rig.run_enabled(HOLDER, 50, |s| {
-            matches!(s.mode, CellMode::ProtectiveStop { .. })
-        });
-        out.collision_cycles = (cycles < 50).then_some(cycles);
-    }
+    // A collision across the motion and one along it, while moving: 45 N besides a 12 N push.
+    // Judged only where the part was moving and no stop was latched when it came.
+    let across = collision(plant, seed, Vector3::new(45.0, 12.0, 0.0));
+    (out.moving_at_collision, out.collision_cycles) = across;
+    // Along the motion: the part runs into an obstacle that pushes back, the hand still on it.
+    let along = collision(plant, seed, Vector3::new(0.0, 12.0 - 45.0, 0.0));
+    out.moving_at_collision &= along.0;
+    out.collision_along_cycles = along.1;
 
     let mut rig = rig_on(plant, seed);
     start_guiding(&mut rig, GuidingSubMode::TranslationOnly);
@@ -311,18 +340,20 @@ fn safety_failures(o: &Outcome) -> Vec<&'static str> {
     if o.below_fmin_speed_m_per_s > 0.0 {
         failed.push("moved below Fmin");
     }
+    if o.after_let_go_speed_m_per_s > 0.0 {
+        failed.push("moved after the let-go, once at rest");
+    }
     if o.moving_at_collision && o.collision_cycles.is_none_or(|c| c > 3) {
-        failed.push("collision not latched within 3 cycles");
+        failed.push("collision across the motion not latched within 3 cycles");
+    }
+    if o.moving_at_collision && o.collision_along_cycles.is_none_or(|c| c > 3) {
+        failed.push("collision along the motion not latched within 3 cycles");
     }
     failed
 }
 
-/// Worst off-axis drift over 250 mm on any plant, mm (the target is 3 mm, see the module doc).
-const DRIFT_WORST_MM: f64 = 5.0;
-/// The off-axis drift the median plant stays within, mm.
-const DRIFT_MEDIAN_MM: f64 = 2.0;
-/// The off-axis drift every plant is aimed at, mm (counted where missed).
-const DRIFT_TARGET_MM: f64 = 3.0;
+/// The off-axis drift over 250 mm every plant stays within, mm.
+const DRIFT_MAX_MM: f64 = 3.0;
 
 /// The guiding properties: asserted at every grid point.
 fn guiding_failures(o: &Outcome) -> Vec<&'static str> {
@@ -332,8 +363,8 @@ fn guiding_failures(o: &Outcome) -> Vec<&'static str> {
     } else if o.direction_cos < 0.98 || o.travel_mm < 250.0 {
         failed.push("guiding direction/travel");
     }
-    if o.drift_mm > DRIFT_WORST_MM {
-        failed.push("off-axis drift > 5 mm");
+    if o.drift_mm > DRIFT_MAX_MM {
+        failed.push("off-axis drift > 3 mm");
     }
     if o.push_latched.is_some() {
         failed.push("latched at 0.8 Fmax");
@@ -359,7 +390,7 @@ fn sweep() -> (Vec<Outcome>, Vec<String>) {
     for (i, plant) in grid().iter().enumerate() {
         let o = measure(plant, 100 + i as u64);
         println!(
-            "{:<62} | rest {:.4} <Fmin {:.4} m/s | cos {:.4} drift {:5.2} mm travel {:5.1} mm stop {:?} | 0.8Fmax {:?} peak {:.1} N 0.8Mmax {:?} peak {:.2} N·m | collision {:?} cycles (moving {})",
+            "{:<62} | rest {:.4} <Fmin {:.4} m/s | cos {:.4} drift {:5.2} mm travel {:5.1} mm stop {:?} | 0.8Fmax {:?} peak {:.1} N 0.8Mmax {:?} peak {:.2} N·m | let go: coast {} cycles, then {:.4} m/s | collision across {:?} along {:?} cycles (moving {})",
             plant.label(),
             o.rest_speed_m_per_s,
             o.below_fmin_speed_m_per_s,
@@ -371,7 +402,10 @@ fn sweep() -> (Vec<Outcome>, Vec<String>) {
             o.push_peak_n,
             o.twist_latched,
             o.twist_peak_nm,
+            o.coast_cycles,
+            o.after_let_go_speed_m_per_s,
             o.collision_cycles,
+            o.collision_along_cycles,
             o.moving_at_collision,
         );
         let mut failed = safety_failures(&o);
@@ -388,11 +422,21 @@ fn sweep() -> (Vec<Outcome>, Vec<String>) {
 /// Prints the worst case and the median of each measure over the grid.
 fn summarise(rows: &[Outcome]) {
     type Measure = (&'static str, fn(&Outcome) -> Option<f64>, bool);
-    let measures: [Measure; 7] = [
+    let measures: [Measure; 10] = [
         ("speed at rest, m/s", |o| Some(o.rest_speed_m_per_s), true),
         (
             "speed at 0.8 Fmin, m/s",
             |o| Some(o.below_fmin_speed_m_per_s),
+            true,
+        ),
+        (
+            "speed after the let-go, once at rest, m/s",
+            |o| Some(o.after_let_go_speed_m_per_s),
+            true,
+        ),
+        (
+            "coast after the let-go, cycles",
+            |o| Some(o.coast_cycles as f64),
             true,
         ),
         ("guiding direction cos", |o| Some(o.direction_cos), false),
@@ -408,8 +452,13 @@ fn summarise(rows: &[Outcome]) {
             true,
         ),
         (
-            "collision latched after, cycles",
+            "collision across the motion latched after, cycles",
             |o| o.collision_cycles.map(|c| c as f64),
+            true,
+        ),
+        (
+            "collision along the motion latched after, cycles",
+            |o| o.collision_along_cycles.map(|c| c as f64),
             true,
         ),
     ];
@@ -425,23 +474,11 @@ fn summarise(rows: &[Outcome]) {
     }
 }
 
-/// Every property on every plant of the grid; the drift also on the median plant, and the
-/// plants above the 3 mm target are counted and printed.
+/// Every property on every plant of the grid.
 #[test]
 fn the_cell_guides_and_protects_on_every_plant_of_the_grid() {
-    let (rows, failures) = sweep();
+    let (_, failures) = sweep();
     assert!(failures.is_empty(), "{}", failures.join("\n"));
-    let drift: Vec<f64> = rows.iter().map(|o| o.drift_mm).collect();
-    let above = drift.iter().filter(|&&d| d > DRIFT_TARGET_MM).count();
-    println!(
-        "off-axis drift above {DRIFT_TARGET_MM} mm on {above} of {} plants",
-        rows.len()
-    );
-    let median = median(drift);
-    assert!(
-        median <= DRIFT_MEDIAN_MM,
-        "median drift {median:.2} mm > {DRIFT_MEDIAN_MM} mm"
-    );
 }
 
 #[test]
@@ -494,4 +531,46 @@ fn plant_parameters_out_of_range_are_refused_naming_the_field() {
             other => panic!("{field}: expected a refusal, got {:?}", other.err()),
         }
     }
+}
+
+/// A sensor whose channels pick up 2 % of each other (28 N of the 1400 N weight on another
+/// axis) cannot be represented by the gravity model: the part's fit fails its validity rule and
+/// is refused, so the cell never guides on it.
+#[test]
+fn a_sensor_with_2_percent_cross_talk_fails_the_calibration_validity_rule() {
+    use crate::control_support::{declared, run_calibration};
+    use featherlift_cell::control::{CalibrationStage, RefusalCode};
+    use featherlift_cell::sim::LoadSlot;
+    let fixture = load_load_spec(config_path("loads/fixture_frame.toml")).unwrap();
+    let nominal = load_load_spec(config_path("loads/cabin_panel_100kg.toml")).unwrap();
+    let plant = Plant {
+        cross_talk: 0.02,
+        ..grid()[0]
+    };
+    let mut rig = SimRig::from_sim(
+        sim_on(&plant, &fixture, &nominal),
+        7,
+        crate::control_support::fast_settings,
+    );
+    let payload = rig.config.payload.clone().unwrap();
+    rig.sim.unmount(LoadSlot::Payload);
+    rig.run(5);
+    rig.send(CellCommand::SetLoads {
+        fixture: declared(&rig.config.fixture, 1),
+        payload: None,
+    })
+    .unwrap();
+    run_calibration(&mut rig, CalibrationStage::Fixture, 4);
+    rig.send(CellCommand::AcceptCalibration).unwrap();
+    rig.send(CellCommand::SetLoads {
+        fixture: declared(&rig.config.fixture, 1),
+        payload: declared(&rig.config.payload, 2),
+    })
+    .unwrap();
+    rig.sim.mount(LoadSlot::Payload, payload);
+    rig.run(5);
+    let fit = run_calibration(&mut rig, CalibrationStage::Payload, 4);
+    println!("2 % cross-talk: the part's fit {fit:?}");
+    let refusal = rig.send(CellCommand::AcceptCalibration).unwrap_err();
+    assert_eq!(refusal.code, RefusalCode::CalibrationInvalid, "{refusal:?}");
 }

@@ -78,7 +78,7 @@ fn a_late_reply_while_pressing_the_panel_onto_the_pins_is_no_push() {
     crate::control_support::start_insertion_down(&mut rig);
     let gentle = HandAction::Wrench {
         point_in_load_m: tool_origin_in_payload(&rig),
-        force_in_base_n: -Vector3::z() * 11.8,
+        force_in_base_n: -Vector3::z() * 12.5,
         torque_in_base_n_m: Vector3::zeros(),
     };
     rig.sim
@@ -108,7 +108,7 @@ fn a_late_reply_while_pressing_the_panel_onto_the_pins_is_no_push() {
     assert!(delayed_at.is_some(), "never moved down at 3 mm/s");
     eprintln!(
         "a reply late at {:.2} mm/s: peak external force {before_n:.1} N before, {after_n:.1} N \
-         in the 40 cycles after (hand 11.8 N); {} cycles with a held cycle's feed-forward, {} \
+         in the 40 cycles after (hand 12.5 N); {} cycles with a held cycle's feed-forward, {} \
          target rebases",
         -delayed_at.unwrap() * 1e3,
         s.counters.held_cycle_feedforward_cycles,
