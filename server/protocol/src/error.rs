@@ -1,11 +1,15 @@
-//! Refusals: `{ "error": { "code", "message" } }` with a stable snake_case code.
+//! Refusals: `{ "error": { "code", "message", "field"?, "reason"?, "params"? } }` with a stable
+//! snake_case code.
 //!
 //! A refused request changes nothing. The code is for programs (it never changes meaning), the
-//! message is for people (what was wrong, the value, what is allowed).
+//! message is for people (what was wrong, the value, what is allowed, in English); `field`,
+//! `reason` and `params` carry the same facts as data, so a program writes its own sentence in
+//! its own language without reading the message.
 
+use crate::params::Params;
 use serde::{Deserialize, Serialize};
 
-/// An API refusal: `{ "error": { "code", "message" } }`.
+/// An API refusal: `{ "error": { "code", "message", "field"?, "reason"?, "params"? } }`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct ErrorBody {
@@ -20,8 +24,19 @@ pub struct ErrorDetail {
     /// Stable code, snake_case, e.g. `lease_held_by_other` (see [`ErrorCode`]; the cell's own
     /// refusal codes such as `stop_latched` or `not_enabled` also appear here).
     pub code: String,
-    /// What was wrong and what is allowed.
+    /// What was wrong and what is allowed, in English.
     pub message: String,
+    /// The request's field the refusal is about (a body field such as `speed_scale`, a path
+    /// parameter, a setting), where one applies.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub field: Option<String>,
+    /// The precise rule that refused, stable snake_case, where a code has several (e.g.
+    /// `invalid_argument` with `invalid_speed_scale`, `wrong_mode` with `nothing_latched`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reason: Option<String>,
+    /// The values: what was given or measured, the limit or range, the unit.
+    #[serde(default, skip_serializing_if = "Params::is_empty")]
+    pub params: Params,
 }
 
 impl ErrorBody {
@@ -31,6 +46,9 @@ impl ErrorBody {
             error: ErrorDetail {
                 code: code.into(),
                 message: message.into(),
+                field: None,
+                reason: None,
+                params: Params::default(),
             },
         }
     }

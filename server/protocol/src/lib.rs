@@ -21,15 +21,18 @@
 pub mod assembly;
 pub mod auth;
 pub mod calibration;
+pub mod codes;
 pub mod collision;
 pub mod error;
 pub mod lease;
 pub mod loads;
 pub mod motion;
+pub mod params;
 pub mod settings;
 pub mod telemetry;
 
 pub use error::{ErrorBody, ErrorCode, ErrorDetail};
+pub use params::Params;
 
 /// A point or vector in millimetres, `[x, y, z]`.
 pub type Mm3 = [f64; 3];

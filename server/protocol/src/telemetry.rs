@@ -41,17 +41,39 @@ pub struct ClientMessage {
     pub rate_hz: f64,
 }
 
-/// A cause of a stop or fault: stable code plus a message with the numbers.
+/// A cause of a stop or fault (or of a sequence's end, or of a limit braking motion): a stable
+/// code, its values as data, and an English message with the numbers.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct Cause {
-    /// Stable snake_case code, e.g. `force_limit`, `requested`, `sensor_stale`.
+    /// Stable snake_case code, e.g. `force_limit`, `requested`, `sensor_overload`.
     pub code: String,
-    /// What happened, with the values.
+    /// What happened, with the values, in English.
     pub message: String,
     /// Who asked for it (`requested` stops: the user name and role), when known.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub by: Option<String>,
+    /// The values: measured, limit or range, axis, unit.
+    #[serde(default, skip_serializing_if = "crate::Params::is_empty")]
+    pub params: crate::Params,
+    /// The cause under this one: the stop or fault that ended a sequence, the limit that held
+    /// a calibration pose.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[cfg_attr(feature = "openapi", schema(no_recursion))]
+    pub under: Option<Box<Cause>>,
+}
+
+impl Cause {
+    /// A cause with its code, message and values.
+    pub fn new(code: impl Into<String>, message: impl Into<String>, params: crate::Params) -> Self {
+        Cause {
+            code: code.into(),
+            message: message.into(),
+            by: None,
+            params,
+            under: None,
+        }
+    }
 }
 
 /// Where gravity unload stands.

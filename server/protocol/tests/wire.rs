@@ -18,11 +18,7 @@ fn modes_are_tagged_with_kind() {
     assert_eq!(json["stage"], "fixture");
     assert_eq!(json["phase"], "settling");
     let stop = Mode::ProtectiveStop {
-        cause: Cause {
-            code: "requested".into(),
-            message: "x".into(),
-            by: None,
-        },
+        cause: Cause::new("requested", "x", Default::default()),
     };
     assert_eq!(
         serde_json::to_value(&stop).unwrap()["cause"]["code"],

@@ -15,6 +15,7 @@ use featherlift_cell::control::{CalibrationStage, CellCommand, MAX_CALIBRATION_P
 use featherlift_core::geometry::PoseContext;
 use featherlift_core::planning::{CalibrationPlanner, PlannerSettings};
 use featherlift_protocol::ErrorCode;
+use featherlift_protocol::Params;
 use featherlift_protocol::auth::Role;
 use featherlift_protocol::calibration::{
     CalibrationDecision, CalibrationHistory, CalibrationProgress, CalibrationResult,
@@ -53,9 +54,16 @@ pub async fn start(
     let count = match (body.stage, body.pose_count) {
         (Stage::Offset, None | Some(1)) => 1,
         (Stage::Offset, Some(n)) => {
-            return Err(ApiError::invalid(format!(
-                "the offset stage uses 1 pose, not {n}"
-            )));
+            return Err(
+                ApiError::invalid(format!("the offset stage uses 1 pose, not {n}"))
+                    .field("pose_count")
+                    .params(Params {
+                        count: Some(n.into()),
+                        min: Some(1.0),
+                        max: Some(1.0),
+                        ..Params::default()
+                    }),
+            );
         }
         (_, None) => DEFAULT_POSES.min(MAX_CALIBRATION_POSES - 1),
         (_, Some(n)) if (3..MAX_CALIBRATION_POSES as u32).contains(&n) => n as usize,
@@ -63,7 +71,14 @@ pub async fn start(
             return Err(ApiError::invalid(format!(
                 "pose_count {n} is outside 3..={} (the park pose ends the stage)",
                 MAX_CALIBRATION_POSES - 1
-            )));
+            ))
+            .field("pose_count")
+            .params(Params {
+                count: Some(n.into()),
+                min: Some(3.0),
+                max: Some((MAX_CALIBRATION_POSES - 1) as f64),
+                ..Params::default()
+            }));
         }
     };
     let stage = cell_stage(body.stage);

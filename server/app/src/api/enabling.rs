@@ -35,7 +35,8 @@ pub async fn heartbeat(
     if body.press && !body.enabling {
         return Err(ApiError::invalid(
             "press: true needs enabling: true (a press is the enabling button going down)",
-        ));
+        )
+        .field("press"));
     }
     let id = auth.session.id;
     state.lease.heartbeat(id, auth.lease_token.as_deref())?;
@@ -111,6 +112,11 @@ async fn release(state: &AppState, a: &Actor, id: u64) -> ApiResult<()> {
 /// The 409 for a plain heartbeat that found no live enabling.
 fn lapsed(end: EnablingEnd, timeout: Duration) -> ApiError {
     let timeout_ms = timeout.as_millis();
+    let params = end
+        .since_last_beat
+        .map_or_else(featherlift_protocol::Params::default, |since| {
+            featherlift_protocol::Params::over(since.as_millis() as f64, timeout_ms as f64, "ms")
+        });
     let message = match end.since_last_beat {
         Some(since) if since > timeout => format!(
             "the enabling lapsed {} ms ago (no heartbeat reached the cell for {} ms, more than \
@@ -127,7 +133,7 @@ fn lapsed(end: EnablingEnd, timeout: Duration) -> ApiError {
                  nothing moves: release the enabling button and press it again"
             .to_owned(),
     };
-    ApiError::conflict(ErrorCode::EnablingLapsed, message)
+    ApiError::conflict(ErrorCode::EnablingLapsed, message).params(params)
 }
 
 /// Audits the first refused heartbeat after an enabling ended (not the ones that follow).

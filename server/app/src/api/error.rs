@@ -1,4 +1,5 @@
-//! The API's refusals: an HTTP status plus `{ "error": { "code", "message" } }`.
+//! The API's refusals: an HTTP status plus `{ "error": { "code", "message", "field"?, "reason"?,
+//! "params"? } }`.
 //!
 //! User errors are returned as they are; internal errors are logged once here and answered
 //! with a generic message.
@@ -9,7 +10,7 @@ use axum::Json;
 use axum::http::StatusCode;
 use axum::response::{IntoResponse, Response};
 use featherlift_cell::control::{Refusal, RefusalCode};
-use featherlift_protocol::{ErrorBody, ErrorCode};
+use featherlift_protocol::{ErrorBody, ErrorCode, ErrorDetail, Params};
 
 /// A refused request.
 #[derive(Debug, Clone, PartialEq)]
@@ -20,6 +21,12 @@ pub struct ApiError {
     pub code: String,
     /// Precise message.
     pub message: String,
+    /// The request's field it is about, where one applies.
+    pub field: Option<String>,
+    /// The precise rule, where the code has several.
+    pub reason: Option<String>,
+    /// The values: given or measured, the limit or range, the unit.
+    pub params: Box<Params>,
 }
 
 impl ApiError {
@@ -29,7 +36,37 @@ impl ApiError {
             status,
             code: code.as_str().to_owned(),
             message: message.into(),
+            field: None,
+            reason: None,
+            params: Box::default(),
         }
+    }
+
+    /// The same refusal about `field`.
+    pub fn field(mut self, field: impl Into<String>) -> Self {
+        self.field = Some(field.into());
+        self
+    }
+
+    /// The same refusal with its values.
+    pub fn params(mut self, params: Params) -> Self {
+        self.params = Box::new(params);
+        self
+    }
+
+    /// The same refusal naming its precise rule.
+    pub fn reason(mut self, reason: impl Into<String>) -> Self {
+        self.reason = Some(reason.into());
+        self
+    }
+
+    /// 400 for `field` outside `min..=max` (in `unit`): names the field, the value and the range.
+    pub fn out_of_range(field: &str, value: f64, min: f64, max: f64, unit: &str) -> Self {
+        Self::invalid(format!(
+            "{field} is {value} {unit}, allowed {min}..={max} {unit}"
+        ))
+        .field(field)
+        .params(Params::range(value, min, max, unit))
     }
 
     /// 401.
@@ -48,6 +85,11 @@ impl ApiError {
             ErrorCode::Forbidden,
             format!("role {role} may not {action}; allowed: {allowed}"),
         )
+        .params(Params {
+            name: Some(role.to_owned()),
+            other: Some(allowed.to_owned()),
+            ..Params::default()
+        })
     }
 
     /// 400 for a value out of range.
@@ -57,11 +99,13 @@ impl ApiError {
 
     /// 404.
     pub fn not_found(what: impl Into<String>) -> Self {
+        let what = what.into();
         Self::new(
             StatusCode::NOT_FOUND,
             ErrorCode::NotFound,
-            format!("{} does not exist", what.into()),
+            format!("{what} does not exist"),
         )
+        .params(Params::named(what))
     }
 
     /// 409.
@@ -72,7 +116,16 @@ impl ApiError {
 
 impl IntoResponse for ApiError {
     fn into_response(self) -> Response {
-        (self.status, Json(ErrorBody::new(self.code, self.message))).into_response()
+        let body = ErrorBody {
+            error: ErrorDetail {
+                code: self.code,
+                message: self.message,
+                field: self.field,
+                reason: self.reason,
+                params: *self.params,
+            },
+        };
+        (self.status, Json(body)).into_response()
     }
 }
 
@@ -85,10 +138,14 @@ impl From<Refusal> for ApiError {
             }
             _ => StatusCode::CONFLICT,
         };
+        let wire = super::refusal_params::wire(&refusal.reason);
         Self {
             status,
             code: refusal.code.as_str().to_owned(),
-            message: refusal.message,
+            message: wire.message.unwrap_or(refusal.message),
+            field: refusal.reason.field().map(str::to_owned),
+            reason: Some(refusal.reason.reason().to_owned()),
+            params: Box::new(wire.params),
         }
     }
 }
@@ -113,12 +170,15 @@ impl From<StoreError> for ApiError {
 
 impl From<LeaseError> for ApiError {
     fn from(e: LeaseError) -> Self {
-        let code = match e {
-            LeaseError::HeldByOther { .. } => ErrorCode::LeaseHeldByOther,
-            LeaseError::NotHeld => ErrorCode::LeaseRequired,
-            LeaseError::BadToken => ErrorCode::LeaseTokenInvalid,
+        let (code, params) = match &e {
+            LeaseError::HeldByOther { .. } => (
+                ErrorCode::LeaseHeldByOther,
+                super::refusal_params::lease_holder(&e),
+            ),
+            LeaseError::NotHeld => (ErrorCode::LeaseRequired, Params::default()),
+            LeaseError::BadToken => (ErrorCode::LeaseTokenInvalid, Params::default()),
         };
-        Self::conflict(code, e.to_string())
+        Self::conflict(code, e.to_string()).params(params)
     }
 }
 

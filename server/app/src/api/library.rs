@@ -52,13 +52,21 @@ pub fn wire_settings(t: &Thresholds) -> Settings {
 /// translation speed ≤ 250 mm/s).
 pub fn thresholds_of(s: &Settings) -> ApiResult<Thresholds> {
     if !featherlift_protocol::all_finite(&s.numbers()) {
-        return Err(ApiError::invalid("every setting must be a finite number"));
+        return Err(ApiError::invalid("every setting must be a finite number").reason("not_finite"));
     }
     if s.linear_speed_max_mm_per_s > 250.0 {
         return Err(ApiError::invalid(format!(
             "linear_speed_max_mm_per_s is {}, allowed is at most 250 (ISO 10218-1 reduced speed)",
             s.linear_speed_max_mm_per_s
-        )));
+        ))
+        .field("linear_speed_max_mm_per_s")
+        .reason("above_max")
+        .params(featherlift_protocol::Params {
+            value: Some(s.linear_speed_max_mm_per_s),
+            max: Some(250.0),
+            unit: Some("mm/s".into()),
+            ..Default::default()
+        }));
     }
     let t = Thresholds {
         force_min_n: s.force_min_n,
@@ -79,8 +87,52 @@ pub fn thresholds_of(s: &Settings) -> ApiResult<Thresholds> {
         angular_jerk_max_rad_per_s3: s.angular_jerk_max_deg_per_s3.to_radians(),
         locks: cell_locks(&s.locks),
     };
-    t.validate().map_err(|e| ApiError::invalid(e.to_string()))?;
+    t.validate().map_err(settings_refusal)?;
     Ok(t)
+}
+
+/// A thresholds refusal as the wire names it: the settings field (mm and degrees, as sent), its
+/// value and range.
+fn settings_refusal(e: featherlift_core::settings::SettingsError) -> ApiError {
+    use featherlift_core::settings::SettingsError as E;
+    let (field, reason) = match &e {
+        E::NotFinite { field, .. } => (*field, "not_finite"),
+        E::OutOfRange { field, .. } => (*field, "out_of_range"),
+        E::OutOfRangeOrNegative { field, .. } => (*field, "out_of_range"),
+        E::NotLess { lower_field, .. } => (*lower_field, "not_less"),
+    };
+    let (wire, scale): (String, fn(f64) -> f64) = if let Some(stem) = field.strip_suffix("_m_per_s")
+    {
+        (format!("{stem}_mm_per_s"), |v| v * 1000.0)
+    } else if let Some(stem) = field.strip_suffix("_rad_per_s") {
+        (format!("{stem}_deg_per_s"), f64::to_degrees)
+    } else {
+        (field.to_owned(), |v| v)
+    };
+    let mut params = super::refusal_params::settings_params(&e);
+    for v in [
+        &mut params.value,
+        &mut params.min,
+        &mut params.max,
+        &mut params.limit,
+    ] {
+        *v = v.map(scale);
+    }
+    let message = match &e {
+        E::OutOfRange {
+            value, min, max, ..
+        } => format!(
+            "{wire} is {}, allowed is {} < {wire} <= {}",
+            scale(*value),
+            scale(*min),
+            scale(*max)
+        ),
+        _ => e.to_string(),
+    };
+    ApiError::invalid(message)
+        .field(wire)
+        .reason(reason)
+        .params(params)
 }
 
 fn check_load(spec: &LoadSpec) -> ApiResult<()> {
@@ -93,6 +145,13 @@ fn check_load(spec: &LoadSpec) -> ApiResult<()> {
         return Err(ApiError::invalid(format!(
             "mass_kg is {}, allowed is 0 < m <= 300",
             spec.mass_kg
+        ))
+        .field("mass_kg")
+        .params(featherlift_protocol::Params::range(
+            spec.mass_kg,
+            0.0,
+            300.0,
+            "kg",
         )));
     }
     if !spec

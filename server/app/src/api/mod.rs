@@ -11,6 +11,7 @@ pub mod library;
 pub mod openapi;
 pub mod password;
 pub mod recording;
+pub mod refusal_params;
 pub mod session;
 pub mod settings;
 pub mod sim;

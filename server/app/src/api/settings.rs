@@ -36,19 +36,34 @@ pub async fn get_settings(State(state): State<AppState>, _auth: Auth) -> Json<Se
 fn admissible(state: &AppState, s: &Settings) -> ApiResult<Thresholds> {
     // The bounds first: a value beyond the risk assessment's bound is named as such.
     state.safety_bounds.check(s).map_err(|e| {
+        let params = featherlift_protocol::Params {
+            value: Some(e.value),
+            limit: Some(e.bound),
+            side: Some(if e.side == "below" { "lower" } else { "upper" }.to_owned()),
+            ..Default::default()
+        };
         ApiError::new(
             StatusCode::BAD_REQUEST,
             ErrorCode::OutsideSafetyBounds,
             e.to_string(),
         )
+        .field(e.field)
+        .params(params)
     })?;
     let new = thresholds_of(s)?;
     let mode = crate::telemetry::frame::wire_mode(&state.cell.handle.snapshot().mode);
     if mode.is_active() {
         return Err(ApiError::conflict(
             ErrorCode::UnsafeWhileMoving,
-            format!("settings cannot change while the cell is {mode:?}; stop first"),
-        ));
+            format!(
+                "settings cannot change while the cell is {}; stop first",
+                super::refusal_params::wire_mode_kind(&mode)
+            ),
+        )
+        .params(featherlift_protocol::Params {
+            mode: Some(super::refusal_params::wire_mode_kind(&mode).to_owned()),
+            ..Default::default()
+        }));
     }
     if let Some(lease) = state.lease.current() {
         return Err(ApiError::conflict(
@@ -58,7 +73,9 @@ fn admissible(state: &AppState, s: &Settings) -> ApiResult<Thresholds> {
                  them to release it first",
                 lease.username
             ),
-        ));
+        )
+        .reason("lease_held")
+        .params(featherlift_protocol::Params::named(lease.username.clone())));
     }
     Ok(new)
 }

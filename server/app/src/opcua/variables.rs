@@ -203,11 +203,7 @@ mod tests {
 
     #[test]
     fn every_mode_is_named_as_the_api_names_it() {
-        let cause = Cause {
-            code: "force_limit".into(),
-            message: String::new(),
-            by: None,
-        };
+        let cause = Cause::new("force_limit", "", Default::default());
         let modes = [
             Mode::Disconnected,
             Mode::Idle,

@@ -2,6 +2,7 @@
 //! and the WebSocket fan-out.
 
 pub mod blackbox;
+pub mod causes;
 pub mod frame;
 pub mod sampler;
 pub mod ws;

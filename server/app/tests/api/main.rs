@@ -26,6 +26,7 @@ mod openapi;
 mod passwords;
 mod recording;
 mod records;
+mod refusal_data;
 mod safety_bounds;
 mod settings_confirm;
 mod signin;

@@ -51,10 +51,22 @@ pub enum StopCause {
         /// Age of the newest sample, ms (None: no sample ever).
         age_ms: Option<f64>,
     },
-    /// The sensor reported a non-zero status word.
+    /// The sensor reported a non-zero status word without its saturation bit.
     SensorStatus {
         /// The status word.
         status: u32,
+    },
+    /// The sensor reported saturation (ATI Net F/T status bit 17, "transducer saturation or A/D
+    /// error"): the reading is not the load. Names the axis nearest its full scale.
+    SensorOverload {
+        /// The status word.
+        status: u32,
+        /// The axis, 0..6: Fx, Fy, Fz, Tx, Ty, Tz.
+        axis: u8,
+        /// Its reading, N or N·m.
+        value: f64,
+        /// Its full scale (the range is ±this), N or N·m.
+        range: f64,
     },
     /// The sensor delivered a NaN or infinite value.
     SensorNonFinite,

@@ -235,6 +235,9 @@ pub struct SupervisionLimits {
     /// Watch the reading against the declared loads' gravity while calibrating
     /// ([`super::plausibility`]); on by default.
     pub calibration_collision_monitor: bool,
+    /// The sensor's full scale per axis (Fx, Fy, Fz in N, Tx, Ty, Tz in N·m; the range is ±):
+    /// a saturated reading names the axis nearest it. Default: ATI Omega191 SI-7200-1400.
+    pub sensor_range: [f64; 6],
 }
 
 impl SupervisionLimits {
@@ -307,6 +310,7 @@ impl Default for SupervisionLimits {
             calibration_pose_timeout_s: 30.0,
             uncalibrated_offset_bound_n: 100.0,
             calibration_collision_monitor: true,
+            sensor_range: [7200.0, 7200.0, 18_000.0, 1400.0, 1400.0, 1400.0],
         }
     }
 }

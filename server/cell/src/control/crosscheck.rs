@@ -36,15 +36,30 @@ impl PoseMismatch {
 
 /// The likeliest cause of a difference of `position_mm` and `rotation_deg`.
 pub fn likely_cause(position_mm: f64, rotation_deg: f64) -> &'static str {
+    match likely_cause_key(position_mm, rotation_deg) {
+        "frame_convention" => {
+            "frame convention: a 90 deg turn at the flange is KUKA's X-out $FLANGE read as the \
+             model's Z-out flange (or the reverse)"
+        }
+        "robot_geometry" => {
+            "robot geometry (the model's link lengths) or the $BASE origin (kuka_base)"
+        }
+        "tool_base_orientation" => "the $TOOL or $BASE orientation (kuka_tool, kuka_base)",
+        _ => "the $TOOL or $BASE setting (kuka_tool, kuka_base) or the robot model",
+    }
+}
+
+/// The likeliest cause of a difference as a stable key: `frame_convention`, `robot_geometry`,
+/// `tool_base_orientation` or `tool_base_or_model`.
+pub fn likely_cause_key(position_mm: f64, rotation_deg: f64) -> &'static str {
     if (rotation_deg - 90.0).abs() < 1.0 && position_mm <= POSE_TOLERANCE_MM {
-        "frame convention: a 90 deg turn at the flange is KUKA's X-out $FLANGE read as the \
-         model's Z-out flange (or the reverse)"
+        "frame_convention"
     } else if rotation_deg <= POSE_TOLERANCE_DEG {
-        "robot geometry (the model's link lengths) or the $BASE origin (kuka_base)"
+        "robot_geometry"
     } else if position_mm <= POSE_TOLERANCE_MM {
-        "the $TOOL or $BASE orientation (kuka_tool, kuka_base)"
+        "tool_base_orientation"
     } else {
-        "the $TOOL or $BASE setting (kuka_tool, kuka_base) or the robot model"
+        "tool_base_or_model"
     }
 }
 

@@ -31,6 +31,7 @@ mod modes;
 mod motion;
 mod plausibility;
 pub mod refusal;
+mod refusal_reason;
 pub mod replay;
 mod sensor_stream;
 mod sequences;
@@ -53,9 +54,11 @@ pub use config::{
     TimingLimits,
 };
 pub use crosscheck::likely_cause as likely_pose_mismatch_cause;
+pub use crosscheck::likely_cause_key as likely_pose_mismatch_key;
 pub use events::{ExitCause, LimitHit, ModeExit, SequenceMode};
 pub use featherlift_core::Thresholds;
 pub use featherlift_core::follow::{AxisLocks, LockFrame};
 pub use fitting::CalibrationRecord;
 pub use refusal::{Refusal, RefusalCode, Refused};
+pub use refusal_reason::sample_reasons;
 pub use snapshot::*;

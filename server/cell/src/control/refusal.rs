@@ -79,6 +79,8 @@ pub struct Refusal {
     pub code: RefusalCode,
     /// What was wrong and what would be allowed.
     pub message: String,
+    /// The structured reason it was built from (its values, for the wire).
+    pub reason: Box<Refused>,
 }
 
 /// The structured reason, as the cell thread reports it (no heap data, so building one in the
@@ -334,6 +336,7 @@ impl From<Refused> for Refusal {
         Refusal {
             code: reason.code(),
             message: reason.message(),
+            reason: Box::new(reason),
         }
     }
 }

@@ -120,7 +120,7 @@ impl Controller {
         }
         self.sensor.last_sequence = Some(sample.sequence);
         self.sensor.loss.count(1, 0);
-        if let Some(cause) = sample_health(sample) {
+        if let Some(cause) = sample_health(sample, &self.supervision.sensor_range) {
             self.sensor.fault.get_or_insert(cause);
             return;
         }

@@ -191,9 +191,29 @@ impl Freshness {
     }
 }
 
-/// The health of one sample: `Some(cause)` when it must latch a protective stop.
-pub(crate) fn sample_health(sample: &WrenchSample) -> Option<StopCause> {
-    if sample.status != 0 {
+/// ATI Net F/T status bit 17: transducer saturation or A/D error.
+const STATUS_SATURATION: u32 = 1 << 17;
+
+/// The health of one sample: `Some(cause)` when it must latch a protective stop. A saturated
+/// sample names the axis nearest its full scale in `range` (Fx..Tz).
+pub(crate) fn sample_health(sample: &WrenchSample, range: &[f64; 6]) -> Option<StopCause> {
+    if sample.status & STATUS_SATURATION != 0 {
+        let w = &sample.wrench_in_sensor;
+        let values = [
+            w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z,
+        ];
+        let fraction = |i: usize| (values[i] / range[i]).abs();
+        let axis = (0..6)
+            .filter(|&i| fraction(i).is_finite())
+            .max_by(|&a, &b| fraction(a).total_cmp(&fraction(b)))
+            .unwrap_or(0);
+        Some(StopCause::SensorOverload {
+            status: sample.status,
+            axis: axis as u8,
+            value: values[axis],
+            range: range[axis],
+        })
+    } else if sample.status != 0 {
         Some(StopCause::SensorStatus {
             status: sample.status,
         })
@@ -300,16 +320,51 @@ mod tests {
             wrench_in_sensor: Default::default(),
             status: 0,
         };
-        assert_eq!(sample_health(&s), None);
-        s.status = 0x8002_0000;
+        let range = [7200.0, 7200.0, 18_000.0, 1400.0, 1400.0, 1400.0];
+        assert_eq!(sample_health(&s, &range), None);
+        s.status = 0x8001_0000;
         assert_eq!(
-            sample_health(&s),
+            sample_health(&s, &range),
             Some(StopCause::SensorStatus {
-                status: 0x8002_0000
+                status: 0x8001_0000
             })
         );
         s.status = 0;
         s.wrench_in_sensor.force.x = f64::NAN;
-        assert_eq!(sample_health(&s), Some(StopCause::SensorNonFinite));
+        assert_eq!(sample_health(&s, &range), Some(StopCause::SensorNonFinite));
+    }
+
+    #[test]
+    fn a_saturated_sample_names_the_axis_nearest_its_full_scale() {
+        let mut s = WrenchSample {
+            sequence: 1,
+            timestamp_ns: 0,
+            wrench_in_sensor: Default::default(),
+            status: 0x8002_0000,
+        };
+        let range = [7200.0, 7200.0, 18_000.0, 1400.0, 1400.0, 1400.0];
+        // Fz reads more newtons, but Tx is nearer its own full scale.
+        s.wrench_in_sensor.force.z = -9000.0;
+        s.wrench_in_sensor.torque.x = 1399.0;
+        assert_eq!(
+            sample_health(&s, &range),
+            Some(StopCause::SensorOverload {
+                status: 0x8002_0000,
+                axis: 3,
+                value: 1399.0,
+                range: 1400.0,
+            })
+        );
+        s.wrench_in_sensor.torque.x = 0.0;
+        s.wrench_in_sensor.force.z = -18_000.0;
+        assert_eq!(
+            sample_health(&s, &range),
+            Some(StopCause::SensorOverload {
+                status: 0x8002_0000,
+                axis: 2,
+                value: -18_000.0,
+                range: 18_000.0,
+            })
+        );
     }
 }

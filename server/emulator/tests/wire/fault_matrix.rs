@@ -16,7 +16,7 @@
 //! | ft_duplicates | 50 % of records twice | discarded: guiding continues |
 //! | ft_reordering | 2 % of records swapped | discarded: guiding continues |
 //! | ft_loss_rate | 10 % of records lost at random (samples stay fresh) | ProtectiveStop(SensorLoss) within the 1 s window |
-//! | ft_saturation | status bits 31 + 17 | ProtectiveStop(SensorStatus 0x8002_0000) |
+//! | ft_saturation | status bits 31 + 17 | ProtectiveStop(SensorOverload 0x8002_0000, an axis at its range) |
 //! | ft_sequence_restart | rdt_sequence back to 0 | ProtectiveStop(SensorRestart), tare invalid; after reset the new sequence is used |
 //!
 //! "Latched" rows prove, on what the emulated controller applied to the arm, that nothing moved
@@ -348,8 +348,8 @@ fn fault_ft_saturation() {
         matches!(
             mode,
             CellMode::ProtectiveStop {
-                cause: StopCause::SensorStatus { status }
-            } if *status == saturated
+                cause: StopCause::SensorOverload { status, range, .. }
+            } if *status == saturated && *range > 0.0
         )
     });
     eprintln!("ft_saturation: {report:?}");
