@@ -1,150 +1,131 @@
-//! Stop and fault causes in the operator's language.
+//! Causes and refusals in the operator's language, written from the server's data.
 //!
-//! The server sends a cause as a stable `code` and an English `message` with the numbers
-//! (`featherlift_protocol::telemetry::Cause`). English shows the message as sent. Other languages
-//! take the code's sentence from the string table ([`crate::i18n`]) and fill its `{}` with the
-//! message's values, in order (the numbers the server wrote, so nothing is re-rounded). When the
-//! code is unknown or the count of values does not fit any sentence of the code, the server's
-//! message is shown unchanged: a cause is never hidden or guessed.
+//! The server sends a cause (`featherlift_protocol::telemetry::Cause`) or a refusal
+//! (`ErrorDetail`) as a stable `code` (a refusal also its `reason` and `field`), its typed
+//! `params` and an English `message`. The sentence comes from [`crate::cause_texts`] by reason,
+//! then by code, filled from the params in both languages; the message is never read. When no
+//! row fits, or a row's value is missing from the params, the server's message is shown
+//! unchanged: a cause is never hidden or guessed.
 
-use crate::i18n::{Lang, T, tr_args};
+use crate::cause_texts::{Arg, CAUSES, CODES, REASONS, Row};
+use crate::i18n::{Lang, T, tr, tr_args};
+use featherlift_protocol::Params;
 use featherlift_protocol::telemetry::Cause;
 
-/// The sentences a code may be written with (by their count of values).
-fn sentences(code: &str) -> &'static [T] {
-    match code {
-        "requested" => &[T::CauseRequested],
-        "force_limit" => &[T::CauseForceLimit],
-        "torque_limit" => &[T::CauseTorqueLimit],
-        "contact_limit" => &[T::CauseContactLimit],
-        "sensor_stale" => &[T::CauseSensorStale, T::CauseSensorNone],
-        "sensor_status" => &[T::CauseSensorStatus],
-        "sensor_non_finite" => &[T::CauseSensorNonFinite],
-        "robot_gap" => &[T::CauseRobotGap],
-        "unload_deviation" => &[T::CauseUnloadDeviation],
-        "kinematics" => &[T::CauseKinematics],
-        "overrun" => &[T::CauseOverrun],
-        "sensor_restart" => &[T::CauseSensorRestart],
-        "sensor_loss" => &[T::CauseSensorLoss],
-        "robot_link_lost" => &[T::CauseRobotLinkLost],
-        "sensor_link_lost" => &[T::CauseSensorLinkLost],
-        "invalid_robot_state" => &[T::CauseInvalidRobotState],
-        _ => &[],
+/// A refusal as the server sent it.
+#[derive(Debug, Clone, Copy)]
+pub struct Refusal<'a> {
+    /// The stable code.
+    pub code: &'a str,
+    /// The precise rule, if the server named one.
+    pub reason: Option<&'a str>,
+    /// The field it is about.
+    pub field: Option<&'a str>,
+    /// The values.
+    pub params: &'a Params,
+    /// The server's English sentence.
+    pub message: &'a str,
+}
+
+/// A number as people read it: integers whole, others to at most two decimals.
+pub fn number(v: f64) -> String {
+    if v.fract() == 0.0 && v.abs() < 1e15 {
+        format!("{v:.0}")
+    } else {
+        let s = format!("{v:.2}");
+        s.trim_end_matches('0').trim_end_matches('.').to_owned()
     }
 }
 
-/// The values in a message: every word that starts with a digit (or a minus and a digit),
-/// without the punctuation around it ("(last 812 µs)" gives "812", "0x0000002a" stays whole).
-pub fn values(message: &str) -> Vec<&str> {
-    message
-        .split_whitespace()
-        .map(|w| w.trim_matches(|c: char| matches!(c, '(' | ')' | ',' | ':' | ';')))
-        .filter(|w| {
-            let digits = w.strip_prefix('-').unwrap_or(w);
-            digits.starts_with(|c: char| c.is_ascii_digit())
-        })
-        .collect()
+fn arg(a: Arg, p: &Params, field: Option<&str>) -> Option<String> {
+    let n = |v: Option<f64>| v.map(number);
+    let s = |v: &Option<String>| v.clone();
+    match a {
+        Arg::Value => n(p.value),
+        Arg::Limit => n(p.limit),
+        Arg::Min => n(p.min),
+        Arg::Max => n(p.max),
+        Arg::Unit => s(&p.unit),
+        Arg::Value2 => n(p.value2),
+        Arg::Limit2 => n(p.limit2),
+        Arg::Unit2 => s(&p.unit2),
+        Arg::Target => n(p.target),
+        Arg::Axis => s(&p.axis),
+        Arg::Count => p.count.map(|c| c.to_string()),
+        Arg::Index => p.index.map(|i| i.to_string()),
+        Arg::Index1 => p.index.map(|i| (i + 1).to_string()),
+        Arg::From => p.from.map(|v| v.to_string()),
+        Arg::To => p.to.map(|v| v.to_string()),
+        Arg::Window => n(p.window_ms),
+        Arg::Status => p.status.map(|w| format!("0x{w:08x}")),
+        Arg::Bits => (!p.bits.is_empty()).then(|| p.bits.join(", ")),
+        Arg::Name => s(&p.name),
+        Arg::Other => s(&p.other),
+        Arg::Field => field.map(str::to_owned),
+    }
 }
 
-/// The cause as the operator reads it in `lang`, with who asked for it when the server says.
+/// The row's sentence in `lang`, or None when a value it needs is missing.
+fn fill(lang: Lang, row: &Row, p: &Params, field: Option<&str>) -> Option<String> {
+    let (_, args, en, zh) = row;
+    let values: Vec<String> = args
+        .iter()
+        .map(|a| arg(*a, p, field))
+        .collect::<Option<_>>()?;
+    let mut out = String::new();
+    let mut rest = if lang == Lang::En { *en } else { *zh };
+    let mut values = values.iter();
+    while let Some(at) = rest.find("{}") {
+        out.push_str(&rest[..at]);
+        out.push_str(values.next()?);
+        rest = &rest[at + 2..];
+    }
+    out.push_str(rest);
+    Some(out)
+}
+
+fn row<'t>(table: &'t [Row], code: &str) -> Option<&'t Row> {
+    table.iter().find(|r| r.0 == code)
+}
+
+fn sequence(mode: &str) -> Option<T> {
+    Some(match mode {
+        "calibrating" => T::ModeCalibrating,
+        "verifying" => T::ModeVerifying,
+        "hand_guiding" => T::ModeHandGuiding,
+        "unloading" => T::ModeUnloading,
+        _ => return None,
+    })
+}
+
+/// The cause as the operator reads it in `lang`: the sequence it ended, the cause under it,
+/// and who asked for it when the server says.
 pub fn text(lang: Lang, cause: &Cause) -> String {
-    let what = sentence(lang, cause);
+    let mut what = row(CAUSES, &cause.code)
+        .and_then(|r| fill(lang, r, &cause.params, None))
+        .unwrap_or_else(|| cause.message.clone());
+    if let Some(key) = cause.params.mode.as_deref().and_then(sequence) {
+        what = tr_args(lang, T::CauseJoin, &[tr(lang, key), &what]);
+    }
+    if let Some(under) = &cause.under {
+        what = tr_args(lang, T::CauseJoin, &[&what, &text(lang, under)]);
+    }
     match &cause.by {
         Some(by) => tr_args(lang, T::CauseBy, &[&what, by]),
         None => what,
     }
 }
 
-fn sentence(lang: Lang, cause: &Cause) -> String {
-    if lang == Lang::En {
-        return cause.message.clone();
-    }
-    let values = values(&cause.message);
-    sentences(&cause.code)
-        .iter()
-        .find(|key| placeholders(**key) == values.len())
-        .map(|key| tr_args(lang, *key, &values))
-        .unwrap_or_else(|| cause.message.clone())
-}
-
-fn placeholders(key: T) -> usize {
-    crate::i18n::tr(Lang::En, key).matches("{}").count()
+/// A refusal as the operator reads it in `lang` (without the "Refused:" prefix).
+pub fn refusal(lang: Lang, r: &Refusal<'_>) -> String {
+    let by_reason = r.reason.and_then(|reason| row(REASONS, reason));
+    [by_reason, row(CODES, r.code)]
+        .into_iter()
+        .flatten()
+        .find_map(|row| fill(lang, row, r.params, r.field))
+        .unwrap_or_else(|| r.message.to_owned())
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn cause(code: &str, message: &str) -> Cause {
-        Cause {
-            code: code.into(),
-            message: message.into(),
-            by: None,
-        }
-    }
-
-    #[test]
-    fn a_requested_stop_says_who_asked_in_both_languages() {
-        let mut c = cause("requested", "a protective stop was requested");
-        c.by = Some("sup (supervisor)".into());
-        assert_eq!(
-            text(Lang::En, &c),
-            "a protective stop was requested (by sup (supervisor))"
-        );
-        let zh = text(Lang::ZhCn, &c);
-        assert!(
-            zh.starts_with("已请求保护性停止") && zh.contains("sup (supervisor)"),
-            "{zh}"
-        );
-    }
-
-    #[test]
-    fn english_is_the_servers_message() {
-        let c = cause("force_limit", "external force 119.9 N above Fmax 30 N");
-        assert_eq!(text(Lang::En, &c), "external force 119.9 N above Fmax 30 N");
-    }
-
-    #[test]
-    fn chinese_fills_the_servers_numbers_in() {
-        let c = cause("force_limit", "external force 119.9 N above Fmax 30 N");
-        let zh = text(Lang::ZhCn, &c);
-        assert!(zh.contains("119.9 N") && zh.contains("30 N"), "{zh}");
-        assert!(!zh.contains("external"), "{zh}");
-        let c = cause(
-            "overrun",
-            "3 cycles in a row over the compute budget 800 µs (last 1234 µs)",
-        );
-        assert_eq!(values(&c.message), ["3", "800", "1234"]);
-        let zh = text(Lang::ZhCn, &c);
-        assert!(
-            zh.contains("3") && zh.contains("800") && zh.contains("1234"),
-            "{zh}"
-        );
-    }
-
-    #[test]
-    fn the_sentence_is_picked_by_the_count_of_values() {
-        let none = cause("sensor_stale", "no force/torque sample ever arrived");
-        assert_eq!(
-            text(Lang::ZhCn, &none),
-            crate::i18n::tr(Lang::ZhCn, T::CauseSensorNone)
-        );
-        let old = cause("sensor_stale", "newest force/torque sample is 12.5 ms old");
-        assert!(text(Lang::ZhCn, &old).contains("12.5"));
-        let hex = cause("sensor_status", "the sensor reported status 0x0000002a");
-        assert!(text(Lang::ZhCn, &hex).contains("0x0000002a"));
-        let restart = cause(
-            "sensor_restart",
-            "the force/torque sensor restarted (sequence 900 -> 3): verify the tare at rest",
-        );
-        assert_eq!(values(&restart.message), ["900", "3"]);
-    }
-
-    #[test]
-    fn an_unknown_code_or_shape_shows_the_message_unchanged() {
-        let c = cause("something_new", "a new cause 5 N");
-        assert_eq!(text(Lang::ZhCn, &c), "a new cause 5 N");
-        let c = cause("force_limit", "external force above Fmax");
-        assert_eq!(text(Lang::ZhCn, &c), "external force above Fmax");
-    }
-}
+#[path = "causes_tests.rs"]
+mod tests;

@@ -11,6 +11,7 @@
 //!   what comes out.
 
 pub mod camera;
+pub mod cause_texts;
 pub mod causes;
 pub mod format;
 pub mod hold;

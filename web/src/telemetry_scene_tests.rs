@@ -195,11 +195,7 @@ fn a_force_limit_stop_marks_the_shell() {
     let mut scene = SceneInput::default();
     let mut f = frame();
     f.mode = Mode::ProtectiveStop {
-        cause: Cause {
-            code: "force_limit".into(),
-            message: "41 N > 30 N".into(),
-            by: None,
-        },
+        cause: Cause::new("force_limit", "41 N > 30 N", Default::default()),
     };
     update(&mut scene, &f, None, &MountedShapes::default(), &mut None);
     assert!(scene.limit_tripped);

@@ -54,6 +54,36 @@ pub fn stop_cause(lang: Lang, frame: &TelemetryFrame) -> Option<String> {
         .map(|c| crate::causes::text(lang, c))
 }
 
+/// The banner over a latched stop's cause: a requested stop, a sensor fault, a limit tripped
+/// or another stop; a fault as a fault.
+pub fn trip_label(frame: &TelemetryFrame) -> T {
+    let Some(cause) = latched_cause(frame) else {
+        return T::StopTrip;
+    };
+    if matches!(frame.mode, Mode::Fault { .. }) {
+        return if cause.code.starts_with("sensor_") {
+            T::SensorFaultTrip
+        } else {
+            T::FaultTrip
+        };
+    }
+    match cause.code.as_str() {
+        "requested" => T::StopRequestedTrip,
+        "force_limit"
+        | "torque_limit"
+        | "contact_limit"
+        | "calibration_collision"
+        | "unload_deviation" => T::LimitTripped,
+        c if c.starts_with("sensor_") => T::SensorFaultTrip,
+        _ => T::StopTrip,
+    }
+}
+
+/// A latched stop caused by the sensor itself (its status, an overload, a restart, a loss).
+fn sensor_stop(frame: &TelemetryFrame) -> Option<&Cause> {
+    latched_cause(frame).filter(|c| c.code.starts_with("sensor_") && c.code != "sensor_stale")
+}
+
 /// True when a stop or fault is latched.
 pub fn latched(frame: &TelemetryFrame) -> bool {
     matches!(frame.mode, Mode::ProtectiveStop { .. } | Mode::Fault { .. })
@@ -66,7 +96,13 @@ pub fn faults(lang: Lang, frame: &TelemetryFrame) -> Vec<String> {
         out.push(crate::causes::text(lang, cause));
     }
     let s = &frame.supervisor;
-    if !s.robot_fresh || !s.sensor_fresh {
+    if let Some(cause) = sensor_stop(frame) {
+        // The sensor's own report says why its data is not healthy; "stale" would mislead.
+        out.push(crate::causes::text(lang, cause));
+        if !s.robot_fresh {
+            out.push(links_why(lang, frame));
+        }
+    } else if !s.robot_fresh || !s.sensor_fresh {
         out.push(links_why(lang, frame));
     }
     if s.drift_warning {

@@ -71,11 +71,7 @@ const SUPERVISOR: Me<'static> = Me {
 
 fn stopped(code: &str, message: &str) -> Mode {
     Mode::ProtectiveStop {
-        cause: Cause {
-            code: code.into(),
-            message: message.into(),
-            by: None,
-        },
+        cause: Cause::new(code, message, Default::default()),
     }
 }
 
@@ -112,14 +108,14 @@ fn a_latched_stop_shows_its_cause_and_blocks_every_step() {
 #[test]
 fn the_last_stop_stays_visible_after_reset() {
     let mut f = frame();
-    f.last_stop = Some(Cause {
-        code: "requested".into(),
-        message: "stop requested by sup".into(),
-        by: None,
-    });
+    f.last_stop = Some(Cause::new(
+        "requested",
+        "stop requested by sup",
+        Default::default(),
+    ));
     assert_eq!(
         stop_cause(Lang::En, &f).as_deref(),
-        Some("stop requested by sup")
+        Some("a protective stop was requested")
     );
     assert!(!latched(&f));
     assert_eq!(
@@ -207,11 +203,11 @@ fn stale_links_are_faults() {
     assert_eq!(fl.len(), 1);
     assert!(fl[0].contains("sensor STALE"), "{fl:?}");
     f.mode = Mode::Fault {
-        cause: Cause {
-            code: "sensor_stale".into(),
-            message: "no sensor data for 12 ms".into(),
-            by: None,
-        },
+        cause: Cause::new(
+            "sensor_stale",
+            "no sensor data for 12 ms",
+            Default::default(),
+        ),
     };
     assert_eq!(faults(Lang::En, &f)[0], "no sensor data for 12 ms");
     assert_eq!(mode_key(&f.mode), T::ModeFault);
@@ -260,4 +256,50 @@ fn the_declared_loads_pick_the_stage_and_a_fixture_must_come_first() {
     assert!(!pre.last().unwrap().met);
     f.mounted.fixture = None;
     assert_eq!(calibration_preconditions(Lang::En, &f, &ME).len(), 3);
+}
+
+#[test]
+fn a_requested_stop_and_a_sensor_fault_are_not_both_a_limit_tripped() {
+    use featherlift_protocol::Params;
+    let mut f = frame();
+    f.mode = stopped("requested", "a protective stop was requested");
+    assert_eq!(trip_label(&f), T::StopRequestedTrip);
+    f.mode = stopped("sensor_overload", "sensor overload");
+    assert_eq!(trip_label(&f), T::SensorFaultTrip);
+    f.mode = stopped("force_limit", "external force");
+    assert_eq!(trip_label(&f), T::LimitTripped);
+    f.mode = Mode::Fault {
+        cause: Cause::new(
+            "sensor_link_lost",
+            "the sensor link closed",
+            Params::default(),
+        ),
+    };
+    assert_eq!(trip_label(&f), T::SensorFaultTrip);
+}
+
+#[test]
+fn an_overload_is_shown_as_the_overload_not_as_stale_data() {
+    use featherlift_protocol::Params;
+    let mut f = frame();
+    f.supervisor.sensor_fresh = false;
+    let params = Params {
+        axis: Some("Fz".into()),
+        value: Some(18_000.0),
+        min: Some(-18_000.0),
+        max: Some(18_000.0),
+        unit: Some("N".into()),
+        status: Some(0x8002_0000),
+        bits: vec!["error summary".into()],
+        ..Params::default()
+    };
+    f.mode = Mode::ProtectiveStop {
+        cause: Cause::new("sensor_overload", "x", params),
+    };
+    let shown = faults(Lang::En, &f);
+    assert!(shown.iter().all(|s| !s.contains("STALE")), "{shown:?}");
+    assert!(
+        shown[0].starts_with("sensor overload: Fz at 18000 N"),
+        "{shown:?}"
+    );
 }

@@ -50,14 +50,36 @@ pub mod path {
 }
 
 /// A refused or failed call.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct ApiError {
     /// HTTP status (0 when the request never got an answer).
     pub status: u16,
     /// The server's stable code, or `network` / `bad_answer`.
     pub code: String,
-    /// What was wrong.
+    /// What was wrong (the server's English sentence).
     pub message: String,
+    /// The field it is about, where the server named one.
+    pub field: Option<String>,
+    /// The precise rule, where the server named one.
+    pub reason: Option<String>,
+    /// The values.
+    pub params: Box<featherlift_protocol::Params>,
+}
+
+impl ApiError {
+    /// The refusal in `lang`, written from its code and values.
+    pub fn text(&self, lang: crate::i18n::Lang) -> String {
+        crate::causes::refusal(
+            lang,
+            &crate::causes::Refusal {
+                code: &self.code,
+                reason: self.reason.as_deref(),
+                field: self.field.as_deref(),
+                params: &self.params,
+                message: &self.message,
+            },
+        )
+    }
 }
 
 impl std::fmt::Display for ApiError {
@@ -93,6 +115,7 @@ fn network(message: String) -> ApiError {
         status: 0,
         code: "network".into(),
         message,
+        ..Default::default()
     }
 }
 
@@ -139,6 +162,9 @@ pub async fn send(method: &str, path: &str, body: Option<String>) -> Result<Stri
             Ok(b) => ApiError {
                 status,
                 code: b.error.code,
+                field: b.error.field,
+                reason: b.error.reason,
+                params: Box::new(b.error.params),
                 message: b.error.message,
             },
             Err(_) => ApiError {
@@ -148,6 +174,7 @@ pub async fn send(method: &str, path: &str, body: Option<String>) -> Result<Stri
                     "HTTP {status}: {}",
                     text.chars().take(200).collect::<String>()
                 ),
+                ..Default::default()
             },
         })
     }
@@ -164,6 +191,7 @@ pub async fn post<B: Serialize, R: DeserializeOwned>(path: &str, body: &B) -> Re
         status: 0,
         code: "encode".into(),
         message: e.to_string(),
+        ..Default::default()
     })?;
     decode(&send("POST", path, Some(body)).await?)
 }
@@ -174,6 +202,7 @@ pub async fn put<B: Serialize, R: DeserializeOwned>(path: &str, body: &B) -> Res
         status: 0,
         code: "encode".into(),
         message: e.to_string(),
+        ..Default::default()
     })?;
     decode(&send("PUT", path, Some(body)).await?)
 }
@@ -189,6 +218,7 @@ pub async fn command<B: Serialize>(path: &str, body: &B) -> Result<(), ApiError>
         status: 0,
         code: "encode".into(),
         message: e.to_string(),
+        ..Default::default()
     })?;
     send("POST", path, Some(body)).await.map(|_| ())
 }
@@ -199,5 +229,6 @@ fn decode<R: DeserializeOwned>(text: &str) -> Result<R, ApiError> {
         status: 200,
         code: "bad_answer".into(),
         message: format!("cannot read the answer: {e}"),
+        ..Default::default()
     })
 }

@@ -300,7 +300,7 @@ impl App {
 
     /// Shows a refusal on `card`'s status line and in the events.
     pub fn refused(&mut self, card: &'static str, e: &super::api::ApiError) {
-        let text = tr_args(self.lang, T::Refused, &[&e.message]);
+        let text = tr_args(self.lang, T::Refused, &[&e.text(self.lang)]);
         self.log_event(&text);
         self.card_status(card, &text);
     }

@@ -186,6 +186,7 @@ fn decide_calibration(app: &AppRc, path: &'static str) {
                 status: 0,
                 code: "not_stored".into(),
                 message: "the fit is still being stored; decide again in a moment".into(),
+                ..Default::default()
             });
         };
         api::command(path, &CalibrationDecision { calibration_id }).await

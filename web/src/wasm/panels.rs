@@ -457,7 +457,7 @@ fn guiding(app: &App, frame: &TelemetryFrame, me: &Me<'_>) {
             "guide-trip-reason",
             &tr_args(
                 lang,
-                T::LimitTripped,
+                view::trip_label(frame),
                 &[&view::stop_cause(lang, frame).unwrap_or_default()],
             ),
         );

@@ -85,7 +85,7 @@ pub fn sign_in(app: &AppRc, username: String, password: String) {
             }
             Err(e) => dom::set_text(
                 "signin-error",
-                &tr_args(lang, T::SignInFailed, &[&e.message]),
+                &tr_args(lang, T::SignInFailed, &[&e.text(lang)]),
             ),
         }
     });
@@ -334,10 +334,12 @@ pub fn heartbeat_answered(app: &AppRc, beat: super::lease_worker::Beat) {
         api::set_lease_id(None);
         a.cell.holds_lease = false;
         a.cancel_holds();
+        // Written here, in the page's language: a local code, so it is shown as it is.
         let e = ApiError {
             status: 0,
-            code,
+            code: format!("lease_lost:{code}"),
             message: tr(a.lang, T::LeaseLost).to_string(),
+            ..Default::default()
         };
         a.refused("lease", &e);
     }
@@ -353,6 +355,7 @@ fn enabling_lapsed(a: &mut App, message: String) {
         status: 409,
         code: crate::hold::ENABLING_LAPSED.into(),
         message,
+        ..Default::default()
     };
     let card = a.card;
     a.refused(card, &e);

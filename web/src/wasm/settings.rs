@@ -113,7 +113,10 @@ fn confirm(app: &AppRc) {
                 dom::set_class_id("settings-status", "bad", false);
             }
             Err(e) => {
-                dom::set_text("settings-status", &tr_args(lang, T::Refused, &[&e.message]));
+                dom::set_text(
+                    "settings-status",
+                    &tr_args(lang, T::Refused, &[&e.text(lang)]),
+                );
                 dom::set_class_id("settings-status", "bad", true);
             }
         }
@@ -210,7 +213,10 @@ fn save(app: &AppRc) {
                 dom::set_class_id("settings-status", "bad", false);
             }
             Err(e) => {
-                dom::set_text("settings-status", &tr_args(lang, T::Refused, &[&e.message]));
+                dom::set_text(
+                    "settings-status",
+                    &tr_args(lang, T::Refused, &[&e.text(lang)]),
+                );
                 dom::set_class_id("settings-status", "bad", true);
             }
         }
