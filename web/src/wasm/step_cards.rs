@@ -24,7 +24,7 @@ pub(super) fn guiding(app: &App, frame: &TelemetryFrame, me: &Me<'_>) {
             "guide-trip-reason",
             &tr_args(
                 lang,
-                T::LimitTripped,
+                view::trip_label(frame),
                 &[&view::stop_cause(lang, frame).unwrap_or_default()],
             ),
         );
