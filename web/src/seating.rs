@@ -146,11 +146,13 @@ mod tests {
                     position_on_face_mm: [200.0, 0.0],
                     radius_mm: 8.0,
                     length_mm: 20.0,
+                    chamfer_mm: 5.0,
                 },
                 SimPin {
                     position_on_face_mm: [-200.0, 0.0],
                     radius_mm: 8.0,
                     length_mm: 20.0,
+                    chamfer_mm: 5.0,
                 },
             ],
             payload_seated_pose_in_base: Some(pose([1000.0, 0.0, 140.0], [0.0, 0.0, 180.0])),

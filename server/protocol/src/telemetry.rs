@@ -376,6 +376,10 @@ pub struct SimPin {
     pub radius_mm: f64,
     /// Height above the face, mm.
     pub length_mm: f64,
+    /// The 45° lead-in chamfer at its tip, mm (a hole off the axis by less meets the cone and
+    /// is centred by a push along the pin).
+    #[serde(default)]
+    pub chamfer_mm: f64,
 }
 
 /// The simulated satellite structure as configured (`GET /api/sim/structure`): where its

@@ -302,6 +302,7 @@ pub async fn structure(
                 ],
                 radius_mm: p.radius_m * 1000.0,
                 length_mm: p.length_m * 1000.0,
+                chamfer_mm: p.chamfer_m * 1000.0,
             })
             .collect(),
         payload_seated_pose_in_base: seated,

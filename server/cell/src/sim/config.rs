@@ -160,7 +160,16 @@ pub struct LocatingPin {
     pub radius_m: f64,
     /// Height above the face, m.
     pub length_m: f64,
+    /// The lead-in at the tip: a 45° chamfer this high (and this much narrower at the tip), m.
+    /// A hole off the pin by less than the chamfer meets the cone, which pushes the part both
+    /// back and across towards the pin's axis, so a hand's push along the face normal centres
+    /// it (0: a square tip, the hole must come within the clearance).
+    pub chamfer_m: f64,
 }
+
+/// The lead-in chamfer of the pins of [`StructureConfig::facing`], m: a locating pin's bullet
+/// nose, 5 mm at 45° (at most half the pin's length and 40 % of its radius).
+pub const PIN_CHAMFER_M: f64 = 0.005;
 
 /// The satellite structure: a rectangular mounting face with locating pins.
 #[derive(Debug, Clone, PartialEq)]
@@ -326,8 +335,8 @@ impl SimConfig {
 impl StructureConfig {
     /// A structure for `load` when the load is at `base_from_load`: the mounting face
     /// `standoff_m` beyond the load's mating face, facing it, a pin under every hole (radius
-    /// 0.1 mm smaller, as long as the hole is deep, at most 20 mm), default contact and
-    /// fastening.
+    /// 0.1 mm smaller, as long as the hole is deep, at most 20 mm, with a 5 mm lead-in chamfer),
+    /// default contact and fastening.
     pub fn facing(load: &LoadSpec, base_from_load: &Isometry3<f64>, standoff_m: f64) -> Self {
         // Face frame: on the mating face plane, normal pointing back at the part (−z of the load).
         let load_from_face = Isometry3::from_parts(
@@ -348,6 +357,9 @@ impl StructureConfig {
                     position_on_face_m: Vector2::new(p.x, p.y),
                     radius_m: h.radius_m - 1e-4,
                     length_m: h.depth_m.min(0.020),
+                    chamfer_m: PIN_CHAMFER_M
+                        .min(0.5 * h.depth_m.min(0.020))
+                        .min(0.4 * h.radius_m),
                 }
             })
             .collect();

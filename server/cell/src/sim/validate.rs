@@ -149,6 +149,14 @@ pub(crate) fn validate_structure(s: &StructureConfig) -> Result<(), SimError> {
                 "finite, radius and length > 0",
             );
         }
+        let chamfer = pin.chamfer_m;
+        if !(chamfer >= 0.0 && chamfer < pin.radius_m && chamfer <= pin.length_m) {
+            return invalid(
+                "structure.pins.chamfer_m",
+                chamfer,
+                ">= 0, below the radius and at most the length",
+            );
+        }
     }
     Ok(())
 }
