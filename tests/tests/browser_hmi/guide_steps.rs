@@ -12,14 +12,23 @@ use std::time::{Duration, Instant};
 pub(crate) const FMIN_N: f64 = 10.0;
 /// The push of a long move across free space, N: well past the dead band, a third below Fmax.
 const CRUISE_N: f64 = FMIN_N + 10.0;
-/// The push of the last millimetres of a move and onto the pins, N: just past the dead band.
-const GENTLE_N: f64 = FMIN_N + 4.0;
+/// The push of the last millimetres of a move and onto the pins, N: past the dead band by a
+/// margin the readout's drift across a gentle push does not eat.
+const GENTLE_N: f64 = FMIN_N + 6.0;
 /// The hardest push onto the pins, N (a third below Fmax 30 N).
 const INSERT_MAX_N: f64 = FMIN_N + 9.0;
-/// A move is done within this, mm.
-const DONE_MM: f64 = 0.5;
+/// A move is done within this, mm: inside the pins' 5 mm lead-in chamfer, which centres the
+/// holes as the part goes onto the pins.
+const DONE_MM: f64 = 1.5;
 /// Below this much still to go, the push is gentle, mm.
-const SLOW_FROM_MM: f64 = 15.0;
+const SLOW_FROM_MM: f64 = 40.0;
+/// How far the part coasts after the hand lets go, in seconds of its speed then: the guiding
+/// brings the heavy part to rest over about 1.3 s, braking evenly.
+const COAST_S: f64 = 0.65;
+/// The first nudge close in, and the bounds of the later ones.
+const NUDGE_START: Duration = Duration::from_millis(400);
+const NUDGE_MIN: Duration = Duration::from_millis(120);
+const NUDGE_MAX: Duration = Duration::from_millis(2000);
 /// The holes stop this far above the pins' tips before going onto them, mm.
 const ABOVE_TIPS_MM: f64 = 15.0;
 
@@ -106,8 +115,10 @@ fn pad(axis: usize, remaining: f64) -> String {
 }
 
 /// Moves the part along base `axis` until what is still to go along it (read by `left` from the
-/// readout) is within [`DONE_MM`]: the pad towards it held, a cruising push far off and a
-/// gentle one close in, let go when there (or past it, then back). The space bar is held.
+/// readout) is within [`DONE_MM`], as a technician does with the pads: far off, the pad held at a
+/// cruising push and let go where the part coasts onto the mark (its speed then, for
+/// [`COAST_S`]); close in, short gentle nudges, each judged at rest and the next one's length
+/// scaled by how far the last one went. The space bar is held.
 pub(crate) async fn move_along(
     b: &Browser,
     axis: usize,
@@ -117,6 +128,7 @@ pub(crate) async fn move_along(
 ) {
     let begun = Instant::now();
     let mut seen = lapses(b).await;
+    let mut nudge = NUDGE_START;
     loop {
         let r = settle(b, what).await;
         let Some(remaining) = left(&r) else {
@@ -130,33 +142,62 @@ pub(crate) async fn move_along(
             );
             return;
         }
-        let gentle = remaining.abs() < SLOW_FROM_MM;
-        set_push_n(b, if gentle { GENTLE_N } else { CRUISE_N }).await;
-        b.pointer_down(&pad(axis, remaining), 0.0, 0.0).await;
-        loop {
-            if press_again_after_a_lapse(b, Hold::Space, &mut seen).await {
-                eprintln!("{what}: the enabling lapsed; space bar pressed again");
-            }
-            let now = readout(b).await;
-            let Some(to_go) = left(&now) else { break };
-            let crossed = to_go.signum() != remaining.signum();
-            if crossed || to_go.abs() <= DONE_MM || (!gentle && to_go.abs() < SLOW_FROM_MM) {
-                break;
-            }
-            assert!(
-                begun.elapsed() < timeout,
-                "{what}: not there within {timeout:?}: {}",
-                now.text
-            );
-            tokio::time::sleep(Duration::from_millis(40)).await;
+        assert!(
+            begun.elapsed() < timeout,
+            "{what}: not there within {timeout:?}: {}",
+            r.text
+        );
+        if press_again_after_a_lapse(b, Hold::Space, &mut seen).await {
+            eprintln!("{what}: the enabling lapsed; space bar pressed again");
         }
+        if remaining.abs() >= SLOW_FROM_MM {
+            cruise(b, axis, remaining, &left).await;
+            continue;
+        }
+        set_push_n(b, GENTLE_N).await;
+        b.pointer_down(&pad(axis, remaining), 0.0, 0.0).await;
+        tokio::time::sleep(nudge).await;
         b.pointer_up().await;
+        let after = settle(b, what).await;
+        if let Some(now) = left(&after) {
+            let moved = (remaining - now).abs().max(0.05);
+            let want = (remaining.abs() * 0.8) / moved;
+            nudge = nudge
+                .mul_f64(want.clamp(0.3, 3.0))
+                .clamp(NUDGE_MIN, NUDGE_MAX);
+        }
     }
+}
+
+/// Holds the pad towards `remaining` at the cruising push until the part, coasting at the
+/// speed it has, would come to rest [`SLOW_FROM_MM`] short of the mark (or past it).
+async fn cruise(b: &Browser, axis: usize, remaining: f64, left: &impl Fn(&Readout) -> Option<f64>) {
+    set_push_n(b, CRUISE_N).await;
+    b.pointer_down(&pad(axis, remaining), 0.0, 0.0).await;
+    let mut last = (Instant::now(), remaining);
+    let mut speed_mm_per_s = 0.0_f64;
+    let begun = Instant::now();
+    while begun.elapsed() < SECS(60) {
+        let Some(to_go) = left(&readout(b).await) else {
+            break;
+        };
+        let dt = last.0.elapsed().as_secs_f64();
+        if dt >= 0.1 {
+            speed_mm_per_s = (last.1 - to_go).abs() / dt;
+            last = (Instant::now(), to_go);
+        }
+        let crossed = to_go.signum() != remaining.signum();
+        if crossed || to_go.abs() <= 0.5 * SLOW_FROM_MM + speed_mm_per_s * COAST_S {
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(40)).await;
+    }
+    b.pointer_up().await;
 }
 
 /// Brings the part from wherever it is over its pins: across (X, Y) first, high above the
 /// structure, then down until the holes are [`ABOVE_TIPS_MM`] above the pins' tips (translation
-/// mode, the space bar held). Answers the readout there.
+/// mode, the space bar held). Answers the readout there; [`align_over_the_pins`] finishes.
 pub(crate) async fn guide_to_the_face(b: &Browser) -> Readout {
     let start = settle(b, "the part at rest").await;
     eprintln!(
@@ -177,13 +218,20 @@ pub(crate) async fn guide_to_the_face(b: &Browser) -> Readout {
         SECS(180),
     )
     .await;
-    // Across again, close to the pins: the last millimetres.
+    settle(b, "just above the pins").await
+}
+
+/// Across again, close to the pins: the last millimetres over them (translation mode, the
+/// space bar held). Answers the readout there.
+pub(crate) async fn align_over_the_pins(b: &Browser) -> Readout {
+    let to_seat = |i: usize| move |r: &Readout| r.to_seat.map(|m| m[i]);
     move_along(b, 0, "aligned along X", to_seat(0), SECS(60)).await;
     move_along(b, 1, "aligned along Y", to_seat(1), SECS(60)).await;
     settle(b, "over the pins").await
 }
 
-/// Pushes the part onto its pins with the pad `pad` held (insertion mode, the space bar held):
+/// Pushes the part onto its pins with the pad `pad` held (translation, the space bar held: the
+/// lead-in cones push the holes across onto the pins' axes):
 /// just past the dead band, 1 N more (right arrow on the slider) every 2 s while the holes creep
 /// (under 1 mm/s) short of the pins, 1 N less while faster than 5 mm/s; until the readout shows
 /// the part seated. Answers how long it took.

@@ -5,7 +5,9 @@
 //! unload held to completion, and the release: clamps open, the fixture alone declared, the arm
 //! guided clear of the part. A supervisor watches and stops the cell at the end.
 
-use crate::guide_steps::{guide_clear, guide_to_the_face, push_onto_the_pins, settle};
+use crate::guide_steps::{
+    align_over_the_pins, guide_clear, guide_to_the_face, push_onto_the_pins, settle,
+};
 use crate::holding::{Hold, hold_until, lapses};
 use crate::workflow_steps::{calibration_stage, select_loads, watch_unload};
 use crate::{
@@ -51,6 +53,34 @@ async fn end_guiding(b: &Browser) {
         SECS(10),
     )
     .await;
+}
+
+/// At rest, with guiding ended: verify the calibration and re-tare from the calibration card.
+async fn retare_at_rest(b: &mut Browser) {
+    b.click(".tab[data-card=cal]").await;
+    b.wait_for(
+        "Verify at rest offered",
+        "!document.getElementById('cal-verify').hidden",
+        SECS(5),
+    )
+    .await;
+    b.click("#cal-verify-start").await;
+    b.wait_for("verifying", &text_has("mode-v", "verif"), SECS(10))
+        .await;
+    b.wait_for(
+        "the verification's residual at rest",
+        &text_has("mode-v", "idle"),
+        SECS(30),
+    )
+    .await;
+    b.click("#cal-retare").await;
+    b.wait_for(
+        "the re-tare",
+        "document.getElementById('events-list').innerText.split('\\n')[0].includes('re-tared')",
+        SECS(10),
+    )
+    .await;
+    b.shot("re-tared").await;
 }
 
 /// The whole workflow of a technician (see the module's comment).
@@ -185,8 +215,8 @@ async fn technician_workflow_in_headless_chromium() {
     );
 
     // 4. Guide to the face: the readout says how far the part is from its seated pose; across
-    // and down with the pads (translation), then onto the pins along the face normal
-    // (insertion mode, gentle).
+    // and down with the pads (translation), then onto the pins along the face normal, gently,
+    // still translating: the pins' lead-in cones centre the holes.
     op.wait_for(
         "the seating readout",
         "!document.getElementById('guide-seat').hidden && document.getElementById('seat-lines').innerText.includes('pin 1')",
@@ -196,10 +226,18 @@ async fn technician_workflow_in_headless_chromium() {
     op.slide_to("#guide-speed", 50.0).await;
     start_guiding(&op, "translation").await;
     op.shot("guide-to-the-face").await;
-    let over = guide_to_the_face(&op).await;
+    guide_to_the_face(&op).await;
+    op.shot("above-the-pins").await;
+    // Before the fine work a careful technician takes the sensor's drift since the
+    // calibration out: at rest, verify and re-tare (the card's buttons), then guide on.
+    end_guiding(&op).await;
+    retare_at_rest(&mut op).await;
+    op.click(".tab[data-card=guide]").await;
+    start_guiding(&op, "translation").await;
+    let over = align_over_the_pins(&op).await;
     op.shot("over-the-pins").await;
     assert!(
-        op.text("#guide-next").await.contains("Insertion axis"),
+        op.text("#guide-next").await.contains("Translate only"),
         "over the pins, the card does not say to go onto them: {}",
         op.text("#guide-next").await
     );
@@ -215,7 +253,7 @@ async fn technician_workflow_in_headless_chromium() {
     );
     let speed = op.slide_to("#guide-speed", 20.0).await;
     assert_eq!(speed, 20.0, "the speed slider");
-    start_guiding(&op, "insertion").await;
+    start_guiding(&op, "translation").await;
     let seating = push_onto_the_pins(&op, &pad, SECS(90)).await;
     // Hands off first: the arm slows to a stop on its own, then the enabling is let go at rest.
     op.pointer_up().await;

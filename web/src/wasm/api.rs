@@ -33,6 +33,7 @@ pub mod path {
     pub const CAL_ACCEPT: &str = "/api/calibration/accept";
     pub const CAL_REJECT: &str = "/api/calibration/reject";
     pub const CAL_VERIFY: &str = "/api/calibration/verify";
+    pub const RETARE: &str = "/api/retare";
     pub const GUIDE_START: &str = "/api/guiding/start";
     pub const GUIDE_STOP: &str = "/api/guiding/stop";
     pub const UNLOAD_FASTENED: &str = "/api/unload/fastened";

@@ -172,6 +172,25 @@ fn wire_calibration(app: &AppRc) {
             });
         }
     });
+    // After a verification at rest: the residual it measured taken into the offset (the
+    // sensor's drift since the calibration), so a light push is followed along its own line.
+    let a = app.clone();
+    dom::on("cal-retare", "click", move |_: Event| {
+        if !may_command(&a.borrow()) {
+            return;
+        }
+        let app = a.clone();
+        spawn_local(async move {
+            match api::command(path::RETARE, &serde_json::json!({})).await {
+                Ok(()) => {
+                    let mut a = app.borrow_mut();
+                    a.card_status("cal", "");
+                    a.log_event("re-tared at rest");
+                }
+                Err(e) => app.borrow_mut().refused("cal", &e),
+            }
+        });
+    });
     let a = app.clone();
     dom::on("cal-redo", "click", move |_: Event| {
         if may_command(&a.borrow()) {

@@ -231,6 +231,24 @@ fn pins_stop_sideways_motion_beyond_the_clearance() {
     assert!((lateral + 400.0).abs() < 40.0, "pin force {lateral} N");
 }
 
+/// The pins' lead-in: the holes 3 mm off the pins' axes (the clearance is 0.1 mm) lowered
+/// until their mouths are 2 mm down the 45° chamfer meet the cone, which pushes the part back up
+/// and across towards the axes by as much.
+#[test]
+fn a_hole_off_its_pin_within_the_lead_in_is_pushed_back_and_across_by_the_cone() {
+    let mut rig = Rig::new(0.030, true);
+    rig.move_by(Vector3::new(0.0, 0.003, 0.0), 0.01);
+    // The face 30 mm below the part's mating face, the pins 20 mm proud of it: their tips 10 mm
+    // below; 12 mm down puts the mouths 2 mm below the tips.
+    rig.move_by(Vector3::new(0.0, 0.0, -0.012), 0.01);
+    rig.settle(0.1);
+    let f = rig.parts.control.truth().contact_on_part_in_base.force;
+    assert!(
+        f.y < -50.0 && f.z > 50.0 && (f.y.abs() - f.z).abs() < 0.05 * f.z,
+        "the cone's force on the part {f:?} N"
+    );
+}
+
 #[test]
 fn side_mounted_unit_hangs_on_pins_and_fastener_after_unload() {
     // Flange pointing horizontally (+x of the base): the mounting face is vertical.
