@@ -934,22 +934,31 @@ async fn technician_workflow_in_headless_chromium() {
     )
     .await;
     op.shot("fmax-tripped").await;
-    op.click("#guide-rearm").await;
+    // The way out is on every card: re-armed from the status bar with the events card open.
+    op.click(".tab[data-card=events]").await;
+    op.wait_for(
+        "RE-ARM in the status bar",
+        "document.getElementById('stop-rearm').offsetParent !== null",
+        SECS(5),
+    )
+    .await;
+    op.click("#stop-rearm").await;
     op.wait_for(
         "re-armed",
-        "!document.getElementById('mode-v').innerText.includes('STOP')",
+        "!document.getElementById('mode-v').innerText.includes('STOP') && document.getElementById('stop-rearm').offsetParent === null",
         SECS(10),
     )
     .await;
     op.shot("re-armed").await;
+    op.click(".tab[data-card=guide]").await;
 
     // 5. A supervisor watches from elsewhere and is offered no command but STOP.
     let mut sup = Browser::open(1600, 1000, &shots).await;
     sign_in(&sup, &url, "supervisor", "supervisor-demo").await;
-    let hidden = sup.js("return ['cal-hold','guide-hold','lease-take','unload-hold','cal-accept','hand','sim-fasten'].map(id => document.getElementById(id).offsetParent === null);").await;
+    let hidden = sup.js("return ['cal-hold','guide-hold','lease-take','unload-hold','cal-accept','hand','sim-fasten','stop-rearm'].map(id => document.getElementById(id).offsetParent === null);").await;
     assert_eq!(
         hidden,
-        serde_json::json!([true, true, true, true, true, true, true]),
+        serde_json::json!([true, true, true, true, true, true, true, true]),
         "a supervisor sees command controls"
     );
     // (That the server refuses a supervisor's command is the role matrix's to prove:

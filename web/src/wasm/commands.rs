@@ -331,14 +331,16 @@ fn wire_guiding(app: &AppRc) {
             });
         }
     });
-    let a = app.clone();
-    dom::on("guide-rearm", "click", move |_: Event| {
-        if may_command(&a.borrow()) {
-            session::run(&a, "guide", async {
-                api::command(path::RESET, &serde_json::json!({})).await
-            });
-        }
-    });
+    for id in ["guide-rearm", "stop-rearm"] {
+        let a = app.clone();
+        dom::on(id, "click", move |_: Event| {
+            if may_command(&a.borrow()) {
+                session::run(&a, "guide", async {
+                    api::command(path::RESET, &serde_json::json!({})).await
+                });
+            }
+        });
+    }
 }
 
 fn wire_unload(app: &AppRc) {

@@ -122,6 +122,8 @@ fn status_bar(app: &App) {
         &stop,
         if view::latched(frame) { "bad" } else { "ok" },
     );
+    // The way out of a latched stop from whichever card is open (the holder only).
+    dom::show("stop-rearm", view::latched(frame) && app.cell.holds_lease);
     // The settings in force, by the first 8 hex digits of their checksum (the settings card and
     // every assembly record show the same).
     let sum = frame.settings_checksum.get(..8).unwrap_or("");

@@ -70,9 +70,19 @@ async fn armed_over_the_wire(
     let mut op = Api::login(&running.url(), "operator", "operator-demo").await;
     op.acquire_lease().await;
     let heartbeat = crate::common::operator::Heartbeat::start(&op);
-    wait_for(&op, "the enabling", Duration::from_secs(5), |s| {
-        s["supervisor"]["enabling"] == true
-    })
+    // As a client does: the enabling held and the devices' data fresh (the first robot state
+    // and F/T samples over the wire) before the first command.
+    wait_for(
+        &op,
+        "the enabling and fresh data",
+        Duration::from_secs(5),
+        |s| {
+            let flags = &s["supervisor"];
+            flags["enabling"] == true
+                && flags["robot_fresh"] == true
+                && flags["sensor_fresh"] == true
+        },
+    )
     .await;
     (running, dir, op, heartbeat)
 }
