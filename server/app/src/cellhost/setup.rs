@@ -16,9 +16,11 @@ use featherlift_core::rotation_from_abc_deg;
 use nalgebra::{Isometry3, Translation3, Unit, Vector3};
 use std::sync::Arc;
 
-/// Entries of the controller's tape when recording: about 0.45 s of states and 7 kHz samples
-/// (the recorder drains it every 20 ms).
-const RECORDING_TAPE_CAPACITY: usize = 4096;
+/// Entries of the controller's tape when recording: about 8 s of states and 7 kHz samples. The
+/// recorder drains it every 20 ms, but it runs at normal priority: on a loaded host it can fall
+/// seconds behind, and a full tape drops entries (counted). The rings are allocated once at
+/// start (288 bytes an entry, 1.2 kB a command on the ring of 4096: about 24 MB).
+const RECORDING_TAPE_CAPACITY: usize = 65_536;
 
 /// The robot model of `[robot] model`.
 pub(super) fn robot_model(config: &Config) -> Result<Arc<RobotModel>, CellSetupError> {
