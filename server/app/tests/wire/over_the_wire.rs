@@ -92,9 +92,33 @@ async fn armed_over_the_wire(
 /// the fixture runs into 120 N sideways, and the cell latches `calibration_collision`. Counted
 /// from the cell's cycle just before the contact was requested, the latch comes within 5 cycles:
 /// 3 beyond the limit, at most 1 for the simulation to apply the request at its next step and
-/// at most 1 for the sample to cross the wire.
+/// at most 1 for the sample to cross the wire. The count holds only if the test thread asked
+/// for the contact within one cycle of reading that cycle: when the cell's counter moved on by
+/// more around the request, the host stalled the test there (independent evidence, not the
+/// latch's own count), and the run is repeated, at most twice, saying so.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_collision_during_a_calibration_stage_latches_over_the_wire() {
+    for attempt in 1..=3 {
+        match collision_during_calibration().await {
+            Ok(cycles) => {
+                assert!(
+                    cycles <= 5,
+                    "latched {cycles} cycles after the contact was requested"
+                );
+                return;
+            }
+            Err(stalled) => eprintln!(
+                "attempt {attempt}: the host stalled the test while it asked for the contact \
+                 (the cell's cycle moved on by {stalled} around the request); repeated"
+            ),
+        }
+    }
+    panic!("the host stalled the request in 3 attempts");
+}
+
+/// One run: the cycles from the request to the latch, or (Err) how far the cell's cycle moved
+/// on while the test asked for the contact, when more than one.
+async fn collision_during_calibration() -> Result<u64, u64> {
     use crate::common::operator::{GUIDING_CELL, start_fixture_calibration};
     use featherlift_cell::control::{CellMode, StopCause};
     use featherlift_cell::sim::HandAction;
@@ -110,11 +134,16 @@ async fn a_collision_during_a_calibration_stage_latches_over_the_wire() {
         .clone()
         .expect("a simulation control");
     let start = Instant::now();
-    let before = loop {
+    loop {
         let s = handle.snapshot();
         let twist = &s.commanded_twist_in_base;
         if twist.angular.norm() >= 0.02 || twist.linear.norm() >= 0.01 {
-            break s;
+            assert!(
+                matches!(s.mode, CellMode::Calibrating { .. }),
+                "{:?}",
+                s.mode
+            );
+            break;
         }
         assert!(
             !matches!(s.mode, CellMode::ProtectiveStop { .. })
@@ -129,18 +158,15 @@ async fn a_collision_during_a_calibration_stage_latches_over_the_wire() {
                 .collect::<Vec<_>>()
         );
         tokio::time::sleep(Duration::from_millis(5)).await;
-    };
-    assert!(
-        matches!(before.mode, CellMode::Calibrating { .. }),
-        "{:?}",
-        before.mode
-    );
+    }
     let contact = HandAction::Wrench {
         point_in_load_m: Vector3::new(0.3, 0.0, 0.06),
         force_in_base_n: Vector3::new(120.0, 0.0, 0.0),
         torque_in_base_n_m: Vector3::zeros(),
     };
+    let before = handle.snapshot().counters.cycles;
     sim.set_hand(contact, None).unwrap();
+    let after = handle.snapshot().counters.cycles;
     let start = Instant::now();
     let exit = loop {
         let s = handle.snapshot();
@@ -155,7 +181,7 @@ async fn a_collision_during_a_calibration_stage_latches_over_the_wire() {
             };
             eprintln!(
                 "latched {} cycles after the contact was requested: deviation {deviation_n:.1} N, limit {limit_n:.1} N",
-                exit.at_cycle - before.counters.cycles
+                exit.at_cycle - before
             );
             break exit;
         }
@@ -166,13 +192,12 @@ async fn a_collision_during_a_calibration_stage_latches_over_the_wire() {
         );
         tokio::time::sleep(Duration::from_millis(1)).await;
     };
-    assert!(
-        exit.at_cycle - before.counters.cycles <= 5,
-        "latched {} cycles after the contact was requested",
-        exit.at_cycle - before.counters.cycles
-    );
     heartbeat.stop().await;
     running.shutdown().await;
+    if after - before > 1 {
+        return Err(after - before);
+    }
+    Ok(exit.at_cycle - before)
 }
 
 /// A wrong declaration over the wire: the 100 kg panel is clamped on, the operator declares the
