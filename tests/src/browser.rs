@@ -222,21 +222,21 @@ impl Browser {
 
     /// The visible text of the first element matching `css`.
     pub async fn text(&self, css: &str) -> String {
-        let el = self
-            .client
+        let el = self.element(css).await;
+        el.text().await.unwrap_or_default()
+    }
+
+    /// The first element matching `css`; panics naming it when there is none.
+    async fn element(&self, css: &str) -> fantoccini::elements::Element {
+        self.client
             .find(Locator::Css(css))
             .await
-            .unwrap_or_else(|e| panic!("no {css}: {e}"));
-        el.text().await.unwrap_or_default()
+            .unwrap_or_else(|e| panic!("no {css}: {e}"))
     }
 
     /// Clicks the first element matching `css` (a real pointer click).
     pub async fn click(&self, css: &str) {
-        let el = self
-            .client
-            .find(Locator::Css(css))
-            .await
-            .unwrap_or_else(|e| panic!("no {css}: {e}"));
+        let el = self.element(css).await;
         el.click()
             .await
             .unwrap_or_else(|e| panic!("click {css}: {e}"));
@@ -244,11 +244,7 @@ impl Browser {
 
     /// Types `text` into the input matching `css` (after clearing it).
     pub async fn type_into(&self, css: &str, text: &str) {
-        let el = self
-            .client
-            .find(Locator::Css(css))
-            .await
-            .unwrap_or_else(|e| panic!("no {css}: {e}"));
+        let el = self.element(css).await;
         el.clear()
             .await
             .unwrap_or_else(|e| panic!("clear {css}: {e}"));
@@ -260,11 +256,7 @@ impl Browser {
     /// Presses `keys` on the element `css` (focused by WebDriver first), e.g. a range input's
     /// Home, End and arrow keys from [`fantoccini::key::Key`].
     pub async fn press_keys(&self, css: &str, keys: &[fantoccini::key::Key]) {
-        let el = self
-            .client
-            .find(Locator::Css(css))
-            .await
-            .unwrap_or_else(|e| panic!("no {css}: {e}"));
+        let el = self.element(css).await;
         let text: String = keys.iter().map(|&k| char::from(k)).collect();
         el.send_keys(&text)
             .await
@@ -296,11 +288,7 @@ impl Browser {
 
     /// Chooses the option `index` (0 = the first) of the `<select>` `css` by clicking it.
     pub async fn choose_option(&self, css: &str, index: usize) {
-        let el = self
-            .client
-            .find(Locator::Css(css))
-            .await
-            .unwrap_or_else(|e| panic!("no {css}: {e}"));
+        let el = self.element(css).await;
         el.click()
             .await
             .unwrap_or_else(|e| panic!("open {css}: {e}"));
@@ -312,11 +300,7 @@ impl Browser {
     /// Presses the left button on the element `css` (at `dx`, `dy` from its centre) and keeps
     /// it pressed until [`Browser::pointer_up`].
     pub async fn pointer_down(&self, css: &str, dx: f64, dy: f64) {
-        let element = self
-            .client
-            .find(Locator::Css(css))
-            .await
-            .unwrap_or_else(|e| panic!("no {css}: {e}"));
+        let element = self.element(css).await;
         let actions = MouseActions::new("mouse".into())
             .then(PointerAction::MoveToElement {
                 element,

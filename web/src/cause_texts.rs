@@ -441,7 +441,8 @@ pub const REASONS: &[Row] = &[
     ),
 ];
 
-/// Refusal codes, the server's and the cell's (when no reason row fits).
+/// Refusal codes, the server's and the cell's (when no reason row fits; a code named like its
+/// only rule takes that rule's row).
 pub const CODES: &[Row] = &[
     ("unauthenticated", &[], "sign in first", "请先登录"),
     (
@@ -620,18 +621,6 @@ pub const CODES: &[Row] = &[
         "保护性停止或故障已锁存；请先复位",
     ),
     (
-        "not_enabled",
-        &[],
-        "motion needs the enabling hold-to-run",
-        "运动需要按住使能",
-    ),
-    (
-        "enabling_held_by_other",
-        &[],
-        "the enabling is held by someone else",
-        "使能由他人持有",
-    ),
-    (
         "enabling_expired",
         &[],
         "the enabling lapsed; press it again",
@@ -686,22 +675,10 @@ pub const CODES: &[Row] = &[
         "机器人位姿与模型不一致",
     ),
     (
-        "busy",
-        &[],
-        "the cell's command queue is full; retry",
-        "设备指令队列已满；请重试",
-    ),
-    (
         "no_answer",
         &[],
         "the cell did not answer in time",
         "设备未及时应答",
-    ),
-    (
-        "cell_stopped",
-        &[],
-        "the cell thread has stopped",
-        "设备线程已停止",
     ),
     (
         "not_stored",

@@ -119,7 +119,7 @@ pub fn text(lang: Lang, cause: &Cause) -> String {
 /// A refusal as the operator reads it in `lang` (without the "Refused:" prefix).
 pub fn refusal(lang: Lang, r: &Refusal<'_>) -> String {
     let by_reason = r.reason.and_then(|reason| row(REASONS, reason));
-    [by_reason, row(CODES, r.code)]
+    [by_reason, row(CODES, r.code), row(REASONS, r.code)]
         .into_iter()
         .flatten()
         .find_map(|row| fill(lang, row, r.params, r.field))

@@ -26,28 +26,11 @@ pub(crate) struct CommandedMotion {
     pub(crate) accel: Twist,
 }
 
-/// The commanded motion of the last cycles (fixed ring, newest last).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub(crate) struct MotionHistory {
-    entries: [CommandedMotion; MOTION_HISTORY],
-    next: usize,
-}
+/// The commanded motion of the last cycles (newest last).
+pub(crate) type MotionHistory = super::ring::Ring<CommandedMotion, MOTION_HISTORY>;
 
 /// Cycles of commanded motion kept for the inertial compensation's delay.
 pub(crate) const MOTION_HISTORY: usize = 32;
-
-impl MotionHistory {
-    pub(crate) fn push(&mut self, motion: CommandedMotion) {
-        self.entries[self.next] = motion;
-        self.next = (self.next + 1) % MOTION_HISTORY;
-    }
-
-    /// The entry pushed `delay` cycles before the newest (0: the newest).
-    pub(crate) fn delayed(&self, delay: usize) -> CommandedMotion {
-        let back = delay.min(MOTION_HISTORY - 1) + 1;
-        self.entries[(self.next + MOTION_HISTORY - back) % MOTION_HISTORY]
-    }
-}
 
 impl Controller {
     pub(crate) fn estimate_wrench(&mut self) {

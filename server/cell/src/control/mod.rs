@@ -33,6 +33,7 @@ mod plausibility;
 pub mod refusal;
 mod refusal_reason;
 pub mod replay;
+mod ring;
 mod sensor_stream;
 mod sequences;
 mod servo;

@@ -24,6 +24,7 @@
 use super::controller::{Controller, Mode};
 use super::events::ExitCause;
 use super::refusal::Refused;
+use super::ring::Ring;
 use super::sequences::Desired;
 use super::snapshot::{StopCause, UnloadPhase};
 use featherlift_core::Twist;
@@ -37,42 +38,6 @@ const UNLOAD_DEVIATION_CYCLES: u32 = 25;
 /// (100 ms at the robot's 4 ms cycle).
 pub(crate) const STEP_WINDOW_CYCLES: usize = 25;
 
-/// The payload force the ramp does not account for, over the last [`STEP_WINDOW_CYCLES`] fresh
-/// cycles (base frame, N): a fixed ring, no allocation.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) struct RecentForces {
-    forces: [Vector3<f64>; STEP_WINDOW_CYCLES],
-    len: usize,
-    next: usize,
-}
-
-impl RecentForces {
-    pub(crate) const EMPTY: Self = Self {
-        forces: [Vector3::new(0.0, 0.0, 0.0); STEP_WINDOW_CYCLES],
-        len: 0,
-        next: 0,
-    };
-
-    /// Adds this cycle's force; returns how far it is from the oldest one kept, N (0 for the
-    /// first).
-    pub(crate) fn push(&mut self, force: Vector3<f64>) -> f64 {
-        let oldest = if self.len < STEP_WINDOW_CYCLES {
-            self.forces[0]
-        } else {
-            self.forces[self.next]
-        };
-        let change = if self.len == 0 {
-            0.0
-        } else {
-            (force - oldest).norm()
-        };
-        self.forces[self.next] = force;
-        self.next = (self.next + 1) % STEP_WINDOW_CYCLES;
-        self.len = (self.len + 1).min(STEP_WINDOW_CYCLES);
-        change
-    }
-}
-
 /// Gravity unload in progress.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct UnloadRun {
@@ -85,8 +50,9 @@ pub(crate) struct UnloadRun {
     /// The payload's force across gravity when the unload began (base frame), N: the arm yields
     /// to keep it there.
     pub(crate) across_start_in_base: Option<Vector3<f64>>,
-    /// The unaccounted payload force of the last cycles, for the sudden-change check.
-    pub(crate) recent: RecentForces,
+    /// The payload force the ramp does not account for, over the last fresh cycles (base
+    /// frame, N), for the sudden-change check.
+    pub(crate) recent: Ring<Vector3<f64>, STEP_WINDOW_CYCLES>,
     /// The ramp clock's rate: 1 ramping, -1 aborting, 0 held; slewed between them.
     pub(crate) clock_rate: f64,
     /// The unaccounted force's change over the window this cycle, and its largest, N.
@@ -145,7 +111,7 @@ impl Controller {
             target_n: weight_n,
             measured_n: None,
             across_start_in_base: None,
-            recent: RecentForces::EMPTY,
+            recent: Ring::default(),
             clock_rate: 0.0,
             change_n: 0.0,
             change_peak_n: 0.0,
@@ -202,7 +168,11 @@ pub(crate) fn unloading(c: &mut Controller, run: &mut UnloadRun) -> Desired {
     run.measured_n = Some(measured_n);
     let across_start = *run.across_start_in_base.get_or_insert(across_in_base);
     let unaccounted = c.down_in_base.into_inner() * (measured_n - run.target_n) + across_in_base;
-    run.change_n = run.recent.push(unaccounted);
+    run.change_n = run
+        .recent
+        .oldest()
+        .map_or(0.0, |oldest| (unaccounted - oldest).norm());
+    run.recent.push(unaccounted);
     run.change_peak_n = run.change_peak_n.max(run.change_n);
     let step_limit_n = c.thresholds.force_max_n;
     if run.change_n > step_limit_n {

@@ -538,9 +538,7 @@ fn plant_parameters_out_of_range_are_refused_naming_the_field() {
 /// is refused, so the cell never guides on it.
 #[test]
 fn a_sensor_with_2_percent_cross_talk_fails_the_calibration_validity_rule() {
-    use crate::control_support::{declared, run_calibration};
-    use featherlift_cell::control::{CalibrationStage, RefusalCode};
-    use featherlift_cell::sim::LoadSlot;
+    use featherlift_cell::control::RefusalCode;
     let fixture = load_load_spec(config_path("loads/fixture_frame.toml")).unwrap();
     let nominal = load_load_spec(config_path("loads/cabin_panel_100kg.toml")).unwrap();
     let plant = Plant {
@@ -552,24 +550,7 @@ fn a_sensor_with_2_percent_cross_talk_fails_the_calibration_validity_rule() {
         7,
         crate::control_support::fast_settings,
     );
-    let payload = rig.config.payload.clone().unwrap();
-    rig.sim.unmount(LoadSlot::Payload);
-    rig.run(5);
-    rig.send(CellCommand::SetLoads {
-        fixture: declared(&rig.config.fixture, 1),
-        payload: None,
-    })
-    .unwrap();
-    run_calibration(&mut rig, CalibrationStage::Fixture, 4);
-    rig.send(CellCommand::AcceptCalibration).unwrap();
-    rig.send(CellCommand::SetLoads {
-        fixture: declared(&rig.config.fixture, 1),
-        payload: declared(&rig.config.payload, 2),
-    })
-    .unwrap();
-    rig.sim.mount(LoadSlot::Payload, payload);
-    rig.run(5);
-    let fit = run_calibration(&mut rig, CalibrationStage::Payload, 4);
+    let fit = crate::control_support::fit_payload(&mut rig);
     println!("2 % cross-talk: the part's fit {fit:?}");
     let refusal = rig.send(CellCommand::AcceptCalibration).unwrap_err();
     assert_eq!(refusal.code, RefusalCode::CalibrationInvalid, "{refusal:?}");

@@ -487,6 +487,18 @@ pub fn calibrated_rig(payload_file: &str, standoff_m: f64, seed: u64) -> SimRig 
 
 /// Calibrates fixture and payload of `rig` and verifies at rest (see [`calibrated_rig`]).
 pub fn calibrate(mut rig: SimRig) -> SimRig {
+    fit_payload(&mut rig);
+    rig.send(CellCommand::AcceptCalibration)
+        .expect("accept payload");
+    rig.send(CellCommand::StartVerification)
+        .expect("verification");
+    rig.run_enabled(HOLDER, 2_000, |s| s.residual_at_rest_in_tool.is_some());
+    rig
+}
+
+/// The part off, the fixture declared, calibrated and accepted; the part declared, clamped on
+/// and its stage run: the part's fit pending the decision.
+pub fn fit_payload(rig: &mut SimRig) -> featherlift_cell::control::CalibrationSummary {
     use featherlift_cell::control::CalibrationStage;
     use featherlift_cell::sim::LoadSlot;
     let payload = rig.config.payload.clone().expect("payload configured");
@@ -497,7 +509,7 @@ pub fn calibrate(mut rig: SimRig) -> SimRig {
         payload: None,
     })
     .expect("loads");
-    run_calibration(&mut rig, CalibrationStage::Fixture, 4);
+    run_calibration(rig, CalibrationStage::Fixture, 4);
     rig.send(CellCommand::AcceptCalibration)
         .expect("accept fixture");
     // Declare the payload before hanging it on: with the fixture-only model active, its weight
@@ -509,13 +521,7 @@ pub fn calibrate(mut rig: SimRig) -> SimRig {
     .expect("loads");
     rig.sim.mount(LoadSlot::Payload, payload);
     rig.run(5);
-    run_calibration(&mut rig, CalibrationStage::Payload, 4);
-    rig.send(CellCommand::AcceptCalibration)
-        .expect("accept payload");
-    rig.send(CellCommand::StartVerification)
-        .expect("verification");
-    rig.run_enabled(HOLDER, 2_000, |s| s.residual_at_rest_in_tool.is_some());
-    rig
+    run_calibration(rig, CalibrationStage::Payload, 4)
 }
 
 /// Declares the rotational inertia of the mounted fixture and payload (from their specs) so that
