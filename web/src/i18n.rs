@@ -258,7 +258,7 @@ texts! {
     NextUnloadRunning => "keep holding while the support force follows its target", "保持按住，观察支撑力跟随目标";
     NextUnloadDone => "unload complete: open the clamps, declare the fixture alone (step 1), then guide the arm clear of the part (step 2)", "卸载完成：松开夹具，只声明工装（第 1 步），然后引导机械臂离开零件（第 2 步）";
     NextGuideToFace => "choose Translate only and hold a pad: the arm follows your push; bring every hole over its pin (readout below)", "选择“仅平移”并按住方向键：机械臂跟随推力；使每个孔对准其定位销（见下方读数）";
-    NextInsert => "the holes are over the pins: in Translate only, push gently along the face normal onto them (the pins' lead-ins centre the holes)", "孔已对准定位销：在“仅平移”模式下沿安装面法向轻推到位（定位销导向锥使孔对中）";
+    NextInsert => "the holes are over the pins: in Translate only, push gently along the face normal onto them (the pins' lead-ins centre the holes; the arm slows as the gap closes)", "孔已对准定位销：在“仅平移”模式下沿安装面法向轻推到位（定位销导向锥使孔对中；间隙越小机械臂越慢）";
     NextSeatedEnd => "seated on the pins: let go, End guiding, then fasten the part (step 3)", "已落座在定位销上：松手，结束引导，然后紧固零件（第 3 步）";
     NextGuideClear => "the part is on the structure: guide the arm away from it (+Z) until the fixture is clear", "零件已在结构上：引导机械臂离开零件（+Z），直到工装脱离";
     NextReleaseDone => "the arm is clear of the part: the part is fastened on the structure, the job is done", "机械臂已离开零件：零件已紧固在结构上，作业完成";
@@ -271,6 +271,7 @@ texts! {
     SeatGap => "part's face {} above the mounting face", "零件面高于安装面 {}";
     SeatPin => "pin {}: {} across, {} above the tip", "定位销 {}：横向 {}，高于销尖 {}";
     SeatSeated => "seated on the pins", "已落座在定位销上";
+    SeatSlowed => "near the structure: at most {} mm/s", "靠近结构：最快 {} mm/s";
     SeatClearance => "fixture {} from the part (clear from {})", "工装距零件 {}（{} 起视为脱离）";
     SeatClear => "arm clear of the part", "机械臂已离开零件";
     NextCalDone => "calibration done: go to step 2", "标定完成：进入第 2 步";

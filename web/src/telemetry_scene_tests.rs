@@ -102,6 +102,7 @@ fn frame() -> TelemetryFrame {
         sim: None,
         last_exit: None,
         motion_limit: None,
+        approach_speed_cap_mm_per_s: None,
     }
 }
 

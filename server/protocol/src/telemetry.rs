@@ -273,6 +273,10 @@ pub struct TelemetryFrame {
     /// `joint_limit`, `joint_speed`, `singularity`, `unreachable`), if any.
     #[serde(default)]
     pub motion_limit: Option<Cause>,
+    /// The guided part's speed cap near a mounting face, mm/s (None: not guiding near one): the
+    /// approach slows as the gap closes (`[cell] approach_slow_time_s`).
+    #[serde(default)]
+    pub approach_speed_cap_mm_per_s: Option<f64>,
     /// Measured joints, degrees.
     pub joints_deg: Option<[f64; 6]>,
     /// Tool pose in base.

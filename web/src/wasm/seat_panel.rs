@@ -50,6 +50,9 @@ pub(super) fn update(app: &App, frame: &TelemetryFrame) -> Option<T> {
             false,
         ));
         lines.push((tr_args(lang, T::SeatGap, &[&mm(s.gap_mm)]), false));
+        if let Some(cap) = frame.approach_speed_cap_mm_per_s {
+            lines.push((tr_args(lang, T::SeatSlowed, &[&format!("{cap:.1}")]), false));
+        }
         for (i, pin) in s.pins.iter().enumerate() {
             lines.push((
                 tr_args(

@@ -10,6 +10,7 @@ use featherlift_cell::control::{
     BoxInBase, CellConfig, CollisionSettings, SpaceLimits, SupervisionLimits, TimingLimits,
 };
 use featherlift_cell::sim::{LoadSpec, Pacing, SimConfig, load_load_spec, load_robot_model};
+use featherlift_core::follow::ApproachSlowdown;
 use featherlift_core::geometry::{CollisionScene, Margins};
 use featherlift_core::kinematics::RobotModel;
 use featherlift_core::rotation_from_abc_deg;
@@ -138,6 +139,11 @@ fn collision_settings(
         margins: Margins {
             clearance_m: c.clearance_margin_mm / 1000.0,
             approach_m: c.approach_margin_mm / 1000.0,
+        },
+        approach_slowdown: ApproachSlowdown {
+            slow_time_s: c.approach_slow_time_s,
+            contact_gap_m: c.approach_contact_gap_mm / 1000.0,
+            contact_speed_m_per_s: c.approach_contact_speed_mm_per_s / 1000.0,
         },
     })
 }

@@ -286,6 +286,14 @@ pub struct CellSection {
     pub approach_margin_mm: f64,
     /// The approach mode holds while the insertion axis is within this of the face's normal, deg.
     pub approach_tilt_max_deg: f64,
+    /// While guided, the part moves no faster than its gap to a mounting face beyond
+    /// `approach_contact_gap_mm` divided by this, s (0: no slow-down).
+    pub approach_slow_time_s: f64,
+    /// Below this gap contact can begin (the locating pins' length plus a margin), mm.
+    pub approach_contact_gap_mm: f64,
+    /// The cap never falls below this: the speed at which the part goes onto the pins and meets
+    /// the face, mm/s.
+    pub approach_contact_speed_mm_per_s: f64,
     /// Radii of the arm's link capsules (shoulder-elbow, elbow-wrist, wrist-flange), mm.
     pub link_radii_mm: [f64; 3],
     /// Where the fixture and payload calibration stages end (mounting or removing the next load

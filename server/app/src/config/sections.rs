@@ -210,6 +210,14 @@ pub(super) fn cell(mut s: Section) -> Result<CellSection, ConfigError> {
         clearance_margin_mm: s.float("clearance_margin_mm", 50.0, 0.0, 500.0)?,
         approach_margin_mm: s.float("approach_margin_mm", -10.0, -50.0, 500.0)?,
         approach_tilt_max_deg: s.float("approach_tilt_max_deg", 5.0, 0.0, 30.0)?,
+        approach_slow_time_s: s.float("approach_slow_time_s", 2.0, 0.0, 10.0)?,
+        approach_contact_gap_mm: s.float("approach_contact_gap_mm", 25.0, 0.0, 500.0)?,
+        approach_contact_speed_mm_per_s: s.float(
+            "approach_contact_speed_mm_per_s",
+            0.5,
+            0.1,
+            20.0,
+        )?,
         link_radii_mm: s.vec3("link_radii_mm", [200.0, 180.0, 120.0], 0.0, 1000.0)?,
         park_joints_deg: s.optional_numbers("park_joints_deg", -360.0, 360.0)?,
     };

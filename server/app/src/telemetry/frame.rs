@@ -257,6 +257,7 @@ pub fn telemetry_frame(s: &CellSnapshot, view: &ServerView) -> TelemetryFrame {
         last_stop: s.last_stop.as_ref().map(|c| stop_cause_by(c, view)),
         last_exit: s.last_exit.as_ref().map(exit_cause),
         motion_limit: s.motion_limit.as_ref().map(limit_cause),
+        approach_speed_cap_mm_per_s: s.approach_speed_cap_m_per_s.map(|v| v * 1000.0),
         joints_deg: s.joints_rad.map(|q| q.map(f64::to_degrees)),
         tool_pose_in_base: s.base_from_tool.as_ref().map(wire_pose),
         flange_pose_in_base: s.base_from_flange.as_ref().map(wire_pose),

@@ -6,6 +6,7 @@
 
 use super::api::SpawnError;
 use featherlift_core::Thresholds;
+use featherlift_core::follow::ApproachSlowdown;
 use featherlift_core::geometry::{AdmissibilityRule, CollisionScene, Margins};
 use featherlift_core::kinematics::RobotModel;
 use featherlift_core::{JointPositions, Kinematics};
@@ -113,6 +114,8 @@ pub struct CollisionSettings {
     pub scene: Arc<CollisionScene>,
     /// Clearance margins.
     pub margins: Margins,
+    /// The guided part's speed cap near a mounting face.
+    pub approach_slowdown: ApproachSlowdown,
 }
 
 impl Default for CollisionSettings {
@@ -120,6 +123,7 @@ impl Default for CollisionSettings {
         Self {
             scene: Arc::new(CollisionScene::empty()),
             margins: Margins::default(),
+            approach_slowdown: ApproachSlowdown::default(),
         }
     }
 }

@@ -139,6 +139,9 @@ pub(crate) struct Controller {
     /// How the last guided sequence ended (see [`Controller::leave`]).
     pub(crate) last_exit: Option<ModeExit>,
     /// The space limit that braked or blocked motion this cycle.
+    /// The approach slow-down's speed cap of this cycle, m/s (None: not near a mounting face
+    /// while guiding, or no motion wished).
+    pub(crate) approach_cap_m_per_s: Option<f64>,
     pub(crate) motion_limit: Option<LimitHit>,
     /// Joint rates of the last committed step, rad/s (zero when holding).
     pub(crate) joint_rate_rad_per_s: JointPositions,
@@ -286,6 +289,7 @@ impl Controller {
             last_stop: None,
             last_exit: None,
             motion_limit: None,
+            approach_cap_m_per_s: None,
             joint_rate_rad_per_s: [0.0; 6],
             late_streak: 0,
             compute_budget_us: cycle_s * 1e6 * config.timing.compute_budget_fraction,

@@ -37,6 +37,7 @@ const STILL_ANGULAR: f64 = 1e-6;
 pub(crate) fn apply(c: &mut Controller, desired: Desired) -> bool {
     c.within_limits = true;
     c.motion_limit = None;
+    c.approach_cap_m_per_s = None;
     let Some(target) = c.target else {
         c.hold();
         return false;
@@ -51,6 +52,7 @@ pub(crate) fn apply(c: &mut Controller, desired: Desired) -> bool {
     }
     let kappa_now = condition_number(&c.kinematics.jacobian(&target.joints));
     let mut wish = desired.twist * singularity_scale(kappa_now, &c.space);
+    c.approach_cap_m_per_s = approach_slowdown(c, &target, &mut wish);
     let now = c.limiter.twist();
     let accel_now = c.limiter.acceleration();
     let limits = c.motion_limits;
@@ -194,6 +196,31 @@ pub(crate) fn condition_number(jacobian: &Matrix6<f64>) -> f64 {
     } else {
         f64::INFINITY
     }
+}
+
+/// Caps `wish` near a mounting face while the part is guided ([`featherlift_core::follow::ApproachSlowdown`]): the
+/// linear speed at the cap, the rotation so the part's farthest point moves no faster. Answers
+/// the cap when it applies (the part guided, a payload carried, a mounting face in the scene).
+fn approach_slowdown(c: &Controller, target: &Target, wish: &mut Twist) -> Option<f64> {
+    if !matches!(c.mode, Mode::Guiding { .. }) {
+        return None;
+    }
+    let (gap_m, lever_m) = c
+        .collision
+        .scene
+        .payload_face_gap_m(&c.carried, &target.base_from_tool)?;
+    let slowdown = &c.collision.approach_slowdown;
+    let cap = slowdown.speed_cap_m_per_s(gap_m);
+    if !cap.is_finite() {
+        return None;
+    }
+    let turn_cap = slowdown.turn_cap_rad_per_s(gap_m, lever_m);
+    let clamp = |v: Vector3<f64>, max: f64| {
+        let n = v.norm();
+        if n > max { v * (max / n) } else { v }
+    };
+    *wish = Twist::new(clamp(wish.linear, cap), clamp(wish.angular, turn_cap));
+    Some(cap)
 }
 
 /// 1 below the slow-down threshold, falling linearly to 0.1 at the hold threshold.

@@ -288,6 +288,9 @@ pub struct CellSnapshot {
     pub last_exit: Option<ModeExit>,
     /// The space limit that braked or blocked motion in the last cycle (None: none did).
     pub motion_limit: Option<LimitHit>,
+    /// The approach slow-down's speed cap in the last cycle, m/s (None: not guiding near a
+    /// mounting face).
+    pub approach_speed_cap_m_per_s: Option<f64>,
     /// Measured joints, rad (None before the first state).
     pub joints_rad: Option<JointPositions>,
     /// Measured flange pose in base.

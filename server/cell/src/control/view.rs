@@ -83,6 +83,7 @@ pub(crate) fn snapshot(c: &Controller) -> CellSnapshot {
         last_stop: c.last_stop,
         last_exit: c.last_exit,
         motion_limit: c.motion_limit,
+        approach_speed_cap_m_per_s: c.approach_cap_m_per_s,
         joints_rad: c.robot.map(|r| r.joints_rad),
         base_from_flange: c.measured_tool.map(|t| t * c.flange_from_tool.inverse()),
         base_from_tool: c.measured_tool,

@@ -189,19 +189,23 @@ impl World {
         }
         // On the lead-in the pin is narrower: at the mouth's height a 45° cone.
         let on_cone = (mouth.z - (pin.length_m - pin.chamfer_m)).clamp(0.0, pin.chamfer_m);
-        if on_cone > 0.0 && d > hole_radius - (pin.radius_m - on_cone) {
-            // The hole's edge on the cone: the normal force pushes the part back along the pin
-            // and across towards its axis, equally (45°); friction is left out.
-            let towards_pin = Vector2::new(tip.x - mouth.x, tip.y - mouth.y) / d;
-            let pen =
-                (d - (hole_radius - (pin.radius_m - on_cone))) * std::f64::consts::FRAC_1_SQRT_2;
-            let normal = (c.pin_stiffness_n_per_m * pen).max(0.0) * std::f64::consts::FRAC_1_SQRT_2;
-            let force =
-                face_rot * Vector3::new(towards_pin.x * normal, towards_pin.y * normal, normal);
-            let at = self.config.base_from_face * Point3::new(mouth.x, mouth.y, mouth.z);
-            out.contact_in_base =
-                out.contact_in_base + Wrench::from_force_at_point(force, at.coords);
-            out.in_contact = true;
+        if on_cone > 0.0 {
+            // On the lead-in: the hole's edge on the cone, or clear of it (the straight part of
+            // the pin is still below the mouth).
+            let edge = d - (hole_radius - (pin.radius_m - on_cone));
+            if edge > 0.0 {
+                // The normal force pushes the part back along the pin and across towards its
+                // axis, equally (45°); friction is left out.
+                let towards_pin = Vector2::new(tip.x - mouth.x, tip.y - mouth.y) / d;
+                let pen = edge * std::f64::consts::FRAC_1_SQRT_2;
+                let normal = c.pin_stiffness_n_per_m * pen * std::f64::consts::FRAC_1_SQRT_2;
+                let force =
+                    face_rot * Vector3::new(towards_pin.x * normal, towards_pin.y * normal, normal);
+                let at = self.config.base_from_face * Point3::new(mouth.x, mouth.y, mouth.z);
+                out.contact_in_base =
+                    out.contact_in_base + Wrench::from_force_at_point(force, at.coords);
+                out.in_contact = true;
+            }
             return true;
         }
         let clearance = hole_radius - pin.radius_m;

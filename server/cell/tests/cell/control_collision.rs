@@ -49,6 +49,7 @@ fn with_post(c: &mut CellConfig) {
     c.collision = CollisionSettings {
         scene: Arc::new(CollisionScene::new(vec![post], [0.0; 3], 5.0).unwrap()),
         margins: Margins::default(),
+        ..CollisionSettings::default()
     };
 }
 
@@ -233,6 +234,7 @@ fn declaring_a_panel_inside_an_obstacle_is_refused_naming_it() {
                 .unwrap(),
             ),
             margins: Margins::default(),
+            ..CollisionSettings::default()
         };
     });
     run(&mut rig, 3);

@@ -18,6 +18,7 @@ mod control_late_replies;
 mod control_overrun;
 mod control_replay;
 mod control_sensor_stream;
+mod control_sim_approach;
 mod control_sim_calibration;
 mod control_sim_enabling_stop;
 mod control_sim_guiding;

@@ -315,3 +315,19 @@ fn the_structure_can_leave_the_cell_unless_the_part_is_fastened_to_it() {
         Err(SimControlError::Fastened)
     );
 }
+
+/// The lead-in's cone is narrower than the hole above its base: a hole 2 mm off the pin's axis
+/// whose mouth is 1 mm down the 4 mm chamfer is clear of the cone (it meets it 3.1 mm down), so
+/// nothing touches; the pin's full radius begins only below the chamfer.
+#[test]
+fn a_hole_clear_of_the_cone_on_the_lead_in_feels_no_force() {
+    let mut rig = Rig::new(0.030, true);
+    rig.move_by(Vector3::new(0.0, 0.002, 0.0), 0.01);
+    // The tips 10 mm below the mouths: 11 mm down puts them 1 mm below the tips.
+    rig.move_by(Vector3::new(0.0, 0.0, -0.011), 0.01);
+    rig.settle(0.1);
+    let truth = rig.parts.control.truth();
+    assert!(truth.pins_engaged, "the holes are over the pins' tips");
+    let f = truth.contact_on_part_in_base.force;
+    assert!(f.norm() < 1e-9, "no contact on the lead-in: {f:?} N");
+}

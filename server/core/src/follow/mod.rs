@@ -7,10 +7,12 @@
 //! ([`SCurve`]). The result is the target twist of the tool in tool axes; the
 //! [`TwistLimiter`] then bounds its acceleration and jerk. Allocation-free.
 
+mod approach;
 mod limiter;
 mod load_limits;
 mod scurve;
 
+pub use approach::ApproachSlowdown;
 pub use limiter::{ChannelLimits, MotionLimits, TwistLimiter};
 pub use load_limits::{CarriedInertia, GuidingUncertainty, guiding_limits};
 pub use scurve::SCurve;

@@ -213,6 +213,31 @@ impl CollisionScene {
         }
     }
 
+    /// The least signed distance from a carried payload box to a mounting face at
+    /// `base_from_tool`, m, with the payload's lever: the distance from the tool centre point to
+    /// its farthest corner, m. None when no payload is carried or the scene has no mounting face.
+    pub fn payload_face_gap_m(
+        &self,
+        carried: &CarriedShapes,
+        base_from_tool: &Isometry3<f64>,
+    ) -> Option<(f64, f64)> {
+        let tool = to_pose(base_from_tool);
+        let mut least: Option<(f64, f64)> = None;
+        for b in carried
+            .iter()
+            .filter(|b| b.role == super::CarriedRole::Payload)
+        {
+            let lever = b.tool_from_box.translation.vector.norm() + b.half_extents_m.norm();
+            for o in self.obstacles.iter().filter(|o| o.spec.mounting_face) {
+                let gap = self.carried_distance(b, &tool, o);
+                if least.is_none_or(|(g, _)| gap < g) {
+                    least = Some((gap, lever));
+                }
+            }
+        }
+        least
+    }
+
     fn margin(&self, margins: &Margins, approach: Option<&Approach>, o: &Obstacle) -> f64 {
         let inward = -(o.spec.base_from_box.rotation * Vector3::z());
         match approach {

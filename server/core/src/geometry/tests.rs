@@ -194,3 +194,26 @@ fn names_are_cut_at_a_character_boundary() {
     let n = ShapeName::new(&long);
     assert_eq!(n.as_str().len(), 32);
 }
+
+#[test]
+fn the_payload_face_gap_is_the_panel_height_above_a_mounting_face_only() {
+    let scene = CollisionScene::new(vec![structure()], [0.0; 3], 5.0).unwrap();
+    let (gap, lever) = scene
+        .payload_face_gap_m(&panel(), &tool_above(0.45))
+        .unwrap();
+    assert!((gap - 0.30).abs() < 1e-9, "{gap}");
+    // The box's centre 0.135 m from the tool origin, its half diagonal sqrt(2 * 0.75² + 0.015²).
+    let expected = 0.135 + (2.0 * 0.75_f64.powi(2) + 0.015_f64.powi(2)).sqrt();
+    assert!((lever - expected).abs() < 1e-9, "{lever}");
+    let mut floor = structure();
+    floor.mounting_face = false;
+    let no_face = CollisionScene::new(vec![floor], [0.0; 3], 5.0).unwrap();
+    assert_eq!(
+        no_face.payload_face_gap_m(&panel(), &tool_above(0.45)),
+        None
+    );
+    assert_eq!(
+        scene.payload_face_gap_m(&CarriedShapes::EMPTY, &tool_above(0.45)),
+        None
+    );
+}
