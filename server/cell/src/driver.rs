@@ -110,6 +110,13 @@ pub struct WrenchSample {
     pub status: u32,
 }
 
+impl WrenchSample {
+    /// Status bit 31 (ATI Net F/T's system status code, the device's bit map): error summary.
+    pub const STATUS_ERROR_SUMMARY: u32 = 1 << 31;
+    /// Status bit 17: transducer saturation or A/D error.
+    pub const STATUS_SATURATION: u32 = 1 << 17;
+}
+
 /// Why the sensor could not be read.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SensorError {

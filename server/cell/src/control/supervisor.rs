@@ -191,13 +191,10 @@ impl Freshness {
     }
 }
 
-/// ATI Net F/T status bit 17: transducer saturation or A/D error.
-const STATUS_SATURATION: u32 = 1 << 17;
-
 /// The health of one sample: `Some(cause)` when it must latch a protective stop. A saturated
 /// sample names the axis nearest its full scale in `range` (Fx..Tz).
 pub(crate) fn sample_health(sample: &WrenchSample, range: &[f64; 6]) -> Option<StopCause> {
-    if sample.status & STATUS_SATURATION != 0 {
+    if sample.status & WrenchSample::STATUS_SATURATION != 0 {
         let w = &sample.wrench_in_sensor;
         let values = [
             w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z,

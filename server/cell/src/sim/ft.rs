@@ -11,9 +11,9 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 
 /// Net F/T status: error summary (bit 31).
-pub const STATUS_ERROR_SUMMARY: u32 = 1 << 31;
+pub const STATUS_ERROR_SUMMARY: u32 = crate::driver::WrenchSample::STATUS_ERROR_SUMMARY;
 /// Net F/T status: transducer saturation / A/D error (bit 17).
-pub const STATUS_SATURATION: u32 = 1 << 17;
+pub const STATUS_SATURATION: u32 = crate::driver::WrenchSample::STATUS_SATURATION;
 
 #[derive(Debug, Clone)]
 pub(crate) struct FtElectronics {

@@ -1,6 +1,7 @@
 //! Plain data of the Net F/T link: configuration, one RDT record, the calibration scale, the
 //! status word and the counters the session keeps.
 
+use crate::driver::WrenchSample;
 use featherlift_core::Wrench;
 use serde::Deserialize;
 use std::net::SocketAddr;
@@ -193,9 +194,9 @@ pub struct StatusWord(pub u32);
 
 impl StatusWord {
     /// Bit 31: error summary.
-    pub const ERROR_SUMMARY: u32 = 1 << 31;
+    pub const ERROR_SUMMARY: u32 = WrenchSample::STATUS_ERROR_SUMMARY;
     /// Bit 17: transducer saturation or A/D error.
-    pub const SATURATION: u32 = 1 << 17;
+    pub const SATURATION: u32 = WrenchSample::STATUS_SATURATION;
     /// Bit 16: monitor condition (threshold) latched.
     pub const MONITOR_LATCHED: u32 = 1 << 16;
     /// The only non-zero code treated as a warning: summary + monitor latched.
