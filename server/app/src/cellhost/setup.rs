@@ -144,6 +144,7 @@ fn collision_settings(
             slow_time_s: c.approach_slow_time_s,
             contact_gap_m: c.approach_contact_gap_mm / 1000.0,
             contact_speed_m_per_s: c.approach_contact_speed_mm_per_s / 1000.0,
+            contact_torque_max_nm: c.approach_contact_torque_max_nm,
         },
     })
 }

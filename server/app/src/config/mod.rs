@@ -294,6 +294,9 @@ pub struct CellSection {
     /// The cap never falls below this: the speed at which the part goes onto the pins and meets
     /// the face, mm/s.
     pub approach_contact_speed_mm_per_s: f64,
+    /// Within the contact gap the torque limit on the external wrench is this instead of Mmax
+    /// (when larger), N·m: a pin's lead-in met before the other's acts on the pins' lever.
+    pub approach_contact_torque_max_nm: f64,
     /// Radii of the arm's link capsules (shoulder-elbow, elbow-wrist, wrist-flange), mm.
     pub link_radii_mm: [f64; 3],
     /// Where the fixture and payload calibration stages end (mounting or removing the next load

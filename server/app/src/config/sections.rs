@@ -218,6 +218,12 @@ pub(super) fn cell(mut s: Section) -> Result<CellSection, ConfigError> {
             0.1,
             20.0,
         )?,
+        approach_contact_torque_max_nm: s.float(
+            "approach_contact_torque_max_nm",
+            20.0,
+            0.0,
+            100.0,
+        )?,
         link_radii_mm: s.vec3("link_radii_mm", [200.0, 180.0, 120.0], 0.0, 1000.0)?,
         park_joints_deg: s.optional_numbers("park_joints_deg", -360.0, 360.0)?,
     };

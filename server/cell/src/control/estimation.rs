@@ -227,11 +227,34 @@ impl Controller {
                 force_n,
                 limit_n: self.thresholds.force_max_n,
             });
-        } else if torque_nm > self.thresholds.torque_max_nm {
+        } else if torque_nm > self.torque_limit_nm() {
             self.latch(StopCause::TorqueLimit {
                 torque_nm,
-                limit_nm: self.thresholds.torque_max_nm,
+                limit_nm: self.torque_limit_nm(),
             });
+        }
+    }
+
+    /// Mmax, or, while the part is guided within the approach's contact gap of a mounting face
+    /// (going onto its pins), the larger contact torque limit: a pin's lead-in meeting its hole
+    /// first puts its force on the pins' lever (about 0.9 m on the panel), where Mmax would be
+    /// a few newtons. The zone comes from the commanded pose and the collision model, never
+    /// from the wrench it supervises; Fmax holds unchanged.
+    fn torque_limit_nm(&self) -> f64 {
+        let mmax = self.thresholds.torque_max_nm;
+        let slowdown = &self.collision.approach_slowdown;
+        let (Mode::Guiding { .. }, Some(target)) = (self.mode, self.target) else {
+            return mmax;
+        };
+        match self
+            .collision
+            .scene
+            .payload_face_gap_m(&self.carried, &target.base_from_tool)
+        {
+            Some((gap_m, _)) if slowdown.in_contact_zone(gap_m) => {
+                mmax.max(slowdown.contact_torque_max_nm)
+            }
+            _ => mmax,
         }
     }
 }

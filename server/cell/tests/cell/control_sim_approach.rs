@@ -48,6 +48,8 @@ struct Approach {
     stop: Option<String>,
     /// Seconds from the start of the push to the holes at the tips (None: not reached).
     to_tips_s: Option<f64>,
+    /// Seconds to the holes `below_tips_m` below the tips (None: not reached).
+    to_below_s: Option<f64>,
     /// The commanded speed as the holes reach the tips, mm/s.
     at_tips_mm_s: f64,
     /// The largest commanded speed over the cap of the cycle, mm/s.
@@ -121,7 +123,11 @@ fn face_gap_m(config: &SimConfig, sim: &SimControl) -> f64 {
 
 /// Pushes the part down from the start (the holes 40 mm above the tips) until the holes are
 /// `below_tips_m` below the tips, a stop latches, or 60 s pass.
-fn approach(servo: ServoPlant, slowdown: ApproachSlowdown, below_tips_m: f64) -> Approach {
+fn approach(
+    servo: ServoPlant,
+    slowdown: ApproachSlowdown,
+    below_tips_m: f64,
+) -> (Approach, SimRig) {
     let mut rig = rig(servo, slowdown);
     let point = crate::control_support::tool_origin_in_payload(&rig);
     rig.send(CellCommand::AcquireEnable { holder_id: HOLDER })
@@ -143,7 +149,7 @@ fn approach(servo: ServoPlant, slowdown: ApproachSlowdown, below_tips_m: f64) ->
     let (sim, config) = (rig.sim.clone(), rig.config.clone());
     let mut out = Approach::default();
     let mut cycles = 0_u32;
-    rig.run_enabled(HOLDER, 15_000, |s| {
+    rig.run_enabled(HOLDER, 30_000, |s| {
         cycles += 1;
         let v = speed(s);
         if let Some(cap) = s.approach_speed_cap_m_per_s {
@@ -160,9 +166,13 @@ fn approach(servo: ServoPlant, slowdown: ApproachSlowdown, below_tips_m: f64) ->
             out.at_tips_mm_s = v * 1e3;
             out.to_tips_s = Some(f64::from(cycles) * 0.004);
         }
-        gap <= pin_m - below_tips_m
+        let done = gap <= pin_m - below_tips_m;
+        if done {
+            out.to_below_s = Some(f64::from(cycles) * 0.004);
+        }
+        done
     });
-    out
+    (out, rig)
 }
 
 fn servos() -> Vec<(String, ServoPlant)> {
@@ -197,14 +207,15 @@ fn a_steady_push_brings_the_panel_to_its_pins_at_the_contact_speed_on_every_serv
     let contact_mm_s = slowdown.contact_speed_m_per_s * 1e3;
     let mut failures = Vec::new();
     eprintln!(
-        "{:<18} | {:>9} | {:>12} | {:>13} | {:>6} | stop",
-        "servo", "to tips s", "at tips mm/s", "over cap mm/s", "peak N"
+        "{:<18} | {:>9} | {:>6} | {:>12} | {:>13} | {:>6} | stop",
+        "servo", "to tips s", "down s", "at tips mm/s", "over cap mm/s", "peak N"
     );
     for (label, servo) in servos() {
-        let a = approach(servo, slowdown, 0.0);
+        let (a, _) = approach(servo, slowdown, 0.0);
         eprintln!(
-            "{label:<18} | {:>9.1} | {:>12.2} | {:>13.2} | {:>6.1} | {:?}",
+            "{label:<18} | {:>9.1} | {:>6.1} | {:>12.2} | {:>13.2} | {:>6.1} | {:?}",
             a.to_tips_s.unwrap_or(f64::NAN),
+            a.to_below_s.unwrap_or(f64::NAN),
             a.at_tips_mm_s,
             a.over_cap_mm_s,
             a.peak_force_n,
@@ -221,13 +232,91 @@ fn a_steady_push_brings_the_panel_to_its_pins_at_the_contact_speed_on_every_serv
     assert!(failures.is_empty(), "{failures:#?}");
 }
 
+/// The shipped cell's servo (first order, 12 ms).
+fn shipped_servo() -> ServoPlant {
+    ServoPlant::first_order(0.012)
+}
+
+#[test]
+fn down_the_pins_every_servo_seats_or_stops_at_fmax_and_the_shipped_one_seats() {
+    let slowdown = ApproachSlowdown::default();
+    let mut seated = 0;
+    let mut failures = Vec::new();
+    for (label, servo) in servos() {
+        let (a, _) = approach(servo, slowdown, PAST_LEAD_IN_M);
+        eprintln!(
+            "{label:<18} | down the pins in {:?} s | peak {:.1} N | stop {:?}",
+            a.to_below_s, a.peak_force_n, a.stop
+        );
+        match (&a.stop, a.to_below_s) {
+            (None, Some(_)) => seated += 1,
+            (Some(cause), _) if cause.starts_with("ForceLimit") => {}
+            _ => failures.push(format!("{label}: {a:?}")),
+        }
+    }
+    eprintln!(
+        "{seated} of {} servos took the holes {:.0} mm down the pins",
+        servos().len(),
+        PAST_LEAD_IN_M * 1e3
+    );
+    assert!(
+        failures.is_empty(),
+        "neither seated nor an Fmax stop: {failures:#?}"
+    );
+    let (shipped, _) = approach(shipped_servo(), slowdown, PAST_LEAD_IN_M);
+    assert!(
+        shipped.stop.is_none() && shipped.to_below_s.is_some(),
+        "{shipped:?}"
+    );
+}
+
+#[test]
+fn with_mmax_alone_in_the_contact_zone_the_shipped_servo_latches_a_torque_stop_on_the_pins() {
+    let slowdown = ApproachSlowdown {
+        contact_torque_max_nm: 0.0,
+        ..ApproachSlowdown::default()
+    };
+    let (a, _) = approach(shipped_servo(), slowdown, PAST_LEAD_IN_M);
+    eprintln!("Mmax on the pins: {a:?}");
+    assert!(
+        a.stop
+            .as_deref()
+            .is_some_and(|c| c.starts_with("TorqueLimit")),
+        "{a:?}"
+    );
+}
+
+#[test]
+fn in_the_contact_zone_a_twist_past_the_contact_torque_limit_latches() {
+    let slowdown = ApproachSlowdown::default();
+    let (a, mut rig) = approach(shipped_servo(), slowdown, 0.0);
+    assert!(a.stop.is_none() && a.to_tips_s.is_some(), "{a:?}");
+    let twist = HandAction::Wrench {
+        point_in_load_m: crate::control_support::tool_origin_in_payload(&rig),
+        force_in_base_n: Vector3::zeros(),
+        torque_in_base_n_m: Vector3::z() * (slowdown.contact_torque_max_nm + 5.0),
+    };
+    rig.sim
+        .set_hand(twist, Some(Duration::from_secs(5)))
+        .unwrap();
+    rig.run_enabled(HOLDER, 250, |s| {
+        matches!(s.mode, CellMode::ProtectiveStop { .. })
+    });
+    match rig.snapshot().mode {
+        CellMode::ProtectiveStop { cause } => {
+            let text = format!("{cause:?}");
+            assert!(
+                text.starts_with("TorqueLimit") && text.contains("limit_nm: 20.0"),
+                "{text}"
+            );
+        }
+        other => panic!("no stop for a 25 N·m twist in the contact zone: {other:?}"),
+    }
+}
+
 #[test]
 fn without_the_slow_down_the_same_push_meets_the_pins_fast_and_latches_a_stop() {
-    let a = approach(
-        ServoPlant::first_order(0.012),
-        ApproachSlowdown::OFF,
-        PAST_LEAD_IN_M,
-    );
+    let (a, _) = approach(shipped_servo(), ApproachSlowdown::OFF, PAST_LEAD_IN_M);
     eprintln!("no slow-down: {a:?}");
     assert!(a.at_tips_mm_s > 20.0, "{a:?}");
     assert!(a.stop.is_some(), "{a:?}");

@@ -27,6 +27,9 @@ pub struct ApproachSlowdown {
     pub contact_gap_m: f64,
     /// The cap never falls below this, m/s (the speed at which the part meets the face).
     pub contact_speed_m_per_s: f64,
+    /// Within the contact gap the torque limit on the external wrench is this instead of Mmax
+    /// (when larger), N·m: a pin's lead-in met before the other's acts on the pins' lever.
+    pub contact_torque_max_nm: f64,
 }
 
 impl ApproachSlowdown {
@@ -35,7 +38,13 @@ impl ApproachSlowdown {
         slow_time_s: 0.0,
         contact_gap_m: 0.0,
         contact_speed_m_per_s: 0.0,
+        contact_torque_max_nm: 0.0,
     };
+
+    /// True within the contact gap of a mounting face (the slow-down on).
+    pub fn in_contact_zone(&self, gap_m: f64) -> bool {
+        self.slow_time_s > 0.0 && gap_m.is_finite() && gap_m <= self.contact_gap_m
+    }
 
     /// The speed cap at a gap of `gap_m` to the nearest mounting face, m/s (infinite when off
     /// or the gap is not finite).
@@ -54,12 +63,13 @@ impl ApproachSlowdown {
 }
 
 impl Default for ApproachSlowdown {
-    /// 2 s, 25 mm and 0.5 mm/s (the configuration's defaults).
+    /// 2 s, 25 mm, 0.5 mm/s and 20 N·m (the configuration's defaults).
     fn default() -> Self {
         Self {
             slow_time_s: 2.0,
             contact_gap_m: 0.025,
             contact_speed_m_per_s: 0.5e-3,
+            contact_torque_max_nm: 20.0,
         }
     }
 }
