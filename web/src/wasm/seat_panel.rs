@@ -50,7 +50,12 @@ pub(super) fn update(app: &App, frame: &TelemetryFrame) -> Option<T> {
             false,
         ));
         lines.push((tr_args(lang, T::SeatGap, &[&mm(s.gap_mm)]), false));
-        if let Some(cap) = frame.approach_speed_cap_mm_per_s {
+        let v_max = app
+            .cell
+            .settings
+            .as_ref()
+            .map_or(f64::INFINITY, |s| s.linear_speed_max_mm_per_s);
+        if let Some(cap) = frame.approach_speed_cap_mm_per_s.filter(|&c| c < v_max) {
             lines.push((tr_args(lang, T::SeatSlowed, &[&format!("{cap:.1}")]), false));
         }
         for (i, pin) in s.pins.iter().enumerate() {
