@@ -19,7 +19,7 @@
 //
 // Messages in:  {kind: 'lease', token, leaseId}  (leaseId null: stop beating)
 //               {kind: 'enabling', held, validMs}
-// Messages out: {kind: 'beat', ok, code, message, enabling, press, rttMs}
+// Messages out: {kind: 'beat', ok, code, message, reason, enabling, press, rttMs}
 'use strict';
 
 const PERIOD_MS = 100;
@@ -72,6 +72,7 @@ async function beat() {
   let ok = false;
   let code = null;
   let message = null;
+  let reason = null;
   try {
     const r = await fetch('/api/lease/heartbeat', {
       method: 'POST',
@@ -87,6 +88,7 @@ async function beat() {
         const error = (await r.json()).error;
         code = error.code;
         message = error.message;
+        reason = error.reason || null;
       } catch (_) {
         code = 'http_' + r.status;
       }
@@ -97,6 +99,6 @@ async function beat() {
     inFlight = false;
   }
   self.postMessage({
-    kind: 'beat', ok, code, message, enabling, press, rttMs: performance.now() - started,
+    kind: 'beat', ok, code, message, reason, enabling, press, rttMs: performance.now() - started,
   });
 }

@@ -224,6 +224,24 @@ pub const CAUSES: &[Row] = &[
 /// The cell's refusals, by reason (the precise rule) first.
 pub const REASONS: &[Row] = &[
     (
+        "timed_out",
+        &[Value, Limit],
+        "the enabling lapsed: no heartbeat reached the cell for {} ms (more than {} ms); release the button and press it again",
+        "使能已失效：{} ms 内没有心跳到达控制单元（超过 {} ms）；请松开按钮后重新按下",
+    ),
+    (
+        "ended_by_cell",
+        &[],
+        "the cell ended the enabling (a stop); once its cause is cleared, release the button and press it again",
+        "控制单元已结束使能（停止）；排除原因后请松开按钮并重新按下",
+    ),
+    (
+        "not_held",
+        &[],
+        "the enabling is not held; release the button and press it again",
+        "使能未保持；请松开按钮后重新按下",
+    ),
+    (
         "invalid_inertia",
         &[],
         "the inertia tensor must be finite, symmetric, with a non-negative diagonal",

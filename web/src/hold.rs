@@ -96,6 +96,8 @@ impl HoldToRun {
 
 /// The server's code for a heartbeat that found the enabling lapsed.
 pub const ENABLING_LAPSED: &str = "enabling_lapsed";
+/// Its reason when the cell ended the enabling (a stop), not a stalled page.
+pub const ENDED_BY_CELL: &str = "ended_by_cell";
 
 /// The enabling's press edge and the lapse notice, for the heartbeats.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]

@@ -36,6 +36,8 @@ pub struct Beat {
     pub code: Option<String>,
     /// The server's message when refused.
     pub message: Option<String>,
+    /// The refusal's reason (`enabling_lapsed`: `timed_out`, `ended_by_cell`, `not_held`).
+    pub reason: Option<String>,
     /// The beat carried `press: true`.
     pub press: bool,
     /// Round trip, ms.
@@ -57,6 +59,7 @@ pub fn start(mut on_beat: impl FnMut(Beat) + 'static) -> bool {
             ok: get("ok").and_then(|v| v.as_bool()).unwrap_or(false),
             code: get("code").and_then(|v| v.as_string()),
             message: get("message").and_then(|v| v.as_string()),
+            reason: get("reason").and_then(|v| v.as_string()),
             press: get("press").and_then(|v| v.as_bool()).unwrap_or(false),
             rtt_ms: get("rttMs").and_then(|v| v.as_f64()).unwrap_or(f64::NAN),
         });

@@ -323,7 +323,11 @@ pub fn heartbeat_answered(app: &AppRc, beat: super::lease_worker::Beat) {
     }
     a.cell.heartbeat_last_ms = Some(now);
     if super::lease_worker::lapse_notice(&beat) {
-        enabling_lapsed(&mut a, beat.message.clone().unwrap_or_default());
+        let (message, reason) = (
+            beat.message.clone().unwrap_or_default(),
+            beat.reason.clone(),
+        );
+        enabling_lapsed(&mut a, message, reason.as_deref());
     }
     if let Some(code) = beat.code.filter(|_| !beat.ok)
         && matches!(
@@ -346,12 +350,15 @@ pub fn heartbeat_answered(app: &AppRc, beat: super::lease_worker::Beat) {
     }
 }
 
-/// The enabling lapsed while the button is held (the page stalled): nothing moves until the
-/// technician releases the button and presses it again; the card says so.
-fn enabling_lapsed(a: &mut App, message: String) {
-    // Counted on the page too (`data-enabling-lapses`): tests and tooling see each lapse.
-    a.cell.enabling_lapses += 1;
-    dom::set_body_data("enablingLapses", &a.cell.enabling_lapses.to_string());
+/// The enabling ended while the button is held: nothing moves until the technician releases
+/// the button and presses it again; the card says so. A lapse (no heartbeat reached the cell in
+/// time: the page or the network stalled) is counted on the page (`data-enabling-lapses`), so
+/// tests and tooling see each one; an enabling the cell ended (a latched stop) is not a lapse.
+fn enabling_lapsed(a: &mut App, message: String, reason: Option<&str>) {
+    if reason != Some(crate::hold::ENDED_BY_CELL) {
+        a.cell.enabling_lapses += 1;
+        dom::set_body_data("enablingLapses", &a.cell.enabling_lapses.to_string());
+    }
     let e = ApiError {
         status: 409,
         code: crate::hold::ENABLING_LAPSED.into(),
@@ -403,7 +410,7 @@ pub fn heartbeat(app: &AppRc) {
         if super::lease_worker::fallback_answered(beat.press, &result)
             && let Err(e) = &result
         {
-            enabling_lapsed(&mut a, e.message.clone());
+            enabling_lapsed(&mut a, e.message.clone(), e.reason.as_deref());
         }
         a.cell.heartbeat_in_flight = false;
         let rtt = dom::now_ms() - sent;

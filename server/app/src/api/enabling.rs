@@ -117,6 +117,11 @@ fn lapsed(end: EnablingEnd, timeout: Duration) -> ApiError {
         .map_or_else(featherlift_protocol::Params::default, |since| {
             featherlift_protocol::Params::over(since.as_millis() as f64, timeout_ms as f64, "ms")
         });
+    let reason = match end.since_last_beat {
+        Some(since) if since > timeout => "timed_out",
+        Some(_) => "ended_by_cell",
+        None => "not_held",
+    };
     let message = match end.since_last_beat {
         Some(since) if since > timeout => format!(
             "the enabling lapsed {} ms ago (no heartbeat reached the cell for {} ms, more than \
@@ -133,7 +138,9 @@ fn lapsed(end: EnablingEnd, timeout: Duration) -> ApiError {
                  nothing moves: release the enabling button and press it again"
             .to_owned(),
     };
-    ApiError::conflict(ErrorCode::EnablingLapsed, message).params(params)
+    ApiError::conflict(ErrorCode::EnablingLapsed, message)
+        .params(params)
+        .reason(reason)
 }
 
 /// Audits the first refused heartbeat after an enabling ended (not the ones that follow).
@@ -190,6 +197,11 @@ mod tests {
             );
         }
         assert!(lapsed(end(Some(30)), timeout).message.contains("a stop"));
+        // The reason tells a stalled page (a lapse) from an enabling a stop ended.
+        let reason = |since| lapsed(end(since), timeout).reason;
+        assert_eq!(reason(Some(550)).as_deref(), Some("timed_out"));
+        assert_eq!(reason(Some(30)).as_deref(), Some("ended_by_cell"));
+        assert_eq!(reason(None).as_deref(), Some("not_held"));
         assert!(lapsed(end(None), timeout).message.contains("not held"));
     }
 }
