@@ -9,7 +9,7 @@ use crate::guide_steps::{
     align_over_the_pins, guide_clear, guide_to_the_face, push_onto_the_pins, settle,
 };
 use crate::holding::{Hold, hold_until, lapses};
-use crate::workflow_steps::{calibration_stage, select_loads, watch_unload};
+use crate::workflow_steps::{Engineer, calibration_stage, select_loads, watch_unload};
 use crate::{
     ONE_AT_A_TIME, SECS, assert_fits, shots_dir, sign_in, space, start_up, text_has, tool_pose_mm,
 };
@@ -121,20 +121,21 @@ async fn technician_workflow_in_headless_chromium() {
     // offset with nothing mounted, the fixture alone, then the part clamped on.
     // The engineer's and the supervisor's stations are small windows: on two cores every
     // software-rendered 3D view slows the technician's page.
-    let mut eng = Browser::open(800, 600, &shots).await;
-    sign_in(&eng, &url, "engineer", "engineer-demo").await;
+    let eng = Engineer {
+        url: &url,
+        shots: &shots,
+    };
     act(&op, "sim-payload-remove", "part taken off").await;
     act(&op, "sim-fixture-remove", "fixture taken off").await;
     select_loads(&op, false, false).await;
-    calibration_stage(&mut op, &mut eng, "offset").await;
+    calibration_stage(&mut op, &eng, "offset").await;
     // Declared before it is mounted: the cell then expects the new weight.
     select_loads(&op, true, false).await;
     act(&op, "sim-fixture-mount", "fixture mounted").await;
-    calibration_stage(&mut op, &mut eng, "fixture").await;
+    calibration_stage(&mut op, &eng, "fixture").await;
     select_loads(&op, true, true).await;
     act(&op, "sim-payload-clamp", "part clamped on").await;
-    calibration_stage(&mut op, &mut eng, "payload").await;
-    eng.close().await;
+    calibration_stage(&mut op, &eng, "payload").await;
     op.click("#cal-verify-start").await;
     op.wait_for(
         "calibration valid",
@@ -198,8 +199,8 @@ async fn technician_workflow_in_headless_chromium() {
     // The way out is on every card: re-armed from the status bar with the events card open.
     op.click(".tab[data-card=events]").await;
     op.wait_for(
-        "RE-ARM in the status bar",
-        "document.getElementById('stop-rearm').offsetParent !== null",
+        "RE-ARM in the status bar, its label whole",
+        "(b => b.offsetParent !== null && b.scrollWidth <= b.clientWidth + 1)(document.getElementById('stop-rearm'))",
         SECS(5),
     )
     .await;

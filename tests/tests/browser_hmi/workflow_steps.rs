@@ -32,8 +32,10 @@ pub(crate) async fn select_loads(b: &Browser, fixture: bool, payload: bool) {
 
 /// One calibration stage through the wizard: the pose count typed (not for the offset stage,
 /// which reads the sensor where the arm stands), hold to run until the fit is shown, check the
-/// verdict, and have the engineer accept it at their station.
-pub(crate) async fn calibration_stage(op: &mut Browser, eng: &mut Browser, stage: &str) {
+/// verdict, and have the engineer accept it at their station. The engineer's page is opened for
+/// the decision and closed after it (their station is another computer: on the test's two cores
+/// a second software-rendered 3D view left open stalls the technician's page).
+pub(crate) async fn calibration_stage(op: &mut Browser, engineer: &Engineer<'_>, stage: &str) {
     op.wait_for(
         &format!("the {stage} stage"),
         &format!("document.querySelector('#cal-stages li.current')?.dataset.stage === '{stage}' && [...document.querySelectorAll('#cal-pre li')].every(li => li.classList.contains('met'))"),
@@ -80,6 +82,8 @@ pub(crate) async fn calibration_stage(op: &mut Browser, eng: &mut Browser, stage
     op.js("document.getElementById('cal-fit').scrollIntoView({block: 'center'}); return true;")
         .await;
     op.shot(&format!("calibration-{stage}-fit")).await;
+    let mut eng = Browser::open(800, 600, engineer.shots).await;
+    crate::sign_in(&eng, engineer.url, "engineer", "engineer-demo").await;
     eng.wait_for(
         "the pending fit at the engineer's station",
         "!document.getElementById('cal-fit').hidden && !document.getElementById('cal-accept').disabled",
@@ -94,6 +98,13 @@ pub(crate) async fn calibration_stage(op: &mut Browser, eng: &mut Browser, stage
         SECS(15),
     )
     .await;
+    eng.close().await;
+}
+
+/// Where the engineer's station signs in, and where its screenshots go.
+pub(crate) struct Engineer<'a> {
+    pub url: &'a str,
+    pub shots: &'a std::path::Path,
 }
 
 /// Holds HOLD TO UNLOAD (pressed already) until the page shows the unload record, pressing again
