@@ -117,26 +117,30 @@ fn lapsed(end: EnablingEnd, timeout: Duration) -> ApiError {
         .map_or_else(featherlift_protocol::Params::default, |since| {
             featherlift_protocol::Params::over(since.as_millis() as f64, timeout_ms as f64, "ms")
         });
-    let reason = match end.since_last_beat {
-        Some(since) if since > timeout => "timed_out",
-        Some(_) => "ended_by_cell",
-        None => "not_held",
-    };
-    let message = match end.since_last_beat {
-        Some(since) if since > timeout => format!(
-            "the enabling lapsed {} ms ago (no heartbeat reached the cell for {} ms, more than \
+    let (reason, message) = match end.since_last_beat {
+        Some(since) if since > timeout => (
+            "timed_out",
+            format!(
+                "the enabling lapsed {} ms ago (no heartbeat reached the cell for {} ms, more than \
              its {timeout_ms} ms); nothing moves: release the enabling button and press it again",
-            (since - timeout).as_millis(),
-            since.as_millis(),
+                (since - timeout).as_millis(),
+                since.as_millis(),
+            ),
         ),
-        Some(since) => format!(
-            "the enabling ended {} ms after its last heartbeat (a stop or the cell ended it); \
+        Some(since) => (
+            "ended_by_cell",
+            format!(
+                "the enabling ended {} ms after its last heartbeat (a stop or the cell ended it); \
              nothing moves: release the enabling button and press it again",
-            since.as_millis(),
+                since.as_millis(),
+            ),
         ),
-        None => "the enabling is not held (it was released, or never pressed under this lease); \
+        None => (
+            "not_held",
+            "the enabling is not held (it was released, or never pressed under this lease); \
                  nothing moves: release the enabling button and press it again"
-            .to_owned(),
+                .to_owned(),
+        ),
     };
     ApiError::conflict(ErrorCode::EnablingLapsed, message)
         .params(params)

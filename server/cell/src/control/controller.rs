@@ -141,6 +141,10 @@ pub(crate) struct Controller {
     /// The space limit that braked or blocked motion this cycle.
     /// The approach slow-down's speed cap of this cycle, m/s (None: not near a mounting face
     /// while guiding, or no motion wished).
+    /// This cycle's gap from the carried payload to the nearest mounting face and the
+    /// payload's lever, m (None: not guiding, or no payload or mounting face), computed once
+    /// for the contact torque limit and the approach slow-down.
+    pub(crate) payload_face_gap: Option<(f64, f64)>,
     pub(crate) approach_cap_m_per_s: Option<f64>,
     pub(crate) motion_limit: Option<LimitHit>,
     /// Joint rates of the last committed step, rad/s (zero when holding).
@@ -290,6 +294,7 @@ impl Controller {
             last_exit: None,
             motion_limit: None,
             approach_cap_m_per_s: None,
+            payload_face_gap: None,
             joint_rate_rad_per_s: [0.0; 6],
             late_streak: 0,
             compute_budget_us: cycle_s * 1e6 * config.timing.compute_budget_fraction,
@@ -412,6 +417,7 @@ impl Controller {
         self.enabling.expire(self.now_ns);
         self.check_data();
         self.estimate_wrench();
+        self.payload_face_gap = self.payload_face_gap_now();
         self.check_force_limits();
         self.poll_fit();
         self.follow_applied();

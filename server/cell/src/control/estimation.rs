@@ -222,15 +222,16 @@ impl Controller {
         };
         let force_n = external.force.norm();
         let torque_nm = external.torque.norm();
+        let torque_limit_nm = self.torque_limit_nm();
         if force_n > self.thresholds.force_max_n {
             self.latch(StopCause::ForceLimit {
                 force_n,
                 limit_n: self.thresholds.force_max_n,
             });
-        } else if torque_nm > self.torque_limit_nm() {
+        } else if torque_nm > torque_limit_nm {
             self.latch(StopCause::TorqueLimit {
                 torque_nm,
-                limit_nm: self.torque_limit_nm(),
+                limit_nm: torque_limit_nm,
             });
         }
     }
@@ -243,18 +244,22 @@ impl Controller {
     fn torque_limit_nm(&self) -> f64 {
         let mmax = self.thresholds.torque_max_nm;
         let slowdown = &self.collision.approach_slowdown;
-        let (Mode::Guiding { .. }, Some(target)) = (self.mode, self.target) else {
-            return mmax;
-        };
-        match self
-            .collision
-            .scene
-            .payload_face_gap_m(&self.carried, &target.base_from_tool)
-        {
+        match self.payload_face_gap {
             Some((gap_m, _)) if slowdown.in_contact_zone(gap_m) => {
                 mmax.max(slowdown.contact_torque_max_nm)
             }
             _ => mmax,
         }
+    }
+
+    /// The gap from the carried payload to the nearest mounting face at the commanded pose,
+    /// with the payload's lever, while guiding ([`Controller::payload_face_gap`]).
+    pub(crate) fn payload_face_gap_now(&self) -> Option<(f64, f64)> {
+        let (Mode::Guiding { .. }, Some(target)) = (self.mode, self.target) else {
+            return None;
+        };
+        self.collision
+            .scene
+            .payload_face_gap_m(&self.carried, &target.base_from_tool)
     }
 }

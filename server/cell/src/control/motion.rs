@@ -52,7 +52,7 @@ pub(crate) fn apply(c: &mut Controller, desired: Desired) -> bool {
     }
     let kappa_now = condition_number(&c.kinematics.jacobian(&target.joints));
     let mut wish = desired.twist * singularity_scale(kappa_now, &c.space);
-    c.approach_cap_m_per_s = approach_slowdown(c, &target, &mut wish);
+    c.approach_cap_m_per_s = approach_slowdown(c, &mut wish);
     let now = c.limiter.twist();
     let accel_now = c.limiter.acceleration();
     let limits = c.motion_limits;
@@ -201,14 +201,11 @@ pub(crate) fn condition_number(jacobian: &Matrix6<f64>) -> f64 {
 /// Caps `wish` near a mounting face while the part is guided ([`featherlift_core::follow::ApproachSlowdown`]): the
 /// linear speed at the cap, the rotation so the part's farthest point moves no faster. Answers
 /// the cap when it applies (the part guided, a payload carried, a mounting face in the scene).
-fn approach_slowdown(c: &Controller, target: &Target, wish: &mut Twist) -> Option<f64> {
+fn approach_slowdown(c: &Controller, wish: &mut Twist) -> Option<f64> {
     if !matches!(c.mode, Mode::Guiding { .. }) {
         return None;
     }
-    let (gap_m, lever_m) = c
-        .collision
-        .scene
-        .payload_face_gap_m(&c.carried, &target.base_from_tool)?;
+    let (gap_m, lever_m) = c.payload_face_gap?;
     let slowdown = &c.collision.approach_slowdown;
     let cap = slowdown.speed_cap_m_per_s(gap_m);
     if !cap.is_finite() {

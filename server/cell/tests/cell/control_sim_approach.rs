@@ -130,13 +130,7 @@ fn approach(
 ) -> (Approach, SimRig) {
     let mut rig = rig(servo, slowdown);
     let point = crate::control_support::tool_origin_in_payload(&rig);
-    rig.send(CellCommand::AcquireEnable { holder_id: HOLDER })
-        .unwrap();
-    rig.send(CellCommand::StartGuiding {
-        sub_mode: GuidingSubMode::TranslationOnly,
-        speed_scale: 1.0,
-    })
-    .unwrap();
+    crate::control_support::start_guiding(&mut rig, GuidingSubMode::TranslationOnly);
     let push = HandAction::Wrench {
         point_in_load_m: point,
         force_in_base_n: -Vector3::z() * PUSH_N,

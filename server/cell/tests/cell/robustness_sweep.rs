@@ -23,7 +23,7 @@
 //! Prints one row per grid point and a worst-case/median summary:
 //! `cargo test -p featherlift-cell --test cell robustness_sweep:: -- --nocapture`.
 
-use crate::control_support::{HOLDER, SimRig, calibrate, config_path, kr300, speed};
+use crate::control_support::{HOLDER, SimRig, calibrate, config_path, kr300, speed, start_guiding};
 use featherlift_cell::control::{CellCommand, CellMode, GuidingSubMode};
 use featherlift_cell::sim::{
     HandAction, LoadSpec, ServoPlant, ServoResponse, SimConfig, load_load_spec,
@@ -213,16 +213,6 @@ fn hand(rig: &SimRig, force_in_base_n: Vector3<f64>, torque_in_base_n_m: Vector3
     rig.sim
         .set_hand(action, Some(Duration::from_secs(60)))
         .unwrap();
-}
-
-fn start_guiding(rig: &mut SimRig, sub_mode: GuidingSubMode) {
-    rig.send(CellCommand::AcquireEnable { holder_id: HOLDER })
-        .unwrap();
-    rig.send(CellCommand::StartGuiding {
-        sub_mode,
-        speed_scale: 1.0,
-    })
-    .unwrap();
 }
 
 /// The latched stop's cause, if any.

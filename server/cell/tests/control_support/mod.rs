@@ -552,6 +552,17 @@ pub fn declare_inertia(rig: &mut SimRig) {
     .expect("inertia");
 }
 
+/// Takes the enabling and starts guiding in `sub_mode` at full speed scale.
+pub fn start_guiding(rig: &mut SimRig, sub_mode: featherlift_cell::control::GuidingSubMode) {
+    rig.send(CellCommand::AcquireEnable { holder_id: HOLDER })
+        .expect("enable");
+    rig.send(CellCommand::StartGuiding {
+        sub_mode,
+        speed_scale: 1.0,
+    })
+    .expect("guiding starts");
+}
+
 /// The point of the payload (load frame) that sits at the tool origin (the sensor origin here).
 /// Takes the enabling and starts guiding along the insertion axis straight down (gravity, in
 /// tool axes), at full speed scale: the pin-locating mode of the unload scenarios.
